@@ -1,1 +1,236 @@
-fn main() {}
+//! `rlscape`: train actor–critic controllers, record them, and explain them with loss landscapes.
+
+mod plots;
+mod reproduce;
+mod train;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "rlscape", version, about = "Interpretable actor-critic RL for control: train, record, and explain with loss landscapes")]
+struct Cli {
+    /// worker threads for grid evaluation (default: all cores); results do not depend on it
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train a controller from a TOML config and record the run
+    Train {
+        /// config file (see configs/)
+        config: PathBuf,
+        /// run directory to create
+        #[arg(long)]
+        out: PathBuf,
+        /// seed (overrides the config's)
+        #[arg(long)]
+        seed: Option<u64>,
+        /// override a config key, e.g. --set adhdp.episodes=20 (repeatable)
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// skip the figures
+        #[arg(long)]
+        no_figures: bool,
+    },
+    /// Simulate a plant under a fixed controller
+    Simulate {
+        /// pd-baseline: the PD controller of thesis Fig. 2.5
+        #[arg(long)]
+        preset: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// simulated seconds
+        #[arg(long, default_value_t = 100.0)]
+        duration: f64,
+    },
+    /// Build a critic match loss landscape of a run
+    Landscape {
+        /// run directory
+        run: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
+        directions: String,
+        /// final | episode-N
+        #[arg(long, default_value = "final")]
+        reference: String,
+        /// points per axis
+        #[arg(long, default_value_t = 51)]
+        grid: usize,
+        /// seed of random directions
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Regenerate a thesis chapter's results
+    Reproduce {
+        /// chapter2
+        #[arg(value_parser = ["chapter2"])]
+        chapter: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// also train this many seeds per plant (0..N) and report outcome counts and index medians
+        #[arg(long, default_value_t = 0)]
+        seeds: u64,
+    },
+}
+
+/// Bad input: one line, exit 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for UsageError {}
+
+pub fn usage(msg: impl Into<String>) -> anyhow::Error {
+    UsageError(msg.into()).into()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(t) = cli.threads {
+        if t == 0 {
+            eprintln!("error: --threads must be at least 1");
+            return ExitCode::from(2);
+        }
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(t).build_global();
+    }
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let line = format!("{e:#}").replace('\n', " ");
+            eprintln!("error: {line}");
+            if e.downcast_ref::<UsageError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+fn run(cmd: Command) -> Result<()> {
+    match cmd {
+        Command::Train { config, out, seed, sets, no_figures } => {
+            let text = std::fs::read_to_string(&config)
+                .map_err(|e| usage(format!("{}: cannot read config ({e})", config.display())))?;
+            let cfg = train::load_config(&text, seed, &sets).map_err(|e| usage(format!("{}: {e}", config.display())))?;
+            let s = train::train_and_report(&cfg, &out, !no_figures, true)?;
+            println!(
+                "{}: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}, status {}",
+                out.display(),
+                s.outcome,
+                s.episodes,
+                s.steps,
+                s.env_steps_per_second,
+                s.j_tilde_h,
+                s.status
+            );
+            Ok(())
+        }
+        Command::Simulate { preset, out, duration } => simulate(&preset, &out, duration),
+        Command::Landscape { run, out, directions, reference, grid, seed } => {
+            let opts = landscape::Options {
+                directions: match directions.as_str() {
+                    "random" => landscape::DirectionKind::Random,
+                    "filter" => landscape::DirectionKind::Filter,
+                    _ => landscape::DirectionKind::Pca,
+                },
+                reference: landscape::Reference::parse(&reference).map_err(|e| usage(e.0))?,
+                grid,
+                seed,
+                ..Default::default()
+            };
+            let l = build_landscape(&run, &opts, true)?;
+            let ix = &l.json.indices;
+            println!(
+                "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %",
+                out.display(),
+                fmt_opt(ix.sharpness),
+                fmt_opt(ix.basin_area_total),
+                fmt_opt(ix.basin_area_component),
+                fmt_opt(ix.log_kappa),
+                100.0 * l.json.nonfinite_fraction
+            );
+            write_landscape(&l, &out)
+        }
+        Command::Reproduce { chapter: _, out, seeds } => reproduce::chapter2(&out, seeds),
+    }
+}
+
+pub fn fmt_opt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "n/a".into())
+}
+
+/// Open a run and build its landscape (nothing written yet), with a progress bar.
+pub fn build_landscape(run_dir: &Path, opts: &landscape::Options, bar: bool) -> Result<landscape::Landscape> {
+    let run = run::Run::open(run_dir).map_err(|e| usage(e.to_string()))?;
+    let pb = progress_bar(bar, (opts.grid * opts.grid) as u64, "grid");
+    let tick = || pb.inc(1);
+    let l = landscape::critic_landscape(&run, opts, &tick).map_err(|e| usage(e.0))?;
+    pb.finish_and_clear();
+    Ok(l)
+}
+
+pub fn write_landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
+    l.write(out).map_err(|e| anyhow::anyhow!(e.0))?;
+    plots::landscape(l, out).context("drawing the landscape figures")
+}
+
+pub fn progress_bar(show: bool, len: u64, what: &str) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(len);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(what.to_string());
+    pb
+}
+
+fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
+    if preset != "pd-baseline" {
+        return Err(usage(format!("--preset {preset}: unknown; the available preset is pd-baseline")));
+    }
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(usage(format!("--duration {duration}: give a positive number of seconds")));
+    }
+    let Some(plants::Plant::SpacecraftEuler(p)) = plants::Plant::preset("pd-baseline") else {
+        unreachable!("pd-baseline is a spacecraft-euler preset")
+    };
+    // Fig. 2.5: Kp = I, Kd = 10·I
+    let r = plants::pd_baseline(&p, 1.0, 10.0, duration);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut csv = String::from("t,phi,theta,psi,w1,w2,w3,u1,u2,u3\n");
+    for (k, t) in r.t.iter().enumerate() {
+        let s = &r.states[k];
+        let u = r.torques.get(k).copied().unwrap_or([f64::NAN; 3]);
+        csv.push_str(&format!("{t},{},{},{},{},{},{},{},{},{}\n", s[0], s[1], s[2], s[3], s[4], s[5], u[0], u[1], u[2]));
+    }
+    run::write_atomic(&out.join("trajectory.csv"), csv.as_bytes())?;
+    let summary = serde_json::json!({
+        "preset": "pd-baseline", "kp": 1.0, "kd": 10.0, "duration": duration,
+        "settled_at": r.settled_at, "max_abs_torque": r.max_abs_torque,
+        "meets_spec": r.settled_at.is_some_and(|t| t <= 100.0) && r.max_abs_torque < 1.0,
+    });
+    run::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    plots::pd_baseline(&r, out)?;
+    println!(
+        "{}: settled at {} s, max |u| = {:.4} N·m",
+        out.display(),
+        r.settled_at.map(|t| format!("{t:.2}")).unwrap_or_else(|| "never".into()),
+        r.max_abs_torque
+    );
+    Ok(())
+}

@@ -1,1 +1,252 @@
-//! stub
+//! Critic match loss landscapes of a recorded run (thesis §2.2.3–2.2.5, SPEC §5–§6).
+//!
+//! Reads only the run format, never the trainer. Three separate steps, as in Li et al.'s
+//! loss-landscape tool: directions ([`directions`]), the loss over the plane ([`grid`]), and the
+//! indices ([`indices`]); figures are drawn elsewhere from what [`Landscape::write`] saves.
+
+pub mod directions;
+pub mod grid;
+pub mod indices;
+pub mod linalg;
+pub mod perf;
+
+pub use directions::{DirectionKind, Directions};
+pub use indices::{IndexParams, Indices};
+
+use grid::{axis, MatchLoss};
+use nn::Workspace;
+use run::{Run, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct LandscapeError(pub String);
+
+impl From<run::RunError> for LandscapeError {
+    fn from(e: run::RunError) -> Self {
+        LandscapeError(e.to_string())
+    }
+}
+
+/// Which snapshot and reference batch the plane is centred on.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Reference {
+    /// the last snapshot with the `final` batch
+    Final,
+    /// the snapshot at the end of episode N with the `episode-N` batch: a temporal snapshot on
+    /// the global plane (thesis §2.4.5)
+    Episode(u64),
+}
+
+impl Reference {
+    pub fn parse(s: &str) -> Result<Reference, LandscapeError> {
+        if s == "final" {
+            return Ok(Reference::Final);
+        }
+        s.strip_prefix("episode-")
+            .and_then(|n| n.parse().ok())
+            .map(Reference::Episode)
+            .ok_or_else(|| LandscapeError(format!("--reference {s}: expected `final` or `episode-N` (e.g. episode-50)")))
+    }
+    pub fn label(&self) -> String {
+        match self {
+            Reference::Final => "final".into(),
+            Reference::Episode(n) => format!("episode-{n}"),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub directions: DirectionKind,
+    pub reference: Reference,
+    /// points per axis (51)
+    pub grid: usize,
+    /// seed of the random directions
+    pub seed: u64,
+    /// grid half-width = margin × the trajectory's extent along the axis, at least `min_half`
+    pub margin: f64,
+    pub min_half: f64,
+    pub index: IndexParams,
+    /// a snapshot whose off-plane share of its distance from the reference exceeds this is
+    /// marked far from the plane
+    pub off_plane: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            directions: DirectionKind::Pca,
+            reference: Reference::Final,
+            grid: 51,
+            seed: 0,
+            margin: 1.25,
+            min_half: 1.0,
+            index: IndexParams::default(),
+            off_plane: 0.5,
+        }
+    }
+}
+
+/// `landscape.json` (ARCHITECTURE.md), plus provenance fields.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LandscapeJson {
+    pub net: String,
+    pub directions: DirectionKind,
+    pub explained_variance: Vec<f64>,
+    pub reference: String,
+    pub alpha: Vec<f64>,
+    pub beta: Vec<f64>,
+    /// (α, β) of every snapshot, in recording order
+    pub trajectory: Vec<[f64; 2]>,
+    pub indices: Indices,
+    pub indices_grid_relative: Indices,
+    pub nonfinite_fraction: f64,
+    /// ‖w_k − w_r − (α_k δ + β_k η)‖ / ‖w_k − w_r‖
+    pub trajectory_residual: Vec<f64>,
+    /// the true critic match loss of each snapshot
+    pub trajectory_loss: Vec<f64>,
+    /// the loss at each snapshot's projection onto the plane
+    pub plane_loss_at_trajectory: Vec<f64>,
+    pub trajectory_off_plane: Vec<bool>,
+    pub off_plane_threshold: f64,
+    pub loss_at_reference: f64,
+    pub reference_snapshot: usize,
+    pub reference_episode: u64,
+    pub snapshot_episodes: Vec<u64>,
+    pub direction_cosine: f64,
+    pub seed: u64,
+    pub batch_size: usize,
+    pub run_status: String,
+}
+
+pub struct Landscape {
+    pub json: LandscapeJson,
+    /// [Nα, Nβ] row-major
+    pub loss: Vec<f64>,
+    pub center: Vec<f64>,
+    pub delta: Vec<f64>,
+    pub eta: Vec<f64>,
+}
+
+/// Build the critic match loss landscape of `run`. `tick` is called once per grid point.
+pub fn critic_landscape(run: &Run, opts: &Options, tick: &(dyn Fn() + Sync)) -> Result<Landscape, LandscapeError> {
+    if opts.grid < 3 {
+        return Err(LandscapeError(format!("--grid {}: use at least 3 points per axis (51 by default)", opts.grid)));
+    }
+    let snaps = &run.critic;
+    let spec = &run.manifest.networks.critic;
+    let label = opts.reference.label();
+    let r_idx = match &opts.reference {
+        Reference::Final => snaps.rows - 1,
+        Reference::Episode(n) => run.snapshot_of_episode(*n).ok_or_else(|| {
+            LandscapeError(format!(
+                "--reference episode-{n}: the run has no snapshot at the end of episode {n} (it ran episodes {}..={})",
+                run.episode.first().copied().unwrap_or(0),
+                run.episode.last().copied().unwrap_or(0)
+            ))
+        })?,
+    };
+    let center = snaps.row(r_idx).to_vec();
+    let batch = run.reference(&label)?;
+    if batch.is_empty() {
+        return Err(LandscapeError(format!("reference batch `{label}` is empty")));
+    }
+    let dirs = match opts.directions {
+        DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
+        DirectionKind::Random => directions::random(center.len(), opts.seed),
+        DirectionKind::Filter => directions::filter_normalized(spec, &center, opts.seed),
+    };
+
+    // eq. 2.9: inputs (x_t, u_t) and the targets frozen at recording from w_r
+    let (n, m) = (batch.state_dim, batch.action_dim);
+    let mut inputs = Vec::with_capacity(batch.len() * (n + m));
+    for i in 0..batch.len() {
+        inputs.extend_from_slice(&batch.states[i * n..(i + 1) * n]);
+        inputs.extend_from_slice(&batch.actions[i * m..(i + 1) * m]);
+    }
+    let ml = MatchLoss { spec, inputs, targets: batch.td_targets.clone() };
+
+    let mut traj = Vec::with_capacity(snaps.rows);
+    let mut residual = Vec::with_capacity(snaps.rows);
+    for k in 0..snaps.rows {
+        let (a, b, r) = directions::project(&dirs, &center, snaps.row(k));
+        traj.push([a, b]);
+        residual.push(r);
+    }
+    let half = |c: usize| {
+        let ext = traj.iter().map(|p| p[c].abs()).fold(0.0, f64::max);
+        (opts.margin * ext).max(opts.min_half)
+    };
+    let (ha, hb) = (half(0), half(1));
+    let (alpha, beta) = (axis(ha, opts.grid), axis(hb, opts.grid));
+    let loss = ml.grid(&center, &dirs.delta, &dirs.eta, &alpha, &beta, tick);
+
+    let mut ws = Workspace::default();
+    let l_star = ml.eval(&center, &mut ws);
+    let trajectory_loss: Vec<f64> = (0..snaps.rows).map(|k| ml.eval(snaps.row(k), &mut ws)).collect();
+    let plane_loss_at_trajectory: Vec<f64> = traj
+        .iter()
+        .map(|[a, b]| {
+            let w: Vec<f64> = center.iter().zip(dirs.delta.iter().zip(&dirs.eta)).map(|(c, (d, e))| c + a * d + b * e).collect();
+            ml.eval(&w, &mut ws)
+        })
+        .collect();
+
+    let da = alpha[1] - alpha[0];
+    let db = beta[1] - beta[0];
+    let plane = indices::GridView { alpha: &alpha, beta: &beta, loss: &loss, cell_area: da * db };
+    let ix = indices::compute(&plane, l_star, (opts.index.epsilon, opts.index.epsilon), &opts.index);
+    // grid-relative: each axis over its half-width, areas as fractions of the grid
+    let (ra, rb): (Vec<f64>, Vec<f64>) = (alpha.iter().map(|a| a / ha).collect(), beta.iter().map(|b| b / hb).collect());
+    let rel = indices::GridView { alpha: &ra, beta: &rb, loss: &loss, cell_area: 1.0 / (alpha.len() * beta.len()) as f64 };
+    let ix_rel = indices::compute(&rel, l_star, (0.05, 0.05), &opts.index);
+
+    let nonfinite = loss.iter().filter(|v| !v.is_finite()).count();
+    let json = LandscapeJson {
+        net: "critic".into(),
+        directions: dirs.kind,
+        explained_variance: dirs.explained_variance.clone(),
+        reference: label,
+        alpha,
+        beta,
+        trajectory_off_plane: residual.iter().map(|r| *r > opts.off_plane).collect(),
+        trajectory: traj,
+        indices: ix,
+        indices_grid_relative: ix_rel,
+        nonfinite_fraction: nonfinite as f64 / loss.len() as f64,
+        trajectory_residual: residual,
+        trajectory_loss,
+        plane_loss_at_trajectory,
+        off_plane_threshold: opts.off_plane,
+        loss_at_reference: l_star,
+        reference_snapshot: r_idx,
+        reference_episode: run.episode[r_idx],
+        snapshot_episodes: run.episode.clone(),
+        direction_cosine: dirs.cosine,
+        seed: opts.seed,
+        batch_size: batch.len(),
+        run_status: run.manifest.status.as_str().into(),
+    };
+    Ok(Landscape { json, loss, center, delta: dirs.delta, eta: dirs.eta })
+}
+
+impl Landscape {
+    /// Write `landscape.json` and `landscape.safetensors` into `dir` (atomically each).
+    pub fn write(&self, dir: &Path) -> Result<(), LandscapeError> {
+        std::fs::create_dir_all(dir).map_err(|e| LandscapeError(format!("{}: cannot create ({e})", dir.display())))?;
+        let (na, nb) = (self.json.alpha.len(), self.json.beta.len());
+        let p = self.center.len();
+        let bytes = run::encode(&[
+            Tensor { name: "loss", shape: vec![na, nb], data: TensorData::F64(&self.loss) },
+            Tensor { name: "center", shape: vec![p], data: TensorData::F64(&self.center) },
+            Tensor { name: "delta", shape: vec![p], data: TensorData::F64(&self.delta) },
+            Tensor { name: "eta", shape: vec![p], data: TensorData::F64(&self.eta) },
+        ]);
+        run::write_atomic(&dir.join("landscape.safetensors"), &bytes)?;
+        let json = serde_json::to_vec_pretty(&self.json).expect("landscape serialises");
+        run::write_atomic(&dir.join("landscape.json"), &json)?;
+        Ok(())
+    }
+}

@@ -8,8 +8,33 @@
 //! [`Plant::action_bound`]) and maps it to the physical input itself: the sign of `u` → ±F for
 //! `cartpole-discrete`, `a·F_max` for `cartpole-continuous`, the torque clipped to ±u_max for the
 //! spacecraft.
+//!
+//! Modules: `cartpole` (eq. 2.17–2.18, B.8–B.9), `spacecraft_euler` (eq. 2.19–2.21),
+//! `spacecraft_quat` (eq. A.3–A.4, 3.11, 4.12–4.14), `integrate` (RK4, Euler), [`math`]
+//! (3-vectors, 3×3, quaternions), `cost` (normalised cost and its `c_boundary` constants),
+//! `presets`, `validate`, `pd` (Fig. 2.5 baseline).
+//!
+//! Settled here (the thesis is silent or inconsistent):
+//! - the input is held constant over a step; RK4 (or Euler) is fixed-step, the quaternion is
+//!   renormalised after each whole step;
+//! - `cartpole-discrete`: `u ≥ 0` → +F, `u < 0` → −F; Coulomb friction uses `sgn(0) = 0`;
+//! - a non-finite state always counts as failed, and a NaN actor output is propagated (it
+//!   makes the state NaN, so the step fails) rather than silently replaced;
+//! - the step's cost is evaluated at the *new* state with the applied (clipped) action;
+//! - `pd-baseline` integrates at dt = 0.01 s: at spacecraft-euler's 0.05 s the Kd = 10 loop is
+//!   outside RK4's stability region (see `presets`).
 
 use serde::{Deserialize, Serialize};
+
+mod cartpole;
+mod cost;
+mod integrate;
+pub mod math;
+mod pd;
+mod presets;
+mod spacecraft_euler;
+mod spacecraft_quat;
+mod validate;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -135,32 +160,167 @@ impl Plant {
     /// `spacecraft-euler` (ch.2), `spacecraft-quat-ch3`, `spacecraft-quat-ch4`
     /// (alias `spacecraft-quat`), `pd-baseline` (spacecraft-euler with the Fig. 2.5 disturbance
     /// and initial angles).
-    pub fn preset(name: &str) -> Option<Plant>;
-    pub fn preset_names() -> &'static [&'static str];
+    pub fn preset(name: &str) -> Option<Plant> {
+        presets::preset(name)
+    }
+
+    /// Every name [`Plant::preset`] accepts, the alias `spacecraft-quat` last.
+    pub fn preset_names() -> &'static [&'static str] {
+        presets::NAMES
+    }
+
     /// Every field checked: finite, dt > 0, masses/lengths > 0, inertia symmetric positive
     /// definite, limits > 0, max_steps > 0, ‖q0‖ > 0. Errors name the field (`plant.dt`).
-    pub fn validate(&self) -> Result<(), PlantError>;
-    pub fn kind(&self) -> &'static str;
-    pub fn state_dim(&self) -> usize;
-    pub fn action_dim(&self) -> usize;
+    ///
+    /// Also: cost weights ≥ 0 with the ones that set `c_boundary` > 0, friction ≥ 0, failure
+    /// penalty ≥ 0, `angle_limit` < π/2 (eq. 2.19 is singular at pitch ±π/2), and the initial
+    /// state inside the failure limits.
+    pub fn validate(&self) -> Result<(), PlantError> {
+        self.validate_impl()
+    }
+
+    /// The serde tag: `cartpole-discrete`, `cartpole-continuous`, `spacecraft-euler`,
+    /// `spacecraft-quat`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Plant::CartpoleDiscrete(_) => "cartpole-discrete",
+            Plant::CartpoleContinuous(_) => "cartpole-continuous",
+            Plant::SpacecraftEuler(_) => "spacecraft-euler",
+            Plant::SpacecraftQuat(_) => "spacecraft-quat",
+        }
+    }
+
+    pub fn state_dim(&self) -> usize {
+        match self {
+            Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => 4,
+            Plant::SpacecraftEuler(_) => 6,
+            Plant::SpacecraftQuat(_) => 7,
+        }
+    }
+
+    pub fn action_dim(&self) -> usize {
+        match self {
+            Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => 1,
+            Plant::SpacecraftEuler(_) | Plant::SpacecraftQuat(_) => 3,
+        }
+    }
+
     /// bound of the actor output (1 for cart-poles and spacecraft-euler... u_max for quat)
-    pub fn action_bound(&self) -> f64;
-    pub fn dt(&self) -> f64;
-    pub fn max_steps(&self) -> usize;
-    pub fn initial_state(&self) -> Vec<f64>;
-    pub fn state_names(&self) -> Vec<&'static str>;
+    ///
+    /// Precisely: 1 for the cart-poles, `u_max` for both spacecraft (1 N·m in the
+    /// `spacecraft-euler` preset, whose actor is a tanh output in N·m).
+    pub fn action_bound(&self) -> f64 {
+        match self {
+            Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => 1.0,
+            Plant::SpacecraftEuler(s) => s.u_max,
+            Plant::SpacecraftQuat(s) => s.u_max,
+        }
+    }
+
+    pub fn dt(&self) -> f64 {
+        match self {
+            Plant::CartpoleDiscrete(c) | Plant::CartpoleContinuous(c) => c.dt,
+            Plant::SpacecraftEuler(s) => s.dt,
+            Plant::SpacecraftQuat(s) => s.dt,
+        }
+    }
+
+    pub fn max_steps(&self) -> usize {
+        match self {
+            Plant::CartpoleDiscrete(c) | Plant::CartpoleContinuous(c) => c.max_steps,
+            Plant::SpacecraftEuler(s) => s.max_steps,
+            Plant::SpacecraftQuat(s) => s.max_steps,
+        }
+    }
+
+    /// The configured initial state; for the quaternion plant `[q0/‖q0‖, ω0]`.
+    pub fn initial_state(&self) -> Vec<f64> {
+        match self {
+            Plant::CartpoleDiscrete(c) | Plant::CartpoleContinuous(c) => c.initial_state.to_vec(),
+            Plant::SpacecraftEuler(s) => s.initial_state.to_vec(),
+            Plant::SpacecraftQuat(s) => quat_initial_state(s).to_vec(),
+        }
+    }
+
+    /// `psi, dpsi, h, dh` / `phi, theta, psi, w1, w2, w3` (∂1 roll, ∂2 pitch, ∂3 yaw) /
+    /// `q0, q1, q2, q3, w1, w2, w3`.
+    pub fn state_names(&self) -> Vec<&'static str> {
+        match self {
+            Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => {
+                vec!["psi", "dpsi", "h", "dh"]
+            }
+            Plant::SpacecraftEuler(_) => vec!["phi", "theta", "psi", "w1", "w2", "w3"],
+            Plant::SpacecraftQuat(_) => vec!["q0", "q1", "q2", "q3", "w1", "w2", "w3"],
+        }
+    }
+
     /// One step of dt from `x` (overwritten) under actor output `u`.
-    pub fn step(&self, x: &mut [f64], u: &[f64]) -> StepOutcome;
-    pub fn failed(&self, x: &[f64]) -> bool;
+    ///
+    /// Panics when `x` or `u` is shorter than [`Plant::state_dim`] / [`Plant::action_dim`].
+    /// Allocation-free.
+    #[inline]
+    pub fn step(&self, x: &mut [f64], u: &[f64]) -> StepOutcome {
+        match self {
+            Plant::CartpoleDiscrete(c) => c.step_action(x, u[0], true, self.cost_boundary()),
+            Plant::CartpoleContinuous(c) => c.step_action(x, u[0], false, self.cost_boundary()),
+            Plant::SpacecraftEuler(s) => {
+                let st: &mut [f64; 6] = (&mut x[..6])
+                    .try_into()
+                    .expect("spacecraft-euler state has 6 components");
+                let m = s.applied_torque(u);
+                s.integrate(st, &m);
+                let failed = s.failed(st);
+                let c = s.stage_cost(st); // eq. 2.21
+                cost::outcome(c, c, self.cost_boundary(), failed, s.failure_penalty)
+            }
+            Plant::SpacecraftQuat(s) => {
+                let st: &mut [f64; 7] = (&mut x[..7])
+                    .try_into()
+                    .expect("spacecraft-quat state has 7 components");
+                let m = clip3(u, s.u_max);
+                s.integrate(st, &m, true);
+                let ac = s.attitude_cos(); // one cos per step serves both uses
+                let failed = s.failed_unit(&[st[0], st[1], st[2], st[3]], st, ac);
+                let c = s.stage_cost(st, &m); // eq. 3.11 / 4.14
+                let b = s.cost_boundary_from(ac.max(0.0));
+                cost::outcome(c, c, b, failed, s.failure_penalty)
+            }
+        }
+    }
+
+    /// The plant's failure test at `x` (a non-finite state always fails).
+    pub fn failed(&self, x: &[f64]) -> bool {
+        match self {
+            Plant::CartpoleDiscrete(c) | Plant::CartpoleContinuous(c) => c.failed(x),
+            Plant::SpacecraftEuler(s) => s.failed(x),
+            Plant::SpacecraftQuat(s) => s.failed(x),
+        }
+    }
+}
+
+/// Component-wise clip of the first three entries of `u` to ±`u_max` (NaN stays NaN).
+#[inline(always)]
+pub(crate) fn clip3(u: &[f64], u_max: f64) -> [f64; 3] {
+    [
+        u[0].clamp(-u_max, u_max),
+        u[1].clamp(-u_max, u_max),
+        u[2].clamp(-u_max, u_max),
+    ]
+}
+
+pub(crate) fn quat_initial_state(s: &SpacecraftQuat) -> [f64; 7] {
+    let q = math::quat_normalised(&s.initial_quaternion);
+    let w = s.initial_rate;
+    [q[0], q[1], q[2], q[3], w[0], w[1], w[2]]
 }
 
 /// Fig. 2.5 PD baseline on `spacecraft-euler`.
 #[derive(Clone, Debug)]
 pub struct PdResult {
     pub t: Vec<f64>,
-    /// [steps + 1][6]
+    /// `[steps + 1][6]`
     pub states: Vec<Vec<f64>>,
-    /// [steps][3] applied torques (before the disturbance)
+    /// `[steps][3]` applied torques (before the disturbance)
     pub torques: Vec<[f64; 3]>,
     /// 2 % settling time: first t after which every state component stays within
     /// 0.02 · max_i |x_i(0) − x_i(T)| of its final value x_i(T) (PD leaves a steady offset
@@ -170,4 +330,6 @@ pub struct PdResult {
 }
 
 /// u = −Kp·angles − Kd·ω on the given plant (use `Plant::preset("pd-baseline")`), for `duration` s.
-pub fn pd_baseline(plant: &SpacecraftEuler, kp: f64, kd: f64, duration: f64) -> PdResult;
+pub fn pd_baseline(plant: &SpacecraftEuler, kp: f64, kd: f64, duration: f64) -> PdResult {
+    pd::run(plant, kp, kd, duration)
+}

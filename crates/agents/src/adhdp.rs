@@ -1,0 +1,555 @@
+//! Online ADHDP (thesis §2.2.2, App. A; Si & Wang 2001), top to bottom in one file.
+//!
+//! Critic J(x, u; w_c), actor u = π(x; w_a). At every simulation step t the plant moves from
+//! x(t−1) under u(t−1) to x(t) and charges r(t); the critic is trained on the TD error
+//! e_c(t) = r(t) + γJ(t) − J(t−1) (eq. 2.3) and the actor drives J(t) towards 0 through ∂J/∂u
+//! (eq. A.12–A.15). One sample per step, no minibatch, no replay.
+
+use crate::config::Config;
+use nn::{Activation, MlpSpec, Sgd, Workspace};
+use plants::Plant;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use run::{ReferenceBatch, RunError, RunWriter};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Which side of the TD error carries the gradient.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TdForm {
+    /// eq. A.9/A.11: through J(t) with the factor γ — moves J(t) toward (J(t−1) − r(t))/γ.
+    Thesis,
+    /// the usual semi-gradient: moves J(t−1) toward r(t) + γJ(t) (J(t) held fixed).
+    SemiGradient,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Init {
+    /// PyTorch nn.Linear default, U(±1/√fan_in)
+    Pytorch,
+    /// U(±init_bound) for every parameter (Si & Wang: [−1, 1])
+    Uniform,
+}
+
+/// The critic's update at a failure step in the thesis form, where the gradient flows through
+/// J(t) — the failed state's own J.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FailureUpdate {
+    /// terminal target r(t) with no J(t) term: no gradient path, no update — the literal reading,
+    /// which keeps the failure cost out of the critic entirely
+    None,
+    /// the regular eq. 2.3/A.9 update with the failed state's J(t) kept in e_c
+    Td,
+    /// train the failed state's J(t) toward the failure cost r(t)
+    Cost,
+}
+
+/// Si & Wang's learning-rate schedule: from the configured rate down by `decrement` every
+/// `every` steps to `final_lr` — counted from the start of training, or from the start of each
+/// episode when `per_episode`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LrDecay {
+    pub final_lr: f64,
+    pub decrement: f64,
+    pub every: u64,
+    #[serde(default)]
+    pub per_episode: bool,
+}
+
+/// ADHDP hyperparameters; defaults are the thesis's chapter-2 cart-pole settings (SPEC §3.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdhdpConfig {
+    /// 100 (cart-pole) / 300 (spacecraft)
+    pub episodes: u64,
+    /// γ = 0.95
+    pub gamma: f64,
+    /// thesis form by default (eq. A.9)
+    pub form: TdForm,
+    /// one hidden layer of 6 (cart-pole critic) / 10 (spacecraft)
+    pub critic_hidden: Vec<usize>,
+    /// 4 (cart-pole actor) / 10 (spacecraft)
+    pub actor_hidden: Vec<usize>,
+    /// tanh; the bipolar sigmoid of eq. A.2 is tanh(q/2)
+    pub hidden_activation: Activation,
+    pub init: Init,
+    pub init_bound: f64,
+    /// l_c = 1e-2
+    pub critic_lr: f64,
+    /// l_a = 1e-3
+    pub actor_lr: f64,
+    /// critic lr × this after every episode (spacecraft: 1.01) ...
+    pub critic_lr_growth: f64,
+    /// ... capped at this × its initial value (1.2)
+    pub critic_lr_cap: f64,
+    pub lr_decay: Option<LrDecay>,
+    /// gradient passes per step (spacecraft: 30); the critic's then the actor's
+    pub epochs: usize,
+    /// Si & Wang's internal cycles: stop a net's passes early once its error is below this
+    /// (critic: ½e_c², actor: ½J²); 0 = always run all `epochs`
+    pub critic_threshold: f64,
+    pub actor_threshold: f64,
+    /// overrides `epochs` for one net (Si & Wang: critic 50, actor 100)
+    pub critic_cycles: Option<usize>,
+    pub actor_cycles: Option<usize>,
+    /// thesis form only: what the critic does at a failure step (the semi-gradient form always
+    /// trains J(t−1) toward the terminal target r(t))
+    pub failure_update: FailureUpdate,
+    /// false: every bias held at 0 (Si & Wang's networks have none: eq. A.6 sums over the n
+    /// states only, and the critic's (n+1)-th input is u, eq. A.13)
+    pub biases: bool,
+    /// Gaussian exploration noise, fraction of the action bound (0: none, as in ch.2)
+    pub noise_sigma: f64,
+    /// the run is marked diverged when any weight exceeds this in magnitude
+    pub divergence_threshold: f64,
+}
+
+impl Default for AdhdpConfig {
+    fn default() -> Self {
+        AdhdpConfig {
+            episodes: 100,
+            gamma: 0.95,
+            form: TdForm::Thesis,
+            critic_hidden: vec![6],
+            actor_hidden: vec![4],
+            hidden_activation: Activation::Tanh,
+            init: Init::Uniform,
+            init_bound: 1.0,
+            critic_lr: 1e-2,
+            actor_lr: 1e-3,
+            critic_lr_growth: 1.0,
+            critic_lr_cap: 1.2,
+            lr_decay: None,
+            epochs: 1,
+            critic_threshold: 0.0,
+            actor_threshold: 0.0,
+            critic_cycles: None,
+            actor_cycles: None,
+            failure_update: FailureUpdate::Td,
+            biases: true,
+            noise_sigma: 0.0,
+            divergence_threshold: 1e6,
+        }
+    }
+}
+
+impl AdhdpConfig {
+    /// Errors are `field: what to change` (the caller prefixes `adhdp.`).
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64, name: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} must be a positive finite number"))
+            }
+        };
+        let nonneg = |v: f64, name: &str| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} must be a finite number ≥ 0"))
+            }
+        };
+        if self.episodes == 0 {
+            return Err("episodes must be at least 1".into());
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(format!("gamma = {} must lie in (0, 1]", self.gamma));
+        }
+        if self.critic_hidden.is_empty() || self.critic_hidden.contains(&0) {
+            return Err("critic_hidden must list at least one layer width ≥ 1, e.g. [6]".into());
+        }
+        if self.actor_hidden.is_empty() || self.actor_hidden.contains(&0) {
+            return Err("actor_hidden must list at least one layer width ≥ 1, e.g. [4]".into());
+        }
+        pos(self.init_bound, "init_bound")?;
+        pos(self.critic_lr, "critic_lr")?;
+        pos(self.actor_lr, "actor_lr")?;
+        pos(self.critic_lr_growth, "critic_lr_growth")?;
+        pos(self.critic_lr_cap, "critic_lr_cap")?;
+        pos(self.divergence_threshold, "divergence_threshold")?;
+        nonneg(self.critic_threshold, "critic_threshold")?;
+        nonneg(self.actor_threshold, "actor_threshold")?;
+        nonneg(self.noise_sigma, "noise_sigma")?;
+        if self.epochs == 0 || self.critic_cycles == Some(0) || self.actor_cycles == Some(0) {
+            return Err("epochs (and critic_cycles / actor_cycles) must be at least 1".into());
+        }
+        if let Some(d) = &self.lr_decay {
+            pos(d.final_lr, "lr_decay.final_lr")?;
+            nonneg(d.decrement, "lr_decay.decrement")?;
+            if d.every == 0 {
+                return Err("lr_decay.every must be at least 1 step".into());
+            }
+        }
+        Ok(())
+    }
+
+    pub fn networks(&self, plant: &Plant) -> run::Networks {
+        let (n, m) = (plant.state_dim(), plant.action_dim());
+        let layers = |first: usize, hidden: &[usize], last: usize| {
+            std::iter::once(first).chain(hidden.iter().copied()).chain(std::iter::once(last)).collect()
+        };
+        run::Networks {
+            // critic output linear (eq. A.1)
+            critic: MlpSpec {
+                layers: layers(n + m, &self.critic_hidden, 1),
+                hidden_activation: self.hidden_activation,
+                output_activation: Activation::Identity,
+                output_scale: 1.0,
+            },
+            // actor output tanh scaled to the action bound (eq. A.4)
+            actor: MlpSpec {
+                layers: layers(n, &self.actor_hidden, m),
+                hidden_activation: self.hidden_activation,
+                output_activation: Activation::Tanh,
+                output_scale: plant.action_bound(),
+            },
+        }
+    }
+}
+
+/// Progress reported once per episode.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    pub episode: u64,
+    pub episodes: u64,
+    pub steps_in_episode: u64,
+    pub total_steps: u64,
+    pub failed: bool,
+}
+
+/// What a finished training returns.
+#[derive(Clone, Debug)]
+pub struct TrainOutcome {
+    pub manifest: run::Manifest,
+    pub critic: Vec<f64>,
+    pub actor: Vec<f64>,
+    pub total_steps: u64,
+    pub episodes_run: u64,
+    pub wall_seconds: f64,
+}
+
+/// One network with its scratch space.
+struct Net {
+    spec: MlpSpec,
+    w: Vec<f64>,
+    ws: Workspace<f64>,
+    grad: Vec<f64>,
+    /// bias ranges held at zero (`biases = false`)
+    frozen: Vec<std::ops::Range<usize>>,
+}
+
+impl Net {
+    fn new(spec: MlpSpec, mut w: Vec<f64>, biases: bool) -> Self {
+        let n = spec.n_params();
+        let frozen: Vec<_> = if biases { vec![] } else { spec.layer_ranges().into_iter().map(|l| l.bias).collect() };
+        for r in &frozen {
+            w[r.clone()].iter_mut().for_each(|v| *v = 0.0);
+        }
+        Net { spec, w, ws: Workspace::default(), grad: vec![0.0; n], frozen }
+    }
+    /// p ← p − lr·g on the trainable parameters (gradient in `self.grad`)
+    fn sgd(&mut self, lr: f64) {
+        for r in &self.frozen {
+            self.grad[r.clone()].iter_mut().for_each(|g| *g = 0.0);
+        }
+        Sgd { lr }.step(&mut self.w, &self.grad);
+    }
+    fn eval(&mut self, x: &[f64], out: &mut [f64]) {
+        let y = self.spec.forward(&self.w, x, 1, &mut self.ws);
+        out.copy_from_slice(y);
+    }
+    fn finite_below(&self, limit: f64) -> bool {
+        self.w.iter().all(|v| v.is_finite() && v.abs() <= limit)
+    }
+}
+
+/// One transition of the current episode (for the reference batch).
+#[derive(Default)]
+struct Episode {
+    states: Vec<f64>,
+    actions: Vec<f64>,
+    costs: Vec<f64>,
+    next_states: Vec<f64>,
+    next_actions: Vec<f64>,
+    dones: Vec<f64>,
+}
+
+impl Episode {
+    fn clear(&mut self) {
+        for v in [
+            &mut self.states,
+            &mut self.actions,
+            &mut self.costs,
+            &mut self.next_states,
+            &mut self.next_actions,
+            &mut self.dones,
+        ] {
+            v.clear();
+        }
+    }
+
+    /// The reference batch with TD targets y = r + γ(1 − done)·J(x′, u′; w_r) from the
+    /// snapshot critic — the frozen targets of the critic match loss (eq. 2.9).
+    fn reference(&self, critic: &mut Net, gamma: f64, n: usize, m: usize) -> ReferenceBatch {
+        let len = self.costs.len();
+        let mut input = vec![0.0; len * (n + m)];
+        for i in 0..len {
+            input[i * (n + m)..i * (n + m) + n].copy_from_slice(&self.next_states[i * n..(i + 1) * n]);
+            input[i * (n + m) + n..(i + 1) * (n + m)].copy_from_slice(&self.next_actions[i * m..(i + 1) * m]);
+        }
+        let j_next = critic.spec.forward(&critic.w, &input, len, &mut critic.ws).to_vec();
+        let td_targets = (0..len).map(|i| self.costs[i] + gamma * (1.0 - self.dones[i]) * j_next[i]).collect();
+        ReferenceBatch {
+            state_dim: n,
+            action_dim: m,
+            states: self.states.clone(),
+            actions: self.actions.clone(),
+            costs: self.costs.clone(),
+            next_states: self.next_states.clone(),
+            next_actions: self.next_actions.clone(),
+            dones: self.dones.clone(),
+            td_targets,
+        }
+    }
+}
+
+/// Train ADHDP per `cfg`, writing the run into `writer`. Stops early (status `interrupted`)
+/// when `stop` is set; marks the run `diverged` on non-finite or exploding weights and losses.
+pub fn train(
+    cfg: &Config,
+    mut writer: RunWriter,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrainOutcome, RunError> {
+    let started = std::time::Instant::now();
+    let a = &cfg.adhdp;
+    let plant = &cfg.plant;
+    let (n, m) = (plant.state_dim(), plant.action_dim());
+    let nets = a.networks(plant);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let init = |spec: &MlpSpec, rng: &mut ChaCha8Rng| match a.init {
+        Init::Pytorch => spec.init_pytorch::<f64, _>(rng),
+        Init::Uniform => spec.init_uniform::<f64, _>(rng, a.init_bound),
+    };
+    let wc = init(&nets.critic, &mut rng);
+    let wa = init(&nets.actor, &mut rng);
+    // Exploration noise draws come from their own stream so they never shift the inits.
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    noise_rng.set_stream(1);
+    let mut critic = Net::new(nets.critic.clone(), wc, a.biases);
+    let mut actor = Net::new(nets.actor.clone(), wa, a.biases);
+    let critic_cycles = a.critic_cycles.unwrap_or(a.epochs);
+    let actor_cycles = a.actor_cycles.unwrap_or(a.epochs);
+    let bound = plant.action_bound();
+
+    let mut critic_lr0 = a.critic_lr;
+    let critic_lr_max = a.critic_lr * a.critic_lr_cap;
+    let mut step_total: u64 = 0;
+    let mut episodes_run = 0;
+    let mut episode = Episode::default();
+    let mut last_complete: Option<ReferenceBatch> = None;
+    let mut diverged = false;
+    let mut last_snapshot = (critic.w.clone(), actor.w.clone());
+    // Snapshot 0 is the initialisation: the optimisation path starts where training did, and a
+    // run that diverges in its first episode still has a finite snapshot to analyse.
+    writer.snapshot(0, 0, &critic.w, &actor.w);
+    writer.checkpoint()?;
+
+    let mut x = vec![0.0; n];
+    let mut x_prev = vec![0.0; n];
+    let mut u = vec![0.0; m];
+    let mut u_prev = vec![0.0; m];
+    let mut cin = vec![0.0; n + m]; // critic input [x, u]
+    let mut cin_prev = vec![0.0; n + m];
+    let mut j = [0.0];
+    let mut dj_du = vec![0.0; m];
+    let mut grad_in = vec![0.0; n + m];
+    let mut actor_grad_out = vec![0.0; m];
+
+    // u = clip(π(x) + σ·bound·ξ) — noise in normalised action units, before clipping (SPEC §3.1)
+    let act = |actor: &mut Net, x: &[f64], u: &mut [f64], noise_rng: &mut ChaCha8Rng| {
+        actor.eval(x, u);
+        if a.noise_sigma > 0.0 {
+            for ui in u.iter_mut() {
+                let xi: f64 = StandardNormal.sample(noise_rng);
+                *ui = (*ui + a.noise_sigma * bound * xi).clamp(-bound, bound);
+            }
+        }
+    };
+    let set_input = |cin: &mut [f64], x: &[f64], u: &[f64]| {
+        cin[..n].copy_from_slice(x);
+        cin[n..].copy_from_slice(u);
+    };
+
+    'episodes: for ep in 1..=a.episodes {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        episode.clear();
+        x.copy_from_slice(&plant.initial_state());
+        act(&mut actor, &x, &mut u, &mut noise_rng);
+        let critic_lr_ep = critic_lr0;
+        let mut ep_return = 0.0;
+        let mut failed = false;
+        let mut t: u64 = 0;
+        while t < plant.max_steps() as u64 {
+            t += 1;
+            step_total += 1;
+            let (lc, la) = match &a.lr_decay {
+                None => (critic_lr_ep, a.actor_lr),
+                Some(d) => {
+                    let clock = if d.per_episode { t } else { step_total };
+                    let k = ((clock - 1) / d.every) as f64 * d.decrement;
+                    ((critic_lr_ep - k).max(d.final_lr), (a.actor_lr - k).max(d.final_lr))
+                }
+            };
+            x_prev.copy_from_slice(&x);
+            u_prev.copy_from_slice(&u);
+            set_input(&mut cin_prev, &x_prev, &u_prev);
+            let outcome = plant.step(&mut x, &u_prev);
+            let r = outcome.cost;
+            failed = outcome.failed;
+            ep_return += r;
+            // u(t): the actor's action at the new state (also at a failed one, for its J)
+            act(&mut actor, &x, &mut u, &mut noise_rng);
+            set_input(&mut cin, &x, &u);
+
+            // J(t−1) with the weights it was computed with at the previous step (the thesis form
+            // treats it as a fixed target; the semi-gradient form recomputes it below).
+            critic.eval(&cin_prev, &mut j);
+            let j_prev_fixed = j[0];
+
+            // ---- critic: eq. A.8–A.11 (thesis) or the semi-gradient form --------------------
+            let mut td_first = f64::NAN;
+            for cycle in 0..critic_cycles {
+                let (e, grad_scale) = match (a.form, failed) {
+                    (TdForm::Thesis, false) => {
+                        critic.eval(&cin, &mut j);
+                        let e = r + a.gamma * j[0] - j_prev_fixed; // eq. 2.3
+                        (e, a.gamma * e) // ∂E_c/∂w = γ e_c ∂J(t)/∂w (eq. A.9, A.11)
+                    }
+                    (TdForm::Thesis, true) => match a.failure_update {
+                        FailureUpdate::None => (r - j_prev_fixed, 0.0),
+                        FailureUpdate::Td => {
+                            critic.eval(&cin, &mut j);
+                            let e = r + a.gamma * j[0] - j_prev_fixed;
+                            (e, a.gamma * e)
+                        }
+                        FailureUpdate::Cost => {
+                            critic.eval(&cin, &mut j);
+                            let e = r - j[0];
+                            (e, -e)
+                        }
+                    },
+                    (TdForm::SemiGradient, _) => {
+                        let boot = if failed {
+                            0.0
+                        } else {
+                            critic.eval(&cin, &mut j);
+                            a.gamma * j[0]
+                        };
+                        critic.eval(&cin_prev, &mut j);
+                        let e = r + boot - j[0];
+                        (e, -e) // ∂(½e²)/∂w = −e ∂J(t−1)/∂w
+                    }
+                };
+                if cycle == 0 {
+                    td_first = e;
+                }
+                if grad_scale == 0.0 || (a.critic_threshold > 0.0 && 0.5 * e * e < a.critic_threshold) {
+                    break;
+                }
+                // the last eval left the forward pass of the J we differentiate in the workspace
+                critic.spec.vjp(&critic.w, &mut critic.ws, &[grad_scale], Some(&mut critic.grad), None);
+                critic.sgd(lc);
+            }
+
+            // ---- actor: drive J(t) toward 0 through ∂J/∂u (eq. A.12–A.15) ------------------
+            let mut signal = f64::NAN;
+            for cycle in 0..actor_cycles {
+                actor.eval(&x, &mut u);
+                set_input(&mut cin, &x, &u);
+                critic.eval(&cin, &mut j);
+                critic.spec.vjp(&critic.w, &mut critic.ws, &[1.0], None, Some(&mut grad_in));
+                dj_du.copy_from_slice(&grad_in[n..]);
+                if cycle == 0 {
+                    signal = if m == 1 { dj_du[0] } else { dj_du.iter().map(|g| g * g).sum::<f64>().sqrt() };
+                }
+                let ea = 0.5 * j[0] * j[0];
+                if failed || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
+                    break;
+                }
+                // ∂E_a/∂w_a = J · ∂J/∂u · ∂u/∂w_a
+                for (g, d) in actor_grad_out.iter_mut().zip(&dj_du) {
+                    *g = j[0] * d;
+                }
+                actor.spec.vjp(&actor.w, &mut actor.ws, &actor_grad_out, Some(&mut actor.grad), None);
+                actor.sgd(la);
+            }
+            // the action actually applied next: the updated actor's, with fresh noise
+            if !failed {
+                act(&mut actor, &x, &mut u, &mut noise_rng);
+            }
+
+            writer.log_step(step_total, ep, td_first, td_first * td_first, signal, r, &u_prev)?;
+            episode.states.extend_from_slice(&x_prev);
+            episode.actions.extend_from_slice(&u_prev);
+            episode.costs.push(r);
+            episode.next_states.extend_from_slice(&x);
+            episode.next_actions.extend_from_slice(&u);
+            episode.dones.push(if failed { 1.0 } else { 0.0 });
+
+            let bad = if !td_first.is_finite() {
+                Some("TD error is not finite")
+            } else if !critic.finite_below(a.divergence_threshold) {
+                Some("critic weights are non-finite or exploded")
+            } else if !actor.finite_below(a.divergence_threshold) {
+                Some("actor weights are non-finite or exploded")
+            } else {
+                None
+            };
+            if let Some(reason) = bad {
+                writer.mark_diverged(step_total, reason);
+                diverged = true;
+                break 'episodes;
+            }
+            if failed {
+                break;
+            }
+        }
+        episodes_run = ep;
+        writer.log_episode(ep, t, ep_return, failed, critic_lr_ep)?;
+        writer.snapshot(step_total, ep, &critic.w, &actor.w);
+        last_snapshot = (critic.w.clone(), actor.w.clone());
+        let batch = episode.reference(&mut critic, a.gamma, n, m);
+        if cfg.record.reference_episodes.contains(&ep) {
+            writer.reference(&format!("episode-{ep}"), &batch)?;
+        }
+        last_complete = Some(batch);
+        writer.checkpoint()?;
+        critic_lr0 = (critic_lr0 * a.critic_lr_growth).min(critic_lr_max);
+        progress(Progress { episode: ep, episodes: a.episodes, steps_in_episode: t, total_steps: step_total, failed });
+    }
+    // "final": the last completed episode — for a diverging run, the last finite one.
+    if let Some(batch) = &last_complete {
+        writer.reference("final", batch)?;
+    }
+    let interrupted = !diverged && episodes_run < a.episodes;
+    let manifest = writer.finish(interrupted)?;
+    // a diverged run's result is its last finite snapshot
+    let (critic_w, actor_w) = if diverged { last_snapshot } else { (critic.w, actor.w) };
+    Ok(TrainOutcome {
+        manifest,
+        critic: critic_w,
+        actor: actor_w,
+        total_steps: step_total,
+        episodes_run,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    })
+}

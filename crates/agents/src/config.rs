@@ -1,0 +1,173 @@
+//! Training configuration: a TOML file, `--set key=value` overrides, plant presets, and
+//! validation. Every error is one line naming the key and what to change.
+
+use crate::adhdp::AdhdpConfig;
+use plants::Plant;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+fn err(msg: impl Into<String>) -> ConfigError {
+    ConfigError(msg.into())
+}
+
+/// What to record besides the per-episode snapshots (SPEC §4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordConfig {
+    /// episodes whose reference batch is kept as `episode-N` (the final one is always kept)
+    pub reference_episodes: Vec<u64>,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        RecordConfig { reference_episodes: vec![] }
+    }
+}
+
+/// A whole training configuration, resolved.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Config {
+    pub algorithm: String,
+    pub seed: u64,
+    pub plant: Plant,
+    pub adhdp: AdhdpConfig,
+    pub record: RecordConfig,
+}
+
+const TOP_KEYS: &[&str] = &["algorithm", "seed", "plant", "adhdp", "record"];
+
+impl Config {
+    /// Parse `text` (TOML), apply `sets` ("key.path=value", value parsed as a TOML literal or
+    /// else taken as a string), resolve the plant preset, validate everything.
+    pub fn from_toml(text: &str, sets: &[String]) -> Result<Config, ConfigError> {
+        let mut root: toml::Table =
+            text.parse().map_err(|e: toml::de::Error| err(format!("config is not valid TOML: {}", one_line(e.message()))))?;
+        for s in sets {
+            apply_set(&mut root, s)?;
+        }
+        for k in root.keys() {
+            if !TOP_KEYS.contains(&k.as_str()) {
+                return Err(err(format!("config: `{k}` is not a known key (expected one of {})", TOP_KEYS.join(", "))));
+            }
+        }
+        let algorithm = match root.get("algorithm") {
+            None => return Err(err("config: `algorithm` is missing; set algorithm = \"adhdp\"")),
+            Some(toml::Value::String(s)) if s == "adhdp" => s.clone(),
+            Some(v) => return Err(err(format!("config: algorithm = {v} is not supported; use \"adhdp\""))),
+        };
+        let seed = match root.get("seed") {
+            None => 0,
+            Some(toml::Value::Integer(i)) if *i >= 0 => *i as u64,
+            Some(v) => return Err(err(format!("config: seed = {v} must be a non-negative integer"))),
+        };
+        let plant = resolve_plant(root.get("plant"))?;
+        let adhdp: AdhdpConfig = section(&root, "adhdp")?;
+        adhdp.validate().map_err(|m| err(format!("adhdp.{m}")))?;
+        let record: RecordConfig = section(&root, "record")?;
+        if let Some(&e) = record.reference_episodes.iter().find(|&&e| e == 0 || e > adhdp.episodes) {
+            return Err(err(format!(
+                "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
+                adhdp.episodes
+            )));
+        }
+        Ok(Config { algorithm, seed, plant, adhdp, record })
+    }
+
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("config serialises")
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn section<T: serde::de::DeserializeOwned + Default>(root: &toml::Table, name: &str) -> Result<T, ConfigError> {
+    let Some(v) = root.get(name) else { return Ok(T::default()) };
+    check_finite(v, name)?;
+    T::deserialize(v.clone()).map_err(|e| err(format!("{name}: {}", one_line(e.message()))))
+}
+
+/// NaN and ±inf are legal TOML but never a legal setting.
+fn check_finite(v: &toml::Value, path: &str) -> Result<(), ConfigError> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => {
+            Err(err(format!("{path} = {f} is not a finite number; give a finite value")))
+        }
+        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| check_finite(v, &format!("{path}.{k}"))),
+        toml::Value::Array(a) => a.iter().try_for_each(|v| check_finite(v, path)),
+        _ => Ok(()),
+    }
+}
+
+/// `[plant] preset = "NAME"` plus any of that plant's fields as overrides.
+fn resolve_plant(v: Option<&toml::Value>) -> Result<Plant, ConfigError> {
+    let Some(toml::Value::Table(t)) = v else {
+        return Err(err(format!(
+            "plant: missing [plant] table; add [plant] with preset = one of {}",
+            Plant::preset_names().join(", ")
+        )));
+    };
+    check_finite(v.unwrap(), "plant")?;
+    let mut t = t.clone();
+    let name = match t.remove("preset") {
+        Some(toml::Value::String(s)) => s,
+        _ => {
+            return Err(err(format!(
+                "plant.preset is missing; set it to one of {}",
+                Plant::preset_names().join(", ")
+            )))
+        }
+    };
+    let preset = Plant::preset(&name).ok_or_else(|| {
+        err(format!("plant.preset = \"{name}\" is unknown; use one of {}", Plant::preset_names().join(", ")))
+    })?;
+    if t.contains_key("kind") {
+        return Err(err("plant.kind cannot be overridden; choose another plant.preset instead"));
+    }
+    let mut base = toml::Table::try_from(&preset).expect("plant serialises");
+    for (k, v) in t {
+        if !base.contains_key(&k) {
+            let keys: Vec<&String> = base.keys().filter(|k| *k != "kind").collect();
+            return Err(err(format!(
+                "plant.{k} is not a setting of plant `{name}` (settings: {})",
+                keys.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+            )));
+        }
+        base.insert(k, v);
+    }
+    let plant = Plant::deserialize(toml::Value::Table(base))
+        .map_err(|e| err(format!("plant: {}", one_line(e.message()))))?;
+    plant.validate().map_err(|e| err(e.to_string()))?;
+    Ok(plant)
+}
+
+fn apply_set(root: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
+    let (key, raw) = set
+        .split_once('=')
+        .ok_or_else(|| err(format!("--set {set}: expected key=value, e.g. --set adhdp.episodes=20")))?;
+    let key = key.trim();
+    let raw = raw.trim();
+    // A TOML literal (number, bool, array, quoted string) or else a bare string.
+    let value = format!("v = {raw}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(err(format!("--set {set}: `{key}` is not a key path like adhdp.critic_lr")));
+    }
+    let mut table = root;
+    for p in &parts[..parts.len() - 1] {
+        let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        table = entry
+            .as_table_mut()
+            .ok_or_else(|| err(format!("--set {set}: `{p}` is a value, not a table")))?;
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}

@@ -1,0 +1,121 @@
+//! `rlscape train`: validate the config, train, and write the run with its evaluation rollout,
+//! summary and figures.
+
+use crate::{plots, progress_bar, usage};
+use anyhow::Result;
+use serde::Serialize;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set by Ctrl-C: training stops at the next episode boundary and the run says `interrupted`.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+pub fn install_ctrlc() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+    });
+}
+
+pub fn load_config(text: &str, seed: Option<u64>, sets: &[String]) -> Result<agents::Config, agents::ConfigError> {
+    let mut cfg = agents::Config::from_toml(text, sets)?;
+    if let Some(s) = seed {
+        cfg.seed = s;
+    }
+    Ok(cfg)
+}
+
+/// `RUN/summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub plant: String,
+    pub seed: u64,
+    pub status: String,
+    pub diverged_at_step: Option<u64>,
+    /// the evaluation rollout's outcome (balanced / stabilised / not-settled / failed)
+    pub outcome: String,
+    pub j_tilde_h: f64,
+    pub horizon: usize,
+    pub gamma: f64,
+    pub episodes: u64,
+    pub steps: u64,
+    pub final_episode_steps: u64,
+    /// how many of the last episodes in a row reached the step cap without failing
+    pub final_episodes_at_cap: u64,
+    pub wall_seconds: f64,
+    pub env_steps_per_second: f64,
+}
+
+pub fn train_and_report(cfg: &agents::Config, out: &Path, figures: bool, bar: bool) -> Result<Summary> {
+    if out.join("run.json").exists() {
+        return Err(usage(format!("{}: already holds a run; choose another --out or delete it", out.display())));
+    }
+    install_ctrlc();
+    let nets = cfg.adhdp.networks(&cfg.plant);
+    let writer = run::RunWriter::create(out, &cfg.algorithm, cfg.plant.clone(), cfg.to_json(), cfg.seed, nets.clone())?;
+    let pb = progress_bar(bar, cfg.adhdp.episodes, "train");
+    let mut on_progress = |p: agents::Progress| {
+        pb.set_position(p.episode);
+        pb.set_message(format!("{} steps{}", p.steps_in_episode, if p.failed { ", failed" } else { "" }));
+    };
+    let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
+    pb.finish_and_clear();
+
+    let horizon = cfg.plant.max_steps();
+    let roll = landscape::perf::rollout(&cfg.plant, &nets.actor, &t.actor, horizon);
+    let j = landscape::perf::performance_index(&roll, cfg.adhdp.gamma, horizon);
+    let outcome = landscape::perf::outcome(&cfg.plant, &roll);
+    write_rollout(&cfg.plant, &roll, &out.join("rollout.csv"))?;
+
+    let run = run::Run::open(out)?;
+    let episodes = run.episodes()?;
+    let cap = horizon as u64;
+    let at_cap = episodes.iter().rev().take_while(|e| !e.failed && e.steps == cap).count() as u64;
+    let summary = Summary {
+        plant: cfg.plant.kind().into(),
+        seed: cfg.seed,
+        status: t.manifest.status.as_str().into(),
+        diverged_at_step: t.manifest.diverged_at_step,
+        outcome: outcome.as_str().into(),
+        j_tilde_h: j,
+        horizon,
+        gamma: cfg.adhdp.gamma,
+        episodes: t.episodes_run,
+        steps: t.total_steps,
+        final_episode_steps: episodes.last().map(|e| e.steps).unwrap_or(0),
+        final_episodes_at_cap: at_cap,
+        wall_seconds: t.wall_seconds,
+        env_steps_per_second: t.total_steps as f64 / t.wall_seconds.max(1e-9),
+    };
+    run::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    if figures {
+        plots::training(&run, &roll, &out.join("figures"))?;
+    }
+    Ok(summary)
+}
+
+/// `RUN/rollout.csv`: t, the states, the actions, the cost and the normalised cost.
+fn write_rollout(plant: &plants::Plant, r: &landscape::perf::Rollout, path: &Path) -> Result<()> {
+    let m = plant.action_dim();
+    let mut s = String::from("t");
+    for n in plant.state_names() {
+        s.push(',');
+        s.push_str(n);
+    }
+    for i in 1..=m {
+        s.push_str(&format!(",u{i}"));
+    }
+    s.push_str(",cost,normalised_cost\n");
+    for k in 0..r.actions.len() {
+        s.push_str(&format!("{}", k as f64 * r.dt));
+        for v in &r.states[k] {
+            s.push_str(&format!(",{v}"));
+        }
+        for v in &r.actions[k] {
+            s.push_str(&format!(",{v}"));
+        }
+        s.push_str(&format!(",{},{}\n", r.costs[k], r.normalised_costs[k]));
+    }
+    run::write_atomic(path, s.as_bytes())?;
+    Ok(())
+}

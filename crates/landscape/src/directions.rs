@@ -1,0 +1,217 @@
+//! The two directions (δ, η) spanning a landscape plane (eq. 2.1 / 2.8), and projection of
+//! snapshots onto it.
+
+use crate::linalg::{dot, norm, solve, symmetric_eigen};
+use nn::MlpSpec;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use run::Matrix;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DirectionKind {
+    /// first two principal components of the snapshot trajectory (eq. 2.4–2.7)
+    Pca,
+    /// Gaussian pair, Gram–Schmidt orthonormalised (thesis §2.4.4)
+    Random,
+    /// filter-normalised random pair (Li et al. 2018), not orthogonalised
+    Filter,
+}
+
+impl DirectionKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DirectionKind::Pca => "pca",
+            DirectionKind::Random => "random",
+            DirectionKind::Filter => "filter",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Directions {
+    pub kind: DirectionKind,
+    pub delta: Vec<f64>,
+    pub eta: Vec<f64>,
+    /// PCA: explained-variance ratios of PC1, PC2 (empty otherwise)
+    pub explained_variance: Vec<f64>,
+    /// cos∠(δ, η) (0 for the orthonormal kinds)
+    pub cosine: f64,
+}
+
+/// PCA of the snapshot rows (eq. 2.4–2.7): centre with the mean, eigenvectors of
+/// C = XᵀX/(N−1). Solved on the smaller of XᵀX and XXᵀ (the Gram trick when N < P); the
+/// eigenvalue ratios are the same. Each direction's sign is chosen so the trajectory runs from
+/// negative to positive coordinates (first snapshot's coordinate ≤ last's).
+pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
+    let (n, p) = (snaps.rows, snaps.cols);
+    if n < 3 {
+        return Err(format!("PCA needs at least 3 snapshots; this run has {n} (train longer or use --directions random)"));
+    }
+    let mut mean = vec![0.0; p];
+    for i in 0..n {
+        for (m, v) in mean.iter_mut().zip(snaps.row(i)) {
+            *m += v;
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= n as f64);
+    let x: Vec<f64> = (0..n).flat_map(|i| snaps.row(i).iter().zip(&mean).map(|(v, m)| v - m).collect::<Vec<_>>()).collect();
+    let row = |i: usize| &x[i * p..(i + 1) * p];
+    let (values, dirs): (Vec<f64>, [Vec<f64>; 2]) = if p <= n {
+        let mut c = vec![0.0; p * p];
+        for i in 0..n {
+            let r = row(i);
+            for a in 0..p {
+                for b in a..p {
+                    c[a * p + b] += r[a] * r[b];
+                }
+            }
+        }
+        for a in 0..p {
+            for b in 0..a {
+                c[a * p + b] = c[b * p + a];
+            }
+        }
+        let (vals, vecs) = symmetric_eigen(&c, p);
+        let col = |k: usize| (0..p).map(|a| vecs[a * p + k]).collect::<Vec<f64>>();
+        (vals, [col(0), col(1.min(p - 1))])
+    } else {
+        let mut g = vec![0.0; n * n];
+        for i in 0..n {
+            for j in i..n {
+                let d = dot(row(i), row(j));
+                g[i * n + j] = d;
+                g[j * n + i] = d;
+            }
+        }
+        let (vals, vecs) = symmetric_eigen(&g, n);
+        // v_k = Xᵀ u_k / ‖Xᵀ u_k‖
+        let lift = |k: usize| {
+            let mut v = vec![0.0; p];
+            for i in 0..n {
+                let u = vecs[i * n + k];
+                for (vj, xj) in v.iter_mut().zip(row(i)) {
+                    *vj += u * xj;
+                }
+            }
+            let nv = norm(&v);
+            v.iter_mut().for_each(|a| *a /= nv.max(f64::MIN_POSITIVE));
+            v
+        };
+        (vals, [lift(0), lift(1)])
+    };
+    let total: f64 = values.iter().map(|v| v.max(0.0)).sum();
+    if !(total > 0.0) {
+        return Err("the snapshots do not move (zero variance); PCA directions are undefined — use --directions random".into());
+    }
+    let [mut delta, mut eta] = dirs;
+    for d in [&mut delta, &mut eta] {
+        let first = dot(row(0), d);
+        let last = dot(row(n - 1), d);
+        if first > last {
+            d.iter_mut().for_each(|a| *a = -*a);
+        }
+    }
+    Ok(Directions {
+        kind: DirectionKind::Pca,
+        explained_variance: vec![values[0].max(0.0) / total, values.get(1).copied().unwrap_or(0.0).max(0.0) / total],
+        cosine: dot(&delta, &eta),
+        delta,
+        eta,
+    })
+}
+
+fn gaussian(p: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    (0..p).map(|_| StandardNormal.sample(rng)).collect()
+}
+
+/// A random orthonormal pair: two Gaussian vectors, Gram–Schmidt.
+pub fn random(p: usize, seed: u64) -> Directions {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut delta = gaussian(p, &mut rng);
+    let mut eta = gaussian(p, &mut rng);
+    let nd = norm(&delta);
+    delta.iter_mut().for_each(|a| *a /= nd);
+    let c = dot(&eta, &delta);
+    eta.iter_mut().zip(&delta).for_each(|(e, d)| *e -= c * d);
+    let ne = norm(&eta);
+    eta.iter_mut().for_each(|a| *a /= ne);
+    Directions { kind: DirectionKind::Random, cosine: dot(&delta, &eta), delta, eta, explained_variance: vec![] }
+}
+
+/// Filter-normalised random pair (Li et al. 2018): each output neuron's weight row of a Gaussian
+/// direction rescaled to the norm of the same row of `center`; bias entries 0 (their default
+/// `ignore=biasbn`); the two directions are not orthogonalised.
+pub fn filter_normalized(spec: &MlpSpec, center: &[f64], seed: u64) -> Directions {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut make = || {
+        let mut d = gaussian(center.len(), &mut rng);
+        for l in spec.layer_ranges() {
+            for o in 0..l.n_out {
+                let r = l.weight.start + o * l.n_in..l.weight.start + (o + 1) * l.n_in;
+                let scale = norm(&center[r.clone()]) / norm(&d[r.clone()]).max(f64::MIN_POSITIVE);
+                d[r].iter_mut().for_each(|a| *a *= scale);
+            }
+            d[l.bias].iter_mut().for_each(|a| *a = 0.0);
+        }
+        d
+    };
+    let delta = make();
+    let eta = make();
+    let cosine = dot(&delta, &eta) / (norm(&delta) * norm(&eta)).max(f64::MIN_POSITIVE);
+    Directions { kind: DirectionKind::Filter, delta, eta, explained_variance: vec![], cosine }
+}
+
+/// Coordinates of `w − center` in the plane (least squares, so it holds for non-orthogonal
+/// pairs too) and the relative residual ‖d − (αδ + βη)‖ / ‖d‖ (0 at the centre itself).
+pub fn project(dirs: &Directions, center: &[f64], w: &[f64]) -> (f64, f64, f64) {
+    let d: Vec<f64> = w.iter().zip(center).map(|(a, b)| a - b).collect();
+    let (dd, de, ee) = (dot(&dirs.delta, &dirs.delta), dot(&dirs.delta, &dirs.eta), dot(&dirs.eta, &dirs.eta));
+    let rhs = [dot(&dirs.delta, &d), dot(&dirs.eta, &d)];
+    let [a, b] = solve(&[dd, de, de, ee], &rhs, 2).map(|v| [v[0], v[1]]).unwrap_or([0.0, 0.0]);
+    let nd = norm(&d);
+    let resid: f64 = d.iter().zip(dirs.delta.iter().zip(&dirs.eta)).map(|(x, (p, q))| (x - a * p - b * q).powi(2)).sum::<f64>().sqrt();
+    (a, b, if nd > 0.0 { resid / nd } else { 0.0 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pca_recovers_the_dominant_directions_of_a_planted_trajectory() {
+        // Snapshots move along e0 with variance 4× that along e1 and tiny noise elsewhere:
+        // PC1 ∥ e0, PC2 ∥ e1, ratios ≈ 0.8 / 0.2 (analytic for this construction).
+        let (n, p) = (41, 7);
+        let mut data = vec![0.0; n * p];
+        for i in 0..n {
+            let t = i as f64 / (n - 1) as f64 * 2.0 - 1.0;
+            data[i * p] = 2.0 * t;
+            data[i * p + 1] = if i % 2 == 0 { 1.0 } else { -1.0 };
+            data[i * p + 3] = 5.0; // constant offset: removed by centring
+        }
+        let m = Matrix { rows: n, cols: p, data };
+        let d = pca(&m).unwrap();
+        assert!(d.delta[0] > 0.999, "{:?}", d.delta);
+        assert!(d.eta[1].abs() > 0.999, "{:?}", d.eta);
+        // var along e0: 4·E[t²] over the uniform grid; along e1: 1 (±1 alternating, mean 1/41)
+        let var0: f64 = (0..n).map(|i| { let t = i as f64 / 20.0 - 1.0; 4.0 * t * t }).sum::<f64>();
+        let mean1 = 1.0 / n as f64;
+        let var1: f64 = (0..n).map(|i| { let v = if i % 2 == 0 { 1.0 } else { -1.0 }; (v - mean1) * (v - mean1) }).sum::<f64>();
+        assert!((d.explained_variance[0] - var0 / (var0 + var1)).abs() < 1e-10);
+        assert!(d.cosine.abs() < 1e-12);
+    }
+
+    #[test]
+    fn random_pair_is_orthonormal_and_projection_is_exact_in_plane() {
+        let d = random(50, 3);
+        assert!((norm(&d.delta) - 1.0).abs() < 1e-12 && (norm(&d.eta) - 1.0).abs() < 1e-12);
+        assert!(dot(&d.delta, &d.eta).abs() < 1e-12);
+        let c: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();
+        let w: Vec<f64> = c.iter().zip(d.delta.iter().zip(&d.eta)).map(|(c, (a, b))| c + 0.3 * a - 1.7 * b).collect();
+        let (a, b, r) = project(&d, &c, &w);
+        assert!((a - 0.3).abs() < 1e-12 && (b + 1.7).abs() < 1e-12 && r < 1e-10);
+    }
+}

@@ -1,0 +1,121 @@
+//! The final policy's evaluation rollout (no exploration noise), the system performance index
+//! J̃_H (eq. 2.14–2.16) and the control outcome.
+
+use nn::{MlpSpec, Workspace};
+use plants::Plant;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Default)]
+pub struct Rollout {
+    pub dt: f64,
+    /// [steps + 1] rows of the state, starting at the initial state
+    pub states: Vec<Vec<f64>>,
+    /// [steps] actor outputs applied
+    pub actions: Vec<Vec<f64>>,
+    /// [steps] training stage costs (with the failure penalty at a failure)
+    pub costs: Vec<f64>,
+    /// [steps] normalised costs in [0, 1]
+    pub normalised_costs: Vec<f64>,
+    /// step (1-based) at which the plant failed
+    pub failed_at: Option<usize>,
+}
+
+/// Roll the deterministic actor out from the plant's initial state for up to `horizon` steps,
+/// stopping at a failure.
+pub fn rollout(plant: &Plant, actor: &MlpSpec, w: &[f64], horizon: usize) -> Rollout {
+    let mut ws = Workspace::default();
+    let mut x = plant.initial_state();
+    let mut r = Rollout { dt: plant.dt(), states: vec![x.clone()], ..Default::default() };
+    for t in 1..=horizon {
+        let u = actor.forward(w, &x, 1, &mut ws).to_vec();
+        if u.iter().any(|v| !v.is_finite()) {
+            // a non-finite actor cannot act: count it as a failure here
+            r.failed_at = Some(t);
+            break;
+        }
+        let o = plant.step(&mut x, &u);
+        r.actions.push(u);
+        r.costs.push(o.cost);
+        r.normalised_costs.push(o.normalised_cost);
+        r.states.push(x.clone());
+        if o.failed {
+            r.failed_at = Some(t);
+            break;
+        }
+    }
+    r
+}
+
+/// eq. 2.14–2.16: Σ γᵗ c_t over H steps, c = 1 from a failure to the horizon, divided by Σ γᵗ.
+pub fn performance_index(r: &Rollout, gamma: f64, horizon: usize) -> f64 {
+    let (mut num, mut den, mut g) = (0.0, 0.0, 1.0);
+    for t in 0..horizon {
+        let c = if r.failed_at.is_some_and(|f| t + 1 >= f) { 1.0 } else { r.normalised_costs.get(t).copied().unwrap_or(1.0) };
+        num += g * c;
+        den += g;
+        g *= gamma;
+    }
+    num / den
+}
+
+/// Control outcome of the evaluation rollout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// cart-pole: no failure over the horizon
+    Balanced,
+    /// spacecraft: no failure, and the last 10 % of the horizon stays below 1 % of the failure
+    /// boundary's normalised cost
+    Stabilised,
+    /// spacecraft: no failure, but not settled
+    NotSettled,
+    /// the plant failed (state limit, pole fell, cart left the track)
+    Failed,
+}
+
+impl Outcome {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Balanced => "balanced",
+            Outcome::Stabilised => "stabilised",
+            Outcome::NotSettled => "not-settled",
+            Outcome::Failed => "failed",
+        }
+    }
+    pub fn is_success(self) -> bool {
+        matches!(self, Outcome::Balanced | Outcome::Stabilised)
+    }
+}
+
+pub fn outcome(plant: &Plant, r: &Rollout) -> Outcome {
+    if r.failed_at.is_some() {
+        return Outcome::Failed;
+    }
+    match plant {
+        Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => Outcome::Balanced,
+        _ => {
+            let n = r.normalised_costs.len();
+            let tail = &r.normalised_costs[n - n.div_ceil(10)..];
+            if tail.iter().all(|c| *c < 0.01) {
+                Outcome::Stabilised
+            } else {
+                Outcome::NotSettled
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn performance_index_matches_eq_2_16_by_hand() {
+        // 3-step horizon, γ = 0.5: costs 0.2, then failure at step 2 → 1, 1.
+        let r = Rollout { normalised_costs: vec![0.2, 1.0], failed_at: Some(2), ..Default::default() };
+        let j = performance_index(&r, 0.5, 3);
+        assert!((j - (0.2 + 0.5 + 0.25) / 1.75).abs() < 1e-15);
+        let ok = Rollout { normalised_costs: vec![0.0; 3], ..Default::default() };
+        assert_eq!(performance_index(&ok, 0.9, 3), 0.0);
+    }
+}

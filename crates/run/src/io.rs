@@ -1,0 +1,133 @@
+//! Low-level file helpers: atomic writes, timestamps, safetensors encode/decode.
+
+use crate::RunError;
+use safetensors::tensor::{Dtype, TensorView};
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::Path;
+
+/// Write `bytes` to `path` through a temporary sibling and a rename, so readers see either the
+/// old file or the whole new one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    let mut f = std::fs::File::create(&tmp).map_err(|e| RunError::io(&tmp, e))?;
+    f.write_all(bytes).map_err(|e| RunError::io(&tmp, e))?;
+    // No fsync: rename is atomic against a killed process, which is what a run must survive;
+    // fsync per checkpoint would dominate short episodes.
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(|e| RunError::io(path, e))
+}
+
+/// UTC now as `YYYY-MM-DDTHH:MM:SSZ`.
+pub fn iso8601_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+/// A tensor to write: name, shape, values (stored as F64, or I64 when `int`).
+pub struct Tensor<'a> {
+    pub name: &'a str,
+    pub shape: Vec<usize>,
+    pub data: TensorData<'a>,
+}
+
+pub enum TensorData<'a> {
+    F64(&'a [f64]),
+    I64(Vec<i64>),
+}
+
+pub fn encode(tensors: &[Tensor]) -> Vec<u8> {
+    let bytes: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = tensors
+        .iter()
+        .map(|t| {
+            let (dtype, raw) = match &t.data {
+                TensorData::F64(v) => (Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+                TensorData::I64(v) => (Dtype::I64, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+            };
+            (t.name.to_string(), dtype, t.shape.clone(), raw)
+        })
+        .collect();
+    let views: Vec<(String, TensorView)> = bytes
+        .iter()
+        .map(|(n, d, s, b)| {
+            (n.clone(), TensorView::new(*d, s.clone(), b).expect("shape matches data length"))
+        })
+        .collect();
+    safetensors::serialize(views, &None::<HashMap<String, String>>)
+        .expect("serialising in-memory tensors cannot fail")
+}
+
+/// Decoded tensors of one safetensors file: name → (shape, values as f64).
+pub struct Decoded {
+    pub path: std::path::PathBuf,
+    pub tensors: HashMap<String, (Vec<usize>, Vec<f64>)>,
+}
+
+pub fn decode(path: &Path) -> Result<Decoded, RunError> {
+    let bytes = std::fs::read(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => RunError::file(path, "missing; is this a run directory written by `rlscape train`?"),
+        _ => RunError::io(path, e),
+    })?;
+    let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| {
+        RunError::file(path, format!("truncated or corrupt safetensors file ({e}); re-run training to regenerate it"))
+    })?;
+    let mut tensors = HashMap::new();
+    for (name, view) in st.tensors() {
+        let data = view.data();
+        let values: Vec<f64> = match view.dtype() {
+            Dtype::F64 => data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect(),
+            Dtype::F32 => data
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+            Dtype::I64 => data
+                .chunks_exact(8)
+                .map(|c| i64::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+            other => {
+                return Err(RunError::file(path, format!("tensor `{name}` has dtype {other:?}; expected F64, F32 or I64")))
+            }
+        };
+        tensors.insert(name, (view.shape().to_vec(), values));
+    }
+    Ok(Decoded { path: path.to_path_buf(), tensors })
+}
+
+impl Decoded {
+    /// A required tensor with its shape checked against `rank` (and `rows` when given).
+    pub fn take(&mut self, name: &str, rank: usize, rows: Option<usize>) -> Result<(Vec<usize>, Vec<f64>), RunError> {
+        let (shape, v) = self
+            .tensors
+            .remove(name)
+            .ok_or_else(|| RunError::file(&self.path, format!("has no tensor `{name}`; the file is not a complete rlscape-run/1 file")))?;
+        if shape.len() != rank || rows.is_some_and(|r| shape[0] != r) {
+            return Err(RunError::file(
+                &self.path,
+                format!("tensor `{name}` has shape {shape:?}; expected rank {rank}{}", rows.map(|r| format!(" with {r} rows")).unwrap_or_default()),
+            ));
+        }
+        Ok((shape, v))
+    }
+}

@@ -1,0 +1,214 @@
+//! Writing a run while it trains. Snapshots and reference batches are whole files rewritten
+//! atomically; the two CSV logs are appended and their complete-row counts checkpointed in
+//! `run.json`.
+
+use crate::io::{encode, write_atomic, Tensor, TensorData};
+use crate::{iso8601_now, Manifest, Networks, ReferenceBatch, RunError, Status, Writer, FORMAT};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+pub struct RunWriter {
+    dir: PathBuf,
+    manifest: Manifest,
+    action_dim: usize,
+    critic: Vec<f64>,
+    actor: Vec<f64>,
+    snap_step: Vec<i64>,
+    snap_episode: Vec<i64>,
+    steps: std::io::BufWriter<std::fs::File>,
+    episodes: std::io::BufWriter<std::fs::File>,
+    line: String,
+    pending_steps: u64,
+    pending_episodes: u64,
+}
+
+impl RunWriter {
+    /// Create `dir` (which must not hold a run already) and write the manifest with status
+    /// `running`.
+    pub fn create(
+        dir: &Path,
+        algorithm: &str,
+        plant: plants::Plant,
+        config: serde_json::Value,
+        seed: u64,
+        networks: Networks,
+    ) -> Result<Self, RunError> {
+        if dir.join("run.json").exists() {
+            return Err(RunError::file(dir, "already holds a run (run.json exists); choose another --out or delete it"));
+        }
+        std::fs::create_dir_all(dir.join("reference")).map_err(|e| RunError::io(dir, e))?;
+        let action_dim = networks.actor.n_outputs();
+        let manifest = Manifest {
+            format: FORMAT.into(),
+            status: Status::Running,
+            diverged_at_step: None,
+            algorithm: algorithm.into(),
+            plant,
+            config,
+            seed,
+            networks,
+            rlscape_version: env!("CARGO_PKG_VERSION").into(),
+            started: iso8601_now(),
+            finished: None,
+            divergence_reason: None,
+            steps_logged: 0,
+            episodes_logged: 0,
+            snapshots: 0,
+            references: vec![],
+            writer: Some(Writer {
+                pid: std::process::id(),
+                host: std::fs::read_to_string("/etc/hostname").unwrap_or_default().trim().to_string(),
+            }),
+        };
+        let open = |name: &str, header: String| -> Result<std::io::BufWriter<std::fs::File>, RunError> {
+            let p = dir.join(name);
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| RunError::io(&p, e))?);
+            f.write_all(header.as_bytes()).map_err(|e| RunError::io(&p, e))?;
+            Ok(f)
+        };
+        let us: String = (1..=action_dim).map(|i| format!(",u{i}")).collect();
+        let steps = open("steps.csv", format!("step,episode,td_error,critic_loss,actor_signal,cost{us}\n"))?;
+        let episodes = open("episodes.csv", "episode,steps,return,failed,critic_lr\n".into())?;
+        let w = RunWriter {
+            dir: dir.to_path_buf(),
+            manifest,
+            action_dim,
+            critic: vec![],
+            actor: vec![],
+            snap_step: vec![],
+            snap_episode: vec![],
+            steps,
+            episodes,
+            line: String::new(),
+            pending_steps: 0,
+            pending_episodes: 0,
+        };
+        w.write_manifest()?;
+        Ok(w)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// One row of steps.csv. Floats are written in Rust's shortest round-trip form, so the
+    /// file is byte-identical for identical values.
+    #[allow(clippy::too_many_arguments)]
+    pub fn log_step(
+        &mut self,
+        step: u64,
+        episode: u64,
+        td_error: f64,
+        critic_loss: f64,
+        actor_signal: f64,
+        cost: f64,
+        action: &[f64],
+    ) -> Result<(), RunError> {
+        debug_assert_eq!(action.len(), self.action_dim);
+        self.line.clear();
+        let _ = write!(self.line, "{step},{episode},{td_error},{critic_loss},{actor_signal},{cost}");
+        for u in action {
+            let _ = write!(self.line, ",{u}");
+        }
+        self.line.push('\n');
+        self.steps.write_all(self.line.as_bytes()).map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
+        self.pending_steps += 1;
+        Ok(())
+    }
+
+    pub fn log_episode(&mut self, episode: u64, steps: u64, ret: f64, failed: bool, critic_lr: f64) -> Result<(), RunError> {
+        let line = format!("{episode},{steps},{ret},{},{critic_lr}\n", u8::from(failed));
+        self.episodes
+            .write_all(line.as_bytes())
+            .map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
+        self.pending_episodes += 1;
+        Ok(())
+    }
+
+    /// Append one snapshot row (kept in memory until the next [`Self::checkpoint`]).
+    pub fn snapshot(&mut self, step: u64, episode: u64, critic: &[f64], actor: &[f64]) {
+        debug_assert_eq!(critic.len(), self.manifest.networks.critic.n_params());
+        debug_assert_eq!(actor.len(), self.manifest.networks.actor.n_params());
+        self.critic.extend_from_slice(critic);
+        self.actor.extend_from_slice(actor);
+        self.snap_step.push(step as i64);
+        self.snap_episode.push(episode as i64);
+    }
+
+    pub fn n_snapshots(&self) -> usize {
+        self.snap_step.len()
+    }
+
+    /// Write `reference/LABEL.safetensors`.
+    pub fn reference(&mut self, label: &str, b: &ReferenceBatch) -> Result<(), RunError> {
+        let m = b.len();
+        let (n, a) = (b.state_dim, b.action_dim);
+        let bytes = encode(&[
+            Tensor { name: "states", shape: vec![m, n], data: TensorData::F64(&b.states) },
+            Tensor { name: "actions", shape: vec![m, a], data: TensorData::F64(&b.actions) },
+            Tensor { name: "costs", shape: vec![m], data: TensorData::F64(&b.costs) },
+            Tensor { name: "next_states", shape: vec![m, n], data: TensorData::F64(&b.next_states) },
+            Tensor { name: "next_actions", shape: vec![m, a], data: TensorData::F64(&b.next_actions) },
+            Tensor { name: "dones", shape: vec![m], data: TensorData::F64(&b.dones) },
+            Tensor { name: "td_targets", shape: vec![m], data: TensorData::F64(&b.td_targets) },
+        ]);
+        write_atomic(&self.dir.join("reference").join(format!("{label}.safetensors")), &bytes)?;
+        if !self.manifest.references.iter().any(|l| l == label) {
+            self.manifest.references.push(label.to_string());
+        }
+        Ok(())
+    }
+
+    /// Flush the logs, rewrite the snapshots, then the manifest saying how far the run got.
+    /// The manifest goes last, so it never points at data that is not on disk.
+    pub fn checkpoint(&mut self) -> Result<(), RunError> {
+        self.steps.flush().map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
+        self.episodes.flush().map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
+        let n = self.snap_step.len();
+        if n > 0 {
+            let (pc, pa) = (self.critic.len() / n, self.actor.len() / n);
+            let bytes = encode(&[
+                Tensor { name: "critic", shape: vec![n, pc], data: TensorData::F64(&self.critic) },
+                Tensor { name: "actor", shape: vec![n, pa], data: TensorData::F64(&self.actor) },
+                Tensor { name: "step", shape: vec![n], data: TensorData::I64(self.snap_step.clone()) },
+                Tensor { name: "episode", shape: vec![n], data: TensorData::I64(self.snap_episode.clone()) },
+            ]);
+            write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
+        }
+        self.manifest.steps_logged += std::mem::take(&mut self.pending_steps);
+        self.manifest.episodes_logged += std::mem::take(&mut self.pending_episodes);
+        self.manifest.snapshots = n as u64;
+        self.write_manifest()
+    }
+
+    /// Mark the run diverged at `step` (the snapshots already hold only finite weights).
+    pub fn mark_diverged(&mut self, step: u64, reason: &str) {
+        self.manifest.status = Status::Diverged;
+        self.manifest.diverged_at_step = Some(step);
+        self.manifest.divergence_reason = Some(reason.to_string());
+    }
+
+    /// Final checkpoint; status becomes `complete` unless already `diverged`, or `interrupted`
+    /// when `interrupted` is set.
+    pub fn finish(mut self, interrupted: bool) -> Result<Manifest, RunError> {
+        if interrupted {
+            self.manifest.status = Status::Interrupted;
+        } else if self.manifest.status == Status::Running {
+            self.manifest.status = Status::Complete;
+        }
+        self.manifest.finished = Some(iso8601_now());
+        self.manifest.writer = None;
+        self.checkpoint()?;
+        Ok(self.manifest)
+    }
+
+    fn write_manifest(&self) -> Result<(), RunError> {
+        let json = serde_json::to_vec_pretty(&self.manifest).expect("manifest serialises");
+        write_atomic(&self.dir.join("run.json"), &json)
+    }
+}
