@@ -192,7 +192,10 @@ impl AdhdpConfig {
     pub fn networks(&self, plant: &Plant) -> run::Networks {
         let (n, m) = (plant.state_dim(), plant.action_dim());
         let layers = |first: usize, hidden: &[usize], last: usize| {
-            std::iter::once(first).chain(hidden.iter().copied()).chain(std::iter::once(last)).collect()
+            std::iter::once(first)
+                .chain(hidden.iter().copied())
+                .chain(std::iter::once(last))
+                .collect()
         };
         run::Networks {
             // critic output linear (eq. A.1)
@@ -247,11 +250,21 @@ struct Net {
 impl Net {
     fn new(spec: MlpSpec, mut w: Vec<f64>, biases: bool) -> Self {
         let n = spec.n_params();
-        let frozen: Vec<_> = if biases { vec![] } else { spec.layer_ranges().into_iter().map(|l| l.bias).collect() };
+        let frozen: Vec<_> = if biases {
+            vec![]
+        } else {
+            spec.layer_ranges().into_iter().map(|l| l.bias).collect()
+        };
         for r in &frozen {
             w[r.clone()].iter_mut().for_each(|v| *v = 0.0);
         }
-        Net { spec, w, ws: Workspace::default(), grad: vec![0.0; n], frozen }
+        Net {
+            spec,
+            w,
+            ws: Workspace::default(),
+            grad: vec![0.0; n],
+            frozen,
+        }
     }
     /// p ← p − lr·g on the trainable parameters (gradient in `self.grad`)
     fn sgd(&mut self, lr: f64) {
@@ -300,11 +313,18 @@ impl Episode {
         let len = self.costs.len();
         let mut input = vec![0.0; len * (n + m)];
         for i in 0..len {
-            input[i * (n + m)..i * (n + m) + n].copy_from_slice(&self.next_states[i * n..(i + 1) * n]);
-            input[i * (n + m) + n..(i + 1) * (n + m)].copy_from_slice(&self.next_actions[i * m..(i + 1) * m]);
+            input[i * (n + m)..i * (n + m) + n]
+                .copy_from_slice(&self.next_states[i * n..(i + 1) * n]);
+            input[i * (n + m) + n..(i + 1) * (n + m)]
+                .copy_from_slice(&self.next_actions[i * m..(i + 1) * m]);
         }
-        let j_next = critic.spec.forward(&critic.w, &input, len, &mut critic.ws).to_vec();
-        let td_targets = (0..len).map(|i| self.costs[i] + gamma * (1.0 - self.dones[i]) * j_next[i]).collect();
+        let j_next = critic
+            .spec
+            .forward(&critic.w, &input, len, &mut critic.ws)
+            .to_vec();
+        let td_targets = (0..len)
+            .map(|i| self.costs[i] + gamma * (1.0 - self.dones[i]) * j_next[i])
+            .collect();
         ReferenceBatch {
             state_dim: n,
             action_dim: m,
@@ -353,7 +373,6 @@ pub fn train(
     let mut step_total: u64 = 0;
     let mut episodes_run = 0;
     let mut episode = Episode::default();
-    let mut last_complete: Option<ReferenceBatch> = None;
     let mut diverged = false;
     let mut last_snapshot = (critic.w.clone(), actor.w.clone());
     // Snapshot 0 is the initialisation: the optimisation path starts where training did, and a
@@ -406,7 +425,10 @@ pub fn train(
                 Some(d) => {
                     let clock = if d.per_episode { t } else { step_total };
                     let k = ((clock - 1) / d.every) as f64 * d.decrement;
-                    ((critic_lr_ep - k).max(d.final_lr), (a.actor_lr - k).max(d.final_lr))
+                    (
+                        (critic_lr_ep - k).max(d.final_lr),
+                        (a.actor_lr - k).max(d.final_lr),
+                    )
                 }
             };
             x_prev.copy_from_slice(&x);
@@ -462,11 +484,19 @@ pub fn train(
                 if cycle == 0 {
                     td_first = e;
                 }
-                if grad_scale == 0.0 || (a.critic_threshold > 0.0 && 0.5 * e * e < a.critic_threshold) {
+                if grad_scale == 0.0
+                    || (a.critic_threshold > 0.0 && 0.5 * e * e < a.critic_threshold)
+                {
                     break;
                 }
                 // the last eval left the forward pass of the J we differentiate in the workspace
-                critic.spec.vjp(&critic.w, &mut critic.ws, &[grad_scale], Some(&mut critic.grad), None);
+                critic.spec.vjp(
+                    &critic.w,
+                    &mut critic.ws,
+                    &[grad_scale],
+                    Some(&mut critic.grad),
+                    None,
+                );
                 critic.sgd(lc);
             }
 
@@ -476,10 +506,16 @@ pub fn train(
                 actor.eval(&x, &mut u);
                 set_input(&mut cin, &x, &u);
                 critic.eval(&cin, &mut j);
-                critic.spec.vjp(&critic.w, &mut critic.ws, &[1.0], None, Some(&mut grad_in));
+                critic
+                    .spec
+                    .vjp(&critic.w, &mut critic.ws, &[1.0], None, Some(&mut grad_in));
                 dj_du.copy_from_slice(&grad_in[n..]);
                 if cycle == 0 {
-                    signal = if m == 1 { dj_du[0] } else { dj_du.iter().map(|g| g * g).sum::<f64>().sqrt() };
+                    signal = if m == 1 {
+                        dj_du[0]
+                    } else {
+                        dj_du.iter().map(|g| g * g).sum::<f64>().sqrt()
+                    };
                 }
                 let ea = 0.5 * j[0] * j[0];
                 if failed || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
@@ -489,7 +525,13 @@ pub fn train(
                 for (g, d) in actor_grad_out.iter_mut().zip(&dj_du) {
                     *g = j[0] * d;
                 }
-                actor.spec.vjp(&actor.w, &mut actor.ws, &actor_grad_out, Some(&mut actor.grad), None);
+                actor.spec.vjp(
+                    &actor.w,
+                    &mut actor.ws,
+                    &actor_grad_out,
+                    Some(&mut actor.grad),
+                    None,
+                );
                 actor.sgd(la);
             }
             // the action actually applied next: the updated actor's, with fresh noise
@@ -497,7 +539,15 @@ pub fn train(
                 act(&mut actor, &x, &mut u, &mut noise_rng);
             }
 
-            writer.log_step(step_total, ep, td_first, td_first * td_first, signal, r, &u_prev)?;
+            writer.log_step(
+                step_total,
+                ep,
+                td_first,
+                td_first * td_first,
+                signal,
+                r,
+                &u_prev,
+            )?;
             episode.states.extend_from_slice(&x_prev);
             episode.actions.extend_from_slice(&u_prev);
             episode.costs.push(r);
@@ -531,19 +581,26 @@ pub fn train(
         if cfg.record.reference_episodes.contains(&ep) {
             writer.reference(&format!("episode-{ep}"), &batch)?;
         }
-        last_complete = Some(batch);
+        // "final" is always the last completed episode, so a killed run stays analysable
+        writer.reference("final", &batch)?;
         writer.checkpoint()?;
         critic_lr0 = (critic_lr0 * a.critic_lr_growth).min(critic_lr_max);
-        progress(Progress { episode: ep, episodes: a.episodes, steps_in_episode: t, total_steps: step_total, failed });
-    }
-    // "final": the last completed episode — for a diverging run, the last finite one.
-    if let Some(batch) = &last_complete {
-        writer.reference("final", batch)?;
+        progress(Progress {
+            episode: ep,
+            episodes: a.episodes,
+            steps_in_episode: t,
+            total_steps: step_total,
+            failed,
+        });
     }
     let interrupted = !diverged && episodes_run < a.episodes;
     let manifest = writer.finish(interrupted)?;
     // a diverged run's result is its last finite snapshot
-    let (critic_w, actor_w) = if diverged { last_snapshot } else { (critic.w, actor.w) };
+    let (critic_w, actor_w) = if diverged {
+        last_snapshot
+    } else {
+        (critic.w, actor.w)
+    };
     Ok(TrainOutcome {
         manifest,
         critic: critic_w,

@@ -23,7 +23,9 @@ pub struct RecordConfig {
 
 impl Default for RecordConfig {
     fn default() -> Self {
-        RecordConfig { reference_episodes: vec![] }
+        RecordConfig {
+            reference_episodes: vec![],
+        }
     }
 }
 
@@ -43,37 +45,66 @@ impl Config {
     /// Parse `text` (TOML), apply `sets` ("key.path=value", value parsed as a TOML literal or
     /// else taken as a string), resolve the plant preset, validate everything.
     pub fn from_toml(text: &str, sets: &[String]) -> Result<Config, ConfigError> {
-        let mut root: toml::Table =
-            text.parse().map_err(|e: toml::de::Error| err(format!("config is not valid TOML: {}", one_line(e.message()))))?;
+        let mut root: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            err(format!(
+                "config is not valid TOML: {}",
+                one_line(e.message())
+            ))
+        })?;
         for s in sets {
             apply_set(&mut root, s)?;
         }
         for k in root.keys() {
             if !TOP_KEYS.contains(&k.as_str()) {
-                return Err(err(format!("config: `{k}` is not a known key (expected one of {})", TOP_KEYS.join(", "))));
+                return Err(err(format!(
+                    "config: `{k}` is not a known key (expected one of {})",
+                    TOP_KEYS.join(", ")
+                )));
             }
         }
         let algorithm = match root.get("algorithm") {
-            None => return Err(err("config: `algorithm` is missing; set algorithm = \"adhdp\"")),
+            None => {
+                return Err(err(
+                    "config: `algorithm` is missing; set algorithm = \"adhdp\"",
+                ))
+            }
             Some(toml::Value::String(s)) if s == "adhdp" => s.clone(),
-            Some(v) => return Err(err(format!("config: algorithm = {v} is not supported; use \"adhdp\""))),
+            Some(v) => {
+                return Err(err(format!(
+                    "config: algorithm = {v} is not supported; use \"adhdp\""
+                )))
+            }
         };
         let seed = match root.get("seed") {
             None => 0,
             Some(toml::Value::Integer(i)) if *i >= 0 => *i as u64,
-            Some(v) => return Err(err(format!("config: seed = {v} must be a non-negative integer"))),
+            Some(v) => {
+                return Err(err(format!(
+                    "config: seed = {v} must be a non-negative integer"
+                )))
+            }
         };
         let plant = resolve_plant(root.get("plant"))?;
         let adhdp: AdhdpConfig = section(&root, "adhdp")?;
         adhdp.validate().map_err(|m| err(format!("adhdp.{m}")))?;
         let record: RecordConfig = section(&root, "record")?;
-        if let Some(&e) = record.reference_episodes.iter().find(|&&e| e == 0 || e > adhdp.episodes) {
+        if let Some(&e) = record
+            .reference_episodes
+            .iter()
+            .find(|&&e| e == 0 || e > adhdp.episodes)
+        {
             return Err(err(format!(
                 "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
                 adhdp.episodes
             )));
         }
-        Ok(Config { algorithm, seed, plant, adhdp, record })
+        Ok(Config {
+            algorithm,
+            seed,
+            plant,
+            adhdp,
+            record,
+        })
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -85,8 +116,13 @@ fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-fn section<T: serde::de::DeserializeOwned + Default>(root: &toml::Table, name: &str) -> Result<T, ConfigError> {
-    let Some(v) = root.get(name) else { return Ok(T::default()) };
+fn section<T: serde::de::DeserializeOwned + Default>(
+    root: &toml::Table,
+    name: &str,
+) -> Result<T, ConfigError> {
+    let Some(v) = root.get(name) else {
+        return Ok(T::default());
+    };
     check_finite(v, name)?;
     T::deserialize(v.clone()).map_err(|e| err(format!("{name}: {}", one_line(e.message()))))
 }
@@ -94,10 +130,12 @@ fn section<T: serde::de::DeserializeOwned + Default>(root: &toml::Table, name: &
 /// NaN and ±inf are legal TOML but never a legal setting.
 fn check_finite(v: &toml::Value, path: &str) -> Result<(), ConfigError> {
     match v {
-        toml::Value::Float(f) if !f.is_finite() => {
-            Err(err(format!("{path} = {f} is not a finite number; give a finite value")))
-        }
-        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| check_finite(v, &format!("{path}.{k}"))),
+        toml::Value::Float(f) if !f.is_finite() => Err(err(format!(
+            "{path} = {f} is not a finite number; give a finite value"
+        ))),
+        toml::Value::Table(t) => t
+            .iter()
+            .try_for_each(|(k, v)| check_finite(v, &format!("{path}.{k}"))),
         toml::Value::Array(a) => a.iter().try_for_each(|v| check_finite(v, path)),
         _ => Ok(()),
     }
@@ -123,10 +161,15 @@ fn resolve_plant(v: Option<&toml::Value>) -> Result<Plant, ConfigError> {
         }
     };
     let preset = Plant::preset(&name).ok_or_else(|| {
-        err(format!("plant.preset = \"{name}\" is unknown; use one of {}", Plant::preset_names().join(", ")))
+        err(format!(
+            "plant.preset = \"{name}\" is unknown; use one of {}",
+            Plant::preset_names().join(", ")
+        ))
     })?;
     if t.contains_key("kind") {
-        return Err(err("plant.kind cannot be overridden; choose another plant.preset instead"));
+        return Err(err(
+            "plant.kind cannot be overridden; choose another plant.preset instead",
+        ));
     }
     let mut base = toml::Table::try_from(&preset).expect("plant serialises");
     for (k, v) in t {
@@ -134,7 +177,10 @@ fn resolve_plant(v: Option<&toml::Value>) -> Result<Plant, ConfigError> {
             let keys: Vec<&String> = base.keys().filter(|k| *k != "kind").collect();
             return Err(err(format!(
                 "plant.{k} is not a setting of plant `{name}` (settings: {})",
-                keys.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                keys.iter()
+                    .map(|s| s.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
         base.insert(k, v);
@@ -146,9 +192,11 @@ fn resolve_plant(v: Option<&toml::Value>) -> Result<Plant, ConfigError> {
 }
 
 fn apply_set(root: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
-    let (key, raw) = set
-        .split_once('=')
-        .ok_or_else(|| err(format!("--set {set}: expected key=value, e.g. --set adhdp.episodes=20")))?;
+    let (key, raw) = set.split_once('=').ok_or_else(|| {
+        err(format!(
+            "--set {set}: expected key=value, e.g. --set adhdp.episodes=20"
+        ))
+    })?;
     let key = key.trim();
     let raw = raw.trim();
     // A TOML literal (number, bool, array, quoted string) or else a bare string.
@@ -159,11 +207,15 @@ fn apply_set(root: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
         .unwrap_or_else(|| toml::Value::String(raw.to_string()));
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(err(format!("--set {set}: `{key}` is not a key path like adhdp.critic_lr")));
+        return Err(err(format!(
+            "--set {set}: `{key}` is not a key path like adhdp.critic_lr"
+        )));
     }
     let mut table = root;
     for p in &parts[..parts.len() - 1] {
-        let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        let entry = table
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
         table = entry
             .as_table_mut()
             .ok_or_else(|| err(format!("--set {set}: `{p}` is a value, not a table")))?;

@@ -10,7 +10,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "rlscape", version, about = "Interpretable actor-critic RL for control: train, record, and explain with loss landscapes")]
+#[command(
+    name = "rlscape",
+    version,
+    about = "Interpretable actor-critic RL for control: train, record, and explain with loss landscapes"
+)]
 struct Cli {
     /// worker threads for grid evaluation (default: all cores); results do not depend on it
     #[arg(long, global = true)]
@@ -101,7 +105,9 @@ fn main() -> ExitCode {
             eprintln!("error: --threads must be at least 1");
             return ExitCode::from(2);
         }
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(t).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global();
     }
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
@@ -119,10 +125,17 @@ fn main() -> ExitCode {
 
 fn run(cmd: Command) -> Result<()> {
     match cmd {
-        Command::Train { config, out, seed, sets, no_figures } => {
+        Command::Train {
+            config,
+            out,
+            seed,
+            sets,
+            no_figures,
+        } => {
             let text = std::fs::read_to_string(&config)
                 .map_err(|e| usage(format!("{}: cannot read config ({e})", config.display())))?;
-            let cfg = train::load_config(&text, seed, &sets).map_err(|e| usage(format!("{}: {e}", config.display())))?;
+            let cfg = train::load_config(&text, seed, &sets)
+                .map_err(|e| usage(format!("{}: {e}", config.display())))?;
             let s = train::train_and_report(&cfg, &out, !no_figures, true)?;
             println!(
                 "{}: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}, status {}",
@@ -136,8 +149,19 @@ fn run(cmd: Command) -> Result<()> {
             );
             Ok(())
         }
-        Command::Simulate { preset, out, duration } => simulate(&preset, &out, duration),
-        Command::Landscape { run, out, directions, reference, grid, seed } => {
+        Command::Simulate {
+            preset,
+            out,
+            duration,
+        } => simulate(&preset, &out, duration),
+        Command::Landscape {
+            run,
+            out,
+            directions,
+            reference,
+            grid,
+            seed,
+        } => {
             let opts = landscape::Options {
                 directions: match directions.as_str() {
                     "random" => landscape::DirectionKind::Random,
@@ -162,7 +186,11 @@ fn run(cmd: Command) -> Result<()> {
             );
             write_landscape(&l, &out)
         }
-        Command::Reproduce { chapter: _, out, seeds } => reproduce::chapter2(&out, seeds),
+        Command::Reproduce {
+            chapter: _,
+            out,
+            seeds,
+        } => reproduce::chapter2(&out, seeds),
     }
 }
 
@@ -171,7 +199,11 @@ pub fn fmt_opt(v: Option<f64>) -> String {
 }
 
 /// Open a run and build its landscape (nothing written yet), with a progress bar.
-pub fn build_landscape(run_dir: &Path, opts: &landscape::Options, bar: bool) -> Result<landscape::Landscape> {
+pub fn build_landscape(
+    run_dir: &Path,
+    opts: &landscape::Options,
+    bar: bool,
+) -> Result<landscape::Landscape> {
     let run = run::Run::open(run_dir).map_err(|e| usage(e.to_string()))?;
     let pb = progress_bar(bar, (opts.grid * opts.grid) as u64, "grid");
     let tick = || pb.inc(1);
@@ -201,10 +233,14 @@ pub fn progress_bar(show: bool, len: u64, what: &str) -> indicatif::ProgressBar 
 
 fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
     if preset != "pd-baseline" {
-        return Err(usage(format!("--preset {preset}: unknown; the available preset is pd-baseline")));
+        return Err(usage(format!(
+            "--preset {preset}: unknown; the available preset is pd-baseline"
+        )));
     }
     if !(duration.is_finite() && duration > 0.0) {
-        return Err(usage(format!("--duration {duration}: give a positive number of seconds")));
+        return Err(usage(format!(
+            "--duration {duration}: give a positive number of seconds"
+        )));
     }
     let Some(plants::Plant::SpacecraftEuler(p)) = plants::Plant::preset("pd-baseline") else {
         unreachable!("pd-baseline is a spacecraft-euler preset")
@@ -216,7 +252,10 @@ fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
     for (k, t) in r.t.iter().enumerate() {
         let s = &r.states[k];
         let u = r.torques.get(k).copied().unwrap_or([f64::NAN; 3]);
-        csv.push_str(&format!("{t},{},{},{},{},{},{},{},{},{}\n", s[0], s[1], s[2], s[3], s[4], s[5], u[0], u[1], u[2]));
+        csv.push_str(&format!(
+            "{t},{},{},{},{},{},{},{},{},{}\n",
+            s[0], s[1], s[2], s[3], s[4], s[5], u[0], u[1], u[2]
+        ));
     }
     run::write_atomic(&out.join("trajectory.csv"), csv.as_bytes())?;
     let summary = serde_json::json!({
@@ -224,12 +263,17 @@ fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
         "settled_at": r.settled_at, "max_abs_torque": r.max_abs_torque,
         "meets_spec": r.settled_at.is_some_and(|t| t <= 100.0) && r.max_abs_torque < 1.0,
     });
-    run::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    run::write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
     plots::pd_baseline(&r, out)?;
     println!(
         "{}: settled at {} s, max |u| = {:.4} N·m",
         out.display(),
-        r.settled_at.map(|t| format!("{t:.2}")).unwrap_or_else(|| "never".into()),
+        r.settled_at
+            .map(|t| format!("{t:.2}"))
+            .unwrap_or_else(|| "never".into()),
         r.max_abs_torque
     );
     Ok(())

@@ -12,25 +12,41 @@ fn downsample(xs: &[f64], ys: &[f64], n: usize) -> Vec<(f64, f64)> {
         .zip(ys.chunks(w))
         .map(|(x, y)| {
             let fin: Vec<f64> = y.iter().copied().filter(|v| v.is_finite()).collect();
-            let m = if fin.is_empty() { f64::NAN } else { fin.iter().sum::<f64>() / fin.len() as f64 };
+            let m = if fin.is_empty() {
+                f64::NAN
+            } else {
+                fin.iter().sum::<f64>() / fin.len() as f64
+            };
             (x[0], m)
         })
         .collect()
 }
 
 fn series(name: &str, points: Vec<(f64, f64)>) -> Series {
-    Series { name: name.into(), points }
+    Series {
+        name: name.into(),
+        points,
+    }
 }
 
 fn panel(title: &str, y_label: &str, series: Vec<Series>, log_y: bool) -> Panel {
-    Panel { title: title.into(), y_label: y_label.into(), series, log_y }
+    Panel {
+        title: title.into(),
+        y_label: y_label.into(),
+        series,
+        log_y,
+    }
 }
 
 pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
     let j = &l.json;
     let nb = j.beta.len();
     let rows: Vec<Vec<f64>> = l.loss.chunks(nb).map(|r| r.to_vec()).collect();
-    let surface = Surface { alpha: &j.alpha, beta: &j.beta, loss: &rows };
+    let surface = Surface {
+        alpha: &j.alpha,
+        beta: &j.beta,
+        loss: &rows,
+    };
     let proj = match j.directions {
         landscape::DirectionKind::Pca => format!(
             "PCA (PC1 {:.1} %, PC2 {:.1} %)",
@@ -38,7 +54,10 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
             100.0 * j.explained_variance.get(1).copied().unwrap_or(0.0)
         ),
         landscape::DirectionKind::Random => "random orthonormal directions".into(),
-        landscape::DirectionKind::Filter => format!("filter-normalised directions (cos {:.3})", j.direction_cosine),
+        landscape::DirectionKind::Filter => format!(
+            "filter-normalised directions (cos {:.3})",
+            j.direction_cosine
+        ),
     };
     let title = format!("Critic match loss, {proj}, reference {}", j.reference);
     figures::surface_3d(&out.join("surface"), &title, &surface)?;
@@ -46,33 +65,59 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
         .trajectory
         .iter()
         .zip(&j.trajectory_off_plane)
-        .map(|(p, &off)| PathPoint { alpha: p[0], beta: p[1], off_plane: off })
+        .map(|(p, &off)| PathPoint {
+            alpha: p[0],
+            beta: p[1],
+            off_plane: off,
+        })
         .collect();
     figures::contour_2d(&out.join("contour"), &title, &surface, &path)?;
     Ok(())
 }
 
 /// Panels of a state/action history, grouped the way the thesis plots them.
-fn history_panels(plant: &Plant, t: &[f64], states: &[Vec<f64>], actions: &[Vec<f64>]) -> Vec<Panel> {
+fn history_panels(
+    plant: &Plant,
+    t: &[f64],
+    states: &[Vec<f64>],
+    actions: &[Vec<f64>],
+) -> Vec<Panel> {
     let names = plant.state_names();
     let groups: Vec<(&str, &str, std::ops::Range<usize>)> = match plant {
         Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => {
             vec![("Pole", "rad, rad/s", 0..2), ("Cart", "m, m/s", 2..4)]
         }
-        Plant::SpacecraftEuler(_) => vec![("Attitude angles", "rad", 0..3), ("Angular rate", "rad/s", 3..6)],
-        Plant::SpacecraftQuat(_) => vec![("Quaternion", "-", 0..4), ("Angular rate", "rad/s", 4..7)],
+        Plant::SpacecraftEuler(_) => vec![
+            ("Attitude angles", "rad", 0..3),
+            ("Angular rate", "rad/s", 3..6),
+        ],
+        Plant::SpacecraftQuat(_) => {
+            vec![("Quaternion", "-", 0..4), ("Angular rate", "rad/s", 4..7)]
+        }
     };
     let mut out: Vec<Panel> = groups
         .into_iter()
         .map(|(title, unit, r)| {
             let s = r
-                .map(|i| series(names[i], t.iter().zip(states).map(|(t, x)| (*t, x[i])).collect()))
+                .map(|i| {
+                    series(
+                        names[i],
+                        t.iter().zip(states).map(|(t, x)| (*t, x[i])).collect(),
+                    )
+                })
                 .collect();
             panel(title, unit, s, false)
         })
         .collect();
     let m = actions.first().map(|a| a.len()).unwrap_or(0);
-    let acts = (0..m).map(|i| series(&format!("u{}", i + 1), t.iter().zip(actions).map(|(t, a)| (*t, a[i])).collect())).collect();
+    let acts = (0..m)
+        .map(|i| {
+            series(
+                &format!("u{}", i + 1),
+                t.iter().zip(actions).map(|(t, a)| (*t, a[i])).collect(),
+            )
+        })
+        .collect();
     out.push(panel("Actor output", "u", acts, false));
     out
 }
@@ -84,12 +129,37 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
     let col = |f: fn(&run::StepRow) -> f64| -> Vec<f64> { steps.iter().map(f).collect() };
     figures::panels(
         &dir.join("training"),
-        &format!("Training, {} ({})", plant.kind(), run.manifest.status.as_str()),
+        &format!(
+            "Training, {} ({})",
+            plant.kind(),
+            run.manifest.status.as_str()
+        ),
         "update step",
         &[
-            panel("Critic loss e_c²", "loss", vec![series("critic loss", downsample(&x, &col(|s| s.critic_loss), 3000))], true),
-            panel("Actor signal ∂J/∂u", "∂J/∂u", vec![series("∂J/∂u", downsample(&x, &col(|s| s.actor_signal), 3000))], false),
-            panel("Stage cost", "cost", vec![series("cost", downsample(&x, &col(|s| s.cost), 3000))], false),
+            panel(
+                "Critic loss e_c²",
+                "loss",
+                vec![series(
+                    "critic loss",
+                    downsample(&x, &col(|s| s.critic_loss), 3000),
+                )],
+                true,
+            ),
+            panel(
+                "Actor signal ∂J/∂u",
+                "∂J/∂u",
+                vec![series(
+                    "∂J/∂u",
+                    downsample(&x, &col(|s| s.actor_signal), 3000),
+                )],
+                false,
+            ),
+            panel(
+                "Stage cost",
+                "cost",
+                vec![series("cost", downsample(&x, &col(|s| s.cost), 3000))],
+                false,
+            ),
         ],
     )?;
     let eps = run.episodes()?;
@@ -101,13 +171,28 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
     )?;
     // weight norms per snapshot
     let norms = |m: &run::Matrix| -> Vec<(f64, f64)> {
-        (0..m.rows).map(|k| (run.episode[k] as f64, m.row(k).iter().map(|v| v * v).sum::<f64>().sqrt())).collect()
+        (0..m.rows)
+            .map(|k| {
+                (
+                    run.episode[k] as f64,
+                    m.row(k).iter().map(|v| v * v).sum::<f64>().sqrt(),
+                )
+            })
+            .collect()
     };
     figures::panels(
         &dir.join("weight_norms"),
         "Weight norms at episode ends",
         "episode",
-        &[panel("‖w‖", "norm", vec![series("critic", norms(&run.critic)), series("actor", norms(&run.actor))], false)],
+        &[panel(
+            "‖w‖",
+            "norm",
+            vec![
+                series("critic", norms(&run.critic)),
+                series("actor", norms(&run.actor)),
+            ],
+            false,
+        )],
     )?;
     if let Ok(b) = run.reference("final") {
         let (n, m) = (b.state_dim, b.action_dim);
@@ -122,8 +207,13 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
             &history_panels(plant, &t, &states, &actions),
         )?;
     }
-    let t: Vec<f64> = (0..roll.actions.len()).map(|k| k as f64 * roll.dt).collect();
-    let fail = roll.failed_at.map(|s| format!(", failed at step {s}")).unwrap_or_default();
+    let t: Vec<f64> = (0..roll.actions.len())
+        .map(|k| k as f64 * roll.dt)
+        .collect();
+    let fail = roll
+        .failed_at
+        .map(|s| format!(", failed at step {s}"))
+        .unwrap_or_default();
     figures::panels(
         &dir.join("rollout"),
         &format!("Final policy, evaluation rollout without noise{fail}"),
@@ -135,8 +225,21 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
 
 pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
     let names = ["φ", "θ", "ψ", "ω1", "ω2", "ω3"];
-    let pick = |i: usize| series(names[i], r.t.iter().zip(&r.states).map(|(t, x)| (*t, x[i])).collect());
-    let torque = |i: usize| series(&format!("M{}", i + 1), r.t.iter().zip(&r.torques).map(|(t, u)| (*t, u[i])).collect());
+    let pick = |i: usize| {
+        series(
+            names[i],
+            r.t.iter().zip(&r.states).map(|(t, x)| (*t, x[i])).collect(),
+        )
+    };
+    let torque = |i: usize| {
+        series(
+            &format!("M{}", i + 1),
+            r.t.iter()
+                .zip(&r.torques)
+                .map(|(t, u)| (*t, u[i]))
+                .collect(),
+        )
+    };
     figures::panels(
         &out.join("pd_baseline"),
         &format!(

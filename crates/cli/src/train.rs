@@ -17,7 +17,11 @@ pub fn install_ctrlc() {
     });
 }
 
-pub fn load_config(text: &str, seed: Option<u64>, sets: &[String]) -> Result<agents::Config, agents::ConfigError> {
+pub fn load_config(
+    text: &str,
+    seed: Option<u64>,
+    sets: &[String],
+) -> Result<agents::Config, agents::ConfigError> {
     let mut cfg = agents::Config::from_toml(text, sets)?;
     if let Some(s) = seed {
         cfg.seed = s;
@@ -46,17 +50,36 @@ pub struct Summary {
     pub env_steps_per_second: f64,
 }
 
-pub fn train_and_report(cfg: &agents::Config, out: &Path, figures: bool, bar: bool) -> Result<Summary> {
+pub fn train_and_report(
+    cfg: &agents::Config,
+    out: &Path,
+    figures: bool,
+    bar: bool,
+) -> Result<Summary> {
     if out.join("run.json").exists() {
-        return Err(usage(format!("{}: already holds a run; choose another --out or delete it", out.display())));
+        return Err(usage(format!(
+            "{}: already holds a run; choose another --out or delete it",
+            out.display()
+        )));
     }
     install_ctrlc();
     let nets = cfg.adhdp.networks(&cfg.plant);
-    let writer = run::RunWriter::create(out, &cfg.algorithm, cfg.plant.clone(), cfg.to_json(), cfg.seed, nets.clone())?;
+    let writer = run::RunWriter::create(
+        out,
+        &cfg.algorithm,
+        cfg.plant.clone(),
+        cfg.to_json(),
+        cfg.seed,
+        nets.clone(),
+    )?;
     let pb = progress_bar(bar, cfg.adhdp.episodes, "train");
     let mut on_progress = |p: agents::Progress| {
         pb.set_position(p.episode);
-        pb.set_message(format!("{} steps{}", p.steps_in_episode, if p.failed { ", failed" } else { "" }));
+        pb.set_message(format!(
+            "{} steps{}",
+            p.steps_in_episode,
+            if p.failed { ", failed" } else { "" }
+        ));
     };
     let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
     pb.finish_and_clear();
@@ -70,7 +93,11 @@ pub fn train_and_report(cfg: &agents::Config, out: &Path, figures: bool, bar: bo
     let run = run::Run::open(out)?;
     let episodes = run.episodes()?;
     let cap = horizon as u64;
-    let at_cap = episodes.iter().rev().take_while(|e| !e.failed && e.steps == cap).count() as u64;
+    let at_cap = episodes
+        .iter()
+        .rev()
+        .take_while(|e| !e.failed && e.steps == cap)
+        .count() as u64;
     let summary = Summary {
         plant: cfg.plant.kind().into(),
         seed: cfg.seed,
@@ -87,7 +114,10 @@ pub fn train_and_report(cfg: &agents::Config, out: &Path, figures: bool, bar: bo
         wall_seconds: t.wall_seconds,
         env_steps_per_second: t.total_steps as f64 / t.wall_seconds.max(1e-9),
     };
-    run::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    run::write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
     if figures {
         plots::training(&run, &roll, &out.join("figures"))?;
     }

@@ -57,7 +57,16 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         }
     }
     mean.iter_mut().for_each(|m| *m /= n as f64);
-    let x: Vec<f64> = (0..n).flat_map(|i| snaps.row(i).iter().zip(&mean).map(|(v, m)| v - m).collect::<Vec<_>>()).collect();
+    let x: Vec<f64> = (0..n)
+        .flat_map(|i| {
+            snaps
+                .row(i)
+                .iter()
+                .zip(&mean)
+                .map(|(v, m)| v - m)
+                .collect::<Vec<_>>()
+        })
+        .collect();
     let row = |i: usize| &x[i * p..(i + 1) * p];
     let (values, dirs): (Vec<f64>, [Vec<f64>; 2]) = if p <= n {
         let mut c = vec![0.0; p * p];
@@ -116,7 +125,10 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
     }
     Ok(Directions {
         kind: DirectionKind::Pca,
-        explained_variance: vec![values[0].max(0.0) / total, values.get(1).copied().unwrap_or(0.0).max(0.0) / total],
+        explained_variance: vec![
+            values[0].max(0.0) / total,
+            values.get(1).copied().unwrap_or(0.0).max(0.0) / total,
+        ],
         cosine: dot(&delta, &eta),
         delta,
         eta,
@@ -138,7 +150,13 @@ pub fn random(p: usize, seed: u64) -> Directions {
     eta.iter_mut().zip(&delta).for_each(|(e, d)| *e -= c * d);
     let ne = norm(&eta);
     eta.iter_mut().for_each(|a| *a /= ne);
-    Directions { kind: DirectionKind::Random, cosine: dot(&delta, &eta), delta, eta, explained_variance: vec![] }
+    Directions {
+        kind: DirectionKind::Random,
+        cosine: dot(&delta, &eta),
+        delta,
+        eta,
+        explained_variance: vec![],
+    }
 }
 
 /// Filter-normalised random pair (Li et al. 2018): each output neuron's weight row of a Gaussian
@@ -161,18 +179,35 @@ pub fn filter_normalized(spec: &MlpSpec, center: &[f64], seed: u64) -> Direction
     let delta = make();
     let eta = make();
     let cosine = dot(&delta, &eta) / (norm(&delta) * norm(&eta)).max(f64::MIN_POSITIVE);
-    Directions { kind: DirectionKind::Filter, delta, eta, explained_variance: vec![], cosine }
+    Directions {
+        kind: DirectionKind::Filter,
+        delta,
+        eta,
+        explained_variance: vec![],
+        cosine,
+    }
 }
 
 /// Coordinates of `w − center` in the plane (least squares, so it holds for non-orthogonal
 /// pairs too) and the relative residual ‖d − (αδ + βη)‖ / ‖d‖ (0 at the centre itself).
 pub fn project(dirs: &Directions, center: &[f64], w: &[f64]) -> (f64, f64, f64) {
     let d: Vec<f64> = w.iter().zip(center).map(|(a, b)| a - b).collect();
-    let (dd, de, ee) = (dot(&dirs.delta, &dirs.delta), dot(&dirs.delta, &dirs.eta), dot(&dirs.eta, &dirs.eta));
+    let (dd, de, ee) = (
+        dot(&dirs.delta, &dirs.delta),
+        dot(&dirs.delta, &dirs.eta),
+        dot(&dirs.eta, &dirs.eta),
+    );
     let rhs = [dot(&dirs.delta, &d), dot(&dirs.eta, &d)];
-    let [a, b] = solve(&[dd, de, de, ee], &rhs, 2).map(|v| [v[0], v[1]]).unwrap_or([0.0, 0.0]);
+    let [a, b] = solve(&[dd, de, de, ee], &rhs, 2)
+        .map(|v| [v[0], v[1]])
+        .unwrap_or([0.0, 0.0]);
     let nd = norm(&d);
-    let resid: f64 = d.iter().zip(dirs.delta.iter().zip(&dirs.eta)).map(|(x, (p, q))| (x - a * p - b * q).powi(2)).sum::<f64>().sqrt();
+    let resid: f64 = d
+        .iter()
+        .zip(dirs.delta.iter().zip(&dirs.eta))
+        .map(|(x, (p, q))| (x - a * p - b * q).powi(2))
+        .sum::<f64>()
+        .sqrt();
     (a, b, if nd > 0.0 { resid / nd } else { 0.0 })
 }
 
@@ -192,14 +227,28 @@ mod tests {
             data[i * p + 1] = if i % 2 == 0 { 1.0 } else { -1.0 };
             data[i * p + 3] = 5.0; // constant offset: removed by centring
         }
-        let m = Matrix { rows: n, cols: p, data };
+        let m = Matrix {
+            rows: n,
+            cols: p,
+            data,
+        };
         let d = pca(&m).unwrap();
         assert!(d.delta[0] > 0.999, "{:?}", d.delta);
         assert!(d.eta[1].abs() > 0.999, "{:?}", d.eta);
         // var along e0: 4·E[t²] over the uniform grid; along e1: 1 (±1 alternating, mean 1/41)
-        let var0: f64 = (0..n).map(|i| { let t = i as f64 / 20.0 - 1.0; 4.0 * t * t }).sum::<f64>();
+        let var0: f64 = (0..n)
+            .map(|i| {
+                let t = i as f64 / 20.0 - 1.0;
+                4.0 * t * t
+            })
+            .sum::<f64>();
         let mean1 = 1.0 / n as f64;
-        let var1: f64 = (0..n).map(|i| { let v = if i % 2 == 0 { 1.0 } else { -1.0 }; (v - mean1) * (v - mean1) }).sum::<f64>();
+        let var1: f64 = (0..n)
+            .map(|i| {
+                let v = if i % 2 == 0 { 1.0 } else { -1.0 };
+                (v - mean1) * (v - mean1)
+            })
+            .sum::<f64>();
         assert!((d.explained_variance[0] - var0 / (var0 + var1)).abs() < 1e-10);
         assert!(d.cosine.abs() < 1e-12);
     }
@@ -210,7 +259,11 @@ mod tests {
         assert!((norm(&d.delta) - 1.0).abs() < 1e-12 && (norm(&d.eta) - 1.0).abs() < 1e-12);
         assert!(dot(&d.delta, &d.eta).abs() < 1e-12);
         let c: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();
-        let w: Vec<f64> = c.iter().zip(d.delta.iter().zip(&d.eta)).map(|(c, (a, b))| c + 0.3 * a - 1.7 * b).collect();
+        let w: Vec<f64> = c
+            .iter()
+            .zip(d.delta.iter().zip(&d.eta))
+            .map(|(c, (a, b))| c + 0.3 * a - 1.7 * b)
+            .collect();
         let (a, b, r) = project(&d, &c, &w);
         assert!((a - 0.3).abs() < 1e-12 && (b + 1.7).abs() < 1e-12 && r < 1e-10);
     }

@@ -72,5 +72,7 @@ pub fn axis(half: f64, n: usize) -> Vec<f64> {
         return vec![0.0];
     }
     // symmetric by construction: the middle value is exactly 0 and ±ends are exactly ±half
-    (0..n).map(|i| half * (2.0 * i as f64 - (n - 1) as f64) / (n - 1) as f64).collect()
+    (0..n)
+        .map(|i| half * (2.0 * i as f64 - (n - 1) as f64) / (n - 1) as f64)
+        .collect()
 }

@@ -21,7 +21,11 @@ pub struct IndexParams {
 
 impl Default for IndexParams {
     fn default() -> Self {
-        IndexParams { epsilon: 0.1, rho: 0.25, fit_cells: 3.0 }
+        IndexParams {
+            epsilon: 0.1,
+            rho: 0.25,
+            fit_cells: 3.0,
+        }
     }
 }
 
@@ -67,7 +71,9 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 }
 
 fn nearest(axis: &[f64], v: f64) -> usize {
-    (0..axis.len()).min_by(|&a, &b| (axis[a] - v).abs().total_cmp(&(axis[b] - v).abs())).unwrap_or(0)
+    (0..axis.len())
+        .min_by(|&a, &b| (axis[a] - v).abs().total_cmp(&(axis[b] - v).abs()))
+        .unwrap_or(0)
 }
 
 /// Bilinear interpolation of `f` at (a, b); None outside the grid or next to a non-finite value.
@@ -97,7 +103,11 @@ pub fn compute(g: &GridView, l_star: f64, eps: (f64, f64), p: &IndexParams) -> I
     let dl: Vec<f64> = g.loss.iter().map(|l| l - l_star).collect();
     let mut finite: Vec<f64> = dl.iter().copied().filter(|v| v.is_finite()).collect();
     finite.sort_by(f64::total_cmp);
-    let iqr = if finite.len() >= 2 { quantile(&finite, 0.75) - quantile(&finite, 0.25) } else { f64::NAN };
+    let iqr = if finite.len() >= 2 {
+        quantile(&finite, 0.75) - quantile(&finite, 0.25)
+    } else {
+        f64::NAN
+    };
     let (ic, jc) = (nearest(g.alpha, 0.0), nearest(g.beta, 0.0));
     let at = |f: &[f64], i: usize, j: usize| f[i * nb + j];
     let centre = at(g.loss, ic, jc);
@@ -152,7 +162,12 @@ pub fn compute(g: &GridView, l_star: f64, eps: (f64, f64), p: &IndexParams) -> I
             if i == 0 || j == 0 || i == na - 1 || j == nb - 1 {
                 closed = false;
             }
-            let nbrs = [(i.wrapping_sub(1), j), (i + 1, j), (i, j.wrapping_sub(1)), (i, j + 1)];
+            let nbrs = [
+                (i.wrapping_sub(1), j),
+                (i + 1, j),
+                (i, j.wrapping_sub(1)),
+                (i, j + 1),
+            ];
             for (a, b) in nbrs {
                 if a < na && b < nb && !seen[a * nb + b] && low[a * nb + b] {
                     seen[a * nb + b] = true;
@@ -205,7 +220,10 @@ mod tests {
     use crate::grid::axis;
 
     fn bowl(alpha: &[f64], beta: &[f64], ha: f64, hb: f64) -> Vec<f64> {
-        alpha.iter().flat_map(|&a| beta.iter().map(move |&b| 0.5 * (ha * a * a + hb * b * b))).collect()
+        alpha
+            .iter()
+            .flat_map(|&a| beta.iter().map(move |&b| 0.5 * (ha * a * a + hb * b * b)))
+            .collect()
     }
 
     #[test]
@@ -213,15 +231,27 @@ mod tests {
         let (alpha, beta) = (axis(1.0, 101), axis(1.0, 101));
         let (ha, hb) = (8.0, 2.0);
         let loss = bowl(&alpha, &beta, ha, hb);
-        let g = GridView { alpha: &alpha, beta: &beta, loss: &loss, cell_area: 0.02 * 0.02 };
+        let g = GridView {
+            alpha: &alpha,
+            beta: &beta,
+            loss: &loss,
+            cell_area: 0.02 * 0.02,
+        };
         let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
         // L̃ = L / IQR, so the fitted Hessian is diag(ha, hb)/IQR exactly (the fit is exact on a
         // quadratic) and log κ = ln(ha/hb) whatever the IQR.
-        assert!((ix.log_kappa.unwrap() - (4.0f64).ln()).abs() < 1e-9, "{ix:?}");
+        assert!(
+            (ix.log_kappa.unwrap() - (4.0f64).ln()).abs() < 1e-9,
+            "{ix:?}"
+        );
         assert!((ix.hessian_eigenvalues[0] - ha / ix.iqr).abs() < 1e-9);
         // sharpness: max on the circle is along α, at a grid node here: ½·ha·ε²/IQR
         let expect = 0.5 * ha * 0.01 / ix.iqr;
-        assert!((ix.sharpness.unwrap() - expect).abs() / expect < 0.01, "{} vs {expect}", ix.sharpness.unwrap());
+        assert!(
+            (ix.sharpness.unwrap() - expect).abs() / expect < 0.01,
+            "{} vs {expect}",
+            ix.sharpness.unwrap()
+        );
         assert!(ix.reference_is_local_min);
         assert_eq!(ix.basin_closed, Some(true));
         // basin: ellipse ½(ha a² + hb b²) ≤ ρ·IQR has area 2πρ·IQR/√(ha·hb)
@@ -234,13 +264,29 @@ mod tests {
     #[test]
     fn a_slope_has_no_basin_and_a_saddle_no_condition_number() {
         let (alpha, beta) = (axis(1.0, 21), axis(1.0, 21));
-        let slope: Vec<f64> = alpha.iter().flat_map(|&a| beta.iter().map(move |&b| a + 0.3 * b)).collect();
-        let g = GridView { alpha: &alpha, beta: &beta, loss: &slope, cell_area: 0.01 };
+        let slope: Vec<f64> = alpha
+            .iter()
+            .flat_map(|&a| beta.iter().map(move |&b| a + 0.3 * b))
+            .collect();
+        let g = GridView {
+            alpha: &alpha,
+            beta: &beta,
+            loss: &slope,
+            cell_area: 0.01,
+        };
         let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
         assert!(!ix.reference_is_local_min);
         assert_eq!(ix.basin_area_component, None);
-        let saddle: Vec<f64> = alpha.iter().flat_map(|&a| beta.iter().map(move |&b| a * a - b * b)).collect();
-        let g = GridView { alpha: &alpha, beta: &beta, loss: &saddle, cell_area: 0.01 };
+        let saddle: Vec<f64> = alpha
+            .iter()
+            .flat_map(|&a| beta.iter().map(move |&b| a * a - b * b))
+            .collect();
+        let g = GridView {
+            alpha: &alpha,
+            beta: &beta,
+            loss: &saddle,
+            cell_area: 0.01,
+        };
         let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
         assert_eq!(ix.log_kappa, None);
         assert!(ix.hessian_eigenvalues[0] > 0.0 && ix.hessian_eigenvalues[1] < 0.0);
@@ -252,7 +298,12 @@ mod tests {
         let mut loss = bowl(&alpha, &beta, 1.0, 1.0);
         loss[0] = f64::NAN;
         loss[5] = f64::INFINITY;
-        let g = GridView { alpha: &alpha, beta: &beta, loss: &loss, cell_area: 0.04 };
+        let g = GridView {
+            alpha: &alpha,
+            beta: &beta,
+            loss: &loss,
+            cell_area: 0.04,
+        };
         let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
         assert!(ix.iqr.is_finite() && ix.log_kappa.is_some());
     }

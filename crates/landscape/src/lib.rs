@@ -47,7 +47,11 @@ impl Reference {
         s.strip_prefix("episode-")
             .and_then(|n| n.parse().ok())
             .map(Reference::Episode)
-            .ok_or_else(|| LandscapeError(format!("--reference {s}: expected `final` or `episode-N` (e.g. episode-50)")))
+            .ok_or_else(|| {
+                LandscapeError(format!(
+                    "--reference {s}: expected `final` or `episode-N` (e.g. episode-50)"
+                ))
+            })
     }
     pub fn label(&self) -> String {
         match self {
@@ -131,9 +135,16 @@ pub struct Landscape {
 }
 
 /// Build the critic match loss landscape of `run`. `tick` is called once per grid point.
-pub fn critic_landscape(run: &Run, opts: &Options, tick: &(dyn Fn() + Sync)) -> Result<Landscape, LandscapeError> {
+pub fn critic_landscape(
+    run: &Run,
+    opts: &Options,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Landscape, LandscapeError> {
     if opts.grid < 3 {
-        return Err(LandscapeError(format!("--grid {}: use at least 3 points per axis (51 by default)", opts.grid)));
+        return Err(LandscapeError(format!(
+            "--grid {}: use at least 3 points per axis (51 by default)",
+            opts.grid
+        )));
     }
     let snaps = &run.critic;
     let spec = &run.manifest.networks.critic;
@@ -151,7 +162,9 @@ pub fn critic_landscape(run: &Run, opts: &Options, tick: &(dyn Fn() + Sync)) -> 
     let center = snaps.row(r_idx).to_vec();
     let batch = run.reference(&label)?;
     if batch.is_empty() {
-        return Err(LandscapeError(format!("reference batch `{label}` is empty")));
+        return Err(LandscapeError(format!(
+            "reference batch `{label}` is empty"
+        )));
     }
     let dirs = match opts.directions {
         DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
@@ -166,7 +179,11 @@ pub fn critic_landscape(run: &Run, opts: &Options, tick: &(dyn Fn() + Sync)) -> 
         inputs.extend_from_slice(&batch.states[i * n..(i + 1) * n]);
         inputs.extend_from_slice(&batch.actions[i * m..(i + 1) * m]);
     }
-    let ml = MatchLoss { spec, inputs, targets: batch.td_targets.clone() };
+    let ml = MatchLoss {
+        spec,
+        inputs,
+        targets: batch.td_targets.clone(),
+    };
 
     let mut traj = Vec::with_capacity(snaps.rows);
     let mut residual = Vec::with_capacity(snaps.rows);
@@ -185,22 +202,46 @@ pub fn critic_landscape(run: &Run, opts: &Options, tick: &(dyn Fn() + Sync)) -> 
 
     let mut ws = Workspace::default();
     let l_star = ml.eval(&center, &mut ws);
-    let trajectory_loss: Vec<f64> = (0..snaps.rows).map(|k| ml.eval(snaps.row(k), &mut ws)).collect();
+    let trajectory_loss: Vec<f64> = (0..snaps.rows)
+        .map(|k| ml.eval(snaps.row(k), &mut ws))
+        .collect();
     let plane_loss_at_trajectory: Vec<f64> = traj
         .iter()
         .map(|[a, b]| {
-            let w: Vec<f64> = center.iter().zip(dirs.delta.iter().zip(&dirs.eta)).map(|(c, (d, e))| c + a * d + b * e).collect();
+            let w: Vec<f64> = center
+                .iter()
+                .zip(dirs.delta.iter().zip(&dirs.eta))
+                .map(|(c, (d, e))| c + a * d + b * e)
+                .collect();
             ml.eval(&w, &mut ws)
         })
         .collect();
 
     let da = alpha[1] - alpha[0];
     let db = beta[1] - beta[0];
-    let plane = indices::GridView { alpha: &alpha, beta: &beta, loss: &loss, cell_area: da * db };
-    let ix = indices::compute(&plane, l_star, (opts.index.epsilon, opts.index.epsilon), &opts.index);
+    let plane = indices::GridView {
+        alpha: &alpha,
+        beta: &beta,
+        loss: &loss,
+        cell_area: da * db,
+    };
+    let ix = indices::compute(
+        &plane,
+        l_star,
+        (opts.index.epsilon, opts.index.epsilon),
+        &opts.index,
+    );
     // grid-relative: each axis over its half-width, areas as fractions of the grid
-    let (ra, rb): (Vec<f64>, Vec<f64>) = (alpha.iter().map(|a| a / ha).collect(), beta.iter().map(|b| b / hb).collect());
-    let rel = indices::GridView { alpha: &ra, beta: &rb, loss: &loss, cell_area: 1.0 / (alpha.len() * beta.len()) as f64 };
+    let (ra, rb): (Vec<f64>, Vec<f64>) = (
+        alpha.iter().map(|a| a / ha).collect(),
+        beta.iter().map(|b| b / hb).collect(),
+    );
+    let rel = indices::GridView {
+        alpha: &ra,
+        beta: &rb,
+        loss: &loss,
+        cell_area: 1.0 / (alpha.len() * beta.len()) as f64,
+    };
     let ix_rel = indices::compute(&rel, l_star, (0.05, 0.05), &opts.index);
 
     let nonfinite = loss.iter().filter(|v| !v.is_finite()).count();
@@ -229,20 +270,43 @@ pub fn critic_landscape(run: &Run, opts: &Options, tick: &(dyn Fn() + Sync)) -> 
         batch_size: batch.len(),
         run_status: run.manifest.status.as_str().into(),
     };
-    Ok(Landscape { json, loss, center, delta: dirs.delta, eta: dirs.eta })
+    Ok(Landscape {
+        json,
+        loss,
+        center,
+        delta: dirs.delta,
+        eta: dirs.eta,
+    })
 }
 
 impl Landscape {
     /// Write `landscape.json` and `landscape.safetensors` into `dir` (atomically each).
     pub fn write(&self, dir: &Path) -> Result<(), LandscapeError> {
-        std::fs::create_dir_all(dir).map_err(|e| LandscapeError(format!("{}: cannot create ({e})", dir.display())))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| LandscapeError(format!("{}: cannot create ({e})", dir.display())))?;
         let (na, nb) = (self.json.alpha.len(), self.json.beta.len());
         let p = self.center.len();
         let bytes = run::encode(&[
-            Tensor { name: "loss", shape: vec![na, nb], data: TensorData::F64(&self.loss) },
-            Tensor { name: "center", shape: vec![p], data: TensorData::F64(&self.center) },
-            Tensor { name: "delta", shape: vec![p], data: TensorData::F64(&self.delta) },
-            Tensor { name: "eta", shape: vec![p], data: TensorData::F64(&self.eta) },
+            Tensor {
+                name: "loss",
+                shape: vec![na, nb],
+                data: TensorData::F64(&self.loss),
+            },
+            Tensor {
+                name: "center",
+                shape: vec![p],
+                data: TensorData::F64(&self.center),
+            },
+            Tensor {
+                name: "delta",
+                shape: vec![p],
+                data: TensorData::F64(&self.delta),
+            },
+            Tensor {
+                name: "eta",
+                shape: vec![p],
+                data: TensorData::F64(&self.eta),
+            },
         ]);
         run::write_atomic(&dir.join("landscape.safetensors"), &bytes)?;
         let json = serde_json::to_vec_pretty(&self.json).expect("landscape serialises");

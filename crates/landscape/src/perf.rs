@@ -25,7 +25,11 @@ pub struct Rollout {
 pub fn rollout(plant: &Plant, actor: &MlpSpec, w: &[f64], horizon: usize) -> Rollout {
     let mut ws = Workspace::default();
     let mut x = plant.initial_state();
-    let mut r = Rollout { dt: plant.dt(), states: vec![x.clone()], ..Default::default() };
+    let mut r = Rollout {
+        dt: plant.dt(),
+        states: vec![x.clone()],
+        ..Default::default()
+    };
     for t in 1..=horizon {
         let u = actor.forward(w, &x, 1, &mut ws).to_vec();
         if u.iter().any(|v| !v.is_finite()) {
@@ -50,7 +54,11 @@ pub fn rollout(plant: &Plant, actor: &MlpSpec, w: &[f64], horizon: usize) -> Rol
 pub fn performance_index(r: &Rollout, gamma: f64, horizon: usize) -> f64 {
     let (mut num, mut den, mut g) = (0.0, 0.0, 1.0);
     for t in 0..horizon {
-        let c = if r.failed_at.is_some_and(|f| t + 1 >= f) { 1.0 } else { r.normalised_costs.get(t).copied().unwrap_or(1.0) };
+        let c = if r.failed_at.is_some_and(|f| t + 1 >= f) {
+            1.0
+        } else {
+            r.normalised_costs.get(t).copied().unwrap_or(1.0)
+        };
         num += g * c;
         den += g;
         g *= gamma;
@@ -112,10 +120,17 @@ mod tests {
     #[test]
     fn performance_index_matches_eq_2_16_by_hand() {
         // 3-step horizon, γ = 0.5: costs 0.2, then failure at step 2 → 1, 1.
-        let r = Rollout { normalised_costs: vec![0.2, 1.0], failed_at: Some(2), ..Default::default() };
+        let r = Rollout {
+            normalised_costs: vec![0.2, 1.0],
+            failed_at: Some(2),
+            ..Default::default()
+        };
         let j = performance_index(&r, 0.5, 3);
         assert!((j - (0.2 + 0.5 + 0.25) / 1.75).abs() < 1e-15);
-        let ok = Rollout { normalised_costs: vec![0.0; 3], ..Default::default() };
+        let ok = Rollout {
+            normalised_costs: vec![0.0; 3],
+            ..Default::default()
+        };
         assert_eq!(performance_index(&ok, 0.9, 3), 0.0);
     }
 }

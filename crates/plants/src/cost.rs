@@ -2,8 +2,8 @@
 //!
 //! `normalised = min(1, c_eval / c_boundary)`, and exactly 1 on a failed step. `c_eval` is the
 //! stage cost *without* the failure penalty; for `cartpole-discrete`, whose training cost is
-//! binary, it is eq. 3.12's quadratic cost with `a = clamp(u, −1, 1)` (as for
-//! `cartpole-continuous`).
+//! binary, it is eq. 3.12's quadratic cost without the effort term (its force is always ±F,
+//! so w_u·a² would be a constant floor); `cartpole-continuous` uses `a = clamp(u, −1, 1)`.
 //!
 //! `c_boundary` is the smallest stage cost a state on the failure boundary can have with zero
 //! action — "as bad as being about to fail" — so a controller that hovers at the limits scores
@@ -43,9 +43,10 @@ impl Plant {
     /// output before clipping (it is clipped here as in `step`).
     pub fn eval_cost(&self, x: &[f64], u: &[f64]) -> f64 {
         match self {
-            Plant::CartpoleDiscrete(c) | Plant::CartpoleContinuous(c) => {
-                c.quadratic_cost(x, crate::cartpole::clamp_unit(u[0]))
-            }
+            // Bang-bang: |force| is always F, so eq. 3.12's effort term would be a constant floor
+            // that says nothing of the control; it is left out (a = 0).
+            Plant::CartpoleDiscrete(c) => c.quadratic_cost(x, 0.0),
+            Plant::CartpoleContinuous(c) => c.quadratic_cost(x, crate::cartpole::clamp_unit(u[0])),
             Plant::SpacecraftEuler(s) => s.stage_cost(x),
             Plant::SpacecraftQuat(s) => {
                 let m = crate::clip3(u, s.u_max);

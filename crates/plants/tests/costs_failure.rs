@@ -93,15 +93,16 @@ fn cartpole_continuous_force_is_clamped() {
 #[test]
 fn cartpole_costs_by_hand() {
     // eq. 3.12 at x = [0.05, 0.1, 0.24, 0.2], a = clamp(2) = 1:
-    // 5·0.0025 + 0.1·0.01 + 1·(0.24/2.4)² + 0.1·0.04 + 0.01·1 = 0.0375
+    // 5·0.0025 + 0.1·0.01 + 1·(0.24/2.4)² + 0.1·0.04 + 0.01·1 = 0.0375; the discrete cart-pole
+    // leaves out the effort term (0.01): 0.0275
     // c_boundary = min(5·(12°)², 1) = 5·0.0438649 = 0.2193245
-    for name in ["cartpole-discrete", "cartpole-continuous"] {
+    for (name, c) in [("cartpole-discrete", 0.0275), ("cartpole-continuous", 0.0375)] {
         let p = Plant::preset(name).unwrap();
         let x = [0.05, 0.1, 0.24, 0.2];
-        assert!(close(p.eval_cost(&x, &[2.0]), 0.0375, 1e-12), "{name}");
+        assert!(close(p.eval_cost(&x, &[2.0]), c, 1e-12), "{name}");
         assert!(close(p.cost_boundary(), 0.21932454, 1e-8), "{name}");
         assert!(
-            close(p.normalised_cost(&x, &[2.0]), 0.0375 / 0.21932454, 1e-7),
+            close(p.normalised_cost(&x, &[2.0]), c / 0.21932454, 1e-7),
             "{name}"
         );
         // at the failure boundary the normalised cost is 1

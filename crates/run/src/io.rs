@@ -63,8 +63,12 @@ pub fn encode(tensors: &[Tensor]) -> Vec<u8> {
         .iter()
         .map(|t| {
             let (dtype, raw) = match &t.data {
-                TensorData::F64(v) => (Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
-                TensorData::I64(v) => (Dtype::I64, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+                TensorData::F64(v) => {
+                    (Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect())
+                }
+                TensorData::I64(v) => {
+                    (Dtype::I64, v.iter().flat_map(|x| x.to_le_bytes()).collect())
+                }
             };
             (t.name.to_string(), dtype, t.shape.clone(), raw)
         })
@@ -72,7 +76,10 @@ pub fn encode(tensors: &[Tensor]) -> Vec<u8> {
     let views: Vec<(String, TensorView)> = bytes
         .iter()
         .map(|(n, d, s, b)| {
-            (n.clone(), TensorView::new(*d, s.clone(), b).expect("shape matches data length"))
+            (
+                n.clone(),
+                TensorView::new(*d, s.clone(), b).expect("shape matches data length"),
+            )
         })
         .collect();
     safetensors::serialize(views, &None::<HashMap<String, String>>)
@@ -87,17 +94,28 @@ pub struct Decoded {
 
 pub fn decode(path: &Path) -> Result<Decoded, RunError> {
     let bytes = std::fs::read(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => RunError::file(path, "missing; is this a run directory written by `rlscape train`?"),
+        std::io::ErrorKind::NotFound => RunError::file(
+            path,
+            "missing; is this a run directory written by `rlscape train`?",
+        ),
         _ => RunError::io(path, e),
     })?;
     let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| {
-        RunError::file(path, format!("truncated or corrupt safetensors file ({e}); re-run training to regenerate it"))
+        RunError::file(
+            path,
+            format!(
+                "truncated or corrupt safetensors file ({e}); re-run training to regenerate it"
+            ),
+        )
     })?;
     let mut tensors = HashMap::new();
     for (name, view) in st.tensors() {
         let data = view.data();
         let values: Vec<f64> = match view.dtype() {
-            Dtype::F64 => data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect(),
+            Dtype::F64 => data
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect(),
             Dtype::F32 => data
                 .chunks_exact(4)
                 .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
@@ -107,25 +125,41 @@ pub fn decode(path: &Path) -> Result<Decoded, RunError> {
                 .map(|c| i64::from_le_bytes(c.try_into().unwrap()) as f64)
                 .collect(),
             other => {
-                return Err(RunError::file(path, format!("tensor `{name}` has dtype {other:?}; expected F64, F32 or I64")))
+                return Err(RunError::file(
+                    path,
+                    format!("tensor `{name}` has dtype {other:?}; expected F64, F32 or I64"),
+                ))
             }
         };
         tensors.insert(name, (view.shape().to_vec(), values));
     }
-    Ok(Decoded { path: path.to_path_buf(), tensors })
+    Ok(Decoded {
+        path: path.to_path_buf(),
+        tensors,
+    })
 }
 
 impl Decoded {
     /// A required tensor with its shape checked against `rank` (and `rows` when given).
-    pub fn take(&mut self, name: &str, rank: usize, rows: Option<usize>) -> Result<(Vec<usize>, Vec<f64>), RunError> {
-        let (shape, v) = self
-            .tensors
-            .remove(name)
-            .ok_or_else(|| RunError::file(&self.path, format!("has no tensor `{name}`; the file is not a complete rlscape-run/1 file")))?;
+    pub fn take(
+        &mut self,
+        name: &str,
+        rank: usize,
+        rows: Option<usize>,
+    ) -> Result<(Vec<usize>, Vec<f64>), RunError> {
+        let (shape, v) = self.tensors.remove(name).ok_or_else(|| {
+            RunError::file(
+                &self.path,
+                format!("has no tensor `{name}`; the file is not a complete rlscape-run/1 file"),
+            )
+        })?;
         if shape.len() != rank || rows.is_some_and(|r| shape[0] != r) {
             return Err(RunError::file(
                 &self.path,
-                format!("tensor `{name}` has shape {shape:?}; expected rank {rank}{}", rows.map(|r| format!(" with {r} rows")).unwrap_or_default()),
+                format!(
+                    "tensor `{name}` has shape {shape:?}; expected rank {rank}{}",
+                    rows.map(|r| format!(" with {r} rows")).unwrap_or_default()
+                ),
             ));
         }
         Ok((shape, v))

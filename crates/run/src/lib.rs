@@ -132,9 +132,15 @@ pub enum RunError {
 
 impl RunError {
     pub(crate) fn file(path: &std::path::Path, message: impl Into<String>) -> Self {
-        RunError::File { path: path.display().to_string(), message: message.into() }
+        RunError::File {
+            path: path.display().to_string(),
+            message: message.into(),
+        }
     }
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
-        RunError::Io { path: path.display().to_string(), source }
+        RunError::Io {
+            path: path.display().to_string(),
+            source,
+        }
     }
 }

@@ -52,13 +52,23 @@ impl Run {
     pub fn open(dir: &Path) -> Result<Run, RunError> {
         let mpath = dir.join("run.json");
         let text = std::fs::read_to_string(&mpath).map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => RunError::file(&mpath, "missing; point at a run directory written by `rlscape train`"),
+            std::io::ErrorKind::NotFound => RunError::file(
+                &mpath,
+                "missing; point at a run directory written by `rlscape train`",
+            ),
             _ => RunError::io(&mpath, e),
         })?;
-        let mut manifest: Manifest = serde_json::from_str(&text)
-            .map_err(|e| RunError::file(&mpath, format!("not a valid rlscape-run/1 manifest ({e})")))?;
+        let mut manifest: Manifest = serde_json::from_str(&text).map_err(|e| {
+            RunError::file(&mpath, format!("not a valid rlscape-run/1 manifest ({e})"))
+        })?;
         if manifest.format != FORMAT {
-            return Err(RunError::file(&mpath, format!("format is `{}`; this rlscape reads `{FORMAT}`", manifest.format)));
+            return Err(RunError::file(
+                &mpath,
+                format!(
+                    "format is `{}`; this rlscape reads `{FORMAT}`",
+                    manifest.format
+                ),
+            ));
         }
         if manifest.status == Status::Running && !writer_alive(&manifest) {
             // The writer is gone without finishing: killed mid-way.
@@ -66,7 +76,10 @@ impl Run {
         }
         let spath = dir.join("snapshots.safetensors");
         if manifest.snapshots == 0 {
-            return Err(RunError::file(&spath, "the run recorded no snapshot yet; train for at least one episode"));
+            return Err(RunError::file(
+                &spath,
+                "the run recorded no snapshot yet; train for at least one episode",
+            ));
         }
         let mut d = decode(&spath)?;
         let n = manifest.snapshots as usize;
@@ -74,7 +87,10 @@ impl Run {
         let (as_, actor) = d.take("actor", 2, Some(n))?;
         let (_, step) = d.take("step", 1, Some(n))?;
         let (_, episode) = d.take("episode", 1, Some(n))?;
-        let (pc, pa) = (manifest.networks.critic.n_params(), manifest.networks.actor.n_params());
+        let (pc, pa) = (
+            manifest.networks.critic.n_params(),
+            manifest.networks.actor.n_params(),
+        );
         if cs[1] != pc || as_[1] != pa {
             return Err(RunError::file(
                 &spath,
@@ -84,8 +100,16 @@ impl Run {
         Ok(Run {
             dir: dir.to_path_buf(),
             manifest,
-            critic: Matrix { rows: n, cols: pc, data: critic },
-            actor: Matrix { rows: n, cols: pa, data: actor },
+            critic: Matrix {
+                rows: n,
+                cols: pc,
+                data: critic,
+            },
+            actor: Matrix {
+                rows: n,
+                cols: pa,
+                data: actor,
+            },
             step: step.into_iter().map(|s| s as u64).collect(),
             episode: episode.into_iter().map(|s| s as u64).collect(),
         })
@@ -114,11 +138,17 @@ impl Run {
     }
 
     pub fn reference(&self, label: &str) -> Result<ReferenceBatch, RunError> {
-        let path = self.dir.join("reference").join(format!("{label}.safetensors"));
+        let path = self
+            .dir
+            .join("reference")
+            .join(format!("{label}.safetensors"));
         if !path.exists() {
             return Err(RunError::file(
                 &path,
-                format!("missing; this run has reference batches {:?}", self.manifest.references),
+                format!(
+                    "missing; this run has reference batches {:?}",
+                    self.manifest.references
+                ),
             ));
         }
         let mut d = decode(&path)?;
@@ -146,29 +176,44 @@ impl Run {
     /// The complete rows of steps.csv (as many as the manifest says were checkpointed).
     pub fn steps(&self) -> Result<Vec<StepRow>, RunError> {
         let m = self.action_dim();
-        read_rows(&self.dir.join("steps.csv"), self.manifest.steps_logged, 6 + m, |v| StepRow {
-            step: v[0] as u64,
-            episode: v[1] as u64,
-            td_error: v[2],
-            critic_loss: v[3],
-            actor_signal: v[4],
-            cost: v[5],
-            action: v[6..].to_vec(),
-        })
+        read_rows(
+            &self.dir.join("steps.csv"),
+            self.manifest.steps_logged,
+            6 + m,
+            |v| StepRow {
+                step: v[0] as u64,
+                episode: v[1] as u64,
+                td_error: v[2],
+                critic_loss: v[3],
+                actor_signal: v[4],
+                cost: v[5],
+                action: v[6..].to_vec(),
+            },
+        )
     }
 
     pub fn episodes(&self) -> Result<Vec<EpisodeRow>, RunError> {
-        read_rows(&self.dir.join("episodes.csv"), self.manifest.episodes_logged, 5, |v| EpisodeRow {
-            episode: v[0] as u64,
-            steps: v[1] as u64,
-            ret: v[2],
-            failed: v[3] != 0.0,
-            critic_lr: v[4],
-        })
+        read_rows(
+            &self.dir.join("episodes.csv"),
+            self.manifest.episodes_logged,
+            5,
+            |v| EpisodeRow {
+                episode: v[0] as u64,
+                steps: v[1] as u64,
+                ret: v[2],
+                failed: v[3] != 0.0,
+                critic_lr: v[4],
+            },
+        )
     }
 }
 
-fn read_rows<T>(path: &Path, n: u64, width: usize, f: impl Fn(&[f64]) -> T) -> Result<Vec<T>, RunError> {
+fn read_rows<T>(
+    path: &Path,
+    n: u64,
+    width: usize,
+    f: impl Fn(&[f64]) -> T,
+) -> Result<Vec<T>, RunError> {
     let text = std::fs::read_to_string(path).map_err(|e| RunError::io(path, e))?;
     let mut out = Vec::with_capacity(n as usize);
     let mut vals = Vec::with_capacity(width);
@@ -176,18 +221,30 @@ fn read_rows<T>(path: &Path, n: u64, width: usize, f: impl Fn(&[f64]) -> T) -> R
         vals.clear();
         for field in line.split(',') {
             vals.push(field.parse::<f64>().map_err(|_| {
-                RunError::file(path, format!("line {}: `{field}` is not a number; the file is corrupt", i + 2))
+                RunError::file(
+                    path,
+                    format!(
+                        "line {}: `{field}` is not a number; the file is corrupt",
+                        i + 2
+                    ),
+                )
             })?);
         }
         if vals.len() != width {
-            return Err(RunError::file(path, format!("line {} has {} fields, expected {width}", i + 2, vals.len())));
+            return Err(RunError::file(
+                path,
+                format!("line {} has {} fields, expected {width}", i + 2, vals.len()),
+            ));
         }
         out.push(f(&vals));
     }
     if (out.len() as u64) < n {
         return Err(RunError::file(
             path,
-            format!("truncated: has {} complete rows, run.json says {n}", out.len()),
+            format!(
+                "truncated: has {} complete rows, run.json says {n}",
+                out.len()
+            ),
         ));
     }
     Ok(out)

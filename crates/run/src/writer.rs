@@ -35,7 +35,10 @@ impl RunWriter {
         networks: Networks,
     ) -> Result<Self, RunError> {
         if dir.join("run.json").exists() {
-            return Err(RunError::file(dir, "already holds a run (run.json exists); choose another --out or delete it"));
+            return Err(RunError::file(
+                dir,
+                "already holds a run (run.json exists); choose another --out or delete it",
+            ));
         }
         std::fs::create_dir_all(dir.join("reference")).map_err(|e| RunError::io(dir, e))?;
         let action_dim = networks.actor.n_outputs();
@@ -58,18 +61,31 @@ impl RunWriter {
             references: vec![],
             writer: Some(Writer {
                 pid: std::process::id(),
-                host: std::fs::read_to_string("/etc/hostname").unwrap_or_default().trim().to_string(),
+                host: std::fs::read_to_string("/etc/hostname")
+                    .unwrap_or_default()
+                    .trim()
+                    .to_string(),
             }),
         };
-        let open = |name: &str, header: String| -> Result<std::io::BufWriter<std::fs::File>, RunError> {
-            let p = dir.join(name);
-            let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| RunError::io(&p, e))?);
-            f.write_all(header.as_bytes()).map_err(|e| RunError::io(&p, e))?;
-            Ok(f)
-        };
+        let open =
+            |name: &str, header: String| -> Result<std::io::BufWriter<std::fs::File>, RunError> {
+                let p = dir.join(name);
+                let mut f = std::io::BufWriter::new(
+                    std::fs::File::create(&p).map_err(|e| RunError::io(&p, e))?,
+                );
+                f.write_all(header.as_bytes())
+                    .map_err(|e| RunError::io(&p, e))?;
+                Ok(f)
+            };
         let us: String = (1..=action_dim).map(|i| format!(",u{i}")).collect();
-        let steps = open("steps.csv", format!("step,episode,td_error,critic_loss,actor_signal,cost{us}\n"))?;
-        let episodes = open("episodes.csv", "episode,steps,return,failed,critic_lr\n".into())?;
+        let steps = open(
+            "steps.csv",
+            format!("step,episode,td_error,critic_loss,actor_signal,cost{us}\n"),
+        )?;
+        let episodes = open(
+            "episodes.csv",
+            "episode,steps,return,failed,critic_lr\n".into(),
+        )?;
         let w = RunWriter {
             dir: dir.to_path_buf(),
             manifest,
@@ -111,17 +127,29 @@ impl RunWriter {
     ) -> Result<(), RunError> {
         debug_assert_eq!(action.len(), self.action_dim);
         self.line.clear();
-        let _ = write!(self.line, "{step},{episode},{td_error},{critic_loss},{actor_signal},{cost}");
+        let _ = write!(
+            self.line,
+            "{step},{episode},{td_error},{critic_loss},{actor_signal},{cost}"
+        );
         for u in action {
             let _ = write!(self.line, ",{u}");
         }
         self.line.push('\n');
-        self.steps.write_all(self.line.as_bytes()).map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
+        self.steps
+            .write_all(self.line.as_bytes())
+            .map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
         self.pending_steps += 1;
         Ok(())
     }
 
-    pub fn log_episode(&mut self, episode: u64, steps: u64, ret: f64, failed: bool, critic_lr: f64) -> Result<(), RunError> {
+    pub fn log_episode(
+        &mut self,
+        episode: u64,
+        steps: u64,
+        ret: f64,
+        failed: bool,
+        critic_lr: f64,
+    ) -> Result<(), RunError> {
         let line = format!("{episode},{steps},{ret},{},{critic_lr}\n", u8::from(failed));
         self.episodes
             .write_all(line.as_bytes())
@@ -149,15 +177,49 @@ impl RunWriter {
         let m = b.len();
         let (n, a) = (b.state_dim, b.action_dim);
         let bytes = encode(&[
-            Tensor { name: "states", shape: vec![m, n], data: TensorData::F64(&b.states) },
-            Tensor { name: "actions", shape: vec![m, a], data: TensorData::F64(&b.actions) },
-            Tensor { name: "costs", shape: vec![m], data: TensorData::F64(&b.costs) },
-            Tensor { name: "next_states", shape: vec![m, n], data: TensorData::F64(&b.next_states) },
-            Tensor { name: "next_actions", shape: vec![m, a], data: TensorData::F64(&b.next_actions) },
-            Tensor { name: "dones", shape: vec![m], data: TensorData::F64(&b.dones) },
-            Tensor { name: "td_targets", shape: vec![m], data: TensorData::F64(&b.td_targets) },
+            Tensor {
+                name: "states",
+                shape: vec![m, n],
+                data: TensorData::F64(&b.states),
+            },
+            Tensor {
+                name: "actions",
+                shape: vec![m, a],
+                data: TensorData::F64(&b.actions),
+            },
+            Tensor {
+                name: "costs",
+                shape: vec![m],
+                data: TensorData::F64(&b.costs),
+            },
+            Tensor {
+                name: "next_states",
+                shape: vec![m, n],
+                data: TensorData::F64(&b.next_states),
+            },
+            Tensor {
+                name: "next_actions",
+                shape: vec![m, a],
+                data: TensorData::F64(&b.next_actions),
+            },
+            Tensor {
+                name: "dones",
+                shape: vec![m],
+                data: TensorData::F64(&b.dones),
+            },
+            Tensor {
+                name: "td_targets",
+                shape: vec![m],
+                data: TensorData::F64(&b.td_targets),
+            },
         ]);
-        write_atomic(&self.dir.join("reference").join(format!("{label}.safetensors")), &bytes)?;
+        write_atomic(
+            &self
+                .dir
+                .join("reference")
+                .join(format!("{label}.safetensors")),
+            &bytes,
+        )?;
         if !self.manifest.references.iter().any(|l| l == label) {
             self.manifest.references.push(label.to_string());
         }
@@ -167,16 +229,36 @@ impl RunWriter {
     /// Flush the logs, rewrite the snapshots, then the manifest saying how far the run got.
     /// The manifest goes last, so it never points at data that is not on disk.
     pub fn checkpoint(&mut self) -> Result<(), RunError> {
-        self.steps.flush().map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
-        self.episodes.flush().map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
+        self.steps
+            .flush()
+            .map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
+        self.episodes
+            .flush()
+            .map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
         let n = self.snap_step.len();
         if n > 0 {
             let (pc, pa) = (self.critic.len() / n, self.actor.len() / n);
             let bytes = encode(&[
-                Tensor { name: "critic", shape: vec![n, pc], data: TensorData::F64(&self.critic) },
-                Tensor { name: "actor", shape: vec![n, pa], data: TensorData::F64(&self.actor) },
-                Tensor { name: "step", shape: vec![n], data: TensorData::I64(self.snap_step.clone()) },
-                Tensor { name: "episode", shape: vec![n], data: TensorData::I64(self.snap_episode.clone()) },
+                Tensor {
+                    name: "critic",
+                    shape: vec![n, pc],
+                    data: TensorData::F64(&self.critic),
+                },
+                Tensor {
+                    name: "actor",
+                    shape: vec![n, pa],
+                    data: TensorData::F64(&self.actor),
+                },
+                Tensor {
+                    name: "step",
+                    shape: vec![n],
+                    data: TensorData::I64(self.snap_step.clone()),
+                },
+                Tensor {
+                    name: "episode",
+                    shape: vec![n],
+                    data: TensorData::I64(self.snap_episode.clone()),
+                },
             ]);
             write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
         }

@@ -1,0 +1,258 @@
+//! ADHDP's updates checked against the thesis's equations written out by hand (eq. 2.3,
+//! A.1–A.15), independently of the nn crate's backpropagation, and its failure handling.
+
+use agents::Config;
+use std::sync::atomic::AtomicBool;
+
+const BASE: &str = r#"
+algorithm = "adhdp"
+seed = 3
+[plant]
+preset = "cartpole-discrete"
+initial_state = [0.02, -0.1, 0.05, 0.2]
+[adhdp]
+episodes = 1
+gamma = 0.9
+form = "thesis"
+critic_hidden = [3]
+actor_hidden = [2]
+hidden_activation = "bipolar"
+init = "uniform"
+init_bound = 0.8
+critic_lr = 0.05
+actor_lr = 0.02
+epochs = 1
+"#;
+
+fn train(text: &str, sets: &[&str]) -> (tempfile::TempDir, run::Run) {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let cfg = Config::from_toml(text, &sets).unwrap();
+    let t = tempfile::tempdir().unwrap();
+    let dir = t.path().join("run");
+    let w = run::RunWriter::create(
+        &dir,
+        "adhdp",
+        cfg.plant.clone(),
+        cfg.to_json(),
+        cfg.seed,
+        cfg.adhdp.networks(&cfg.plant),
+    )
+    .unwrap();
+    agents::train(&cfg, w, &AtomicBool::new(false), &mut |_| {}).unwrap();
+    let r = run::Run::open(&dir).unwrap();
+    (t, r)
+}
+
+/// Bipolar sigmoid p = (1 − e^{−q})/(1 + e^{−q}) (eq. A.2) and its derivative ½(1 − p²).
+fn bip(q: f64) -> f64 {
+    (1.0 - (-q).exp()) / (1.0 + (-q).exp())
+}
+
+/// J(x; w) for the critic [in, h, 1] in the flat layout (W1 [h, in], b1 [h], W2 [1, h], b2):
+/// eq. A.1–A.3 with the bias. Returns J and the hidden outputs p.
+fn critic(w: &[f64], x: &[f64], h: usize) -> (f64, Vec<f64>) {
+    let n = x.len();
+    let p: Vec<f64> = (0..h)
+        .map(|i| bip((0..n).map(|j| w[i * n + j] * x[j]).sum::<f64>() + w[h * n + i]))
+        .collect();
+    let off = h * n + h;
+    (
+        p.iter()
+            .enumerate()
+            .map(|(i, pi)| w[off + i] * pi)
+            .sum::<f64>()
+            + w[off + h],
+        p,
+    )
+}
+
+/// u = tanh(v) with v from a bipolar hidden layer (eq. A.5–A.7; our actor's output is tanh).
+fn actor(w: &[f64], x: &[f64], h: usize) -> (f64, Vec<f64>) {
+    let n = x.len();
+    let g: Vec<f64> = (0..h)
+        .map(|i| bip((0..n).map(|j| w[i * n + j] * x[j]).sum::<f64>() + w[h * n + i]))
+        .collect();
+    let off = h * n + h;
+    (
+        (g.iter()
+            .enumerate()
+            .map(|(i, gi)| w[off + i] * gi)
+            .sum::<f64>()
+            + w[off + h])
+            .tanh(),
+        g,
+    )
+}
+
+#[test]
+fn one_step_matches_eq_a9_a11_and_a13_a15() {
+    let (_t, r) = train(BASE, &["plant.max_steps=1"]);
+    let plant = &r.manifest.plant;
+    let (wc0, wa0) = (r.critic.row(0).to_vec(), r.actor.row(0).to_vec());
+    let (wc1, wa1) = (r.critic.row(1), r.actor.row(1));
+    let (gamma, lc, la) = (0.9, 0.05, 0.02);
+    let (hc, ha) = (3, 2);
+
+    // t = 0 → 1: u(0) = π(x0), the plant moves, r(1) is its cost (0: balanced)
+    let x0 = plant.initial_state();
+    let (u0, _) = actor(&wa0, &x0, ha);
+    let mut x1 = x0.clone();
+    let o = plant.step(&mut x1, &[u0]);
+    assert!(!o.failed);
+    let (u1, _) = actor(&wa0, &x1, ha);
+    let cat = |x: &[f64], u: f64| x.iter().copied().chain([u]).collect::<Vec<f64>>();
+    let (j_prev, _) = critic(&wc0, &cat(&x0, u0), hc);
+    let in1 = cat(&x1, u1);
+    let (j1, p) = critic(&wc0, &in1, hc);
+    let e = o.cost + gamma * j1 - j_prev; // eq. 2.3
+
+    // eq. A.8–A.11: Δw = −l_c ∂E_c/∂w with ∂E_c/∂J(t) = γ e_c
+    let n = in1.len();
+    let mut wc = wc0.clone();
+    let off = hc * n + hc;
+    for i in 0..hc {
+        let back = gamma * e * wc0[off + i] * 0.5 * (1.0 - p[i] * p[i]); // eq. A.11
+        for j in 0..n {
+            wc[i * n + j] -= lc * back * in1[j];
+        }
+        wc[hc * n + i] -= lc * back;
+        wc[off + i] -= lc * gamma * e * p[i]; // eq. A.9
+    }
+    wc[off + hc] -= lc * gamma * e;
+    for (k, (a, b)) in wc.iter().zip(wc1).enumerate() {
+        assert!(
+            (a - b).abs() < 1e-13,
+            "critic param {k}: hand {a} vs trained {b}"
+        );
+    }
+
+    // eq. A.12–A.15 with the updated critic: E_a = ½J², ∂E_a/∂w_a = J ∂J/∂u ∂u/∂w_a
+    let (u, g) = actor(&wa0, &x1, ha);
+    let (j, p) = critic(&wc, &cat(&x1, u), hc);
+    let u_col = n - 1; // the critic's input from the action network (w_c,i,n+1 in eq. A.13)
+    let dj_du: f64 = (0..hc)
+        .map(|i| wc[off + i] * 0.5 * (1.0 - p[i] * p[i]) * wc[i * n + u_col])
+        .sum();
+    let du_dv = 1.0 - u * u;
+    let m = x1.len();
+    let aoff = ha * m + ha;
+    let mut wa = wa0.clone();
+    for i in 0..ha {
+        let back = j * dj_du * du_dv * wa0[aoff + i] * 0.5 * (1.0 - g[i] * g[i]); // eq. A.15
+        for k in 0..m {
+            wa[i * m + k] -= la * back * x1[k];
+        }
+        wa[ha * m + i] -= la * back;
+        wa[aoff + i] -= la * j * dj_du * du_dv * g[i]; // eq. A.13
+    }
+    wa[aoff + ha] -= la * j * dj_du * du_dv;
+    for (k, (a, b)) in wa.iter().zip(wa1).enumerate() {
+        assert!(
+            (a - b).abs() < 1e-13,
+            "actor param {k}: hand {a} vs trained {b}"
+        );
+    }
+    // the logged TD error is e_c(1) and the actor signal ∂J/∂u of the first actor pass
+    let s = &r.steps().unwrap()[0];
+    assert!((s.td_error - e).abs() < 1e-14);
+}
+
+#[test]
+fn semi_gradient_form_moves_j_prev_toward_the_target() {
+    // One step: afterwards J(t−1) must be closer to r + γJ(t) than before.
+    let (_t, r) = train(
+        BASE,
+        &[
+            "plant.max_steps=1",
+            "adhdp.form=\"semi-gradient\"",
+            "adhdp.actor_lr=1e-12",
+        ],
+    );
+    let plant = &r.manifest.plant;
+    let (wc0, wa0) = (r.critic.row(0).to_vec(), r.actor.row(0).to_vec());
+    let wc1 = r.critic.row(1).to_vec();
+    let x0 = plant.initial_state();
+    let (u0, _) = actor(&wa0, &x0, 2);
+    let mut x1 = x0.clone();
+    let o = plant.step(&mut x1, &[u0]);
+    let (u1, _) = actor(&wa0, &x1, 2);
+    let cat = |x: &[f64], u: f64| x.iter().copied().chain([u]).collect::<Vec<f64>>();
+    let target = o.cost + 0.9 * critic(&wc0, &cat(&x1, u1), 3).0;
+    let before = (critic(&wc0, &cat(&x0, u0), 3).0 - target).abs();
+    let after = (critic(&wc1, &cat(&x0, u0), 3).0 - target).abs();
+    assert!(after < before, "{after} !< {before}");
+    // and J(t) itself is not what was trained: its change is only through shared weights,
+    // smaller than J(t−1)'s
+    let dj1 = (critic(&wc1, &cat(&x1, u1), 3).0 - critic(&wc0, &cat(&x1, u1), 3).0).abs();
+    assert!(dj1 < before - after + 1e-3);
+}
+
+#[test]
+fn failure_update_cost_trains_the_failed_state_toward_the_failure_cost() {
+    // Start beyond nothing: a pole already at 11.9° falls within a step or two.
+    let cfg = [
+        "plant.initial_state=[0.2077, 1.5, 0.0, 0.0]",
+        "adhdp.failure_update=\"cost\"",
+        "adhdp.actor_lr=1e-12",
+        "adhdp.critic_lr=0.5",
+        "adhdp.epochs=1",
+    ];
+    let (_t, r) = train(BASE, &cfg);
+    let ep = &r.episodes().unwrap()[0];
+    assert!(ep.failed);
+    let b = r.reference("final").unwrap();
+    let last = b.len() - 1;
+    assert_eq!(b.dones[last], 1.0);
+    let xf: Vec<f64> = b.next_states[last * 4..]
+        .iter()
+        .copied()
+        .chain([b.next_actions[last]])
+        .collect();
+    let j_before = critic(r.critic.row(0), &xf, 3).0;
+    let j_after = critic(r.critic.row(1), &xf, 3).0;
+    let cost = b.costs[last];
+    assert_eq!(cost, 1.0, "cart-pole failure cost (Si & Wang convention)");
+    assert!(
+        (j_after - cost).abs() < (j_before - cost).abs(),
+        "{j_before} → {j_after}, cost {cost}"
+    );
+    // the frozen target of the failure transition is the cost alone (no bootstrap)
+    assert_eq!(b.td_targets[last], cost);
+}
+
+#[test]
+fn failure_update_none_leaves_the_critic_untouched_at_a_failure() {
+    let cfg = [
+        "plant.initial_state=[0.2090, 3.0, 0.0, 0.0]",
+        "adhdp.failure_update=\"none\"",
+        "adhdp.critic_lr=0.5",
+    ];
+    let (_t, r) = train(BASE, &cfg);
+    let ep = &r.episodes().unwrap()[0];
+    assert!(ep.failed && ep.steps == 1, "{ep:?}");
+    assert_eq!(r.critic.row(0), r.critic.row(1));
+}
+
+#[test]
+fn exploding_weights_mark_the_run_diverged_and_keep_finite_snapshots() {
+    let (_t, r) = train(
+        BASE,
+        &[
+            "adhdp.episodes=5",
+            "adhdp.critic_lr=1e9",
+            "adhdp.epochs=5",
+            "adhdp.divergence_threshold=1e3",
+        ],
+    );
+    assert_eq!(r.manifest.status, run::Status::Diverged);
+    let at = r.manifest.diverged_at_step.unwrap();
+    assert!(at >= 1);
+    assert!(r
+        .manifest
+        .divergence_reason
+        .as_deref()
+        .unwrap()
+        .contains("critic"));
+    assert!(r.critic.data.iter().all(|v| v.is_finite()));
+    assert!(r.steps().unwrap().iter().any(|s| s.step == at));
+}

@@ -1,0 +1,435 @@
+//! The `rlscape` binary as a user runs it: bad input, determinism across thread counts, killed
+//! runs, and the chapter-2 pieces end to end on short runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rlscape"))
+}
+
+fn configs() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs")
+}
+
+fn rlscape(args: &[&str]) -> Output {
+    bin().args(args).output().expect("rlscape runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Bad input: exit 2, one line naming the field, nothing written.
+fn assert_rejected(args: &[&str], out: &Path, names: &str) {
+    let o = rlscape(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.contains(names), "`{names}` not named in: {err}");
+    assert!(!out.exists(), "{} was written", out.display());
+}
+
+#[test]
+fn bad_config_input_is_one_line_exit_2_and_writes_nothing() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("run");
+    let o = out.to_str().unwrap();
+    let cp = configs().join("ch2-adhdp-cartpole.toml");
+    let sc = configs().join("ch2-adhdp-spacecraft.toml");
+    let (cp, sc) = (cp.to_str().unwrap(), sc.to_str().unwrap());
+    // an unknown / mistyped key
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "adhdp.criic_lr=0.1"],
+        &out,
+        "criic_lr",
+    );
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "plant.dtt=0.1"],
+        &out,
+        "plant.dtt",
+    );
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "adhdpp.episodes=3"],
+        &out,
+        "adhdpp",
+    );
+    let bad = t.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        std::fs::read_to_string(cp)
+            .unwrap()
+            .replace("gamma = 0.95", "gama = 0.95"),
+    )
+    .unwrap();
+    assert_rejected(&["train", bad.to_str().unwrap(), "--out", o], &out, "gama");
+    // a wrongly typed value
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "adhdp.episodes=\"many\""],
+        &out,
+        "adhdp",
+    );
+    // negative or zero dt
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "plant.dt=-0.01"],
+        &out,
+        "plant.dt",
+    );
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "plant.dt=0"],
+        &out,
+        "plant.dt",
+    );
+    // a non-positive-definite inertia
+    assert_rejected(
+        &[
+            "train",
+            sc,
+            "--out",
+            o,
+            "--set",
+            "plant.inertia=[[1.0,0.0,0.0],[0.0,-0.5,0.0],[0.0,0.0,1.0]]",
+        ],
+        &out,
+        "plant.inertia",
+    );
+    // NaN anywhere in a config
+    assert_rejected(
+        &["train", cp, "--out", o, "--set", "adhdp.gamma=nan"],
+        &out,
+        "adhdp.gamma",
+    );
+    assert_rejected(
+        &["train", sc, "--out", o, "--set", "plant.u_max=nan"],
+        &out,
+        "plant.u_max",
+    );
+    // a missing config file
+    assert_rejected(
+        &["train", "/nonexistent.toml", "--out", o],
+        &out,
+        "nonexistent.toml",
+    );
+}
+
+fn train(dir: &Path, extra: &[&str]) {
+    let cp = configs().join("ch2-adhdp-cartpole.toml");
+    let mut args = vec![
+        "train",
+        cp.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--seed",
+        "2",
+        "--set",
+        "adhdp.episodes=12",
+        "--set",
+        "record.reference_episodes=[5]",
+    ];
+    args.extend_from_slice(extra);
+    let o = rlscape(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_run_input_for_landscape_is_one_line_exit_2_and_writes_nothing() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    train(&run, &["--no-figures"]);
+    let out = t.path().join("land");
+    let (r, o) = (run.to_str().unwrap(), out.to_str().unwrap());
+    assert_rejected(
+        &["landscape", "/nonexistent-run", "--out", o],
+        &out,
+        "run.json",
+    );
+    assert_rejected(
+        &["landscape", r, "--out", o, "--reference", "episode-500"],
+        &out,
+        "episode-500",
+    );
+    assert_rejected(
+        &["landscape", r, "--out", o, "--reference", "middle"],
+        &out,
+        "--reference",
+    );
+    let snap = run.join("snapshots.safetensors");
+    let bytes = std::fs::read(&snap).unwrap();
+    std::fs::write(&snap, &bytes[..bytes.len() - 100]).unwrap();
+    assert_rejected(&["landscape", r, "--out", o], &out, "snapshots.safetensors");
+    std::fs::write(&snap, &bytes).unwrap();
+    std::fs::remove_file(run.join("reference/final.safetensors")).unwrap();
+    assert_rejected(&["landscape", r, "--out", o], &out, "final.safetensors");
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = vec![];
+    for sub in ["", "reference"] {
+        let d = dir.join(sub);
+        let mut names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file())
+            .collect();
+        names.sort();
+        for p in names {
+            let name = p.strip_prefix(dir).unwrap().display().to_string();
+            // the manifest's timestamps and pid differ by design; summary.json holds wall time
+            if name == "run.json" || name == "summary.json" {
+                continue;
+            }
+            out.push((name, std::fs::read(&p).unwrap()));
+        }
+    }
+    out
+}
+
+#[test]
+fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
+    let t = tempfile::tempdir().unwrap();
+    let (a, b) = (t.path().join("a"), t.path().join("b"));
+    train(&a, &["--threads", "1", "--no-figures"]);
+    train(&b, &["--threads", "2", "--no-figures"]);
+    let (fa, fb) = (files(&a), files(&b));
+    assert!(
+        fa.len() >= 6,
+        "{:?}",
+        fa.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    for ((na, da), (nb, db)) in fa.iter().zip(&fb) {
+        assert_eq!(na, nb);
+        assert!(da == db, "{na} differs between 1 and 2 threads");
+    }
+    let ma: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("run.json")).unwrap()).unwrap();
+    let mb: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("run.json")).unwrap()).unwrap();
+    for k in [
+        "config",
+        "plant",
+        "networks",
+        "seed",
+        "status",
+        "snapshots",
+        "steps_logged",
+    ] {
+        assert_eq!(ma[k], mb[k], "run.json {k}");
+    }
+    for (threads, run, out) in [("1", &a, "la"), ("2", &b, "lb")] {
+        for dirs in ["pca", "filter"] {
+            let o = rlscape(&[
+                "--threads",
+                threads,
+                "landscape",
+                run.to_str().unwrap(),
+                "--out",
+                t.path().join(format!("{out}-{dirs}")).to_str().unwrap(),
+                "--directions",
+                dirs,
+                "--grid",
+                "21",
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+        }
+    }
+    for dirs in ["pca", "filter"] {
+        for f in ["landscape.safetensors", "landscape.json"] {
+            let x = std::fs::read(t.path().join(format!("la-{dirs}")).join(f)).unwrap();
+            let y = std::fs::read(t.path().join(format!("lb-{dirs}")).join(f)).unwrap();
+            assert!(x == y, "{dirs}/{f} differs between 1 and 2 threads");
+        }
+    }
+}
+
+#[test]
+fn a_killed_run_says_interrupted_and_stays_analysable() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    let cp = configs().join("ch2-adhdp-cartpole.toml");
+    // seed 2 balances: long episodes, so the kill lands mid-training
+    let mut child = bin()
+        .args([
+            "train",
+            cp.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--seed",
+            "2",
+            "--no-figures",
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // wait (bounded) until a few episodes are checkpointed, then kill -9
+    for _ in 0..6000 {
+        let snaps = std::fs::read_to_string(run.join("run.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .and_then(|j| j["snapshots"].as_u64())
+            .unwrap_or(0);
+        if snaps >= 5 || child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let r = run::Run::open(&run).unwrap();
+    if r.manifest.finished.is_some() {
+        eprintln!("training finished before the kill; nothing to check");
+        return;
+    }
+    assert_eq!(r.manifest.status, run::Status::Interrupted);
+    assert!(r.steps().is_ok() && r.episodes().is_ok());
+    let out = t.path().join("land");
+    let o = rlscape(&[
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--grid",
+        "11",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("landscape.json")).unwrap()).unwrap();
+    assert_eq!(j["run_status"], "interrupted");
+}
+
+#[test]
+fn train_then_landscape_writes_the_documented_files() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    train(&run, &[]);
+    for f in [
+        "run.json",
+        "snapshots.safetensors",
+        "steps.csv",
+        "episodes.csv",
+        "rollout.csv",
+        "summary.json",
+        "reference/final.safetensors",
+    ] {
+        assert!(run.join(f).is_file(), "{f}");
+    }
+    for f in [
+        "training",
+        "steps_per_episode",
+        "final_episode",
+        "rollout",
+        "weight_norms",
+    ] {
+        assert!(
+            run.join("figures").join(format!("{f}.png")).is_file(),
+            "{f}.png"
+        );
+        assert!(
+            run.join("figures").join(format!("{f}.svg")).is_file(),
+            "{f}.svg"
+        );
+    }
+    let roll = std::fs::read_to_string(run.join("rollout.csv")).unwrap();
+    assert!(
+        roll.starts_with("t,psi,dpsi,h,dh,u1,cost,normalised_cost\n"),
+        "{}",
+        &roll[..60]
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "outcome",
+        "j_tilde_h",
+        "steps",
+        "wall_seconds",
+        "env_steps_per_second",
+    ] {
+        assert!(!s[k].is_null(), "summary.json {k}");
+    }
+    let j = s["j_tilde_h"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&j));
+
+    let out = t.path().join("land");
+    let o = rlscape(&[
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--grid",
+        "15",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "landscape.json",
+        "landscape.safetensors",
+        "surface.png",
+        "surface.svg",
+        "contour.png",
+        "contour.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let l: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("landscape.json")).unwrap()).unwrap();
+    for k in [
+        "net",
+        "directions",
+        "explained_variance",
+        "reference",
+        "alpha",
+        "beta",
+        "trajectory",
+        "indices",
+        "indices_grid_relative",
+        "nonfinite_fraction",
+        "trajectory_residual",
+        "trajectory_loss",
+        "plane_loss_at_trajectory",
+    ] {
+        assert!(!l[k].is_null(), "landscape.json {k}");
+    }
+    for k in [
+        "sharpness",
+        "epsilon",
+        "basin_area_total",
+        "basin_area_component",
+        "basin_closed",
+        "reference_is_local_min",
+        "rho",
+        "log_kappa",
+        "hessian_eigenvalues",
+        "fit_radius",
+    ] {
+        assert!(l["indices"].get(k).is_some(), "indices.{k}");
+    }
+    assert_eq!(l["alpha"].as_array().unwrap().len(), 15);
+    // 13 snapshots: the initialisation and 12 episode ends
+    assert_eq!(l["trajectory"].as_array().unwrap().len(), 13);
+}
+
+#[test]
+fn pd_baseline_simulation_meets_the_spec() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("pd");
+    let o = rlscape(&[
+        "simulate",
+        "--preset",
+        "pd-baseline",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.starts_with("t,phi,theta,psi,w1,w2,w3,u1,u2,u3\n"));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["meets_spec"], true, "{s}");
+    assert!(out.join("pd_baseline.png").is_file() && out.join("pd_baseline.svg").is_file());
+    let o = rlscape(&[
+        "simulate",
+        "--preset",
+        "nope",
+        "--out",
+        t.path().join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -1,0 +1,182 @@
+//! The run format: what is written is read back exactly; killed and damaged runs are reported,
+//! not misread.
+
+use nn::{Activation, MlpSpec};
+use run::{ReferenceBatch, Run, RunWriter, Status};
+use std::path::Path;
+
+fn nets() -> run::Networks {
+    let spec = |layers: Vec<usize>, out| MlpSpec {
+        layers,
+        hidden_activation: Activation::Tanh,
+        output_activation: out,
+        output_scale: 1.0,
+    };
+    run::Networks {
+        critic: spec(vec![5, 3, 1], Activation::Identity),
+        actor: spec(vec![4, 2, 1], Activation::Tanh),
+    }
+}
+
+fn write_run(dir: &Path, episodes: u64) -> RunWriter {
+    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
+    let n = nets();
+    let (pc, pa) = (n.critic.n_params(), n.actor.n_params());
+    let mut w = RunWriter::create(dir, "adhdp", plant, serde_json::json!({"x": 1}), 7, n).unwrap();
+    for ep in 1..=episodes {
+        for s in 0..3u64 {
+            let step = (ep - 1) * 3 + s + 1;
+            w.log_step(step, ep, 0.1 * step as f64, 0.01, -0.5, 0.0, &[1.0 / 3.0])
+                .unwrap();
+        }
+        w.log_episode(ep, 3, 0.0, false, 0.01).unwrap();
+        let c: Vec<f64> = (0..pc).map(|i| i as f64 + ep as f64).collect();
+        let a: Vec<f64> = (0..pa).map(|i| -(i as f64) * 0.5 - ep as f64).collect();
+        w.snapshot(ep * 3, ep, &c, &a);
+        w.checkpoint().unwrap();
+    }
+    w
+}
+
+#[test]
+fn written_values_read_back_bit_for_bit() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = write_run(t.path(), 4);
+    let b = ReferenceBatch {
+        state_dim: 4,
+        action_dim: 1,
+        states: (0..8).map(|i| i as f64 * 0.1).collect(),
+        actions: vec![0.5, -0.5],
+        costs: vec![0.0, 1.0],
+        next_states: (0..8).map(|i| i as f64 * 0.2).collect(),
+        next_actions: vec![-0.25, 0.75],
+        dones: vec![0.0, 1.0],
+        td_targets: vec![0.1 + 1e-17, 1.0],
+    };
+    w.reference("final", &b).unwrap();
+    let m = w.finish(false).unwrap();
+    assert_eq!(m.status, Status::Complete);
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!(r.manifest.status, Status::Complete);
+    assert_eq!(r.critic.rows, 4);
+    assert_eq!(r.critic.row(2)[1], 1.0 + 3.0);
+    assert_eq!(r.actor.row(3)[2], -1.0 - 4.0);
+    assert_eq!(r.episode, vec![1, 2, 3, 4]);
+    assert_eq!(r.step, vec![3, 6, 9, 12]);
+    assert_eq!(r.reference("final").unwrap(), b);
+    let steps = r.steps().unwrap();
+    assert_eq!(steps.len(), 12);
+    assert_eq!(steps[4].td_error, 0.1 * 5.0);
+    assert_eq!(steps[4].action, vec![1.0 / 3.0]);
+    assert_eq!(r.episodes().unwrap().len(), 4);
+    // manifest published fields as the contract spells them
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(t.path().join("run.json")).unwrap()).unwrap();
+    assert_eq!(j["format"], "rlscape-run/1");
+    assert_eq!(
+        j["networks"]["critic"]["layers"],
+        serde_json::json!([5, 3, 1])
+    );
+    assert_eq!(j["networks"]["actor"]["output_activation"], "tanh");
+    assert_eq!(j["plant"]["kind"], "cartpole-discrete");
+}
+
+#[test]
+fn a_killed_run_reads_as_interrupted_up_to_its_last_checkpoint() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = write_run(t.path(), 3);
+    // rows logged after the last checkpoint, then the process "dies" mid-line
+    w.log_step(100, 4, 1.0, 1.0, 1.0, 1.0, &[0.0]).unwrap();
+    drop(w);
+    use std::io::Write;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(t.path().join("steps.csv"))
+        .unwrap()
+        .write_all(b"101,4,0.5,0.2")
+        .unwrap();
+    // the writer was another process that no longer exists
+    let p = t.path().join("run.json");
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    j["writer"]["pid"] = serde_json::json!(u32::MAX - 1);
+    std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
+
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!(r.manifest.status, Status::Interrupted);
+    assert_eq!(r.critic.rows, 3);
+    let steps = r.steps().unwrap();
+    assert_eq!(steps.len(), 9, "only checkpointed rows are read");
+    assert_eq!(steps.last().unwrap().step, 9);
+}
+
+#[test]
+fn a_live_run_reads_as_running() {
+    let t = tempfile::tempdir().unwrap();
+    let _w = write_run(t.path(), 2);
+    assert_eq!(
+        Run::open(t.path()).unwrap().manifest.status,
+        Status::Running
+    );
+}
+
+#[test]
+fn a_diverged_run_keeps_its_step_and_stays_readable() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = write_run(t.path(), 2);
+    w.mark_diverged(8, "critic loss is NaN");
+    w.finish(false).unwrap();
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!(r.manifest.status, Status::Diverged);
+    assert_eq!(r.manifest.diverged_at_step, Some(8));
+    assert_eq!(r.critic.rows, 2);
+}
+
+#[test]
+fn damaged_files_give_errors_naming_the_file() {
+    let t = tempfile::tempdir().unwrap();
+    write_run(t.path(), 2).finish(false).unwrap();
+    let snap = t.path().join("snapshots.safetensors");
+    let bytes = std::fs::read(&snap).unwrap();
+    std::fs::write(&snap, &bytes[..bytes.len() / 2]).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(
+        e.contains("snapshots.safetensors") && e.contains("truncated"),
+        "{e}"
+    );
+    assert!(!e.contains('\n'));
+
+    std::fs::remove_file(&snap).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(
+        e.contains("snapshots.safetensors") && e.contains("missing"),
+        "{e}"
+    );
+
+    let e = Run::open(&t.path().join("nope")).err().unwrap().to_string();
+    assert!(e.contains("run.json") && e.contains("missing"), "{e}");
+
+    // a steps.csv shorter than the manifest says
+    let t2 = tempfile::tempdir().unwrap();
+    write_run(t2.path(), 2).finish(false).unwrap();
+    let s = std::fs::read_to_string(t2.path().join("steps.csv")).unwrap();
+    std::fs::write(t2.path().join("steps.csv"), &s[..s.len() / 2]).unwrap();
+    let e = Run::open(t2.path())
+        .unwrap()
+        .steps()
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("steps.csv"), "{e}");
+}
+
+#[test]
+fn creating_over_an_existing_run_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    write_run(t.path(), 1).finish(false).unwrap();
+    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
+    let e = RunWriter::create(t.path(), "adhdp", plant, serde_json::Value::Null, 0, nets())
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("already holds a run"));
+}
