@@ -339,6 +339,175 @@ impl Episode {
     }
 }
 
+/// The networks and scratch space of one ADHDP learner.
+pub struct Learner<'a> {
+    a: &'a AdhdpConfig,
+    n: usize,
+    critic: Net,
+    actor: Net,
+    critic_cycles: usize,
+    actor_cycles: usize,
+    cin: Vec<f64>,
+    cin_prev: Vec<f64>,
+    j: [f64; 1],
+    dj_du: Vec<f64>,
+    grad_in: Vec<f64>,
+    actor_grad_out: Vec<f64>,
+}
+
+impl<'a> Learner<'a> {
+    /// Networks initialised from `rng` (critic first, then actor).
+    pub fn new(a: &'a AdhdpConfig, plant: &Plant, rng: &mut ChaCha8Rng) -> Self {
+        let (n, m) = (plant.state_dim(), plant.action_dim());
+        let nets = a.networks(plant);
+        let init = |spec: &MlpSpec, rng: &mut ChaCha8Rng| match a.init {
+            Init::Pytorch => spec.init_pytorch::<f64, _>(rng),
+            Init::Uniform => spec.init_uniform::<f64, _>(rng, a.init_bound),
+        };
+        let wc = init(&nets.critic, rng);
+        let wa = init(&nets.actor, rng);
+        Learner {
+            a,
+            n,
+            critic: Net::new(nets.critic, wc, a.biases),
+            actor: Net::new(nets.actor, wa, a.biases),
+            critic_cycles: a.critic_cycles.unwrap_or(a.epochs),
+            actor_cycles: a.actor_cycles.unwrap_or(a.epochs),
+            cin: vec![0.0; n + m],
+            cin_prev: vec![0.0; n + m],
+            j: [0.0],
+            dj_du: vec![0.0; m],
+            grad_in: vec![0.0; n + m],
+            actor_grad_out: vec![0.0; m],
+        }
+    }
+
+    /// u = π(x), noise-free.
+    pub fn act(&mut self, x: &[f64], u: &mut [f64]) {
+        self.actor.eval(x, u);
+    }
+
+    /// The updates of one step t: the plant went from `x_prev` under `u_prev` to `x` and charged
+    /// `r`; `u` holds the actor's action at `x` on entry and π(x) after the actor's passes.
+    /// Returns the TD error e_c(t) and ∂J/∂u of the first passes (for the log).
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        x_prev: &[f64],
+        u_prev: &[f64],
+        r: f64,
+        x: &[f64],
+        u: &mut [f64],
+        failed: bool,
+        lc: f64,
+        la: f64,
+    ) -> (f64, f64) {
+        let a = self.a;
+        let n = self.n;
+        let m = u.len();
+        self.cin_prev[..n].copy_from_slice(x_prev);
+        self.cin_prev[n..].copy_from_slice(u_prev);
+        self.cin[..n].copy_from_slice(x);
+        self.cin[n..].copy_from_slice(u);
+        // J(t−1) with the weights it was computed with at the previous step (the thesis form
+        // treats it as a fixed target; the semi-gradient form recomputes it below).
+        self.critic.eval(&self.cin_prev, &mut self.j);
+        let j_prev_fixed = self.j[0];
+
+        // ---- critic: eq. A.8–A.11 (thesis) or the semi-gradient form --------------------
+        let mut td_first = f64::NAN;
+        for cycle in 0..self.critic_cycles {
+            let (e, grad_scale) = match (a.form, failed) {
+                (TdForm::Thesis, false) => {
+                    self.critic.eval(&self.cin, &mut self.j);
+                    let e = r + a.gamma * self.j[0] - j_prev_fixed; // eq. 2.3
+                    (e, a.gamma * e) // ∂E_c/∂w = γ e_c ∂J(t)/∂w (eq. A.9, A.11)
+                }
+                (TdForm::Thesis, true) => match a.failure_update {
+                    FailureUpdate::None => (r - j_prev_fixed, 0.0),
+                    FailureUpdate::Td => {
+                        self.critic.eval(&self.cin, &mut self.j);
+                        let e = r + a.gamma * self.j[0] - j_prev_fixed;
+                        (e, a.gamma * e)
+                    }
+                    FailureUpdate::Cost => {
+                        self.critic.eval(&self.cin, &mut self.j);
+                        let e = r - self.j[0];
+                        (e, -e)
+                    }
+                },
+                (TdForm::SemiGradient, _) => {
+                    let boot = if failed {
+                        0.0
+                    } else {
+                        self.critic.eval(&self.cin, &mut self.j);
+                        a.gamma * self.j[0]
+                    };
+                    self.critic.eval(&self.cin_prev, &mut self.j);
+                    let e = r + boot - self.j[0];
+                    (e, -e) // ∂(½e²)/∂w = −e ∂J(t−1)/∂w
+                }
+            };
+            if cycle == 0 {
+                td_first = e;
+            }
+            if grad_scale == 0.0 || (a.critic_threshold > 0.0 && 0.5 * e * e < a.critic_threshold) {
+                break;
+            }
+            // the last eval left the forward pass of the J we differentiate in the workspace
+            self.critic.spec.vjp(
+                &self.critic.w,
+                &mut self.critic.ws,
+                &[grad_scale],
+                Some(&mut self.critic.grad),
+                None,
+            );
+            self.critic.sgd(lc);
+        }
+
+        // ---- actor: drive J(t) toward 0 through ∂J/∂u (eq. A.12–A.15) ------------------
+        let mut signal = f64::NAN;
+        for cycle in 0..self.actor_cycles {
+            self.actor.eval(x, u);
+            self.cin[..n].copy_from_slice(x);
+            self.cin[n..].copy_from_slice(u);
+            self.critic.eval(&self.cin, &mut self.j);
+            self.critic.spec.vjp(
+                &self.critic.w,
+                &mut self.critic.ws,
+                &[1.0],
+                None,
+                Some(&mut self.grad_in),
+            );
+            self.dj_du.copy_from_slice(&self.grad_in[n..]);
+            if cycle == 0 {
+                signal = if m == 1 {
+                    self.dj_du[0]
+                } else {
+                    self.dj_du.iter().map(|g| g * g).sum::<f64>().sqrt()
+                };
+            }
+            let ea = 0.5 * self.j[0] * self.j[0];
+            if failed || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
+                break;
+            }
+            // ∂E_a/∂w_a = J · ∂J/∂u · ∂u/∂w_a
+            for (g, d) in self.actor_grad_out.iter_mut().zip(&self.dj_du) {
+                *g = self.j[0] * d;
+            }
+            self.actor.spec.vjp(
+                &self.actor.w,
+                &mut self.actor.ws,
+                &self.actor_grad_out,
+                Some(&mut self.actor.grad),
+                None,
+            );
+            self.actor.sgd(la);
+        }
+        (td_first, signal)
+    }
+}
+
 /// Train ADHDP per `cfg`, writing the run into `writer`. Stops early (status `interrupted`)
 /// when `stop` is set; marks the run `diverged` on non-finite or exploding weights and losses.
 pub fn train(
@@ -351,21 +520,11 @@ pub fn train(
     let a = &cfg.adhdp;
     let plant = &cfg.plant;
     let (n, m) = (plant.state_dim(), plant.action_dim());
-    let nets = a.networks(plant);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let init = |spec: &MlpSpec, rng: &mut ChaCha8Rng| match a.init {
-        Init::Pytorch => spec.init_pytorch::<f64, _>(rng),
-        Init::Uniform => spec.init_uniform::<f64, _>(rng, a.init_bound),
-    };
-    let wc = init(&nets.critic, &mut rng);
-    let wa = init(&nets.actor, &mut rng);
+    let mut learner = Learner::new(a, plant, &mut rng);
     // Exploration noise draws come from their own stream so they never shift the inits.
     let mut noise_rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     noise_rng.set_stream(1);
-    let mut critic = Net::new(nets.critic.clone(), wc, a.biases);
-    let mut actor = Net::new(nets.actor.clone(), wa, a.biases);
-    let critic_cycles = a.critic_cycles.unwrap_or(a.epochs);
-    let actor_cycles = a.actor_cycles.unwrap_or(a.epochs);
     let bound = plant.action_bound();
 
     let mut critic_lr0 = a.critic_lr;
@@ -374,36 +533,26 @@ pub fn train(
     let mut episodes_run = 0;
     let mut episode = Episode::default();
     let mut diverged = false;
-    let mut last_snapshot = (critic.w.clone(), actor.w.clone());
+    let mut last_snapshot = (learner.critic.w.clone(), learner.actor.w.clone());
     // Snapshot 0 is the initialisation: the optimisation path starts where training did, and a
     // run that diverges in its first episode still has a finite snapshot to analyse.
-    writer.snapshot(0, 0, &critic.w, &actor.w);
+    writer.snapshot(0, 0, &learner.critic.w, &learner.actor.w);
     writer.checkpoint()?;
 
     let mut x = vec![0.0; n];
     let mut x_prev = vec![0.0; n];
     let mut u = vec![0.0; m];
     let mut u_prev = vec![0.0; m];
-    let mut cin = vec![0.0; n + m]; // critic input [x, u]
-    let mut cin_prev = vec![0.0; n + m];
-    let mut j = [0.0];
-    let mut dj_du = vec![0.0; m];
-    let mut grad_in = vec![0.0; n + m];
-    let mut actor_grad_out = vec![0.0; m];
 
     // u = clip(π(x) + σ·bound·ξ) — noise in normalised action units, before clipping (SPEC §3.1)
-    let act = |actor: &mut Net, x: &[f64], u: &mut [f64], noise_rng: &mut ChaCha8Rng| {
-        actor.eval(x, u);
+    let act = |learner: &mut Learner, x: &[f64], u: &mut [f64], noise_rng: &mut ChaCha8Rng| {
+        learner.act(x, u);
         if a.noise_sigma > 0.0 {
             for ui in u.iter_mut() {
                 let xi: f64 = StandardNormal.sample(noise_rng);
                 *ui = (*ui + a.noise_sigma * bound * xi).clamp(-bound, bound);
             }
         }
-    };
-    let set_input = |cin: &mut [f64], x: &[f64], u: &[f64]| {
-        cin[..n].copy_from_slice(x);
-        cin[n..].copy_from_slice(u);
     };
 
     'episodes: for ep in 1..=a.episodes {
@@ -412,7 +561,7 @@ pub fn train(
         }
         episode.clear();
         x.copy_from_slice(&plant.initial_state());
-        act(&mut actor, &x, &mut u, &mut noise_rng);
+        act(&mut learner, &x, &mut u, &mut noise_rng);
         let critic_lr_ep = critic_lr0;
         let mut ep_return = 0.0;
         let mut failed = false;
@@ -433,110 +582,18 @@ pub fn train(
             };
             x_prev.copy_from_slice(&x);
             u_prev.copy_from_slice(&u);
-            set_input(&mut cin_prev, &x_prev, &u_prev);
             let outcome = plant.step(&mut x, &u_prev);
             let r = outcome.cost;
             failed = outcome.failed;
             ep_return += r;
             // u(t): the actor's action at the new state (also at a failed one, for its J)
-            act(&mut actor, &x, &mut u, &mut noise_rng);
-            set_input(&mut cin, &x, &u);
+            act(&mut learner, &x, &mut u, &mut noise_rng);
 
-            // J(t−1) with the weights it was computed with at the previous step (the thesis form
-            // treats it as a fixed target; the semi-gradient form recomputes it below).
-            critic.eval(&cin_prev, &mut j);
-            let j_prev_fixed = j[0];
-
-            // ---- critic: eq. A.8–A.11 (thesis) or the semi-gradient form --------------------
-            let mut td_first = f64::NAN;
-            for cycle in 0..critic_cycles {
-                let (e, grad_scale) = match (a.form, failed) {
-                    (TdForm::Thesis, false) => {
-                        critic.eval(&cin, &mut j);
-                        let e = r + a.gamma * j[0] - j_prev_fixed; // eq. 2.3
-                        (e, a.gamma * e) // ∂E_c/∂w = γ e_c ∂J(t)/∂w (eq. A.9, A.11)
-                    }
-                    (TdForm::Thesis, true) => match a.failure_update {
-                        FailureUpdate::None => (r - j_prev_fixed, 0.0),
-                        FailureUpdate::Td => {
-                            critic.eval(&cin, &mut j);
-                            let e = r + a.gamma * j[0] - j_prev_fixed;
-                            (e, a.gamma * e)
-                        }
-                        FailureUpdate::Cost => {
-                            critic.eval(&cin, &mut j);
-                            let e = r - j[0];
-                            (e, -e)
-                        }
-                    },
-                    (TdForm::SemiGradient, _) => {
-                        let boot = if failed {
-                            0.0
-                        } else {
-                            critic.eval(&cin, &mut j);
-                            a.gamma * j[0]
-                        };
-                        critic.eval(&cin_prev, &mut j);
-                        let e = r + boot - j[0];
-                        (e, -e) // ∂(½e²)/∂w = −e ∂J(t−1)/∂w
-                    }
-                };
-                if cycle == 0 {
-                    td_first = e;
-                }
-                if grad_scale == 0.0
-                    || (a.critic_threshold > 0.0 && 0.5 * e * e < a.critic_threshold)
-                {
-                    break;
-                }
-                // the last eval left the forward pass of the J we differentiate in the workspace
-                critic.spec.vjp(
-                    &critic.w,
-                    &mut critic.ws,
-                    &[grad_scale],
-                    Some(&mut critic.grad),
-                    None,
-                );
-                critic.sgd(lc);
-            }
-
-            // ---- actor: drive J(t) toward 0 through ∂J/∂u (eq. A.12–A.15) ------------------
-            let mut signal = f64::NAN;
-            for cycle in 0..actor_cycles {
-                actor.eval(&x, &mut u);
-                set_input(&mut cin, &x, &u);
-                critic.eval(&cin, &mut j);
-                critic
-                    .spec
-                    .vjp(&critic.w, &mut critic.ws, &[1.0], None, Some(&mut grad_in));
-                dj_du.copy_from_slice(&grad_in[n..]);
-                if cycle == 0 {
-                    signal = if m == 1 {
-                        dj_du[0]
-                    } else {
-                        dj_du.iter().map(|g| g * g).sum::<f64>().sqrt()
-                    };
-                }
-                let ea = 0.5 * j[0] * j[0];
-                if failed || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
-                    break;
-                }
-                // ∂E_a/∂w_a = J · ∂J/∂u · ∂u/∂w_a
-                for (g, d) in actor_grad_out.iter_mut().zip(&dj_du) {
-                    *g = j[0] * d;
-                }
-                actor.spec.vjp(
-                    &actor.w,
-                    &mut actor.ws,
-                    &actor_grad_out,
-                    Some(&mut actor.grad),
-                    None,
-                );
-                actor.sgd(la);
-            }
+            let (td_first, signal) =
+                learner.update(&x_prev, &u_prev, r, &x, &mut u, failed, lc, la);
             // the action actually applied next: the updated actor's, with fresh noise
             if !failed {
-                act(&mut actor, &x, &mut u, &mut noise_rng);
+                act(&mut learner, &x, &mut u, &mut noise_rng);
             }
 
             writer.log_step(
@@ -557,9 +614,9 @@ pub fn train(
 
             let bad = if !td_first.is_finite() {
                 Some("TD error is not finite")
-            } else if !critic.finite_below(a.divergence_threshold) {
+            } else if !learner.critic.finite_below(a.divergence_threshold) {
                 Some("critic weights are non-finite or exploded")
-            } else if !actor.finite_below(a.divergence_threshold) {
+            } else if !learner.actor.finite_below(a.divergence_threshold) {
                 Some("actor weights are non-finite or exploded")
             } else {
                 None
@@ -575,9 +632,9 @@ pub fn train(
         }
         episodes_run = ep;
         writer.log_episode(ep, t, ep_return, failed, critic_lr_ep)?;
-        writer.snapshot(step_total, ep, &critic.w, &actor.w);
-        last_snapshot = (critic.w.clone(), actor.w.clone());
-        let batch = episode.reference(&mut critic, a.gamma, n, m);
+        writer.snapshot(step_total, ep, &learner.critic.w, &learner.actor.w);
+        last_snapshot = (learner.critic.w.clone(), learner.actor.w.clone());
+        let batch = episode.reference(&mut learner.critic, a.gamma, n, m);
         if cfg.record.reference_episodes.contains(&ep) {
             writer.reference(&format!("episode-{ep}"), &batch)?;
         }
@@ -599,7 +656,7 @@ pub fn train(
     let (critic_w, actor_w) = if diverged {
         last_snapshot
     } else {
-        (critic.w, actor.w)
+        (learner.critic.w, learner.actor.w)
     };
     Ok(TrainOutcome {
         manifest,

@@ -1,1 +1,54 @@
-fn main() {}
+//! 51×51 critic-match-loss grids: the chapter-2 spacecraft critic on one 100 s episode, and the
+//! SAC-sized critic (10-256-256-1 ReLU, 64 samples) that the architecture's PyTorch peer
+//! figures refer to.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use landscape::grid::{axis, MatchLoss};
+use nn::{Activation, MlpSpec};
+use rand::{Rng, SeedableRng};
+
+fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let p = spec.n_params();
+    let center: Vec<f64> = spec.init_pytorch(&mut rng);
+    let delta: Vec<f64> = (0..p).map(|_| rng.gen_range(-0.01..0.01)).collect();
+    let eta: Vec<f64> = (0..p).map(|_| rng.gen_range(-0.01..0.01)).collect();
+    let inputs: Vec<f64> = (0..batch * spec.n_inputs())
+        .map(|_| rng.gen_range(-1.0..1.0))
+        .collect();
+    let targets: Vec<f64> = (0..batch).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let ml = MatchLoss {
+        spec: &spec,
+        inputs,
+        targets,
+    };
+    let (a, b) = (axis(1.0, 51), axis(1.0, 51));
+    c.bench_function(name, |bch| {
+        bch.iter(|| std::hint::black_box(ml.grid(&center, &delta, &eta, &a, &b, &|| {})))
+    });
+}
+
+fn bench(c: &mut Criterion) {
+    let tanh = |layers| MlpSpec {
+        layers,
+        hidden_activation: Activation::Tanh,
+        output_activation: Activation::Identity,
+        output_scale: 1.0,
+    };
+    grid(
+        c,
+        "grid_51x51_ch2_spacecraft_critic_9_10_1_batch_2000",
+        tanh(vec![9, 10, 1]),
+        2000,
+    );
+    let relu = MlpSpec {
+        layers: vec![10, 256, 256, 1],
+        hidden_activation: Activation::Relu,
+        output_activation: Activation::Identity,
+        output_scale: 1.0,
+    };
+    grid(c, "grid_51x51_sac_critic_10_256_256_1_batch_64", relu, 64);
+}
+
+criterion_group! { name = benches; config = Criterion::default().sample_size(10); targets = bench }
+criterion_main!(benches);

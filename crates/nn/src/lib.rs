@@ -7,6 +7,15 @@
 
 use serde::{Deserialize, Serialize};
 
+mod kernels;
+mod loss;
+mod mlp;
+mod optim;
+mod tanh;
+
+pub use loss::{clip_grad_norm, huber, mse};
+pub use optim::{Adam, Sgd};
+
 /// Floating-point type the networks run in.
 pub trait Scalar:
     num_traits::Float
@@ -23,6 +32,30 @@ pub trait Scalar:
 {
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
+}
+
+impl Scalar for f64 {
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Scalar for f32 {
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+/// `Scalar::from_f64` without the ambiguity against `FromPrimitive::from_f64`.
+#[inline(always)]
+pub(crate) fn cst<T: Scalar>(v: f64) -> T {
+    <T as Scalar>::from_f64(v)
 }
 
 /// Activation of a layer. `Bipolar` is the bipolar sigmoid (1 − e^{−q})/(1 + e^{−q}) = tanh(q/2)
@@ -59,47 +92,23 @@ pub struct LayerRange {
 
 /// Activations kept by [`MlpSpec::forward`] for the vector–Jacobian products. Reused across calls
 /// so the hot path does not allocate.
+///
+/// Buffer capacities only ever grow, so a repeated batch size, or a smaller one, costs no
+/// allocation. One workspace may serve several networks in turn; it holds the state
+/// of the last `forward` only.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace<T> {
-    _p: std::marker::PhantomData<T>,
-}
-
-impl MlpSpec {
-    pub fn n_inputs(&self) -> usize;
-    pub fn n_outputs(&self) -> usize;
-    pub fn n_params(&self) -> usize;
-    pub fn layer_ranges(&self) -> Vec<LayerRange>;
-    /// PyTorch `nn.Linear` default: weight and bias ~ U(−1/√fan_in, 1/√fan_in).
-    pub fn init_pytorch<T: Scalar, R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Vec<T>;
-    /// Every parameter ~ U(−bound, bound).
-    pub fn init_uniform<T: Scalar, R: rand::Rng + ?Sized>(&self, rng: &mut R, bound: f64) -> Vec<T>;
-    /// Batched forward: `x` is [batch, n_inputs] row-major; returns [batch, n_outputs]
-    /// (a slice into `ws`). Keeps what [`Self::vjp`] needs in `ws`.
-    pub fn forward<'w, T: Scalar>(&self, params: &[T], x: &[T], batch: usize, ws: &'w mut Workspace<T>) -> &'w [T];
-    /// Vector–Jacobian product of the last `forward` held in `ws` with `grad_out`
-    /// ([batch, n_outputs]): writes (overwrites) ∂/∂params into `grad_params` (len n_params)
-    /// and ∂/∂x into `grad_x` ([batch, n_inputs]) when given.
-    pub fn vjp<T: Scalar>(&self, params: &[T], ws: &mut Workspace<T>, grad_out: &[T], grad_params: Option<&mut [T]>, grad_x: Option<&mut [T]>);
-}
-
-/// Mean squared error over all elements; writes ∂loss/∂pred into `grad`.
-pub fn mse<T: Scalar>(pred: &[T], target: &[T], grad: &mut [T]) -> T;
-/// Mean Huber loss (PyTorch `HuberLoss(delta)`); writes ∂loss/∂pred into `grad`.
-pub fn huber<T: Scalar>(pred: &[T], target: &[T], delta: T, grad: &mut [T]) -> T;
-/// PyTorch `clip_grad_norm_`: total L2 norm, scaled by max_norm/(norm+1e-6) when that is < 1.
-/// Returns the norm before clipping.
-pub fn clip_grad_norm<T: Scalar>(grad: &mut [T], max_norm: T) -> T;
-
-/// Plain SGD: p ← p − lr·g.
-#[derive(Clone, Debug)]
-pub struct Sgd<T> { pub lr: T }
-impl<T: Scalar> Sgd<T> { pub fn step(&self, params: &mut [T], grad: &[T]); }
-
-/// Adam with PyTorch semantics (no weight decay, no amsgrad).
-#[derive(Clone, Debug)]
-pub struct Adam<T> { pub lr: T, pub beta1: T, pub beta2: T, pub eps: T, pub m: Vec<T>, pub v: Vec<T>, pub t: u64 }
-impl<T: Scalar> Adam<T> {
-    /// PyTorch defaults betas (0.9, 0.999), eps 1e-8.
-    pub fn new(n_params: usize, lr: T) -> Self;
-    pub fn step(&mut self, params: &mut [T], grad: &[T]);
+    /// `acts[0]` is a copy of the input, `acts[l + 1]` the activated output of layer `l`
+    /// (the last one before `output_scale`), each [batch, width] row-major. The derivatives of
+    /// all four activations are functions of the activated value, so pre-activations are not kept.
+    acts: Vec<Vec<T>>,
+    /// y = output_scale · acts[L], what `forward` returns.
+    out: Vec<T>,
+    /// Back-propagated ∂/∂z of the current layer and of the one below, swapped per layer.
+    delta: Vec<T>,
+    delta_prev: Vec<T>,
+    /// Four input rows interleaved for the forward kernel.
+    pack: Vec<T>,
+    /// Batch size of the last `forward`, so `vjp` can check its arguments.
+    batch: usize,
 }

@@ -1,0 +1,353 @@
+//! Dense-layer kernels on row-major slices, written so the compiler vectorises them.
+//!
+//! Forward: each output is a dot product of a contiguous weight row (the `[out, in]` layout
+//! makes a row one output's fan-in) with an input row. Samples go in blocks of [`BLOCK`],
+//! interleaved so one pass over a weight row serves four samples from one SIMD vector; that
+//! keeps large batches from streaming the weight matrix once per sample. Float sums are not
+//! reassociated by the compiler, so the dot products carry [`LANES`] explicit accumulators to
+//! give it independent chains. Backward: both products are small matrix products, run on 4 × 8
+//! register tiles. Single samples and blocks sum in the same order everywhere, so a sample's
+//! output and input gradient do not depend on the batch they are in, bit for bit.
+//!
+//! On x86-64 CPUs with AVX2 and FMA (detected at run time, since the workspace builds for the
+//! baseline target) the same code is compiled a second time with those features and fused
+//! multiply–adds. Results then differ from the baseline build in the last bits only.
+
+use crate::{Activation, Scalar};
+
+/// Samples per block.
+pub(crate) const BLOCK: usize = 4;
+/// Accumulator lanes per sample: 4 × 8 f64 accumulators fill eight AVX registers, enough to
+/// cover the FMA latency.
+const LANES: usize = 8;
+
+/// Defines `pub(crate) fn $name<T>` calling `imp::$name` compiled either for AVX2+FMA (when the
+/// CPU has them) or for the baseline target.
+macro_rules! dispatch {
+    ($(#[$doc:meta])* $name:ident($($arg:ident: $ty:ty),*)) => {
+        $(#[$doc])*
+        pub(crate) fn $name<T: Scalar>($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                #[target_feature(enable = "avx2,fma")]
+                unsafe fn fast<T: Scalar>($($arg: $ty),*) {
+                    imp::$name::<T, true>($($arg),*)
+                }
+                // SAFETY: `fast` only needs the CPU features just detected.
+                return unsafe { fast($($arg),*) };
+            }
+            imp::$name::<T, false>($($arg),*)
+        }
+    };
+}
+
+dispatch!(
+    /// z ← act(z) elementwise.
+    activate(act: Activation, z: &mut [T])
+);
+dispatch!(
+    /// z[s, o] = b[o] + Σ_i w[o, i] x[s, i]; `pack` is scratch of at least BLOCK · n_in.
+    linear_forward(
+        w: &[T], b: &[T], x: &[T], n_in: usize, batch: usize, z: &mut [T], pack: &mut [T]
+    )
+);
+dispatch!(
+    /// gw[o, :] += Σ_s delta[s, o] x[s, :] and gb[o] += Σ_s delta[s, o]: the layer's parameter
+    /// gradient as a sum of per-sample outer products.
+    accumulate_param_grad(
+        x: &[T], delta: &[T], n_in: usize, batch: usize, gw: &mut [T], gb: &mut [T]
+    )
+);
+dispatch!(
+    /// dx[s, :] = Σ_o delta[s, o] w[o, :] (overwrites `dx[..batch · n_in]`).
+    backprop_input(
+        w: &[T], delta: &[T], n_in: usize, n_out: usize, batch: usize, dx: &mut [T]
+    )
+);
+
+/// The kernel bodies. `FMA` selects fused multiply–add, which is only fast (rather than a
+/// library call) where the FMA feature is enabled; everything is `inline(always)` so it is
+/// compiled with the features of the dispatching function.
+mod imp {
+    use super::{BLOCK, LANES};
+    use crate::{cst, tanh::tanh, Activation, Scalar};
+
+    /// The match sits outside the loops so each arm is a plain vectorisable loop. tanh runs in
+    /// f64 for either `T`: converting costs little next to it.
+    #[inline(always)]
+    pub(super) fn activate<T: Scalar, const FMA: bool>(act: Activation, z: &mut [T]) {
+        let tanh_t = |v: T| cst::<T>(tanh(v.to_f64()));
+        match act {
+            Activation::Tanh => z.iter_mut().for_each(|v| *v = tanh_t(*v)),
+            // Written so NaN passes through (as in PyTorch); `max` would turn it into 0.
+            Activation::Relu => z.iter_mut().for_each(|v| {
+                if *v < T::zero() {
+                    *v = T::zero()
+                }
+            }),
+            Activation::Identity => {}
+            // tanh(q/2) rather than the quotient of exponentials: same function, no overflow
+            // of e^{−q} for large negative q.
+            Activation::Bipolar => z.iter_mut().for_each(|v| *v = tanh_t(*v * cst(0.5))),
+        }
+    }
+
+    /// a·b + c
+    #[inline(always)]
+    fn madd<T: Scalar, const FMA: bool>(a: T, b: T, c: T) -> T {
+        if FMA {
+            a.mul_add(b, c)
+        } else {
+            a * b + c
+        }
+    }
+
+    #[inline(always)]
+    fn reduce<T: Scalar>(acc: &[T; LANES]) -> T {
+        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
+    }
+
+    /// acc[k] += a[k]·b[k] over one chunk of `LANES`.
+    #[inline(always)]
+    fn lanes_madd<T: Scalar, const FMA: bool>(acc: &mut [T; LANES], a: &[T], b: &[T]) {
+        let (a, b): (&[T; LANES], &[T; LANES]) = (a.try_into().unwrap(), b.try_into().unwrap());
+        for k in 0..LANES {
+            acc[k] = madd::<T, FMA>(a[k], b[k], acc[k]);
+        }
+    }
+
+    #[inline(always)]
+    fn dot<T: Scalar, const FMA: bool>(a: &[T], b: &[T]) -> T {
+        let mut acc = [T::zero(); LANES];
+        let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+        let mut tail = T::zero();
+        for (&x, &y) in ca.remainder().iter().zip(cb.remainder()) {
+            tail = madd::<T, FMA>(x, y, tail);
+        }
+        for (x, y) in ca.zip(cb) {
+            lanes_madd::<T, FMA>(&mut acc, x, y);
+        }
+        tail + reduce(&acc)
+    }
+
+    /// One weight row against four samples packed as `xp[i · BLOCK + s] = x_s[i]`, each sample
+    /// summed exactly as [`dot`] would. The interleaved layout makes the four samples one SIMD
+    /// vector, so the compiler vectorises across samples with plain loads (with four separate
+    /// rows it shuffles them together element by element instead).
+    #[inline(always)]
+    fn dot4<T: Scalar, const FMA: bool>(w: &[T], xp: &[T]) -> [T; BLOCK] {
+        let mut acc = [[T::zero(); BLOCK]; LANES];
+        let mut tail = [T::zero(); BLOCK];
+        let (cw, cx) = (w.chunks_exact(LANES), xp.chunks_exact(LANES * BLOCK));
+        for (&wj, xj) in cw
+            .remainder()
+            .iter()
+            .zip(cx.remainder().chunks_exact(BLOCK))
+        {
+            for s in 0..BLOCK {
+                tail[s] = madd::<T, FMA>(wj, xj[s], tail[s]);
+            }
+        }
+        for (wc, xc) in cw.zip(cx) {
+            for k in 0..LANES {
+                for s in 0..BLOCK {
+                    acc[k][s] = madd::<T, FMA>(wc[k], xc[k * BLOCK + s], acc[k][s]);
+                }
+            }
+        }
+        std::array::from_fn(|s| tail[s] + reduce(&std::array::from_fn(|k| acc[k][s])))
+    }
+
+    /// The four consecutive `width`-long rows of `m` starting at row `s`.
+    #[inline(always)]
+    fn rows4<T>(m: &[T], s: usize, width: usize) -> [&[T]; BLOCK] {
+        std::array::from_fn(|k| &m[(s + k) * width..(s + k + 1) * width])
+    }
+
+    #[inline(always)]
+    pub(super) fn linear_forward<T: Scalar, const FMA: bool>(
+        w: &[T],
+        b: &[T],
+        x: &[T],
+        n_in: usize,
+        batch: usize,
+        z: &mut [T],
+        pack: &mut [T],
+    ) {
+        let n_out = b.len();
+        let full = batch / BLOCK * BLOCK;
+        let pack = &mut pack[..BLOCK * n_in];
+        for s in (0..full).step_by(BLOCK) {
+            for (k, xk) in rows4(x, s, n_in).into_iter().enumerate() {
+                for (i, &v) in xk.iter().enumerate() {
+                    pack[i * BLOCK + k] = v;
+                }
+            }
+            for (o, (wr, &bo)) in w.chunks_exact(n_in).zip(b).enumerate() {
+                let d = dot4::<T, FMA>(wr, pack);
+                for k in 0..BLOCK {
+                    z[(s + k) * n_out + o] = bo + d[k];
+                }
+            }
+        }
+        for s in full..batch {
+            let xs = &x[s * n_in..(s + 1) * n_in];
+            let zs = &mut z[s * n_out..(s + 1) * n_out];
+            for ((zo, wr), &bo) in zs.iter_mut().zip(w.chunks_exact(n_in)).zip(b) {
+                *zo = bo + dot::<T, FMA>(wr, xs);
+            }
+        }
+    }
+
+    /// Tile of [`gemm`]: 4 × 8 accumulators (eight AVX registers in f64) ...
+    const MR: usize = 4;
+    const NR: usize = 8;
+    /// ... over slices of the depth small enough for the operands' tiles to stay in cache.
+    const KC: usize = 128;
+
+    /// A read-only matrix view: element (k, r) at `data[k · ld_k + r · ld_r]`.
+    #[derive(Clone, Copy)]
+    struct View<'a, T> {
+        data: &'a [T],
+        ld_k: usize,
+        ld_r: usize,
+    }
+
+    /// c[r · ldc + j] += Σ_k a(k, r) · b(k, j) for r < rows, j < cols, k < depth, with `b`
+    /// contiguous along j. Whole groups of MR rows run in register tiles, leftover rows as row
+    /// updates; both add the k terms one by one onto c's value, so which path an element takes
+    /// (and hence the batch size) does not change its bits.
+    #[inline(always)]
+    fn gemm<T: Scalar, const FMA: bool>(
+        a: View<T>,
+        b: View<T>,
+        c: &mut [T],
+        ldc: usize,
+        depth: usize,
+        rows: usize,
+        cols: usize,
+    ) {
+        debug_assert_eq!(b.ld_r, 1, "gemm needs b contiguous along j");
+        // Below MR terms a register tile costs more to load and store than it saves.
+        let full_r = if depth >= MR { rows / MR * MR } else { 0 };
+        if full_r > 0 {
+            gemm_tiles::<T, FMA>(a, b, c, ldc, depth, full_r, cols);
+        }
+        for r in full_r..rows {
+            let c_row = &mut c[r * ldc..r * ldc + cols];
+            for k in 0..depth {
+                let ak = a.data[k * a.ld_k + r * a.ld_r];
+                for (cj, &bj) in c_row.iter_mut().zip(&b.data[k * b.ld_k..][..cols]) {
+                    *cj = madd::<T, FMA>(ak, bj, *cj);
+                }
+            }
+        }
+    }
+
+    /// The register-tiled part of [`gemm`], `rows` a multiple of MR.
+    #[inline(always)]
+    fn gemm_tiles<T: Scalar, const FMA: bool>(
+        a: View<T>,
+        b: View<T>,
+        c: &mut [T],
+        ldc: usize,
+        depth: usize,
+        rows: usize,
+        cols: usize,
+    ) {
+        let mut panel = [[T::zero(); MR]; KC];
+        for k0 in (0..depth).step_by(KC) {
+            let ks = k0..depth.min(k0 + KC);
+            for r0 in (0..rows).step_by(MR) {
+                // a's MR rows of this depth slice, copied once for all column tiles so the
+                // inner loop reads them contiguously and without index checks.
+                for (p, k) in panel.iter_mut().zip(ks.clone()) {
+                    *p = std::array::from_fn(|r| a.data[k * a.ld_k + (r0 + r) * a.ld_r]);
+                }
+                let panel = &panel[..ks.len()];
+                for j0 in (0..cols).step_by(NR) {
+                    let width = NR.min(cols - j0);
+                    let mut acc = [[T::zero(); NR]; MR];
+                    for (r, acc_r) in acc.iter_mut().enumerate() {
+                        acc_r[..width].copy_from_slice(&c[(r0 + r) * ldc + j0..][..width]);
+                    }
+                    let b_rows = b.data[k0 * b.ld_k + j0..].chunks(b.ld_k);
+                    if width == NR {
+                        for (ak, b_row) in panel.iter().zip(b_rows) {
+                            let bk: &[T; NR] = b_row[..NR].try_into().unwrap();
+                            for (acc_r, &akr) in acc.iter_mut().zip(ak) {
+                                for j in 0..NR {
+                                    acc_r[j] = madd::<T, FMA>(akr, bk[j], acc_r[j]);
+                                }
+                            }
+                        }
+                    } else {
+                        for (ak, b_row) in panel.iter().zip(b_rows) {
+                            for (acc_r, &akr) in acc.iter_mut().zip(ak) {
+                                for (x, &bj) in acc_r.iter_mut().zip(&b_row[..width]) {
+                                    *x = madd::<T, FMA>(akr, bj, *x);
+                                }
+                            }
+                        }
+                    }
+                    for (r, acc_r) in acc.iter().enumerate() {
+                        c[(r0 + r) * ldc + j0..][..width].copy_from_slice(&acc_r[..width]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    pub(super) fn accumulate_param_grad<T: Scalar, const FMA: bool>(
+        x: &[T],
+        delta: &[T],
+        n_in: usize,
+        batch: usize,
+        gw: &mut [T],
+        gb: &mut [T],
+    ) {
+        let n_out = gb.len();
+        // gw[o, i] += Σ_s delta(s, o) · x(s, i): depth runs over the samples.
+        let a = View {
+            data: delta,
+            ld_k: n_out,
+            ld_r: 1,
+        };
+        let b = View {
+            data: x,
+            ld_k: n_in,
+            ld_r: 1,
+        };
+        gemm::<T, FMA>(a, b, gw, n_in, batch, n_out, n_in);
+        for d in delta[..batch * n_out].chunks_exact(n_out) {
+            for (g, &dv) in gb.iter_mut().zip(d) {
+                *g += dv;
+            }
+        }
+    }
+
+    #[inline(always)]
+    pub(super) fn backprop_input<T: Scalar, const FMA: bool>(
+        w: &[T],
+        delta: &[T],
+        n_in: usize,
+        n_out: usize,
+        batch: usize,
+        dx: &mut [T],
+    ) {
+        dx[..batch * n_in].fill(T::zero());
+        // dx[s, i] = Σ_o delta(s, o) · w(o, i): depth runs over the layer's outputs.
+        let a = View {
+            data: delta,
+            ld_k: 1,
+            ld_r: n_out,
+        };
+        let b = View {
+            data: w,
+            ld_k: n_in,
+            ld_r: 1,
+        };
+        gemm::<T, FMA>(a, b, dx, n_in, n_out, batch, n_in);
+    }
+}

@@ -1,0 +1,73 @@
+//! Optimisers over flat parameter vectors, following PyTorch's update rules step for step.
+
+use crate::{cst, Scalar};
+
+/// Plain SGD: p ← p − lr·g.
+#[derive(Clone, Debug)]
+pub struct Sgd<T> {
+    pub lr: T,
+}
+
+impl<T: Scalar> Sgd<T> {
+    pub fn step(&self, params: &mut [T], grad: &[T]) {
+        assert_eq!(params.len(), grad.len(), "sgd: length mismatch");
+        for (p, &g) in params.iter_mut().zip(grad) {
+            *p -= self.lr * g;
+        }
+    }
+}
+
+/// Adam with PyTorch semantics (no weight decay, no amsgrad).
+#[derive(Clone, Debug)]
+pub struct Adam<T> {
+    pub lr: T,
+    pub beta1: T,
+    pub beta2: T,
+    pub eps: T,
+    pub m: Vec<T>,
+    pub v: Vec<T>,
+    pub t: u64,
+}
+
+impl<T: Scalar> Adam<T> {
+    /// PyTorch defaults betas (0.9, 0.999), eps 1e-8.
+    pub fn new(n_params: usize, lr: T) -> Self {
+        Adam {
+            lr,
+            beta1: cst(0.9),
+            beta2: cst(0.999),
+            eps: cst(1e-8),
+            m: vec![T::zero(); n_params],
+            v: vec![T::zero(); n_params],
+            t: 0,
+        }
+    }
+
+    /// One step: m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², then
+    /// p ← p − (lr/(1−β₁ᵗ))·m / (√v/√(1−β₂ᵗ) + eps), the order PyTorch evaluates it in.
+    pub fn step(&mut self, params: &mut [T], grad: &[T]) {
+        assert!(
+            params.len() == grad.len() && params.len() == self.m.len(),
+            "adam: length mismatch"
+        );
+        self.t += 1;
+        // Bias corrections in f64, as PyTorch computes them from Python floats.
+        let t = self.t as f64;
+        let bias1 = 1.0 - self.beta1.to_f64().powf(t);
+        let bias2 = 1.0 - self.beta2.to_f64().powf(t);
+        let step_size = cst::<T>(self.lr.to_f64() / bias1);
+        let bias2_sqrt = cst::<T>(bias2.sqrt());
+        let (b1, b2, one) = (self.beta1, self.beta2, T::one());
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grad)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            *m = b1 * *m + (one - b1) * g;
+            *v = b2 * *v + (one - b2) * g * g;
+            let denom = v.sqrt() / bias2_sqrt + self.eps;
+            *p -= step_size * *m / denom;
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! Activation values through the public forward pass against their defining formulas in libm:
+//! a [1, 1] net with weight 1 and bias 0 is y = output_scale · f(x).
+
+use nn::{Activation, MlpSpec, Workspace};
+
+fn through_net(act: Activation, scale: f64, x: &[f64]) -> Vec<f64> {
+    let spec = MlpSpec {
+        layers: vec![1, 1],
+        hidden_activation: Activation::Identity,
+        output_activation: act,
+        output_scale: scale,
+    };
+    let mut ws = Workspace::default();
+    spec.forward(&[1.0, 0.0], x, x.len(), &mut ws).to_vec()
+}
+
+/// Inputs across both regimes of the tanh approximation, its switch at |x| = 0.625, the
+/// saturation cap at 20, tiny values and the non-finite ones.
+fn grid() -> Vec<f64> {
+    let mut x: Vec<f64> = (-300_000..=300_000).map(|i| i as f64 * 1e-4).collect();
+    x.extend([
+        0.625,
+        -0.625,
+        f64::from_bits(0.625f64.to_bits() - 1),
+        19.99,
+        20.01,
+        40.0,
+        -800.0,
+        1e-300,
+        -1e-12,
+    ]);
+    x.extend([1e-7, 3e-5, 0.01, f64::INFINITY, f64::NEG_INFINITY]);
+    x
+}
+
+fn assert_ulps(what: &str, got: &[f64], want: impl Fn(f64) -> f64, x: &[f64], max_ulps: u64) {
+    for (&xi, &g) in x.iter().zip(got) {
+        let w = want(xi);
+        let ulps = (g.to_bits() as i64 - w.to_bits() as i64).unsigned_abs();
+        assert!(
+            ulps <= max_ulps || g == w,
+            "{what}({xi}) = {g:e}, libm {w:e} ({ulps} ulp)"
+        );
+    }
+}
+
+#[test]
+fn tanh_matches_libm() {
+    let x = grid();
+    assert_ulps(
+        "tanh",
+        &through_net(Activation::Tanh, 1.0, &x),
+        f64::tanh,
+        &x,
+        4,
+    );
+    assert!(
+        through_net(Activation::Tanh, 1.0, &[f64::NAN])[0].is_nan(),
+        "NaN must propagate"
+    );
+}
+
+#[test]
+fn bipolar_matches_definition() {
+    let x = grid();
+    // (1 − e^{−q})/(1 + e^{−q}) itself overflows for q ≪ 0; use its odd symmetry there.
+    let bipolar = |q: f64| {
+        let e = (-q.abs()).exp();
+        q.signum() * (1.0 - e) / (1.0 + e)
+    };
+    let got = through_net(Activation::Bipolar, 2.0, &x);
+    for (&q, &g) in x.iter().zip(&got) {
+        // The formula's own rounding (cancellation in 1 − e^{−q} near 0) sets the floor.
+        let want = 2.0 * bipolar(q);
+        assert!(
+            (g - want).abs() <= 2e-15 * want.abs() + 1e-16,
+            "bipolar({q}) = {g}, want {want}"
+        );
+    }
+}
+
+#[test]
+fn relu_and_identity() {
+    let x = [-2.0, -0.0, 0.0, 1e-300, 3.5];
+    assert_eq!(
+        through_net(Activation::Relu, 1.0, &x),
+        [0.0, 0.0, 0.0, 1e-300, 3.5]
+    );
+    assert_eq!(
+        through_net(Activation::Identity, -2.0, &x),
+        [4.0, 0.0, -0.0, -2e-300, -7.0]
+    );
+}

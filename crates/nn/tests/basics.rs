@@ -1,0 +1,187 @@
+//! Layout, initialisation, losses, clipping, optimiser steps and workspace reuse against values
+//! worked out by hand from their definitions.
+
+use nn::{clip_grad_norm, huber, mse, Activation, Adam, LayerRange, MlpSpec, Sgd, Workspace};
+use rand::distributions::{Distribution, Uniform};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn spec_10_64_64_1() -> MlpSpec {
+    MlpSpec {
+        layers: vec![10, 64, 64, 1],
+        hidden_activation: Activation::Tanh,
+        output_activation: Activation::Identity,
+        output_scale: 1.0,
+    }
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-15 * b.abs().max(1.0)
+}
+
+#[test]
+fn layout() {
+    let s = spec_10_64_64_1();
+    assert_eq!((s.n_inputs(), s.n_outputs()), (10, 1));
+    // (10+1)·64 + (64+1)·64 + (64+1)·1
+    assert_eq!(s.n_params(), 4929);
+    let lr = |n_in, n_out, w: (usize, usize), b: (usize, usize)| LayerRange {
+        n_in,
+        n_out,
+        weight: w.0..w.1,
+        bias: b.0..b.1,
+    };
+    assert_eq!(
+        s.layer_ranges(),
+        vec![
+            lr(10, 64, (0, 640), (640, 704)),
+            lr(64, 64, (704, 4800), (4800, 4864)),
+            lr(64, 1, (4864, 4928), (4928, 4929)),
+        ]
+    );
+}
+
+#[test]
+fn init_pytorch_bounds_and_draw_order() {
+    let s = spec_10_64_64_1();
+    let p: Vec<f64> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(9));
+    assert_eq!(p.len(), 4929);
+    for r in s.layer_ranges() {
+        let bound = 1.0 / (r.n_in as f64).sqrt();
+        for range in [r.weight, r.bias] {
+            let vals = &p[range];
+            assert!(vals.iter().all(|v| v.abs() < bound), "out of ±{bound}");
+            // Filling the interval, not a narrower one: max |v| near the bound (for ranges
+            // large enough that this is all but certain).
+            let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(
+                vals.len() < 64 || max > 0.8 * bound,
+                "max |v| {max} for bound {bound}"
+            );
+        }
+    }
+    // Documented order: flat layout order, each value one Uniform(−b, b) f64 sample.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let first = Uniform::new(-1.0 / 10f64.sqrt(), 1.0 / 10f64.sqrt());
+    let layer0: Vec<f64> = (0..704).map(|_| first.sample(&mut rng)).collect();
+    assert_eq!(&p[..704], &layer0[..]);
+    let second = Uniform::new(-0.125, 0.125);
+    assert_eq!(p[704], second.sample(&mut rng));
+}
+
+#[test]
+fn init_uniform_bounds() {
+    let s = spec_10_64_64_1();
+    let p: Vec<f32> = s.init_uniform(&mut ChaCha8Rng::seed_from_u64(1), 0.03);
+    assert_eq!(p.len(), 4929);
+    assert!(p.iter().all(|v| v.abs() < 0.03));
+    assert!(p.iter().any(|&v| v > 0.028) && p.iter().any(|&v| v < -0.028));
+}
+
+#[test]
+fn mse_by_hand() {
+    let mut g = [0.0; 3];
+    // d = (1, 0, 3): Σd² = 10, n = 3
+    let l = mse(&[1.0, 2.0, 4.0], &[0.0, 2.0, 1.0], &mut g);
+    assert!(close(l, 10.0 / 3.0));
+    assert!(close(g[0], 2.0 / 3.0) && g[1] == 0.0 && close(g[2], 2.0));
+}
+
+#[test]
+fn huber_by_hand() {
+    let (pred, target) = ([1.0, 2.0, 4.0, -3.0], [0.0, 2.0, 1.0, 0.0]);
+    let mut g = [0.0; 4];
+    // delta 1, d = (1, 0, 3, −3): 0.5, 0, 1·(3 − 0.5), 2.5 → mean 5.5/4
+    let l = huber(&pred, &target, 1.0, &mut g);
+    assert!(close(l, 5.5 / 4.0));
+    assert_eq!(g, [0.25, 0.0, 0.25, -0.25]);
+    // delta 2: 0.5, 0, 2·(3 − 1) = 4, 4 → mean 8.5/4
+    let l = huber(&pred, &target, 2.0, &mut g);
+    assert!(close(l, 8.5 / 4.0));
+    assert_eq!(g, [0.25, 0.0, 0.5, -0.5]);
+}
+
+#[test]
+fn clip_grad_norm_by_hand() {
+    // ‖(3, 4, 0)‖ = 5
+    let mut g = [3.0, 4.0, 0.0];
+    assert_eq!(clip_grad_norm(&mut g, 10.0), 5.0);
+    assert_eq!(g, [3.0, 4.0, 0.0], "coef 10/5.000001 > 1 leaves it alone");
+
+    let mut g = [3.0, 4.0, 0.0];
+    assert_eq!(clip_grad_norm(&mut g, 1.0), 5.0);
+    let c = 1.0 / (5.0 + 1e-6);
+    assert!(close(g[0], 3.0 * c) && close(g[1], 4.0 * c) && g[2] == 0.0);
+
+    // max_norm equal to the norm still clips, by 5/5.000001, as PyTorch's eps makes it.
+    let mut g = [-3.0f32, 4.0];
+    assert_eq!(clip_grad_norm(&mut g, 5.0), 5.0);
+    assert!(g[1] < 4.0 && (g[1] - 4.0 * 5.0 / 5.000001).abs() < 1e-6);
+}
+
+#[test]
+fn sgd_by_hand() {
+    let mut p = [1.0, -2.0];
+    Sgd { lr: 0.5 }.step(&mut p, &[0.2, -4.0]);
+    assert_eq!(p, [0.9, 0.0]);
+}
+
+#[test]
+fn adam_by_hand() {
+    // Step 1: m = 0.1g, v = 0.001g², bias1 = 0.1, bias2 = 0.001
+    //   → p −= lr · g / (|g| + eps).
+    let mut opt = Adam::new(2, 0.01);
+    let mut p = [1.0, 1.0];
+    opt.step(&mut p, &[0.5, -2.0]);
+    assert!(close(p[0], 1.0 - 0.01 * 0.5 / (0.5 + 1e-8)));
+    assert!(close(p[1], 1.0 + 0.01 * 2.0 / (2.0 + 1e-8)));
+    // Step 2 with g = 0 on the first: m = 0.09·0.5, v = 0.999·0.001·0.25,
+    //   bias1 = 0.19, bias2 = 1 − 0.999²
+    let before = p[0];
+    opt.step(&mut p, &[0.0, -2.0]);
+    let (m, v) = (0.09 * 0.5, 0.999 * 0.001 * 0.25);
+    let want = before - (0.01 / 0.19) * m / (f64::sqrt(v) / f64::sqrt(1.0 - 0.998001) + 1e-8);
+    assert!(close(p[0], want), "{} vs {want}", p[0]);
+}
+
+#[test]
+fn workspace_reuse_does_not_reallocate() {
+    let s = spec_10_64_64_1();
+    let p: Vec<f64> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(3));
+    let x: Vec<f64> = (0..80).map(|i| (i as f64 * 0.37).sin()).collect();
+    let mut ws = Workspace::default();
+    let y8 = s.forward(&p, &x, 8, &mut ws).to_vec();
+    let ptr = s.forward(&p, &x, 8, &mut ws).as_ptr();
+    let y2 = s.forward(&p, &x[..20], 2, &mut ws).to_vec();
+    let again = s.forward(&p, &x, 8, &mut ws);
+    assert_eq!(again.as_ptr(), ptr);
+    assert_eq!(again, &y8[..]);
+    assert_eq!(&y2[..], &y8[..2]);
+}
+
+/// A sample's output and input gradient are the same bits whether it is evaluated alone or in
+/// a batch, whatever kernel path (blocked or leftover) it falls on.
+#[test]
+fn batch_composition_does_not_change_bits() {
+    let s = MlpSpec {
+        layers: vec![10, 64, 64, 3],
+        hidden_activation: Activation::Tanh,
+        output_activation: Activation::Bipolar,
+        output_scale: 2.0,
+    };
+    let p: Vec<f64> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(4));
+    let batch = 9;
+    let x: Vec<f64> = (0..batch * 10).map(|i| (i as f64 * 0.73).cos()).collect();
+    let g: Vec<f64> = (0..batch * 3).map(|i| (i as f64 * 0.41).sin()).collect();
+    let mut ws = Workspace::default();
+    let y = s.forward(&p, &x, batch, &mut ws).to_vec();
+    let mut gx = vec![0.0; x.len()];
+    s.vjp(&p, &mut ws, &g, None, Some(&mut gx));
+    for b in 0..batch {
+        let y1 = s.forward(&p, &x[b * 10..][..10], 1, &mut ws).to_vec();
+        let mut gx1 = [0.0; 10];
+        s.vjp(&p, &mut ws, &g[b * 3..][..3], None, Some(&mut gx1));
+        assert_eq!(&y1[..], &y[b * 3..][..3], "y of sample {b}");
+        assert_eq!(&gx1[..], &gx[b * 10..][..10], "grad_x of sample {b}");
+    }
+}
