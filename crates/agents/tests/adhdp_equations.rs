@@ -263,15 +263,26 @@ fn reference_batches_hold_the_episode_and_targets_from_its_snapshot() {
     let eps = r.episodes().unwrap();
     for (label, ep) in [("episode-2", 2u64), ("final", 4)] {
         let b = r.reference(label).unwrap();
-        assert_eq!(b.len() as u64, eps[ep as usize - 1].steps, "{label}: one row per step");
+        assert_eq!(
+            b.len() as u64,
+            eps[ep as usize - 1].steps,
+            "{label}: one row per step"
+        );
         let k = r.snapshot_of_episode(ep).unwrap();
         for i in 0..b.len() {
-            let next: Vec<f64> = b.next_states[i * 4..(i + 1) * 4].iter().copied().chain([b.next_actions[i]]).collect();
+            let next: Vec<f64> = b.next_states[i * 4..(i + 1) * 4]
+                .iter()
+                .copied()
+                .chain([b.next_actions[i]])
+                .collect();
             let y = b.costs[i] + 0.9 * (1.0 - b.dones[i]) * critic(r.critic.row(k), &next, 3).0;
             assert!((b.td_targets[i] - y).abs() < 1e-12, "{label} row {i}");
             if i + 1 < b.len() {
                 // consecutive transitions chain: x′_i = x_{i+1}, u′_i = u_{i+1}
-                assert_eq!(b.next_states[i * 4..(i + 1) * 4], b.states[(i + 1) * 4..(i + 2) * 4]);
+                assert_eq!(
+                    b.next_states[i * 4..(i + 1) * 4],
+                    b.states[(i + 1) * 4..(i + 2) * 4]
+                );
                 assert_eq!(b.next_actions[i], b.actions[i + 1]);
             }
         }

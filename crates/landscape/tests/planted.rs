@@ -10,18 +10,29 @@ use run::{ReferenceBatch, RunWriter};
 const H: usize = 4; // hidden units of the [3, 4, 1] critic
 
 fn spec(layers: Vec<usize>, out: Activation) -> MlpSpec {
-    MlpSpec { layers, hidden_activation: Activation::Tanh, output_activation: out, output_scale: 1.0 }
+    MlpSpec {
+        layers,
+        hidden_activation: Activation::Tanh,
+        output_activation: out,
+        output_scale: 1.0,
+    }
 }
 
 /// Hidden features [tanh(W1 x + b1), 1] of the [3, H, 1] critic, written out by hand.
 fn features(w: &[f64], x: &[f64]) -> Vec<f64> {
-    let mut f: Vec<f64> = (0..H).map(|i| ((0..3).map(|j| w[i * 3 + j] * x[j]).sum::<f64>() + w[H * 3 + i]).tanh()).collect();
+    let mut f: Vec<f64> = (0..H)
+        .map(|i| ((0..3).map(|j| w[i * 3 + j] * x[j]).sum::<f64>() + w[H * 3 + i]).tanh())
+        .collect();
     f.push(1.0);
     f
 }
 
 fn j(w: &[f64], x: &[f64]) -> f64 {
-    features(w, x).iter().zip(&w[H * 4..]).map(|(a, b)| a * b).sum()
+    features(w, x)
+        .iter()
+        .zip(&w[H * 4..])
+        .map(|(a, b)| a * b)
+        .sum()
 }
 
 struct Planted {
@@ -49,22 +60,35 @@ fn planted() -> Planted {
         d2[i] = rng.gen_range(-1.0..1.0);
     }
     let plant = plants::Plant::preset("cartpole-discrete").unwrap();
-    let nets = run::Networks { critic: critic.clone(), actor: actor.clone() };
+    let nets = run::Networks {
+        critic: critic.clone(),
+        actor: actor.clone(),
+    };
     let dir = t.path().join("run");
     let mut w = RunWriter::create(&dir, "adhdp", plant, serde_json::Value::Null, 0, nets).unwrap();
     let wa = vec![0.0; actor.n_params()];
-    let coords: Vec<(f64, f64)> = (0..30).map(|k| {
-        let s = k as f64 / 29.0;
-        (2.0 * (1.0 - s) - 0.3 * (6.0 * s).sin(), -1.0 * (1.0 - s) + 0.5 * (4.0 * s).cos() - 0.5)
-    }).chain([(0.0, 0.0)]).collect();
+    let coords: Vec<(f64, f64)> = (0..30)
+        .map(|k| {
+            let s = k as f64 / 29.0;
+            (
+                2.0 * (1.0 - s) - 0.3 * (6.0 * s).sin(),
+                -1.0 * (1.0 - s) + 0.5 * (4.0 * s).cos() - 0.5,
+            )
+        })
+        .chain([(0.0, 0.0)])
+        .collect();
     for (k, (a, b)) in coords.iter().enumerate() {
         let wk: Vec<f64> = (0..p).map(|i| wr[i] + a * d1[i] + b * d2[i]).collect();
         w.snapshot(k as u64, k as u64, &wk, &wa);
     }
     // reference batch: inputs (x, u) packed as states [M, 2] and actions [M, 1]
     let m = 40;
-    let inputs: Vec<Vec<f64>> = (0..m).map(|_| (0..3).map(|_| rng.gen_range(-1.5..1.5)).collect()).collect();
-    let next: Vec<Vec<f64>> = (0..m).map(|_| (0..3).map(|_| rng.gen_range(-1.5..1.5)).collect()).collect();
+    let inputs: Vec<Vec<f64>> = (0..m)
+        .map(|_| (0..3).map(|_| rng.gen_range(-1.5..1.5)).collect())
+        .collect();
+    let next: Vec<Vec<f64>> = (0..m)
+        .map(|_| (0..3).map(|_| rng.gen_range(-1.5..1.5)).collect())
+        .collect();
     let costs: Vec<f64> = (0..m).map(|_| rng.gen_range(0.0..1.0)).collect();
     let targets: Vec<f64> = (0..m).map(|i| costs[i] + 0.9 * j(&wr, &next[i])).collect();
     let b = ReferenceBatch {
@@ -81,21 +105,48 @@ fn planted() -> Planted {
     w.reference("final", &b).unwrap();
     w.finish(false).unwrap();
     let run = run::Run::open(&dir).unwrap();
-    Planted { _dir: t, run, inputs, targets, coords }
+    Planted {
+        _dir: t,
+        run,
+        inputs,
+        targets,
+        coords,
+    }
 }
 
 fn loss_by_hand(w: &[f64], p: &Planted) -> f64 {
-    p.inputs.iter().zip(&p.targets).map(|(x, y)| (j(w, x) - y).powi(2)).sum::<f64>() / p.targets.len() as f64
+    p.inputs
+        .iter()
+        .zip(&p.targets)
+        .map(|(x, y)| (j(w, x) - y).powi(2))
+        .sum::<f64>()
+        / p.targets.len() as f64
 }
 
 #[test]
 fn pca_plane_holds_a_planted_trajectory_and_the_grid_is_eq_2_9() {
     let p = planted();
-    let l = critic_landscape(&p.run, &Options { grid: 21, ..Default::default() }, &|| {}).unwrap();
+    let l = critic_landscape(
+        &p.run,
+        &Options {
+            grid: 21,
+            ..Default::default()
+        },
+        &|| {},
+    )
+    .unwrap();
     let js = &l.json;
     // the snapshots span exactly two directions: PC1 + PC2 explain everything
-    assert!((js.explained_variance[0] + js.explained_variance[1] - 1.0).abs() < 1e-10, "{:?}", js.explained_variance);
-    assert!(js.trajectory_residual.iter().all(|r| *r < 1e-7), "{:?}", js.trajectory_residual);
+    assert!(
+        (js.explained_variance[0] + js.explained_variance[1] - 1.0).abs() < 1e-10,
+        "{:?}",
+        js.explained_variance
+    );
+    assert!(
+        js.trajectory_residual.iter().all(|r| *r < 1e-7),
+        "{:?}",
+        js.trajectory_residual
+    );
     // in-plane: the loss at the projection is the snapshot's own loss, and both are eq. 2.9
     for k in 0..p.coords.len() {
         let own = loss_by_hand(p.run.critic.row(k), &p);
@@ -106,7 +157,14 @@ fn pca_plane_holds_a_planted_trajectory_and_the_grid_is_eq_2_9() {
     // in this plane, so pairwise distances are preserved once (a, b) are expressed through
     // the orthonormal basis): compare |Δ|² of consecutive snapshots in parameter space
     for k in 1..p.coords.len() {
-        let dw: f64 = p.run.critic.row(k).iter().zip(p.run.critic.row(k - 1)).map(|(a, b)| (a - b).powi(2)).sum();
+        let dw: f64 = p
+            .run
+            .critic
+            .row(k)
+            .iter()
+            .zip(p.run.critic.row(k - 1))
+            .map(|(a, b)| (a - b).powi(2))
+            .sum();
         let (a, b) = (js.trajectory[k], js.trajectory[k - 1]);
         let dp = (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
         assert!((dw - dp).abs() < 1e-10 * dw.max(1e-12), "{dw} vs {dp}");
@@ -115,7 +173,12 @@ fn pca_plane_holds_a_planted_trajectory_and_the_grid_is_eq_2_9() {
     let nb = js.beta.len();
     for (i, a) in js.alpha.iter().enumerate().step_by(5) {
         for (jj, b) in js.beta.iter().enumerate().step_by(4) {
-            let w: Vec<f64> = l.center.iter().zip(l.delta.iter().zip(&l.eta)).map(|(c, (d, e))| c + a * d + b * e).collect();
+            let w: Vec<f64> = l
+                .center
+                .iter()
+                .zip(l.delta.iter().zip(&l.eta))
+                .map(|(c, (d, e))| c + a * d + b * e)
+                .collect();
             let want = loss_by_hand(&w, &p);
             assert!((l.loss[i * nb + jj] - want).abs() < 1e-12 * want.max(1.0));
         }
@@ -131,14 +194,26 @@ fn pca_plane_holds_a_planted_trajectory_and_the_grid_is_eq_2_9() {
 #[test]
 fn log_kappa_is_the_analytic_condition_number_of_an_exactly_quadratic_landscape() {
     let p = planted();
-    let l = critic_landscape(&p.run, &Options { grid: 31, ..Default::default() }, &|| {}).unwrap();
+    let l = critic_landscape(
+        &p.run,
+        &Options {
+            grid: 31,
+            ..Default::default()
+        },
+        &|| {},
+    )
+    .unwrap();
     // Only the linear output layer moves, so L(α, β) = mean((g_i·(α, β) + J_r,i − y_i)²) with
     // g_i = (f_i·δ_out, f_i·η_out): its Hessian is 2·mean(g gᵀ), and L̃'s is that / IQR.
     let out = H * 4..H * 4 + H + 1;
     let (mut haa, mut hab, mut hbb) = (0.0, 0.0, 0.0);
     for x in &p.inputs {
         let f = features(&l.center, x);
-        let ga: f64 = f.iter().zip(&l.delta[out.clone()]).map(|(a, b)| a * b).sum();
+        let ga: f64 = f
+            .iter()
+            .zip(&l.delta[out.clone()])
+            .map(|(a, b)| a * b)
+            .sum();
         let gb: f64 = f.iter().zip(&l.eta[out.clone()]).map(|(a, b)| a * b).sum();
         haa += 2.0 * ga * ga;
         hab += 2.0 * ga * gb;
@@ -150,7 +225,12 @@ fn log_kappa_is_the_analytic_condition_number_of_an_exactly_quadratic_landscape(
     let disc = ((haa - hbb).powi(2) + 4.0 * hab * hab).sqrt();
     let (l1, l2) = ((tr + disc) / 2.0, (tr - disc) / 2.0);
     let ix = &l.json.indices;
-    assert!((ix.log_kappa.unwrap() - (l1 / l2).ln()).abs() < 1e-8, "{:?} vs {}", ix.log_kappa, (l1 / l2).ln());
+    assert!(
+        (ix.log_kappa.unwrap() - (l1 / l2).ln()).abs() < 1e-8,
+        "{:?} vs {}",
+        ix.log_kappa,
+        (l1 / l2).ln()
+    );
     assert!((ix.hessian_eigenvalues[0] - l1 / ix.iqr).abs() < 1e-8 * l1 / ix.iqr);
     // in grid-relative units the axes are scaled by the half-widths: H' = S H S
     let (ha, hb) = (l.json.alpha[30], l.json.beta[30]);
@@ -164,12 +244,25 @@ fn log_kappa_is_the_analytic_condition_number_of_an_exactly_quadratic_landscape(
 fn random_and_filter_directions_are_reproducible_and_report_their_geometry() {
     let p = planted();
     for kind in [DirectionKind::Random, DirectionKind::Filter] {
-        let o = Options { directions: kind, grid: 11, seed: 5, ..Default::default() };
+        let o = Options {
+            directions: kind,
+            grid: 11,
+            seed: 5,
+            ..Default::default()
+        };
         let a = critic_landscape(&p.run, &o, &|| {}).unwrap();
         let b = critic_landscape(&p.run, &o, &|| {}).unwrap();
         assert_eq!(a.loss, b.loss);
         assert_eq!(a.delta, b.delta);
-        let c = critic_landscape(&p.run, &Options { seed: 6, ..o.clone() }, &|| {}).unwrap();
+        let c = critic_landscape(
+            &p.run,
+            &Options {
+                seed: 6,
+                ..o.clone()
+            },
+            &|| {},
+        )
+        .unwrap();
         assert_ne!(a.delta, c.delta, "the seed chooses the directions");
         if kind == DirectionKind::Filter {
             // each output neuron's row has the norm of the same row of w_r; biases are 0
@@ -187,6 +280,13 @@ fn random_and_filter_directions_are_reproducible_and_report_their_geometry() {
             assert!(a.json.direction_cosine.abs() < 1e-12);
         }
     }
-    let e = critic_landscape(&p.run, &Options { reference: Reference::Episode(99), ..Default::default() }, &|| {});
+    let e = critic_landscape(
+        &p.run,
+        &Options {
+            reference: Reference::Episode(99),
+            ..Default::default()
+        },
+        &|| {},
+    );
     assert!(e.err().unwrap().0.contains("episode 99"));
 }

@@ -96,7 +96,10 @@ fn cartpole_costs_by_hand() {
     // 5·0.0025 + 0.1·0.01 + 1·(0.24/2.4)² + 0.1·0.04 + 0.01·1 = 0.0375; the discrete cart-pole
     // leaves out the effort term (0.01): 0.0275
     // c_boundary = min(5·(12°)², 1) = 5·0.0438649 = 0.2193245
-    for (name, c) in [("cartpole-discrete", 0.0275), ("cartpole-continuous", 0.0375)] {
+    for (name, c) in [
+        ("cartpole-discrete", 0.0275),
+        ("cartpole-continuous", 0.0375),
+    ] {
         let p = Plant::preset(name).unwrap();
         let x = [0.05, 0.1, 0.24, 0.2];
         assert!(close(p.eval_cost(&x, &[2.0]), c, 1e-12), "{name}");

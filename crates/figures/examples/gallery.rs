@@ -1,0 +1,129 @@
+//! Renders one sample of every figure kind into a directory (default `target/figures-gallery`),
+//! for looking at: `cargo run -p figures --release --example gallery -- DIR`.
+
+use figures::{Panel, PathPoint, Series, Surface};
+use std::path::PathBuf;
+
+fn main() -> Result<(), figures::FigureError> {
+    let dir = PathBuf::from(
+        std::env::args()
+            .nth(1)
+            .unwrap_or("target/figures-gallery".into()),
+    );
+    let steps: Vec<f64> = (0..3000).map(f64::from).collect();
+    let noise = |t: f64| (t * 12.9898).sin() * 43758.5453 % 1.0;
+    let curve = |f: &dyn Fn(f64) -> f64| steps.iter().map(|&t| (t, f(t))).collect::<Vec<_>>();
+    let series = |name: &str, points| Series {
+        name: name.into(),
+        points,
+    };
+    let mut critic = curve(&|t| 2.0 * (-t / 600.0).exp() * (1.0 + 0.5 * noise(t)) + 1e-3);
+    critic[1200].1 = f64::NAN;
+    let panels = [
+        Panel {
+            title: "critic loss".into(),
+            y_label: "loss".into(),
+            series: vec![
+                series("critic", critic),
+                series("target", curve(&|t| 1.5 * (-t / 700.0).exp() + 2e-3)),
+            ],
+            log_y: true,
+        },
+        Panel {
+            title: "∂J/∂u".into(),
+            y_label: "∂J/∂u".into(),
+            series: vec![series(
+                "gradient",
+                curve(&|t| (t / 90.0).sin() * (-t / 1500.0).exp()),
+            )],
+            log_y: false,
+        },
+        Panel {
+            title: "reward".into(),
+            y_label: "reward".into(),
+            series: vec![
+                series(
+                    "step reward",
+                    curve(&|t| -1.0 + t / 3000.0 + 0.2 * noise(t)),
+                ),
+                series("running mean", curve(&|t| -1.0 + t / 3000.0)),
+            ],
+            log_y: false,
+        },
+    ];
+    figures::panels(
+        &dir.join("panels"),
+        "Training curves (cart-pole, ADHDP)",
+        "step",
+        &panels,
+    )?;
+
+    let grid: Vec<f64> = (0..41).map(|i| -1.0 + i as f64 / 20.0).collect();
+    let bowl = |a: f64, b: f64| a * a + 3.0 * b * b + 0.3 * (4.0 * a).sin() * b + 0.5;
+    let mut loss: Vec<Vec<f64>> = grid
+        .iter()
+        .map(|&a| grid.iter().map(|&b| bowl(a, b)).collect())
+        .collect();
+    loss[3][35] = f64::NAN;
+    let surface = Surface {
+        alpha: &grid,
+        beta: &grid,
+        loss: &loss,
+    };
+    figures::surface_3d(&dir.join("surface"), "Critic loss landscape", &surface)?;
+
+    let path: Vec<PathPoint> = (0..60)
+        .map(|k| {
+            let r = 0.9 * (-(k as f64) / 20.0).exp();
+            let phi = k as f64 / 6.0;
+            PathPoint {
+                alpha: r * phi.cos(),
+                beta: 0.6 * r * phi.sin(),
+                off_plane: k % 11 == 5,
+            }
+        })
+        .collect();
+    figures::contour_2d(
+        &dir.join("contour"),
+        "Critic loss around θ*",
+        &surface,
+        &path,
+    )?;
+
+    let steep: Vec<Vec<f64>> = grid
+        .iter()
+        .map(|&a| {
+            grid.iter()
+                .map(|&b| (6.0 * (a * a + b * b)).exp() * 1e-3)
+                .collect()
+        })
+        .collect();
+    let steep = Surface {
+        alpha: &grid,
+        beta: &grid,
+        loss: &steep,
+    };
+    figures::contour_2d(
+        &dir.join("contour_decades"),
+        "Loss spanning decades",
+        &steep,
+        &path[..20],
+    )?;
+
+    let balanced: Vec<f64> = (0..300)
+        .map(|e| {
+            (20.0
+                + 480.0 / (1.0 + (-(e as f64 - 150.0) / 25.0).exp())
+                    * (0.6 + 0.4 * noise(e as f64)))
+            .round()
+        })
+        .collect();
+    figures::per_episode_bars(
+        &dir.join("bars"),
+        "Steps balanced per episode",
+        "steps",
+        &balanced,
+    )?;
+    println!("wrote figures to {}", dir.display());
+    Ok(())
+}

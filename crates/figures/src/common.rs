@@ -1,0 +1,270 @@
+//! Shared machinery: atomic PNG + SVG output, ranges, colours, number labels
+//! and the colour bar used by the landscape figures.
+
+use crate::text::{self, Glyphs};
+use crate::FigureError;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::error::Error;
+use std::ffi::OsString;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+pub(crate) type DrawResult = Result<(), Box<dyn Error>>;
+
+/// A figure that can be drawn on any plotters backend.
+pub(crate) trait Figure {
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static;
+}
+
+/// `STEM.ext`, keeping any dots already in the stem.
+fn with_ext(stem: &Path, ext: &str) -> PathBuf {
+    let mut s = OsString::from(stem.as_os_str());
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// A unique temporary sibling of `target` that keeps its extension (the PNG encoder needs it).
+fn temp_for(target: &Path, ext: &str) -> PathBuf {
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned());
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    target.with_file_name(format!(
+        ".{}.{}-{n}.tmp.{ext}",
+        name.unwrap_or_default(),
+        std::process::id()
+    ))
+}
+
+/// Draws `fig` into `STEM.png` and `STEM.svg`, each via a temporary file renamed into place.
+pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
+    text::register();
+    let size = fig.size();
+    let png = with_ext(stem, "png");
+    let svg = with_ext(stem, "svg");
+    let fail = |path: &Path, e: &dyn std::fmt::Display| FigureError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    if let Some(dir) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| fail(&png, &e))?;
+    }
+
+    let tmp = temp_for(&png, "png");
+    let drawn = (|| -> DrawResult {
+        let root = Glyphs(BitMapBackend::new(&tmp, size)).into_drawing_area();
+        root.fill(&WHITE)?;
+        fig.draw(&root)?;
+        root.present()?;
+        Ok(())
+    })()
+    .and_then(|()| Ok(std::fs::rename(&tmp, &png)?));
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(fail(&png, &e));
+    }
+
+    let mut text = String::new();
+    (|| -> DrawResult {
+        let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        fig.draw(&root)?;
+        root.present()?;
+        Ok(())
+    })()
+    .map_err(|e| fail(&svg, &e))?;
+    let tmp = temp_for(&svg, "svg");
+    std::fs::write(&tmp, text)
+        .and_then(|()| std::fs::rename(&tmp, &svg))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            fail(&svg, &e)
+        })
+}
+
+pub(crate) fn font(size: u32) -> TextStyle<'static> {
+    ("sans-serif", size).into_font().color(&BLACK)
+}
+
+/// Writes `text` centred in `area` (pixel coordinates), e.g. the "no finite data" note.
+pub(crate) fn note<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let (w, h) = area.dim_in_pixel();
+    let style = font(18)
+        .color(&RGBColor(110, 110, 110))
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    area.draw(&Text::new(
+        text.to_string(),
+        (w as i32 / 2, h as i32 / 2),
+        style,
+    ))?;
+    Ok(())
+}
+
+pub(crate) const NO_DATA: &str = "no finite data";
+
+/// Whether a data value is drawn: finite and at most 1e300 in magnitude (so that spans and
+/// paddings of axis ranges stay finite); everything else is skipped like NaN.
+pub(crate) fn finite(v: f64) -> bool {
+    v.abs() <= 1e300
+}
+
+/// The min..max of the [`finite`] values, padded so that the range is never empty.
+pub(crate) fn padded_range(values: impl IntoIterator<Item = f64>, frac: f64) -> Option<Range<f64>> {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|&v| finite(v))
+        .fold(None, |acc: Option<(f64, f64)>, v| {
+            Some(acc.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))
+        })?;
+    let span = hi - lo;
+    let pad = if span > f64::EPSILON * hi.abs().max(lo.abs()) {
+        span * frac
+    } else if lo != 0.0 {
+        lo.abs() * 0.1
+    } else {
+        1.0
+    };
+    Some(lo - pad..hi + pad)
+}
+
+/// Categorical line colours (the "tab10" palette).
+pub(crate) fn palette(i: usize) -> RGBColor {
+    const C: [(u8, u8, u8); 10] = [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ];
+    let (r, g, b) = C[i % C.len()];
+    RGBColor(r, g, b)
+}
+
+/// A viridis-like colour map on t in [0, 1] (piecewise linear through nine viridis samples).
+pub(crate) fn viridis(t: f64) -> RGBColor {
+    const K: [(f64, f64, f64); 9] = [
+        (68., 1., 84.),
+        (72., 40., 120.),
+        (62., 73., 137.),
+        (49., 104., 142.),
+        (38., 130., 142.),
+        (31., 158., 137.),
+        (53., 183., 121.),
+        (110., 206., 88.),
+        (253., 231., 37.),
+    ];
+    let x = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    } * 8.0;
+    let i = (x.floor() as usize).min(7);
+    let f = x - i as f64;
+    let (a, b) = (K[i], K[i + 1]);
+    let mix = |p: f64, q: f64| (p + (q - p) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// Tick label on an axis spanning `span`: five significant digits, and "0" for what is zero up
+/// to the floating-point noise of plotters' tick positions (`span` 0, as for log axes, snaps
+/// nothing).
+pub(crate) fn tick(v: f64, span: f64) -> String {
+    if v.abs() <= 1e-9 * span {
+        "0".into()
+    } else {
+        fmt_sig(v, 5)
+    }
+}
+
+/// `v` with at most `sig` (≥ 1) significant digits, trailing zeros dropped; exponent form
+/// for tiny or huge values.
+pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        return "0".into();
+    }
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    if (1e-3..1e5).contains(&a) {
+        let decimals = (sig as f64 - 1.0 - a.log10().floor()).max(0.0) as usize;
+        trim(format!("{v:.decimals$}"))
+    } else {
+        let s = format!("{:.*e}", sig.min(3) - 1, v);
+        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        format!("{}e{exp}", trim(mantissa.to_string()))
+    }
+}
+
+/// Where a legend hides the fewest of these points (given normalised to [0, 1]²).
+pub(crate) fn quiet_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosition {
+    let mut counts = [0usize; 4]; // upper right, upper left, lower right, lower left
+    for (x, y) in points {
+        let (right, left, up, low) = (x > 0.6, x < 0.4, y > 0.6, y < 0.4);
+        for (i, hit) in [right && up, left && up, right && low, left && low]
+            .into_iter()
+            .enumerate()
+        {
+            counts[i] += usize::from(hit);
+        }
+    }
+    match (0..4).min_by_key(|&i| counts[i]) {
+        Some(1) => SeriesLabelPosition::UpperLeft,
+        Some(2) => SeriesLabelPosition::LowerRight,
+        Some(3) => SeriesLabelPosition::LowerLeft,
+        _ => SeriesLabelPosition::UpperRight,
+    }
+}
+
+/// A vertical colour bar: `cells` are (from, to, colour) bands on the axis `y`, ticks via `fmt`.
+pub(crate) fn colorbar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    y: Range<f64>,
+    cells: &[(f64, f64, RGBColor)],
+    fmt: &dyn Fn(&f64) -> String,
+    n_labels: usize,
+    label: &str,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(label, font(15))
+        .margin_top(35)
+        .margin_bottom(55)
+        .margin_left(15)
+        .right_y_label_area_size(75)
+        .build_cartesian_2d(0.0..1.0, y)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_labels(n_labels)
+        .y_label_formatter(fmt)
+        .label_style(font(13))
+        .draw()?;
+    chart.draw_series(
+        cells
+            .iter()
+            .map(|&(a, b, c)| Rectangle::new([(0.0, a), (1.0, b)], c.filled())),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,428 @@
+//! Filled contour map of a loss surface with isolines (marching squares) and the optimisation
+//! path on top. Levels are quantiles when the loss is concentrated near its minimum (e.g. spans
+//! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
+
+use crate::common::{
+    colorbar, finite, fmt_sig, font, note, padded_range, quiet_corner, tick, viridis, DrawResult,
+    Figure, NO_DATA,
+};
+use crate::{PathPoint, Surface};
+use plotters::coord::Shift;
+use plotters::element::ComposedElement;
+use plotters::prelude::*;
+
+pub(crate) struct Contour<'a> {
+    pub title: &'a str,
+    pub surface: &'a Surface<'a>,
+    pub path: &'a [PathPoint],
+}
+
+const LEVELS: usize = 15;
+/// Target raster resolution of the fill along each axis.
+const RASTER: usize = 240;
+
+/// `[min, isoline levels strictly between…, max]` of the (finite) `values`.
+fn bounds(mut values: Vec<f64>) -> Vec<f64> {
+    values.sort_by(f64::total_cmp);
+    let (Some(&lo), Some(&hi)) = (values.first(), values.last()) else {
+        return vec![];
+    };
+    let median = values[values.len() / 2];
+    let skewed = median - lo < 0.1 * (hi - lo);
+    let mut out: Vec<f64> = (1..=LEVELS)
+        .map(|k| k as f64 / (LEVELS + 1) as f64)
+        .map(|q| match skewed {
+            true => values[(q * (values.len() - 1) as f64).round() as usize],
+            false => lo + q * (hi - lo),
+        })
+        .filter(|&l| l > lo && l < hi)
+        .collect();
+    out.dedup();
+    out.insert(0, lo);
+    out.push(hi);
+    out
+}
+
+/// Marching squares: the isoline segments of `level` over the finite cells of the grid.
+fn isoline(s: &Surface, level: f64) -> Vec<[(f64, f64); 2]> {
+    let (na, nb) = s.dims();
+    let mut segs = vec![];
+    for i in 1..na {
+        for j in 1..nb {
+            let corners =
+                [(i - 1, j - 1), (i, j - 1), (i, j), (i - 1, j)].map(|(i, j)| s.node(i, j));
+            let [Some(c0), Some(c1), Some(c2), Some(c3)] = corners else {
+                continue;
+            };
+            let c = [c0, c1, c2, c3];
+            let above = c.map(|p| p.2 >= level);
+            let cross: Vec<(f64, f64)> = (0..4)
+                .filter(|&e| above[e] != above[(e + 1) % 4])
+                .map(|e| {
+                    let (p, q) = (c[e], c[(e + 1) % 4]);
+                    let f = (level - p.2) / (q.2 - p.2);
+                    (p.0 + f * (q.0 - p.0), p.1 + f * (q.1 - p.1))
+                })
+                .collect();
+            match cross[..] {
+                [a, b] => segs.push([a, b]),
+                // saddle: edges 0..3 all crossed; the centre value decides which pairs join
+                [e0, e1, e2, e3] => {
+                    let centre = c.iter().map(|p| p.2).sum::<f64>() / 4.0 >= level;
+                    if centre == above[0] {
+                        segs.extend([[e0, e1], [e2, e3]]);
+                    } else {
+                        segs.extend([[e3, e0], [e1, e2]]);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    segs
+}
+
+/// The fill as rectangles of constant band, bilinearly interpolated on a fine raster and merged
+/// into runs along alpha (keeps the SVG small).
+fn fill(s: &Surface, levels: &[f64]) -> Vec<([(f64, f64); 2], usize)> {
+    let (na, nb) = s.dims();
+    if na < 2 || nb < 2 {
+        return vec![];
+    }
+    let (sa, sb) = (RASTER.div_ceil(na - 1), RASTER.div_ceil(nb - 1));
+    let lerp =
+        |x: &[f64], i: usize, k: usize, n: usize| x[i] + (x[i + 1] - x[i]) * k as f64 / n as f64;
+    let mut rects = vec![];
+    for j in 0..nb - 1 {
+        for v in 0..sb {
+            let (b0, b1) = (lerp(s.beta, j, v, sb), lerp(s.beta, j, v + 1, sb));
+            let fy = (v as f64 + 0.5) / sb as f64;
+            let mut run: Option<(f64, f64, usize)> = None;
+            for i in 0..na - 1 {
+                let c = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)].map(|(i, j)| s.node(i, j));
+                for u in 0..sa {
+                    let (a0, a1) = (lerp(s.alpha, i, u, sa), lerp(s.alpha, i, u + 1, sa));
+                    let band = match c {
+                        [Some(p), Some(q), Some(r), Some(t)] => {
+                            let fx = (u as f64 + 0.5) / sa as f64;
+                            let low = p.2 + (q.2 - p.2) * fx;
+                            let high = t.2 + (r.2 - t.2) * fx;
+                            Some(levels.partition_point(|&l| l <= low + (high - low) * fy))
+                        }
+                        _ => None,
+                    };
+                    run = match (run, band) {
+                        (Some((start, _, k)), Some(b)) if k == b => Some((start, a1, k)),
+                        (prev, band) => {
+                            if let Some((start, end, k)) = prev {
+                                rects.push(([(start, b0), (end, b1)], k));
+                            }
+                            band.map(|b| (a0, a1, b))
+                        }
+                    };
+                }
+            }
+            if let Some((start, end, k)) = run {
+                rects.push(([(start, b0), (end, b1)], k));
+            }
+        }
+    }
+    rects
+}
+
+#[derive(Clone, Copy)]
+enum Mark {
+    Dot,
+    OffPlane,
+    Start,
+    Middle,
+    End,
+}
+
+type Marker<C, DB> = ComposedElement<C, DB, Polygon<(i32, i32)>, PathElement<(i32, i32)>>;
+
+/// A path marker at `at` (chart coordinates on the plot, pixels in the legend): a filled outline.
+fn mark<C, DB: DrawingBackend>(kind: Mark, at: C) -> Marker<C, DB> {
+    let ring = |r: f64, n: usize, phase: f64| -> Vec<(i32, i32)> {
+        let angle = |k: usize| phase + k as f64 * std::f64::consts::TAU / n as f64;
+        (0..=n)
+            .map(|k| {
+                (
+                    (r * angle(k).cos()).round() as i32,
+                    (r * angle(k).sin()).round() as i32,
+                )
+            })
+            .collect()
+    };
+    let up = -std::f64::consts::FRAC_PI_2;
+    let (shape, fill, line) = match kind {
+        Mark::Dot => (ring(3.0, 12, 0.0), WHITE.filled(), BLACK.stroke_width(1)),
+        Mark::OffPlane => (
+            ring(5.0, 16, 0.0),
+            TRANSPARENT.filled(),
+            RGBColor(90, 90, 90).stroke_width(2),
+        ),
+        Mark::Start => (
+            ring(8.0, 20, 0.0),
+            RGBColor(40, 170, 60).filled(),
+            BLACK.stroke_width(1),
+        ),
+        Mark::Middle => (
+            ring(9.0, 4, up / 2.0),
+            RGBColor(255, 140, 0).filled(),
+            BLACK.stroke_width(1),
+        ),
+        Mark::End => (ring(10.0, 3, up), RED.filled(), BLACK.stroke_width(1)),
+    };
+    EmptyElement::at(at) + Polygon::new(shape.clone(), fill) + PathElement::new(shape, line)
+}
+
+impl Figure for Contour<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(26))?;
+        let s = self.surface;
+        let path: Vec<&PathPoint> = self
+            .path
+            .iter()
+            .filter(|p| finite(p.alpha) && finite(p.beta))
+            .collect();
+        let alphas = s.nodes().map(|p| p.0).chain(path.iter().map(|p| p.alpha));
+        let betas = s.nodes().map(|p| p.1).chain(path.iter().map(|p| p.beta));
+        let (Some(a), Some(b)) = (padded_range(alphas, 0.0), padded_range(betas, 0.0)) else {
+            return note(&area, NO_DATA);
+        };
+        let (main, bar) = area.split_horizontally(870);
+        let mut chart = ChartBuilder::on(&main)
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(75)
+            .build_cartesian_2d(a.clone(), b.clone())?;
+        let (a_span, b_span) = (a.end - a.start, b.end - b.start);
+        let (a_fmt, b_fmt) = (|v: &f64| tick(*v, a_span), |v: &f64| tick(*v, b_span));
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(font(13))
+            .axis_desc_style(font(16))
+            .x_label_formatter(&a_fmt)
+            .y_label_formatter(&b_fmt)
+            .x_desc("α (δ direction)")
+            .y_desc("β (η direction)")
+            .draw()?;
+
+        let bounds = bounds(s.nodes().map(|p| p.2).collect());
+        if bounds.is_empty() {
+            note(&chart.plotting_area().strip_coord_spec(), NO_DATA)?;
+        } else {
+            let levels = &bounds[1..bounds.len() - 1];
+            let colour = |k: usize| viridis(k as f64 / levels.len().max(1) as f64);
+            chart.draw_series(
+                fill(s, levels)
+                    .into_iter()
+                    .map(|(r, k)| Rectangle::new(r, colour(k).filled())),
+            )?;
+            let line = BLACK.mix(0.45).stroke_width(1);
+            for &l in levels {
+                chart.draw_series(
+                    isoline(s, l)
+                        .into_iter()
+                        .map(|seg| PathElement::new(seg, line)),
+                )?;
+            }
+            // the colour bar has one equal-height band per level interval, labelled at the bounds
+            let cells: Vec<_> = (0..=levels.len())
+                .map(|k| (k as f64, (k + 1) as f64, colour(k)))
+                .collect();
+            let label = |v: &f64| {
+                let k = v.round();
+                match (v - k).abs() < 1e-6 && k >= 0.0 {
+                    true => bounds
+                        .get(k as usize)
+                        .map_or(String::new(), |&x| fmt_sig(x, 3)),
+                    false => String::new(),
+                }
+            };
+            colorbar(
+                &bar,
+                0.0..cells.len() as f64,
+                &cells,
+                &label,
+                bounds.len(),
+                "loss",
+            )?;
+        }
+
+        if path.is_empty() {
+            return Ok(());
+        }
+        // the path: white line with a dark halo, small dots for on-plane points
+        let xy: Vec<(f64, f64)> = path.iter().map(|p| (p.alpha, p.beta)).collect();
+        chart.draw_series([PathElement::new(xy.clone(), BLACK.stroke_width(4))])?;
+        chart
+            .draw_series([PathElement::new(xy.clone(), WHITE.stroke_width(2))])?
+            .label("path")
+            .legend(|(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new([(-10, 0), (12, 0)], BLACK.stroke_width(4))
+                    + PathElement::new([(-10, 0), (12, 0)], WHITE.stroke_width(2))
+            });
+        let on_plane = path
+            .iter()
+            .filter(|p| !p.off_plane)
+            .map(|p| (p.alpha, p.beta));
+        if path.len() <= 150 {
+            chart.draw_series(on_plane.map(|c| mark(Mark::Dot, c)))?;
+        }
+        let off: Vec<_> = path
+            .iter()
+            .filter(|p| p.off_plane)
+            .map(|p| (p.alpha, p.beta))
+            .collect();
+        if !off.is_empty() {
+            chart
+                .draw_series(off.into_iter().map(|c| mark(Mark::OffPlane, c)))?
+                .label("far from plane")
+                .legend(|c| mark(Mark::OffPlane, c));
+        }
+        let n = xy.len();
+        // a one- or two-point path has no distinct middle (or end)
+        let mut ends = vec![(Mark::Start, 0, "start")];
+        ends.extend((n >= 3).then_some((Mark::Middle, n / 2, "middle")));
+        ends.extend((n >= 2).then_some((Mark::End, n - 1, "end")));
+        for (kind, i, label) in ends {
+            chart
+                .draw_series([mark(kind, xy[i])])?
+                .label(label)
+                .legend(move |c| mark(kind, c));
+        }
+        let norm = |(x, y): (f64, f64)| {
+            (
+                (x - a.start) / (a.end - a.start),
+                (y - b.start) / (b.end - b.start),
+            )
+        };
+        chart
+            .configure_series_labels()
+            .position(quiet_corner(xy.into_iter().map(norm)))
+            .label_font(font(14))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK.mix(0.5))
+            .draw()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bowl(n: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let g: Vec<f64> = (0..n)
+            .map(|i| -1.0 + 2.0 * i as f64 / (n - 1) as f64)
+            .collect();
+        let loss = g
+            .iter()
+            .map(|a| g.iter().map(|b| a * a + b * b).collect())
+            .collect();
+        (g, loss)
+    }
+
+    #[test]
+    fn isolines_of_a_bowl_lie_on_their_circle() {
+        let (g, loss) = bowl(41);
+        let s = Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &loss,
+        };
+        for level in [0.123, 0.517, 0.871] {
+            let segs = isoline(&s, level);
+            // a closed ring: every endpoint is shared by exactly two segments
+            assert!(segs.len() > 20, "{level}: {} segments", segs.len());
+            let mut ends = std::collections::HashMap::new();
+            for &(a, b) in segs.iter().flatten() {
+                let r2 = a * a + b * b;
+                assert!((r2 - level).abs() < 2e-3, "{level}: point at r² = {r2}");
+                *ends
+                    .entry(((a * 1e9).round() as i64, (b * 1e9).round() as i64))
+                    .or_insert(0) += 1;
+            }
+            assert!(ends.values().all(|&n| n == 2), "{level}: ring not closed");
+        }
+        assert!(isoline(&s, 3.0).is_empty(), "above the maximum");
+    }
+
+    #[test]
+    fn saddle_cells_give_two_segments_and_skip_non_finite_cells() {
+        let g = [0.0, 1.0];
+        let saddle = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+        let s = Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &saddle,
+        };
+        assert_eq!(isoline(&s, 0.5).len(), 2);
+        let holed = vec![vec![1.0, 0.0], vec![f64::NAN, 1.0]];
+        let s = Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &holed,
+        };
+        assert!(isoline(&s, 0.5).is_empty());
+    }
+
+    #[test]
+    fn levels_are_linear_for_a_bowl_and_quantiles_for_decades() {
+        let (_, loss) = bowl(21);
+        let b = bounds(loss.concat());
+        assert_eq!(b.len(), LEVELS + 2);
+        assert_eq!((b[0], b[LEVELS + 1]), (0.0, 2.0));
+        assert!((b[1] - 2.0 / 16.0).abs() < 1e-12 && (b[8] - 1.0).abs() < 1e-12);
+
+        let decades: Vec<f64> = (0..1000).map(|i| 10f64.powf(i as f64 / 200.0)).collect();
+        let b = bounds(decades);
+        assert!(b.windows(2).all(|w| w[0] < w[1]));
+        // quantile spacing: each level about the same factor above the previous one
+        let ratio = |i: usize| b[i + 1] / b[i];
+        assert!((ratio(3) / ratio(12) - 1.0).abs() < 0.05, "{b:?}");
+        assert!(bounds(vec![]).is_empty());
+        assert_eq!(bounds(vec![3.0; 5]), [3.0, 3.0]);
+    }
+
+    #[test]
+    fn fill_covers_every_finite_cell_once_with_the_right_band() {
+        let (g, mut loss) = bowl(11);
+        loss[10][10] = f64::NAN;
+        let s = Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &loss,
+        };
+        let levels = [0.5, 1.0];
+        let rects = fill(&s, &levels);
+        let area: f64 = rects
+            .iter()
+            .map(|([p, q], _)| (q.0 - p.0) * (q.1 - p.1))
+            .sum();
+        let cell = 0.2 * 0.2;
+        assert!((area - (100.0 - 1.0) * cell).abs() < 1e-9, "area {area}");
+        // each run is one band along a row, so its midpoint lies in that band, up to the
+        // bilinear interpolation error of a²+b² (at most h²/2 = 0.02 for grid step h = 0.2)
+        for ([p, q], band) in rects {
+            let (a, b) = ((p.0 + q.0) / 2.0, (p.1 + q.1) / 2.0);
+            let at = |v: f64| levels.partition_point(|&l| l <= v);
+            let v = a * a + b * b;
+            assert!(
+                (at(v - 0.021)..=at(v + 0.021)).contains(&band),
+                "({a}, {b}): band {band}"
+            );
+        }
+    }
+}

@@ -1,0 +1,173 @@
+//! Vertically stacked line panels sharing one x axis (training curves, state histories).
+//! Non-finite points (on a log axis also those outside 1e-100..=1e100, e.g. non-positive ones)
+//! break a line instead of ending it.
+
+use crate::common::{
+    finite, font, note, padded_range, palette, quiet_corner, tick, DrawResult, Figure, NO_DATA,
+};
+use crate::Panel;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::ops::Range;
+
+pub(crate) struct Panels<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub panels: &'a [Panel],
+}
+
+/// Room below the last panel for the shared x tick labels and x label.
+const X_AXIS_ROOM: u32 = 55;
+
+impl Panel {
+    fn usable(&self, (x, y): (f64, f64)) -> bool {
+        finite(x) && finite(y) && (!self.log_y || (1e-100..=1e100).contains(&y))
+    }
+
+    /// Each series as runs of consecutive usable points.
+    fn runs(&self) -> Vec<Vec<Vec<(f64, f64)>>> {
+        self.series
+            .iter()
+            .map(|s| {
+                s.points
+                    .split(|&p| !self.usable(p))
+                    .filter(|r| !r.is_empty())
+                    .map(<[_]>::to_vec)
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+impl Figure for Panels<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, (100 + 240 * self.panels.len() as u32).max(700))
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(26))?.margin(0, 5, 0, 0);
+        let n = self.panels.len() as u32;
+        if n == 0 {
+            return note(&area, NO_DATA);
+        }
+        let runs: Vec<_> = self.panels.iter().map(Panel::runs).collect();
+        let all_x = runs.iter().flatten().flatten().flatten().map(|p| p.0);
+        let x = padded_range(all_x, 0.0).unwrap_or(0.0..1.0);
+        let each = (area.dim_in_pixel().1.saturating_sub(X_AXIS_ROOM) / n).max(1);
+        let breaks: Vec<u32> = (1..n).map(|i| i * each).collect();
+        let areas = area.split_by_breakpoints::<u32, u32, _, _>([], breaks);
+        for (i, ((panel, runs), sub)) in self.panels.iter().zip(&runs).zip(&areas).enumerate() {
+            let last = i + 1 == n as usize;
+            let ys = runs.iter().flatten().flatten().map(|p| p.1);
+            let draw = PanelDraw {
+                panel,
+                runs,
+                x: x.clone(),
+                x_label: last.then_some(self.x_label),
+            };
+            if panel.log_y {
+                // widened to whole decades when no power of ten (no labelled tick) is inside
+                let y = padded_range(ys.map(f64::log10), 0.05).map_or(1.0..10.0, |r| {
+                    let snap = r.start.ceil() > r.end;
+                    let (lo, hi) = if snap {
+                        (r.start.floor(), r.end.ceil())
+                    } else {
+                        (r.start, r.end)
+                    };
+                    10f64.powf(lo)..10f64.powf(hi)
+                });
+                draw.draw(sub, y.log_scale(), true)?;
+            } else {
+                draw.draw(sub, padded_range(ys, 0.05).unwrap_or(0.0..1.0), false)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+struct PanelDraw<'a> {
+    panel: &'a Panel,
+    runs: &'a [Vec<Vec<(f64, f64)>>],
+    x: Range<f64>,
+    /// Only the bottom panel carries the x tick labels and the x label.
+    x_label: Option<&'a str>,
+}
+
+impl PanelDraw<'_> {
+    fn draw<DB, Y>(&self, area: &DrawingArea<DB, Shift>, y: Y, log: bool) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+        Y: AsRangedCoord<Value = f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.panel.title, font(17))
+            .margin(8)
+            .margin_right(25)
+            .y_label_area_size(85)
+            .x_label_area_size(if self.x_label.is_some() { 50 } else { 0 })
+            .build_cartesian_2d(self.x.clone(), y)?;
+        let x_span = self.x.end - self.x.start;
+        let y_span = if log {
+            0.0
+        } else {
+            chart.y_range().end - chart.y_range().start
+        };
+        let x_fmt = |v: &f64| tick(*v, x_span);
+        let y_fmt = |v: &f64| tick(*v, y_span);
+        let mut mesh = chart.configure_mesh();
+        mesh.light_line_style(BLACK.mix(0.04))
+            .bold_line_style(BLACK.mix(0.12))
+            .label_style(font(13))
+            .axis_desc_style(font(15))
+            .y_desc(&self.panel.y_label)
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .x_labels(12)
+            .y_labels(6);
+        if let Some(label) = self.x_label {
+            mesh.x_desc(label);
+        }
+        mesh.draw()?;
+
+        let longest = self.runs.iter().flatten().map(Vec::len).max().unwrap_or(0);
+        if longest == 0 {
+            return note(&chart.plotting_area().strip_coord_spec(), NO_DATA);
+        }
+        let width = if longest > 1500 { 1 } else { 2 };
+        for (k, (series, runs)) in self.panel.series.iter().zip(self.runs).enumerate() {
+            let style = palette(k).stroke_width(width);
+            let lines = runs.iter().map(|r| PathElement::new(r.clone(), style));
+            let anno = chart.draw_series(lines)?;
+            anno.label(&series.name).legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 22, y)], palette(k).stroke_width(3))
+            });
+            let singles = runs.iter().filter(|r| r.len() == 1);
+            chart.draw_series(singles.map(|r| Circle::new(r[0], 3, palette(k).filled())))?;
+        }
+        if self.panel.series.len() > 1 {
+            let (xr, yr) = (&self.x, chart.y_range());
+            let (y0, y1) = (yr.start, yr.end);
+            let norm_y = |y: f64| match log {
+                true => (y.log10() - y0.log10()) / (y1.log10() - y0.log10()),
+                false => (y - y0) / (y1 - y0),
+            };
+            let pts = self.runs.iter().flatten().flatten();
+            let pos =
+                quiet_corner(pts.map(|&(x, y)| ((x - xr.start) / (xr.end - xr.start), norm_y(y))));
+            chart
+                .configure_series_labels()
+                .position(pos)
+                .label_font(font(13))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.4))
+                .draw()?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,131 @@
+//! 3-D view of a loss surface: one viridis-coloured quad per grid cell whose four corners are
+//! finite, painted back to front, with a colour bar of the raw loss values.
+
+use crate::common::{
+    colorbar, finite, font, note, padded_range, tick, viridis, DrawResult, Figure, NO_DATA,
+};
+use crate::Surface;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+pub(crate) struct Surface3d<'a> {
+    pub title: &'a str,
+    pub surface: &'a Surface<'a>,
+}
+
+impl Surface<'_> {
+    /// Grid size actually usable (tolerates ragged input).
+    pub(crate) fn dims(&self) -> (usize, usize) {
+        let na = self.alpha.len().min(self.loss.len());
+        let nb = self.loss[..na].iter().map(Vec::len).min().unwrap_or(0);
+        (na, nb.min(self.beta.len()))
+    }
+
+    /// (alpha, beta, loss) at a grid node, if all three are finite.
+    pub(crate) fn node(&self, i: usize, j: usize) -> Option<(f64, f64, f64)> {
+        let p = (self.alpha[i], self.beta[j], self.loss[i][j]);
+        (finite(p.0) && finite(p.1) && finite(p.2)).then_some(p)
+    }
+
+    /// All finite nodes.
+    pub(crate) fn nodes(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        let (na, nb) = self.dims();
+        (0..na).flat_map(move |i| (0..nb).filter_map(move |j| self.node(i, j)))
+    }
+}
+
+impl Figure for Surface3d<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(26))?;
+        let s = self.surface;
+        let ranges = (
+            padded_range(s.nodes().map(|p| p.0), 0.0),
+            padded_range(s.nodes().map(|p| p.1), 0.0),
+            padded_range(s.nodes().map(|p| p.2), 0.02),
+        );
+        let (Some(a), Some(b), Some(l)) = ranges else {
+            return note(&area, NO_DATA);
+        };
+        let (lo, hi) = (l.start, l.end);
+        let (main, bar) = area.split_horizontally(870);
+        let mut chart = ChartBuilder::on(&main)
+            .margin(20)
+            .margin_bottom(55)
+            .build_cartesian_3d(a.clone(), l.clone(), b.clone())?;
+        chart.with_projection(|mut p| {
+            p.yaw = 0.65;
+            p.pitch = 0.45;
+            p.scale = 0.85;
+            p.into_matrix()
+        });
+        let spans = [&a, &l, &b].map(|r| r.end - r.start);
+        let fmt = |axis: usize| move |v: &f64| tick(*v, spans[axis]);
+        let (fa, fl, fb) = (fmt(0), fmt(1), fmt(2));
+        chart
+            .configure_axes()
+            .label_style(font(12))
+            .x_formatter(&fa)
+            .y_formatter(&fl)
+            .z_formatter(&fb)
+            .x_labels(6)
+            .y_labels(6)
+            .z_labels(6)
+            .light_grid_style(BLACK.mix(0.04))
+            .draw()?;
+
+        let (na, nb) = s.dims();
+        let coord = chart.as_coord_spec().clone();
+        let mut quads: Vec<_> = (1..na)
+            .flat_map(|i| (1..nb).map(move |j| (i, j)))
+            .filter_map(|(i, j)| {
+                let c = [(i - 1, j - 1), (i, j - 1), (i, j), (i - 1, j)].map(|(i, j)| s.node(i, j));
+                let c = [c[0]?, c[1]?, c[2]?, c[3]?].map(|(a, b, l)| (a, l, b));
+                let mean = c.iter().map(|p| p.1).sum::<f64>() / 4.0;
+                let (ca, cb) = ((c[0].0 + c[2].0) / 2.0, (c[0].2 + c[2].2) / 2.0);
+                Some((coord.projected_depth(&ca, &mean, &cb), mean, c))
+            })
+            .collect();
+        quads.sort_by_key(|q| std::cmp::Reverse(q.0)); // far (large depth) first
+                                                       // cell outlines while cells are big enough for them not to darken the whole surface
+        let outline = na.max(nb) <= 60;
+        for (_, mean, c) in &quads {
+            let colour = viridis((mean - lo) / (hi - lo));
+            chart.draw_series([Polygon::new(c.to_vec(), colour.filled())])?;
+            if outline {
+                let ring = vec![c[0], c[1], c[2], c[3], c[0]];
+                chart.draw_series([PathElement::new(ring, BLACK.mix(0.25))])?;
+            }
+        }
+
+        // Axis names, placed just outside the edges plotters labels for this view angle.
+        let centred = font(18).pos(Pos::new(HPos::Center, VPos::Center));
+        let (da, db) = ((a.end - a.start) * 0.18, (b.end - b.start) * 0.18);
+        let mid = |r: &std::ops::Range<f64>| (r.start + r.end) / 2.0;
+        for (text, at) in [
+            ("α", (mid(&a), lo, b.end + db)),
+            ("β", (a.end + da, lo, mid(&b))),
+            ("loss", (a.start - da, mid(&l), b.end + db)),
+        ] {
+            chart
+                .plotting_area()
+                .draw(&Text::new(text, at, centred.clone()))?;
+        }
+
+        let cells: Vec<_> = (0..64)
+            .map(|k| {
+                let (t0, t1) = (k as f64 / 64.0, (k + 1) as f64 / 64.0);
+                let c = viridis((t0 + t1) / 2.0);
+                (lo + t0 * (hi - lo), lo + t1 * (hi - lo), c)
+            })
+            .collect();
+        colorbar(&bar, lo..hi, &cells, &fl, 8, "loss")
+    }
+}

@@ -1,0 +1,509 @@
+//! Every figure kind writes a well-formed PNG of the announced size and an SVG whose text and
+//! shapes say what was drawn; bad input (NaN, inf, empty) draws a figure instead of panicking.
+
+use figures::{FigureError, Panel, PathPoint, Series, Surface};
+use std::path::{Path, PathBuf};
+
+/// (width, height) of a PNG after checking its signature, IHDR and that its chunks run to IEND.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    let mut at = 8;
+    let mut kinds = vec![];
+    while at + 8 <= bytes.len() {
+        kinds.push(bytes[at + 4..at + 8].to_vec());
+        at += 12 + be(at) as usize; // length, type, data, crc
+    }
+    assert_eq!(at, bytes.len(), "chunks fill the file exactly");
+    assert_eq!(
+        kinds.last().map(Vec::as_slice),
+        Some(&b"IEND"[..]),
+        "PNG ends with IEND"
+    );
+    assert!(kinds.iter().any(|k| k == b"IDAT"), "PNG has image data");
+    (be(16), be(20))
+}
+
+/// Checks the pair `STEM.png` / `STEM.svg` (and that no temporary file was left) and returns
+/// the PNG size and the SVG text.
+fn outputs(stem: &Path, title: &str) -> ((u32, u32), String) {
+    let dir = stem.parent().unwrap();
+    let name = stem.file_name().unwrap().to_str().unwrap();
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|f| f.contains(name))
+        .collect();
+    files.sort();
+    assert_eq!(files, [format!("{name}.png"), format!("{name}.svg")]);
+    let svg = std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+        "complete SVG"
+    );
+    assert!(svg.contains(title), "SVG has the title as text");
+    (png_size(&dir.join(format!("{name}.png"))), svg)
+}
+
+fn count(svg: &str, needle: &str) -> usize {
+    svg.matches(needle).count()
+}
+
+fn series(name: &str, points: Vec<(f64, f64)>) -> Series {
+    Series {
+        name: name.into(),
+        points,
+    }
+}
+
+fn curve(f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+    (0..200).map(|i| (i as f64, f(i as f64))).collect()
+}
+
+fn bowl_grid(n: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let g: Vec<f64> = (0..n)
+        .map(|i| -1.0 + 2.0 * i as f64 / (n - 1) as f64)
+        .collect();
+    let loss = g
+        .iter()
+        .map(|a| g.iter().map(|b| a * a + b * b).collect())
+        .collect();
+    (g, loss)
+}
+
+fn stem(dir: &tempfile::TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
+}
+
+#[test]
+fn panels_draw_every_panel_series_and_label() {
+    let dir = tempfile::tempdir().unwrap();
+    let panels = [
+        Panel {
+            title: "critic loss".into(),
+            y_label: "squared TD error".into(),
+            series: vec![series("critic", curve(|t| (-t / 50.0).exp() + 1e-4))],
+            log_y: true,
+        },
+        Panel {
+            title: "dJ/du".into(),
+            y_label: "gradient".into(),
+            series: vec![
+                series("left", curve(f64::sin)),
+                series("right", curve(f64::cos)),
+            ],
+            log_y: false,
+        },
+        Panel {
+            title: "reward".into(),
+            y_label: "r".into(),
+            series: vec![series("reward", curve(|t| t / 200.0))],
+            log_y: false,
+        },
+    ];
+    let s = stem(&dir, "training");
+    figures::panels(&s, "Training curves", "step", &panels).unwrap();
+    let (size, svg) = outputs(&s, "Training curves");
+    assert_eq!(size, (1000, 820));
+    for text in [
+        "critic loss",
+        "squared TD error",
+        "dJ/du",
+        "gradient",
+        "reward",
+        "step",
+    ] {
+        assert!(svg.contains(text), "missing {text:?}");
+    }
+    // a legend only where a panel has more than one series
+    assert!(svg.contains("left") && svg.contains("right"));
+    assert!(
+        !svg.contains(">\ncritic\n<"),
+        "single-series panel has no legend"
+    );
+    assert!(!svg.contains("no finite data"));
+    // one polyline per series plus their legend samples, among the grid lines
+    assert!(count(&svg, "<polyline") >= 4 + 2);
+}
+
+#[test]
+fn panels_survive_non_finite_empty_and_constant_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    let panels = [
+        Panel {
+            title: "nothing".into(),
+            y_label: "y".into(),
+            series: vec![],
+            log_y: false,
+        },
+        Panel {
+            title: "holes".into(),
+            y_label: "y".into(),
+            series: vec![
+                series(
+                    "const",
+                    vec![(0.0, 2.0), (1.0, 2.0), (2.0, nan), (3.0, 2.0), (inf, 1.0)],
+                ),
+                series("empty", vec![]),
+            ],
+            log_y: false,
+        },
+        Panel {
+            title: "log of non-positive".into(),
+            y_label: "y".into(),
+            series: vec![series("neg", vec![(0.0, -1.0), (1.0, 0.0), (2.0, -inf)])],
+            log_y: true,
+        },
+    ];
+    let s = stem(&dir, "edge");
+    figures::panels(&s, "Edge panels", "x", &panels).unwrap();
+    let (size, svg) = outputs(&s, "Edge panels");
+    assert_eq!(size, (1000, 820));
+    assert_eq!(
+        count(&svg, "no finite data"),
+        2,
+        "the empty and the all-non-positive log panel"
+    );
+
+    let s = stem(&dir, "none");
+    figures::panels(&s, "No panels", "x", &[]).unwrap();
+    assert!(outputs(&s, "No panels").1.contains("no finite data"));
+}
+
+#[test]
+fn surface_draws_one_quad_per_finite_cell() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, mut loss) = bowl_grid(11);
+    let s = stem(&dir, "surface");
+    figures::surface_3d(
+        &s,
+        "Loss surface",
+        &Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &loss,
+        },
+    )
+    .unwrap();
+    let (size, full) = outputs(&s, "Loss surface");
+    assert_eq!(size, (1000, 750));
+    for axis in ["α", "β", "loss"] {
+        assert!(full.contains(&format!(">\n{axis}\n<")), "axis name {axis}");
+    }
+
+    // a non-finite interior node removes exactly the four cells around it
+    loss[5][5] = f64::NAN;
+    loss[0][0] = f64::INFINITY; // and a corner node its one cell
+    let s = stem(&dir, "holes");
+    figures::surface_3d(
+        &s,
+        "Holes",
+        &Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &loss,
+        },
+    )
+    .unwrap();
+    let (_, holes) = outputs(&s, "Holes");
+    assert_eq!(count(&full, "<polygon") - count(&holes, "<polygon"), 5);
+    assert!(count(&full, "<polygon") >= 100);
+}
+
+#[test]
+fn surface_without_finite_cells_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = [0.0, 1.0];
+    let loss = vec![vec![f64::NAN; 2]; 2];
+    for (name, surface) in [
+        (
+            "nan",
+            Surface {
+                alpha: &g,
+                beta: &g,
+                loss: &loss,
+            },
+        ),
+        (
+            "empty",
+            Surface {
+                alpha: &[],
+                beta: &[],
+                loss: &[],
+            },
+        ),
+        (
+            "ragged",
+            Surface {
+                alpha: &g,
+                beta: &[0.0, 1.0, 2.0],
+                loss: &[vec![1.0], vec![]],
+            },
+        ),
+    ] {
+        let s = stem(&dir, name);
+        figures::surface_3d(&s, name, &surface).unwrap();
+        assert!(outputs(&s, name).1.contains("no finite data"), "{name}");
+    }
+}
+
+fn spiral(n: usize) -> Vec<PathPoint> {
+    (0..n)
+        .map(|k| {
+            let (r, phi) = (0.8 * (1.0 - k as f64 / n as f64), k as f64 / 5.0);
+            PathPoint {
+                alpha: r * phi.cos(),
+                beta: r * phi.sin(),
+                off_plane: k == 7,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn contour_of_a_bowl_has_isolines_path_and_legend() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, loss) = bowl_grid(21);
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let s = stem(&dir, "contour");
+    figures::contour_2d(&s, "Bowl contour", &surface, &spiral(30)).unwrap();
+    let (size, svg) = outputs(&s, "Bowl contour");
+    assert_eq!(size, (1000, 750));
+    for text in [
+        "α (δ",
+        "β (η",
+        "path",
+        "start",
+        "middle",
+        "end",
+        "far from plane",
+        "loss",
+    ] {
+        assert!(svg.contains(text), "missing {text:?}");
+    }
+    // isolines are the translucent black 1-px polylines: 15 closed rings of many segments
+    let isolines = count(
+        &svg,
+        r##"opacity="0.45" stroke="#000000" stroke-width="1""##,
+    );
+    assert!(isolines >= 15 * 12, "{isolines} isoline segments");
+    // filled: many band rectangles, and the colour bar labels 17 bounds from 0 to 2
+    assert!(count(&svg, "<rect") > 500);
+    assert!(svg.contains(">\n0\n<") && svg.contains(">\n2\n<"));
+
+    let on_plane: Vec<PathPoint> = spiral(30)
+        .into_iter()
+        .map(|p| PathPoint {
+            off_plane: false,
+            ..p
+        })
+        .collect();
+    let s = stem(&dir, "on_plane");
+    figures::contour_2d(&s, "On plane", &surface, &on_plane).unwrap();
+    assert!(!outputs(&s, "On plane").1.contains("far from plane"));
+}
+
+#[test]
+fn contour_survives_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    let g = [0.0, 1.0, 2.0];
+    let nans = vec![vec![nan; 3]; 3];
+    let mixed = vec![
+        vec![1.0, nan, 3.0],
+        vec![inf, 2.0, -inf],
+        vec![0.5, 1.5, nan],
+    ];
+    let flat = vec![vec![4.0; 3]; 3];
+    let bad_path = [nan, 0.5, inf].map(|a| PathPoint {
+        alpha: a,
+        beta: 1.0,
+        off_plane: a.is_nan(),
+    });
+    let cases = [
+        (
+            "all_nan",
+            Surface {
+                alpha: &g,
+                beta: &g,
+                loss: &nans,
+            },
+            &bad_path[..],
+            true,
+        ),
+        (
+            "mixed",
+            Surface {
+                alpha: &g,
+                beta: &g,
+                loss: &mixed,
+            },
+            &bad_path[..],
+            false,
+        ),
+        (
+            "flat",
+            Surface {
+                alpha: &g,
+                beta: &g,
+                loss: &flat,
+            },
+            &[][..],
+            false,
+        ),
+        (
+            "empty",
+            Surface {
+                alpha: &[],
+                beta: &[],
+                loss: &[],
+            },
+            &[][..],
+            true,
+        ),
+        (
+            "row",
+            Surface {
+                alpha: &[1.0],
+                beta: &g,
+                loss: &flat[..1],
+            },
+            &[][..],
+            false,
+        ),
+    ];
+    for (name, surface, path, note) in cases {
+        let s = stem(&dir, name);
+        figures::contour_2d(&s, name, &surface, path).unwrap();
+        assert_eq!(
+            outputs(&s, name).1.contains("no finite data"),
+            note,
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn bars_draw_one_rectangle_per_finite_episode() {
+    let dir = tempfile::tempdir().unwrap();
+    let values: Vec<f64> = (0..300).map(|e| (e % 37) as f64 * 10.0).collect();
+    let s = stem(&dir, "bars");
+    figures::per_episode_bars(&s, "Steps per episode", "steps balanced", &values).unwrap();
+    let (size, full) = outputs(&s, "Steps per episode");
+    assert_eq!(size, (1000, 600));
+    assert!(full.contains("episode") && full.contains("steps balanced"));
+    assert!(full.contains("running mean"));
+
+    let mut holes = values.clone();
+    holes[3] = f64::NAN;
+    holes[100] = f64::NEG_INFINITY;
+    let s = stem(&dir, "holes");
+    figures::per_episode_bars(&s, "Holes", "steps", &holes).unwrap();
+    let (_, svg) = outputs(&s, "Holes");
+    assert_eq!(count(&full, "<rect") - count(&svg, "<rect"), 2);
+    assert!(count(&full, "<rect") > 300);
+
+    for (name, values) in [("none", vec![]), ("nan", vec![f64::NAN, f64::INFINITY])] {
+        let s = stem(&dir, name);
+        figures::per_episode_bars(&s, name, "steps", &values).unwrap();
+        assert!(outputs(&s, name).1.contains("no finite data"), "{name}");
+    }
+}
+
+#[test]
+fn extreme_finite_values_do_not_overflow_the_axes() {
+    let dir = tempfile::tempdir().unwrap();
+    // up to 1e300 is drawn, larger magnitudes are skipped like infinities
+    let (big, tiny) = (1e300, 1e-100);
+    let wide = vec![(0.0, big), (1.0, -big), (big, 0.0), (2.0, f64::MAX)];
+    let panels = [
+        Panel {
+            title: "wide".into(),
+            y_label: "y".into(),
+            series: vec![series("w", wide)],
+            log_y: false,
+        },
+        Panel {
+            title: "log wide".into(),
+            y_label: "y".into(),
+            series: vec![series("l", vec![(0.0, 1e100), (1.0, tiny), (2.0, big)])],
+            log_y: true,
+        },
+        Panel {
+            title: "log constant".into(),
+            y_label: "y".into(),
+            series: vec![series("c", vec![(0.0, big), (1.0, big)])],
+            log_y: true,
+        },
+    ];
+    figures::panels(&stem(&dir, "panels"), "Extremes", "x", &panels).unwrap();
+    let (_, svg) = outputs(&stem(&dir, "panels"), "Extremes");
+    let labels: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| t.lines().nth(1))
+        .collect();
+    assert!(
+        labels.contains(&"1e300") && labels.contains(&"-1e300"),
+        "{labels:?}"
+    );
+    // the log axis spans 200 decades with exponent labels, none of them collapsed to "0"
+    let exps = labels
+        .iter()
+        .filter(|l| l.starts_with("1e") && l[2..].parse::<i32>().is_ok());
+    assert!(exps.count() >= 3, "{labels:?}");
+    assert_eq!(
+        count(&svg, "no finite data"),
+        1,
+        "1e300 is beyond the log axis limit"
+    );
+    figures::per_episode_bars(&stem(&dir, "bars"), "Extremes", "y", &[big, -big]).unwrap();
+    let g = [-big, big];
+    let loss = vec![vec![big, -big], vec![0.0, big]];
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let path = [PathPoint {
+        alpha: big,
+        beta: -big,
+        off_plane: true,
+    }];
+    figures::contour_2d(&stem(&dir, "contour"), "Extremes", &surface, &path).unwrap();
+    figures::surface_3d(&stem(&dir, "surface"), "Extremes", &surface).unwrap();
+}
+
+#[test]
+fn write_failure_names_the_path_and_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("blocker"), "a file, not a directory").unwrap();
+    let s = dir.path().join("blocker").join("fig");
+    match figures::per_episode_bars(&s, "t", "y", &[1.0]) {
+        Err(FigureError::Write { path, message }) => {
+            assert!(path.ends_with("fig.png"), "{path}");
+            assert!(!message.is_empty());
+        }
+        Ok(()) => panic!("writing below a file succeeded"),
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 1, "only the blocker file");
+}
+
+#[test]
+fn stems_keep_their_dots_and_missing_directories_are_created() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("nested/run.v1");
+    figures::per_episode_bars(&s, "Dots", "y", &[1.0, 2.0]).unwrap();
+    outputs(&s, "Dots");
+    // rewriting replaces the files
+    figures::per_episode_bars(&s, "Again", "y", &[1.0]).unwrap();
+    outputs(&s, "Again");
+}
