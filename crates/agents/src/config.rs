@@ -14,19 +14,11 @@ fn err(msg: impl Into<String>) -> ConfigError {
 }
 
 /// What to record besides the per-episode snapshots (SPEC §4).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RecordConfig {
     /// episodes whose reference batch is kept as `episode-N` (the final one is always kept)
     pub reference_episodes: Vec<u64>,
-}
-
-impl Default for RecordConfig {
-    fn default() -> Self {
-        RecordConfig {
-            reference_episodes: vec![],
-        }
-    }
 }
 
 /// A whole training configuration, resolved.

@@ -112,7 +112,7 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         (vals, [lift(0), lift(1)])
     };
     let total: f64 = values.iter().map(|v| v.max(0.0)).sum();
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return Err("the snapshots do not move (zero variance); PCA directions are undefined — use --directions random".into());
     }
     let [mut delta, mut eta] = dirs;

@@ -237,7 +237,8 @@ impl RunWriter {
             .map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
         let n = self.snap_step.len();
         if n > 0 {
-            let (pc, pa) = (self.critic.len() / n, self.actor.len() / n);
+            let nets = &self.manifest.networks;
+            let (pc, pa) = (nets.critic.n_params(), nets.actor.n_params());
             let bytes = encode(&[
                 Tensor {
                     name: "critic",
