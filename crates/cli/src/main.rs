@@ -231,7 +231,7 @@ pub fn progress_bar(show: bool, len: u64, what: &str) -> indicatif::ProgressBar 
     pb
 }
 
-fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
+pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
     if preset != "pd-baseline" {
         return Err(usage(format!(
             "--preset {preset}: unknown; the available preset is pd-baseline"

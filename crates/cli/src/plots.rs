@@ -243,15 +243,22 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
     figures::panels(
         &out.join("pd_baseline"),
         &format!(
-            "PD baseline (Kp = I, Kd = 10 I, disturbance 0.01 N·m): settled at {}, max |u| = {:.3} N·m",
-            r.settled_at.map(|t| format!("{t:.1} s")).unwrap_or_else(|| "never".into()),
+            "PD baseline: settled at {}, max |u| = {:.3} N·m",
+            r.settled_at
+                .map(|t| format!("{t:.1} s"))
+                .unwrap_or_else(|| "never".into()),
             r.max_abs_torque
         ),
         "t [s]",
         &[
             panel("Attitude angles", "rad", (0..3).map(pick).collect(), false),
             panel("Angular rate", "rad/s", (3..6).map(pick).collect(), false),
-            panel("Control torque", "N·m", (0..3).map(torque).collect(), false),
+            panel(
+                "Control torque (Kp = I, Kd = 10 I, disturbance 0.01 N·m per axis)",
+                "N·m",
+                (0..3).map(torque).collect(),
+                false,
+            ),
         ],
     )?;
     Ok(())

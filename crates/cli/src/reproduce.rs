@@ -88,6 +88,8 @@ pub fn chapter2(out: &Path, seeds: u64) -> Result<()> {
             out.display()
         )));
     }
+    // Fig. 2.5: the PD reference the spacecraft runs are judged against
+    crate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
     let mut rows = Vec::new();
     for e in &EXPERIMENTS {
         eprintln!("== {}: training", e.name);
@@ -305,6 +307,7 @@ struct SeedResult {
     sharpness: Option<f64>,
     basin_area_total: Option<f64>,
     log_kappa: Option<f64>,
+    hessian_eigenvalues: Vec<f64>,
     sharpness_grid_relative: Option<f64>,
     basin_fraction: Option<f64>,
     log_kappa_grid_relative: Option<f64>,
@@ -353,6 +356,7 @@ fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
                     sharpness: ix.sharpness,
                     basin_area_total: ix.basin_area_total,
                     log_kappa: ix.log_kappa,
+                    hessian_eigenvalues: ix.hessian_eigenvalues.clone(),
                     sharpness_grid_relative: g.sharpness,
                     basin_fraction: g.basin_area_total,
                     log_kappa_grid_relative: g.log_kappa,
@@ -378,11 +382,17 @@ fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
             "## {}: {ok} of {seeds} seeds balanced / stabilised\n",
             e.name
         );
-        md.push_str("| seed | outcome | status | final episode steps | J̃_H | sharpness | basin total | log κ |\n|---|---|---|---|---|---|---|---|\n");
+        md.push_str("| seed | outcome | status | final episode steps | J̃_H | sharpness | basin total | log κ (Hessian eigenvalues) | grid-relative sharpness / basin fraction / log κ |\n|---|---|---|---|---|---|---|---|---|\n");
         for r in &results {
+            let ev = r
+                .hessian_eigenvalues
+                .iter()
+                .map(|v| format!("{v:.3}"))
+                .collect::<Vec<_>>()
+                .join(", ");
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {:.6} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {:.6} | {} | {} | {} ({ev}) | {} / {} / {} |",
                 r.seed,
                 r.outcome,
                 r.status,
@@ -390,7 +400,10 @@ fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
                 r.j_tilde_h,
                 fmt_opt(r.sharpness),
                 fmt_opt(r.basin_area_total),
-                fmt_opt(r.log_kappa)
+                fmt_opt(r.log_kappa),
+                fmt_opt(r.sharpness_grid_relative),
+                fmt_opt(r.basin_fraction),
+                fmt_opt(r.log_kappa_grid_relative)
             );
         }
         let _ = writeln!(md, "\nMedians: {medians}\n");
