@@ -20,6 +20,26 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// `rlscape landscape RUN --out OUT --grid N [extra]`, which must succeed; its landscape.json.
+fn landscape(run: &Path, out: &Path, grid: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--grid",
+        grid,
+    ];
+    args.extend_from_slice(extra);
+    let o = rlscape(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    json(&out.join("landscape.json"))
+}
+
 /// Bad input: exit 2, one line naming the field, nothing written.
 fn assert_rejected(args: &[&str], out: &Path, names: &str) {
     let o = rlscape(args);
@@ -200,10 +220,8 @@ fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
         assert_eq!(na, nb);
         assert!(da == db, "{na} differs between 1 and 2 threads");
     }
-    let ma: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("run.json")).unwrap()).unwrap();
-    let mb: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(b.join("run.json")).unwrap()).unwrap();
+    let ma: serde_json::Value = json(&a.join("run.json"));
+    let mb: serde_json::Value = json(&b.join("run.json"));
     for k in [
         "config",
         "plant",
@@ -217,19 +235,13 @@ fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
     }
     for (threads, run, out) in [("1", &a, "la"), ("2", &b, "lb")] {
         for dirs in ["pca", "filter"] {
-            let o = rlscape(&[
-                "--threads",
-                threads,
-                "landscape",
-                run.to_str().unwrap(),
-                "--out",
-                t.path().join(format!("{out}-{dirs}")).to_str().unwrap(),
-                "--directions",
-                dirs,
-                "--grid",
+            let dir = t.path().join(format!("{out}-{dirs}"));
+            landscape(
+                run,
+                &dir,
                 "21",
-            ]);
-            assert!(o.status.success(), "{}", stderr(&o));
+                &["--directions", dirs, "--threads", threads],
+            );
         }
     }
     for dirs in ["pca", "filter"] {
@@ -282,18 +294,8 @@ fn a_killed_run_says_interrupted_and_stays_analysable() {
     assert_eq!(r.manifest.status, run::Status::Interrupted);
     assert!(r.steps().is_ok() && r.episodes().is_ok());
     let out = t.path().join("land");
-    let o = rlscape(&[
-        "landscape",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--grid",
-        "11",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("landscape.json")).unwrap()).unwrap();
-    assert_eq!(j["run_status"], "interrupted");
+    let l = landscape(&run, &out, "11", &[]);
+    assert_eq!(l["run_status"], "interrupted");
 }
 
 #[test]
@@ -334,8 +336,7 @@ fn train_then_landscape_writes_the_documented_files() {
         "{}",
         &roll[..60]
     );
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value = json(&run.join("summary.json"));
     for k in [
         "outcome",
         "j_tilde_h",
@@ -349,15 +350,7 @@ fn train_then_landscape_writes_the_documented_files() {
     assert!((0.0..=1.0).contains(&j));
 
     let out = t.path().join("land");
-    let o = rlscape(&[
-        "landscape",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--grid",
-        "15",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let l = landscape(&run, &out, "15", &[]);
     for f in [
         "landscape.json",
         "landscape.safetensors",
@@ -368,8 +361,6 @@ fn train_then_landscape_writes_the_documented_files() {
     ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let l: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("landscape.json")).unwrap()).unwrap();
     for k in [
         "net",
         "directions",
@@ -420,8 +411,7 @@ fn pd_baseline_simulation_meets_the_spec() {
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.starts_with("t,phi,theta,psi,w1,w2,w3,u1,u2,u3\n"));
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value = json(&out.join("summary.json"));
     assert_eq!(s["meets_spec"], true, "{s}");
     assert!(out.join("pd_baseline.png").is_file() && out.join("pd_baseline.svg").is_file());
     let o = rlscape(&[

@@ -15,7 +15,7 @@ pub use indices::{IndexParams, Indices};
 
 use grid::{axis, MatchLoss};
 use nn::Workspace;
-use run::{Run, Tensor, TensorData};
+use run::{Run, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -287,26 +287,10 @@ impl Landscape {
         let (na, nb) = (self.json.alpha.len(), self.json.beta.len());
         let p = self.center.len();
         let bytes = run::encode(&[
-            Tensor {
-                name: "loss",
-                shape: vec![na, nb],
-                data: TensorData::F64(&self.loss),
-            },
-            Tensor {
-                name: "center",
-                shape: vec![p],
-                data: TensorData::F64(&self.center),
-            },
-            Tensor {
-                name: "delta",
-                shape: vec![p],
-                data: TensorData::F64(&self.delta),
-            },
-            Tensor {
-                name: "eta",
-                shape: vec![p],
-                data: TensorData::F64(&self.eta),
-            },
+            Tensor::f64("loss", vec![na, nb], &self.loss),
+            Tensor::f64("center", vec![p], &self.center),
+            Tensor::f64("delta", vec![p], &self.delta),
+            Tensor::f64("eta", vec![p], &self.eta),
         ]);
         run::write_atomic(&dir.join("landscape.safetensors"), &bytes)?;
         let json = serde_json::to_vec_pretty(&self.json).expect("landscape serialises");

@@ -58,6 +58,23 @@ pub enum TensorData<'a> {
     I64(Vec<i64>),
 }
 
+impl<'a> Tensor<'a> {
+    pub fn f64(name: &'a str, shape: Vec<usize>, data: &'a [f64]) -> Self {
+        Tensor {
+            name,
+            shape,
+            data: TensorData::F64(data),
+        }
+    }
+    pub fn i64(name: &'a str, shape: Vec<usize>, data: Vec<i64>) -> Self {
+        Tensor {
+            name,
+            shape,
+            data: TensorData::I64(data),
+        }
+    }
+}
+
 pub fn encode(tensors: &[Tensor]) -> Vec<u8> {
     let bytes: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = tensors
         .iter()

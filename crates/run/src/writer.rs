@@ -2,7 +2,7 @@
 //! atomically; the two CSV logs are appended and their complete-row counts checkpointed in
 //! `run.json`.
 
-use crate::io::{encode, write_atomic, Tensor, TensorData};
+use crate::io::{encode, write_atomic, Tensor};
 use crate::{iso8601_now, Manifest, Networks, ReferenceBatch, RunError, Status, Writer, FORMAT};
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -177,41 +177,13 @@ impl RunWriter {
         let m = b.len();
         let (n, a) = (b.state_dim, b.action_dim);
         let bytes = encode(&[
-            Tensor {
-                name: "states",
-                shape: vec![m, n],
-                data: TensorData::F64(&b.states),
-            },
-            Tensor {
-                name: "actions",
-                shape: vec![m, a],
-                data: TensorData::F64(&b.actions),
-            },
-            Tensor {
-                name: "costs",
-                shape: vec![m],
-                data: TensorData::F64(&b.costs),
-            },
-            Tensor {
-                name: "next_states",
-                shape: vec![m, n],
-                data: TensorData::F64(&b.next_states),
-            },
-            Tensor {
-                name: "next_actions",
-                shape: vec![m, a],
-                data: TensorData::F64(&b.next_actions),
-            },
-            Tensor {
-                name: "dones",
-                shape: vec![m],
-                data: TensorData::F64(&b.dones),
-            },
-            Tensor {
-                name: "td_targets",
-                shape: vec![m],
-                data: TensorData::F64(&b.td_targets),
-            },
+            Tensor::f64("states", vec![m, n], &b.states),
+            Tensor::f64("actions", vec![m, a], &b.actions),
+            Tensor::f64("costs", vec![m], &b.costs),
+            Tensor::f64("next_states", vec![m, n], &b.next_states),
+            Tensor::f64("next_actions", vec![m, a], &b.next_actions),
+            Tensor::f64("dones", vec![m], &b.dones),
+            Tensor::f64("td_targets", vec![m], &b.td_targets),
         ]);
         write_atomic(
             &self
@@ -240,26 +212,10 @@ impl RunWriter {
             let nets = &self.manifest.networks;
             let (pc, pa) = (nets.critic.n_params(), nets.actor.n_params());
             let bytes = encode(&[
-                Tensor {
-                    name: "critic",
-                    shape: vec![n, pc],
-                    data: TensorData::F64(&self.critic),
-                },
-                Tensor {
-                    name: "actor",
-                    shape: vec![n, pa],
-                    data: TensorData::F64(&self.actor),
-                },
-                Tensor {
-                    name: "step",
-                    shape: vec![n],
-                    data: TensorData::I64(self.snap_step.clone()),
-                },
-                Tensor {
-                    name: "episode",
-                    shape: vec![n],
-                    data: TensorData::I64(self.snap_episode.clone()),
-                },
+                Tensor::f64("critic", vec![n, pc], &self.critic),
+                Tensor::f64("actor", vec![n, pa], &self.actor),
+                Tensor::i64("step", vec![n], self.snap_step.clone()),
+                Tensor::i64("episode", vec![n], self.snap_episode.clone()),
             ]);
             write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
         }
