@@ -122,6 +122,9 @@ fn history_panels(
     out
 }
 
+/// steps shown in the zoomed history of a long episode
+const ZOOM_STEPS: usize = 250;
+
 pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> Result<()> {
     let plant = &run.manifest.plant;
     let steps = run.steps()?;
@@ -206,6 +209,16 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
             "t [s]",
             &history_panels(plant, &t, &states, &actions),
         )?;
+        // A long bang-bang episode draws as a solid band: its first steps show the switching.
+        if b.len() > 2 * ZOOM_STEPS {
+            let k = ZOOM_STEPS;
+            figures::panels(
+                &dir.join("final_episode_start"),
+                &format!("Final training episode, first {k} steps"),
+                "t [s]",
+                &history_panels(plant, &t[..k], &states[..k], &actions[..k]),
+            )?;
+        }
     }
     let t: Vec<f64> = (0..roll.actions.len())
         .map(|k| k as f64 * roll.dt)
