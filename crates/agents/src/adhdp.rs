@@ -409,8 +409,8 @@ impl<'a> Learner<'a> {
         self.cin_prev[n..].copy_from_slice(u_prev);
         self.cin[..n].copy_from_slice(x);
         self.cin[n..].copy_from_slice(u);
-        // J(t−1) with the weights it was computed with at the previous step (the thesis form
-        // treats it as a fixed target; the semi-gradient form recomputes it below).
+        // J(t−1) with the weights as step t−1 left them (nothing changes them in between): the
+        // thesis form holds it fixed as the target; the semi-gradient form recomputes it below.
         self.critic.eval(&self.cin_prev, &mut self.j);
         let j_prev_fixed = self.j[0];
 

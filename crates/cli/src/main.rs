@@ -47,6 +47,7 @@ enum Command {
         /// pd-baseline: the PD controller of thesis Fig. 2.5
         #[arg(long)]
         preset: String,
+        /// output directory: trajectory.csv, summary.json, the figure
         #[arg(long)]
         out: PathBuf,
         /// simulated seconds
@@ -57,6 +58,7 @@ enum Command {
     Landscape {
         /// run directory
         run: PathBuf,
+        /// output directory: landscape.json, landscape.safetensors, the figures
         #[arg(long)]
         out: PathBuf,
         #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
@@ -76,6 +78,7 @@ enum Command {
         /// chapter2
         #[arg(value_parser = ["chapter2"])]
         chapter: String,
+        /// output directory (must be new or empty)
         #[arg(long)]
         out: PathBuf,
         /// also train this many seeds per plant (0..N) and report outcome counts and index medians
