@@ -260,6 +260,8 @@ where
         .y_labels(n_labels)
         .y_label_formatter(fmt)
         .label_style(font(13))
+        // no tick marks: beside a small number a tick reads as a minus sign
+        .set_all_tick_mark_size(0)
         .draw()?;
     chart.draw_series(
         cells
