@@ -130,7 +130,7 @@ impl Default for AdhdpConfig {
             actor_threshold: 0.0,
             critic_cycles: None,
             actor_cycles: None,
-            failure_update: FailureUpdate::Td,
+            failure_update: FailureUpdate::Cost,
             biases: true,
             noise_sigma: 0.0,
             divergence_threshold: 1e6,
