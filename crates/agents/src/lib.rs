@@ -3,6 +3,7 @@
 
 pub mod adhdp;
 pub mod config;
+pub mod sac;
 
 pub use adhdp::{train, AdhdpConfig, Progress, TrainOutcome};
 pub use config::{Config, ConfigError};

@@ -1,0 +1,188 @@
+//! SAC losses and gradients against values PyTorch computed in float64 with SB3's formulas
+//! (tests/fixtures/torch/sac_losses.safetensors, described in INDEX.json), plus central
+//! finite differences of the actor-loss gradient.
+
+use agents::sac::{temperature_loss, Params, Sac, SacWorkspace, Transitions};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+
+const REL: f64 = 1e-9;
+const GAMMA: f64 = 0.99;
+const N_OBS: usize = 7;
+const N_ACT: usize = 3;
+
+/// All tensors of the fixture (f64, little-endian) by name, flattened row-major.
+fn fixture() -> HashMap<String, Vec<f64>> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/fixtures/torch/sac_losses.safetensors"
+    );
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let st = safetensors::SafeTensors::deserialize(&bytes).expect("parse safetensors");
+    st.tensors()
+        .into_iter()
+        .map(|(k, v)| {
+            assert_eq!(v.dtype(), safetensors::Dtype::F64, "{k}");
+            let vals = v
+                .data()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            (k, vals)
+        })
+        .collect()
+}
+
+fn params(f: &HashMap<String, Vec<f64>>) -> Params<'_, f64> {
+    Params {
+        actor: &f["actor_params"],
+        critics: [&f["q1_params"], &f["q2_params"]],
+        targets: [&f["q1_target_params"], &f["q2_target_params"]],
+        log_alpha: f["log_alpha"][0],
+    }
+}
+
+fn transitions(f: &HashMap<String, Vec<f64>>) -> Transitions<'_, f64> {
+    Transitions {
+        obs: &f["obs"],
+        actions: &f["actions"],
+        rewards: &f["rewards"],
+        next_obs: &f["next_obs"],
+        dones: &f["dones"],
+        next_noise: &f["eps_next"],
+    }
+}
+
+/// max|got − want| / max|want|, asserted ≤ REL.
+fn check(name: &str, got: &[f64], want: &[f64]) {
+    assert_eq!(got.len(), want.len(), "{name}: length");
+    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0, "{name}: reference is all zeros");
+    let err = got
+        .iter()
+        .zip(want)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+        / scale;
+    println!("{name:>16}: max rel err {err:.2e}");
+    assert!(err <= REL, "{name}: max rel err {err:e} > {REL:e}");
+}
+
+#[test]
+fn sizes_match_the_fixture() {
+    let f = fixture();
+    let sac = Sac::new(N_OBS, N_ACT);
+    assert_eq!(sac.actor.n_params(), 69382);
+    assert_eq!(sac.actor.n_params(), f["actor_params"].len());
+    assert_eq!(sac.critic.n_params(), f["q1_params"].len());
+}
+
+/// One SB3 gradient step's losses in its order, all from the same parameters.
+#[test]
+fn losses_and_gradients_match_pytorch() {
+    let f = fixture();
+    let (sac, p, batch) = (Sac::new(N_OBS, N_ACT), params(&f), transitions(&f));
+    let mut ws = SacWorkspace::default();
+
+    let (actions, log_prob) = sac.sample_policy(p.actor, batch.obs, &f["eps"], &mut ws);
+    check("policy_actions", actions, &f["policy_actions"]);
+    check("log_prob", log_prob, &f["log_prob"]);
+
+    let (alpha_loss, grad_log_alpha) =
+        temperature_loss(p.log_alpha, log_prob, sac.target_entropy());
+    check("alpha_loss", &[alpha_loss], &f["alpha_loss"]);
+    check("grad_log_alpha", &[grad_log_alpha], &f["grad_log_alpha"]);
+
+    let y = sac.td_target(&p, &batch, GAMMA, &mut ws).to_vec();
+    check("td_target", &y, &f["td_target"]);
+
+    let n_q = sac.critic.n_params();
+    let (mut g1, mut g2) = (vec![f64::NAN; n_q], vec![f64::NAN; n_q]);
+    let loss = sac.critic_loss(&p, &batch, GAMMA, &mut ws, [&mut g1, &mut g2]);
+    check("critic_loss", &[loss], &f["critic_loss"]);
+    check("td_target (ws)", ws.td_target(), &f["td_target"]);
+    check("grad_q1", &g1, &f["grad_q1"]);
+    check("grad_q2", &g2, &f["grad_q2"]);
+
+    // The critic loss reused the workspace: the policy sample on s must have survived.
+    let mut g = vec![f64::NAN; sac.actor.n_params()];
+    let loss = sac.actor_loss(&p, &mut ws, &mut g);
+    check("actor_loss", &[loss], &f["actor_loss"]);
+    check("grad_actor", &g, &f["grad_actor"]);
+}
+
+/// Actor loss at the fixture's state, noise and critics for the given actor parameters.
+fn actor_loss_at(f: &HashMap<String, Vec<f64>>, actor: &[f64], grad: &mut [f64]) -> f64 {
+    let sac = Sac::new(N_OBS, N_ACT);
+    let p = Params { actor, ..params(f) };
+    let mut ws = SacWorkspace::default();
+    sac.sample_policy(actor, &f["obs"], &f["eps"], &mut ws);
+    sac.actor_loss(&p, &mut ws, grad)
+}
+
+/// Central differences of the actor loss on `coords`, against the analytic gradient.
+fn finite_difference(f: &HashMap<String, Vec<f64>>, actor: &[f64], coords: &[usize]) {
+    let h = 1e-6;
+    let mut grad = vec![0.0; actor.len()];
+    let mut scratch = grad.clone();
+    actor_loss_at(f, actor, &mut grad);
+    let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+    let mut w = actor.to_vec();
+    for &i in coords {
+        w[i] = actor[i] + h;
+        let up = actor_loss_at(f, &w, &mut scratch);
+        w[i] = actor[i] - h;
+        let down = actor_loss_at(f, &w, &mut scratch);
+        w[i] = actor[i];
+        let fd = (up - down) / (2.0 * h);
+        assert!(
+            (fd - grad[i]).abs() <= 1e-6 * scale,
+            "coord {i}: finite difference {fd:e} vs analytic {:e} (max|grad| {scale:e})",
+            grad[i]
+        );
+    }
+}
+
+/// Four random coordinates in each of the latent's two layers and the two heads.
+#[test]
+fn actor_gradient_matches_finite_differences() {
+    let f = fixture();
+    let sac = Sac::new(N_OBS, N_ACT);
+    let blocks = [
+        sac.actor.latent.layer_ranges()[0].weight.start,
+        sac.actor.latent.layer_ranges()[1].weight.start,
+        sac.actor.latent.n_params(),
+        sac.actor.latent.n_params() + sac.actor.mean.n_params(),
+        sac.actor.n_params(),
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let coords: Vec<usize> = blocks
+        .windows(2)
+        .flat_map(|b| {
+            (0..4)
+                .map(|_| rng.gen_range(b[0]..b[1]))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    finite_difference(&f, &f["actor_params"], &coords);
+}
+
+/// With the log_std head's output pinned beyond either clamp bound, its parameters get no
+/// gradient (torch.clamp), while the mean head still does.
+#[test]
+fn clamped_log_std_has_no_gradient() {
+    let f = fixture();
+    let sac = Sac::new(N_OBS, N_ACT);
+    let head = sac.actor.latent.n_params() + sac.actor.mean.n_params();
+    let bias = head + sac.actor.log_std.layer_ranges()[0].bias.start;
+    for pinned in [5.0, -25.0] {
+        let mut actor = f["actor_params"].clone();
+        actor[head..bias].fill(0.0);
+        actor[bias..].fill(pinned);
+        let mut grad = vec![0.0; actor.len()];
+        actor_loss_at(&f, &actor, &mut grad);
+        assert!(grad[head..].iter().all(|&g| g == 0.0), "log_std {pinned}");
+        assert!(grad[..head].iter().any(|&g| g != 0.0), "log_std {pinned}");
+        finite_difference(&f, &actor, &[head, bias, head - 1]);
+    }
+}
