@@ -32,6 +32,8 @@ struct Experiment {
 struct ThesisRow {
     control: &'static str,
     shape: &'static str,
+    /// PC1, PC2 explained variance of the critic trajectory (§2.4.1, §2.4.2)
+    explained_variance: [f64; 2],
     sharpness: f64,
     basin_area: f64,
     log_kappa: f64,
@@ -47,6 +49,7 @@ const EXPERIMENTS: [Experiment; 2] = [
         thesis: ThesisRow {
             control: "stable",
             shape: "sloped",
+            explained_variance: [0.699, 0.257],
             sharpness: 0.341747,
             basin_area: 4.196473,
             log_kappa: 1.445154,
@@ -61,6 +64,7 @@ const EXPERIMENTS: [Experiment; 2] = [
         thesis: ThesisRow {
             control: "unstable",
             shape: "non-convex",
+            explained_variance: [0.817, 0.084],
             sharpness: 0.267753,
             basin_area: 20.596623,
             log_kappa: 2.651535,
@@ -239,7 +243,11 @@ fn table_md(rows: &[(&str, Row)]) -> String {
                 100.0 * r.explained_variance[0],
                 100.0 * r.explained_variance[1]
             ),
-            "-".into(),
+            format!(
+                "{:.1} %, {:.1} %",
+                100.0 * r.thesis.explained_variance[0],
+                100.0 * r.thesis.explained_variance[1]
+            ),
         )
     });
     line("Sharpness Sharp_ε (ε = 0.1)", &|r| {
