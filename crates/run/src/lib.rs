@@ -7,6 +7,8 @@
 //!                                 "dones", "td_targets"
 //! RUN/steps.csv                   step, episode, td_error, critic_loss, actor_signal, cost, u1..um
 //! RUN/episodes.csv                episode, steps, return, failed, critic_lr
+//! RUN/trace.safetensors           optional: "actor_step" [K], "actor" [K, Pa] (actor weights
+//!                                 every k steps); "state_step" [S], "states" [S, n], "state_td" [S]
 //! ```
 //! Whole files are written to a temporary name and renamed, so a killed run never leaves a
 //! half-written one. The two logs grow by appending; `run.json` records how many rows of each were
@@ -115,6 +117,19 @@ impl ReferenceBatch {
     pub fn is_empty(&self) -> bool {
         self.costs.is_empty()
     }
+}
+
+/// What is sampled every few steps besides the episode-end snapshots (SPEC §4): actor weights
+/// for the time–TD–actor trajectory, states with their TD error for the state–TD map.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trace {
+    pub actor_step: Vec<u64>,
+    /// [K, Pa] row-major
+    pub actor: Vec<f64>,
+    pub state_step: Vec<u64>,
+    /// [S, n] row-major
+    pub states: Vec<f64>,
+    pub state_td: Vec<f64>,
 }
 
 /// Errors name the file and say what to do.

@@ -1,7 +1,7 @@
 //! Reading a run for analysis: every file checked, errors naming the file.
 
 use crate::io::decode;
-use crate::{Manifest, ReferenceBatch, RunError, Status, FORMAT};
+use crate::{Manifest, ReferenceBatch, RunError, Status, Trace, FORMAT};
 use std::path::{Path, PathBuf};
 
 /// A dense row-major matrix of snapshot rows.
@@ -171,6 +171,28 @@ impl Run {
             dones,
             td_targets,
         })
+    }
+
+    /// `trace.safetensors`, when the run recorded one.
+    pub fn trace(&self) -> Result<Option<Trace>, RunError> {
+        let path = self.dir.join("trace.safetensors");
+        if !path.exists() {
+            return Ok(None);
+        }
+        let mut d = decode(&path)?;
+        let (_, actor_step) = d.take("actor_step", 1, None)?;
+        let (_, actor) = d.take("actor", 2, Some(actor_step.len()))?;
+        let (_, state_step) = d.take("state_step", 1, None)?;
+        let (_, states) = d.take("states", 2, Some(state_step.len()))?;
+        let (_, state_td) = d.take("state_td", 1, Some(state_step.len()))?;
+        let steps = |v: Vec<f64>| v.into_iter().map(|s| s as u64).collect();
+        Ok(Some(Trace {
+            actor_step: steps(actor_step),
+            actor,
+            state_step: steps(state_step),
+            states,
+            state_td,
+        }))
     }
 
     /// The complete rows of steps.csv (as many as the manifest says were checkpointed).

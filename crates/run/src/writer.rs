@@ -16,6 +16,7 @@ pub struct RunWriter {
     actor: Vec<f64>,
     snap_step: Vec<i64>,
     snap_episode: Vec<i64>,
+    trace: crate::Trace,
     steps: std::io::BufWriter<std::fs::File>,
     episodes: std::io::BufWriter<std::fs::File>,
     line: String,
@@ -94,6 +95,7 @@ impl RunWriter {
             actor: vec![],
             snap_step: vec![],
             snap_episode: vec![],
+            trace: crate::Trace::default(),
             steps,
             episodes,
             line: String::new(),
@@ -168,6 +170,20 @@ impl RunWriter {
         self.snap_episode.push(episode as i64);
     }
 
+    /// Record the actor's weights at `step` in `trace.safetensors` (the time–TD–actor view).
+    pub fn trace_actor(&mut self, step: u64, actor: &[f64]) {
+        self.trace.actor_step.push(step);
+        self.trace.actor.extend_from_slice(actor);
+    }
+
+    /// Record a state with its TD error at `step` in `trace.safetensors` (the state–TD map and
+    /// the actor landscape's probe states).
+    pub fn trace_state(&mut self, step: u64, state: &[f64], td_error: f64) {
+        self.trace.state_step.push(step);
+        self.trace.states.extend_from_slice(state);
+        self.trace.state_td.push(td_error);
+    }
+
     pub fn n_snapshots(&self) -> usize {
         self.snap_step.len()
     }
@@ -218,6 +234,22 @@ impl RunWriter {
                 Tensor::i64("episode", vec![n], self.snap_episode.clone()),
             ]);
             write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
+        }
+        let t = &self.trace;
+        if !t.actor_step.is_empty() || !t.state_step.is_empty() {
+            let (pa, n) = (
+                self.manifest.networks.actor.n_params(),
+                self.manifest.networks.actor.n_inputs(),
+            );
+            let steps = |v: &[u64]| v.iter().map(|&s| s as i64).collect::<Vec<i64>>();
+            let bytes = encode(&[
+                Tensor::i64("actor_step", vec![t.actor_step.len()], steps(&t.actor_step)),
+                Tensor::f64("actor", vec![t.actor_step.len(), pa], &t.actor),
+                Tensor::i64("state_step", vec![t.state_step.len()], steps(&t.state_step)),
+                Tensor::f64("states", vec![t.state_step.len(), n], &t.states),
+                Tensor::f64("state_td", vec![t.state_step.len()], &t.state_td),
+            ]);
+            write_atomic(&self.dir.join("trace.safetensors"), &bytes)?;
         }
         self.manifest.steps_logged += std::mem::take(&mut self.pending_steps);
         self.manifest.episodes_logged += std::mem::take(&mut self.pending_episodes);

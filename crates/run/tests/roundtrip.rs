@@ -180,3 +180,24 @@ fn creating_over_an_existing_run_is_refused() {
         .unwrap();
     assert!(e.to_string().contains("already holds a run"));
 }
+
+#[test]
+fn the_trace_reads_back_and_is_absent_when_not_recorded() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = write_run(t.path(), 1);
+    assert!(Run::open(t.path()).unwrap().trace().unwrap().is_none());
+    let pa = nets().actor.n_params();
+    for s in [10u64, 20, 30] {
+        w.trace_actor(s, &vec![s as f64 * 0.5; pa]);
+    }
+    w.trace_state(5, &[0.1, 0.2, 0.3, 0.4], -0.25);
+    w.trace_state(15, &[1.0, 2.0, 3.0, 4.0], 0.75);
+    w.finish(false).unwrap();
+    let tr = Run::open(t.path()).unwrap().trace().unwrap().unwrap();
+    assert_eq!(tr.actor_step, vec![10, 20, 30]);
+    assert_eq!(tr.actor.len(), 3 * pa);
+    assert_eq!(tr.actor[2 * pa], 15.0);
+    assert_eq!(tr.state_step, vec![5, 15]);
+    assert_eq!(tr.states[4..], [1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(tr.state_td, vec![-0.25, 0.75]);
+}
