@@ -103,10 +103,66 @@ pub struct AdhdpConfig {
     /// false: every bias held at 0 (Si & Wang's networks have none: eq. A.6 sums over the n
     /// states only, and the critic's (n+1)-th input is u, eq. A.13)
     pub biases: bool,
-    /// Gaussian exploration noise, fraction of the action bound (0: none, as in ch.2)
+    /// Gaussian exploration noise, fraction of the action bound (0: none, as in ch.2) ...
     pub noise_sigma: f64,
+    /// ... decaying linearly to this over `noise_decay_steps` steps (ch.4: 0.02 → 0.005 over
+    /// 50 000); None: constant
+    pub noise_sigma_final: Option<f64>,
+    pub noise_decay_steps: u64,
     /// the run is marked diverged when any weight exceeds this in magnitude
     pub divergence_threshold: f64,
+
+    // ---- chapter-4 switches (SPEC §3.1 ch.4; semi-gradient form only) -------------------
+    /// plain SGD (ch.2) or Adam with PyTorch semantics (ch.4)
+    pub optimizer: Optimizer,
+    /// gradient-norm clip of each update (ch.4: 1.0); None: off
+    pub grad_clip: Option<f64>,
+    /// the action J(x_{t+1}, ·) bootstraps on: the one actually taken (ch.2) or the actor's
+    /// (ch.4, with target-policy smoothing when `tps_sigma` > 0)
+    pub bootstrap: Bootstrap,
+    /// Polyak rate of a target critic, eq. 4.7 (ch.4 variants 2–4: 0.005); None: the online
+    /// critic, held fixed for the step, gives the target
+    pub target_tau: Option<f64>,
+    /// numeric cost scaling, eq. 4.8: the critic trains on c / cost_divisor (variants 3–4: 10)
+    pub cost_divisor: f64,
+    /// ½e² (eq. A.8) or the Huber loss of eq. 4.9
+    pub critic_loss: CriticLoss,
+    pub huber_kappa: f64,
+    /// target-policy smoothing, eq. 4.10: N(0, (σ·u_max)²) on the bootstrap action, clipped to
+    /// ±u_max (variant 3: 0.05); 0: off
+    pub tps_sigma: f64,
+    /// the actor is frozen for the first this many steps (variants 2–4: 10 000) ...
+    pub actor_freeze_steps: u64,
+    /// ... then updated every this many steps (variants 2–4: 10)
+    pub actor_every: u64,
+    /// L2 regularisation of the actor's weights, PyTorch `weight_decay` semantics: β·w added to
+    /// the actor's gradient (variants 2–4: 0.1)
+    pub actor_l2: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Optimizer {
+    Sgd,
+    Adam,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Bootstrap {
+    /// u(t), the action actually applied next (ch.2)
+    Taken,
+    /// π(x(t)) of the current actor, smoothed under TPS (ch.4, eq. 4.10–4.11)
+    Policy,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CriticLoss {
+    /// ½e²
+    Squared,
+    /// eq. 4.9 with κ = huber_kappa
+    Huber,
 }
 
 impl Default for AdhdpConfig {
@@ -133,7 +189,20 @@ impl Default for AdhdpConfig {
             failure_update: FailureUpdate::Cost,
             biases: true,
             noise_sigma: 0.0,
+            noise_sigma_final: None,
+            noise_decay_steps: 50_000,
             divergence_threshold: 1e6,
+            optimizer: Optimizer::Sgd,
+            grad_clip: None,
+            bootstrap: Bootstrap::Taken,
+            target_tau: None,
+            cost_divisor: 1.0,
+            critic_loss: CriticLoss::Squared,
+            huber_kappa: 1.0,
+            tps_sigma: 0.0,
+            actor_freeze_steps: 0,
+            actor_every: 1,
+            actor_l2: 0.0,
         }
     }
 }
@@ -178,6 +247,35 @@ impl AdhdpConfig {
         nonneg(self.noise_sigma, "noise_sigma")?;
         if self.epochs == 0 || self.critic_cycles == Some(0) || self.actor_cycles == Some(0) {
             return Err("epochs (and critic_cycles / actor_cycles) must be at least 1".into());
+        }
+        if let Some(f) = self.noise_sigma_final {
+            nonneg(f, "noise_sigma_final")?;
+        }
+        if let Some(c) = self.grad_clip {
+            pos(c, "grad_clip")?;
+        }
+        if let Some(t) = self.target_tau {
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(format!("target_tau = {t} must lie in (0, 1]"));
+            }
+        }
+        pos(self.cost_divisor, "cost_divisor")?;
+        pos(self.huber_kappa, "huber_kappa")?;
+        nonneg(self.tps_sigma, "tps_sigma")?;
+        nonneg(self.actor_l2, "actor_l2")?;
+        if self.actor_every == 0 {
+            return Err("actor_every must be at least 1 step".into());
+        }
+        let ch4 = self.target_tau.is_some()
+            || self.tps_sigma > 0.0
+            || self.bootstrap == Bootstrap::Policy;
+        if ch4 && self.form == TdForm::Thesis {
+            return Err("target_tau, tps_sigma and bootstrap = \"policy\" need form = \"semi-gradient\" (they shape the target y of J(t−1))".into());
+        }
+        if self.tps_sigma > 0.0 && self.bootstrap != Bootstrap::Policy {
+            return Err(
+                "tps_sigma smooths the actor's bootstrap action: set bootstrap = \"policy\"".into(),
+            );
         }
         if let Some(d) = &self.lr_decay {
             pos(d.final_lr, "lr_decay.final_lr")?;
@@ -237,6 +335,31 @@ pub struct TrainOutcome {
     pub wall_seconds: f64,
 }
 
+enum Opt {
+    Sgd,
+    Adam(nn::Adam<f64>),
+}
+
+impl Opt {
+    fn new(kind: Optimizer, n_params: usize) -> Self {
+        match kind {
+            Optimizer::Sgd => Opt::Sgd,
+            Optimizer::Adam => Opt::Adam(nn::Adam::new(n_params, 0.0)),
+        }
+    }
+}
+
+/// What one step's updates report for the log.
+#[derive(Clone, Copy, Debug)]
+pub struct StepLog {
+    /// e_c of the first critic pass
+    pub td_error: f64,
+    /// the critic's loss at that pass (½e² or eq. 4.9)
+    pub critic_loss: f64,
+    /// ∂J/∂u at the first actor pass (its norm for several actions)
+    pub actor_signal: f64,
+}
+
 /// One network with its scratch space.
 struct Net {
     spec: MlpSpec,
@@ -266,12 +389,27 @@ impl Net {
             frozen,
         }
     }
-    /// p ← p − lr·g on the trainable parameters (gradient in `self.grad`)
-    fn sgd(&mut self, lr: f64) {
+    /// One update of the trainable parameters from the gradient in `self.grad`: L2 (β·w added,
+    /// PyTorch `weight_decay`), then gradient-norm clipping, then the optimiser.
+    fn apply(&mut self, opt: &mut Opt, lr: f64, clip: Option<f64>, l2: f64) {
+        if l2 > 0.0 {
+            for (g, w) in self.grad.iter_mut().zip(&self.w) {
+                *g += l2 * w;
+            }
+        }
         for r in &self.frozen {
             self.grad[r.clone()].iter_mut().for_each(|g| *g = 0.0);
         }
-        Sgd { lr }.step(&mut self.w, &self.grad);
+        if let Some(c) = clip {
+            nn::clip_grad_norm(&mut self.grad, c);
+        }
+        match opt {
+            Opt::Sgd => Sgd { lr }.step(&mut self.w, &self.grad),
+            Opt::Adam(adam) => {
+                adam.lr = lr;
+                adam.step(&mut self.w, &self.grad);
+            }
+        }
     }
     fn eval(&mut self, x: &[f64], out: &mut [f64]) {
         let y = self.spec.forward(&self.w, x, 1, &mut self.ws);
@@ -345,6 +483,13 @@ pub struct Learner<'a> {
     n: usize,
     critic: Net,
     actor: Net,
+    /// target critic w̄_c (eq. 4.7) when `target_tau` is set
+    target: Option<Vec<f64>>,
+    critic_opt: Opt,
+    actor_opt: Opt,
+    /// the action the last target bootstrapped on (ũ_{t+1}, or u(t) itself)
+    boot_u: Vec<f64>,
+    boot_in: Vec<f64>,
     critic_cycles: usize,
     actor_cycles: usize,
     cin: Vec<f64>,
@@ -366,11 +511,18 @@ impl<'a> Learner<'a> {
         };
         let wc = init(&nets.critic, rng);
         let wa = init(&nets.actor, rng);
+        let critic = Net::new(nets.critic, wc, a.biases);
+        let actor = Net::new(nets.actor, wa, a.biases);
         Learner {
             a,
             n,
-            critic: Net::new(nets.critic, wc, a.biases),
-            actor: Net::new(nets.actor, wa, a.biases),
+            target: a.target_tau.map(|_| critic.w.clone()),
+            critic_opt: Opt::new(a.optimizer, critic.w.len()),
+            actor_opt: Opt::new(a.optimizer, actor.w.len()),
+            boot_u: vec![0.0; m],
+            boot_in: vec![0.0; n + m],
+            critic,
+            actor,
             critic_cycles: a.critic_cycles.unwrap_or(a.epochs),
             actor_cycles: a.actor_cycles.unwrap_or(a.epochs),
             cin: vec![0.0; n + m],
@@ -388,8 +540,9 @@ impl<'a> Learner<'a> {
     }
 
     /// The updates of one step t: the plant went from `x_prev` under `u_prev` to `x` and charged
-    /// `r`; `u` holds the actor's action at `x` on entry and π(x) after the actor's passes.
-    /// Returns the TD error e_c(t) and ∂J/∂u of the first passes (for the log).
+    /// `r`; `u` holds the action at `x` on entry (the one to be applied) and π(x) after the
+    /// actor's passes. `step` is the global step (actor freeze and delay); `rng` draws the
+    /// target-policy smoothing noise.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -401,21 +554,51 @@ impl<'a> Learner<'a> {
         failed: bool,
         lc: f64,
         la: f64,
-    ) -> (f64, f64) {
+        step: u64,
+        rng: &mut ChaCha8Rng,
+    ) -> StepLog {
         let a = self.a;
         let n = self.n;
         let m = u.len();
+        let r = r / a.cost_divisor; // eq. 4.8: c′ = c / α_cost
         self.cin_prev[..n].copy_from_slice(x_prev);
         self.cin_prev[n..].copy_from_slice(u_prev);
         self.cin[..n].copy_from_slice(x);
         self.cin[n..].copy_from_slice(u);
         // J(t−1) with the weights as step t−1 left them (nothing changes them in between): the
-        // thesis form holds it fixed as the target; the semi-gradient form recomputes it below.
+        // thesis form holds it fixed as the target.
         self.critic.eval(&self.cin_prev, &mut self.j);
         let j_prev_fixed = self.j[0];
 
+        // Semi-gradient target, once per step: y = c′ + γ·J̄(x(t), ũ) (eq. 4.11), J̄ the target
+        // critic when on, else the online critic held fixed; ũ the action taken (ch.2) or the
+        // actor's, smoothed and clipped under TPS (eq. 4.10). Terminal: y = c′ (with penalty).
+        self.boot_u.copy_from_slice(u);
+        if a.bootstrap == Bootstrap::Policy {
+            self.actor.eval(x, &mut self.boot_u);
+            if a.tps_sigma > 0.0 {
+                let bound = self.actor.spec.output_scale;
+                for b in self.boot_u.iter_mut() {
+                    let xi: f64 = StandardNormal.sample(rng);
+                    *b = (*b + a.tps_sigma * bound * xi).clamp(-bound, bound);
+                }
+            }
+        }
+        let y = if a.form == TdForm::Thesis || failed {
+            r
+        } else {
+            self.boot_in[..n].copy_from_slice(x);
+            self.boot_in[n..].copy_from_slice(&self.boot_u);
+            let w = self.target.as_deref().unwrap_or(&self.critic.w);
+            r + a.gamma
+                * self
+                    .critic
+                    .spec
+                    .forward(w, &self.boot_in, 1, &mut self.critic.ws)[0]
+        };
+
         // ---- critic: eq. A.8–A.11 (thesis) or the semi-gradient form --------------------
-        let mut td_first = f64::NAN;
+        let (mut td_first, mut loss_first) = (f64::NAN, f64::NAN);
         for cycle in 0..self.critic_cycles {
             let (e, grad_scale) = match (a.form, failed) {
                 (TdForm::Thesis, false) => {
@@ -437,19 +620,24 @@ impl<'a> Learner<'a> {
                     }
                 },
                 (TdForm::SemiGradient, _) => {
-                    let boot = if failed {
-                        0.0
-                    } else {
-                        self.critic.eval(&self.cin, &mut self.j);
-                        a.gamma * self.j[0]
-                    };
                     self.critic.eval(&self.cin_prev, &mut self.j);
-                    let e = r + boot - self.j[0];
-                    (e, -e) // ∂(½e²)/∂w = −e ∂J(t−1)/∂w
+                    let e = y - self.j[0];
+                    // ∂L/∂J(t−1): −e for ½e², −clip(e, ±κ) for Huber (eq. 4.9)
+                    let g = match a.critic_loss {
+                        CriticLoss::Squared => -e,
+                        CriticLoss::Huber => -e.clamp(-a.huber_kappa, a.huber_kappa),
+                    };
+                    (e, g)
                 }
             };
             if cycle == 0 {
                 td_first = e;
+                loss_first = match a.critic_loss {
+                    CriticLoss::Huber if e.abs() > a.huber_kappa => {
+                        a.huber_kappa * (e.abs() - 0.5 * a.huber_kappa)
+                    }
+                    _ => 0.5 * e * e,
+                };
             }
             if grad_scale == 0.0 || (a.critic_threshold > 0.0 && 0.5 * e * e < a.critic_threshold) {
                 break;
@@ -462,10 +650,19 @@ impl<'a> Learner<'a> {
                 Some(&mut self.critic.grad),
                 None,
             );
-            self.critic.sgd(lc);
+            self.critic
+                .apply(&mut self.critic_opt, lc, a.grad_clip, 0.0);
+            if let (Some(tau), Some(wt)) = (a.target_tau, self.target.as_mut()) {
+                // eq. 4.7: w̄ ← (1 − τ) w̄ + τ w after each gradient step
+                for (t, w) in wt.iter_mut().zip(&self.critic.w) {
+                    *t = (1.0 - tau) * *t + tau * w;
+                }
+            }
         }
 
         // ---- actor: drive J(t) toward 0 through ∂J/∂u (eq. A.12–A.15) ------------------
+        // frozen for the first `actor_freeze_steps`, then updated every `actor_every` steps
+        let actor_on = !failed && step > a.actor_freeze_steps && step % a.actor_every == 0;
         let mut signal = f64::NAN;
         for cycle in 0..self.actor_cycles {
             self.actor.eval(x, u);
@@ -488,7 +685,7 @@ impl<'a> Learner<'a> {
                 };
             }
             let ea = 0.5 * self.j[0] * self.j[0];
-            if failed || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
+            if !actor_on || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
                 break;
             }
             // ∂E_a/∂w_a = J · ∂J/∂u · ∂u/∂w_a
@@ -502,9 +699,32 @@ impl<'a> Learner<'a> {
                 Some(&mut self.actor.grad),
                 None,
             );
-            self.actor.sgd(la);
+            self.actor
+                .apply(&mut self.actor_opt, la, a.grad_clip, a.actor_l2);
         }
-        (td_first, signal)
+        StepLog {
+            td_error: td_first,
+            critic_loss: loss_first,
+            actor_signal: signal,
+        }
+    }
+
+    /// The action the last update's target bootstrapped on.
+    pub fn bootstrap_action(&self) -> &[f64] {
+        &self.boot_u
+    }
+
+    pub fn critic_weights(&self) -> &[f64] {
+        &self.critic.w
+    }
+
+    pub fn actor_weights(&self) -> &[f64] {
+        &self.actor.w
+    }
+
+    /// w̄_c, when a target critic is on
+    pub fn target_weights(&self) -> Option<&[f64]> {
+        self.target.as_deref()
     }
 }
 
@@ -544,16 +764,22 @@ pub fn train(
     let mut u = vec![0.0; m];
     let mut u_prev = vec![0.0; m];
 
-    // u = clip(π(x) + σ·bound·ξ) — noise in normalised action units, before clipping (SPEC §3.1)
-    let act = |learner: &mut Learner, x: &[f64], u: &mut [f64], noise_rng: &mut ChaCha8Rng| {
-        learner.act(x, u);
-        if a.noise_sigma > 0.0 {
-            for ui in u.iter_mut() {
-                let xi: f64 = StandardNormal.sample(noise_rng);
-                *ui = (*ui + a.noise_sigma * bound * xi).clamp(-bound, bound);
+    // u = clip(π(x) + σ·bound·ξ) — noise in normalised action units, before clipping (SPEC §3.1),
+    // σ decaying linearly from noise_sigma to noise_sigma_final over noise_decay_steps
+    let act =
+        |learner: &mut Learner, x: &[f64], u: &mut [f64], noise_rng: &mut ChaCha8Rng, step: u64| {
+            learner.act(x, u);
+            let frac = (step as f64 / a.noise_decay_steps.max(1) as f64).min(1.0);
+            let sigma = a.noise_sigma
+                + (a.noise_sigma_final.unwrap_or(a.noise_sigma) - a.noise_sigma) * frac;
+            if sigma > 0.0 {
+                for ui in u.iter_mut() {
+                    let xi: f64 = StandardNormal.sample(noise_rng);
+                    *ui = (*ui + sigma * bound * xi).clamp(-bound, bound);
+                }
             }
-        }
-    };
+        };
+    let rec = &cfg.record;
 
     'episodes: for ep in 1..=a.episodes {
         if stop.load(Ordering::Relaxed) {
@@ -561,7 +787,7 @@ pub fn train(
         }
         episode.clear();
         x.copy_from_slice(&plant.initial_state());
-        act(&mut learner, &x, &mut u, &mut noise_rng);
+        act(&mut learner, &x, &mut u, &mut noise_rng, step_total);
         let critic_lr_ep = critic_lr0;
         let mut ep_return = 0.0;
         let mut failed = false;
@@ -586,33 +812,53 @@ pub fn train(
             let r = outcome.cost;
             failed = outcome.failed;
             ep_return += r;
-            // u(t): the actor's action at the new state (also at a failed one, for its J)
-            act(&mut learner, &x, &mut u, &mut noise_rng);
-
-            let (td_first, signal) =
-                learner.update(&x_prev, &u_prev, r, &x, &mut u, failed, lc, la);
-            // the action actually applied next: the updated actor's, with fresh noise
+            // u(t) = π(x(t)), the actor's action at the new state (also at a failed one)
+            learner.act(&x, &mut u);
+            let log = learner.update(
+                &x_prev,
+                &u_prev,
+                r,
+                &x,
+                &mut u,
+                failed,
+                lc,
+                la,
+                step_total,
+                &mut noise_rng,
+            );
+            // the action actually applied next: the updated actor's, with its exploration noise
             if !failed {
-                act(&mut learner, &x, &mut u, &mut noise_rng);
+                act(&mut learner, &x, &mut u, &mut noise_rng, step_total);
             }
+            // the reference batch's bootstrap action: the one taken (ch.2) or ũ (ch.4)
+            episode.next_actions.extend_from_slice(match a.bootstrap {
+                Bootstrap::Taken => &u,
+                Bootstrap::Policy => learner.bootstrap_action(),
+            });
 
             writer.log_step(
                 step_total,
                 ep,
-                td_first,
-                td_first * td_first,
-                signal,
+                log.td_error,
+                log.critic_loss,
+                log.actor_signal,
                 r,
                 &u_prev,
             )?;
+            if rec.trace_every > 0 && step_total % rec.trace_every == 0 {
+                writer.trace_actor(step_total, &learner.actor.w);
+            }
+            if rec.state_every > 0 && step_total % rec.state_every == 0 {
+                writer.trace_state(step_total, &x_prev, log.td_error);
+            }
             episode.states.extend_from_slice(&x_prev);
             episode.actions.extend_from_slice(&u_prev);
-            episode.costs.push(r);
+            // the cost the critic trained on (eq. 4.8), so the batch's targets are its targets
+            episode.costs.push(r / a.cost_divisor);
             episode.next_states.extend_from_slice(&x);
-            episode.next_actions.extend_from_slice(&u);
             episode.dones.push(if failed { 1.0 } else { 0.0 });
 
-            let bad = if !td_first.is_finite() {
+            let bad = if !log.td_error.is_finite() {
                 Some("TD error is not finite")
             } else if !learner.critic.finite_below(a.divergence_threshold) {
                 Some("critic weights are non-finite or exploded")

@@ -19,6 +19,10 @@ fn err(msg: impl Into<String>) -> ConfigError {
 pub struct RecordConfig {
     /// episodes whose reference batch is kept as `episode-N` (the final one is always kept)
     pub reference_episodes: Vec<u64>,
+    /// record the actor's weights every this many steps in trace.safetensors (0: off)
+    pub trace_every: u64,
+    /// record the state and its TD error every this many steps (0: off)
+    pub state_every: u64,
 }
 
 /// A whole training configuration, resolved.
