@@ -13,6 +13,7 @@ fn bench(c: &mut Criterion) {
     let plant = cfg.plant.clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut learner = agents::adhdp::Learner::new(&cfg.adhdp, &plant, &mut rng);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     // a state inside the limits, so the step is a regular (non-failure) one
     let x0 = vec![0.1, -0.05, 0.08, 0.01, 0.02, -0.01];
     let mut u0 = vec![0.0; 3];
@@ -23,7 +24,7 @@ fn bench(c: &mut Criterion) {
             let o = plant.step(&mut x, &u0);
             let mut u = vec![0.0; 3];
             learner.act(&x, &mut u);
-            std::hint::black_box(learner.update(&x0, &u0, o.cost, &x, &mut u, false, 1e-2, 1e-3))
+            std::hint::black_box(learner.update(&x0, &u0, o.cost, &x, &mut u, false, 1e-2, 1e-3, 1, &mut rng))
         })
     });
 }

@@ -4,6 +4,7 @@
 use crate::text::{self, Glyphs};
 use crate::FigureError;
 use plotters::coord::Shift;
+use plotters::element::ComposedElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::error::Error;
@@ -20,6 +21,14 @@ pub(crate) trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static;
+
+    /// The SVG version; the same drawing unless a figure thins its vector output.
+    fn draw_svg<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        self.draw(root)
+    }
 }
 
 /// `STEM.ext`, keeping any dots already in the stem.
@@ -74,7 +83,7 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
     (|| -> DrawResult {
         let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
         root.fill(&WHITE)?;
-        fig.draw(&root)?;
+        fig.draw_svg(&root)?;
         root.present()?;
         Ok(())
     })()
@@ -268,5 +277,137 @@ where
             .iter()
             .map(|&(a, b, c)| Rectangle::new([(0.0, a), (1.0, b)], c.filled())),
     )?;
+    Ok(())
+}
+
+#[derive(Clone, Copy)]
+pub(crate) enum Mark {
+    Dot,
+    OffPlane,
+    Start,
+    Middle,
+    End,
+}
+
+pub(crate) type Marker<C, DB> = ComposedElement<C, DB, Polygon<(i32, i32)>, PathElement<(i32, i32)>>;
+
+/// A path marker at `at` (chart coordinates on the plot, pixels in the legend): a filled outline.
+pub(crate) fn mark<C, DB: DrawingBackend>(kind: Mark, at: C) -> Marker<C, DB> {
+    let ring = |r: f64, n: usize, phase: f64| -> Vec<(i32, i32)> {
+        let angle = |k: usize| phase + k as f64 * std::f64::consts::TAU / n as f64;
+        (0..=n)
+            .map(|k| {
+                (
+                    (r * angle(k).cos()).round() as i32,
+                    (r * angle(k).sin()).round() as i32,
+                )
+            })
+            .collect()
+    };
+    let up = -std::f64::consts::FRAC_PI_2;
+    let (shape, fill, line) = match kind {
+        Mark::Dot => (ring(3.0, 12, 0.0), WHITE.filled(), BLACK.stroke_width(1)),
+        Mark::OffPlane => (
+            ring(5.0, 16, 0.0),
+            TRANSPARENT.filled(),
+            RGBColor(90, 90, 90).stroke_width(2),
+        ),
+        Mark::Start => (
+            ring(8.0, 20, 0.0),
+            RGBColor(40, 170, 60).filled(),
+            BLACK.stroke_width(1),
+        ),
+        Mark::Middle => (
+            ring(9.0, 4, up / 2.0),
+            RGBColor(255, 140, 0).filled(),
+            BLACK.stroke_width(1),
+        ),
+        Mark::End => (ring(10.0, 3, up), RED.filled(), BLACK.stroke_width(1)),
+    };
+    EmptyElement::at(at) + Polygon::new(shape.clone(), fill) + PathElement::new(shape, line)
+}
+
+/// Colour bar bands for viridis over `lo..hi` (a continuous scale).
+pub(crate) fn gradient_cells(lo: f64, hi: f64) -> Vec<(f64, f64, RGBColor)> {
+    (0..64)
+        .map(|k| {
+            let (t0, t1) = (k as f64 / 64.0, (k + 1) as f64 / 64.0);
+            (
+                lo + t0 * (hi - lo),
+                lo + t1 * (hi - lo),
+                viridis((t0 + t1) / 2.0),
+            )
+        })
+        .collect()
+}
+
+/// Whether `y` can go on a log axis (positive, within 1e-100..=1e100).
+pub(crate) fn loggable(y: f64) -> bool {
+    (1e-100..=1e100).contains(&y)
+}
+
+/// A log axis range for the (already [`loggable`]) `ys`, padded by 5 % of the decades and
+/// widened to whole decades when no power of ten (no labelled tick) is inside; 1..10 if none.
+pub(crate) fn log_range(ys: impl IntoIterator<Item = f64>) -> Range<f64> {
+    padded_range(ys.into_iter().map(f64::log10), 0.05).map_or(1.0..10.0, |r| {
+        let (lo, hi) = match r.start.ceil() > r.end {
+            true => (r.start.floor(), r.end.ceil()),
+            false => (r.start, r.end),
+        };
+        10f64.powf(lo)..10f64.powf(hi)
+    })
+}
+
+/// Most markers an SVG gets; beyond this a scatter's SVG shows an even subset (the PNG all).
+pub(crate) const SVG_MARKERS: usize = 20_000;
+
+/// Of markers drawn in order, those still visible: of several of the same size at the same
+/// pixel in the same colour the last one covers the others exactly, so only it is kept.
+pub(crate) fn uncovered<T>(markers: Vec<((i32, i32), RGBColor, T)>) -> Vec<((i32, i32), RGBColor, T)> {
+    let mut seen = std::collections::HashSet::new();
+    let mut kept: Vec<_> = markers
+        .into_iter()
+        .rev()
+        .filter(|(at, c, _)| seen.insert((*at, *c)))
+        .collect();
+    kept.reverse();
+    kept
+}
+
+/// At most `max` of `items`, evenly spaced, in order.
+pub(crate) fn thin<T>(items: Vec<T>, max: usize) -> Vec<T> {
+    let n = items.len();
+    if n <= max {
+        return items;
+    }
+    let mut next = 0; // index of the next item to keep: ⌊k·n/max⌋ for k = 0, 1, …
+    let mut k = 0;
+    items
+        .into_iter()
+        .enumerate()
+        .filter(|&(i, _)| {
+            let keep = i == next;
+            if keep {
+                k += 1;
+                next = k * n / max;
+            }
+            keep
+        })
+        .map(|(_, t)| t)
+        .collect()
+}
+
+/// The note a thinned SVG carries, e.g. "SVG shows 20000 of 31000 points (the PNG all)".
+pub(crate) fn thinned_note<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    shown: usize,
+    of: usize,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let style = font(13).color(&RGBColor(110, 110, 110));
+    let text = format!("SVG shows {shown} of {of} points (the PNG all)");
+    area.draw(&Text::new(text, (8, 6), style))?;
     Ok(())
 }

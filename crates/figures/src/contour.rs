@@ -3,12 +3,11 @@
 //! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
 
 use crate::common::{
-    colorbar, finite, fmt_sig, font, note, padded_range, quiet_corner, tick, viridis, DrawResult,
-    Figure, NO_DATA,
+    colorbar, finite, fmt_sig, font, mark, note, padded_range, quiet_corner, tick, viridis,
+    DrawResult, Figure, Mark, NO_DATA,
 };
 use crate::{PathPoint, Surface};
 use plotters::coord::Shift;
-use plotters::element::ComposedElement;
 use plotters::prelude::*;
 
 pub(crate) struct Contour<'a> {
@@ -128,53 +127,6 @@ fn fill(s: &Surface, levels: &[f64]) -> Vec<([(f64, f64); 2], usize)> {
         }
     }
     rects
-}
-
-#[derive(Clone, Copy)]
-enum Mark {
-    Dot,
-    OffPlane,
-    Start,
-    Middle,
-    End,
-}
-
-type Marker<C, DB> = ComposedElement<C, DB, Polygon<(i32, i32)>, PathElement<(i32, i32)>>;
-
-/// A path marker at `at` (chart coordinates on the plot, pixels in the legend): a filled outline.
-fn mark<C, DB: DrawingBackend>(kind: Mark, at: C) -> Marker<C, DB> {
-    let ring = |r: f64, n: usize, phase: f64| -> Vec<(i32, i32)> {
-        let angle = |k: usize| phase + k as f64 * std::f64::consts::TAU / n as f64;
-        (0..=n)
-            .map(|k| {
-                (
-                    (r * angle(k).cos()).round() as i32,
-                    (r * angle(k).sin()).round() as i32,
-                )
-            })
-            .collect()
-    };
-    let up = -std::f64::consts::FRAC_PI_2;
-    let (shape, fill, line) = match kind {
-        Mark::Dot => (ring(3.0, 12, 0.0), WHITE.filled(), BLACK.stroke_width(1)),
-        Mark::OffPlane => (
-            ring(5.0, 16, 0.0),
-            TRANSPARENT.filled(),
-            RGBColor(90, 90, 90).stroke_width(2),
-        ),
-        Mark::Start => (
-            ring(8.0, 20, 0.0),
-            RGBColor(40, 170, 60).filled(),
-            BLACK.stroke_width(1),
-        ),
-        Mark::Middle => (
-            ring(9.0, 4, up / 2.0),
-            RGBColor(255, 140, 0).filled(),
-            BLACK.stroke_width(1),
-        ),
-        Mark::End => (ring(10.0, 3, up), RED.filled(), BLACK.stroke_width(1)),
-    };
-    EmptyElement::at(at) + Polygon::new(shape.clone(), fill) + PathElement::new(shape, line)
 }
 
 impl Figure for Contour<'_> {

@@ -8,7 +8,10 @@
 mod bars;
 mod common;
 mod contour;
+mod curve;
 mod panels;
+mod scatter;
+mod space;
 mod surface;
 mod text;
 
@@ -108,6 +111,74 @@ pub fn per_episode_bars(
             title,
             y_label,
             values,
+        },
+    )
+}
+
+/// A curve through `points` = `[x, y, z]` in 3-D (the view of [`surface_3d`]: x and y on the
+/// floor, z vertical; axes named by `labels` in that order), coloured viridis from start to end
+/// by point order, start and end marked (legend). A point with a non-finite coordinate breaks
+/// the curve.
+pub fn line_3d(
+    stem: &Path,
+    title: &str,
+    labels: [&str; 3],
+    points: &[[f64; 3]],
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &curve::Line3d {
+            title,
+            labels,
+            points,
+        },
+    )
+}
+
+/// Points `[x, y, value]` as small discs at (x, y) coloured viridis by `value`, with a colour
+/// bar named `color_label`; `log_y` for a log10 y axis (y outside 1e-100..=1e100 dropped).
+/// Points with a non-finite value are skipped. Meant for up to some 20 000 points: an SVG shows
+/// at most 20 000 discs (evenly spaced, with a note saying so), the PNG all of them.
+pub fn scatter_2d(
+    stem: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    color_label: &str,
+    points: &[[f64; 3]],
+    log_y: bool,
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &scatter::Scatter2d {
+            title,
+            x_label,
+            y_label,
+            color_label,
+            points,
+            log_y,
+        },
+    )
+}
+
+/// Points `[x, y, z, value]` as discs in 3-D (the view of [`line_3d`], axes named by `labels`),
+/// coloured viridis by `value` with a colour bar named `color_label`, drawn far to near.
+/// Points with a non-finite value are skipped; an SVG shows at most 20 000 discs, as in
+/// [`scatter_2d`].
+pub fn scatter_3d(
+    stem: &Path,
+    title: &str,
+    labels: [&str; 3],
+    color_label: &str,
+    points: &[[f64; 4]],
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &scatter::Scatter3d {
+            title,
+            labels,
+            color_label,
+            points,
         },
     )
 }

@@ -3,7 +3,8 @@
 //! break a line instead of ending it.
 
 use crate::common::{
-    finite, font, note, padded_range, palette, quiet_corner, tick, DrawResult, Figure, NO_DATA,
+    finite, font, log_range, loggable, note, padded_range, palette, quiet_corner, tick, DrawResult,
+    Figure, NO_DATA,
 };
 use crate::Panel;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -22,7 +23,7 @@ const X_AXIS_ROOM: u32 = 55;
 
 impl Panel {
     fn usable(&self, (x, y): (f64, f64)) -> bool {
-        finite(x) && finite(y) && (!self.log_y || (1e-100..=1e100).contains(&y))
+        finite(x) && finite(y) && (!self.log_y || loggable(y))
     }
 
     /// Each series as runs of consecutive usable points.
@@ -70,17 +71,7 @@ impl Figure for Panels<'_> {
                 x_label: last.then_some(self.x_label),
             };
             if panel.log_y {
-                // widened to whole decades when no power of ten (no labelled tick) is inside
-                let y = padded_range(ys.map(f64::log10), 0.05).map_or(1.0..10.0, |r| {
-                    let snap = r.start.ceil() > r.end;
-                    let (lo, hi) = if snap {
-                        (r.start.floor(), r.end.ceil())
-                    } else {
-                        (r.start, r.end)
-                    };
-                    10f64.powf(lo)..10f64.powf(hi)
-                });
-                draw.draw(sub, y.log_scale(), true)?;
+                draw.draw(sub, log_range(ys).log_scale(), true)?;
             } else {
                 draw.draw(sub, padded_range(ys, 0.05).unwrap_or(0.0..1.0), false)?;
             }

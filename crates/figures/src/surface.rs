@@ -2,7 +2,8 @@
 //! finite, painted back to front, with a colour bar of the raw loss values.
 
 use crate::common::{
-    colorbar, finite, font, note, padded_range, tick, viridis, DrawResult, Figure, NO_DATA,
+    colorbar, finite, font, gradient_cells, note, padded_range, tick, viridis, DrawResult, Figure,
+    NO_DATA,
 };
 use crate::Surface;
 use plotters::coord::Shift;
@@ -60,12 +61,7 @@ impl Figure for Surface3d<'_> {
             .margin(20)
             .margin_bottom(55)
             .build_cartesian_3d(a.clone(), l.clone(), b.clone())?;
-        chart.with_projection(|mut p| {
-            p.yaw = 0.65;
-            p.pitch = 0.45;
-            p.scale = 0.85;
-            p.into_matrix()
-        });
+        chart.with_projection(crate::space::view);
         let spans = [&a, &l, &b].map(|r| r.end - r.start);
         let fmt = |axis: usize| move |v: &f64| tick(*v, spans[axis]);
         let (fa, fl, fb) = (fmt(0), fmt(1), fmt(2));
@@ -119,13 +115,6 @@ impl Figure for Surface3d<'_> {
                 .draw(&Text::new(text, at, centred.clone()))?;
         }
 
-        let cells: Vec<_> = (0..64)
-            .map(|k| {
-                let (t0, t1) = (k as f64 / 64.0, (k + 1) as f64 / 64.0);
-                let c = viridis((t0 + t1) / 2.0);
-                (lo + t0 * (hi - lo), lo + t1 * (hi - lo), c)
-            })
-            .collect();
-        colorbar(&bar, lo..hi, &cells, &fl, 8, "loss")
+        colorbar(&bar, lo..hi, &gradient_cells(lo, hi), &fl, 8, "loss")
     }
 }

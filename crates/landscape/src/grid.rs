@@ -1,30 +1,75 @@
-//! The critic match loss (eq. 2.9 / 4.3) and its evaluation over a plane grid.
+//! Losses of a parameter vector and their evaluation over a plane grid (eq. 2.8 / 4.2).
 //!
-//! L(w) = mean over the reference batch of (J(x, u; w) − y)², with y frozen. Grid points are
-//! independent, so they are evaluated in parallel; each point's value is computed by the same
-//! sequential code whatever the thread count, so the grid is bit-identical for 1 or N threads.
+//! A landscape is one [`ParamLoss`] — "the loss of a parameter vector, with a reusable scratch
+//! space" — evaluated at w_r + αδ + βη for every grid point. Two losses implement it: the critic
+//! match loss [`MatchLoss`] (eq. 2.9 / 4.3) here, and the actor loss
+//! [`crate::actor::ActorLoss`] (eq. 4.4). Grid points are independent, so [`eval_grid`]
+//! evaluates them in parallel; each point's value is computed by the same sequential code
+//! whatever the thread count, so the grid is bit-identical for 1 or N threads.
 
 use nn::{MlpSpec, Workspace};
 use rayon::prelude::*;
 
-/// The fixed data of a match loss: network inputs [M, n_in] and frozen targets [M].
+/// The loss of one parameter vector of the network a landscape perturbs.
+pub trait ParamLoss: Sync {
+    /// Buffers reused across evaluations (one per worker thread).
+    type Scratch: Default + Send;
+    /// L(w). Must be a deterministic function of `w` alone (the scratch holds no state that
+    /// changes the result), summing in a fixed order, so grids are reproducible bit for bit.
+    fn eval(&self, w: &[f64], scratch: &mut Self::Scratch) -> f64;
+    /// Number of samples the loss averages over (the reference batch or the probe set).
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// L over the grid w_r + α_i δ + β_j η (eq. 2.8 / 4.2), row-major [i][j], in parallel over the
+/// points. `tick` is called once per finished grid point (for a progress bar).
+pub fn eval_grid<L: ParamLoss + ?Sized>(
+    loss: &L,
+    center: &[f64],
+    delta: &[f64],
+    eta: &[f64],
+    alpha: &[f64],
+    beta: &[f64],
+    tick: &(dyn Fn() + Sync),
+) -> Vec<f64> {
+    let nb = beta.len();
+    (0..alpha.len() * nb)
+        .into_par_iter()
+        .map_init(
+            || (L::Scratch::default(), vec![0.0; center.len()]),
+            |(s, w), k| {
+                let (a, b) = (alpha[k / nb], beta[k % nb]);
+                plane_point(center, delta, eta, a, b, w);
+                let l = loss.eval(w, s);
+                tick();
+                l
+            },
+        )
+        .collect()
+}
+
+/// w ← center + a·δ + b·η (eq. 2.8).
+pub fn plane_point(center: &[f64], delta: &[f64], eta: &[f64], a: f64, b: f64, w: &mut [f64]) {
+    for ((wi, c), (d, e)) in w.iter_mut().zip(center).zip(delta.iter().zip(eta)) {
+        *wi = c + a * d + b * e;
+    }
+}
+
+/// The critic match loss (eq. 2.9 / 4.3): L(w) = mean over the reference batch of
+/// (J(x, u; w) − y)², with y frozen. Network inputs [M, n_in] and targets [M].
 pub struct MatchLoss<'a> {
     pub spec: &'a MlpSpec,
     pub inputs: Vec<f64>,
     pub targets: Vec<f64>,
 }
 
-impl MatchLoss<'_> {
-    pub fn len(&self) -> usize {
-        self.targets.len()
-    }
+impl ParamLoss for MatchLoss<'_> {
+    type Scratch = Workspace<f64>;
 
-    pub fn is_empty(&self) -> bool {
-        self.targets.is_empty()
-    }
-
-    /// L(w) for one parameter vector.
-    pub fn eval(&self, w: &[f64], ws: &mut Workspace<f64>) -> f64 {
+    fn eval(&self, w: &[f64], ws: &mut Workspace<f64>) -> f64 {
         let m = self.len();
         let y = self.spec.forward(w, &self.inputs, m, ws);
         // Summed in index order: the same bits on any thread.
@@ -36,8 +81,13 @@ impl MatchLoss<'_> {
         s / m as f64
     }
 
-    /// L over the grid w_r + α_i δ + β_j η (eq. 2.8), row-major [i][j]. `tick` is called once
-    /// per finished grid point (for a progress bar).
+    fn len(&self) -> usize {
+        self.targets.len()
+    }
+}
+
+impl MatchLoss<'_> {
+    /// [`eval_grid`] of this loss.
     pub fn grid(
         &self,
         center: &[f64],
@@ -47,22 +97,7 @@ impl MatchLoss<'_> {
         beta: &[f64],
         tick: &(dyn Fn() + Sync),
     ) -> Vec<f64> {
-        let nb = beta.len();
-        (0..alpha.len() * nb)
-            .into_par_iter()
-            .map_init(
-                || (Workspace::default(), vec![0.0; center.len()]),
-                |(ws, w), k| {
-                    let (a, b) = (alpha[k / nb], beta[k % nb]);
-                    for ((wi, c), (d, e)) in w.iter_mut().zip(center).zip(delta.iter().zip(eta)) {
-                        *wi = c + a * d + b * e;
-                    }
-                    let l = self.eval(w, ws);
-                    tick();
-                    l
-                },
-            )
-            .collect()
+        eval_grid(self, center, delta, eta, alpha, beta, tick)
     }
 }
 

@@ -1,21 +1,28 @@
-//! Critic match loss landscapes of a recorded run (thesis §2.2.3–2.2.5, SPEC §5–§6).
+//! Loss landscapes of a recorded run (thesis §2.2.3–2.2.5 and §4.2, SPEC §5–§6): the critic
+//! match loss (eq. 2.9 / 4.3, [`critic_landscape`]) and the actor loss (eq. 4.4,
+//! [`actor_landscape`]), plus the time–TD–actor, state–TD and TD/saturation views ([`views`]).
 //!
 //! Reads only the run format, never the trainer. Three separate steps, as in Li et al.'s
 //! loss-landscape tool: directions ([`directions`]), the loss over the plane ([`grid`]), and the
-//! indices ([`indices`]); figures are drawn elsewhere from what [`Landscape::write`] saves.
+//! indices ([`indices`]); figures are drawn elsewhere from what [`Landscape::write`] saves. Both
+//! landscapes run through one core: a [`grid::ParamLoss`] (the loss of a parameter vector with
+//! a reusable scratch) evaluated over the plane of one network's snapshots.
 
+pub mod actor;
 pub mod directions;
 pub mod grid;
 pub mod indices;
 pub mod linalg;
 pub mod perf;
+pub mod views;
 
 pub use directions::{DirectionKind, Directions};
 pub use indices::{IndexParams, Indices};
 
-use grid::{axis, MatchLoss};
-use nn::Workspace;
-use run::{Run, Tensor};
+use actor::ActorLoss;
+use grid::{axis, eval_grid, plane_point, MatchLoss, ParamLoss};
+use nn::MlpSpec;
+use run::{Matrix, Run, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -109,7 +116,7 @@ pub struct LandscapeJson {
     pub nonfinite_fraction: f64,
     /// ‖w_k − w_r − (α_k δ + β_k η)‖ / ‖w_k − w_r‖
     pub trajectory_residual: Vec<f64>,
-    /// the true critic match loss of each snapshot
+    /// the true loss (critic match loss, or actor loss) of each snapshot
     pub trajectory_loss: Vec<f64>,
     /// the loss at each snapshot's projection onto the plane
     pub plane_loss_at_trajectory: Vec<f64>,
@@ -121,7 +128,16 @@ pub struct LandscapeJson {
     pub snapshot_episodes: Vec<u64>,
     pub direction_cosine: f64,
     pub seed: u64,
+    /// samples the loss averages over: the reference batch (critic) or the probe set D (actor)
     pub batch_size: usize,
+    /// actor landscape: where the probe states D of eq. 4.4 came from, `trace` (the trace's
+    /// sampled states) or `reference:LABEL` (that reference batch's states); absent for the
+    /// critic
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probe: Option<String>,
+    /// actor landscape: probe states left out for a non-finite component
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probe_dropped: Option<usize>,
     pub run_status: String,
 }
 
@@ -134,44 +150,22 @@ pub struct Landscape {
     pub eta: Vec<f64>,
 }
 
-/// Build the critic match loss landscape of `run`. `tick` is called once per grid point.
+/// Build the critic match loss landscape of `run` (eq. 2.9 / 4.3). `tick` is called once per
+/// grid point.
 pub fn critic_landscape(
     run: &Run,
     opts: &Options,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Landscape, LandscapeError> {
-    if opts.grid < 3 {
-        return Err(LandscapeError(format!(
-            "--grid {}: use at least 3 points per axis (51 by default)",
-            opts.grid
-        )));
-    }
-    let snaps = &run.critic;
-    let spec = &run.manifest.networks.critic;
+    check_options(opts)?;
+    let r_idx = reference_index(run, &opts.reference)?;
     let label = opts.reference.label();
-    let r_idx = match &opts.reference {
-        Reference::Final => snaps.rows - 1,
-        Reference::Episode(n) => run.snapshot_of_episode(*n).ok_or_else(|| {
-            LandscapeError(format!(
-                "--reference episode-{n}: the run has no snapshot at the end of episode {n} (it ran episodes {}..={})",
-                run.episode.first().copied().unwrap_or(0),
-                run.episode.last().copied().unwrap_or(0)
-            ))
-        })?,
-    };
-    let center = snaps.row(r_idx).to_vec();
     let batch = run.reference(&label)?;
     if batch.is_empty() {
         return Err(LandscapeError(format!(
             "reference batch `{label}` is empty"
         )));
     }
-    let dirs = match opts.directions {
-        DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
-        DirectionKind::Random => directions::random(center.len(), opts.seed),
-        DirectionKind::Filter => directions::filter_normalized(spec, &center, opts.seed),
-    };
-
     // eq. 2.9: inputs (x_t, u_t) and the targets frozen at recording from w_r
     let (n, m) = (batch.state_dim, batch.action_dim);
     let mut inputs = Vec::with_capacity(batch.len() * (n + m));
@@ -180,9 +174,99 @@ pub fn critic_landscape(
         inputs.extend_from_slice(&batch.actions[i * m..(i + 1) * m]);
     }
     let ml = MatchLoss {
-        spec,
+        spec: &run.manifest.networks.critic,
         inputs,
         targets: batch.td_targets.clone(),
+    };
+    let net = Net {
+        name: "critic",
+        snaps: &run.critic,
+        spec: &run.manifest.networks.critic,
+    };
+    build(run, opts, &net, r_idx, &ml, None, tick)
+}
+
+/// Build the actor loss landscape of an ADHDP `run` (eq. 4.4): the critic frozen at the
+/// reference snapshot (`final`: the last one; `episode-N`: that episode's), the loss the mean of
+/// J(x, π(x; w̃_a); w_c^r) over the probe states ([`actor::probe_states`]: the trace's states,
+/// else the reference batch's), over the plane of the actor snapshots. `tick` is called once
+/// per grid point.
+pub fn actor_landscape(
+    run: &Run,
+    opts: &Options,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Landscape, LandscapeError> {
+    if run.manifest.algorithm != "adhdp" {
+        return Err(LandscapeError(format!(
+            "the actor landscape is built for ADHDP runs only; this run's algorithm is `{}` \
+             (the SAC actor loss α·log π − min Q comes later) — use the critic landscape",
+            run.manifest.algorithm
+        )));
+    }
+    check_options(opts)?;
+    let r_idx = reference_index(run, &opts.reference)?;
+    let probe = actor::probe_states(run, &opts.reference.label())?;
+    let nets = &run.manifest.networks;
+    let al = ActorLoss::new(&nets.actor, &nets.critic, run.critic.row(r_idx), probe.states)?;
+    let net = Net {
+        name: "actor",
+        snaps: &run.actor,
+        spec: &nets.actor,
+    };
+    let mut l = build(run, opts, &net, r_idx, &al, Some(probe.source), tick)?;
+    l.json.probe_dropped = Some(probe.dropped);
+    Ok(l)
+}
+
+fn check_options(opts: &Options) -> Result<(), LandscapeError> {
+    if opts.grid < 3 {
+        return Err(LandscapeError(format!(
+            "--grid {}: use at least 3 points per axis (51 by default)",
+            opts.grid
+        )));
+    }
+    Ok(())
+}
+
+/// Index of the snapshot the plane is centred on.
+fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeError> {
+    match reference {
+        Reference::Final => Ok(run.critic.rows - 1),
+        Reference::Episode(n) => run.snapshot_of_episode(*n).ok_or_else(|| {
+            LandscapeError(format!(
+                "--reference episode-{n}: the run has no snapshot at the end of episode {n} (it ran episodes {}..={})",
+                run.episode.first().copied().unwrap_or(0),
+                run.episode.last().copied().unwrap_or(0)
+            ))
+        }),
+    }
+}
+
+/// The network a landscape perturbs: its snapshots and shape.
+struct Net<'a> {
+    name: &'static str,
+    snaps: &'a Matrix,
+    spec: &'a MlpSpec,
+}
+
+/// The core shared by every landscape: directions from `net`'s snapshots, the plane centred
+/// on snapshot `r_idx` (eq. 2.8 / 4.2), the trajectory's projection and diagnostics, the loss
+/// grid, the indices in plane and grid-relative units, and the JSON.
+fn build<L: ParamLoss>(
+    run: &Run,
+    opts: &Options,
+    net: &Net,
+    r_idx: usize,
+    loss: &L,
+    probe: Option<String>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Landscape, LandscapeError> {
+    let snaps = net.snaps;
+    let center = snaps.row(r_idx).to_vec();
+    let dirs = match opts.directions {
+        DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
+        DirectionKind::Random => directions::random(center.len(), opts.seed),
+        DirectionKind::Filter => directions::filter_normalized(net.spec, &center, opts.seed),
     };
 
     let mut traj = Vec::with_capacity(snaps.rows);
@@ -198,22 +282,19 @@ pub fn critic_landscape(
     };
     let (ha, hb) = (half(0), half(1));
     let (alpha, beta) = (axis(ha, opts.grid), axis(hb, opts.grid));
-    let loss = ml.grid(&center, &dirs.delta, &dirs.eta, &alpha, &beta, tick);
+    let grid = eval_grid(loss, &center, &dirs.delta, &dirs.eta, &alpha, &beta, tick);
 
-    let mut ws = Workspace::default();
-    let l_star = ml.eval(&center, &mut ws);
+    let mut scratch = L::Scratch::default();
+    let l_star = loss.eval(&center, &mut scratch);
     let trajectory_loss: Vec<f64> = (0..snaps.rows)
-        .map(|k| ml.eval(snaps.row(k), &mut ws))
+        .map(|k| loss.eval(snaps.row(k), &mut scratch))
         .collect();
+    let mut w = vec![0.0; center.len()];
     let plane_loss_at_trajectory: Vec<f64> = traj
         .iter()
-        .map(|[a, b]| {
-            let w: Vec<f64> = center
-                .iter()
-                .zip(dirs.delta.iter().zip(&dirs.eta))
-                .map(|(c, (d, e))| c + a * d + b * e)
-                .collect();
-            ml.eval(&w, &mut ws)
+        .map(|&[a, b]| {
+            plane_point(&center, &dirs.delta, &dirs.eta, a, b, &mut w);
+            loss.eval(&w, &mut scratch)
         })
         .collect();
 
@@ -222,7 +303,7 @@ pub fn critic_landscape(
     let plane = indices::GridView {
         alpha: &alpha,
         beta: &beta,
-        loss: &loss,
+        loss: &grid,
         cell_area: da * db,
     };
     let ix = indices::compute(
@@ -239,24 +320,24 @@ pub fn critic_landscape(
     let rel = indices::GridView {
         alpha: &ra,
         beta: &rb,
-        loss: &loss,
+        loss: &grid,
         cell_area: 1.0 / (alpha.len() * beta.len()) as f64,
     };
     let ix_rel = indices::compute(&rel, l_star, (0.05, 0.05), &opts.index);
 
-    let nonfinite = loss.iter().filter(|v| !v.is_finite()).count();
+    let nonfinite = grid.iter().filter(|v| !v.is_finite()).count();
     let json = LandscapeJson {
-        net: "critic".into(),
+        net: net.name.into(),
         directions: dirs.kind,
         explained_variance: dirs.explained_variance.clone(),
-        reference: label,
+        reference: opts.reference.label(),
         alpha,
         beta,
         trajectory_off_plane: residual.iter().map(|r| *r > opts.off_plane).collect(),
         trajectory: traj,
         indices: ix,
         indices_grid_relative: ix_rel,
-        nonfinite_fraction: nonfinite as f64 / loss.len() as f64,
+        nonfinite_fraction: nonfinite as f64 / grid.len() as f64,
         trajectory_residual: residual,
         trajectory_loss,
         plane_loss_at_trajectory,
@@ -267,12 +348,14 @@ pub fn critic_landscape(
         snapshot_episodes: run.episode.clone(),
         direction_cosine: dirs.cosine,
         seed: opts.seed,
-        batch_size: batch.len(),
+        batch_size: loss.len(),
+        probe,
+        probe_dropped: None,
         run_status: run.manifest.status.as_str().into(),
     };
     Ok(Landscape {
         json,
-        loss,
+        loss: grid,
         center,
         delta: dirs.delta,
         eta: dirs.eta,
