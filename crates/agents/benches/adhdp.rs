@@ -24,10 +24,38 @@ fn bench(c: &mut Criterion) {
             let o = plant.step(&mut x, &u0);
             let mut u = vec![0.0; 3];
             learner.act(&x, &mut u);
-            std::hint::black_box(learner.update(&x0, &u0, o.cost, &x, &mut u, false, 1e-2, 1e-3, 1, &mut rng))
+            std::hint::black_box(
+                learner.update(&x0, &u0, o.cost, &x, &mut u, false, 1e-2, 1e-3, 1, &mut rng),
+            )
         })
     });
 }
 
-criterion_group!(benches, bench);
+/// One chapter-4 basic-variant step (2×64 hidden, Adam, clipping, one critic and one actor
+/// update), the unit of the architecture's ≥ 100 000 steps/s target.
+fn bench_ch4(c: &mut Criterion) {
+    let cfg = agents::Config::from_toml(include_str!("../../../configs/ch4-adhdp-basic.toml"), &[])
+        .unwrap();
+    let plant = cfg.plant.clone();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut learner = agents::adhdp::Learner::new(&cfg.adhdp, &plant, &mut rng);
+    let x0 = plant.initial_state();
+    let mut u0 = vec![0.0; 3];
+    learner.act(&x0, &mut u0);
+    let mut step = 0;
+    c.bench_function("adhdp_ch4_basic_step", |b| {
+        b.iter(|| {
+            step += 1;
+            let mut x = x0.clone();
+            let o = plant.step(&mut x, &u0);
+            let mut u = vec![0.0; 3];
+            learner.act(&x, &mut u);
+            std::hint::black_box(learner.update(
+                &x0, &u0, o.cost, &x, &mut u, false, 1e-3, 1e-4, step, &mut rng,
+            ))
+        })
+    });
+}
+
+criterion_group!(benches, bench, bench_ch4);
 criterion_main!(benches);

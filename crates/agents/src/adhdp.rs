@@ -567,8 +567,12 @@ impl<'a> Learner<'a> {
         self.cin[n..].copy_from_slice(u);
         // J(t−1) with the weights as step t−1 left them (nothing changes them in between): the
         // thesis form holds it fixed as the target.
-        self.critic.eval(&self.cin_prev, &mut self.j);
-        let j_prev_fixed = self.j[0];
+        let j_prev_fixed = if a.form == TdForm::Thesis {
+            self.critic.eval(&self.cin_prev, &mut self.j);
+            self.j[0]
+        } else {
+            f64::NAN
+        };
 
         // Semi-gradient target, once per step: y = c′ + γ·J̄(x(t), ũ) (eq. 4.11), J̄ the target
         // critic when on, else the online critic held fixed; ũ the action taken (ch.2) or the
@@ -812,8 +816,11 @@ pub fn train(
             let r = outcome.cost;
             failed = outcome.failed;
             ep_return += r;
-            // u(t) = π(x(t)), the actor's action at the new state (also at a failed one)
-            learner.act(&x, &mut u);
+            // u(t) = π(x(t)), the actor's action at the new state (also at a failed one); the
+            // policy bootstrap evaluates it inside the update
+            if a.form == TdForm::Thesis || a.bootstrap == Bootstrap::Taken {
+                learner.act(&x, &mut u);
+            }
             let log = learner.update(
                 &x_prev,
                 &u_prev,
