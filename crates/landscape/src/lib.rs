@@ -207,7 +207,12 @@ pub fn actor_landscape(
     let r_idx = reference_index(run, &opts.reference)?;
     let probe = actor::probe_states(run, &opts.reference.label())?;
     let nets = &run.manifest.networks;
-    let al = ActorLoss::new(&nets.actor, &nets.critic, run.critic.row(r_idx), probe.states)?;
+    let al = ActorLoss::new(
+        &nets.actor,
+        &nets.critic,
+        run.critic.row(r_idx),
+        probe.states,
+    )?;
     let net = Net {
         name: "actor",
         snaps: &run.actor,

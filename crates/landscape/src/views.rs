@@ -1,0 +1,320 @@
+//! The non-landscape views of a run (thesis §4.2.2, Table 4.1; SPEC §5, §7): the time–TD–actor
+//! trajectory, the state–TD map, TD by episode, actor saturation and TD statistics.
+//!
+//! Each is a pure function of a [`Run`] returning plain data that serialises to JSON (for a
+//! file the CLI writes and the figures read). The `*_rows` functions compute the same from
+//! already-read steps.csv rows, so a caller that wants several views reads the log once.
+//! |TD| statistics skip non-finite values (a diverging run logs NaN) and are NaN when nothing
+//! finite is left; NaN serialises as JSON `null`.
+
+use crate::directions;
+use crate::linalg::dot;
+use crate::LandscapeError;
+use run::{Matrix, Run, StepRow, Trace};
+use serde::Serialize;
+
+/// The time–TD–actor trajectory (Table 4.1, third index): per trace row k, the step, the
+/// actor weights' PC1 coordinate and the mean |TD| of the `window` steps ending there.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TimeTdActor {
+    /// the step of each trace row
+    pub step: Vec<u64>,
+    /// (w_k − w̄)·δ₁: the centred PC1 coordinate of the trace's actor weights (eq. 2.4–2.7),
+    /// oriented so the first row's coordinate ≤ the last's
+    pub actor_pc1: Vec<f64>,
+    /// mean |TD| over the steps.csv rows with step in (step_k − window, step_k]
+    pub mean_abs_td: Vec<f64>,
+    pub window: usize,
+    /// PC1's explained-variance share
+    pub pc1_explained_variance: f64,
+}
+
+/// The state–TD map (Table 4.1, fourth index): the trace's sampled states projected on their
+/// first two principal components, with each state's |TD| and step.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StateTd {
+    pub step: Vec<u64>,
+    /// centred PC1 / PC2 coordinates (x_k − x̄)·v₁, (x_k − x̄)·v₂
+    pub pc1: Vec<f64>,
+    pub pc2: Vec<f64>,
+    /// |TD| at each sampled state
+    pub abs_td: Vec<f64>,
+    /// explained-variance shares of PC1, PC2
+    pub explained_variance: [f64; 2],
+}
+
+/// Per episode, the fraction of steps whose action has any component at the bound.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Saturation {
+    /// a step counts when some |u_i| ≥ fraction · bound
+    pub fraction: f64,
+    /// the actor's action bound (its output scale)
+    pub bound: f64,
+    /// episode numbers, ascending, as in steps.csv
+    pub episodes: Vec<u64>,
+    /// saturated share of each episode's steps
+    pub per_episode: Vec<f64>,
+    /// the last episode's share (NaN when steps.csv is empty)
+    pub final_episode: f64,
+}
+
+/// |TD| over the whole of steps.csv.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TdStats {
+    pub mean_abs: f64,
+    /// mean |TD| of the last episode in steps.csv
+    pub last_episode_mean_abs: f64,
+    pub max_abs: f64,
+    /// TD values left out for being non-finite
+    pub nonfinite: usize,
+}
+
+fn need_trace(run: &Run, what: &str) -> Result<Trace, LandscapeError> {
+    run.trace()?.ok_or_else(|| {
+        LandscapeError(format!(
+            "{}: no trace.safetensors, so no {what}; re-train with trace recording on \
+             (actor weights and states sampled every k steps)",
+            run.dir.display()
+        ))
+    })
+}
+
+/// Centred coordinates of each row of `m` along `d`.
+fn centred_coords(m: &Matrix, d: &[f64]) -> Vec<f64> {
+    let mut mean = vec![0.0; m.cols];
+    for i in 0..m.rows {
+        for (a, v) in mean.iter_mut().zip(m.row(i)) {
+            *a += v;
+        }
+    }
+    mean.iter_mut().for_each(|a| *a /= m.rows as f64);
+    let mut c = vec![0.0; m.cols];
+    (0..m.rows)
+        .map(|i| {
+            for ((ci, v), mu) in c.iter_mut().zip(m.row(i)).zip(&mean) {
+                *ci = v - mu;
+            }
+            dot(&c, d)
+        })
+        .collect()
+}
+
+/// Mean of |v| over the finite values; NaN when there are none.
+fn mean_abs<'a>(v: impl IntoIterator<Item = &'a f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in v {
+        if x.is_finite() {
+            s += x.abs();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
+/// The time–TD–actor trajectory of `run`: PCA of the trace's actor weights, and for each trace
+/// row the mean |TD| of the `window` steps ending at its step.
+pub fn time_td_actor(run: &Run, window: usize) -> Result<TimeTdActor, LandscapeError> {
+    let t = need_trace(run, "time–TD–actor trajectory")?;
+    time_td_actor_rows(
+        &t,
+        run.manifest.networks.actor.n_params(),
+        &run.steps()?,
+        window,
+    )
+}
+
+/// [`time_td_actor`] from a trace (actor rows of `n_params` weights) and steps.csv rows.
+pub fn time_td_actor_rows(
+    t: &Trace,
+    n_params: usize,
+    steps: &[StepRow],
+    window: usize,
+) -> Result<TimeTdActor, LandscapeError> {
+    if window == 0 {
+        return Err(LandscapeError(
+            "--window 0: the TD window needs at least 1 step".into(),
+        ));
+    }
+    if t.actor.len() != t.actor_step.len() * n_params {
+        return Err(LandscapeError(format!(
+            "trace: {} actor values for {} rows of {n_params} weights; the trace does not \
+             match the run's actor",
+            t.actor.len(),
+            t.actor_step.len()
+        )));
+    }
+    let m = Matrix {
+        rows: t.actor_step.len(),
+        cols: n_params,
+        data: t.actor.clone(),
+    };
+    let dirs = directions::pca(&m).map_err(|e| {
+        LandscapeError(format!(
+            "time–TD–actor: {e} (the trace's actor rows are the snapshots here; record the \
+             trace more often)"
+        ))
+    })?;
+    let actor_pc1 = centred_coords(&m, &dirs.delta);
+    // steps.csv sorted by step (it is, as written), so each window is a contiguous range
+    let mut log: Vec<(u64, f64)> = steps.iter().map(|r| (r.step, r.td_error)).collect();
+    log.sort_by_key(|r| r.0);
+    let mean_abs_td = t
+        .actor_step
+        .iter()
+        .map(|&s| {
+            let lo = log.partition_point(|r| r.0 + window as u64 <= s);
+            let hi = log.partition_point(|r| r.0 <= s);
+            mean_abs(log[lo..hi].iter().map(|r| &r.1))
+        })
+        .collect();
+    Ok(TimeTdActor {
+        step: t.actor_step.clone(),
+        actor_pc1,
+        mean_abs_td,
+        window,
+        pc1_explained_variance: dirs.explained_variance[0],
+    })
+}
+
+/// The state–TD map of `run`: PCA of the trace's sampled states (centred), their PC1 and PC2
+/// coordinates with |TD| and step.
+pub fn state_td(run: &Run) -> Result<StateTd, LandscapeError> {
+    let t = need_trace(run, "state–TD map")?;
+    state_td_trace(&t, run.state_dim())
+}
+
+/// [`state_td`] from a trace whose states have `n` components.
+pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
+    if t.states.len() != t.state_step.len() * n || t.state_td.len() != t.state_step.len() {
+        return Err(LandscapeError(format!(
+            "trace: {} state values and {} TD values for {} rows of {n}-dimensional states; \
+             the trace does not match the run's state dimension",
+            t.states.len(),
+            t.state_td.len(),
+            t.state_step.len()
+        )));
+    }
+    let m = Matrix {
+        rows: t.state_step.len(),
+        cols: n,
+        data: t.states.clone(),
+    };
+    let dirs = directions::pca(&m).map_err(|e| {
+        LandscapeError(format!(
+            "state–TD: {e} (the trace's sampled states are the rows here; record states more \
+             often)"
+        ))
+    })?;
+    let pc1 = centred_coords(&m, &dirs.delta);
+    // a 1-D state has no second component
+    let pc2 = if n >= 2 {
+        centred_coords(&m, &dirs.eta)
+    } else {
+        vec![0.0; m.rows]
+    };
+    Ok(StateTd {
+        step: t.state_step.clone(),
+        pc1,
+        pc2,
+        abs_td: t.state_td.iter().map(|v| v.abs()).collect(),
+        explained_variance: [dirs.explained_variance[0], dirs.explained_variance[1]],
+    })
+}
+
+/// Rows grouped by episode number, ascending (steps.csv is written in episode order; this
+/// does not rely on it).
+fn by_episode(steps: &[StepRow]) -> Vec<(u64, Vec<&StepRow>)> {
+    let mut groups: std::collections::BTreeMap<u64, Vec<&StepRow>> = Default::default();
+    for r in steps {
+        groups.entry(r.episode).or_default().push(r);
+    }
+    groups.into_iter().collect()
+}
+
+/// Mean |TD| per episode from steps.csv: one value per episode present in steps.csv, in
+/// ascending episode order (ADHDP episodes are 1, 2, …); non-finite TD values are skipped, NaN
+/// when an episode has none.
+pub fn td_by_episode(run: &Run) -> Result<Vec<f64>, LandscapeError> {
+    Ok(td_by_episode_rows(&run.steps()?))
+}
+
+/// [`td_by_episode`] from steps.csv rows.
+pub fn td_by_episode_rows(steps: &[StepRow]) -> Vec<f64> {
+    by_episode(steps)
+        .iter()
+        .map(|(_, rows)| mean_abs(rows.iter().map(|r| &r.td_error)))
+        .collect()
+}
+
+/// Per episode, the fraction of steps where any action component has |u_i| ≥ fraction · bound,
+/// bound = the actor's output scale (its action bound); the thesis-style default fraction is
+/// 0.98.
+pub fn saturation(run: &Run, fraction: f64) -> Result<Saturation, LandscapeError> {
+    saturation_rows(
+        &run.steps()?,
+        run.manifest.networks.actor.output_scale,
+        fraction,
+    )
+}
+
+/// [`saturation`] from steps.csv rows and the action bound.
+pub fn saturation_rows(
+    steps: &[StepRow],
+    bound: f64,
+    fraction: f64,
+) -> Result<Saturation, LandscapeError> {
+    if !(fraction.is_finite() && fraction > 0.0) {
+        return Err(LandscapeError(format!(
+            "saturation fraction {fraction}: use a positive share of the bound (0.98 by default)"
+        )));
+    }
+    let level = fraction * bound;
+    let groups = by_episode(steps);
+    let per_episode: Vec<f64> = groups
+        .iter()
+        .map(|(_, rows)| {
+            let hit = rows
+                .iter()
+                .filter(|r| r.action.iter().any(|u| u.abs() >= level))
+                .count();
+            hit as f64 / rows.len() as f64
+        })
+        .collect();
+    Ok(Saturation {
+        fraction,
+        bound,
+        episodes: groups.iter().map(|(e, _)| *e).collect(),
+        final_episode: per_episode.last().copied().unwrap_or(f64::NAN),
+        per_episode,
+    })
+}
+
+/// |TD| statistics over steps.csv: mean, the last episode's mean, the maximum (finite values
+/// only).
+pub fn td_stats(run: &Run) -> Result<TdStats, LandscapeError> {
+    Ok(td_stats_rows(&run.steps()?))
+}
+
+/// [`td_stats`] from steps.csv rows.
+pub fn td_stats_rows(steps: &[StepRow]) -> TdStats {
+    let last = steps.iter().map(|r| r.episode).max();
+    let finite = steps.iter().filter(|r| r.td_error.is_finite());
+    TdStats {
+        mean_abs: mean_abs(steps.iter().map(|r| &r.td_error)),
+        last_episode_mean_abs: mean_abs(
+            steps
+                .iter()
+                .filter(|r| Some(r.episode) == last)
+                .map(|r| &r.td_error),
+        ),
+        max_abs: finite
+            .map(|r| r.td_error.abs())
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
+            .unwrap_or(f64::NAN),
+        nonfinite: steps.iter().filter(|r| !r.td_error.is_finite()).count(),
+    }
+}
