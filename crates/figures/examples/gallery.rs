@@ -124,6 +124,63 @@ fn main() -> Result<(), figures::FigureError> {
         "steps",
         &balanced,
     )?;
+    // a run's trace: windowed mean |TD| falling while the actor's PC1 settles
+    let trace: Vec<[f64; 3]> = (0..2000)
+        .map(|k| {
+            let t = k as f64 * 1.5;
+            let td = 0.8 * (-t / 700.0).exp() * (1.0 + 0.15 * (t / 40.0).sin()) + 0.02;
+            let pc1 =
+                1.6 * (1.0 - (-t / 500.0).exp()) + 0.25 * (t / 150.0).sin() * (-t / 1200.0).exp();
+            [t, td, pc1]
+        })
+        .collect();
+    figures::line_3d(
+        &dir.join("line_3d"),
+        "Actor PC1 and TD error over time",
+        ["step", "windowed mean |TD|", "actor PC1"],
+        &trace,
+    )?;
+
+    // states as they are visited: PC1 against |TD| (log axis), coloured by time
+    let visits: Vec<[f64; 3]> = (0..15_000)
+        .map(|k| {
+            let t = k as f64;
+            let settle = (-t / 4000.0).exp();
+            let pc1 = (t / 37.0).sin() * (0.3 + 1.7 * settle) + 0.2 * noise(t);
+            let td = (1e-3 + 0.5 * settle * pc1.abs()) * (1.0 + 3.0 * noise(t + 0.5).abs());
+            [pc1, td, t]
+        })
+        .collect();
+    figures::scatter_2d(
+        &dir.join("scatter_2d"),
+        "State PC1 against TD error",
+        "state PC1",
+        "|TD|",
+        "step",
+        &visits,
+        true,
+    )?;
+
+    // states in their first three principal components: ten episodes spiralling in to the
+    // balanced state, coloured by |TD|, which shrinks as the critic learns
+    let states: Vec<[f64; 4]> = (0..5000)
+        .map(|k| {
+            let (episode, t) = ((k / 500) as f64, (k % 500) as f64);
+            let r = (1.0 + 0.3 * noise(episode)) * (-t / 120.0).exp();
+            let a = t / 15.0 + episode;
+            let (x, y) = (r * a.cos(), 0.6 * r * a.sin());
+            let z = 0.8 * r * (t / 40.0).cos() + 0.03 * noise(k as f64);
+            let td = r * r * (-episode / 3.0).exp() + 1e-3;
+            [x, y, z, td]
+        })
+        .collect();
+    figures::scatter_3d(
+        &dir.join("scatter_3d"),
+        "States in PC space",
+        ["PC1", "PC2", "PC3"],
+        "|TD|",
+        &states,
+    )?;
     println!("wrote figures to {}", dir.display());
     Ok(())
 }

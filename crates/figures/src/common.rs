@@ -188,15 +188,22 @@ pub(crate) fn viridis(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// Tick label on an axis spanning `span`: five significant digits, and "0" for what is zero up
-/// to the floating-point noise of plotters' tick positions (`span` 0, as for log axes, snaps
-/// nothing).
+/// Tick label on an axis spanning `span`: five significant digits, more where the span is small
+/// beside the values (so that ticks of 12345.67..12345.69 stay apart), and "0" for what is zero
+/// up to the floating-point noise of plotters' tick positions (`span` 0, as for log axes, snaps
+/// nothing and adds no digits).
 pub(crate) fn tick(v: f64, span: f64) -> String {
     if v.abs() <= 1e-9 * span {
-        "0".into()
-    } else {
-        fmt_sig(v, 5)
+        return "0".into();
     }
+    // digits down to a tenth of the span (about a tick step)
+    let needed = v.abs().log10().floor() - (span / 10.0).log10().floor() + 1.0;
+    let sig = if span > 0.0 && needed.is_finite() {
+        needed.clamp(5.0, 12.0) as usize
+    } else {
+        5
+    };
+    fmt_sig(v, sig)
 }
 
 /// `v` with at most `sig` (≥ 1) significant digits, trailing zeros dropped; exponent form
@@ -289,7 +296,8 @@ pub(crate) enum Mark {
     End,
 }
 
-pub(crate) type Marker<C, DB> = ComposedElement<C, DB, Polygon<(i32, i32)>, PathElement<(i32, i32)>>;
+pub(crate) type Marker<C, DB> =
+    ComposedElement<C, DB, Polygon<(i32, i32)>, PathElement<(i32, i32)>>;
 
 /// A path marker at `at` (chart coordinates on the plot, pixels in the legend): a filled outline.
 pub(crate) fn mark<C, DB: DrawingBackend>(kind: Mark, at: C) -> Marker<C, DB> {
@@ -363,7 +371,9 @@ pub(crate) const SVG_MARKERS: usize = 20_000;
 
 /// Of markers drawn in order, those still visible: of several of the same size at the same
 /// pixel in the same colour the last one covers the others exactly, so only it is kept.
-pub(crate) fn uncovered<T>(markers: Vec<((i32, i32), RGBColor, T)>) -> Vec<((i32, i32), RGBColor, T)> {
+pub(crate) fn uncovered<T>(
+    markers: Vec<((i32, i32), RGBColor, T)>,
+) -> Vec<((i32, i32), RGBColor, T)> {
     let mut seen = std::collections::HashSet::new();
     let mut kept: Vec<_> = markers
         .into_iter()

@@ -507,3 +507,222 @@ fn stems_keep_their_dots_and_missing_directories_are_created() {
     figures::per_episode_bars(&s, "Again", "y", &[1.0]).unwrap();
     outputs(&s, "Again");
 }
+
+/// The stroke colours of the SVG's polylines of the given width, in drawing order.
+fn strokes(svg: &str, width: u32) -> Vec<(u8, u8, u8)> {
+    let width = format!(r#"stroke-width="{width}""#);
+    svg.split("<polyline")
+        .skip(1)
+        .filter(|p| p.split("/>").next().unwrap().contains(&width))
+        .map(|p| {
+            let hex = &p[p.find(r##"stroke="#"##).unwrap() + 9..][..6];
+            let byte = |i: usize| u8::from_str_radix(&hex[i..i + 2], 16).unwrap();
+            (byte(0), byte(2), byte(4))
+        })
+        .collect()
+}
+
+fn has_text(svg: &str, text: &str) -> bool {
+    svg.contains(&format!(">\n{text}\n<"))
+}
+
+fn helix(n: usize) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64 / 10.0;
+            [t, t.cos(), t.sin() * (1.0 + t / 10.0)]
+        })
+        .collect()
+}
+
+#[test]
+fn line_3d_runs_dark_to_yellow_with_start_and_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stem(&dir, "line");
+    let labels = ["time", "windowed mean |TD|", "actor PC1"];
+    figures::line_3d(&s, "Trajectory", labels, &helix(500)).unwrap();
+    let (size, svg) = outputs(&s, "Trajectory");
+    assert_eq!(size, (1000, 750));
+    for text in labels.into_iter().chain(["start", "end"]) {
+        assert!(has_text(&svg, text), "missing {text:?}");
+    }
+    assert!(!svg.contains("no finite data"));
+    // the curve in many colour steps (plus its floor shadow, 1 px), viridis from start to end
+    let curve = strokes(&svg, 2);
+    assert!(curve.len() >= 50, "{} pieces", curve.len());
+    let (first, last) = (curve[0], curve[curve.len() - 1]);
+    assert!(
+        first.2 > first.1 && first.0 < 100,
+        "dark purple start {first:?}"
+    );
+    assert!(
+        last.0 > 200 && last.1 > 200 && last.2 < 100,
+        "yellow end {last:?}"
+    );
+    let mut distinct = curve.clone();
+    distinct.dedup();
+    assert_eq!(distinct.len(), curve.len(), "each piece its own colour");
+    assert!(strokes(&svg, 1).len() >= curve.len(), "the shadow");
+}
+
+#[test]
+fn line_3d_survives_gaps_and_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    let mut holed = helix(200);
+    holed[50][1] = nan;
+    holed[120][2] = -inf;
+    holed[0] = [nan; 3];
+    let cases: [(&str, Vec<[f64; 3]>, bool); 5] = [
+        ("holed", holed, false),
+        ("empty", vec![], true),
+        ("nan", vec![[nan, 0.0, 1.0], [inf; 3]], true),
+        ("one", vec![[1.0, 2.0, 3.0]], false),
+        ("flat", vec![[1.0, 2.0, 3.0]; 4], false),
+    ];
+    for (name, points, note) in cases {
+        let s = stem(&dir, name);
+        figures::line_3d(&s, name, ["x", "y", "z"], &points).unwrap();
+        let (size, svg) = outputs(&s, name);
+        assert_eq!(size, (1000, 750));
+        assert_eq!(svg.contains("no finite data"), note, "{name}");
+        if !note {
+            assert!(has_text(&svg, "start"), "{name}");
+            assert_eq!(has_text(&svg, "end"), name != "one", "{name}");
+        }
+    }
+}
+
+/// `n` points on a grid (distinct pixels), coloured by their index.
+fn grid_points(n: usize, columns: usize) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|i| [(i % columns) as f64, (1 + i / columns) as f64, i as f64])
+        .collect()
+}
+
+#[test]
+fn scatter_2d_draws_one_disc_per_finite_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut points = grid_points(600, 30);
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    points[3][0] = nan;
+    points[10][1] = inf;
+    points[20][2] = -inf; // no colour: skipped too
+    points[30][1] = 1e301;
+    let s = stem(&dir, "scatter");
+    figures::scatter_2d(
+        &s,
+        "State PC1 vs TD",
+        "state PC1",
+        "|TD|",
+        "step",
+        &points,
+        false,
+    )
+    .unwrap();
+    let (size, svg) = outputs(&s, "State PC1 vs TD");
+    assert_eq!(size, (1000, 750));
+    for text in ["state PC1", "|TD|", "step"] {
+        assert!(has_text(&svg, text), "missing {text:?}");
+    }
+    assert_eq!(count(&svg, "<circle"), 600 - 4);
+    assert!(!svg.contains("no finite data") && !svg.contains("SVG shows"));
+
+    // a log y axis also drops what it cannot show
+    points[40][1] = 0.0;
+    points[41][1] = -2.0;
+    points[42][1] = 1e-120;
+    let s = stem(&dir, "log");
+    figures::scatter_2d(&s, "Log", "x", "y", "c", &points, true).unwrap();
+    let (_, svg) = outputs(&s, "Log");
+    assert_eq!(count(&svg, "<circle"), 600 - 7);
+    assert!(has_text(&svg, "10") || has_text(&svg, "1"), "decade labels");
+}
+
+#[test]
+fn scatter_2d_thins_only_a_large_svg_and_drops_covered_discs() {
+    let dir = tempfile::tempdir().unwrap();
+    let points = grid_points(25_000, 250);
+    let s = stem(&dir, "large");
+    let started = std::time::Instant::now();
+    figures::scatter_2d(&s, "Large", "x", "y", "c", &points, false).unwrap();
+    let took = started.elapsed();
+    let (size, svg) = outputs(&s, "Large");
+    assert_eq!(size, (1000, 750));
+    assert_eq!(count(&svg, "<circle"), 20_000);
+    assert!(svg.contains("SVG shows 20000 of 25000 points"));
+    assert!(svg.len() < 3_000_000, "{} bytes", svg.len());
+    assert!(took.as_secs_f64() < 20.0, "{took:?}");
+
+    // identical points in one colour are one disc; distinct colours stay
+    let mut same = vec![[1.0, 1.0, 5.0]; 100];
+    same.push([1.0, 1.0, 7.0]);
+    let s = stem(&dir, "same");
+    figures::scatter_2d(&s, "Same", "x", "y", "c", &same, false).unwrap();
+    assert_eq!(count(&outputs(&s, "Same").1, "<circle"), 2);
+}
+
+#[test]
+fn scatter_survives_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    for (name, points, log_y, discs) in [
+        ("empty", vec![], false, 0),
+        ("nan", vec![[nan, 1.0, 1.0], [1.0, inf, 1.0]], false, 0),
+        (
+            "nonpositive_log",
+            vec![[1.0, 0.0, 1.0], [2.0, -1.0, 1.0]],
+            true,
+            0,
+        ),
+        ("one", vec![[1.0, 2.0, 3.0]], true, 1),
+        (
+            "extreme",
+            vec![[1e300, -1e300, 0.0], [-1e300, 1e300, 1e300]],
+            false,
+            2,
+        ),
+    ] {
+        let s = stem(&dir, name);
+        figures::scatter_2d(&s, name, "x", "y", "c", &points, log_y).unwrap();
+        let (_, svg) = outputs(&s, name);
+        assert_eq!(count(&svg, "<circle"), discs, "{name}");
+        assert_eq!(svg.contains("no finite data"), discs == 0, "{name}");
+
+        let s = stem(&dir, &format!("{name}_3d"));
+        let in_3d: Vec<[f64; 4]> = points.iter().map(|p| [p[0], p[1], p[2], p[2]]).collect();
+        figures::scatter_3d(&s, name, ["x", "y", "z"], "c", &in_3d).unwrap();
+        let (_, svg) = outputs(&s, &format!(">\n{name}\n<"));
+        let finite = in_3d
+            .iter()
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .count();
+        assert_eq!(count(&svg, "<circle"), finite, "{name} 3d");
+        assert_eq!(svg.contains("no finite data"), finite == 0, "{name} 3d");
+    }
+    let s = stem(&dir, "line_extreme");
+    figures::line_3d(&s, "Extreme", ["x", "y", "z"], &[[1e300; 3], [-1e300; 3]]).unwrap();
+}
+
+#[test]
+fn scatter_3d_draws_one_disc_per_finite_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut points: Vec<[f64; 4]> = (0..400)
+        .map(|i| {
+            let (a, b, c) = ((i % 8) as f64, ((i / 8) % 8) as f64, (i / 64) as f64);
+            [a, b, c, a + b + c]
+        })
+        .collect();
+    points[5][3] = f64::NAN;
+    points[6][2] = f64::INFINITY;
+    let s = stem(&dir, "scatter3d");
+    let labels = ["PC1", "PC2", "PC3"];
+    figures::scatter_3d(&s, "States", labels, "|TD|", &points).unwrap();
+    let (size, svg) = outputs(&s, "States");
+    assert_eq!(size, (1000, 750));
+    for text in labels.into_iter().chain(["|TD|"]) {
+        assert!(has_text(&svg, text), "missing {text:?}");
+    }
+    assert_eq!(count(&svg, "<circle"), 400 - 2);
+    assert!(!svg.contains("no finite data"));
+}

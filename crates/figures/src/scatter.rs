@@ -1,0 +1,281 @@
+//! Scatter plots in 2-D and 3-D, each point a small disc coloured (viridis) by one more value,
+//! with a colour bar of that value. A point with any non-finite value (on a log y axis also one
+//! outside 1e-100..=1e100) is skipped. Discs drawn in input order (in 3-D far to near); a disc
+//! exactly covered by a later one (same pixel, same colour) is left out, and an SVG shows at
+//! most [`SVG_MARKERS`] of them, evenly spaced, saying so.
+
+use crate::common::{
+    colorbar, finite, font, gradient_cells, log_range, loggable, note, padded_range, thin,
+    thinned_note, tick, uncovered, viridis, DrawResult, Figure, NO_DATA, SVG_MARKERS,
+};
+use crate::space::{at, bounds, frame};
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::ops::Range;
+
+/// Disc radius in pixels for `n` points.
+fn radius(n: usize) -> u32 {
+    if n <= 2000 {
+        3
+    } else {
+        2
+    }
+}
+
+/// The colour of `v` on the scale `c`.
+fn shade(v: f64, c: &Range<f64>) -> RGBColor {
+    viridis((v - c.start) / (c.end - c.start))
+}
+
+/// The colour bar of `c`, named `label`.
+fn bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Range<f64>, label: &str) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let span = c.end - c.start;
+    let fmt = |v: &f64| tick(*v, span);
+    colorbar(
+        area,
+        c.clone(),
+        &gradient_cells(c.start, c.end),
+        &fmt,
+        8,
+        label,
+    )
+}
+
+/// Draws `markers` (pixel, colour, position) as discs of radius `r`, thinned in an SVG.
+fn discs<DB, CT>(
+    chart: &mut ChartContext<DB, CT>,
+    markers: Vec<((i32, i32), RGBColor, CT::From)>,
+    r: u32,
+    svg: bool,
+) -> DrawResult
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+    CT: plotters::coord::CoordTranslate,
+    CT::From: Clone + 'static,
+{
+    let markers = uncovered(markers);
+    let total = markers.len();
+    let shown = if svg {
+        thin(markers, SVG_MARKERS)
+    } else {
+        markers
+    };
+    let n = shown.len();
+    chart.draw_series(
+        shown
+            .into_iter()
+            .map(|(_, c, p)| Circle::new(p, r, c.filled())),
+    )?;
+    if n < total {
+        thinned_note(&chart.plotting_area().strip_coord_spec(), n, total)?;
+    }
+    Ok(())
+}
+
+pub(crate) struct Scatter2d<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub color_label: &'a str,
+    pub points: &'a [[f64; 3]],
+    pub log_y: bool,
+}
+
+impl Scatter2d<'_> {
+    fn usable(&self, p: &[f64; 3]) -> bool {
+        p.iter().all(|&v| finite(v)) && (!self.log_y || loggable(p[1]))
+    }
+
+    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, svg: bool) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(26))?;
+        let pts: Vec<[f64; 3]> = self
+            .points
+            .iter()
+            .copied()
+            .filter(|p| self.usable(p))
+            .collect();
+        let axis = |k: usize| padded_range(pts.iter().map(|p| p[k]), 0.04);
+        let (Some(x), Some(y), Some(c)) = (
+            axis(0),
+            axis(1),
+            padded_range(pts.iter().map(|p| p[2]), 0.0),
+        ) else {
+            return note(&area, NO_DATA);
+        };
+        let (main, side) = area.split_horizontally(870);
+        if self.log_y {
+            let y = log_range(pts.iter().map(|p| p[1]));
+            self.plot(&main, x, y.log_scale(), 0.0, &pts, &c, svg)?;
+        } else {
+            let span = y.end - y.start;
+            self.plot(&main, x, y, span, &pts, &c, svg)?;
+        }
+        bar(&side, &c, self.color_label)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn plot<DB, Y>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        x: Range<f64>,
+        y: Y,
+        y_span: f64,
+        pts: &[[f64; 3]],
+        c: &Range<f64>,
+        svg: bool,
+    ) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+        Y: AsRangedCoord<Value = f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        let mut chart = ChartBuilder::on(area)
+            .margin(15)
+            .margin_right(20)
+            .x_label_area_size(50)
+            .y_label_area_size(85)
+            .build_cartesian_2d(x.clone(), y)?;
+        let x_span = x.end - x.start;
+        let x_fmt = |v: &f64| tick(*v, x_span);
+        let y_fmt = |v: &f64| tick(*v, y_span);
+        chart
+            .configure_mesh()
+            .light_line_style(BLACK.mix(0.04))
+            .bold_line_style(BLACK.mix(0.12))
+            .label_style(font(13))
+            .axis_desc_style(font(16))
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .x_desc(self.x_label)
+            .y_desc(self.y_label)
+            .x_labels(10)
+            .y_labels(8)
+            .draw()?;
+        let coord = chart.as_coord_spec();
+        let markers = pts
+            .iter()
+            .map(|p| {
+                let xy = (p[0], p[1]);
+                (coord.translate(&xy), shade(p[2], c), xy)
+            })
+            .collect();
+        discs(&mut chart, markers, radius(pts.len()), svg)
+    }
+}
+
+impl Figure for Scatter2d<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        self.render(root, false)
+    }
+
+    fn draw_svg<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        self.render(root, true)
+    }
+}
+
+pub(crate) struct Scatter3d<'a> {
+    pub title: &'a str,
+    pub labels: [&'a str; 3],
+    pub color_label: &'a str,
+    pub points: &'a [[f64; 4]],
+}
+
+impl Scatter3d<'_> {
+    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, svg: bool) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(26))?;
+        let pts: Vec<[f64; 4]> = self
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.iter().all(|&v| finite(v)))
+            .collect();
+        let xyz: Vec<[f64; 3]> = pts.iter().map(|p| [p[0], p[1], p[2]]).collect();
+        let (Some(ranges), Some(c)) = (bounds(&xyz), padded_range(pts.iter().map(|p| p[3]), 0.0))
+        else {
+            return note(&area, NO_DATA);
+        };
+        let (main, side) = area.split_horizontally(870);
+        let mut chart = frame(&main, &ranges, self.labels)?;
+        let coord = chart.as_coord_spec();
+        let mut markers: Vec<_> = pts
+            .iter()
+            .map(|p| {
+                let q = at([p[0], p[1], p[2]]);
+                let depth = coord.projected_depth(&q.0, &q.1, &q.2);
+                (depth, (coord.translate(&q), shade(p[3], &c), q))
+            })
+            .collect();
+        markers.sort_by_key(|m| std::cmp::Reverse(m.0)); // far (large depth) first
+        let markers = markers.into_iter().map(|(_, m)| m).collect();
+        discs(&mut chart, markers, radius(pts.len()), svg)?;
+        bar(&side, &c, self.color_label)
+    }
+}
+
+impl Figure for Scatter3d<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        self.render(root, false)
+    }
+
+    fn draw_svg<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        self.render(root, true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn covered_markers_are_dropped_and_thinning_is_even() {
+        let (a, b) = (RGBColor(1, 2, 3), RGBColor(3, 2, 1));
+        let m = vec![
+            ((0, 0), a, 0),
+            ((0, 0), b, 1),
+            ((0, 0), a, 2),
+            ((1, 0), a, 3),
+        ];
+        let kept: Vec<i32> = uncovered(m).into_iter().map(|m| m.2).collect();
+        assert_eq!(kept, [1, 2, 3], "the first is under the identical third");
+
+        let t = thin((0..10).collect(), 4);
+        assert_eq!(t, [0, 2, 5, 7]);
+        assert_eq!(thin((0..3).collect(), 4), [0, 1, 2]);
+        assert_eq!(
+            thin((0..25_000).collect::<Vec<_>>(), SVG_MARKERS).len(),
+            SVG_MARKERS
+        );
+    }
+}
