@@ -1,8 +1,10 @@
 //! `rlscape`: train actor–critic controllers, record them, and explain them with loss landscapes.
 
+mod chapter4;
 mod plots;
 mod reproduce;
 mod train;
+mod views;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -72,18 +74,37 @@ enum Command {
         /// seed of random directions
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// critic: the critic match loss (eq. 2.9); actor: the actor loss with the critic frozen
+        /// (eq. 4.4)
+        #[arg(long, default_value = "critic", value_parser = ["critic", "actor"])]
+        net: String,
+    },
+    /// The chapter-4 views of a run: time–TD–actor, state–TD, TD by episode, saturation
+    Views {
+        /// run directory
+        run: PathBuf,
+        /// output directory: views.json and the figures
+        #[arg(long)]
+        out: PathBuf,
+        /// steps in the TD window of the time–TD–actor trajectory
+        #[arg(long, default_value_t = 500)]
+        window: usize,
+        /// a step is saturated when any |u_i| reaches this fraction of u_max
+        #[arg(long, default_value_t = 0.98)]
+        saturation: f64,
     },
     /// Regenerate a thesis chapter's results
     Reproduce {
-        /// chapter2
-        #[arg(value_parser = ["chapter2"])]
+        /// chapter2 | chapter4
+        #[arg(value_parser = ["chapter2", "chapter4"])]
         chapter: String,
         /// output directory (must be new or empty)
         #[arg(long)]
         out: PathBuf,
-        /// also train this many seeds per plant (0..N) and report outcome counts and index medians
-        #[arg(long, default_value_t = 0)]
-        seeds: u64,
+        /// chapter2: also train seeds 0..N per plant and report outcome counts and index medians;
+        /// chapter4: seeds per variant for claims.md (default 5)
+        #[arg(long)]
+        seeds: Option<u64>,
     },
 }
 
@@ -164,6 +185,7 @@ fn run(cmd: Command) -> Result<()> {
             reference,
             grid,
             seed,
+            net,
         } => {
             let opts = landscape::Options {
                 directions: match directions.as_str() {
@@ -176,7 +198,7 @@ fn run(cmd: Command) -> Result<()> {
                 seed,
                 ..Default::default()
             };
-            let l = build_landscape(&run, &opts, true)?;
+            let l = build_landscape(&run, &opts, net == "actor", true)?;
             let ix = &l.json.indices;
             println!(
                 "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %",
@@ -189,11 +211,31 @@ fn run(cmd: Command) -> Result<()> {
             );
             write_landscape(&l, &out)
         }
+        Command::Views {
+            run,
+            out,
+            window,
+            saturation,
+        } => {
+            let v = views::views(&run, &out, window, saturation)?;
+            println!(
+                "{}: mean |TD| {:.4} (last episode {:.4}, max {:.4}), final-episode saturation {:.1} %",
+                out.display(),
+                v.td.mean_abs,
+                v.td.last_episode_mean_abs,
+                v.td.max_abs,
+                100.0 * v.saturation.final_episode
+            );
+            Ok(())
+        }
         Command::Reproduce {
-            chapter: _,
+            chapter,
             out,
             seeds,
-        } => reproduce::chapter2(&out, seeds),
+        } => match chapter.as_str() {
+            "chapter4" => chapter4::chapter4(&out, seeds.unwrap_or(5)),
+            _ => reproduce::chapter2(&out, seeds.unwrap_or(0)),
+        },
     }
 }
 
@@ -202,15 +244,22 @@ pub fn fmt_opt(v: Option<f64>) -> String {
 }
 
 /// Open a run and build its landscape (nothing written yet), with a progress bar.
+/// `actor`: the actor loss landscape (eq. 4.4) instead of the critic's.
 pub fn build_landscape(
     run_dir: &Path,
     opts: &landscape::Options,
+    actor: bool,
     bar: bool,
 ) -> Result<landscape::Landscape> {
     let run = run::Run::open(run_dir).map_err(|e| usage(e.to_string()))?;
     let pb = progress_bar(bar, (opts.grid * opts.grid) as u64, "grid");
     let tick = || pb.inc(1);
-    let l = landscape::critic_landscape(&run, opts, &tick).map_err(|e| usage(e.0))?;
+    let l = if actor {
+        landscape::actor_landscape(&run, opts, &tick)
+    } else {
+        landscape::critic_landscape(&run, opts, &tick)
+    }
+    .map_err(|e| usage(e.0))?;
     pb.finish_and_clear();
     Ok(l)
 }

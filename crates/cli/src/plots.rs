@@ -59,7 +59,12 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
             j.direction_cosine
         ),
     };
-    let title = format!("Critic match loss, {proj}, reference {}", j.reference);
+    let what = if j.net == "actor" {
+        "Actor loss (eq. 4.4)"
+    } else {
+        "Critic match loss"
+    };
+    let title = format!("{what}, {proj}, reference {}", j.reference);
     figures::surface_3d(&out.join("surface"), &title, &surface)?;
     let path: Vec<PathPoint> = j
         .trajectory

@@ -149,7 +149,7 @@ pub fn chapter2(out: &Path, seeds: u64) -> Result<()> {
                 reference: reference.clone(),
                 ..Default::default()
             };
-            match build_landscape(&run_dir, &opts, true) {
+            match build_landscape(&run_dir, &opts, false, true) {
                 Ok(l) => {
                     write_landscape(&l, &dir.join(name))?;
                     if main.is_none() {
@@ -350,7 +350,7 @@ fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
                     .map_err(|err| anyhow::anyhow!("{err}"))?;
                 let run_dir = out.join("seeds").join(format!("{}-{seed}", e.name));
                 let s = train_and_report(&cfg, &run_dir, false, false)?;
-                let l = build_landscape(&run_dir, &Options::default(), false)?;
+                let l = build_landscape(&run_dir, &Options::default(), false, false)?;
                 l.write(&run_dir.join("landscape-final-pca"))
                     .map_err(|err| anyhow::anyhow!(err.0))?;
                 pb.inc(1);

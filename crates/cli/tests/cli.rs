@@ -423,3 +423,68 @@ fn pd_baseline_simulation_meets_the_spec() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn chapter_4_variant_trains_and_all_four_views_are_written() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    let cfg = configs().join("ch4-adhdp-stabilizers-tps.toml");
+    let o = rlscape(&[
+        "train",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--no-figures",
+        "--set",
+        "adhdp.episodes=4",
+        "--set",
+        "record.reference_episodes=[2]",
+        "--set",
+        "record.trace_every=20",
+        "--set",
+        "record.state_every=5",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(run.join("trace.safetensors").is_file());
+    let actor = landscape(&run, &t.path().join("actor"), "11", &["--net", "actor"]);
+    assert_eq!(actor["net"], "actor");
+    assert_eq!(actor["probe"], "trace");
+    let critic = landscape(&run, &t.path().join("critic"), "11", &[]);
+    assert_eq!(critic["net"], "critic");
+    let out = t.path().join("views");
+    let o = rlscape(&[
+        "views",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--window",
+        "50",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&out.join("views.json"));
+    for k in [
+        "td",
+        "td_std",
+        "td_by_episode",
+        "saturation",
+        "time_td_actor",
+        "state_td",
+    ] {
+        assert!(!v[k].is_null(), "views.json {k}");
+    }
+    assert_eq!(v["td_by_episode"].as_array().unwrap().len(), 4);
+    let sat = v["saturation"]["final_episode"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&sat));
+    for f in [
+        "time_td_actor",
+        "state_td",
+        "state_td_3d",
+        "td_by_episode",
+        "saturation",
+    ] {
+        assert!(
+            out.join(format!("{f}.png")).is_file() && out.join(format!("{f}.svg")).is_file(),
+            "{f}"
+        );
+    }
+}

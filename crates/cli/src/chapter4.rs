@@ -1,0 +1,315 @@
+//! `rlscape reproduce chapter4`: the four ADHDP variants of thesis §4.3 on the chapter-4
+//! spacecraft, each over N seeds, with the four views (critic and actor landscapes, time–TD–actor,
+//! state–TD) and saturation; `variants.json` / `variants.md` compare them and `claims.md` checks
+//! the thesis's qualitative claims against the numbers.
+
+use crate::train::{load_config, train_and_report, Summary};
+use crate::{build_landscape, fmt_opt, usage, write_landscape};
+use anyhow::Result;
+use landscape::{Indices, Options};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+const VARIANTS: [(&str, &str, &str); 4] = [
+    (
+        "basic",
+        "1. basic",
+        include_str!("../../../configs/ch4-adhdp-basic.toml"),
+    ),
+    (
+        "target",
+        "2. target network",
+        include_str!("../../../configs/ch4-adhdp-target.toml"),
+    ),
+    (
+        "stabilizers-tps",
+        "3. stabilisers + TPS",
+        include_str!("../../../configs/ch4-adhdp-stabilizers-tps.toml"),
+    ),
+    (
+        "stabilizers",
+        "4. stabilisers only",
+        include_str!("../../../configs/ch4-adhdp-stabilizers.toml"),
+    ),
+];
+
+#[derive(Serialize, Clone)]
+struct Row {
+    variant: String,
+    seed: u64,
+    summary: Summary,
+    critic: Indices,
+    critic_grid_relative: Indices,
+    actor: Indices,
+    actor_grid_relative: Indices,
+    actor_pc1_share: Option<f64>,
+    td_mean_abs: f64,
+    td_last_episode_mean_abs: f64,
+    td_max_abs: f64,
+    td_std: f64,
+    /// the cost divisor of eq. 4.8: TD × this is in the original cost's units
+    cost_divisor: f64,
+    final_episode_saturation: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
+    if seeds == 0 {
+        return Err(usage(
+            "--seeds 0: chapter 4 needs at least one seed per variant (default 5)",
+        ));
+    }
+    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
+        return Err(usage(format!(
+            "{}: is not empty; choose a new --out directory",
+            out.display()
+        )));
+    }
+    let jobs: Vec<(usize, u64)> = (0..VARIANTS.len())
+        .flat_map(|v| (0..seeds).map(move |s| (v, s)))
+        .collect();
+    let pb = crate::progress_bar(true, jobs.len() as u64, "runs");
+    let rows: Vec<Result<Row>> = jobs
+        .par_iter()
+        .map(|&(v, seed)| {
+            let (name, _, text) = VARIANTS[v];
+            let cfg = load_config(text, Some(seed), &[])
+                .map_err(|e| anyhow::anyhow!("built-in {name} config: {e}"))?;
+            let dir = out.join(name).join(format!("seed-{seed}"));
+            let run_dir = dir.join("run");
+            let summary = train_and_report(&cfg, &run_dir, true, false)?;
+            let critic = build_landscape(&run_dir, &Options::default(), false, false)?;
+            write_landscape(&critic, &dir.join("critic-landscape"))?;
+            let actor = build_landscape(&run_dir, &Options::default(), true, false)?;
+            write_landscape(&actor, &dir.join("actor-landscape"))?;
+            let views = crate::views::views(&run_dir, &dir.join("views"), 500, 0.98)?;
+            pb.inc(1);
+            Ok(Row {
+                variant: name.into(),
+                seed,
+                summary,
+                critic: critic.json.indices,
+                critic_grid_relative: critic.json.indices_grid_relative,
+                actor: actor.json.indices,
+                actor_grid_relative: actor.json.indices_grid_relative,
+                actor_pc1_share: views.time_td_actor.map(|t| t.pc1_explained_variance),
+                td_mean_abs: views.td.mean_abs,
+                td_last_episode_mean_abs: views.td.last_episode_mean_abs,
+                td_max_abs: views.td.max_abs,
+                td_std: views.td_std,
+                cost_divisor: cfg.adhdp.cost_divisor,
+                final_episode_saturation: views.saturation.final_episode,
+            })
+        })
+        .collect();
+    pb.finish_and_clear();
+    let rows: Vec<Row> = rows.into_iter().collect::<Result<_>>()?;
+    run::write_atomic(
+        &out.join("variants.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    let md = variants_md(&rows, seeds);
+    run::write_atomic(&out.join("variants.md"), md.as_bytes())?;
+    let claims = claims_md(&rows, seeds);
+    run::write_atomic(&out.join("claims.md"), claims.as_bytes())?;
+    println!("{md}\n{claims}");
+    Ok(())
+}
+
+/// Median over seeds of `f` for one variant.
+fn med(rows: &[Row], variant: &str, f: impl Fn(&Row) -> Option<f64>) -> f64 {
+    median(
+        rows.iter()
+            .filter(|r| r.variant == variant)
+            .filter_map(f)
+            .collect(),
+    )
+}
+
+fn variants_md(rows: &[Row], seeds: u64) -> String {
+    let mut s = format!(
+        "# Chapter 4: the four ADHDP variants\n\nMedians over seeds 0–{} (final-policy PCA landscapes, 51×51; grid-relative indices in \
+         parentheses). TD in the units the critic trained on (variants 3–4 divide the cost by 10).\n\n",
+        seeds - 1
+    );
+    s.push_str("| | ");
+    for (_, label, _) in VARIANTS {
+        let _ = write!(s, "{label} | ");
+    }
+    s.push_str("\n|---|---|---|---|---|\n");
+    let mut line = |label: &str, f: &dyn Fn(&str) -> String| {
+        let _ = write!(s, "| {label} | ");
+        for (name, _, _) in VARIANTS {
+            let _ = write!(s, "{} | ", f(name));
+        }
+        s.push('\n');
+    };
+    let f6 = |v: f64| fmt_opt(v.is_finite().then_some(v));
+    line("outcomes", &|v| {
+        let mut outs: Vec<String> = rows
+            .iter()
+            .filter(|r| r.variant == v)
+            .map(|r| r.summary.outcome.clone())
+            .collect();
+        outs.sort();
+        outs.dedup_by(|a, b| a == b);
+        outs.join(", ")
+    });
+    line("J̃_H", &|v| {
+        f6(med(rows, v, |r| Some(r.summary.j_tilde_h)))
+    });
+    line("final episode steps", &|v| {
+        f6(med(rows, v, |r| Some(r.summary.final_episode_steps as f64)))
+    });
+    line("critic sharpness", &|v| {
+        format!(
+            "{} ({})",
+            f6(med(rows, v, |r| r.critic.sharpness)),
+            f6(med(rows, v, |r| r.critic_grid_relative.sharpness))
+        )
+    });
+    line("critic basin area", &|v| {
+        format!(
+            "{} ({})",
+            f6(med(rows, v, |r| r.critic.basin_area_total)),
+            f6(med(rows, v, |r| r.critic_grid_relative.basin_area_total))
+        )
+    });
+    line("critic log κ", &|v| {
+        format!(
+            "{} ({})",
+            f6(med(rows, v, |r| r.critic.log_kappa)),
+            f6(med(rows, v, |r| r.critic_grid_relative.log_kappa))
+        )
+    });
+    line("actor sharpness", &|v| {
+        format!(
+            "{} ({})",
+            f6(med(rows, v, |r| r.actor.sharpness)),
+            f6(med(rows, v, |r| r.actor_grid_relative.sharpness))
+        )
+    });
+    line("actor basin area", &|v| {
+        format!(
+            "{} ({})",
+            f6(med(rows, v, |r| r.actor.basin_area_total)),
+            f6(med(rows, v, |r| r.actor_grid_relative.basin_area_total))
+        )
+    });
+    line("actor log κ", &|v| {
+        format!(
+            "{} ({})",
+            f6(med(rows, v, |r| r.actor.log_kappa)),
+            f6(med(rows, v, |r| r.actor_grid_relative.log_kappa))
+        )
+    });
+    line("actor PC1 share (trace)", &|v| {
+        f6(med(rows, v, |r| r.actor_pc1_share))
+    });
+    line("TD mean |·| / last-episode mean / max", &|v| {
+        format!(
+            "{} / {} / {}",
+            f6(med(rows, v, |r| Some(r.td_mean_abs))),
+            f6(med(rows, v, |r| Some(r.td_last_episode_mean_abs))),
+            f6(med(rows, v, |r| Some(r.td_max_abs)))
+        )
+    });
+    line("final-episode saturation", &|v| {
+        f6(med(rows, v, |r| Some(r.final_episode_saturation)))
+    });
+    s
+}
+
+fn claims_md(rows: &[Row], seeds: u64) -> String {
+    let mut s = format!(
+        "# Chapter 4: the thesis's claims against our runs\n\nEach claim is decided by one number, the median over seeds \
+         0–{} of each variant (`variants.json` holds every seed). TD values are converted back to the original cost's units \
+         (× the cost divisor of eq. 4.8) where variants with and without cost scaling are compared.\n\n",
+        seeds - 1
+    );
+    let verdict = |ok: bool| {
+        if ok {
+            "**agrees**"
+        } else {
+            "**does not agree**"
+        }
+    };
+    let per_seed = |variant: &str, f: &dyn Fn(&Row) -> Option<f64>| -> String {
+        rows.iter()
+            .filter(|r| r.variant == variant)
+            .map(|r| {
+                f(r).map(|v| format!("{v:.4}"))
+                    .unwrap_or_else(|| "n/a".into())
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    // 1. the target network narrows TD fluctuations
+    let (b, t) = (
+        med(rows, "basic", |r| Some(r.td_std)),
+        med(rows, "target", |r| Some(r.td_std)),
+    );
+    let _ = writeln!(
+        s,
+        "1. *The target network narrows TD fluctuations* — std of the per-step TD error: basic {b:.4}, target {t:.4} → {}.\n   \
+         Per seed: basic [{}], target [{}].\n",
+        verdict(t < b),
+        per_seed("basic", &|r| Some(r.td_std)),
+        per_seed("target", &|r| Some(r.td_std))
+    );
+    // 2. Huber and cost scaling lower TD peaks
+    let peak = |r: &Row| Some(r.td_max_abs * r.cost_divisor);
+    let (t2, s4) = (med(rows, "target", peak), med(rows, "stabilizers", peak));
+    let _ = writeln!(
+        s,
+        "2. *Huber loss and cost scaling lower TD peaks* — max |TD| in cost units: target network {t2:.4}, stabilisers only {s4:.4} → {}.\n   \
+         (In the scaled units the critic trains on, stabilisers only: {:.4}.) Per seed: target [{}], stabilisers [{}].\n",
+        verdict(s4 < t2),
+        med(rows, "stabilizers", |r| Some(r.td_max_abs)),
+        per_seed("target", &peak),
+        per_seed("stabilizers", &peak)
+    );
+    // 3. removing TPS sharpens the critic landscape
+    let sharp = |r: &Row| r.critic_grid_relative.sharpness;
+    let (w, wo) = (
+        med(rows, "stabilizers-tps", sharp),
+        med(rows, "stabilizers", sharp),
+    );
+    let _ = writeln!(
+        s,
+        "3. *Removing target-policy smoothing sharpens the critic landscape* — grid-relative critic sharpness: with TPS {w:.4}, \
+         without {wo:.4} → {}.\n   Per seed: with [{}], without [{}].\n",
+        verdict(wo > w),
+        per_seed("stabilizers-tps", &sharp),
+        per_seed("stabilizers", &sharp)
+    );
+    // 4. all variants saturate the torque
+    let sat: Vec<(&str, f64)> = VARIANTS
+        .iter()
+        .map(|(n, _, _)| (*n, med(rows, n, |r| Some(r.final_episode_saturation))))
+        .collect();
+    let all = sat.iter().all(|(_, v)| *v >= 0.5);
+    let _ = writeln!(
+        s,
+        "4. *All variants saturate the torque* — fraction of final-episode steps with any |u_i| ≥ 98 % of u_max (we call ≥ 0.5 \
+         saturated): {} → {}.",
+        sat.iter().map(|(n, v)| format!("{n} {v:.3}")).collect::<Vec<_>>().join(", "),
+        verdict(all)
+    );
+    s
+}

@@ -1,0 +1,146 @@
+//! `rlscape views`: the chapter-4 views of any run (thesis Table 4.1 rows 3–4 and §4.3): the
+//! time–TD–actor trajectory, the state–TD map, TD by episode, torque saturation and TD
+//! statistics, as `views.json` and figures.
+
+use anyhow::Result;
+use landscape::views;
+use serde::Serialize;
+use std::path::Path;
+
+#[derive(Serialize)]
+pub struct Views {
+    pub td: views::TdStats,
+    /// standard deviation of the per-step TD error (finite steps), the "TD fluctuation"
+    pub td_std: f64,
+    pub td_by_episode: Vec<f64>,
+    pub saturation: views::Saturation,
+    /// null when the run recorded no trace
+    pub time_td_actor: Option<views::TimeTdActor>,
+    pub state_td: Option<views::StateTd>,
+}
+
+/// Compute every view the run supports, write `views.json` and the figures into `out`.
+pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64) -> Result<Views> {
+    let run = run::Run::open(run_dir).map_err(|e| crate::usage(e.to_string()))?;
+    let steps = run.steps().map_err(|e| crate::usage(e.to_string()))?;
+    let trace = run.trace().map_err(|e| crate::usage(e.to_string()))?;
+    let bound = run.manifest.networks.actor.output_scale;
+    let sat = views::saturation_rows(&steps, bound, saturation_fraction)
+        .map_err(|e| crate::usage(e.0))?;
+    let tds: Vec<f64> = steps
+        .iter()
+        .map(|s| s.td_error)
+        .filter(|v| v.is_finite())
+        .collect();
+    let mean = tds.iter().sum::<f64>() / tds.len().max(1) as f64;
+    let td_std =
+        (tds.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / tds.len().max(1) as f64).sqrt();
+    let (tta, std_map) = match &trace {
+        Some(t) => {
+            let pa = run.manifest.networks.actor.n_params();
+            let tta = if t.actor_step.len() >= 3 {
+                Some(
+                    views::time_td_actor_rows(t, pa, &steps, window)
+                        .map_err(|e| crate::usage(e.0))?,
+                )
+            } else {
+                None
+            };
+            let map = if t.state_step.len() >= 3 {
+                Some(views::state_td_trace(t, run.state_dim()).map_err(|e| crate::usage(e.0))?)
+            } else {
+                None
+            };
+            (tta, map)
+        }
+        None => (None, None),
+    };
+    let v = Views {
+        td: views::td_stats_rows(&steps),
+        td_std,
+        td_by_episode: views::td_by_episode_rows(&steps),
+        saturation: sat,
+        time_td_actor: tta,
+        state_td: std_map,
+    };
+    std::fs::create_dir_all(out)?;
+    run::write_atomic(
+        &out.join("views.json"),
+        serde_json::to_string_pretty(&v)?.as_bytes(),
+    )?;
+    draw(&v, out, run.manifest.plant.dt())?;
+    Ok(v)
+}
+
+fn draw(v: &Views, out: &Path, dt: f64) -> Result<()> {
+    figures::per_episode_bars(
+        &out.join("td_by_episode"),
+        "Mean |TD| per episode",
+        "mean |TD|",
+        &v.td_by_episode,
+    )?;
+    figures::per_episode_bars(
+        &out.join("saturation"),
+        &format!(
+            "Torque saturation: steps with any |u_i| ≥ {:.0} % of u_max (final episode {:.1} %)",
+            100.0 * v.saturation.fraction,
+            100.0 * v.saturation.final_episode
+        ),
+        "fraction of steps",
+        &v.saturation.per_episode,
+    )?;
+    if let Some(t) = &v.time_td_actor {
+        let pts: Vec<[f64; 3]> = (0..t.step.len())
+            .map(|k| [t.step[k] as f64 * dt, t.mean_abs_td[k], t.actor_pc1[k]])
+            .collect();
+        figures::line_3d(
+            &out.join("time_td_actor"),
+            &format!(
+                "Time–TD–actor trajectory (actor PC1 {:.1} % of variance)",
+                100.0 * t.pc1_explained_variance
+            ),
+            [
+                "time [s]",
+                &format!("mean |TD| ({} steps)", t.window),
+                "actor PC1",
+            ],
+            &pts,
+        )?;
+    }
+    if let Some(s) = &v.state_td {
+        let pts: Vec<[f64; 3]> = (0..s.step.len())
+            .map(|k| [s.pc1[k], s.abs_td[k], s.step[k] as f64 * dt])
+            .collect();
+        let title = format!(
+            "State–TD map (state PC1 {:.1} % of variance)",
+            100.0 * s.explained_variance[0]
+        );
+        figures::scatter_2d(
+            &out.join("state_td"),
+            &title,
+            "state PC1",
+            "|TD|",
+            "time [s]",
+            &pts,
+            false,
+        )?;
+        let pts3: Vec<[f64; 4]> = (0..s.step.len())
+            .map(|k| {
+                [
+                    s.step[k] as f64 * dt,
+                    s.pc1[k],
+                    s.abs_td[k],
+                    s.step[k] as f64 * dt,
+                ]
+            })
+            .collect();
+        figures::scatter_3d(
+            &out.join("state_td_3d"),
+            &title,
+            ["time [s]", "state PC1", "|TD|"],
+            "time [s]",
+            &pts3,
+        )?;
+    }
+    Ok(())
+}
