@@ -666,7 +666,7 @@ impl<'a> Learner<'a> {
 
         // ---- actor: drive J(t) toward 0 through ∂J/∂u (eq. A.12–A.15) ------------------
         // frozen for the first `actor_freeze_steps`, then updated every `actor_every` steps
-        let actor_on = !failed && step > a.actor_freeze_steps && step % a.actor_every == 0;
+        let actor_on = !failed && step > a.actor_freeze_steps && step.is_multiple_of(a.actor_every);
         let mut signal = f64::NAN;
         for cycle in 0..self.actor_cycles {
             self.actor.eval(x, u);
@@ -852,10 +852,10 @@ pub fn train(
                 r,
                 &u_prev,
             )?;
-            if rec.trace_every > 0 && step_total % rec.trace_every == 0 {
+            if rec.trace_every > 0 && step_total.is_multiple_of(rec.trace_every) {
                 writer.trace_actor(step_total, &learner.actor.w);
             }
-            if rec.state_every > 0 && step_total % rec.state_every == 0 {
+            if rec.state_every > 0 && step_total.is_multiple_of(rec.state_every) {
                 writer.trace_state(step_total, &x_prev, log.td_error);
             }
             episode.states.extend_from_slice(&x_prev);
