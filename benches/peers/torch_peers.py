@@ -3,6 +3,8 @@
 Not a dependency of rlscape: run it from a scratch virtualenv (`pip install torch numpy`).
     python benches/peers/torch_peers.py
 Prints seconds per operation for:
+  0. one chapter-4 basic-variant ADHDP step (2x64, Adam, clipping, one critic and one actor
+     update, quaternion plant in numpy);
   1. one chapter-2 spacecraft ADHDP step: RK4 step of eq. 2.19-2.20 (numpy) + 30 critic and
      30 actor SGD passes (critic 9-10-1, actor 6-10-3, tanh, batch 1), as a plain PyTorch loop;
   2. a 51x51 critic-match-loss grid, the per-point loop of loss-landscape (Li et al.), and the
@@ -63,6 +65,51 @@ def adhdp_step_seconds(n=300):
     return (time.perf_counter() - t0) / n
 
 
+JQ = np.array([[1, .02, .02], [.02, .8, .03], [.02, .03, .9]])
+JQI = np.linalg.inv(JQ)
+
+
+def qderiv(x, m):
+    q, w = x[:4], x[4:]
+    qd = 0.5 * np.array([-q[1] * w[0] - q[2] * w[1] - q[3] * w[2], q[0] * w[0] + q[2] * w[2] - q[3] * w[1],
+                         q[0] * w[1] - q[1] * w[2] + q[3] * w[0], q[0] * w[2] + q[1] * w[1] - q[2] * w[0]])
+    return np.concatenate([qd, JQI @ (m - np.cross(w, JQ @ w))])
+
+
+def qrk4(x, m, dt=0.01):
+    k1 = qderiv(x, m); k2 = qderiv(x + dt / 2 * k1, m); k3 = qderiv(x + dt / 2 * k2, m); k4 = qderiv(x + dt * k3, m)
+    x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x[:4] /= np.linalg.norm(x[:4])
+    return x
+
+
+def adhdp_ch4_step_seconds(n=2000):
+    """Chapter-4 basic variant: semi-gradient TD with the policy bootstrap, Adam, clip 1.0,
+    one critic and one actor update per step, 2x64 tanh, batch 1."""
+    critic = nn.Sequential(nn.Linear(10, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, 1))
+    actor = nn.Sequential(nn.Linear(7, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, 3), nn.Tanh())
+    oc, oa = torch.optim.Adam(critic.parameters(), 1e-3), torch.optim.Adam(actor.parameters(), 1e-4)
+    x = np.array([0.98, 0.16, -0.08, 0.03, 0.0, 0.0, 0.0])
+    t0 = time.perf_counter()
+    for _ in range(n):
+        xt = torch.tensor(x, dtype=DT)
+        with torch.no_grad():
+            u = (0.5 * actor(xt)).numpy().astype(np.float64) + np.random.normal(0, 0.01, 3)
+        x1 = qrk4(x, np.clip(u, -0.5, 0.5))
+        c = 20 * (1 - x1[0] ** 2) + 2 * float(x1[4:] @ x1[4:]) + 0.1 * float(u @ u)
+        x1t = torch.tensor(x1, dtype=DT)
+        with torch.no_grad():
+            y = c + 0.95 * critic(torch.cat([x1t, 0.5 * actor(x1t)]))
+        jp = critic(torch.cat([xt, torch.tensor(u, dtype=DT)]))
+        oc.zero_grad(); (0.5 * (jp - y).pow(2)).sum().backward()
+        torch.nn.utils.clip_grad_norm_(critic.parameters(), 1.0); oc.step()
+        j = critic(torch.cat([x1t, 0.5 * actor(x1t)]))
+        oa.zero_grad(); (0.5 * j.pow(2)).sum().backward()
+        torch.nn.utils.clip_grad_norm_(actor.parameters(), 1.0); oa.step()
+        x = x1 if abs(x1[0]) > 0.2 else np.array([0.98, 0.16, -0.08, 0.03, 0.0, 0.0, 0.0])
+    return (time.perf_counter() - t0) / n
+
+
 def grid_seconds(layers, act, batch, vmap):
     mods = []
     for a, b in zip(layers[:-1], layers[1:]):
@@ -101,6 +148,8 @@ def grid_seconds(layers, act, batch, vmap):
 if __name__ == "__main__":
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, dtype {torch.get_default_dtype()}")
     print(f"adhdp_ch2_spacecraft_step_30_epochs: {adhdp_step_seconds() * 1e6:.1f} us")
+    s = adhdp_ch4_step_seconds()
+    print(f"adhdp_ch4_basic_step: {s * 1e6:.1f} us ({1 / s:.0f} steps/s)")
     for name, layers, act, batch in [("ch2_spacecraft_critic_9_10_1_batch_2000", [9, 10, 1], nn.Tanh, 2000),
                                      ("sac_critic_10_256_256_1_batch_64", [10, 256, 256, 1], nn.ReLU, 64)]:
         for vmap in (False, True):

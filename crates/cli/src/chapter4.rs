@@ -249,6 +249,14 @@ fn claims_md(rows: &[Row], seeds: u64) -> String {
             "**does not agree**"
         }
     };
+    // a comparison whose two medians lie within 10 % of each other decides nothing
+    let compare = |smaller: f64, larger: f64| {
+        if (larger - smaller).abs() < 0.1 * larger.abs().max(smaller.abs()) {
+            "**too close to call** (within 10 %)"
+        } else {
+            verdict(smaller < larger)
+        }
+    };
     let per_seed = |variant: &str, f: &dyn Fn(&Row) -> Option<f64>| -> String {
         rows.iter()
             .filter(|r| r.variant == variant)
@@ -268,7 +276,7 @@ fn claims_md(rows: &[Row], seeds: u64) -> String {
         s,
         "1. *The target network narrows TD fluctuations* — std of the per-step TD error: basic {b:.4}, target {t:.4} → {}.\n   \
          Per seed: basic [{}], target [{}].\n",
-        verdict(t < b),
+        compare(t, b),
         per_seed("basic", &|r| Some(r.td_std)),
         per_seed("target", &|r| Some(r.td_std))
     );
@@ -279,7 +287,7 @@ fn claims_md(rows: &[Row], seeds: u64) -> String {
         s,
         "2. *Huber loss and cost scaling lower TD peaks* — max |TD| in cost units: target network {t2:.4}, stabilisers only {s4:.4} → {}.\n   \
          (In the scaled units the critic trains on, stabilisers only: {:.4}.) Per seed: target [{}], stabilisers [{}].\n",
-        verdict(s4 < t2),
+        compare(s4, t2),
         med(rows, "stabilizers", |r| Some(r.td_max_abs)),
         per_seed("target", &peak),
         per_seed("stabilizers", &peak)
@@ -294,7 +302,7 @@ fn claims_md(rows: &[Row], seeds: u64) -> String {
         s,
         "3. *Removing target-policy smoothing sharpens the critic landscape* — grid-relative critic sharpness: with TPS {w:.4}, \
          without {wo:.4} → {}.\n   Per seed: with [{}], without [{}].\n",
-        verdict(wo > w),
+        compare(w, wo),
         per_seed("stabilizers-tps", &sharp),
         per_seed("stabilizers", &sharp)
     );
