@@ -174,7 +174,7 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
         f6(med(rows, v, |r| Some(r.summary.j_tilde_h)))
     });
     line("final episode steps", &|v| {
-        f6(med(rows, v, |r| Some(r.summary.final_episode_steps as f64)))
+        format!("{:.0}", med(rows, v, |r| Some(r.summary.final_episode_steps as f64)))
     });
     line("critic sharpness", &|v| {
         format!(
@@ -221,7 +221,7 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
     line("actor PC1 share (trace)", &|v| {
         f6(med(rows, v, |r| r.actor_pc1_share))
     });
-    line("TD mean |·| / last-episode mean / max", &|v| {
+    line("TD: mean abs / last-episode mean abs / max abs", &|v| {
         format!(
             "{} / {} / {}",
             f6(med(rows, v, |r| Some(r.td_mean_abs))),
