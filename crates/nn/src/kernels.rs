@@ -65,12 +65,43 @@ dispatch!(
     )
 );
 
+dispatch!(
+    /// One Adam step in PyTorch's order of operations: m ← β1 m + (1 − β1) g,
+    /// v ← β2 v + (1 − β2) g², p ← p − step · m / (√v / √bias2 + ε). No FMA, so each operation
+    /// rounds as PyTorch's does; compiled for AVX2 where the CPU has it (the step is bound by
+    /// the square root and the two divisions).
+    adam_update(
+        p: &mut [T], g: &[T], m: &mut [T], v: &mut [T], c: [T; 5]
+    )
+);
+
 /// The kernel bodies. `FMA` selects fused multiply–add, which is only fast (rather than a
 /// library call) where the FMA feature is enabled; everything is `inline(always)` so it is
 /// compiled with the features of the dispatching function.
 mod imp {
     use super::{BLOCK, LANES};
     use crate::{cst, tanh::tanh, Activation, Scalar};
+
+    /// `c` = [β1, β2, step size, √bias2, ε]; one pass, vectorised over the four slices.
+    #[inline(always)]
+    pub(super) fn adam_update<T: Scalar, const FMA: bool>(
+        p: &mut [T],
+        g: &[T],
+        m: &mut [T],
+        v: &mut [T],
+        c: [T; 5],
+    ) {
+        let [b1, b2, step, b2s, eps] = c;
+        let (ob1, ob2) = (T::one() - b1, T::one() - b2);
+        let n = p.len();
+        let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+        for i in 0..n {
+            let gi = g[i];
+            m[i] = b1 * m[i] + ob1 * gi;
+            v[i] = b2 * v[i] + ob2 * gi * gi;
+            p[i] -= step * m[i] / (v[i].sqrt() / b2s + eps);
+        }
+    }
 
     /// The match sits outside the loops so each arm is a plain vectorisable loop. tanh runs in
     /// f64 for either `T`: converting costs little next to it.

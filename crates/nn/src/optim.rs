@@ -57,17 +57,12 @@ impl<T: Scalar> Adam<T> {
         let bias2 = 1.0 - self.beta2.to_f64().powf(t);
         let step_size = cst::<T>(self.lr.to_f64() / bias1);
         let bias2_sqrt = cst::<T>(bias2.sqrt());
-        let (b1, b2, one) = (self.beta1, self.beta2, T::one());
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grad)
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-        {
-            *m = b1 * *m + (one - b1) * g;
-            *v = b2 * *v + (one - b2) * g * g;
-            let denom = v.sqrt() / bias2_sqrt + self.eps;
-            *p -= step_size * *m / denom;
-        }
+        crate::kernels::adam_update(
+            params,
+            grad,
+            &mut self.m,
+            &mut self.v,
+            [self.beta1, self.beta2, step_size, bias2_sqrt, self.eps],
+        );
     }
 }
