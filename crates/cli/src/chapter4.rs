@@ -174,7 +174,10 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
         f6(med(rows, v, |r| Some(r.summary.j_tilde_h)))
     });
     line("final episode steps", &|v| {
-        format!("{:.0}", med(rows, v, |r| Some(r.summary.final_episode_steps as f64)))
+        format!(
+            "{:.0}",
+            med(rows, v, |r| Some(r.summary.final_episode_steps as f64))
+        )
     });
     line("critic sharpness", &|v| {
         format!(

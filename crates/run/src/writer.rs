@@ -17,6 +17,7 @@ pub struct RunWriter {
     snap_step: Vec<i64>,
     snap_episode: Vec<i64>,
     trace: crate::Trace,
+    last_tensor_write: std::time::Instant,
     steps: std::io::BufWriter<std::fs::File>,
     episodes: std::io::BufWriter<std::fs::File>,
     line: String,
@@ -96,6 +97,7 @@ impl RunWriter {
             snap_step: vec![],
             snap_episode: vec![],
             trace: crate::Trace::default(),
+            last_tensor_write: std::time::Instant::now(),
             steps,
             episodes,
             line: String::new(),
@@ -217,6 +219,20 @@ impl RunWriter {
     /// Flush the logs, rewrite the snapshots, then the manifest saying how far the run got.
     /// The manifest goes last, so it never points at data that is not on disk.
     pub fn checkpoint(&mut self) -> Result<(), RunError> {
+        self.save(false)
+    }
+
+    /// The whole-file tensors are rewritten on every checkpoint while they are small, and at most
+    /// once a second once they are not (rewriting 8 MB of chapter-4 snapshots after every short
+    /// episode made the I/O quadratic); `force` (the end of the run) always writes them.
+    fn save(&mut self, force: bool) -> Result<(), RunError> {
+        let bytes = 8
+            * (self.critic.len()
+                + self.actor.len()
+                + self.trace.actor.len()
+                + self.trace.states.len());
+        let write_tensors =
+            force || bytes < (1 << 20) || self.last_tensor_write.elapsed().as_secs_f64() >= 1.0;
         self.steps
             .flush()
             .map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
@@ -224,7 +240,7 @@ impl RunWriter {
             .flush()
             .map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
         let n = self.snap_step.len();
-        if n > 0 {
+        if write_tensors && n > 0 {
             let nets = &self.manifest.networks;
             let (pc, pa) = (nets.critic.n_params(), nets.actor.n_params());
             let bytes = encode(&[
@@ -236,7 +252,7 @@ impl RunWriter {
             write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
         }
         let t = &self.trace;
-        if !t.actor_step.is_empty() || !t.state_step.is_empty() {
+        if write_tensors && (!t.actor_step.is_empty() || !t.state_step.is_empty()) {
             let (pa, n) = (
                 self.manifest.networks.actor.n_params(),
                 self.manifest.networks.actor.n_inputs(),
@@ -253,7 +269,10 @@ impl RunWriter {
         }
         self.manifest.steps_logged += std::mem::take(&mut self.pending_steps);
         self.manifest.episodes_logged += std::mem::take(&mut self.pending_episodes);
-        self.manifest.snapshots = n as u64;
+        if write_tensors {
+            self.manifest.snapshots = n as u64;
+            self.last_tensor_write = std::time::Instant::now();
+        }
         self.write_manifest()
     }
 
@@ -274,7 +293,7 @@ impl RunWriter {
         }
         self.manifest.finished = Some(iso8601_now());
         self.manifest.writer = None;
-        self.checkpoint()?;
+        self.save(true)?;
         Ok(self.manifest)
     }
 
