@@ -179,48 +179,28 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
             med(rows, v, |r| Some(r.summary.final_episode_steps as f64))
         )
     });
-    line("critic sharpness", &|v| {
-        format!(
-            "{} ({})",
-            f6(med(rows, v, |r| r.critic.sharpness)),
-            f6(med(rows, v, |r| r.critic_grid_relative.sharpness))
-        )
-    });
-    line("critic basin area", &|v| {
-        format!(
-            "{} ({})",
-            f6(med(rows, v, |r| r.critic.basin_area_total)),
-            f6(med(rows, v, |r| r.critic_grid_relative.basin_area_total))
-        )
-    });
-    line("critic log κ", &|v| {
-        format!(
-            "{} ({})",
-            f6(med(rows, v, |r| r.critic.log_kappa)),
-            f6(med(rows, v, |r| r.critic_grid_relative.log_kappa))
-        )
-    });
-    line("actor sharpness", &|v| {
-        format!(
-            "{} ({})",
-            f6(med(rows, v, |r| r.actor.sharpness)),
-            f6(med(rows, v, |r| r.actor_grid_relative.sharpness))
-        )
-    });
-    line("actor basin area", &|v| {
-        format!(
-            "{} ({})",
-            f6(med(rows, v, |r| r.actor.basin_area_total)),
-            f6(med(rows, v, |r| r.actor_grid_relative.basin_area_total))
-        )
-    });
-    line("actor log κ", &|v| {
-        format!(
-            "{} ({})",
-            f6(med(rows, v, |r| r.actor.log_kappa)),
-            f6(med(rows, v, |r| r.actor_grid_relative.log_kappa))
-        )
-    });
+    type Get = fn(&Row) -> &Indices;
+    type Index = fn(&Indices) -> Option<f64>;
+    let nets: [(&str, Get, Get); 2] = [
+        ("critic", |r| &r.critic, |r| &r.critic_grid_relative),
+        ("actor", |r| &r.actor, |r| &r.actor_grid_relative),
+    ];
+    let indices: [(&str, Index); 3] = [
+        ("sharpness", |i| i.sharpness),
+        ("basin area", |i| i.basin_area_total),
+        ("log κ", |i| i.log_kappa),
+    ];
+    for (net, plane, rel) in nets {
+        for (name, get) in indices {
+            line(&format!("{net} {name}"), &|v| {
+                let (a, b) = (
+                    med(rows, v, |r| get(plane(r))),
+                    med(rows, v, |r| get(rel(r))),
+                );
+                format!("{} ({})", f6(a), f6(b))
+            });
+        }
+    }
     line("actor PC1 share (trace)", &|v| {
         f6(med(rows, v, |r| r.actor_pc1_share))
     });
