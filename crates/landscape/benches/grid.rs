@@ -3,7 +3,7 @@
 //! figures refer to.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use landscape::grid::{axis, MatchLoss};
+use landscape::grid::{axis, eval_grid, MatchLoss};
 use nn::{Activation, MlpSpec};
 use rand::{Rng, SeedableRng};
 
@@ -24,7 +24,7 @@ fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize) {
     };
     let (a, b) = (axis(1.0, 51), axis(1.0, 51));
     c.bench_function(name, |bch| {
-        bch.iter(|| std::hint::black_box(ml.grid(&center, &delta, &eta, &a, &b, &|| {})))
+        bch.iter(|| std::hint::black_box(eval_grid(&ml, &center, &delta, &eta, &a, &b, &|| {})))
     });
 }
 

@@ -86,21 +86,6 @@ impl ParamLoss for MatchLoss<'_> {
     }
 }
 
-impl MatchLoss<'_> {
-    /// [`eval_grid`] of this loss.
-    pub fn grid(
-        &self,
-        center: &[f64],
-        delta: &[f64],
-        eta: &[f64],
-        alpha: &[f64],
-        beta: &[f64],
-        tick: &(dyn Fn() + Sync),
-    ) -> Vec<f64> {
-        eval_grid(self, center, delta, eta, alpha, beta, tick)
-    }
-}
-
 /// `n` evenly spaced values over [−half, half] (n odd puts 0 exactly on the grid).
 pub fn axis(half: f64, n: usize) -> Vec<f64> {
     if n == 1 {
