@@ -865,11 +865,14 @@ pub fn train(
             episode.next_states.extend_from_slice(&x);
             episode.dones.push(if failed { 1.0 } else { 0.0 });
 
+            // The TD error every step; the weights (a full scan of both nets) every 64 steps and
+            // before every episode-end snapshot, so snapshots stay finite.
+            let scan = failed || t == plant.max_steps() as u64 || step_total.is_multiple_of(64);
             let bad = if !log.td_error.is_finite() {
                 Some("TD error is not finite")
-            } else if !learner.critic.finite_below(a.divergence_threshold) {
+            } else if scan && !learner.critic.finite_below(a.divergence_threshold) {
                 Some("critic weights are non-finite or exploded")
-            } else if !learner.actor.finite_below(a.divergence_threshold) {
+            } else if scan && !learner.actor.finite_below(a.divergence_threshold) {
                 Some("actor weights are non-finite or exploded")
             } else {
                 None
