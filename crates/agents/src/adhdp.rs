@@ -473,6 +473,7 @@ impl Episode {
             next_actions: self.next_actions.clone(),
             dones: self.dones.clone(),
             td_targets,
+            episode: None,
         }
     }
 }
@@ -890,12 +891,13 @@ pub fn train(
         writer.log_episode(ep, t, ep_return, failed, critic_lr_ep)?;
         writer.snapshot(step_total, ep, &learner.critic.w, &learner.actor.w);
         last_snapshot = (learner.critic.w.clone(), learner.actor.w.clone());
-        let batch = episode.reference(&mut learner.critic, a.gamma, n, m);
+        let mut batch = episode.reference(&mut learner.critic, a.gamma, n, m);
+        batch.episode = Some(ep);
         if cfg.record.reference_episodes.contains(&ep) {
             writer.reference(&format!("episode-{ep}"), &batch)?;
         }
         // "final" is always the last completed episode, so a killed run stays analysable
-        writer.reference("final", &batch)?;
+        writer.set_final(batch);
         writer.checkpoint()?;
         critic_lr0 = (critic_lr0 * a.critic_lr_growth).min(critic_lr_max);
         progress(Progress {

@@ -247,12 +247,9 @@ fn exploding_weights_mark_the_run_diverged_and_keep_finite_snapshots() {
     assert_eq!(r.manifest.status, run::Status::Diverged);
     let at = r.manifest.diverged_at_step.unwrap();
     assert!(at >= 1);
-    assert!(r
-        .manifest
-        .divergence_reason
-        .as_deref()
-        .unwrap()
-        .contains("critic"));
+    // the blow-up shows first in the critic's weights or, between weight scans, in its TD error
+    let why = r.manifest.divergence_reason.as_deref().unwrap();
+    assert!(why.contains("critic") || why.contains("TD error"), "{why}");
     assert!(r.critic.data.iter().all(|v| v.is_finite()));
     assert!(r.steps().unwrap().iter().any(|s| s.step == at));
 }

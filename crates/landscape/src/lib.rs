@@ -233,8 +233,20 @@ fn check_options(opts: &Options) -> Result<(), LandscapeError> {
     Ok(())
 }
 
-/// Index of the snapshot the plane is centred on.
+/// Index of the snapshot the plane is centred on: the one whose episode the reference batch
+/// records (its targets came from it), else the last one (`final`) or episode N's.
 fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeError> {
+    let label = reference.label();
+    // the actor landscape may use trace probes and no batch: then there is nothing to match
+    let recorded = run.reference(&label).ok().and_then(|b| b.episode);
+    if let Some(e) = recorded {
+        return run.snapshot_of_episode(e).ok_or_else(|| {
+            LandscapeError(format!(
+                "reference batch `{label}` is of episode {e}, which has no snapshot yet (a run stopped mid-checkpoint,                  or still training); use --reference episode-N with N ≤ {}",
+                run.episode.last().copied().unwrap_or(0)
+            ))
+        });
+    }
     match reference {
         Reference::Final => Ok(run.critic.rows - 1),
         Reference::Episode(n) => run.snapshot_of_episode(*n).ok_or_else(|| {

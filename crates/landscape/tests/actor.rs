@@ -53,6 +53,7 @@ fn batch(states: &[Vec<f64>], m: usize) -> ReferenceBatch {
         next_actions: vec![0.1; k * m],
         dones: vec![0.0; k],
         td_targets: vec![0.0; k],
+        episode: None,
     }
 }
 

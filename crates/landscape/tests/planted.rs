@@ -101,6 +101,7 @@ fn planted() -> Planted {
         next_actions: next.iter().map(|x| x[2]).collect(),
         dones: vec![0.0; m],
         td_targets: targets.clone(),
+        episode: None,
     };
     w.reference("final", &b).unwrap();
     w.finish(false).unwrap();

@@ -11,7 +11,9 @@
 //!                                 every k steps); "state_step" [S], "states" [S, n], "state_td" [S]
 //! ```
 //! Whole files are written to a temporary name and renamed, so a killed run never leaves a
-//! half-written one. The two logs grow by appending; `run.json` records how many rows of each were
+//! half-written one; a kill between two renames can leave a file one checkpoint ahead of the
+//! manifest, so readers take the manifest's row counts and match reference batches to their
+//! snapshot by the episode recorded in them. The two logs grow by appending; `run.json` records how many rows of each were
 //! complete at the last checkpoint, and readers take exactly that many — a torn last line from a
 //! kill is never read. Analysis depends on this crate, never on the trainer.
 
@@ -108,6 +110,9 @@ pub struct ReferenceBatch {
     pub next_actions: Vec<f64>,
     pub dones: Vec<f64>,
     pub td_targets: Vec<f64>,
+    /// the episode whose end snapshot gave the targets (tensor "episode" [1]; absent in files
+    /// from other tools)
+    pub episode: Option<u64>,
 }
 
 impl ReferenceBatch {

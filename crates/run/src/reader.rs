@@ -83,10 +83,32 @@ impl Run {
         }
         let mut d = decode(&spath)?;
         let n = manifest.snapshots as usize;
-        let (cs, critic) = d.take("critic", 2, Some(n))?;
-        let (as_, actor) = d.take("actor", 2, Some(n))?;
-        let (_, step) = d.take("step", 1, Some(n))?;
-        let (_, episode) = d.take("episode", 1, Some(n))?;
+        // A kill between the snapshot file's rename and the manifest's leaves the file a
+        // checkpoint ahead: the manifest's count is the one that holds.
+        let mut rows = |name: &str| -> Result<(Vec<usize>, Vec<f64>), RunError> {
+            let (shape, mut v) = d.take(
+                name,
+                if name == "step" || name == "episode" {
+                    1
+                } else {
+                    2
+                },
+                None,
+            )?;
+            if shape[0] < n {
+                return Err(RunError::file(
+                    &spath,
+                    format!("tensor `{name}` has {} rows; run.json says {n}", shape[0]),
+                ));
+            }
+            let width: usize = shape[1..].iter().product();
+            v.truncate(n * width);
+            Ok((shape, v))
+        };
+        let (cs, critic) = rows("critic")?;
+        let (as_, actor) = rows("actor")?;
+        let (_, step) = rows("step")?;
+        let (_, episode) = rows("episode")?;
         let (pc, pa) = (
             manifest.networks.critic.n_params(),
             manifest.networks.actor.n_params(),
@@ -160,6 +182,10 @@ impl Run {
         let (_, next_actions) = d.take("next_actions", 2, Some(m))?;
         let (_, dones) = d.take("dones", 1, Some(m))?;
         let (_, td_targets) = d.take("td_targets", 1, Some(m))?;
+        let episode = d
+            .tensors
+            .remove("episode")
+            .and_then(|(_, v)| v.first().map(|e| *e as u64));
         Ok(ReferenceBatch {
             state_dim: ss[1],
             action_dim: asz[1],
@@ -170,6 +196,7 @@ impl Run {
             next_actions,
             dones,
             td_targets,
+            episode,
         })
     }
 

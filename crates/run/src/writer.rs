@@ -18,6 +18,7 @@ pub struct RunWriter {
     snap_episode: Vec<i64>,
     trace: crate::Trace,
     last_tensor_write: std::time::Instant,
+    pending_final: Option<ReferenceBatch>,
     steps: std::io::BufWriter<std::fs::File>,
     episodes: std::io::BufWriter<std::fs::File>,
     line: String,
@@ -98,6 +99,7 @@ impl RunWriter {
             snap_episode: vec![],
             trace: crate::Trace::default(),
             last_tensor_write: std::time::Instant::now(),
+            pending_final: None,
             steps,
             episodes,
             line: String::new(),
@@ -186,6 +188,12 @@ impl RunWriter {
         self.trace.state_td.push(td_error);
     }
 
+    /// The `final` reference batch: written right after the snapshots and the manifest at the
+    /// next checkpoint that writes them, so it never refers to a snapshot not yet on disk.
+    pub fn set_final(&mut self, b: ReferenceBatch) {
+        self.pending_final = Some(b);
+    }
+
     pub fn n_snapshots(&self) -> usize {
         self.snap_step.len()
     }
@@ -193,6 +201,7 @@ impl RunWriter {
     /// Write `reference/LABEL.safetensors`.
     pub fn reference(&mut self, label: &str, b: &ReferenceBatch) -> Result<(), RunError> {
         let m = b.len();
+        let episode: Vec<i64> = b.episode.map(|e| vec![e as i64]).unwrap_or_default();
         let (n, a) = (b.state_dim, b.action_dim);
         let bytes = encode(&[
             Tensor::f64("states", vec![m, n], &b.states),
@@ -202,6 +211,7 @@ impl RunWriter {
             Tensor::f64("next_actions", vec![m, a], &b.next_actions),
             Tensor::f64("dones", vec![m], &b.dones),
             Tensor::f64("td_targets", vec![m], &b.td_targets),
+            Tensor::i64("episode", vec![episode.len()], episode),
         ]);
         write_atomic(
             &self
@@ -272,8 +282,21 @@ impl RunWriter {
         if write_tensors {
             self.manifest.snapshots = n as u64;
             self.last_tensor_write = std::time::Instant::now();
+            if self.pending_final.is_some()
+                && !self.manifest.references.iter().any(|l| l == "final")
+            {
+                self.manifest.references.push("final".into());
+            }
         }
-        self.write_manifest()
+        self.write_manifest()?;
+        // After the manifest: a kill in between leaves `final` one episode behind, whose snapshot
+        // is on disk — never ahead of the snapshots it needs.
+        if write_tensors {
+            if let Some(b) = self.pending_final.take() {
+                self.reference("final", &b)?;
+            }
+        }
+        Ok(())
     }
 
     /// Mark the run diverged at `step` (the snapshots already hold only finite weights).

@@ -52,6 +52,7 @@ fn written_values_read_back_bit_for_bit() {
         next_actions: vec![-0.25, 0.75],
         dones: vec![0.0, 1.0],
         td_targets: vec![0.1 + 1e-17, 1.0],
+        episode: None,
     };
     w.reference("final", &b).unwrap();
     let m = w.finish(false).unwrap();
@@ -200,4 +201,24 @@ fn the_trace_reads_back_and_is_absent_when_not_recorded() {
     assert_eq!(tr.state_step, vec![5, 15]);
     assert_eq!(tr.states[4..], [1.0, 2.0, 3.0, 4.0]);
     assert_eq!(tr.state_td, vec![-0.25, 0.75]);
+}
+
+#[test]
+fn a_snapshot_file_ahead_of_the_manifest_is_read_to_the_manifest() {
+    // a kill between the snapshot file's rename and the manifest's: the file has one row more
+    let t = tempfile::tempdir().unwrap();
+    write_run(t.path(), 4).finish(false).unwrap();
+    let p = t.path().join("run.json");
+    let mut j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    j["snapshots"] = serde_json::json!(3);
+    std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!((r.critic.rows, r.actor.rows), (3, 3));
+    assert_eq!(r.episode, vec![1, 2, 3]);
+    assert_eq!(r.critic.data.len(), 3 * r.critic.cols);
+    // fewer rows than the manifest claims is damage, not a kill
+    j["snapshots"] = serde_json::json!(9);
+    std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(e.contains("snapshots.safetensors") && e.contains("run.json says 9"), "{e}");
 }
