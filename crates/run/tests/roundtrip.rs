@@ -209,7 +209,8 @@ fn a_snapshot_file_ahead_of_the_manifest_is_read_to_the_manifest() {
     let t = tempfile::tempdir().unwrap();
     write_run(t.path(), 4).finish(false).unwrap();
     let p = t.path().join("run.json");
-    let mut j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
     j["snapshots"] = serde_json::json!(3);
     std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
     let r = Run::open(t.path()).unwrap();
@@ -220,5 +221,8 @@ fn a_snapshot_file_ahead_of_the_manifest_is_read_to_the_manifest() {
     j["snapshots"] = serde_json::json!(9);
     std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
     let e = Run::open(t.path()).err().unwrap().to_string();
-    assert!(e.contains("snapshots.safetensors") && e.contains("run.json says 9"), "{e}");
+    assert!(
+        e.contains("snapshots.safetensors") && e.contains("run.json says 9"),
+        "{e}"
+    );
 }
