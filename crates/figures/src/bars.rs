@@ -1,7 +1,9 @@
 //! One bar per episode (episodes numbered from 1), with a running mean when there are many.
 //! Non-finite values get no bar.
 
-use crate::common::{finite, font, note, padded_range, palette, tick, DrawResult, Figure, NO_DATA};
+use crate::common::{
+    finite, font, legend, note, padded_range, palette, tick, DrawResult, Figure, NO_DATA,
+};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -87,13 +89,7 @@ impl Figure for Bars<'_> {
                 .draw_series([PathElement::new(running_mean(self.values, w), mean)])?
                 .label(format!("running mean ({w} episodes)"))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], mean));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(font(13))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .draw()?;
+            legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     }

@@ -230,6 +230,24 @@ pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
     }
 }
 
+/// The legend of a chart's labelled series, in the one style every figure uses.
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(font(14))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK.mix(0.5))
+        .draw()?;
+    Ok(())
+}
+
 /// Where a legend hides the fewest of these points (given normalised to [0, 1]²).
 pub(crate) fn quiet_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosition {
     let mut counts = [0usize; 4]; // upper right, upper left, lower right, lower left

@@ -3,7 +3,7 @@
 //! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
 
 use crate::common::{
-    colorbar, finite, fmt_sig, font, mark, note, padded_range, quiet_corner, tick, viridis,
+    colorbar, finite, fmt_sig, font, legend, mark, note, padded_range, quiet_corner, tick, viridis,
     DrawResult, Figure, Mark, NO_DATA,
 };
 use crate::{PathPoint, Surface};
@@ -260,13 +260,7 @@ impl Figure for Contour<'_> {
                 (y - b.start) / (b.end - b.start),
             )
         };
-        chart
-            .configure_series_labels()
-            .position(quiet_corner(xy.into_iter().map(norm)))
-            .label_font(font(14))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.5))
-            .draw()?;
+        legend(&mut chart, quiet_corner(xy.into_iter().map(norm)))?;
         Ok(())
     }
 }

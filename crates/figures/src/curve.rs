@@ -1,7 +1,9 @@
 //! A curve in 3-D, coloured from start (dark) to end (yellow) by its points' order, with start
 //! and end marked. A point with a non-finite coordinate breaks the curve.
 
-use crate::common::{font, mark, note, quiet_corner, viridis, DrawResult, Figure, Mark, NO_DATA};
+use crate::common::{
+    font, legend, mark, note, quiet_corner, viridis, DrawResult, Figure, Mark, NO_DATA,
+};
 use crate::space::{at, bounds, frame, usable};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -131,13 +133,7 @@ impl Figure for Line3d<'_> {
                 1.0 - f64::from(py - ys.start) / f64::from((ys.end - ys.start).max(1)),
             )
         };
-        chart
-            .configure_series_labels()
-            .position(quiet_corner(finite.iter().map(norm)))
-            .label_font(font(14))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.5))
-            .draw()?;
+        legend(&mut chart, quiet_corner(finite.iter().map(norm)))?;
         Ok(())
     }
 }

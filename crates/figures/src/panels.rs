@@ -3,8 +3,8 @@
 //! break a line instead of ending it.
 
 use crate::common::{
-    finite, font, log_range, loggable, note, padded_range, palette, quiet_corner, tick, DrawResult,
-    Figure, NO_DATA,
+    finite, font, legend, log_range, loggable, note, padded_range, palette, quiet_corner, tick,
+    DrawResult, Figure, NO_DATA,
 };
 use crate::Panel;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -151,13 +151,7 @@ impl PanelDraw<'_> {
             let pts = self.runs.iter().flatten().flatten();
             let pos =
                 quiet_corner(pts.map(|&(x, y)| ((x - xr.start) / (xr.end - xr.start), norm_y(y))));
-            chart
-                .configure_series_labels()
-                .position(pos)
-                .label_font(font(13))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .draw()?;
+            legend(&mut chart, pos)?;
         }
         Ok(())
     }
