@@ -473,7 +473,7 @@ impl Episode {
             next_actions: self.next_actions.clone(),
             dones: self.dones.clone(),
             td_targets,
-            episode: None,
+            ..Default::default()
         }
     }
 }

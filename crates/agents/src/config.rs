@@ -2,6 +2,7 @@
 //! validation. Every error is one line naming the key and what to change.
 
 use crate::adhdp::AdhdpConfig;
+use crate::sac::SacConfig;
 use plants::Plant;
 use serde::{Deserialize, Serialize};
 
@@ -31,11 +32,14 @@ pub struct Config {
     pub algorithm: String,
     pub seed: u64,
     pub plant: Plant,
+    /// the ADHDP settings (defaults when algorithm = "sac")
     pub adhdp: AdhdpConfig,
+    /// the SAC settings (defaults when algorithm = "adhdp")
+    pub sac: SacConfig,
     pub record: RecordConfig,
 }
 
-const TOP_KEYS: &[&str] = &["algorithm", "seed", "plant", "adhdp", "record"];
+const TOP_KEYS: &[&str] = &["algorithm", "seed", "plant", "adhdp", "sac", "record"];
 
 impl Config {
     /// Parse `text` (TOML), apply `sets` ("key.path=value", value parsed as a TOML literal or
@@ -64,10 +68,10 @@ impl Config {
                     "config: `algorithm` is missing; set algorithm = \"adhdp\"",
                 ))
             }
-            Some(toml::Value::String(s)) if s == "adhdp" => s.clone(),
+            Some(toml::Value::String(s)) if s == "adhdp" || s == "sac" => s.clone(),
             Some(v) => {
                 return Err(err(format!(
-                    "config: algorithm = {v} is not supported; use \"adhdp\""
+                    "config: algorithm = {v} is not supported; use \"adhdp\" or \"sac\""
                 )))
             }
         };
@@ -81,8 +85,21 @@ impl Config {
             }
         };
         let plant = resolve_plant(root.get("plant"))?;
+        let other = if algorithm == "sac" { "adhdp" } else { "sac" };
+        if root.contains_key(other) {
+            return Err(err(format!(
+                "config: [{other}] is set but algorithm = \"{algorithm}\"; remove [{other}] or change algorithm"
+            )));
+        }
         let adhdp: AdhdpConfig = section(&root, "adhdp")?;
         adhdp.validate().map_err(|m| err(format!("adhdp.{m}")))?;
+        let sac: SacConfig = section(&root, "sac")?;
+        sac.validate().map_err(|m| err(format!("sac.{m}")))?;
+        if algorithm == "sac" && plant.kind() == "cartpole-discrete" {
+            return Err(err(
+                "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
+            ));
+        }
         let record: RecordConfig = section(&root, "record")?;
         if let Some(&e) = record
             .reference_episodes
@@ -99,12 +116,37 @@ impl Config {
             seed,
             plant,
             adhdp,
+            sac,
             record,
         })
     }
 
+    /// The resolved config as recorded in the manifest: only the algorithm's own section.
     pub fn to_json(&self) -> serde_json::Value {
-        serde_json::to_value(self).expect("config serialises")
+        let mut v = serde_json::to_value(self).expect("config serialises");
+        let other = if self.algorithm == "sac" {
+            "adhdp"
+        } else {
+            "sac"
+        };
+        v.as_object_mut().expect("object").remove(other);
+        v
+    }
+
+    /// The networks the manifest describes.
+    pub fn networks(&self) -> run::Networks {
+        match self.algorithm.as_str() {
+            "sac" => self.sac.networks(&self.plant),
+            _ => self.adhdp.networks(&self.plant),
+        }
+    }
+
+    /// Discount factor of the configured algorithm.
+    pub fn gamma(&self) -> f64 {
+        match self.algorithm.as_str() {
+            "sac" => self.sac.gamma,
+            _ => self.adhdp.gamma,
+        }
     }
 }
 

@@ -44,62 +44,115 @@ fn argmin2<T: Scalar>(q1: T, q2: T) -> usize {
     usize::from(!(q1 <= q2 || q1.is_nan()))
 }
 
-/// Shape of SB3's squashed diagonal Gaussian actor: a latent MLP obs → 256 → 256 with ReLU after
-/// both layers, then the heads mean = Linear(256, m) and log_std = Linear(256, m). Flat
-/// parameters: latent, then mean head, then log_std head.
+/// Shape of SB3's squashed diagonal Gaussian actor: a latent obs → 256 → 256 with ReLU after
+/// both layers, then the heads mean = Linear(256, m) and log_std = Linear(256, m).
+///
+/// The two heads are stored as one Linear(256, 2m) whose first m outputs are the mean and last
+/// m the log_std, so the whole actor is one [`MlpSpec`] `[n_obs, 256, 256, 2m]` with identity
+/// output: the run format's NET object describes it, and its flat parameters are plain
+/// `nn.Linear` order (latent layers, then the head weight [2m, 256] with the mean rows first,
+/// then the head bias [2m]). [`Actor::from_sb3`] / [`Actor::to_sb3`] convert from and to SB3's
+/// order (latent, mean weight, mean bias, log_std weight, log_std bias).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Actor {
-    pub latent: MlpSpec,
-    pub mean: MlpSpec,
-    pub log_std: MlpSpec,
+    pub net: MlpSpec,
 }
 
 /// What [`Actor::sample`] keeps for [`Actor::sample_vjp`].
 #[derive(Clone, Debug, Default)]
 pub struct ActorWorkspace<T> {
-    latent: Workspace<T>,
-    mean: Workspace<T>,
-    log_std: Workspace<T>,
+    net: Workspace<T>,
     eps: Vec<T>,
-    /// log_std head output before the clamp [B, m]
-    log_std_raw: Vec<T>,
+    /// head output [B, 2m]: mean, then log_std before the clamp
+    head: Vec<T>,
     actions: Vec<T>,
     log_prob: Vec<T>,
     /// concat(obs, actions) [B, n_obs + m], the critics' input
     obs_act: Vec<T>,
-    g_mean: Vec<T>,
-    g_log_std: Vec<T>,
-    g_h: Vec<T>,
-    g_h2: Vec<T>,
+    g_head: Vec<T>,
+}
+
+impl<T> ActorWorkspace<T> {
+    /// Actions of the last [`Actor::sample`] [B, m].
+    pub fn actions(&self) -> &[T] {
+        &self.actions
+    }
 }
 
 impl Actor {
     pub fn new(n_obs: usize, n_act: usize) -> Self {
-        let head = relu_mlp(&[HIDDEN, n_act], Activation::Identity);
+        Self::with_hidden(n_obs, n_act, HIDDEN)
+    }
+
+    pub fn with_hidden(n_obs: usize, n_act: usize, hidden: usize) -> Self {
         Self {
-            latent: relu_mlp(&[n_obs, HIDDEN, HIDDEN], Activation::Relu),
-            mean: head.clone(),
-            log_std: head,
+            net: relu_mlp(&[n_obs, hidden, hidden, 2 * n_act], Activation::Identity),
         }
     }
 
     pub fn n_obs(&self) -> usize {
-        self.latent.n_inputs()
+        self.net.n_inputs()
     }
 
     pub fn n_act(&self) -> usize {
-        self.mean.n_outputs()
+        self.net.n_outputs() / 2
     }
 
     pub fn n_params(&self) -> usize {
-        self.latent.n_params() + self.mean.n_params() + self.log_std.n_params()
+        self.net.n_params()
     }
 
-    fn split<'p, T>(&self, p: &'p [T]) -> (&'p [T], &'p [T], &'p [T]) {
-        assert_eq!(p.len(), self.n_params(), "actor params length");
-        let (latent, heads) = p.split_at(self.latent.n_params());
-        let (mean, log_std) = heads.split_at(self.mean.n_params());
-        (latent, mean, log_std)
+    /// Start of the head weight and of the head bias in the flat vector.
+    fn head_ranges(&self) -> (usize, usize) {
+        let last = self.net.layer_ranges().pop().expect("actor has layers");
+        (last.weight.start, last.bias.start)
+    }
+
+    /// Our layout from SB3's (latent, mean W, mean b, log_std W, log_std b).
+    pub fn from_sb3<T: Copy>(&self, sb3: &[T]) -> Vec<T> {
+        assert_eq!(sb3.len(), self.n_params(), "actor params length");
+        let (w0, b0) = self.head_ranges();
+        let (m, wm) = (self.n_act(), (b0 - w0) / 2);
+        let head = &sb3[w0..];
+        let mut out = sb3[..w0].to_vec();
+        out.extend_from_slice(&head[..wm]);
+        out.extend_from_slice(&head[wm + m..2 * wm + m]);
+        out.extend_from_slice(&head[wm..wm + m]);
+        out.extend_from_slice(&head[2 * wm + m..]);
+        out
+    }
+
+    /// SB3's layout from ours (the inverse of [`Self::from_sb3`]).
+    pub fn to_sb3<T: Copy>(&self, ours: &[T]) -> Vec<T> {
+        assert_eq!(ours.len(), self.n_params(), "actor params length");
+        let (w0, b0) = self.head_ranges();
+        let (m, wm) = (self.n_act(), (b0 - w0) / 2);
+        let head = &ours[w0..];
+        let mut out = ours[..w0].to_vec();
+        out.extend_from_slice(&head[..wm]);
+        out.extend_from_slice(&head[2 * wm..2 * wm + m]);
+        out.extend_from_slice(&head[wm..2 * wm]);
+        out.extend_from_slice(&head[2 * wm + m..]);
+        out
+    }
+
+    /// The deterministic action tanh(mean) at `obs` [B, n_obs] into `out` [B, m] (SB3's
+    /// `predict(deterministic=True)`).
+    pub fn deterministic<T: Scalar>(
+        &self,
+        params: &[T],
+        obs: &[T],
+        ws: &mut ActorWorkspace<T>,
+        out: &mut [T],
+    ) {
+        let m = self.n_act();
+        let batch = obs.len() / self.n_obs();
+        let head = self.net.forward(params, obs, batch, &mut ws.net);
+        for (o, row) in out.chunks_exact_mut(m).zip(head.chunks_exact(2 * m)) {
+            o.iter_mut()
+                .zip(&row[..m])
+                .for_each(|(o, &mu)| *o = mu.tanh());
+        }
     }
 
     /// Reparameterised squashed sample for the noise `eps` [B, m] at `obs` [B, n_obs]:
@@ -116,31 +169,30 @@ impl Actor {
         let m = self.n_act();
         let batch = eps.len() / m;
         assert_eq!(eps.len(), batch * m, "eps length");
-        let (pl, pm, ps) = self.split(params);
-        let h = self.latent.forward(pl, obs, batch, &mut ws.latent);
-        let mean = self.mean.forward(pm, h, batch, &mut ws.mean);
-        let log_std = self.log_std.forward(ps, h, batch, &mut ws.log_std);
+        let head = self.net.forward(params, obs, batch, &mut ws.net);
+        ws.head.clear();
+        ws.head.extend_from_slice(head);
         ws.eps.clear();
         ws.eps.extend_from_slice(eps);
-        ws.log_std_raw.clear();
-        ws.log_std_raw.extend_from_slice(log_std);
         ws.actions.resize(batch * m, T::zero());
         ws.log_prob.resize(batch, T::zero());
         let (half, one) = (c::<T>(0.5), T::one());
         let (lo, hi) = (c::<T>(LOG_STD_MIN), c::<T>(LOG_STD_MAX));
         let half_ln_2pi = c::<T>(0.5 * std::f64::consts::TAU.ln());
         for (b, lp) in ws.log_prob.iter_mut().enumerate() {
+            let (mean, log_std) = ws.head[b * 2 * m..(b + 1) * 2 * m].split_at(m);
             let (mut gauss, mut squash) = (T::zero(), T::zero());
-            for i in b * m..(b + 1) * m {
-                let ls = log_std[i];
-                let ls = if ls < lo {
+            for j in 0..m {
+                let i = b * m + j;
+                // NaN passes through, as torch.clamp: a diverging run must stay visible
+                let ls = if log_std[j] < lo {
                     lo
-                } else if ls > hi {
+                } else if log_std[j] > hi {
                     hi
                 } else {
-                    ls
+                    log_std[j]
                 };
-                let a = (mean[i] + ls.exp() * eps[i]).tanh();
+                let a = (mean[j] + ls.exp() * eps[i]).tanh();
                 ws.actions[i] = a;
                 gauss += -half * eps[i] * eps[i] - ls - half_ln_2pi;
                 squash += (one - a * a + c(TANH_EPS)).ln();
@@ -167,41 +219,27 @@ impl Actor {
         let batch = ws.log_prob.len();
         assert_eq!(grad_actions.len(), batch * m, "grad_actions length");
         assert_eq!(grad_log_prob.len(), batch, "grad_log_prob length");
-        let (pl, pm, ps) = self.split(params);
         let (lo, hi) = (c::<T>(LOG_STD_MIN), c::<T>(LOG_STD_MAX));
         let (one, two) = (T::one(), c::<T>(2.0));
-        ws.g_mean.resize(batch * m, T::zero());
-        ws.g_log_std.resize(batch * m, T::zero());
-        for i in 0..batch * m {
-            let (a, ls, glp) = (ws.actions[i], ws.log_std_raw[i], grad_log_prob[i / m]);
-            // ∂/∂a of −ln(1 − a² + ε) is 2a/(1 − a² + ε); tanh' = 1 − a².
-            let g_pre =
-                (grad_actions[i] + glp * two * a / (one - a * a + c(TANH_EPS))) * (one - a * a);
-            ws.g_mean[i] = g_pre;
-            ws.g_log_std[i] = if lo <= ls && ls <= hi {
-                g_pre * ws.eps[i] * ls.exp() - glp
-            } else {
-                T::zero()
-            };
+        ws.g_head.resize(batch * 2 * m, T::zero());
+        for (b, &glp) in grad_log_prob.iter().enumerate() {
+            for j in 0..m {
+                let i = b * m + j;
+                let (a, ls) = (ws.actions[i], ws.head[b * 2 * m + m + j]);
+                // ∂/∂a of −ln(1 − a² + ε) is 2a/(1 − a² + ε); tanh' = 1 − a².
+                let g_pre =
+                    (grad_actions[i] + glp * two * a / (one - a * a + c(TANH_EPS))) * (one - a * a);
+                ws.g_head[b * 2 * m + j] = g_pre;
+                // clamp() passes the gradient where lo ≤ ls ≤ hi, as torch.clamp
+                ws.g_head[b * 2 * m + m + j] = if lo <= ls && ls <= hi {
+                    g_pre * ws.eps[i] * ls.exp() - glp
+                } else {
+                    T::zero()
+                };
+            }
         }
-        let (gl, heads) = grad_params.split_at_mut(self.latent.n_params());
-        let (gm, gs) = heads.split_at_mut(self.mean.n_params());
-        ws.g_h.resize(batch * HIDDEN, T::zero());
-        ws.g_h2.resize(batch * HIDDEN, T::zero());
-        self.mean
-            .vjp(pm, &mut ws.mean, &ws.g_mean, Some(gm), Some(&mut ws.g_h));
-        self.log_std.vjp(
-            ps,
-            &mut ws.log_std,
-            &ws.g_log_std,
-            Some(gs),
-            Some(&mut ws.g_h2),
-        );
-        ws.g_h
-            .iter_mut()
-            .zip(&ws.g_h2)
-            .for_each(|(g, &g2)| *g += g2);
-        self.latent.vjp(pl, &mut ws.latent, &ws.g_h, Some(gl), None);
+        self.net
+            .vjp(params, &mut ws.net, &ws.g_head, Some(grad_params), None);
     }
 }
 
@@ -247,20 +285,36 @@ pub struct SacWorkspace<T> {
     g_obs_act: Vec<T>,
     g_act: Vec<T>,
     g_log_prob: Vec<T>,
+    /// mean |y − Q1(s, a)| of the last [`Sac::critic_loss`]
+    td_abs: T,
 }
 
-impl<T> SacWorkspace<T> {
+impl<T: Copy> SacWorkspace<T> {
     /// The TD target of the last [`Sac::td_target`] or [`Sac::critic_loss`].
     pub fn td_target(&self) -> &[T] {
         &self.y
+    }
+
+    /// Mean |y − Q1(s, a)| over the batch of the last [`Sac::critic_loss`].
+    pub fn td_abs_mean(&self) -> T {
+        self.td_abs
+    }
+
+    /// The policy sample on s of the last [`Sac::sample_policy`].
+    pub fn policy_log_prob(&self) -> &[T] {
+        &self.pi.log_prob
     }
 }
 
 impl Sac {
     pub fn new(n_obs: usize, n_act: usize) -> Self {
+        Self::with_hidden(n_obs, n_act, HIDDEN)
+    }
+
+    pub fn with_hidden(n_obs: usize, n_act: usize, hidden: usize) -> Self {
         Self {
-            actor: Actor::new(n_obs, n_act),
-            critic: relu_mlp(&[n_obs + n_act, HIDDEN, HIDDEN, 1], Activation::Identity),
+            actor: Actor::with_hidden(n_obs, n_act, hidden),
+            critic: relu_mlp(&[n_obs + n_act, hidden, hidden, 1], Activation::Identity),
         }
     }
 
@@ -327,6 +381,10 @@ impl Sac {
             let g = &mut ws.g_q[k];
             g.resize(n, T::zero());
             losses[k] = mse(q, &ws.y, g);
+            if k == 0 {
+                let sum = q.iter().zip(&ws.y).map(|(&q, &y)| (y - q).abs()).sum::<T>();
+                ws.td_abs = sum / c::<T>(n as f64);
+            }
             g.iter_mut().for_each(|g| *g *= half);
             self.critic
                 .vjp(p.critics[k], &mut ws.q[k], g, Some(grad), None);
@@ -385,4 +443,733 @@ pub fn temperature_loss<T: Scalar>(log_alpha: T, log_prob: &[T], target_entropy:
     let n = c::<T>(log_prob.len() as f64);
     let grad = -log_prob.iter().map(|&lp| lp + target_entropy).sum::<T>() / n;
     (log_alpha * grad, grad)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The trainer (SPEC §3.2): SB3's `SAC.learn` with one environment, read top to bottom.
+// ---------------------------------------------------------------------------------------------
+
+use crate::config::Config;
+use nn::Adam;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use run::{ReferenceBatch, RunError, RunWriter};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Floating-point type of the networks and the replay buffer (the plant always runs in f64).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Dtype {
+    F32,
+    F64,
+}
+
+/// Where reference batches come from (SPEC §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceSource {
+    /// a deterministic rollout of the policy at that point (thesis §3.4.1)
+    Rollout,
+    /// the replay buffer at that point (thesis §3.2.3)
+    Replay,
+}
+
+/// SAC hyperparameters: SB3's defaults, the thesis's settings in the presets.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SacConfig {
+    /// env steps (ch.3 spacecraft: 2 × 10⁵)
+    pub total_steps: u64,
+    /// learning rate of the actor, both critics and log α (SB3: 3e-4)
+    pub lr: f64,
+    /// replay capacity in transitions (SB3: 1e6)
+    pub buffer_size: usize,
+    /// minibatch size (SB3: 256)
+    pub batch_size: usize,
+    /// discount γ (SB3: 0.99)
+    pub gamma: f64,
+    /// Polyak coefficient τ of the target critics (SB3: 0.005)
+    pub tau: f64,
+    /// env steps with uniform random actions before learning (SB3: 100)
+    pub learning_starts: u64,
+    /// gradient steps per env step (SB3: 1)
+    pub gradient_steps: u32,
+    /// fixed temperature α; absent = automatic (SB3 `ent_coef="auto"`, log α₀ = 0)
+    pub alpha: Option<f64>,
+    /// automatic temperature's target entropy; absent = −dim(A)
+    pub target_entropy: Option<f64>,
+    /// width of both hidden layers of actor and critics (SB3: 256)
+    pub hidden: usize,
+    /// network dtype (f32 as SB3 trains; f64 to compare with the fixtures)
+    pub dtype: Dtype,
+    /// snapshot every this many env steps (SPEC §4: 5000)
+    pub snapshot_every: u64,
+    /// reference batches at these steps (and always `final`)
+    pub reference_steps: Vec<u64>,
+    pub reference_source: ReferenceSource,
+    /// transitions per reference batch (SPEC §4: 64)
+    pub reference_size: usize,
+    /// a network is marked diverged when any weight is non-finite or larger than this
+    pub divergence_threshold: f64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            total_steps: 200_000,
+            lr: 3e-4,
+            buffer_size: 1_000_000,
+            batch_size: 256,
+            gamma: 0.99,
+            tau: 0.005,
+            learning_starts: 100,
+            gradient_steps: 1,
+            alpha: None,
+            target_entropy: None,
+            hidden: HIDDEN,
+            dtype: Dtype::F32,
+            snapshot_every: 5000,
+            reference_steps: vec![20_000, 50_000, 100_000, 200_000],
+            reference_source: ReferenceSource::Rollout,
+            reference_size: 64,
+            divergence_threshold: 1e12,
+        }
+    }
+}
+
+impl SacConfig {
+    /// Every field in range; the error names the field (without the `sac.` prefix).
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64, name: &str| {
+            if v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} must be > 0"))
+            }
+        };
+        pos(self.lr, "lr")?;
+        pos(self.divergence_threshold, "divergence_threshold")?;
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(format!("gamma = {} must be in [0, 1]", self.gamma));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return Err(format!("tau = {} must be in (0, 1]", self.tau));
+        }
+        if let Some(a) = self.alpha {
+            pos(a, "alpha")?;
+        }
+        for (v, name) in [
+            (self.total_steps as usize, "total_steps"),
+            (self.buffer_size, "buffer_size"),
+            (self.batch_size, "batch_size"),
+            (self.gradient_steps as usize, "gradient_steps"),
+            (self.hidden, "hidden"),
+            (self.snapshot_every as usize, "snapshot_every"),
+            (self.reference_size, "reference_size"),
+        ] {
+            if v == 0 {
+                return Err(format!("{name} must be at least 1"));
+            }
+        }
+        if let Some(&s) = self
+            .reference_steps
+            .iter()
+            .find(|&&s| s == 0 || s > self.total_steps)
+        {
+            return Err(format!(
+                "reference_steps: step {s} is outside 1..={}; pick steps that will run",
+                self.total_steps
+            ));
+        }
+        Ok(())
+    }
+
+    /// The networks as the run manifest describes them.
+    pub fn networks(&self, plant: &plants::Plant) -> run::Networks {
+        let sac = Sac::with_hidden(plant.state_dim(), plant.action_dim(), self.hidden);
+        run::Networks {
+            critic: sac.critic,
+            actor: sac.actor.net,
+        }
+    }
+}
+
+/// Circular replay buffer of (s, a, r, s′, done) in the network dtype; `done` is termination
+/// only, a time-limit truncation stores done = 0 (SB3's `handle_timeout_termination`).
+pub struct ReplayBuffer<T> {
+    n_obs: usize,
+    n_act: usize,
+    cap: usize,
+    len: usize,
+    pos: usize,
+    obs: Vec<T>,
+    actions: Vec<T>,
+    rewards: Vec<T>,
+    next_obs: Vec<T>,
+    dones: Vec<T>,
+}
+
+/// A gathered minibatch, row-major.
+#[derive(Default)]
+struct Batch<T> {
+    obs: Vec<T>,
+    actions: Vec<T>,
+    rewards: Vec<T>,
+    next_obs: Vec<T>,
+    dones: Vec<T>,
+    eps: Vec<T>,
+    next_noise: Vec<T>,
+}
+
+impl<T> Batch<T> {
+    fn transitions(&self) -> Transitions<'_, T> {
+        Transitions {
+            obs: &self.obs,
+            actions: &self.actions,
+            rewards: &self.rewards,
+            next_obs: &self.next_obs,
+            dones: &self.dones,
+            next_noise: &self.next_noise,
+        }
+    }
+}
+
+impl<T: Scalar> ReplayBuffer<T> {
+    pub fn new(cap: usize, n_obs: usize, n_act: usize) -> Self {
+        // grown as transitions arrive, so a 10⁶ buffer on a 10⁴-step run costs 10⁴ rows
+        Self {
+            n_obs,
+            n_act,
+            cap,
+            len: 0,
+            pos: 0,
+            obs: vec![],
+            actions: vec![],
+            rewards: vec![],
+            next_obs: vec![],
+            dones: vec![],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn push(&mut self, s: &[f64], a: &[f64], r: f64, s2: &[f64], done: bool) {
+        let (n, m, i) = (self.n_obs, self.n_act, self.pos);
+        let put = |v: &mut Vec<T>, w: usize, x: &[f64]| {
+            if v.len() < (i + 1) * w {
+                v.resize((i + 1) * w, T::zero());
+            }
+            for (d, &x) in v[i * w..(i + 1) * w].iter_mut().zip(x) {
+                *d = c(x);
+            }
+        };
+        put(&mut self.obs, n, s);
+        put(&mut self.actions, m, a);
+        put(&mut self.rewards, 1, &[r]);
+        put(&mut self.next_obs, n, s2);
+        put(&mut self.dones, 1, &[if done { 1.0 } else { 0.0 }]);
+        self.pos = (self.pos + 1) % self.cap;
+        self.len = (self.len + 1).min(self.cap);
+    }
+
+    /// Transition `i`'s parts (in storage order, i < len).
+    pub fn obs(&self, i: usize) -> &[T] {
+        &self.obs[i * self.n_obs..(i + 1) * self.n_obs]
+    }
+    pub fn action(&self, i: usize) -> &[T] {
+        &self.actions[i * self.n_act..(i + 1) * self.n_act]
+    }
+    pub fn reward(&self, i: usize) -> T {
+        self.rewards[i]
+    }
+    pub fn next_obs(&self, i: usize) -> &[T] {
+        &self.next_obs[i * self.n_obs..(i + 1) * self.n_obs]
+    }
+    pub fn done(&self, i: usize) -> T {
+        self.dones[i]
+    }
+
+    /// Rows `idx` into `b`.
+    fn gather(&self, idx: &[usize], b: &mut Batch<T>) {
+        let (n, m) = (self.n_obs, self.n_act);
+        let rows = |src: &[T], w: usize, out: &mut Vec<T>| {
+            out.clear();
+            for &i in idx {
+                out.extend_from_slice(&src[i * w..(i + 1) * w]);
+            }
+        };
+        rows(&self.obs, n, &mut b.obs);
+        rows(&self.actions, m, &mut b.actions);
+        rows(&self.rewards, 1, &mut b.rewards);
+        rows(&self.next_obs, n, &mut b.next_obs);
+        rows(&self.dones, 1, &mut b.dones);
+    }
+}
+
+/// Losses of one gradient step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GradLog {
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub td_abs: f64,
+    pub alpha: f64,
+}
+
+/// The agent's state: parameters, optimisers (SB3: one Adam for both critics, which acts
+/// element by element exactly as one Adam per critic), workspaces.
+pub struct Agent<T: Scalar> {
+    pub sac: Sac,
+    pub actor: Vec<T>,
+    pub critics: [Vec<T>; 2],
+    pub targets: [Vec<T>; 2],
+    pub log_alpha: T,
+    auto_alpha: bool,
+    target_entropy: T,
+    opt_actor: Adam<T>,
+    opt_critics: [Adam<T>; 2],
+    opt_alpha: Adam<T>,
+    ws: SacWorkspace<T>,
+    act_ws: ActorWorkspace<T>,
+    g_actor: Vec<T>,
+    g_critics: [Vec<T>; 2],
+    batch: Batch<T>,
+    idx: Vec<usize>,
+}
+
+/// Actor, critics, targets and log α, as kept for the last snapshot.
+type Saved<T> = (Vec<T>, [Vec<T>; 2], [Vec<T>; 2], T);
+
+fn cast<T: Scalar>(v: &[f64]) -> Vec<T> {
+    v.iter().map(|&x| c(x)).collect()
+}
+
+fn to_f64<T: Scalar>(v: &[T]) -> Vec<f64> {
+    v.iter().map(|&x| Scalar::to_f64(x)).collect()
+}
+
+impl<T: Scalar> Agent<T> {
+    /// PyTorch-default initialisation in the order actor, critic 1, critic 2 (targets start as
+    /// copies, as SB3 loads the critic's state dict into them).
+    pub fn new(cfg: &SacConfig, n_obs: usize, n_act: usize, rng: &mut ChaCha8Rng) -> Self {
+        let sac = Sac::with_hidden(n_obs, n_act, cfg.hidden);
+        let actor: Vec<T> = cast(&sac.actor.net.init_pytorch::<f64, _>(rng));
+        let critics: [Vec<T>; 2] =
+            std::array::from_fn(|_| cast(&sac.critic.init_pytorch::<f64, _>(rng)));
+        let (pa, pc) = (actor.len(), critics[0].len());
+        let lr = c::<T>(cfg.lr);
+        Self {
+            targets: critics.clone(),
+            log_alpha: c(cfg.alpha.map_or(0.0, f64::ln)),
+            auto_alpha: cfg.alpha.is_none(),
+            target_entropy: c(cfg.target_entropy.unwrap_or(sac.target_entropy())),
+            opt_actor: Adam::new(pa, lr),
+            opt_critics: [Adam::new(pc, lr), Adam::new(pc, lr)],
+            opt_alpha: Adam::new(1, lr),
+            g_actor: vec![T::zero(); pa],
+            g_critics: [vec![T::zero(); pc], vec![T::zero(); pc]],
+            ws: SacWorkspace::default(),
+            act_ws: ActorWorkspace::default(),
+            batch: Batch::default(),
+            idx: vec![],
+            sac,
+            actor,
+            critics,
+        }
+    }
+
+    /// A stochastic action at `obs` (the rollout's `predict(deterministic=False)`), in [−1, 1].
+    pub fn act(&mut self, obs: &[f64], rng: &mut ChaCha8Rng, out: &mut [f64]) {
+        let m = self.sac.actor.n_act();
+        let eps: Vec<T> = (0..m)
+            .map(|_| c(rng.sample::<f64, _>(StandardNormal)))
+            .collect();
+        let (a, _) = self
+            .sac
+            .actor
+            .sample(&self.actor, &cast::<T>(obs), &eps, &mut self.act_ws);
+        out.iter_mut()
+            .zip(a)
+            .for_each(|(o, &a)| *o = Scalar::to_f64(a));
+    }
+
+    /// The deterministic action tanh(μ(obs)), in [−1, 1].
+    pub fn act_deterministic(&mut self, obs: &[f64], out: &mut [f64]) {
+        let mut a = vec![T::zero(); out.len()];
+        self.sac
+            .actor
+            .deterministic(&self.actor, &cast::<T>(obs), &mut self.act_ws, &mut a);
+        out.iter_mut()
+            .zip(a)
+            .for_each(|(o, a)| *o = Scalar::to_f64(a));
+    }
+
+    /// One gradient step in SB3's `SAC.train` order (SPEC §3.2).
+    pub fn gradient_step(
+        &mut self,
+        buf: &ReplayBuffer<T>,
+        cfg: &SacConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> GradLog {
+        let (bsz, m) = (cfg.batch_size, self.sac.actor.n_act());
+        // sample the batch (with replacement, as SB3's randint) ...
+        self.idx.clear();
+        self.idx
+            .extend((0..bsz).map(|_| rng.gen_range(0..buf.len())));
+        buf.gather(&self.idx, &mut self.batch);
+        // ... and the noise of the actor's sample on s, then on s′, in SB3's order
+        let mut normal = |v: &mut Vec<T>| {
+            v.clear();
+            v.extend((0..bsz * m).map(|_| c::<T>(rng.sample::<f64, _>(StandardNormal))));
+        };
+        normal(&mut self.batch.eps);
+        normal(&mut self.batch.next_noise);
+
+        // actions and log-probabilities of the current actor on s, kept for the actor loss
+        let sac = &self.sac;
+        sac.sample_policy(&self.actor, &self.batch.obs, &self.batch.eps, &mut self.ws);
+        // α of this step is taken before the temperature step
+        let log_alpha = self.log_alpha;
+        if self.auto_alpha {
+            let (_, g) = temperature_loss(
+                self.log_alpha,
+                self.ws.policy_log_prob(),
+                self.target_entropy,
+            );
+            let mut la = [self.log_alpha];
+            self.opt_alpha.step(&mut la, &[g]);
+            self.log_alpha = la[0];
+        }
+        let gamma = c::<T>(cfg.gamma);
+        let batch = self.batch.transitions();
+        // targets from s′ with that α (eq. 3.4/3.5), critic loss ½(MSE₁ + MSE₂) and its step
+        let p = Params {
+            actor: &self.actor,
+            critics: [&self.critics[0], &self.critics[1]],
+            targets: [&self.targets[0], &self.targets[1]],
+            log_alpha,
+        };
+        let [g1, g2] = &mut self.g_critics;
+        let critic_loss = sac.critic_loss(&p, &batch, gamma, &mut self.ws, [g1, g2]);
+        let td_abs = self.ws.td_abs_mean();
+        for k in 0..2 {
+            self.opt_critics[k].step(&mut self.critics[k], &self.g_critics[k]);
+        }
+        // actor loss with the just-updated critics and the log-probs from the start; its step
+        let p = Params {
+            actor: &self.actor,
+            critics: [&self.critics[0], &self.critics[1]],
+            targets: [&self.targets[0], &self.targets[1]],
+            log_alpha,
+        };
+        let actor_loss = sac.actor_loss(&p, &mut self.ws, &mut self.g_actor);
+        self.opt_actor.step(&mut self.actor, &self.g_actor);
+        // Polyak update of both targets: θ̄ ← θ̄·(1 − τ) + τ·θ (SB3's mul_ then add_)
+        let (tau, keep) = (c::<T>(cfg.tau), c::<T>(1.0 - cfg.tau));
+        for k in 0..2 {
+            for (t, &w) in self.targets[k].iter_mut().zip(&self.critics[k]) {
+                *t = *t * keep + tau * w;
+            }
+        }
+        GradLog {
+            critic_loss: Scalar::to_f64(critic_loss),
+            actor_loss: Scalar::to_f64(actor_loss),
+            td_abs: Scalar::to_f64(td_abs),
+            alpha: Scalar::to_f64(log_alpha).exp(),
+        }
+    }
+
+    /// Copies of the parameters (actor, critics, targets, log α).
+    fn params(&self) -> Saved<T> {
+        (
+            self.actor.clone(),
+            self.critics.clone(),
+            self.targets.clone(),
+            self.log_alpha,
+        )
+    }
+
+    fn restore(&mut self, p: &Saved<T>) {
+        self.actor.clone_from(&p.0);
+        self.critics.clone_from(&p.1);
+        self.targets.clone_from(&p.2);
+        self.log_alpha = p.3;
+    }
+
+    /// All weights finite and within `limit` in magnitude.
+    fn finite_below(&self, limit: f64) -> Option<&'static str> {
+        let ok = |w: &[T]| {
+            w.iter()
+                .all(|&v| v.is_finite() && Scalar::to_f64(v).abs() <= limit)
+        };
+        if !ok(&self.critics[0]) || !ok(&self.critics[1]) {
+            Some("critic weights are non-finite or exploded")
+        } else if !ok(&self.actor) {
+            Some("actor weights are non-finite or exploded")
+        } else if !self.log_alpha.is_finite() {
+            Some("log alpha is not finite")
+        } else {
+            None
+        }
+    }
+
+    fn snapshot(&self, writer: &mut RunWriter, step: u64, episode: u64) {
+        writer.snapshot(
+            step,
+            episode,
+            &to_f64(&self.critics[0]),
+            &to_f64(&self.actor),
+        );
+        writer.snapshot_sac(
+            &to_f64(&self.critics[1]),
+            &to_f64(&self.targets[0]),
+            &to_f64(&self.targets[1]),
+            Scalar::to_f64(self.log_alpha),
+        );
+    }
+
+    /// A reference batch at `step` (SPEC §4): `size` transitions drawn with a fixed seed from a
+    /// deterministic rollout of the current policy (or from the replay buffer), fresh noise ε′
+    /// for a′, and the soft targets computed from the current actor, target critics and α.
+    fn reference(
+        &mut self,
+        cfg: &SacConfig,
+        plant: &plants::Plant,
+        buf: &ReplayBuffer<T>,
+        seed: u64,
+        step: u64,
+    ) -> ReferenceBatch {
+        let (n, m) = (plant.state_dim(), plant.action_dim());
+        let mut pick = ChaCha8Rng::seed_from_u64(seed);
+        pick.set_stream(7);
+        let mut b = Batch::<T>::default();
+        let count = match cfg.reference_source {
+            ReferenceSource::Replay => {
+                let k = cfg.reference_size.min(buf.len());
+                let idx = rand::seq::index::sample(&mut pick, buf.len(), k).into_vec();
+                buf.gather(&idx, &mut b);
+                k
+            }
+            ReferenceSource::Rollout => {
+                let mut roll = ReplayBuffer::<T>::new(plant.max_steps(), n, m);
+                let (mut x, mut a) = (plant.initial_state(), vec![0.0; m]);
+                let bound = plant.action_bound();
+                for _ in 0..plant.max_steps() {
+                    self.act_deterministic(&x, &mut a);
+                    let s = x.clone();
+                    let u: Vec<f64> = a.iter().map(|v| v * bound).collect();
+                    let o = plant.step(&mut x, &u);
+                    roll.push(&s, &a, -o.cost, &x, o.failed);
+                    if o.failed || !x.iter().all(|v| v.is_finite()) {
+                        break;
+                    }
+                }
+                let k = cfg.reference_size.min(roll.len());
+                let mut idx = rand::seq::index::sample(&mut pick, roll.len(), k).into_vec();
+                idx.sort_unstable();
+                roll.gather(&idx, &mut b);
+                k
+            }
+        };
+        b.next_noise = (0..count * m)
+            .map(|_| c::<T>(pick.sample::<f64, _>(StandardNormal)))
+            .collect();
+        let p = Params {
+            actor: &self.actor,
+            critics: [&self.critics[0], &self.critics[1]],
+            targets: [&self.targets[0], &self.targets[1]],
+            log_alpha: self.log_alpha,
+        };
+        let mut ws = SacWorkspace::default();
+        let y = to_f64(
+            self.sac
+                .td_target(&p, &b.transitions(), c(cfg.gamma), &mut ws),
+        );
+        ReferenceBatch {
+            state_dim: n,
+            action_dim: m,
+            states: to_f64(&b.obs),
+            actions: to_f64(&b.actions),
+            costs: to_f64(&b.rewards),
+            next_states: to_f64(&b.next_obs),
+            next_actions: to_f64(ws.next.actions()),
+            dones: to_f64(&b.dones),
+            td_targets: y,
+            episode: None,
+            step: Some(step),
+            next_noise: to_f64(&b.next_noise),
+        }
+    }
+}
+
+/// Progress of a SAC run, reported every 1000 env steps and at the end.
+#[derive(Clone, Copy, Debug)]
+pub struct SacProgress {
+    pub step: u64,
+    pub total_steps: u64,
+    pub episodes: u64,
+    pub last_return: f64,
+}
+
+/// What a finished SAC training returns: the final (or, after a divergence, the last finite)
+/// actor in f64.
+#[derive(Clone, Debug)]
+pub struct SacOutcome {
+    pub manifest: run::Manifest,
+    pub actor: Vec<f64>,
+    pub total_steps: u64,
+    pub episodes_run: u64,
+    pub wall_seconds: f64,
+}
+
+/// Train SAC as configured, writing the run. Stops early (status `interrupted`) when `stop` is
+/// set, and at the first non-finite or exploded weight or loss (status `diverged`, the
+/// snapshots ending at the last finite one).
+pub fn train(
+    cfg: &Config,
+    writer: RunWriter,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(SacProgress),
+) -> Result<SacOutcome, RunError> {
+    match cfg.sac.dtype {
+        Dtype::F32 => train_in::<f32>(cfg, writer, stop, progress),
+        Dtype::F64 => train_in::<f64>(cfg, writer, stop, progress),
+    }
+}
+
+fn train_in<T: Scalar>(
+    cfg: &Config,
+    mut writer: RunWriter,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(SacProgress),
+) -> Result<SacOutcome, RunError> {
+    let started = std::time::Instant::now();
+    let (s, plant) = (&cfg.sac, &cfg.plant);
+    let (n, m) = (plant.state_dim(), plant.action_dim());
+    let bound = plant.action_bound();
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut agent = Agent::<T>::new(s, n, m, &mut rng);
+    // exploration, minibatches and noise on their own stream, so they never shift the inits
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng.set_stream(1);
+    let mut buf = ReplayBuffer::<T>::new(s.buffer_size, n, m);
+
+    let mut x = plant.initial_state();
+    let (mut a, mut u) = (vec![0.0; m], vec![0.0; m]);
+    let (mut episode, mut t, mut ep_return) = (1u64, 0u64, 0.0);
+    let mut last = GradLog::default();
+    let mut last_return = f64::NAN;
+    let mut step = 0;
+    let mut diverged = false;
+    // the parameters of the last snapshot: a diverged run's result and `final` batch
+    let mut saved = agent.params();
+    let mut saved_step = 0;
+    agent.snapshot(&mut writer, 0, 0);
+    writer.checkpoint()?;
+    while step < s.total_steps {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        step += 1;
+        t += 1;
+        // uniform random actions until learning starts, then the stochastic policy
+        if step <= s.learning_starts {
+            a.iter_mut().for_each(|v| *v = rng.gen_range(-1.0..=1.0));
+        } else {
+            agent.act(&x, &mut rng, &mut a);
+        }
+        u.iter_mut().zip(&a).for_each(|(u, &a)| *u = a * bound);
+        let x_prev = x.clone();
+        let o = plant.step(&mut x, &u);
+        let r = -o.cost;
+        ep_return += r;
+        // termination is done; the time limit truncates without done (SB3)
+        buf.push(&x_prev, &a, r, &x, o.failed);
+        if step > s.learning_starts {
+            for _ in 0..s.gradient_steps {
+                last = agent.gradient_step(&buf, s, &mut rng);
+            }
+        }
+        writer.log_step(
+            step,
+            episode,
+            last.td_abs,
+            last.critic_loss,
+            last.actor_loss,
+            o.cost,
+            &u,
+        )?;
+        let rec = &cfg.record;
+        if rec.state_every > 0 && step.is_multiple_of(rec.state_every) {
+            writer.trace_state(step, &x_prev, last.td_abs);
+        }
+        let is_ref = s.reference_steps.contains(&step);
+        let snap_now = step.is_multiple_of(s.snapshot_every) || is_ref || step == s.total_steps;
+        // losses every step; the weights every 64 steps and before every snapshot, so
+        // snapshots stay finite
+        let losses_ok = last.critic_loss.is_finite() && last.actor_loss.is_finite();
+        let bad = if !losses_ok {
+            Some("critic or actor loss is not finite")
+        } else if step.is_multiple_of(64) || snap_now {
+            agent.finite_below(s.divergence_threshold)
+        } else {
+            None
+        };
+        if let Some(reason) = bad {
+            writer.mark_diverged(step, reason);
+            diverged = true;
+            break;
+        }
+        if o.failed || t == plant.max_steps() as u64 || !x.iter().all(|v| v.is_finite()) {
+            writer.log_episode(episode, t, ep_return, o.failed, s.lr)?;
+            last_return = ep_return;
+            episode += 1;
+            t = 0;
+            ep_return = 0.0;
+            x = plant.initial_state();
+        }
+        if snap_now {
+            agent.snapshot(&mut writer, step, episode);
+            (saved, saved_step) = (agent.params(), step);
+            if is_ref {
+                let b = agent.reference(s, plant, &buf, cfg.seed, step);
+                writer.reference(&format!("step-{step}"), &b)?;
+            }
+            writer.checkpoint()?;
+        }
+        if step.is_multiple_of(1000) {
+            progress(SacProgress {
+                step,
+                total_steps: s.total_steps,
+                episodes: episode - 1,
+                last_return,
+            });
+        }
+    }
+    // `final` sits at the last snapshot: an interrupted run gets one where it stopped; a
+    // diverged run goes back to its last finite one, so no batch comes from broken weights
+    if diverged {
+        agent.restore(&saved);
+    } else if saved_step != step {
+        agent.snapshot(&mut writer, step, episode);
+        saved_step = step;
+    }
+    let b = agent.reference(s, plant, &buf, cfg.seed, saved_step);
+    writer.set_final(b);
+    let interrupted = !diverged && step < s.total_steps;
+    let manifest = writer.finish(interrupted)?;
+    Ok(SacOutcome {
+        manifest,
+        actor: to_f64(&agent.actor),
+        total_steps: step,
+        episodes_run: episode - 1,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    })
 }

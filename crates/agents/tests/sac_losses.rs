@@ -34,6 +34,18 @@ fn fixture() -> HashMap<String, Vec<f64>> {
         .collect()
 }
 
+/// The fixture in our layout: the actor's two heads merged into one Linear(256, 6).
+fn fixture_ours() -> HashMap<String, Vec<f64>> {
+    let mut f = fixture();
+    let actor = Sac::new(N_OBS, N_ACT).actor;
+    for k in ["actor_params", "grad_actor"] {
+        let v = actor.from_sb3(&f[k]);
+        assert_eq!(actor.to_sb3(&v), f[k], "layout round trip");
+        f.insert(k.into(), v);
+    }
+    f
+}
+
 fn params(f: &HashMap<String, Vec<f64>>) -> Params<'_, f64> {
     Params {
         actor: &f["actor_params"],
@@ -70,7 +82,7 @@ fn check(name: &str, got: &[f64], want: &[f64]) {
 
 #[test]
 fn sizes_match_the_fixture() {
-    let f = fixture();
+    let f = fixture_ours();
     let sac = Sac::new(N_OBS, N_ACT);
     assert_eq!(sac.actor.n_params(), 69382);
     assert_eq!(sac.actor.n_params(), f["actor_params"].len());
@@ -80,7 +92,7 @@ fn sizes_match_the_fixture() {
 /// One SB3 gradient step's losses in its order, all from the same parameters.
 #[test]
 fn losses_and_gradients_match_pytorch() {
-    let f = fixture();
+    let f = fixture_ours();
     let (sac, p, batch) = (Sac::new(N_OBS, N_ACT), params(&f), transitions(&f));
     let mut ws = SacWorkspace::default();
 
@@ -146,13 +158,16 @@ fn finite_difference(f: &HashMap<String, Vec<f64>>, actor: &[f64], coords: &[usi
 /// Four random coordinates in each of the latent's two layers and the two heads.
 #[test]
 fn actor_gradient_matches_finite_differences() {
-    let f = fixture();
+    let f = fixture_ours();
     let sac = Sac::new(N_OBS, N_ACT);
+    let r = sac.actor.net.layer_ranges();
+    // latent layers, mean-head rows, log_std-head rows, head bias
     let blocks = [
-        sac.actor.latent.layer_ranges()[0].weight.start,
-        sac.actor.latent.layer_ranges()[1].weight.start,
-        sac.actor.latent.n_params(),
-        sac.actor.latent.n_params() + sac.actor.mean.n_params(),
+        r[0].weight.start,
+        r[1].weight.start,
+        r[2].weight.start,
+        r[2].weight.start + 3 * 256,
+        r[2].bias.start,
         sac.actor.n_params(),
     ];
     let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -171,18 +186,30 @@ fn actor_gradient_matches_finite_differences() {
 /// gradient (torch.clamp), while the mean head still does.
 #[test]
 fn clamped_log_std_has_no_gradient() {
-    let f = fixture();
+    let f = fixture_ours();
     let sac = Sac::new(N_OBS, N_ACT);
-    let head = sac.actor.latent.n_params() + sac.actor.mean.n_params();
-    let bias = head + sac.actor.log_std.layer_ranges()[0].bias.start;
+    let last = sac.actor.net.layer_ranges().pop().unwrap();
+    // the log_std rows of the head weight, and the log_std half of the head bias
+    let rows = last.weight.start + 3 * 256..last.bias.start;
+    let bias = last.bias.start + 3..last.bias.end;
     for pinned in [5.0, -25.0] {
         let mut actor = f["actor_params"].clone();
-        actor[head..bias].fill(0.0);
-        actor[bias..].fill(pinned);
+        actor[rows.clone()].fill(0.0);
+        actor[bias.clone()].fill(pinned);
         let mut grad = vec![0.0; actor.len()];
         actor_loss_at(&f, &actor, &mut grad);
-        assert!(grad[head..].iter().all(|&g| g == 0.0), "log_std {pinned}");
-        assert!(grad[..head].iter().any(|&g| g != 0.0), "log_std {pinned}");
-        finite_difference(&f, &actor, &[head, bias, head - 1]);
+        assert!(
+            grad[rows.clone()].iter().all(|&g| g == 0.0),
+            "log_std {pinned}"
+        );
+        assert!(
+            grad[bias.clone()].iter().all(|&g| g == 0.0),
+            "log_std {pinned}"
+        );
+        assert!(
+            grad[..rows.start].iter().any(|&g| g != 0.0),
+            "log_std {pinned}"
+        );
+        finite_difference(&f, &actor, &[rows.start, bias.start, rows.start - 1]);
     }
 }

@@ -1,5 +1,6 @@
 //! `rlscape`: train actor–critic controllers, record them, and explain them with loss landscapes.
 
+mod chapter3;
 mod chapter4;
 mod plots;
 mod reproduce;
@@ -65,7 +66,7 @@ enum Command {
         out: PathBuf,
         #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
         directions: String,
-        /// final | episode-N
+        /// final | episode-N (ADHDP) | step-N (SAC)
         #[arg(long, default_value = "final")]
         reference: String,
         /// points per axis
@@ -95,16 +96,20 @@ enum Command {
     },
     /// Regenerate a thesis chapter's results
     Reproduce {
-        /// chapter2 | chapter4
-        #[arg(value_parser = ["chapter2", "chapter4"])]
+        /// chapter2 | chapter3 | chapter4
+        #[arg(value_parser = ["chapter2", "chapter3", "chapter4"])]
         chapter: String,
         /// output directory (must be new or empty)
         #[arg(long)]
         out: PathBuf,
         /// chapter2: also train seeds 0..N per plant and report outcome counts and index medians;
+        /// chapter3: seeds of convergent and of divergent SAC (default 5);
         /// chapter4: seeds per variant for claims.md (default 5)
         #[arg(long)]
         seeds: Option<u64>,
+        /// chapter3: a tenth of every run, for a first look (not the thesis's settings)
+        #[arg(long)]
+        quick: bool,
     },
 }
 
@@ -232,7 +237,12 @@ fn run(cmd: Command) -> Result<()> {
             chapter,
             out,
             seeds,
+            quick,
         } => match chapter.as_str() {
+            "chapter3" => chapter3::chapter3(&out, seeds.unwrap_or(5), quick),
+            _ if quick => Err(usage(format!(
+                "--quick is for chapter3; {chapter} runs in minutes already"
+            ))),
             "chapter4" => chapter4::chapter4(&out, seeds.unwrap_or(5)),
             _ => reproduce::chapter2(&out, seeds.unwrap_or(0)),
         },

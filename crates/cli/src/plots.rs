@@ -132,9 +132,32 @@ const ZOOM_STEPS: usize = 250;
 
 pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> Result<()> {
     let plant = &run.manifest.plant;
-    let steps = run.steps()?;
+    let sac = run.manifest.algorithm == "sac";
+    let mut steps = run.steps()?;
+    if sac {
+        // no update happens before learning starts (the log holds zeros there)
+        let starts = run.manifest.config["sac"]["learning_starts"]
+            .as_u64()
+            .unwrap_or(0);
+        steps.retain(|s| s.step > starts);
+    }
     let x: Vec<f64> = steps.iter().map(|s| s.step as f64).collect();
     let col = |f: fn(&run::StepRow) -> f64| -> Vec<f64> { steps.iter().map(f).collect() };
+    let (critic_title, actor_title, actor_name) = if sac {
+        (
+            "Critic loss ½(MSE₁ + MSE₂)",
+            "Actor loss mean(α log π − min Q)",
+            "actor loss",
+        )
+    } else {
+        ("Critic loss e_c²", "Actor signal ∂J/∂u", "∂J/∂u")
+    };
+    // SAC maximises the reward r = −c; ADHDP minimises the cost c
+    let (stage, sign) = if sac {
+        ("Reward", -1.0)
+    } else {
+        ("Stage cost", 1.0)
+    };
     figures::panels(
         &dir.join("training"),
         &format!(
@@ -142,10 +165,10 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
             plant.kind(),
             run.manifest.status.as_str()
         ),
-        "update step",
+        if sac { "env step" } else { "update step" },
         &[
             panel(
-                "Critic loss e_c²",
+                critic_title,
                 "loss",
                 vec![series(
                     "critic loss",
@@ -154,54 +177,73 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
                 true,
             ),
             panel(
-                "Actor signal ∂J/∂u",
-                "∂J/∂u",
+                actor_title,
+                actor_name,
                 vec![series(
-                    "∂J/∂u",
+                    actor_name,
                     downsample(&x, &col(|s| s.actor_signal), 3000),
                 )],
                 false,
             ),
             panel(
-                "Stage cost",
-                "cost",
-                vec![series("cost", downsample(&x, &col(|s| s.cost), 3000))],
+                stage,
+                &stage.to_lowercase(),
+                vec![series(
+                    &stage.to_lowercase(),
+                    downsample(
+                        &x,
+                        &steps.iter().map(|s| sign * s.cost).collect::<Vec<_>>(),
+                        3000,
+                    ),
+                )],
                 false,
             ),
         ],
     )?;
     let eps = run.episodes()?;
-    figures::per_episode_bars(
-        &dir.join("steps_per_episode"),
-        "Actions taken per episode before failure or the step cap",
-        "steps",
-        &eps.iter().map(|e| e.steps as f64).collect::<Vec<_>>(),
-    )?;
-    // weight norms per snapshot
+    if sac {
+        figures::per_episode_bars(
+            &dir.join("episode_return"),
+            "Episode return Σ r (training, with exploration)",
+            "return",
+            &eps.iter().map(|e| e.ret).collect::<Vec<_>>(),
+        )?;
+    } else {
+        figures::per_episode_bars(
+            &dir.join("steps_per_episode"),
+            "Actions taken per episode before failure or the step cap",
+            "steps",
+            &eps.iter().map(|e| e.steps as f64).collect::<Vec<_>>(),
+        )?;
+    }
+    // weight norms per snapshot (SAC: against the env step, both critics and the actor)
     let norms = |m: &run::Matrix| -> Vec<(f64, f64)> {
         (0..m.rows)
             .map(|k| {
-                (
-                    run.episode[k] as f64,
-                    m.row(k).iter().map(|v| v * v).sum::<f64>().sqrt(),
-                )
+                let t = if sac { run.step[k] } else { run.episode[k] };
+                (t as f64, m.row(k).iter().map(|v| v * v).sum::<f64>().sqrt())
             })
             .collect()
     };
+    let mut norm_series = vec![series("critic", norms(&run.critic))];
+    if let Some(c2) = run.snapshots("critic2") {
+        norm_series.push(series("critic 2", norms(c2)));
+    }
+    norm_series.push(series("actor", norms(&run.actor)));
     figures::panels(
         &dir.join("weight_norms"),
-        "Weight norms at episode ends",
-        "episode",
-        &[panel(
-            "‖w‖",
-            "norm",
-            vec![
-                series("critic", norms(&run.critic)),
-                series("actor", norms(&run.actor)),
-            ],
-            false,
-        )],
+        if sac {
+            "Weight norms at snapshots"
+        } else {
+            "Weight norms at episode ends"
+        },
+        if sac { "env step" } else { "episode" },
+        &[panel("‖w‖", "norm", norm_series, false)],
     )?;
+    if sac {
+        // a SAC reference batch is a sample of transitions, not an episode: no history of it
+        return rollout_figure(plant, roll, dir);
+    }
     if let Ok(b) = run.reference("final") {
         let (n, m) = (b.state_dim, b.action_dim);
         let dt = plant.dt();
@@ -225,6 +267,11 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
             )?;
         }
     }
+    rollout_figure(plant, roll, dir)
+}
+
+/// The control result: the deterministic policy's evaluation rollout.
+fn rollout_figure(plant: &Plant, roll: &landscape::perf::Rollout, dir: &Path) -> Result<()> {
     let t: Vec<f64> = (0..roll.actions.len())
         .map(|k| k as f64 * roll.dt)
         .collect();

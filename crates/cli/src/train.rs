@@ -63,7 +63,7 @@ pub fn train_and_report(
         )));
     }
     install_ctrlc();
-    let nets = cfg.adhdp.networks(&cfg.plant);
+    let nets = cfg.networks();
     let writer = run::RunWriter::create(
         out,
         &cfg.algorithm,
@@ -72,21 +72,49 @@ pub fn train_and_report(
         cfg.seed,
         nets.clone(),
     )?;
-    let pb = progress_bar(bar, cfg.adhdp.episodes, "train");
-    let mut on_progress = |p: agents::Progress| {
-        pb.set_position(p.episode);
-        pb.set_message(format!(
-            "{} steps{}",
-            p.steps_in_episode,
-            if p.failed { ", failed" } else { "" }
-        ));
+    let t = if cfg.algorithm == "sac" {
+        let pb = progress_bar(bar, cfg.sac.total_steps, "train SAC");
+        let mut on_progress = |p: agents::sac::SacProgress| {
+            pb.set_position(p.step);
+            pb.set_message(format!(
+                "{} episodes, last return {:.1}",
+                p.episodes, p.last_return
+            ));
+        };
+        let t = agents::sac::train(cfg, writer, &STOP, &mut on_progress)?;
+        pb.finish_and_clear();
+        Trained {
+            manifest: t.manifest,
+            actor: t.actor,
+            total_steps: t.total_steps,
+            episodes_run: t.episodes_run,
+            wall_seconds: t.wall_seconds,
+        }
+    } else {
+        let pb = progress_bar(bar, cfg.adhdp.episodes, "train");
+        let mut on_progress = |p: agents::Progress| {
+            pb.set_position(p.episode);
+            pb.set_message(format!(
+                "{} steps{}",
+                p.steps_in_episode,
+                if p.failed { ", failed" } else { "" }
+            ));
+        };
+        let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
+        pb.finish_and_clear();
+        Trained {
+            manifest: t.manifest,
+            actor: t.actor,
+            total_steps: t.total_steps,
+            episodes_run: t.episodes_run,
+            wall_seconds: t.wall_seconds,
+        }
     };
-    let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
-    pb.finish_and_clear();
 
     let horizon = cfg.plant.max_steps();
-    let roll = landscape::perf::rollout(&cfg.plant, &nets.actor, &t.actor, horizon);
-    let j = landscape::perf::performance_index(&roll, cfg.adhdp.gamma, horizon);
+    let policy = landscape::perf::Policy::of(&cfg.algorithm);
+    let roll = landscape::perf::rollout_policy(&cfg.plant, &nets.actor, &t.actor, horizon, policy);
+    let j = landscape::perf::performance_index(&roll, cfg.gamma(), horizon);
     let outcome = landscape::perf::outcome(&cfg.plant, &roll);
     write_rollout(&cfg.plant, &roll, &out.join("rollout.csv"))?;
 
@@ -106,7 +134,7 @@ pub fn train_and_report(
         outcome: outcome.as_str().into(),
         j_tilde_h: j,
         horizon,
-        gamma: cfg.adhdp.gamma,
+        gamma: cfg.gamma(),
         episodes: t.episodes_run,
         steps: t.total_steps,
         final_episode_steps: episodes.last().map(|e| e.steps).unwrap_or(0),
@@ -122,6 +150,15 @@ pub fn train_and_report(
         plots::training(&run, &roll, &out.join("figures"))?;
     }
     Ok(summary)
+}
+
+/// What either trainer hands back for the report.
+struct Trained {
+    manifest: run::Manifest,
+    actor: Vec<f64>,
+    total_steps: u64,
+    episodes_run: u64,
+    wall_seconds: f64,
 }
 
 /// `RUN/rollout.csv`: t, the states, the actions, the cost and the normalised cost.

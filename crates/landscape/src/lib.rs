@@ -44,6 +44,8 @@ pub enum Reference {
     /// the snapshot at the end of episode N with the `episode-N` batch: a temporal snapshot on
     /// the global plane (thesis §2.4.5)
     Episode(u64),
+    /// the snapshot at training step N with the `step-N` batch (SAC runs, thesis §3.4.3)
+    Step(u64),
 }
 
 impl Reference {
@@ -51,12 +53,13 @@ impl Reference {
         if s == "final" {
             return Ok(Reference::Final);
         }
-        s.strip_prefix("episode-")
-            .and_then(|n| n.parse().ok())
+        let num = |p: &str| s.strip_prefix(p).and_then(|n| n.parse().ok());
+        num("episode-")
             .map(Reference::Episode)
+            .or_else(|| num("step-").map(Reference::Step))
             .ok_or_else(|| {
                 LandscapeError(format!(
-                    "--reference {s}: expected `final` or `episode-N` (e.g. episode-50)"
+                    "--reference {s}: expected `final`, `episode-N` (e.g. episode-50) or `step-N` (e.g. step-20000)"
                 ))
             })
     }
@@ -64,6 +67,7 @@ impl Reference {
         match self {
             Reference::Final => "final".into(),
             Reference::Episode(n) => format!("episode-{n}"),
+            Reference::Step(n) => format!("step-{n}"),
         }
     }
 }
@@ -238,17 +242,31 @@ fn check_options(opts: &Options) -> Result<(), LandscapeError> {
 fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeError> {
     let label = reference.label();
     // the actor landscape may use trace probes and no batch: then there is nothing to match
-    let recorded = run.reference(&label).ok().and_then(|b| b.episode);
+    let batch = run.reference(&label).ok();
+    if let Some(s) = batch.as_ref().and_then(|b| b.step) {
+        return run.snapshot_of_step(s).ok_or_else(|| {
+            LandscapeError(format!(
+                "reference batch `{label}` is of step {s}, which has no snapshot (the run stopped before it was written); use --reference final"
+            ))
+        });
+    }
+    let recorded = batch.and_then(|b| b.episode);
     if let Some(e) = recorded {
         return run.snapshot_of_episode(e).ok_or_else(|| {
             LandscapeError(format!(
-                "reference batch `{label}` is of episode {e}, which has no snapshot yet (a run stopped mid-checkpoint,                  or still training); use --reference episode-N with N ≤ {}",
+                "reference batch `{label}` is of episode {e}, which has no snapshot yet (a run stopped mid-checkpoint, or still training); use --reference episode-N with N ≤ {}",
                 run.episode.last().copied().unwrap_or(0)
             ))
         });
     }
     match reference {
         Reference::Final => Ok(run.critic.rows - 1),
+        Reference::Step(n) => run.snapshot_of_step(*n).ok_or_else(|| {
+            LandscapeError(format!(
+                "--reference step-{n}: the run has no snapshot at step {n} (snapshots at steps {:?})",
+                run.step
+            ))
+        }),
         Reference::Episode(n) => run.snapshot_of_episode(*n).ok_or_else(|| {
             LandscapeError(format!(
                 "--reference episode-{n}: the run has no snapshot at the end of episode {n} (it ran episodes {}..={})",

@@ -20,9 +20,41 @@ pub struct Rollout {
     pub failed_at: Option<usize>,
 }
 
+/// How a run's actor network maps a state to the applied action, by the manifest's algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Policy {
+    /// ADHDP: the network's output is the action
+    Direct,
+    /// SAC: the network's output is [mean, log_std] of a squashed Gaussian; the deterministic
+    /// action is action_bound · tanh(mean)
+    SquashedGaussian,
+}
+
+impl Policy {
+    pub fn of(algorithm: &str) -> Policy {
+        match algorithm {
+            "sac" => Policy::SquashedGaussian,
+            _ => Policy::Direct,
+        }
+    }
+}
+
 /// Roll the deterministic actor out from the plant's initial state for up to `horizon` steps,
 /// stopping at a failure.
 pub fn rollout(plant: &Plant, actor: &MlpSpec, w: &[f64], horizon: usize) -> Rollout {
+    rollout_policy(plant, actor, w, horizon, Policy::Direct)
+}
+
+/// [`rollout`] for either kind of actor.
+pub fn rollout_policy(
+    plant: &Plant,
+    actor: &MlpSpec,
+    w: &[f64],
+    horizon: usize,
+    policy: Policy,
+) -> Rollout {
+    let m = plant.action_dim();
+    let bound = plant.action_bound();
     let mut ws = Workspace::default();
     let mut x = plant.initial_state();
     let mut r = Rollout {
@@ -31,7 +63,11 @@ pub fn rollout(plant: &Plant, actor: &MlpSpec, w: &[f64], horizon: usize) -> Rol
         ..Default::default()
     };
     for t in 1..=horizon {
-        let u = actor.forward(w, &x, 1, &mut ws).to_vec();
+        let y = actor.forward(w, &x, 1, &mut ws);
+        let u: Vec<f64> = match policy {
+            Policy::Direct => y.to_vec(),
+            Policy::SquashedGaussian => y[..m].iter().map(|mu| bound * mu.tanh()).collect(),
+        };
         if u.iter().any(|v| !v.is_finite()) {
             // a non-finite actor cannot act: count it as a failure here
             r.failed_at = Some(t);

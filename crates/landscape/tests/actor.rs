@@ -54,6 +54,7 @@ fn batch(states: &[Vec<f64>], m: usize) -> ReferenceBatch {
         dones: vec![0.0; k],
         td_targets: vec![0.0; k],
         episode: None,
+        ..Default::default()
     }
 }
 
@@ -292,6 +293,10 @@ fn general_run(algorithm: &str) -> General {
         let wk: Vec<f64> = (0..pa).map(|i| wr[i] + a * d1[i] + b * d2[i]).collect();
         let ck: Vec<f64> = (0..pc).map(|_| rng.gen_range(-0.9..0.9)).collect();
         w.snapshot(k as u64 * 100, k as u64 + 1, &ck, &wk);
+        if algorithm == "sac" {
+            // a SAC run's snapshots carry the second critic, the targets and log α too
+            w.snapshot_sac(&ck, &ck, &ck, 0.0);
+        }
     }
     let probe: Vec<Vec<f64>> = (0..40)
         .map(|_| (0..3).map(|_| rng.gen_range(-1.5..1.5)).collect())

@@ -102,6 +102,7 @@ fn planted() -> Planted {
         dones: vec![0.0; m],
         td_targets: targets.clone(),
         episode: None,
+        ..Default::default()
     };
     w.reference("final", &b).unwrap();
     w.finish(false).unwrap();

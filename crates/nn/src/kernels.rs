@@ -95,10 +95,15 @@ mod imp {
         let (ob1, ob2) = (T::one() - b1, T::one() - b2);
         let n = p.len();
         let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+        // Moments that decay below the smallest normal number are flushed to zero: a dead ReLU's
+        // zero gradient otherwise drives m (and later v) into subnormals, where every operation
+        // is ~100× slower on x86, and the step they would contribute is below 1e-30 · lr.
+        let tiny = T::min_positive_value();
+        let flush = |x: T| if x.abs() < tiny { T::zero() } else { x };
         for i in 0..n {
             let gi = g[i];
-            m[i] = b1 * m[i] + ob1 * gi;
-            v[i] = b2 * v[i] + ob2 * gi * gi;
+            m[i] = flush(b1 * m[i] + ob1 * gi);
+            v[i] = flush(b2 * v[i] + ob2 * gi * gi);
             p[i] -= step * m[i] / (v[i].sqrt() / b2s + eps);
         }
     }

@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+mod blas;
 mod kernels;
 mod loss;
 mod mlp;

@@ -1,7 +1,7 @@
 //! Layout, initialisation, batched forward pass and vector–Jacobian products of [`MlpSpec`].
 
 use crate::kernels::{accumulate_param_grad, activate, backprop_input, linear_forward, BLOCK};
-use crate::{cst, Activation, LayerRange, MlpSpec, Scalar, Workspace};
+use crate::{blas, cst, Activation, LayerRange, MlpSpec, Scalar, Workspace};
 use rand::distributions::{Distribution, Uniform};
 
 impl Activation {
@@ -130,7 +130,11 @@ impl MlpSpec {
             off += (n_in + 1) * n_out;
             let (below, above) = ws.acts.split_at_mut(l + 1);
             let (input, z) = (&below[l][..batch * n_in], &mut above[0][..batch * n_out]);
-            linear_forward(w, &rest[..n_out], input, n_in, batch, z, &mut ws.pack);
+            if blas::use_gemm(batch, n_in, n_out) {
+                blas::linear_forward(w, &rest[..n_out], input, n_in, batch, z);
+            } else {
+                linear_forward(w, &rest[..n_out], input, n_in, batch, z, &mut ws.pack);
+            }
             activate(self.activation(l), z);
         }
 
@@ -197,18 +201,31 @@ impl MlpSpec {
             let w = &params[w_start..w_start + n_in * n_out];
             let input = &acts[l][..batch * n_in];
             let d = &delta[..batch * n_out];
+            let big = blas::use_gemm(batch, n_in, n_out);
             if let Some(g) = grad_params.as_deref_mut() {
                 let (gw, gb) = g[w_start..end].split_at_mut(n_in * n_out);
-                accumulate_param_grad(input, d, n_in, batch, gw, gb);
+                if big {
+                    blas::accumulate_param_grad(input, d, n_in, batch, gw, gb);
+                } else {
+                    accumulate_param_grad(input, d, n_in, batch, gw, gb);
+                }
             }
             end = w_start;
             if l > 0 {
-                backprop_input(w, d, n_in, n_out, batch, delta_prev);
+                if big {
+                    blas::backprop_input(w, d, n_in, n_out, batch, delta_prev);
+                } else {
+                    backprop_input(w, d, n_in, n_out, batch, delta_prev);
+                }
                 self.hidden_activation
                     .backprop(input, &mut delta_prev[..batch * n_in]);
                 std::mem::swap(delta, delta_prev);
             } else if let Some(gx) = grad_x.as_deref_mut() {
-                backprop_input(w, d, n_in, n_out, batch, gx);
+                if big {
+                    blas::backprop_input(w, d, n_in, n_out, batch, gx);
+                } else {
+                    backprop_input(w, d, n_in, n_out, batch, gx);
+                }
             }
         }
     }

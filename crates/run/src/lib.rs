@@ -2,9 +2,12 @@
 //!
 //! ```text
 //! RUN/run.json                    manifest (status, plant, config, networks, how far it got)
-//! RUN/snapshots.safetensors       "critic" [N, Pc], "actor" [N, Pa], "step" [N], "episode" [N]
-//! RUN/reference/LABEL.safetensors "states", "actions", "costs", "next_states", "next_actions",
-//!                                 "dones", "td_targets"
+//! RUN/snapshots.safetensors       "critic" [N, Pc], "actor" [N, Pa], "step" [N], "episode" [N];
+//!                                 SAC adds "critic2", "critic_target", "critic2_target" [N, Pc],
+//!                                 "log_alpha" [N]
+//! RUN/reference/LABEL.safetensors "states", "actions", "costs" (SAC: "rewards"), "next_states",
+//!                                 "next_actions", "dones", "td_targets", optional "episode" [1],
+//!                                 "step" [1]; SAC adds "next_noise"
 //! RUN/steps.csv                   step, episode, td_error, critic_loss, actor_signal, cost, u1..um
 //! RUN/episodes.csv                episode, steps, return, failed, critic_lr
 //! RUN/trace.safetensors           optional: "actor_step" [K], "actor" [K, Pa] (actor weights
@@ -22,7 +25,7 @@ mod reader;
 mod writer;
 
 pub use io::{decode, encode, iso8601_now, write_atomic, Decoded, Tensor, TensorData};
-pub use reader::{EpisodeRow, Matrix, Run, StepRow};
+pub use reader::{EpisodeRow, Matrix, Run, StepRow, SAC_CRITICS};
 pub use writer::RunWriter;
 
 use nn::MlpSpec;
@@ -96,9 +99,11 @@ pub struct Manifest {
     pub writer: Option<Writer>,
 }
 
-/// A reference batch (SPEC §4): one episode's transitions with the TD targets computed at
-/// recording from the snapshot taken at the same point. `next_actions` is the action actually
-/// taken at `next_states` (the chapter-2 bootstrap), so targets can be recomputed exactly.
+/// A reference batch (SPEC §4): one episode's transitions (ADHDP) or a fixed batch of
+/// transitions (SAC) with the TD targets computed at recording from the snapshot taken at the
+/// same point. `next_actions` is the action the target bootstraps on at `next_states`, so
+/// targets can be recomputed exactly. `costs` holds the stage costs of an ADHDP run and the
+/// rewards of a SAC run (stored as "rewards"); SAC actions are in the actor's [−1, 1] units.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ReferenceBatch {
     pub state_dim: usize,
@@ -113,6 +118,11 @@ pub struct ReferenceBatch {
     /// the episode whose end snapshot gave the targets (tensor "episode" [1]; absent in files
     /// from other tools)
     pub episode: Option<u64>,
+    /// the training step of the snapshot that gave the targets (tensor "step" [1]; SAC runs)
+    pub step: Option<u64>,
+    /// SAC: the standard-normal draws ε′ [M, m] behind `next_actions` (a′ = tanh(μ + σε′)), so
+    /// the soft targets can be recomputed exactly; empty for ADHDP
+    pub next_noise: Vec<f64>,
 }
 
 impl ReferenceBatch {

@@ -46,7 +46,14 @@ pub struct Run {
     pub actor: Matrix,
     pub step: Vec<u64>,
     pub episode: Vec<u64>,
+    /// SAC runs: "critic2", "critic_target", "critic2_target" snapshot matrices
+    pub sac_critics: Vec<(String, Matrix)>,
+    /// SAC runs: log α at each snapshot
+    pub log_alpha: Vec<f64>,
 }
+
+/// The snapshot tensors only SAC runs have.
+pub const SAC_CRITICS: [&str; 3] = ["critic2", "critic_target", "critic2_target"];
 
 impl Run {
     pub fn open(dir: &Path) -> Result<Run, RunError> {
@@ -88,7 +95,7 @@ impl Run {
         let mut rows = |name: &str| -> Result<(Vec<usize>, Vec<f64>), RunError> {
             let (shape, mut v) = d.take(
                 name,
-                if name == "step" || name == "episode" {
+                if ["step", "episode", "log_alpha"].contains(&name) {
                     1
                 } else {
                     2
@@ -109,11 +116,28 @@ impl Run {
         let (as_, actor) = rows("actor")?;
         let (_, step) = rows("step")?;
         let (_, episode) = rows("episode")?;
+        let sac = manifest.algorithm == "sac";
+        let mut sac_critics = vec![];
+        let mut log_alpha = vec![];
+        if sac {
+            for name in SAC_CRITICS {
+                let (shape, v) = rows(name)?;
+                sac_critics.push((
+                    name.to_string(),
+                    Matrix {
+                        rows: n,
+                        cols: shape[1],
+                        data: v,
+                    },
+                ));
+            }
+            log_alpha = rows("log_alpha")?.1;
+        }
         let (pc, pa) = (
             manifest.networks.critic.n_params(),
             manifest.networks.actor.n_params(),
         );
-        if cs[1] != pc || as_[1] != pa {
+        if cs[1] != pc || as_[1] != pa || sac_critics.iter().any(|(_, m)| m.cols != pc) {
             return Err(RunError::file(
                 &spath,
                 format!("snapshot widths {}/{} do not match the manifest's networks ({pc}/{pa} parameters)", cs[1], as_[1]),
@@ -134,6 +158,8 @@ impl Run {
             },
             step: step.into_iter().map(|s| s as u64).collect(),
             episode: episode.into_iter().map(|s| s as u64).collect(),
+            sac_critics,
+            log_alpha,
         })
     }
 
@@ -141,17 +167,33 @@ impl Run {
         self.manifest.networks.actor.n_inputs()
     }
 
+    /// The actor's outputs; a SAC actor outputs a mean and a log-std per action.
     pub fn action_dim(&self) -> usize {
-        self.manifest.networks.actor.n_outputs()
+        let out = self.manifest.networks.actor.n_outputs();
+        if self.manifest.algorithm == "sac" {
+            out / 2
+        } else {
+            out
+        }
     }
 
-    /// Snapshot matrix of `net` ("critic" or "actor").
+    /// Snapshot matrix of `net` ("critic", "actor", and for SAC runs "critic2",
+    /// "critic_target", "critic2_target").
     pub fn snapshots(&self, net: &str) -> Option<&Matrix> {
         match net {
             "critic" => Some(&self.critic),
             "actor" => Some(&self.actor),
-            _ => None,
+            _ => self
+                .sac_critics
+                .iter()
+                .find(|(n, _)| n == net)
+                .map(|(_, m)| m),
         }
+    }
+
+    /// Index of the snapshot taken at training step `step`.
+    pub fn snapshot_of_step(&self, step: u64) -> Option<usize> {
+        self.step.iter().position(|&s| s == step)
     }
 
     /// Index of the snapshot taken at the end of `episode`.
@@ -177,15 +219,27 @@ impl Run {
         let (ss, states) = d.take("states", 2, None)?;
         let m = ss[0];
         let (asz, actions) = d.take("actions", 2, Some(m))?;
-        let (_, costs) = d.take("costs", 1, Some(m))?;
+        let costs_key = if d.tensors.contains_key("rewards") {
+            "rewards"
+        } else {
+            "costs"
+        };
+        let (_, costs) = d.take(costs_key, 1, Some(m))?;
         let (_, next_states) = d.take("next_states", 2, Some(m))?;
         let (_, next_actions) = d.take("next_actions", 2, Some(m))?;
         let (_, dones) = d.take("dones", 1, Some(m))?;
         let (_, td_targets) = d.take("td_targets", 1, Some(m))?;
-        let episode = d
-            .tensors
-            .remove("episode")
-            .and_then(|(_, v)| v.first().map(|e| *e as u64));
+        let mut scalar = |name: &str| {
+            d.tensors
+                .remove(name)
+                .and_then(|(_, v)| v.first().map(|e| *e as u64))
+        };
+        let episode = scalar("episode");
+        let step = scalar("step");
+        let next_noise = match d.tensors.contains_key("next_noise") {
+            true => d.take("next_noise", 2, Some(m))?.1,
+            false => vec![],
+        };
         Ok(ReferenceBatch {
             state_dim: ss[1],
             action_dim: asz[1],
@@ -197,6 +251,8 @@ impl Run {
             dones,
             td_targets,
             episode,
+            step,
+            next_noise,
         })
     }
 

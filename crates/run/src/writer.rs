@@ -16,6 +16,8 @@ pub struct RunWriter {
     actor: Vec<f64>,
     snap_step: Vec<i64>,
     snap_episode: Vec<i64>,
+    /// SAC's extra snapshot tensors: critic2, critic_target, critic2_target, log_alpha
+    sac: [Vec<f64>; 4],
     trace: crate::Trace,
     last_tensor_write: std::time::Instant,
     pending_final: Option<ReferenceBatch>,
@@ -97,6 +99,7 @@ impl RunWriter {
             actor: vec![],
             snap_step: vec![],
             snap_episode: vec![],
+            sac: Default::default(),
             trace: crate::Trace::default(),
             last_tensor_write: std::time::Instant::now(),
             pending_final: None,
@@ -174,6 +177,31 @@ impl RunWriter {
         self.snap_episode.push(episode as i64);
     }
 
+    /// SAC's part of the snapshot just appended with [`Self::snapshot`]: the second critic, both
+    /// target critics and log α. Either every snapshot of a run has it or none.
+    pub fn snapshot_sac(
+        &mut self,
+        critic2: &[f64],
+        critic_target: &[f64],
+        critic2_target: &[f64],
+        log_alpha: f64,
+    ) {
+        let pc = self.manifest.networks.critic.n_params();
+        assert!(
+            critic2.len() == pc && critic_target.len() == pc && critic2_target.len() == pc,
+            "snapshot_sac: critic lengths"
+        );
+        self.sac[0].extend_from_slice(critic2);
+        self.sac[1].extend_from_slice(critic_target);
+        self.sac[2].extend_from_slice(critic2_target);
+        self.sac[3].push(log_alpha);
+        assert_eq!(
+            self.sac[3].len(),
+            self.snap_step.len(),
+            "snapshot_sac after snapshot"
+        );
+    }
+
     /// Record the actor's weights at `step` in `trace.safetensors` (the time–TD–actor view).
     pub fn trace_actor(&mut self, step: u64, actor: &[f64]) {
         self.trace.actor_step.push(step);
@@ -202,17 +230,24 @@ impl RunWriter {
     pub fn reference(&mut self, label: &str, b: &ReferenceBatch) -> Result<(), RunError> {
         let m = b.len();
         let episode: Vec<i64> = b.episode.map(|e| vec![e as i64]).unwrap_or_default();
+        let step: Vec<i64> = b.step.map(|e| vec![e as i64]).unwrap_or_default();
         let (n, a) = (b.state_dim, b.action_dim);
-        let bytes = encode(&[
+        let sac = self.manifest.algorithm == "sac";
+        let mut tensors = vec![
             Tensor::f64("states", vec![m, n], &b.states),
             Tensor::f64("actions", vec![m, a], &b.actions),
-            Tensor::f64("costs", vec![m], &b.costs),
+            Tensor::f64(if sac { "rewards" } else { "costs" }, vec![m], &b.costs),
             Tensor::f64("next_states", vec![m, n], &b.next_states),
             Tensor::f64("next_actions", vec![m, a], &b.next_actions),
             Tensor::f64("dones", vec![m], &b.dones),
             Tensor::f64("td_targets", vec![m], &b.td_targets),
             Tensor::i64("episode", vec![episode.len()], episode),
-        ]);
+            Tensor::i64("step", vec![step.len()], step),
+        ];
+        if !b.next_noise.is_empty() {
+            tensors.push(Tensor::f64("next_noise", vec![m, a], &b.next_noise));
+        }
+        let bytes = encode(&tensors);
         write_atomic(
             &self
                 .dir
@@ -239,6 +274,7 @@ impl RunWriter {
         let bytes = 8
             * (self.critic.len()
                 + self.actor.len()
+                + self.sac.iter().map(Vec::len).sum::<usize>()
                 + self.trace.actor.len()
                 + self.trace.states.len());
         let write_tensors =
@@ -253,12 +289,20 @@ impl RunWriter {
         if write_tensors && n > 0 {
             let nets = &self.manifest.networks;
             let (pc, pa) = (nets.critic.n_params(), nets.actor.n_params());
-            let bytes = encode(&[
+            let mut tensors = vec![
                 Tensor::f64("critic", vec![n, pc], &self.critic),
                 Tensor::f64("actor", vec![n, pa], &self.actor),
                 Tensor::i64("step", vec![n], self.snap_step.clone()),
                 Tensor::i64("episode", vec![n], self.snap_episode.clone()),
-            ]);
+            ];
+            if !self.sac[3].is_empty() {
+                let [c2, ct, c2t, la] = &self.sac;
+                tensors.push(Tensor::f64("critic2", vec![n, pc], c2));
+                tensors.push(Tensor::f64("critic_target", vec![n, pc], ct));
+                tensors.push(Tensor::f64("critic2_target", vec![n, pc], c2t));
+                tensors.push(Tensor::f64("log_alpha", vec![n], la));
+            }
+            let bytes = encode(&tensors);
             write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
         }
         let t = &self.trace;

@@ -53,6 +53,7 @@ fn written_values_read_back_bit_for_bit() {
         dones: vec![0.0, 1.0],
         td_targets: vec![0.1 + 1e-17, 1.0],
         episode: None,
+        ..Default::default()
     };
     w.reference("final", &b).unwrap();
     let m = w.finish(false).unwrap();

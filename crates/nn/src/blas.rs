@@ -1,0 +1,162 @@
+//! Large batched layers on the `gemm` crate (the matrix kernels faer is built on: packed,
+//! cache-blocked, AVX2/AVX-512 at run time, optionally multithreaded).
+//!
+//! The register-tiled kernels in `kernels` win for the batch-1 RL hot loop and tiny networks;
+//! a batch of hundreds through 256-wide layers (SAC, loss-landscape grids) is a true matrix
+//! product, where a packed GEMM is several times faster. Which path a layer takes depends on
+//! its shape only ([`use_gemm`]), so a given shape always rounds the same way.
+//!
+//! Threads: gemm splits the output into tiles and keeps every element's sum over the depth
+//! in one fixed order, so the thread count does not change a bit. Called from inside a rayon
+//! worker (a landscape grid already running one point per thread) it stays single-threaded.
+
+use crate::Scalar;
+use gemm::Parallelism;
+
+/// Multiply–adds below which the blocked kernels are used instead: packing costs more than
+/// it saves for the chapter-2 and chapter-4 networks at any batch.
+const MIN_WORK: usize = 1 << 18;
+/// Multiply–adds from which a product is worth splitting across threads.
+const PAR_WORK: usize = 1 << 22;
+
+pub(crate) fn use_gemm(batch: usize, n_in: usize, n_out: usize) -> bool {
+    batch >= 16 && batch * n_in * n_out >= MIN_WORK
+}
+
+fn parallelism(work: usize) -> Parallelism {
+    if work >= PAR_WORK && rayon::current_thread_index().is_none() {
+        Parallelism::Rayon(0)
+    } else {
+        Parallelism::None
+    }
+}
+
+/// dst[m×n] (= dst if `acc`) + lhs[m×k]·rhs[k×n], each given as (slice, row stride, column
+/// stride) in elements.
+#[allow(clippy::too_many_arguments)]
+fn product<T: Scalar>(
+    (m, n, k): (usize, usize, usize),
+    dst: &mut [T],
+    (dst_rs, dst_cs): (usize, usize),
+    acc: bool,
+    lhs: &[T],
+    (lhs_rs, lhs_cs): (usize, usize),
+    rhs: &[T],
+    (rhs_rs, rhs_cs): (usize, usize),
+) {
+    let last = |rows: usize, cols: usize, rs: usize, cs: usize| {
+        (rows.max(1) - 1) * rs + (cols.max(1) - 1) * cs + 1
+    };
+    assert!(
+        dst.len() >= last(m, n, dst_rs, dst_cs),
+        "gemm: dst too short"
+    );
+    assert!(
+        lhs.len() >= last(m, k, lhs_rs, lhs_cs),
+        "gemm: lhs too short"
+    );
+    assert!(
+        rhs.len() >= last(k, n, rhs_rs, rhs_cs),
+        "gemm: rhs too short"
+    );
+    // SAFETY: the three asserts keep every strided access inside its slice; dst does not
+    // alias the inputs (it is a distinct &mut).
+    unsafe {
+        gemm::gemm::<T>(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            dst_cs as isize,
+            dst_rs as isize,
+            acc,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            T::one(),
+            T::one(),
+            false,
+            false,
+            false,
+            parallelism(m * n * k),
+        )
+    }
+}
+
+/// z[s, o] = b[o] + Σ_i x[s, i] w[o, i].
+pub(crate) fn linear_forward<T: Scalar>(
+    w: &[T],
+    b: &[T],
+    x: &[T],
+    n_in: usize,
+    batch: usize,
+    z: &mut [T],
+) {
+    let n_out = b.len();
+    for row in z[..batch * n_out].chunks_exact_mut(n_out) {
+        row.copy_from_slice(b);
+    }
+    // rhs = wᵀ: element (i, o) at w[o · n_in + i]
+    product(
+        (batch, n_out, n_in),
+        z,
+        (n_out, 1),
+        true,
+        x,
+        (n_in, 1),
+        w,
+        (1, n_in),
+    );
+}
+
+/// gw[o, i] += Σ_s delta[s, o] x[s, i]; gb[o] += Σ_s delta[s, o].
+pub(crate) fn accumulate_param_grad<T: Scalar>(
+    x: &[T],
+    delta: &[T],
+    n_in: usize,
+    batch: usize,
+    gw: &mut [T],
+    gb: &mut [T],
+) {
+    let n_out = gb.len();
+    // lhs = deltaᵀ: element (o, s) at delta[s · n_out + o]
+    product(
+        (n_out, n_in, batch),
+        gw,
+        (n_in, 1),
+        true,
+        delta,
+        (1, n_out),
+        x,
+        (n_in, 1),
+    );
+    for d in delta[..batch * n_out].chunks_exact(n_out) {
+        for (g, &dv) in gb.iter_mut().zip(d) {
+            *g += dv;
+        }
+    }
+}
+
+/// dx[s, i] = Σ_o delta[s, o] w[o, i] (overwrites).
+pub(crate) fn backprop_input<T: Scalar>(
+    w: &[T],
+    delta: &[T],
+    n_in: usize,
+    n_out: usize,
+    batch: usize,
+    dx: &mut [T],
+) {
+    product(
+        (batch, n_in, n_out),
+        dx,
+        (n_in, 1),
+        false,
+        delta,
+        (n_out, 1),
+        w,
+        (n_in, 1),
+    );
+}
