@@ -24,7 +24,8 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
     let run = run::Run::open(run_dir).map_err(|e| crate::usage(e.to_string()))?;
     let steps = run.steps().map_err(|e| crate::usage(e.to_string()))?;
     let trace = run.trace().map_err(|e| crate::usage(e.to_string()))?;
-    let bound = run.manifest.networks.actor.output_scale;
+    // steps.csv logs the applied action, in the plant's units (a SAC actor's output is not it)
+    let bound = run.manifest.plant.action_bound();
     let sat = views::saturation_rows(&steps, bound, saturation_fraction)
         .map_err(|e| crate::usage(e.0))?;
     let tds: Vec<f64> = steps
@@ -35,17 +36,26 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
     let mean = tds.iter().sum::<f64>() / tds.len().max(1) as f64;
     let td_std =
         (tds.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / tds.len().max(1) as f64).sqrt();
+    let pa = run.manifest.networks.actor.n_params();
+    // actor weights every k steps: the trace's, else the snapshots' (a SAC run snapshots every
+    // `snapshot_every` steps, which is that already)
+    let actor_rows = match &trace {
+        Some(t) if t.actor_step.len() >= 3 => Some(t.clone()),
+        _ if run.actor.rows >= 3 => Some(run::Trace {
+            actor_step: run.step.clone(),
+            actor: run.actor.data.clone(),
+            ..Default::default()
+        }),
+        _ => None,
+    };
+    let tta = match &actor_rows {
+        Some(t) => {
+            Some(views::time_td_actor_rows(t, pa, &steps, window).map_err(|e| crate::usage(e.0))?)
+        }
+        None => None,
+    };
     let (tta, std_map) = match &trace {
         Some(t) => {
-            let pa = run.manifest.networks.actor.n_params();
-            let tta = if t.actor_step.len() >= 3 {
-                Some(
-                    views::time_td_actor_rows(t, pa, &steps, window)
-                        .map_err(|e| crate::usage(e.0))?,
-                )
-            } else {
-                None
-            };
             let map = if t.state_step.len() >= 3 {
                 Some(views::state_td_trace(t, run.state_dim()).map_err(|e| crate::usage(e.0))?)
             } else {

@@ -488,3 +488,96 @@ fn chapter_4_variant_trains_and_all_four_views_are_written() {
         );
     }
 }
+
+#[test]
+fn bad_sac_config_is_one_line_exit_2_and_writes_nothing() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("run");
+    let o = out.to_str().unwrap();
+    let sac = configs().join("ch3-sac-spacecraft.toml");
+    let sac = sac.to_str().unwrap();
+    for (set, names) in [
+        ("sac.lr=-1", "sac.lr"),
+        ("sac.tau=0", "sac.tau"),
+        ("sac.batch_size=0", "sac.batch_size"),
+        ("sac.reference_steps=[300000]", "sac.reference_steps"),
+        ("sac.dtype=\"f16\"", "sac"),
+        ("sac.gama=0.9", "gama"),
+        ("adhdp.episodes=3", "[adhdp]"),
+        ("plant.preset=\"cartpole-discrete\"", "plant.preset"),
+    ] {
+        assert_rejected(&["train", sac, "--out", o, "--set", set], &out, names);
+    }
+    assert_rejected(
+        &["reproduce", "chapter2", "--quick", "--out", o],
+        &out,
+        "--quick",
+    );
+}
+
+/// A short SAC run end to end: the SAC snapshot tensors, step-N reference batches, a temporal
+/// landscape on the global plane at that step, the training figures, and the views.
+#[test]
+fn sac_run_trains_and_its_temporal_landscape_and_views_are_written() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    let cfg = configs().join("ch3-sac-spacecraft.toml");
+    let o = rlscape(&[
+        "train",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--set",
+        "sac.total_steps=400",
+        "--set",
+        "sac.hidden=32",
+        "--set",
+        "sac.batch_size=32",
+        "--set",
+        "sac.snapshot_every=100",
+        "--set",
+        "sac.reference_steps=[200]",
+        "--set",
+        "record.state_every=10",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = json(&run.join("run.json"));
+    assert_eq!(m["algorithm"], "sac");
+    assert_eq!(m["references"], serde_json::json!(["step-200", "final"]));
+    assert!(m["config"].get("adhdp").is_none(), "only the sac section");
+    for f in ["training", "episode_return", "weight_norms", "rollout"] {
+        assert!(
+            run.join("figures").join(format!("{f}.png")).is_file(),
+            "{f}"
+        );
+    }
+    let fin = landscape(&run, &t.path().join("final"), "11", &[]);
+    let mid = landscape(
+        &run,
+        &t.path().join("mid"),
+        "11",
+        &["--reference", "step-200"],
+    );
+    // both on the one global PCA plane of the run, centred at snapshots 4 (step 400) and 2
+    assert_eq!(fin["explained_variance"], mid["explained_variance"]);
+    assert_eq!(fin["reference_snapshot"], 4);
+    assert_eq!(mid["reference_snapshot"], 2);
+    assert_eq!(mid["trajectory"][2], serde_json::json!([0.0, 0.0]));
+    let out = t.path().join("views");
+    let o = rlscape(&[
+        "views",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--window",
+        "50",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&out.join("views.json"));
+    for k in ["state_td", "td_by_episode", "time_td_actor", "saturation"] {
+        assert!(!v[k].is_null(), "views.json {k}");
+    }
+    // the SAC actor saturates at the plant's bound (u = 5·a), not at its unit output
+    let sat = v["saturation"]["final_episode"].as_f64().unwrap();
+    assert!(sat < 0.5, "saturation {sat}");
+}
