@@ -7,7 +7,7 @@ use landscape::grid::{axis, eval_grid, MatchLoss};
 use nn::{Activation, MlpSpec};
 use rand::{Rng, SeedableRng};
 
-fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize) {
+fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize, f32: bool) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let p = spec.n_params();
     let center: Vec<f64> = spec.init_pytorch(&mut rng);
@@ -21,6 +21,7 @@ fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize) {
         spec: &spec,
         inputs,
         targets,
+        f32,
     };
     let (a, b) = (axis(1.0, 51), axis(1.0, 51));
     c.bench_function(name, |bch| {
@@ -40,6 +41,7 @@ fn bench(c: &mut Criterion) {
         "grid_51x51_ch2_spacecraft_critic_9_10_1_batch_2000",
         tanh(vec![9, 10, 1]),
         2000,
+        false,
     );
     let relu = MlpSpec {
         layers: vec![10, 256, 256, 1],
@@ -47,7 +49,20 @@ fn bench(c: &mut Criterion) {
         output_activation: Activation::Identity,
         output_scale: 1.0,
     };
-    grid(c, "grid_51x51_sac_critic_10_256_256_1_batch_64", relu, 64);
+    grid(
+        c,
+        "grid_51x51_sac_critic_10_256_256_1_batch_64",
+        relu.clone(),
+        64,
+        false,
+    );
+    grid(
+        c,
+        "grid_51x51_sac_critic_10_256_256_1_batch_64_f32",
+        relu,
+        64,
+        true,
+    );
 }
 
 criterion_group! { name = benches; config = Criterion::default().sample_size(10); targets = bench }

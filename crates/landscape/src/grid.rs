@@ -60,25 +60,51 @@ pub fn plane_point(center: &[f64], delta: &[f64], eta: &[f64], a: f64, b: f64, w
 
 /// The critic match loss (eq. 2.9 / 4.3): L(w) = mean over the reference batch of
 /// (J(x, u; w) − y)², with y frozen. Network inputs [M, n_in] and targets [M].
+///
+/// `f32`: evaluate the network in single precision, the precision a run trained in f32 (SAC's
+/// default) computed its critic in; the squared errors are summed in f64 either way.
 pub struct MatchLoss<'a> {
     pub spec: &'a MlpSpec,
     pub inputs: Vec<f64>,
     pub targets: Vec<f64>,
+    pub f32: bool,
+}
+
+/// Buffers of [`MatchLoss`]: both precisions' workspaces and the f32 copies.
+#[derive(Default)]
+pub struct MatchScratch {
+    ws: Workspace<f64>,
+    ws32: Workspace<f32>,
+    w32: Vec<f32>,
+    x32: Vec<f32>,
 }
 
 impl ParamLoss for MatchLoss<'_> {
-    type Scratch = Workspace<f64>;
+    type Scratch = MatchScratch;
 
-    fn eval(&self, w: &[f64], ws: &mut Workspace<f64>) -> f64 {
+    fn eval(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
         let m = self.len();
-        let y = self.spec.forward(w, &self.inputs, m, ws);
         // Summed in index order: the same bits on any thread.
-        let mut s = 0.0;
-        for (p, t) in y.iter().zip(&self.targets) {
-            let d = p - t;
-            s += d * d;
+        let mut sum = 0.0;
+        if self.f32 {
+            s.w32.clear();
+            s.w32.extend(w.iter().map(|&v| v as f32));
+            if s.x32.len() != self.inputs.len() {
+                s.x32 = self.inputs.iter().map(|&v| v as f32).collect();
+            }
+            let y = self.spec.forward(&s.w32, &s.x32, m, &mut s.ws32);
+            for (p, t) in y.iter().zip(&self.targets) {
+                let d = *p as f64 - t;
+                sum += d * d;
+            }
+        } else {
+            let y = self.spec.forward(w, &self.inputs, m, &mut s.ws);
+            for (p, t) in y.iter().zip(&self.targets) {
+                let d = p - t;
+                sum += d * d;
+            }
         }
-        s / m as f64
+        sum / m as f64
     }
 
     fn len(&self) -> usize {

@@ -181,6 +181,7 @@ pub fn critic_landscape(
         spec: &run.manifest.networks.critic,
         inputs,
         targets: batch.td_targets.clone(),
+        f32: trained_in_f32(run),
     };
     let net = Net {
         name: "critic",
@@ -225,6 +226,14 @@ pub fn actor_landscape(
     let mut l = build(run, opts, &net, r_idx, &al, Some(probe.source), tick)?;
     l.json.probe_dropped = Some(probe.dropped);
     Ok(l)
+}
+
+/// Whether the run's networks were trained in f32 (its config's `dtype`): the landscape then
+/// evaluates them in f32 too, as they computed during training.
+fn trained_in_f32(run: &Run) -> bool {
+    let c = &run.manifest.config;
+    let section = &c[c["algorithm"].as_str().unwrap_or("")];
+    section["dtype"].as_str() == Some("f32")
 }
 
 fn check_options(opts: &Options) -> Result<(), LandscapeError> {
