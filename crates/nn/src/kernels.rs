@@ -69,10 +69,16 @@ dispatch!(
     /// One Adam step in PyTorch's order of operations: m ← β1 m + (1 − β1) g,
     /// v ← β2 v + (1 − β2) g², p ← p − step · m / (√v / √bias2 + ε). No FMA, so each operation
     /// rounds as PyTorch's does; compiled for AVX2 where the CPU has it (the step is bound by
-    /// the square root and the two divisions).
+    /// the square root and the two divisions). `flush`: subnormal m and v are read as zero.
     adam_update(
-        p: &mut [T], g: &[T], m: &mut [T], v: &mut [T], c: [T; 5]
+        p: &mut [T], g: &[T], m: &mut [T], v: &mut [T], c: [T; 5], flush: bool
     )
+);
+
+dispatch!(
+    /// out = Σ x², summed in 64 interleaved lanes (enough independent chains to keep both FMA
+    /// ports busy in f32) then pairwise.
+    sum_squares(x: &[T], out: &mut T)
 );
 
 /// The kernel bodies. `FMA` selects fused multiply–add, which is only fast (rather than a
@@ -82,9 +88,28 @@ mod imp {
     use super::{BLOCK, LANES};
     use crate::{cst, tanh::tanh, Activation, Scalar};
 
-    /// `c` = [β1, β2, step size, √bias2, ε]; one pass, vectorised over the four slices.
+    /// `c` = [β1, β2, step size, √bias2, ε]; one pass, vectorised over the four slices. The
+    /// four variants (flush or not, √bias2 = 1 or not) are separate loops.
     #[inline(always)]
     pub(super) fn adam_update<T: Scalar, const FMA: bool>(
+        p: &mut [T],
+        g: &[T],
+        m: &mut [T],
+        v: &mut [T],
+        c: [T; 5],
+        flush: bool,
+    ) {
+        // x / 1 = x exactly, so the division by √bias2 can go once it has rounded to 1.
+        match (flush, c[3] == T::one()) {
+            (false, false) => adam_loop::<T, false, false>(p, g, m, v, c),
+            (false, true) => adam_loop::<T, false, true>(p, g, m, v, c),
+            (true, false) => adam_loop::<T, true, false>(p, g, m, v, c),
+            (true, true) => adam_loop::<T, true, true>(p, g, m, v, c),
+        }
+    }
+
+    #[inline(always)]
+    fn adam_loop<T: Scalar, const FLUSH: bool, const UNBIASED: bool>(
         p: &mut [T],
         g: &[T],
         m: &mut [T],
@@ -93,14 +118,51 @@ mod imp {
     ) {
         let [b1, b2, step, b2s, eps] = c;
         let (ob1, ob2) = (T::one() - b1, T::one() - b2);
+        let tiny = T::min_positive_value();
+        // a select rather than a branch, so the loop stays vectorised
+        let read = |x: T| {
+            if FLUSH && x.abs() < tiny {
+                T::zero()
+            } else {
+                x
+            }
+        };
         let n = p.len();
         let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
         for i in 0..n {
             let gi = g[i];
-            m[i] = b1 * m[i] + ob1 * gi;
-            v[i] = b2 * v[i] + ob2 * gi * gi;
-            p[i] -= step * m[i] / (v[i].sqrt() / b2s + eps);
+            let mi = b1 * read(m[i]) + ob1 * gi;
+            let vi = b2 * read(v[i]) + ob2 * gi * gi;
+            m[i] = mi;
+            v[i] = vi;
+            let s = if UNBIASED { vi.sqrt() } else { vi.sqrt() / b2s };
+            p[i] -= step * mi / (s + eps);
         }
+    }
+
+    #[inline(always)]
+    pub(super) fn sum_squares<T: Scalar, const FMA: bool>(x: &[T], out: &mut T) {
+        const W: usize = 64;
+        let mut acc = [T::zero(); W];
+        let chunks = x.chunks_exact(W);
+        let mut tail = T::zero();
+        for &v in chunks.remainder() {
+            tail = madd::<T, FMA>(v, v, tail);
+        }
+        for ch in chunks {
+            let ch: &[T; W] = ch.try_into().unwrap();
+            for k in 0..W {
+                acc[k] = madd::<T, FMA>(ch[k], ch[k], acc[k]);
+            }
+        }
+        let mut w = W;
+        while w > 1 {
+            w /= 2;
+            for k in 0..w {
+                acc[k] = acc[k] + acc[k + w];
+            }
+        }
+        *out = acc[0] + tail;
     }
 
     /// The match sits outside the loops so each arm is a plain vectorisable loop. tanh runs in
@@ -148,7 +210,7 @@ mod imp {
     }
 
     #[inline(always)]
-    fn dot<T: Scalar, const FMA: bool>(a: &[T], b: &[T]) -> T {
+    pub(super) fn dot<T: Scalar, const FMA: bool>(a: &[T], b: &[T]) -> T {
         let mut acc = [T::zero(); LANES];
         let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
         let mut tail = T::zero();
@@ -206,6 +268,22 @@ mod imp {
         pack: &mut [T],
     ) {
         let n_out = b.len();
+        #[cfg(target_arch = "x86_64")]
+        if FMA && batch == 1 {
+            if let (Some(w), Some(b), Some(x), Some(z)) = (
+                super::x86::as_f32(w),
+                super::x86::as_f32(b),
+                super::x86::as_f32(x),
+                super::x86::as_f32_mut(z),
+            ) {
+                // SAFETY: FMA is only set in the AVX2+FMA build, which runs on CPUs with both.
+                let done = unsafe { super::x86::linear1_f32(w, b, &x[..n_in], n_in, z) };
+                for o in done..n_out {
+                    z[o] = b[o] + dot::<f32, FMA>(&w[o * n_in..(o + 1) * n_in], &x[..n_in]);
+                }
+                return;
+            }
+        }
         let full = batch / BLOCK * BLOCK;
         let pack = &mut pack[..BLOCK * n_in];
         for s in (0..full).step_by(BLOCK) {
@@ -380,5 +458,87 @@ mod imp {
             ld_r: 1,
         };
         gemm::<T, FMA>(a, b, dx, n_in, n_out, batch, n_in);
+    }
+}
+
+/// Hand-vectorised single-sample kernels for f32 with AVX2 and FMA, where the compiler's own
+/// vectorisation of [`imp`]'s dot products falls short (one row at a time, lanes shuffled apart).
+/// Each output is summed exactly as `imp::dot` sums it — the same fused multiply–adds into the
+/// same eight lanes, the same reduction tree, the tail first — so results do not change, bit
+/// for bit, and a sample's output still does not depend on its batch.
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::any::TypeId;
+    use std::arch::x86_64::*;
+
+    pub(super) fn as_f32<T: 'static>(s: &[T]) -> Option<&[f32]> {
+        // SAFETY: T is f32, checked by its type id.
+        (TypeId::of::<T>() == TypeId::of::<f32>())
+            .then(|| unsafe { std::slice::from_raw_parts(s.as_ptr().cast::<f32>(), s.len()) })
+    }
+
+    pub(super) fn as_f32_mut<T: 'static>(s: &mut [T]) -> Option<&mut [f32]> {
+        // SAFETY: as in `as_f32`.
+        (TypeId::of::<T>() == TypeId::of::<f32>()).then(|| unsafe {
+            std::slice::from_raw_parts_mut(s.as_mut_ptr().cast::<f32>(), s.len())
+        })
+    }
+
+    /// z[o] = b[o] + w[o, :]·x for the outputs in blocks of eight rows (one AVX vector of eight
+    /// lanes per row, eight rows in flight); returns how many outputs it wrote (the rest are
+    /// the caller's).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn linear1_f32(
+        w: &[f32],
+        b: &[f32],
+        x: &[f32],
+        n_in: usize,
+        z: &mut [f32],
+    ) -> usize {
+        let n_out = b.len().min(z.len());
+        assert!(w.len() >= n_out * n_in && x.len() >= n_in);
+        let chunks = n_in / 8;
+        let rem = chunks * 8;
+        let blocks = n_out / 8;
+        // row r of the block sits at lane ORDER[r] of the reduction's result
+        let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+        for blk in 0..blocks {
+            let o = blk * 8;
+            let row = |r: usize| w.as_ptr().add((o + r) * n_in);
+            let mut acc = [_mm256_setzero_ps(); 8];
+            for c in 0..chunks {
+                let xv = _mm256_loadu_ps(x.as_ptr().add(c * 8));
+                for (r, a) in acc.iter_mut().enumerate() {
+                    *a = _mm256_fmadd_ps(_mm256_loadu_ps(row(r).add(c * 8)), xv, *a);
+                }
+            }
+            let mut tail = [0.0f32; 8];
+            for (r, t) in tail.iter_mut().enumerate() {
+                for i in rem..n_in {
+                    *t = (*row(r).add(i)).mul_add(x[i], *t);
+                }
+            }
+            // per row: s_k = a_k + a_{k+4}, then (s0 + s1) + (s2 + s3), as `imp::reduce`
+            let half = |a: __m256, b: __m256| {
+                _mm256_add_ps(
+                    _mm256_permute2f128_ps::<0x20>(a, b),
+                    _mm256_permute2f128_ps::<0x31>(a, b),
+                )
+            };
+            let s01 = half(acc[0], acc[1]);
+            let s23 = half(acc[2], acc[3]);
+            let s45 = half(acc[4], acc[5]);
+            let s67 = half(acc[6], acc[7]);
+            let red = _mm256_hadd_ps(_mm256_hadd_ps(s01, s23), _mm256_hadd_ps(s45, s67));
+            let red = _mm256_permutevar8x32_ps(red, order);
+            let tail = _mm256_loadu_ps(tail.as_ptr());
+            let bias = _mm256_loadu_ps(b.as_ptr().add(o));
+            let out = _mm256_add_ps(bias, _mm256_add_ps(tail, red));
+            _mm256_storeu_ps(z.as_mut_ptr().add(o), out);
+        }
+        blocks * 8
     }
 }

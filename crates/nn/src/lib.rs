@@ -13,7 +13,7 @@ mod mlp;
 mod optim;
 mod tanh;
 
-pub use loss::{clip_grad_norm, huber, mse};
+pub use loss::{clip_grad_norm, clip_grad_norm_lanes, huber, mse};
 pub use optim::{Adam, Sgd};
 
 /// Floating-point type the networks run in.

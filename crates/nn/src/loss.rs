@@ -54,3 +54,18 @@ pub fn clip_grad_norm<T: Scalar>(grad: &mut [T], max_norm: T) -> T {
     }
     norm
 }
+
+/// [`clip_grad_norm`] with the squared norm summed in 64 interleaved lanes (as vectorised
+/// reductions, PyTorch's among them, do) instead of left to right: the compiler can vectorise
+/// it, so it is several times faster on long vectors, and it rounds differently from the
+/// sequential sum.
+pub fn clip_grad_norm_lanes<T: Scalar>(grad: &mut [T], max_norm: T) -> T {
+    let mut sq = T::zero();
+    crate::kernels::sum_squares(grad, &mut sq);
+    let norm = sq.sqrt();
+    let coef = max_norm / (norm + cst::<T>(1e-6));
+    if coef < T::one() {
+        grad.iter_mut().for_each(|g| *g *= coef);
+    }
+    norm
+}

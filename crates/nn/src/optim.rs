@@ -27,6 +27,13 @@ pub struct Adam<T> {
     pub m: Vec<T>,
     pub v: Vec<T>,
     pub t: u64,
+    /// Read subnormal moments as zero (off by default, as in PyTorch). A parameter whose
+    /// gradient stays exactly 0 — behind a saturated tanh — keeps m at a few subnormal ulps
+    /// for ever (β₁·m rounds back to m there), and every operation on a subnormal costs the
+    /// CPU a microcode assist: in f32 that made a saturated actor's step several times slower.
+    /// The moments decay to 0 instead; a parameter's own update is unchanged unless it is
+    /// itself below ~1e-30 (step·m/ε with m < 2⁻¹²⁶ is far under its last bit).
+    pub flush_subnormal: bool,
 }
 
 impl<T: Scalar> Adam<T> {
@@ -40,11 +47,14 @@ impl<T: Scalar> Adam<T> {
             m: vec![T::zero(); n_params],
             v: vec![T::zero(); n_params],
             t: 0,
+            flush_subnormal: false,
         }
     }
 
     /// One step: m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², then
     /// p ← p − (lr/(1−β₁ᵗ))·m / (√v/√(1−β₂ᵗ) + eps), the order PyTorch evaluates it in.
+    /// Once √(1−β₂ᵗ) rounds to 1 (t ≳ 17 000 in f32, 37 000 in f64) the division by it is
+    /// skipped, which is exact.
     pub fn step(&mut self, params: &mut [T], grad: &[T]) {
         assert!(
             params.len() == grad.len() && params.len() == self.m.len(),
@@ -63,6 +73,7 @@ impl<T: Scalar> Adam<T> {
             &mut self.m,
             &mut self.v,
             [self.beta1, self.beta2, step_size, bias2_sqrt, self.eps],
+            self.flush_subnormal,
         );
     }
 }

@@ -185,3 +185,37 @@ fn batch_composition_does_not_change_bits() {
         assert_eq!(&gx1[..], &gx[b * 10..][..10], "grad_x of sample {b}");
     }
 }
+
+/// The same in f32, whose single-sample forward has its own hand-vectorised kernel on AVX2
+/// CPUs; input widths below, at and past one eight-lane chunk, and output widths with and
+/// without a partial block of eight rows.
+#[test]
+fn batch_composition_does_not_change_bits_f32() {
+    for (n_in, n_out) in [(6, 3), (9, 1), (10, 3), (16, 12)] {
+        let s = MlpSpec {
+            layers: vec![n_in, 64, 40, n_out],
+            hidden_activation: Activation::Tanh,
+            output_activation: Activation::Tanh,
+            output_scale: 0.5,
+        };
+        let p: Vec<f32> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(5));
+        let batch = 9;
+        let x: Vec<f32> = (0..batch * n_in)
+            .map(|i| (i as f32 * 0.73).cos())
+            .collect();
+        let g: Vec<f32> = (0..batch * n_out)
+            .map(|i| (i as f32 * 0.41).sin())
+            .collect();
+        let mut ws = Workspace::default();
+        let y = s.forward(&p, &x, batch, &mut ws).to_vec();
+        let mut gx = vec![0.0; x.len()];
+        s.vjp(&p, &mut ws, &g, None, Some(&mut gx));
+        for b in 0..batch {
+            let y1 = s.forward(&p, &x[b * n_in..][..n_in], 1, &mut ws).to_vec();
+            let mut gx1 = vec![0.0; n_in];
+            s.vjp(&p, &mut ws, &g[b * n_out..][..n_out], None, Some(&mut gx1));
+            assert_eq!(&y1[..], &y[b * n_out..][..n_out], "{n_in}→{n_out}: y of sample {b}");
+            assert_eq!(&gx1[..], &gx[b * n_in..][..n_in], "{n_in}→{n_out}: grad_x of {b}");
+        }
+    }
+}
