@@ -32,10 +32,14 @@ fn bench(c: &mut Criterion) {
 }
 
 /// One chapter-4 basic-variant step (2×64 hidden, Adam, clipping, one critic and one actor
-/// update), the unit of the architecture's ≥ 100 000 steps/s target.
-fn bench_ch4(c: &mut Criterion) {
-    let cfg = agents::Config::from_toml(include_str!("../../../configs/ch4-adhdp-basic.toml"), &[])
-        .unwrap();
+/// update), the unit of the architecture's ≥ 100 000 steps/s target, with the networks in
+/// `dtype`.
+fn ch4_step(c: &mut Criterion, name: &str, dtype: &str) {
+    let cfg = agents::Config::from_toml(
+        include_str!("../../../configs/ch4-adhdp-basic.toml"),
+        &[format!("adhdp.dtype=\"{dtype}\"")],
+    )
+    .unwrap();
     let plant = cfg.plant.clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut learner = agents::adhdp::Learner::new(&cfg.adhdp, &plant, &mut rng);
@@ -43,7 +47,7 @@ fn bench_ch4(c: &mut Criterion) {
     let mut u0 = vec![0.0; 3];
     learner.act(&x0, &mut u0);
     let mut step = 0;
-    c.bench_function("adhdp_ch4_basic_step", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             step += 1;
             let mut x = x0.clone();
@@ -57,5 +61,13 @@ fn bench_ch4(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench, bench_ch4);
+fn bench_ch4(c: &mut Criterion) {
+    ch4_step(c, "adhdp_ch4_basic_step", "f64");
+}
+
+fn bench_ch4_f32(c: &mut Criterion) {
+    ch4_step(c, "adhdp_ch4_basic_step_f32", "f32");
+}
+
+criterion_group!(benches, bench, bench_ch4, bench_ch4_f32);
 criterion_main!(benches);

@@ -6,13 +6,14 @@
 //! (eq. A.12–A.15). One sample per step, no minibatch, no replay.
 
 use crate::config::Config;
-use nn::{Activation, MlpSpec, Sgd, Workspace};
+use nn::{Activation, MlpSpec, Scalar, Sgd, Workspace};
 use plants::Plant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use run::{ReferenceBatch, RunError, RunWriter};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Which side of the TD error carries the gradient.
@@ -111,6 +112,9 @@ pub struct AdhdpConfig {
     pub noise_decay_steps: u64,
     /// the run is marked diverged when any weight exceeds this in magnitude
     pub divergence_threshold: f64,
+    /// the networks' floating-point type: f64 (ch.2, bit-identical to the thesis runs) or f32
+    /// (ch.4 presets, ~2× faster); the plant, logs and run files stay f64 either way
+    pub dtype: Dtype,
 
     // ---- chapter-4 switches (SPEC §3.1 ch.4; semi-gradient form only) -------------------
     /// plain SGD (ch.2) or Adam with PyTorch semantics (ch.4)
@@ -145,6 +149,28 @@ pub struct AdhdpConfig {
 pub enum Optimizer {
     Sgd,
     Adam,
+}
+
+/// Floating-point type of the learner's networks, their gradients and optimiser state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Dtype {
+    F64,
+    F32,
+}
+
+/// By hand so a bad value names the field (serde's own message would not).
+impl<'de> Deserialize<'de> for Dtype {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = toml::Value::deserialize(d)?;
+        match v.as_str() {
+            Some("f64") => Ok(Dtype::F64),
+            Some("f32") => Ok(Dtype::F32),
+            _ => Err(serde::de::Error::custom(format!(
+                "dtype = {v} is not a network precision; use \"f64\" or \"f32\""
+            ))),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -192,6 +218,7 @@ impl Default for AdhdpConfig {
             noise_sigma_final: None,
             noise_decay_steps: 50_000,
             divergence_threshold: 1e6,
+            dtype: Dtype::F64,
             optimizer: Optimizer::Sgd,
             grad_clip: None,
             bootstrap: Bootstrap::Taken,
@@ -335,16 +362,70 @@ pub struct TrainOutcome {
     pub wall_seconds: f64,
 }
 
-enum Opt {
-    Sgd,
-    Adam(nn::Adam<f64>),
+/// A floating-point type the learner's networks run in. f64 is the reference arithmetic
+/// (every chapter-2 result depends on its bits); f32 sums the clipping norm in vectorised lanes,
+/// since no earlier result pins its order.
+trait Real: Scalar {
+    /// Adam reads subnormal moments as zero ([`nn::Adam::flush_subnormal`]): f32 only, where a
+    /// saturated actor otherwise spends its steps in microcode assists.
+    const FLUSH_SUBNORMAL: bool;
+    fn clip(grad: &mut [Self], max_norm: f64);
+    /// The values as the run files hold them: borrowed in f64, widened (exactly) from f32.
+    fn widen(w: &[Self]) -> Cow<'_, [f64]>;
 }
 
-impl Opt {
+impl Real for f64 {
+    const FLUSH_SUBNORMAL: bool = false;
+    fn clip(grad: &mut [f64], max_norm: f64) {
+        nn::clip_grad_norm(grad, max_norm);
+    }
+    fn widen(w: &[f64]) -> Cow<'_, [f64]> {
+        Cow::Borrowed(w)
+    }
+}
+
+impl Real for f32 {
+    const FLUSH_SUBNORMAL: bool = true;
+    fn clip(grad: &mut [f32], max_norm: f64) {
+        nn::clip_grad_norm_lanes(grad, max_norm as f32);
+    }
+    fn widen(w: &[f32]) -> Cow<'_, [f64]> {
+        Cow::Owned(w.iter().map(|&v| v as f64).collect())
+    }
+}
+
+/// f64 → the network type (the identity for f64).
+#[inline(always)]
+fn c<T: Scalar>(v: f64) -> T {
+    <T as Scalar>::from_f64(v)
+}
+
+fn to_t<T: Scalar>(dst: &mut [T], src: &[f64]) {
+    for (d, &s) in dst.iter_mut().zip(src) {
+        *d = c(s);
+    }
+}
+
+fn to_f64<T: Scalar>(dst: &mut [f64], src: &[T]) {
+    for (d, &s) in dst.iter_mut().zip(src) {
+        *d = s.to_f64();
+    }
+}
+
+enum Opt<T> {
+    Sgd,
+    Adam(nn::Adam<T>),
+}
+
+impl<T: Real> Opt<T> {
     fn new(kind: Optimizer, n_params: usize) -> Self {
         match kind {
             Optimizer::Sgd => Opt::Sgd,
-            Optimizer::Adam => Opt::Adam(nn::Adam::new(n_params, 0.0)),
+            Optimizer::Adam => {
+                let mut adam = nn::Adam::new(n_params, T::zero());
+                adam.flush_subnormal = T::FLUSH_SUBNORMAL;
+                Opt::Adam(adam)
+            }
         }
     }
 }
@@ -361,17 +442,17 @@ pub struct StepLog {
 }
 
 /// One network with its scratch space.
-struct Net {
+struct Net<T> {
     spec: MlpSpec,
-    w: Vec<f64>,
-    ws: Workspace<f64>,
-    grad: Vec<f64>,
+    w: Vec<T>,
+    ws: Workspace<T>,
+    grad: Vec<T>,
     /// bias ranges held at zero (`biases = false`)
     frozen: Vec<std::ops::Range<usize>>,
 }
 
-impl Net {
-    fn new(spec: MlpSpec, mut w: Vec<f64>, biases: bool) -> Self {
+impl<T: Real> Net<T> {
+    fn new(spec: MlpSpec, mut w: Vec<T>, biases: bool) -> Self {
         let n = spec.n_params();
         let frozen: Vec<_> = if biases {
             vec![]
@@ -379,44 +460,47 @@ impl Net {
             spec.layer_ranges().into_iter().map(|l| l.bias).collect()
         };
         for r in &frozen {
-            w[r.clone()].iter_mut().for_each(|v| *v = 0.0);
+            w[r.clone()].iter_mut().for_each(|v| *v = T::zero());
         }
         Net {
             spec,
             w,
             ws: Workspace::default(),
-            grad: vec![0.0; n],
+            grad: vec![T::zero(); n],
             frozen,
         }
     }
     /// One update of the trainable parameters from the gradient in `self.grad`: L2 (β·w added,
     /// PyTorch `weight_decay`), then gradient-norm clipping, then the optimiser.
-    fn apply(&mut self, opt: &mut Opt, lr: f64, clip: Option<f64>, l2: f64) {
+    fn apply(&mut self, opt: &mut Opt<T>, lr: f64, clip: Option<f64>, l2: f64) {
         if l2 > 0.0 {
-            for (g, w) in self.grad.iter_mut().zip(&self.w) {
+            let l2 = c::<T>(l2);
+            for (g, &w) in self.grad.iter_mut().zip(&self.w) {
                 *g += l2 * w;
             }
         }
         for r in &self.frozen {
-            self.grad[r.clone()].iter_mut().for_each(|g| *g = 0.0);
+            self.grad[r.clone()].iter_mut().for_each(|g| *g = T::zero());
         }
-        if let Some(c) = clip {
-            nn::clip_grad_norm(&mut self.grad, c);
+        if let Some(max_norm) = clip {
+            T::clip(&mut self.grad, max_norm);
         }
         match opt {
-            Opt::Sgd => Sgd { lr }.step(&mut self.w, &self.grad),
+            Opt::Sgd => Sgd { lr: c::<T>(lr) }.step(&mut self.w, &self.grad),
             Opt::Adam(adam) => {
-                adam.lr = lr;
+                adam.lr = c(lr);
                 adam.step(&mut self.w, &self.grad);
             }
         }
     }
-    fn eval(&mut self, x: &[f64], out: &mut [f64]) {
+    fn eval(&mut self, x: &[T], out: &mut [T]) {
         let y = self.spec.forward(&self.w, x, 1, &mut self.ws);
         out.copy_from_slice(y);
     }
     fn finite_below(&self, limit: f64) -> bool {
-        self.w.iter().all(|v| v.is_finite() && v.abs() <= limit)
+        self.w
+            .iter()
+            .all(|&v| v.is_finite() && v.to_f64().abs() <= limit)
     }
 }
 
@@ -447,7 +531,15 @@ impl Episode {
 
     /// The reference batch with TD targets y = r + γ(1 − done)·J(x′, u′; w_r) from the
     /// snapshot critic — the frozen targets of the critic match loss (eq. 2.9).
-    fn reference(&self, critic: &mut Net, gamma: f64, n: usize, m: usize) -> ReferenceBatch {
+    fn reference(
+        &self,
+        spec: &MlpSpec,
+        critic: &[f64],
+        ws: &mut Workspace<f64>,
+        gamma: f64,
+        n: usize,
+        m: usize,
+    ) -> ReferenceBatch {
         let len = self.costs.len();
         let mut input = vec![0.0; len * (n + m)];
         for i in 0..len {
@@ -456,10 +548,7 @@ impl Episode {
             input[i * (n + m) + n..(i + 1) * (n + m)]
                 .copy_from_slice(&self.next_actions[i * m..(i + 1) * m]);
         }
-        let j_next = critic
-            .spec
-            .forward(&critic.w, &input, len, &mut critic.ws)
-            .to_vec();
+        let j_next = spec.forward(critic, &input, len, ws).to_vec();
         let td_targets = (0..len)
             .map(|i| self.costs[i] + gamma * (1.0 - self.dones[i]) * j_next[i])
             .collect();
@@ -478,74 +567,105 @@ impl Episode {
     }
 }
 
-/// The networks and scratch space of one ADHDP learner.
-pub struct Learner<'a> {
+/// The networks, optimiser states and scratch space of one ADHDP learner in precision `T`.
+struct Core<'a, T> {
     a: &'a AdhdpConfig,
     n: usize,
-    critic: Net,
-    actor: Net,
+    critic: Net<T>,
+    actor: Net<T>,
     /// target critic w̄_c (eq. 4.7) when `target_tau` is set
-    target: Option<Vec<f64>>,
-    critic_opt: Opt,
-    actor_opt: Opt,
+    target: Option<Vec<T>>,
+    critic_opt: Opt<T>,
+    actor_opt: Opt<T>,
     /// the action the last target bootstrapped on (ũ_{t+1}, or u(t) itself)
     boot_u: Vec<f64>,
-    boot_in: Vec<f64>,
+    boot_in: Vec<T>,
     critic_cycles: usize,
     actor_cycles: usize,
-    cin: Vec<f64>,
-    cin_prev: Vec<f64>,
-    j: [f64; 1],
-    dj_du: Vec<f64>,
-    grad_in: Vec<f64>,
-    actor_grad_out: Vec<f64>,
+    /// x(t), and the critic's inputs (x(t), u) and (x(t−1), u(t−1)), in `T`
+    xin: Vec<T>,
+    cin: Vec<T>,
+    cin_prev: Vec<T>,
+    /// π(x(t)) of the actor as the step found it, and the actor's output in its passes
+    pi: Vec<T>,
+    uout: Vec<T>,
+    j: [T; 1],
+    dj_du: Vec<T>,
+    grad_in: Vec<T>,
+    actor_grad_out: Vec<T>,
 }
 
-impl<'a> Learner<'a> {
-    /// Networks initialised from `rng` (critic first, then actor).
-    pub fn new(a: &'a AdhdpConfig, plant: &Plant, rng: &mut ChaCha8Rng) -> Self {
+/// The learner in one of its precisions (`adhdp.dtype`).
+enum Cores<'a> {
+    F64(Core<'a, f64>),
+    F32(Core<'a, f32>),
+}
+
+/// The networks and scratch space of one ADHDP learner. Its interface is f64 whatever the
+/// networks' `dtype`: states, actions, costs and weights are converted at the boundary.
+pub struct Learner<'a> {
+    core: Cores<'a>,
+    /// scratch of the reference batches' f64 forward pass
+    ref_ws: Workspace<f64>,
+}
+
+/// `$body` with `$c` bound to the learner's core, whichever its precision.
+macro_rules! with_core {
+    ($self:expr, $c:ident => $body:expr) => {
+        match $self {
+            Cores::F64($c) => $body,
+            Cores::F32($c) => $body,
+        }
+    };
+}
+
+impl<'a, T: Real> Core<'a, T> {
+    fn new(a: &'a AdhdpConfig, plant: &Plant, rng: &mut ChaCha8Rng) -> Self {
         let (n, m) = (plant.state_dim(), plant.action_dim());
         let nets = a.networks(plant);
+        // drawn in f64 and rounded, so both precisions start from the same weights
         let init = |spec: &MlpSpec, rng: &mut ChaCha8Rng| match a.init {
-            Init::Pytorch => spec.init_pytorch::<f64, _>(rng),
-            Init::Uniform => spec.init_uniform::<f64, _>(rng, a.init_bound),
+            Init::Pytorch => spec.init_pytorch::<T, _>(rng),
+            Init::Uniform => spec.init_uniform::<T, _>(rng, a.init_bound),
         };
         let wc = init(&nets.critic, rng);
         let wa = init(&nets.actor, rng);
         let critic = Net::new(nets.critic, wc, a.biases);
         let actor = Net::new(nets.actor, wa, a.biases);
-        Learner {
+        Core {
             a,
             n,
             target: a.target_tau.map(|_| critic.w.clone()),
             critic_opt: Opt::new(a.optimizer, critic.w.len()),
             actor_opt: Opt::new(a.optimizer, actor.w.len()),
             boot_u: vec![0.0; m],
-            boot_in: vec![0.0; n + m],
+            boot_in: vec![T::zero(); n + m],
             critic,
             actor,
             critic_cycles: a.critic_cycles.unwrap_or(a.epochs),
             actor_cycles: a.actor_cycles.unwrap_or(a.epochs),
-            cin: vec![0.0; n + m],
-            cin_prev: vec![0.0; n + m],
-            j: [0.0],
-            dj_du: vec![0.0; m],
-            grad_in: vec![0.0; n + m],
-            actor_grad_out: vec![0.0; m],
+            xin: vec![T::zero(); n],
+            cin: vec![T::zero(); n + m],
+            cin_prev: vec![T::zero(); n + m],
+            pi: vec![T::zero(); m],
+            uout: vec![T::zero(); m],
+            j: [T::zero()],
+            dj_du: vec![T::zero(); m],
+            grad_in: vec![T::zero(); n + m],
+            actor_grad_out: vec![T::zero(); m],
         }
     }
 
-    /// u = π(x), noise-free.
-    pub fn act(&mut self, x: &[f64], u: &mut [f64]) {
-        self.actor.eval(x, u);
+    fn act(&mut self, x: &[f64], u: &mut [f64]) {
+        to_t(&mut self.xin, x);
+        self.actor.eval(&self.xin, &mut self.uout);
+        to_f64(u, &self.uout);
     }
 
-    /// The updates of one step t: the plant went from `x_prev` under `u_prev` to `x` and charged
-    /// `r`; `u` holds the action at `x` on entry (the one to be applied) and π(x) after the
-    /// actor's passes. `step` is the global step (actor freeze and delay); `rng` draws the
-    /// target-policy smoothing noise.
+    /// See [`Learner::update`]. Network values are `T`; the scalars of the TD error, the
+    /// losses and the target are f64 (exact for f64 networks).
     #[allow(clippy::too_many_arguments)]
-    pub fn update(
+    fn update(
         &mut self,
         x_prev: &[f64],
         u_prev: &[f64],
@@ -562,15 +682,16 @@ impl<'a> Learner<'a> {
         let n = self.n;
         let m = u.len();
         let r = r / a.cost_divisor; // eq. 4.8: c′ = c / α_cost
-        self.cin_prev[..n].copy_from_slice(x_prev);
-        self.cin_prev[n..].copy_from_slice(u_prev);
-        self.cin[..n].copy_from_slice(x);
-        self.cin[n..].copy_from_slice(u);
+        to_t(&mut self.xin, x);
+        to_t(&mut self.cin_prev[..n], x_prev);
+        to_t(&mut self.cin_prev[n..], u_prev);
+        self.cin[..n].copy_from_slice(&self.xin);
+        to_t(&mut self.cin[n..], u);
         // J(t−1) with the weights as step t−1 left them (nothing changes them in between): the
         // thesis form holds it fixed as the target.
         let j_prev_fixed = if a.form == TdForm::Thesis {
             self.critic.eval(&self.cin_prev, &mut self.j);
-            self.j[0]
+            self.j[0].to_f64()
         } else {
             f64::NAN
         };
@@ -579,8 +700,13 @@ impl<'a> Learner<'a> {
         // critic when on, else the online critic held fixed; ũ the action taken (ch.2) or the
         // actor's, smoothed and clipped under TPS (eq. 4.10). Terminal: y = c′ (with penalty).
         self.boot_u.copy_from_slice(u);
+        // π(x(t)) is computed here for the policy bootstrap; nothing changes the actor before
+        // its first pass, which then reuses it (and the forward pass left in its workspace).
+        let mut pi_fresh = false;
         if a.bootstrap == Bootstrap::Policy {
-            self.actor.eval(x, &mut self.boot_u);
+            self.actor.eval(&self.xin, &mut self.pi);
+            to_f64(&mut self.boot_u, &self.pi);
+            pi_fresh = true;
             if a.tps_sigma > 0.0 {
                 let bound = self.actor.spec.output_scale;
                 for b in self.boot_u.iter_mut() {
@@ -592,14 +718,15 @@ impl<'a> Learner<'a> {
         let y = if a.form == TdForm::Thesis || failed {
             r
         } else {
-            self.boot_in[..n].copy_from_slice(x);
-            self.boot_in[n..].copy_from_slice(&self.boot_u);
+            self.boot_in[..n].copy_from_slice(&self.xin);
+            to_t(&mut self.boot_in[n..], &self.boot_u);
             let w = self.target.as_deref().unwrap_or(&self.critic.w);
             r + a.gamma
                 * self
                     .critic
                     .spec
                     .forward(w, &self.boot_in, 1, &mut self.critic.ws)[0]
+                    .to_f64()
         };
 
         // ---- critic: eq. A.8–A.11 (thesis) or the semi-gradient form --------------------
@@ -608,25 +735,25 @@ impl<'a> Learner<'a> {
             let (e, grad_scale) = match (a.form, failed) {
                 (TdForm::Thesis, false) => {
                     self.critic.eval(&self.cin, &mut self.j);
-                    let e = r + a.gamma * self.j[0] - j_prev_fixed; // eq. 2.3
+                    let e = r + a.gamma * self.j[0].to_f64() - j_prev_fixed; // eq. 2.3
                     (e, a.gamma * e) // ∂E_c/∂w = γ e_c ∂J(t)/∂w (eq. A.9, A.11)
                 }
                 (TdForm::Thesis, true) => match a.failure_update {
                     FailureUpdate::None => (r - j_prev_fixed, 0.0),
                     FailureUpdate::Td => {
                         self.critic.eval(&self.cin, &mut self.j);
-                        let e = r + a.gamma * self.j[0] - j_prev_fixed;
+                        let e = r + a.gamma * self.j[0].to_f64() - j_prev_fixed;
                         (e, a.gamma * e)
                     }
                     FailureUpdate::Cost => {
                         self.critic.eval(&self.cin, &mut self.j);
-                        let e = r - self.j[0];
+                        let e = r - self.j[0].to_f64();
                         (e, -e)
                     }
                 },
                 (TdForm::SemiGradient, _) => {
                     self.critic.eval(&self.cin_prev, &mut self.j);
-                    let e = y - self.j[0];
+                    let e = y - self.j[0].to_f64();
                     // ∂L/∂J(t−1): −e for ½e², −clip(e, ±κ) for Huber (eq. 4.9)
                     let g = match a.critic_loss {
                         CriticLoss::Squared => -e,
@@ -651,7 +778,7 @@ impl<'a> Learner<'a> {
             self.critic.spec.vjp(
                 &self.critic.w,
                 &mut self.critic.ws,
-                &[grad_scale],
+                &[c::<T>(grad_scale)],
                 Some(&mut self.critic.grad),
                 None,
             );
@@ -659,8 +786,9 @@ impl<'a> Learner<'a> {
                 .apply(&mut self.critic_opt, lc, a.grad_clip, 0.0);
             if let (Some(tau), Some(wt)) = (a.target_tau, self.target.as_mut()) {
                 // eq. 4.7: w̄ ← (1 − τ) w̄ + τ w after each gradient step
-                for (t, w) in wt.iter_mut().zip(&self.critic.w) {
-                    *t = (1.0 - tau) * *t + tau * w;
+                let (keep, take) = (c::<T>(1.0 - tau), c::<T>(tau));
+                for (t, &w) in wt.iter_mut().zip(&self.critic.w) {
+                    *t = keep * *t + take * w;
                 }
             }
         }
@@ -670,31 +798,40 @@ impl<'a> Learner<'a> {
         let actor_on = !failed && step > a.actor_freeze_steps && step.is_multiple_of(a.actor_every);
         let mut signal = f64::NAN;
         for cycle in 0..self.actor_cycles {
-            self.actor.eval(x, u);
-            self.cin[..n].copy_from_slice(x);
-            self.cin[n..].copy_from_slice(u);
+            if cycle == 0 && pi_fresh {
+                self.uout.copy_from_slice(&self.pi);
+            } else {
+                self.actor.eval(&self.xin, &mut self.uout);
+            }
+            to_f64(u, &self.uout);
+            self.cin[n..].copy_from_slice(&self.uout);
             self.critic.eval(&self.cin, &mut self.j);
             self.critic.spec.vjp(
                 &self.critic.w,
                 &mut self.critic.ws,
-                &[1.0],
+                &[T::one()],
                 None,
                 Some(&mut self.grad_in),
             );
             self.dj_du.copy_from_slice(&self.grad_in[n..]);
             if cycle == 0 {
                 signal = if m == 1 {
-                    self.dj_du[0]
+                    self.dj_du[0].to_f64()
                 } else {
-                    self.dj_du.iter().map(|g| g * g).sum::<f64>().sqrt()
+                    self.dj_du
+                        .iter()
+                        .map(|&g| g.to_f64() * g.to_f64())
+                        .sum::<f64>()
+                        .sqrt()
                 };
             }
-            let ea = 0.5 * self.j[0] * self.j[0];
+            let j = self.j[0].to_f64();
+            let ea = 0.5 * j * j;
             if !actor_on || (a.actor_threshold > 0.0 && ea < a.actor_threshold) {
                 break;
             }
             // ∂E_a/∂w_a = J · ∂J/∂u · ∂u/∂w_a
-            for (g, d) in self.actor_grad_out.iter_mut().zip(&self.dj_du) {
+            for (g, &d) in self.actor_grad_out.iter_mut().zip(&self.dj_du) {
                 *g = self.j[0] * d;
             }
             self.actor.spec.vjp(
@@ -713,23 +850,85 @@ impl<'a> Learner<'a> {
             actor_signal: signal,
         }
     }
+}
+
+impl<'a> Learner<'a> {
+    /// Networks initialised from `rng` (critic first, then actor), in `a.dtype`.
+    pub fn new(a: &'a AdhdpConfig, plant: &Plant, rng: &mut ChaCha8Rng) -> Self {
+        let core = match a.dtype {
+            Dtype::F64 => Cores::F64(Core::new(a, plant, rng)),
+            Dtype::F32 => Cores::F32(Core::new(a, plant, rng)),
+        };
+        Learner {
+            core,
+            ref_ws: Workspace::default(),
+        }
+    }
+
+    /// u = π(x), noise-free.
+    pub fn act(&mut self, x: &[f64], u: &mut [f64]) {
+        with_core!(&mut self.core, c => c.act(x, u))
+    }
+
+    /// The updates of one step t: the plant went from `x_prev` under `u_prev` to `x` and charged
+    /// `r`; `u` holds the action at `x` on entry (the one to be applied) and π(x) after the
+    /// actor's passes. `step` is the global step (actor freeze and delay); `rng` draws the
+    /// target-policy smoothing noise.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        x_prev: &[f64],
+        u_prev: &[f64],
+        r: f64,
+        x: &[f64],
+        u: &mut [f64],
+        failed: bool,
+        lc: f64,
+        la: f64,
+        step: u64,
+        rng: &mut ChaCha8Rng,
+    ) -> StepLog {
+        with_core!(&mut self.core, c => c.update(x_prev, u_prev, r, x, u, failed, lc, la, step, rng))
+    }
 
     /// The action the last update's target bootstrapped on.
     pub fn bootstrap_action(&self) -> &[f64] {
-        &self.boot_u
+        with_core!(&self.core, c => &c.boot_u)
     }
 
-    pub fn critic_weights(&self) -> &[f64] {
-        &self.critic.w
+    /// The critic's weights in f64 (a copy; widened exactly from f32 networks).
+    pub fn critic_weights(&self) -> Vec<f64> {
+        self.critic_f64().into_owned()
     }
 
-    pub fn actor_weights(&self) -> &[f64] {
-        &self.actor.w
+    /// The actor's weights in f64 (a copy; widened exactly from f32 networks).
+    pub fn actor_weights(&self) -> Vec<f64> {
+        self.actor_f64().into_owned()
     }
 
     /// w̄_c, when a target critic is on
-    pub fn target_weights(&self) -> Option<&[f64]> {
-        self.target.as_deref()
+    pub fn target_weights(&self) -> Option<Vec<f64>> {
+        with_core!(&self.core, c => c.target.as_deref().map(|w| Real::widen(w).into_owned()))
+    }
+
+    fn critic_f64(&self) -> Cow<'_, [f64]> {
+        with_core!(&self.core, c => Real::widen(&c.critic.w))
+    }
+
+    fn actor_f64(&self) -> Cow<'_, [f64]> {
+        with_core!(&self.core, c => Real::widen(&c.actor.w))
+    }
+
+    /// Which of (critic, actor) has all weights finite and within `limit`.
+    fn finite_below(&self, limit: f64) -> (bool, bool) {
+        with_core!(&self.core, c => (c.critic.finite_below(limit), c.actor.finite_below(limit)))
+    }
+
+    /// The episode's reference batch, its targets from the critic's weights in f64.
+    fn reference(&mut self, episode: &Episode, gamma: f64, n: usize, m: usize) -> ReferenceBatch {
+        let w = with_core!(&self.core, c => Real::widen(&c.critic.w));
+        let spec = with_core!(&self.core, c => &c.critic.spec);
+        episode.reference(spec, &w, &mut self.ref_ws, gamma, n, m)
     }
 }
 
@@ -758,10 +957,10 @@ pub fn train(
     let mut episodes_run = 0;
     let mut episode = Episode::default();
     let mut diverged = false;
-    let mut last_snapshot = (learner.critic.w.clone(), learner.actor.w.clone());
+    let mut last_snapshot = (learner.critic_weights(), learner.actor_weights());
     // Snapshot 0 is the initialisation: the optimisation path starts where training did, and a
     // run that diverges in its first episode still has a finite snapshot to analyse.
-    writer.snapshot(0, 0, &learner.critic.w, &learner.actor.w);
+    writer.snapshot(0, 0, &last_snapshot.0, &last_snapshot.1);
     writer.checkpoint()?;
 
     let mut x = vec![0.0; n];
@@ -854,7 +1053,7 @@ pub fn train(
                 &u_prev,
             )?;
             if rec.trace_every > 0 && step_total.is_multiple_of(rec.trace_every) {
-                writer.trace_actor(step_total, &learner.actor.w);
+                writer.trace_actor(step_total, &learner.actor_f64());
             }
             if rec.state_every > 0 && step_total.is_multiple_of(rec.state_every) {
                 writer.trace_state(step_total, &x_prev, log.td_error);
@@ -869,11 +1068,16 @@ pub fn train(
             // The TD error every step; the weights (a full scan of both nets) every 64 steps and
             // before every episode-end snapshot, so snapshots stay finite.
             let scan = failed || t == plant.max_steps() as u64 || step_total.is_multiple_of(64);
+            let (critic_ok, actor_ok) = if scan {
+                learner.finite_below(a.divergence_threshold)
+            } else {
+                (true, true)
+            };
             let bad = if !log.td_error.is_finite() {
                 Some("TD error is not finite")
-            } else if scan && !learner.critic.finite_below(a.divergence_threshold) {
+            } else if !critic_ok {
                 Some("critic weights are non-finite or exploded")
-            } else if scan && !learner.actor.finite_below(a.divergence_threshold) {
+            } else if !actor_ok {
                 Some("actor weights are non-finite or exploded")
             } else {
                 None
@@ -889,9 +1093,9 @@ pub fn train(
         }
         episodes_run = ep;
         writer.log_episode(ep, t, ep_return, failed, critic_lr_ep)?;
-        writer.snapshot(step_total, ep, &learner.critic.w, &learner.actor.w);
-        last_snapshot = (learner.critic.w.clone(), learner.actor.w.clone());
-        let mut batch = episode.reference(&mut learner.critic, a.gamma, n, m);
+        last_snapshot = (learner.critic_weights(), learner.actor_weights());
+        writer.snapshot(step_total, ep, &last_snapshot.0, &last_snapshot.1);
+        let mut batch = learner.reference(&episode, a.gamma, n, m);
         batch.episode = Some(ep);
         if cfg.record.reference_episodes.contains(&ep) {
             writer.reference(&format!("episode-{ep}"), &batch)?;
@@ -914,7 +1118,7 @@ pub fn train(
     let (critic_w, actor_w) = if diverged {
         last_snapshot
     } else {
-        (learner.critic.w, learner.actor.w)
+        (learner.critic_weights(), learner.actor_weights())
     };
     Ok(TrainOutcome {
         manifest,
@@ -925,3 +1129,4 @@ pub fn train(
         wall_seconds: started.elapsed().as_secs_f64(),
     })
 }
+
