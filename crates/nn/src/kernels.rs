@@ -69,7 +69,8 @@ dispatch!(
     /// One Adam step in PyTorch's order of operations: m ← β1 m + (1 − β1) g,
     /// v ← β2 v + (1 − β2) g², p ← p − step · m / (√v / √bias2 + ε). No FMA, so each operation
     /// rounds as PyTorch's does; compiled for AVX2 where the CPU has it (the step is bound by
-    /// the square root and the two divisions). `flush`: subnormal m and v are read as zero.
+    /// the square root and the two divisions; AVX-512 measured no faster on this machine's
+    /// Xeon, whose divider is 256 bits wide). `flush`: subnormal m and v are read as zero.
     adam_update(
         p: &mut [T], g: &[T], m: &mut [T], v: &mut [T], c: [T; 5], flush: bool
     )
@@ -417,6 +418,18 @@ mod imp {
         gb: &mut [T],
     ) {
         let n_out = gb.len();
+        if batch == 1 {
+            // one outer product, each element the same single madd as in the tiles below
+            for (gw_o, &d) in gw.chunks_exact_mut(n_in).zip(&delta[..n_out]) {
+                for (g, &xi) in gw_o.iter_mut().zip(&x[..n_in]) {
+                    *g = madd::<T, FMA>(d, xi, *g);
+                }
+            }
+            for (g, &d) in gb.iter_mut().zip(&delta[..n_out]) {
+                *g += d;
+            }
+            return;
+        }
         // gw[o, i] += Σ_s delta(s, o) · x(s, i): depth runs over the samples.
         let a = View {
             data: delta,
@@ -446,6 +459,33 @@ mod imp {
         dx: &mut [T],
     ) {
         dx[..batch * n_in].fill(T::zero());
+        if batch == 1 {
+            // 32 inputs at a time held in registers over all outputs, summed from 0 over o in
+            // order, as the tiles below sum them
+            const W: usize = 32;
+            for i0 in (0..n_in).step_by(W) {
+                let width = W.min(n_in - i0);
+                let mut acc = [T::zero(); W];
+                acc[..width].copy_from_slice(&dx[i0..i0 + width]);
+                if width == W {
+                    for (o, &d) in delta[..n_out].iter().enumerate() {
+                        let wr: &[T; W] = w[o * n_in + i0..][..W].try_into().unwrap();
+                        for j in 0..W {
+                            acc[j] = madd::<T, FMA>(d, wr[j], acc[j]);
+                        }
+                    }
+                } else {
+                    for (o, &d) in delta[..n_out].iter().enumerate() {
+                        let wr = &w[o * n_in + i0..][..width];
+                        for (a, &wj) in acc.iter_mut().zip(wr) {
+                            *a = madd::<T, FMA>(d, wj, *a);
+                        }
+                    }
+                }
+                dx[i0..i0 + width].copy_from_slice(&acc[..width]);
+            }
+            return;
+        }
         // dx[s, i] = Σ_o delta(s, o) · w(o, i): depth runs over the layer's outputs.
         let a = View {
             data: delta,
