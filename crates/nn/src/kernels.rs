@@ -160,7 +160,7 @@ mod imp {
         while w > 1 {
             w /= 2;
             for k in 0..w {
-                acc[k] = acc[k] + acc[k + w];
+                acc[k] += acc[k + w];
             }
         }
         *out = acc[0] + tail;
@@ -557,8 +557,8 @@ mod x86 {
             }
             let mut tail = [0.0f32; 8];
             for (r, t) in tail.iter_mut().enumerate() {
-                for i in rem..n_in {
-                    *t = (*row(r).add(i)).mul_add(x[i], *t);
+                for (i, &xi) in x.iter().enumerate().take(n_in).skip(rem) {
+                    *t = (*row(r).add(i)).mul_add(xi, *t);
                 }
             }
             // per row: s_k = a_k + a_{k+4}, then (s0 + s1) + (s2 + s3), as `imp::reduce`

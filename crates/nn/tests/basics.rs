@@ -200,9 +200,7 @@ fn batch_composition_does_not_change_bits_f32() {
         };
         let p: Vec<f32> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(5));
         let batch = 9;
-        let x: Vec<f32> = (0..batch * n_in)
-            .map(|i| (i as f32 * 0.73).cos())
-            .collect();
+        let x: Vec<f32> = (0..batch * n_in).map(|i| (i as f32 * 0.73).cos()).collect();
         let g: Vec<f32> = (0..batch * n_out)
             .map(|i| (i as f32 * 0.41).sin())
             .collect();
@@ -214,8 +212,16 @@ fn batch_composition_does_not_change_bits_f32() {
             let y1 = s.forward(&p, &x[b * n_in..][..n_in], 1, &mut ws).to_vec();
             let mut gx1 = vec![0.0; n_in];
             s.vjp(&p, &mut ws, &g[b * n_out..][..n_out], None, Some(&mut gx1));
-            assert_eq!(&y1[..], &y[b * n_out..][..n_out], "{n_in}→{n_out}: y of sample {b}");
-            assert_eq!(&gx1[..], &gx[b * n_in..][..n_in], "{n_in}→{n_out}: grad_x of {b}");
+            assert_eq!(
+                &y1[..],
+                &y[b * n_out..][..n_out],
+                "{n_in}→{n_out}: y of sample {b}"
+            );
+            assert_eq!(
+                &gx1[..],
+                &gx[b * n_in..][..n_in],
+                "{n_in}→{n_out}: grad_x of {b}"
+            );
         }
     }
 }
