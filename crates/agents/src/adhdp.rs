@@ -1129,4 +1129,3 @@ pub fn train(
         wall_seconds: started.elapsed().as_secs_f64(),
     })
 }
-

@@ -172,7 +172,7 @@ fn the_actor_waits_out_its_freeze_then_moves_every_k_steps() {
             step,
             &mut rng,
         );
-        if l.actor_weights() != &before[..] {
+        if l.actor_weights() != before {
             moved.push(step);
         }
     }

@@ -56,18 +56,36 @@ fn f32_and_f64_learners_agree_on_the_first_updates() {
             ("critic_loss", la.critic_loss, lb.critic_loss),
             ("actor_signal", la.actor_signal, lb.actor_signal),
         ] {
-            assert!((a - b).abs() <= 1e-5 * a.abs(), "step {step} {what}: {b} vs {a}");
+            assert!(
+                (a - b).abs() <= 1e-5 * a.abs(),
+                "step {step} {what}: {b} vs {a}"
+            );
         }
         assert!(rel(&ub, &ua) < 1e-5, "step {step} π(x): {ub:?} vs {ua:?}");
         u = ua;
     }
     // what the three updates moved, not the weights themselves (those agree trivially)
-    let moved = |w: Vec<f64>, w0: &[f64]| -> Vec<f64> { w.iter().zip(w0).map(|(a, b)| a - b).collect() };
-    let (dc64, dc32) = (moved(l64.critic_weights(), &c0), moved(l32.critic_weights(), &c0));
-    let (da64, da32) = (moved(l64.actor_weights(), &a0), moved(l32.actor_weights(), &a0));
+    let moved =
+        |w: Vec<f64>, w0: &[f64]| -> Vec<f64> { w.iter().zip(w0).map(|(a, b)| a - b).collect() };
+    let (dc64, dc32) = (
+        moved(l64.critic_weights(), &c0),
+        moved(l32.critic_weights(), &c0),
+    );
+    let (da64, da32) = (
+        moved(l64.actor_weights(), &a0),
+        moved(l32.actor_weights(), &a0),
+    );
     assert!(dc64.iter().any(|d| *d != 0.0) && da64.iter().any(|d| *d != 0.0));
-    assert!(rel(&dc32, &dc64) < 1e-4, "critic steps: {}", rel(&dc32, &dc64));
-    assert!(rel(&da32, &da64) < 1e-4, "actor steps: {}", rel(&da32, &da64));
+    assert!(
+        rel(&dc32, &dc64) < 1e-4,
+        "critic steps: {}",
+        rel(&dc32, &dc64)
+    );
+    assert!(
+        rel(&da32, &da64) < 1e-4,
+        "actor steps: {}",
+        rel(&da32, &da64)
+    );
 }
 
 fn train(cfg: &Config) -> (tempfile::TempDir, agents::adhdp::TrainOutcome) {
@@ -122,8 +140,14 @@ fn a_bad_dtype_names_the_field() {
     let e = Config::from_toml(CH4, &["adhdp.dtype=\"f16\"".to_string()]).unwrap_err();
     let msg = e.to_string();
     assert!(!msg.contains('\n'), "{msg}");
-    assert!(msg.contains("dtype") && msg.contains("f32") && msg.contains("f64"), "{msg}");
+    assert!(
+        msg.contains("dtype") && msg.contains("f32") && msg.contains("f64"),
+        "{msg}"
+    );
     // the chapter-2 presets stay in f64 (their results are pinned bit for bit)
-    let ch2 = config(include_str!("../../../configs/ch2-adhdp-spacecraft.toml"), &[]);
+    let ch2 = config(
+        include_str!("../../../configs/ch2-adhdp-spacecraft.toml"),
+        &[],
+    );
     assert_eq!(ch2.adhdp.dtype, Dtype::F64);
 }
