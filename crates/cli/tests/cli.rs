@@ -437,6 +437,10 @@ fn chapter_4_variant_trains_and_all_four_views_are_written() {
         "--no-figures",
         "--set",
         "adhdp.episodes=4",
+        // the preset freezes the actor for 10 000 steps, longer than these four episodes: let
+        // it move, so its snapshots span a plane (rounding noise of identical f64 rows did)
+        "--set",
+        "adhdp.actor_freeze_steps=100",
         "--set",
         "record.reference_episodes=[2]",
         "--set",
