@@ -23,7 +23,9 @@ fn bench(c: &mut Criterion) {
     let (mut a, mut u) = (vec![0.0; m], vec![0.0; m]);
     for t in 0..2000 {
         agent.act(&x, &mut rng, &mut a);
-        u.iter_mut().zip(&a).for_each(|(u, a)| *u = a * plant.action_bound());
+        u.iter_mut()
+            .zip(&a)
+            .for_each(|(u, a)| *u = a * plant.action_bound());
         let prev = x.clone();
         let o = plant.step(&mut x, &u);
         buf.push(&prev, &a, -o.cost, &x, o.failed);
@@ -34,7 +36,9 @@ fn bench(c: &mut Criterion) {
     c.bench_function("sac_env_step_2x256_batch256_f32", |b| {
         b.iter(|| {
             agent.act(&x, &mut rng, &mut a);
-            u.iter_mut().zip(&a).for_each(|(u, a)| *u = a * plant.action_bound());
+            u.iter_mut()
+                .zip(&a)
+                .for_each(|(u, a)| *u = a * plant.action_bound());
             let prev = x.clone();
             let o = plant.step(&mut x, &u);
             buf.push(&prev, &a, -o.cost, &x, o.failed);

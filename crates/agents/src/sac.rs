@@ -765,14 +765,20 @@ impl<T: Scalar> Agent<T> {
             std::array::from_fn(|_| cast(&sac.critic.init_pytorch::<f64, _>(rng)));
         let (pa, pc) = (actor.len(), critics[0].len());
         let lr = c::<T>(cfg.lr);
+        // Dead ReLUs give exactly-zero gradients, whose moments decay into subnormals: read
+        // them as zero (the divergent configuration spent 55 % of its time in Adam on them)
+        let adam = |n: usize| Adam {
+            flush_subnormal: true,
+            ..Adam::new(n, lr)
+        };
         Self {
             targets: critics.clone(),
             log_alpha: c(cfg.alpha.map_or(0.0, f64::ln)),
             auto_alpha: cfg.alpha.is_none(),
             target_entropy: c(cfg.target_entropy.unwrap_or(sac.target_entropy())),
-            opt_actor: Adam::new(pa, lr),
-            opt_critics: [Adam::new(pc, lr), Adam::new(pc, lr)],
-            opt_alpha: Adam::new(1, lr),
+            opt_actor: adam(pa),
+            opt_critics: [adam(pc), adam(pc)],
+            opt_alpha: adam(1),
             g_actor: vec![T::zero(); pa],
             g_critics: [vec![T::zero(); pc], vec![T::zero(); pc]],
             ws: SacWorkspace::default(),

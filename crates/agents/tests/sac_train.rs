@@ -58,6 +58,14 @@ fn gradient_step_follows_sb3_order() {
     assert_eq!(agent.targets, want.2, "targets");
 }
 
+/// SAC's Adam: PyTorch's, reading subnormal moments as zero.
+fn adam(n: usize, lr: f64) -> Adam<f64> {
+    Adam {
+        flush_subnormal: true,
+        ..Adam::new(n, lr)
+    }
+}
+
 type State = (Vec<f64>, [Vec<f64>; 2], [Vec<f64>; 2], f64);
 
 /// SB3's first gradient step from `s`, with fresh Adam states, drawing from `rng` in the
@@ -100,7 +108,7 @@ fn by_hand(
     let alpha_log = log_alpha;
     let (_, g) = temperature_loss(log_alpha, ws.policy_log_prob(), -(N_ACT as f64));
     let mut la = [log_alpha];
-    Adam::new(1, cfg.lr).step(&mut la, &[g]);
+    adam(1, cfg.lr).step(&mut la, &[g]);
     log_alpha = la[0];
     let n_q = sac.critic.n_params();
     let (mut g1, mut g2) = (vec![0.0; n_q], vec![0.0; n_q]);
@@ -111,8 +119,8 @@ fn by_hand(
         log_alpha: alpha_log,
     };
     sac.critic_loss(&p, &batch, cfg.gamma, &mut ws, [&mut g1, &mut g2]);
-    Adam::new(n_q, cfg.lr).step(&mut critics[0], &g1);
-    Adam::new(n_q, cfg.lr).step(&mut critics[1], &g2);
+    adam(n_q, cfg.lr).step(&mut critics[0], &g1);
+    adam(n_q, cfg.lr).step(&mut critics[1], &g2);
     // the actor loss sees the updated critics
     let p = Params {
         actor: &actor,
@@ -122,7 +130,7 @@ fn by_hand(
     };
     let mut ga = vec![0.0; actor.len()];
     sac.actor_loss(&p, &mut ws, &mut ga);
-    Adam::new(actor.len(), cfg.lr).step(&mut actor, &ga);
+    adam(actor.len(), cfg.lr).step(&mut actor, &ga);
     for k in 0..2 {
         for (t, &w) in targets[k].iter_mut().zip(&critics[k]) {
             *t = *t * (1.0 - cfg.tau) + cfg.tau * w;
@@ -165,7 +173,7 @@ fn the_order_matters() {
     let mut ga = vec![0.0; init.0.len()];
     sac.actor_loss(&p, &mut ws, &mut ga);
     let mut stale = init.0.clone();
-    Adam::new(stale.len(), cfg.lr).step(&mut stale, &ga);
+    adam(stale.len(), cfg.lr).step(&mut stale, &ga);
     assert_ne!(stale, want.0, "stale critics give the same actor step");
 }
 
