@@ -392,3 +392,55 @@ fn threads_do_not_change_bits() {
         .collect();
     assert_eq!(snaps[0], snaps[1]);
 }
+
+/// The SAC actor landscape at its reference point is SB3's actor loss (mean α·log π − min Q)
+/// computed by the trainer's own losses from the snapshot, the batch's next states and ε′.
+#[test]
+fn sac_actor_landscape_at_the_reference_is_the_sb3_actor_loss() {
+    let cfg = run_config(
+        SPACECRAFT,
+        &[
+            "sac.total_steps=300",
+            "sac.hidden=32",
+            "sac.batch_size=32",
+            "sac.snapshot_every=100",
+            "sac.reference_steps=[200]",
+        ],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    train_to(&cfg, dir.path());
+    let run = run::Run::open(dir.path()).unwrap();
+    let opts = landscape::Options {
+        grid: 5,
+        reference: landscape::Reference::Step(200),
+        ..Default::default()
+    };
+    let l = landscape::actor_landscape(&run, &opts, &|| {}).unwrap();
+    let k = run.snapshot_of_step(200).unwrap();
+    assert_eq!(l.json.reference_snapshot, k);
+    let b = run.reference("step-200").unwrap();
+    let sac = Sac::with_hidden(N_OBS, N_ACT, 32);
+    let p = Params {
+        actor: run.actor.row(k),
+        critics: [run.critic.row(k), run.snapshots("critic2").unwrap().row(k)],
+        targets: [run.critic.row(k), run.critic.row(k)],
+        log_alpha: run.log_alpha[k],
+    };
+    let mut ws = Default::default();
+    sac.sample_policy(p.actor, &b.next_states, &b.next_noise, &mut ws);
+    let mut g = vec![0.0; sac.actor.n_params()];
+    let want = sac.actor_loss(&p, &mut ws, &mut g);
+    let got = l.json.loss_at_reference;
+    assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} vs {want}");
+    // a′ of the batch is that sample, too
+    for (a, w) in ws_actions(&sac, &p, &b).iter().zip(&b.next_actions) {
+        assert!((a - w).abs() <= 1e-6, "{a} vs {w}");
+    }
+}
+
+fn ws_actions(sac: &Sac, p: &Params<f64>, b: &run::ReferenceBatch) -> Vec<f64> {
+    let mut ws = Default::default();
+    sac.sample_policy(p.actor, &b.next_states, &b.next_noise, &mut ws)
+        .0
+        .to_vec()
+}

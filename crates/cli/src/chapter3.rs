@@ -204,6 +204,10 @@ fn one(out: &Path, j: &Job, grid: usize) -> Result<RunRow> {
     };
     let l = build_landscape(&run_dir, &opts, false, false)?;
     write_landscape(&l, &dir.join("landscape-final"))?;
+    // the actor's view of the same run (SAC: α·log π − min Q frozen at the reference; ADHDP:
+    // eq. 4.4)
+    let a = build_landscape(&run_dir, &opts, true, false)?;
+    write_landscape(&a, &dir.join("actor-landscape-final"))?;
     // temporal snapshots on the global plane (§3.4.3): the first seed of each experiment
     let mut temporal = vec![];
     if j.seed == 0 {

@@ -76,7 +76,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// critic: the critic match loss (eq. 2.9); actor: the actor loss with the critic frozen
-        /// (eq. 4.4)
+        /// (eq. 4.4; for SAC runs α·log π − min Q with the twin critics, α and ε′ frozen)
         #[arg(long, default_value = "critic", value_parser = ["critic", "actor"])]
         net: String,
     },

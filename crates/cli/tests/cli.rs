@@ -567,6 +567,12 @@ fn sac_run_trains_and_its_temporal_landscape_and_views_are_written() {
     assert_eq!(fin["reference_snapshot"], 4);
     assert_eq!(mid["reference_snapshot"], 2);
     assert_eq!(mid["trajectory"][2], serde_json::json!([0.0, 0.0]));
+    let actor = landscape(&run, &t.path().join("actor"), "11", &["--net", "actor"]);
+    assert_eq!(actor["net"], "actor");
+    assert!(actor["probe"]
+        .as_str()
+        .unwrap()
+        .starts_with("reference:final"));
     let out = t.path().join("views");
     let o = rlscape(&[
         "views",

@@ -155,3 +155,106 @@ pub fn probe_states(run: &Run, label: &str) -> Result<Probe, LandscapeError> {
         dropped,
     })
 }
+
+/// The SAC actor loss (SPEC §5, SB3's actor loss): L(w̃_a) = mean over the probe set of
+/// α·log π(a|x) − min(Q₁, Q₂)(x, a) with a = tanh(μ + σε) for frozen draws ε, the twin critics
+/// and α frozen at the reference snapshot.
+pub struct SacActorLoss<'a> {
+    pub actor: nn::squashed::Actor,
+    pub critic: &'a MlpSpec,
+    pub critics: [&'a [f64]; 2],
+    pub alpha: f64,
+    /// probe states [K, n] and their noise draws [K, m]
+    pub states: Vec<f64>,
+    pub noise: Vec<f64>,
+}
+
+/// Scratch of [`SacActorLoss`].
+#[derive(Default)]
+pub struct SacActorScratch {
+    actor: nn::squashed::ActorWorkspace<f64>,
+    ws: Workspace<f64>,
+}
+
+impl ParamLoss for SacActorLoss<'_> {
+    type Scratch = SacActorScratch;
+
+    fn eval(&self, w: &[f64], s: &mut SacActorScratch) -> f64 {
+        let k = self.len();
+        self.actor
+            .sample(w, &self.states, &self.noise, &mut s.actor);
+        let q1 = self
+            .critic
+            .forward(self.critics[0], s.actor.obs_act(), k, &mut s.ws)
+            .to_vec();
+        let q2 = self
+            .critic
+            .forward(self.critics[1], s.actor.obs_act(), k, &mut s.ws);
+        // summed in index order: the same bits on any thread; NaN propagates as torch.min
+        let mut sum = 0.0;
+        for ((a, b), lp) in q1.iter().zip(q2).zip(s.actor.log_prob()) {
+            let q = if a <= b || a.is_nan() { *a } else { *b };
+            sum += self.alpha * lp - q;
+        }
+        sum / k as f64
+    }
+
+    fn len(&self) -> usize {
+        self.states.len() / self.actor.n_obs()
+    }
+}
+
+/// The SAC actor loss of `run` at snapshot `r_idx`: the probe set is the reference batch
+/// `label`'s next states with their recorded draws ε′ (the batch's only noise draws), rows with
+/// a non-finite component left out.
+pub fn sac_actor_loss<'a>(
+    run: &'a Run,
+    label: &str,
+    r_idx: usize,
+) -> Result<(SacActorLoss<'a>, Probe), LandscapeError> {
+    let b = run.reference(label)?;
+    let (n, m) = (b.state_dim, b.action_dim);
+    if b.next_noise.len() != b.len() * m {
+        return Err(LandscapeError(format!(
+            "reference batch `{label}` has no noise draws (next_noise); the SAC actor loss needs \
+             them frozen"
+        )));
+    }
+    let c2 = run.snapshots("critic2").ok_or_else(|| {
+        LandscapeError("a SAC run's snapshots need `critic2` for the actor loss".into())
+    })?;
+    let (mut states, mut noise) = (vec![], vec![]);
+    let mut dropped = 0;
+    for i in 0..b.len() {
+        let (x, e) = (
+            &b.next_states[i * n..(i + 1) * n],
+            &b.next_noise[i * m..(i + 1) * m],
+        );
+        if x.iter().chain(e).all(|v| v.is_finite()) {
+            states.extend_from_slice(x);
+            noise.extend_from_slice(e);
+        } else {
+            dropped += 1;
+        }
+    }
+    if states.is_empty() {
+        return Err(LandscapeError(format!(
+            "actor landscape: reference batch `{label}` holds no finite next state"
+        )));
+    }
+    let spec = &run.manifest.networks.actor;
+    let loss = SacActorLoss {
+        actor: nn::squashed::Actor { net: spec.clone() },
+        critic: &run.manifest.networks.critic,
+        critics: [run.critic.row(r_idx), c2.row(r_idx)],
+        alpha: run.log_alpha[r_idx].exp(),
+        states,
+        noise,
+    };
+    let probe = Probe {
+        states: vec![],
+        source: format!("reference:{label} next states and their draws ε′"),
+        dropped,
+    };
+    Ok((loss, probe))
+}

@@ -191,7 +191,9 @@ pub fn critic_landscape(
     build(run, opts, &net, r_idx, &ml, None, tick)
 }
 
-/// Build the actor loss landscape of an ADHDP `run` (eq. 4.4): the critic frozen at the
+/// Build the actor loss landscape of `run`. SAC runs: SB3's actor loss α·log π − min Q with the
+/// twin critics, α and the noise draws frozen at the reference (SPEC §5, [`actor::sac_actor_loss`]).
+/// ADHDP runs (eq. 4.4): the critic frozen at the
 /// reference snapshot (`final`: the last one; `episode-N`: that episode's), the loss the mean of
 /// J(x, π(x; w̃_a); w_c^r) over the probe states ([`actor::probe_states`]: the trace's states,
 /// else the reference batch's), over the plane of the actor snapshots. `tick` is called once
@@ -201,28 +203,27 @@ pub fn actor_landscape(
     opts: &Options,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Landscape, LandscapeError> {
-    if run.manifest.algorithm != "adhdp" {
-        return Err(LandscapeError(format!(
-            "the actor landscape is built for ADHDP runs only; this run's algorithm is `{}` \
-             (the SAC actor loss α·log π − min Q comes later) — use the critic landscape",
-            run.manifest.algorithm
-        )));
-    }
     check_options(opts)?;
     let r_idx = reference_index(run, &opts.reference)?;
-    let probe = actor::probe_states(run, &opts.reference.label())?;
     let nets = &run.manifest.networks;
+    let net = Net {
+        name: "actor",
+        snaps: &run.actor,
+        spec: &nets.actor,
+    };
+    if run.manifest.algorithm == "sac" {
+        let (sl, probe) = actor::sac_actor_loss(run, &opts.reference.label(), r_idx)?;
+        let mut l = build(run, opts, &net, r_idx, &sl, Some(probe.source), tick)?;
+        l.json.probe_dropped = Some(probe.dropped);
+        return Ok(l);
+    }
+    let probe = actor::probe_states(run, &opts.reference.label())?;
     let al = ActorLoss::new(
         &nets.actor,
         &nets.critic,
         run.critic.row(r_idx),
         probe.states,
     )?;
-    let net = Net {
-        name: "actor",
-        snaps: &run.actor,
-        spec: &nets.actor,
-    };
     let mut l = build(run, opts, &net, r_idx, &al, Some(probe.source), tick)?;
     l.json.probe_dropped = Some(probe.dropped);
     Ok(l)

@@ -408,7 +408,7 @@ fn actor_grid_is_bit_identical_on_one_and_two_threads() {
 }
 
 #[test]
-fn actor_directions_use_the_actor_spec_and_sac_runs_are_refused() {
+fn actor_directions_use_the_actor_spec_and_sac_runs_need_noise_draws() {
     let g = general_run("adhdp");
     let f = actor_landscape(
         &g.run,
@@ -447,7 +447,8 @@ fn actor_directions_use_the_actor_spec_and_sac_runs_are_refused() {
     let e = actor_landscape(&s.run, &Options::default(), &|| {})
         .err()
         .unwrap();
-    assert!(e.0.contains("ADHDP") && e.0.contains("sac"), "{}", e.0);
+    // a SAC run's actor loss needs the frozen draws ε′ of its reference batch
+    assert!(e.0.contains("next_noise"), "{}", e.0);
     let e = actor_landscape(
         &g.run,
         &Options {

@@ -12,6 +12,7 @@ mod kernels;
 mod loss;
 mod mlp;
 mod optim;
+pub mod squashed;
 mod tanh;
 
 pub use loss::{clip_grad_norm, clip_grad_norm_lanes, huber, mse};
