@@ -87,7 +87,7 @@ dispatch!(
 /// compiled with the features of the dispatching function.
 mod imp {
     use super::{BLOCK, LANES};
-    use crate::{cst, tanh::tanh, Activation, Scalar};
+    use crate::{cst, Activation, Scalar};
 
     /// `c` = [β1, β2, step size, √bias2, ε]; one pass, vectorised over the four slices. The
     /// four variants (flush or not, √bias2 = 1 or not) are separate loops.
@@ -167,10 +167,10 @@ mod imp {
     }
 
     /// The match sits outside the loops so each arm is a plain vectorisable loop. tanh runs in
-    /// f64 for either `T`: converting costs little next to it.
+    /// `T`'s own precision ([`Scalar::tanh_fast`]): eight f32 lanes to a vector, not four.
     #[inline(always)]
     pub(super) fn activate<T: Scalar, const FMA: bool>(act: Activation, z: &mut [T]) {
-        let tanh_t = |v: T| cst::<T>(tanh(v.to_f64()));
+        let tanh_t = |v: T| v.tanh_fast();
         match act {
             Activation::Tanh => z.iter_mut().for_each(|v| *v = tanh_t(*v)),
             // Written so NaN passes through (as in PyTorch); `max` would turn it into 0.

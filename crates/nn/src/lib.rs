@@ -34,6 +34,8 @@ pub trait Scalar:
 {
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
+    /// The activations' tanh in this precision (vectorisable, a few ulp).
+    fn tanh_fast(self) -> Self;
 }
 
 impl Scalar for f64 {
@@ -43,6 +45,10 @@ impl Scalar for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+    #[inline(always)]
+    fn tanh_fast(self) -> Self {
+        tanh::tanh(self)
+    }
 }
 
 impl Scalar for f32 {
@@ -51,6 +57,10 @@ impl Scalar for f32 {
     }
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    #[inline(always)]
+    fn tanh_fast(self) -> Self {
+        tanh::tanh_f32(self)
     }
 }
 

@@ -91,3 +91,38 @@ fn relu_and_identity() {
         [4.0, 0.0, -0.0, -2e-300, -7.0]
     );
 }
+
+/// The f32 networks' tanh against libm's f64 tanh rounded to f32: a few f32 ulp across both
+/// regimes, its switch at |x| = 0.625, the cap at 10, and NaN passing through.
+#[test]
+fn f32_tanh_matches_libm() {
+    let spec = MlpSpec {
+        layers: vec![1, 1],
+        hidden_activation: Activation::Identity,
+        output_activation: Activation::Tanh,
+        output_scale: 1.0,
+    };
+    let mut x: Vec<f32> = (-200_000..=200_000).map(|i| i as f32 * 1e-4).collect();
+    x.extend([
+        0.625,
+        -0.625,
+        f32::from_bits(0.625f32.to_bits() - 1),
+        9.99,
+        10.01,
+        60.0,
+        -1e4,
+    ]);
+    x.extend([1e-7, -3e-5, 1e-30, f32::INFINITY, f32::NEG_INFINITY]);
+    let mut ws = Workspace::default();
+    let y = spec.forward(&[1.0f32, 0.0], &x, x.len(), &mut ws).to_vec();
+    let mut worst = 0;
+    for (&xi, &g) in x.iter().zip(&y) {
+        let w = (xi as f64).tanh() as f32;
+        let ulps = (g.to_bits() as i64 - w.to_bits() as i64).unsigned_abs();
+        worst = worst.max(ulps);
+        assert!(ulps <= 3, "tanh({xi}) = {g:e}, libm {w:e} ({ulps} ulp)");
+    }
+    println!("worst {worst} ulp");
+    let nan = spec.forward(&[1.0f32, 0.0], &[f32::NAN], 1, &mut ws)[0];
+    assert!(nan.is_nan(), "NaN must propagate");
+}
