@@ -1,5 +1,6 @@
-//! Throughput of the two shapes that matter: a batch-1 actor/critic step (RL hot loop) and a
-//! batch-256 forward of the large critic (loss-landscape grids).
+//! Throughput of the shapes that matter: a batch-1 actor/critic step (RL hot loop), a
+//! batch-256 forward of the large critic (loss-landscape grids), a batch-256 forward+vjp
+//! (a SAC update), and a bare 256×256×256 f32 matrix product through the public API.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nn::{Activation, MlpSpec, Workspace};
@@ -54,6 +55,41 @@ fn bench(c: &mut Criterion) {
     c.bench_function("relu 10-256-256-1 b256 forward f32", |b| {
         b.iter(|| {
             black_box(big.forward(black_box(&p32), &x32, 256, &mut ws32));
+        })
+    });
+    // One SAC-sized update of one critic: forward, then all three products of the backward.
+    let mut gp32 = vec![0.0f32; p32.len()];
+    let mut gx32 = vec![0.0f32; x32.len()];
+    let ones = vec![1.0f32; 256];
+    c.bench_function("relu 10-256-256-1 b256 forward+vjp f32", |b| {
+        b.iter(|| {
+            big.forward(black_box(&p32), &x32, 256, &mut ws32);
+            big.vjp(&p32, &mut ws32, &ones, Some(&mut gp32), Some(&mut gx32));
+        })
+    });
+
+    // A single 256×256 layer with identity output at batch 256 is (bias copy aside) one
+    // 256×256×256 matrix product: 2·256³ = 33.6 MFLOP, comparable to a bare torch.matmul.
+    let square = spec(&[256, 256], Activation::Identity);
+    let p32: Vec<f32> = square.init_pytorch(&mut rng);
+    let x32: Vec<f32> = (0..256 * 256).map(|i| (i as f32 * 0.01).sin()).collect();
+    let mut wsq = Workspace::default();
+    c.bench_function("identity 256-256 b256 forward f32 (256^3 product)", |b| {
+        b.iter(|| {
+            black_box(square.forward(black_box(&p32), &x32, 256, &mut wsq));
+        })
+    });
+    // The same inside a one-thread pool: the product stays single-threaded there, as it
+    // does on a landscape-grid rayon worker.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    c.bench_function("identity 256-256 b256 forward f32 1 thread", |b| {
+        one.install(|| {
+            b.iter(|| {
+                black_box(square.forward(black_box(&p32), &x32, 256, &mut wsq));
+            })
         })
     });
 }
