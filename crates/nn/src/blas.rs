@@ -1,17 +1,19 @@
-//! Large batched layers on the `gemm` crate (the matrix kernels faer is built on: packed,
-//! cache-blocked, AVX2/AVX-512 at run time, optionally multithreaded).
+//! Large batched layers as packed matrix products: our AVX-512 kernels ([`crate::avx512`])
+//! when the CPU has avx512f, else the `gemm` crate (the matrix kernels faer is built on:
+//! packed, cache-blocked, AVX2 on stable Rust, optionally multithreaded).
 //!
 //! The register-tiled kernels in `kernels` win for the batch-1 RL hot loop and tiny networks;
 //! a batch of hundreds through 256-wide layers (SAC, loss-landscape grids) is a true matrix
 //! product, where a packed GEMM is several times faster. Which path a layer takes depends on
 //! its shape only ([`use_gemm`]), so a given shape always rounds the same way.
 //!
-//! Threads: gemm splits the output into tiles and keeps every element's sum over the depth
-//! in one fixed order, so the thread count does not change a bit. Called from inside a rayon
+//! Threads: both backends split the output into tiles and keep every element's sum over the
+//! depth in one fixed order, so the thread count does not change a bit. Called from inside a rayon
 //! worker (a landscape grid already running one point per thread) it stays single-threaded.
 
 use crate::Scalar;
 use gemm::Parallelism;
+use std::any::TypeId;
 
 /// Multiply–adds below which the blocked kernels are used instead: packing costs more than
 /// it saves for the chapter-2 and chapter-4 networks at any batch.
@@ -23,18 +25,83 @@ pub(crate) fn use_gemm(batch: usize, n_in: usize, n_out: usize) -> bool {
     batch >= 16 && batch * n_in * n_out >= MIN_WORK
 }
 
-fn parallelism(work: usize) -> Parallelism {
-    if work >= PAR_WORK && rayon::current_thread_index().is_none() {
-        Parallelism::Rayon(0)
-    } else {
-        Parallelism::None
-    }
+fn parallel(work: usize) -> bool {
+    work >= PAR_WORK && rayon::current_thread_index().is_none()
 }
 
 /// dst[m×n] (= dst if `acc`) + lhs[m×k]·rhs[k×n], each given as (slice, row stride, column
 /// stride) in elements.
 #[allow(clippy::too_many_arguments)]
 fn product<T: Scalar>(
+    shape: (usize, usize, usize),
+    dst: &mut [T],
+    dst_s: (usize, usize),
+    acc: bool,
+    lhs: &[T],
+    lhs_s: (usize, usize),
+    rhs: &[T],
+    rhs_s: (usize, usize),
+) {
+    let (m, n, k) = shape;
+    let parts = if parallel(m * n * k) {
+        rayon::current_num_threads()
+    } else {
+        1
+    };
+    if !avx512_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts) {
+        gemm_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts > 1);
+    }
+}
+
+/// [`product`] on the AVX-512 kernels split over `parts` rayon tasks; false (nothing done)
+/// when the CPU lacks avx512f.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn avx512_product<T: Scalar>(
+    shape: (usize, usize, usize),
+    dst: &mut [T],
+    dst_s: (usize, usize),
+    acc: bool,
+    lhs: &[T],
+    lhs_s: (usize, usize),
+    rhs: &[T],
+    rhs_s: (usize, usize),
+    parts: usize,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx512::available() {
+        // Scalar is only f32 and f64; the TypeId test picks the monomorphic kernel.
+        if TypeId::of::<T>() == TypeId::of::<f32>() {
+            // SAFETY: T is f32, so the slices are reinterpreted as their own type.
+            let (dst, lhs, rhs) = unsafe {
+                (
+                    &mut *(dst as *mut [T] as *mut [f32]),
+                    &*(lhs as *const [T] as *const [f32]),
+                    &*(rhs as *const [T] as *const [f32]),
+                )
+            };
+            crate::avx512::gemm_f32(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+            return true;
+        }
+        if TypeId::of::<T>() == TypeId::of::<f64>() {
+            // SAFETY: as above, T is f64.
+            let (dst, lhs, rhs) = unsafe {
+                (
+                    &mut *(dst as *mut [T] as *mut [f64]),
+                    &*(lhs as *const [T] as *const [f64]),
+                    &*(rhs as *const [T] as *const [f64]),
+                )
+            };
+            crate::avx512::gemm_f64(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+            return true;
+        }
+    }
+    let _ = (shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+    false
+}
+
+/// [`product`] on the `gemm` crate.
+#[allow(clippy::too_many_arguments)]
+fn gemm_product<T: Scalar>(
     (m, n, k): (usize, usize, usize),
     dst: &mut [T],
     (dst_rs, dst_cs): (usize, usize),
@@ -43,6 +110,7 @@ fn product<T: Scalar>(
     (lhs_rs, lhs_cs): (usize, usize),
     rhs: &[T],
     (rhs_rs, rhs_cs): (usize, usize),
+    parallel: bool,
 ) {
     let last = |rows: usize, cols: usize, rs: usize, cs: usize| {
         (rows.max(1) - 1) * rs + (cols.max(1) - 1) * cs + 1
@@ -81,7 +149,11 @@ fn product<T: Scalar>(
             false,
             false,
             false,
-            parallelism(m * n * k),
+            if parallel {
+                Parallelism::Rayon(0)
+            } else {
+                Parallelism::None
+            },
         )
     }
 }

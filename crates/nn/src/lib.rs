@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod blas;
 mod kernels;
 mod loss;
@@ -112,4 +114,40 @@ pub struct Workspace<T> {
     pack: Vec<T>,
     /// Batch size of the last `forward`, so `vjp` can check its arguments.
     batch: usize,
+}
+
+/// Hooks for the integration tests of the matrix-product backends; not a stable API.
+#[doc(hidden)]
+pub mod testing {
+    use crate::Scalar;
+
+    /// Whether [`avx512_product`] runs on this CPU.
+    pub fn avx512_available() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            crate::avx512::available()
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    /// dst[m×n] (= dst if `acc`) + lhs[m×k]·rhs[k×n] on the AVX-512 kernels, split over
+    /// `parts` rayon tasks of the current pool; each matrix is (slice, (row, column) stride).
+    /// Returns false (dst untouched) without avx512f.
+    #[allow(clippy::too_many_arguments)]
+    pub fn avx512_product<T: Scalar>(
+        shape: (usize, usize, usize),
+        dst: &mut [T],
+        dst_s: (usize, usize),
+        acc: bool,
+        lhs: &[T],
+        lhs_s: (usize, usize),
+        rhs: &[T],
+        rhs_s: (usize, usize),
+        parts: usize,
+    ) -> bool {
+        crate::blas::avx512_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+    }
 }

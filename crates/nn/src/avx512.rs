@@ -1,0 +1,475 @@
+//! AVX-512 packed GEMM for f32 and f64: dst[m×n] (+)= lhs[m×k]·rhs[k×n], any strides.
+//!
+//! Why our own: the `gemm` crate only enables its AVX-512 kernels behind a nightly feature,
+//! so on stable it runs AVX2 (8-wide f32) and reaches about half of what the hardware does
+//! on the 256-wide SAC and landscape layers.
+//!
+//! Design (the usual Goto/BLIS one):
+//! - rhs is packed, per (NC columns × KC depth) block, into column panels NR = two vectors
+//!   wide (32 f32 / 16 f64), row p of a panel contiguous; lhs, per (MC × KC) block, into row
+//!   panels of MR rows, column p of a panel contiguous. Panels are zero-padded past the
+//!   matrix edges, so the microkernel never branches on the shape.
+//! - The MR×NR microkernel keeps the whole output tile in 2·MR zmm accumulators and, per
+//!   depth step, loads two rhs vectors and broadcasts MR lhs values into FMAs.
+//! - KC = 256 keeps a kc×NR rhs micro-panel (32 KiB) in the 48 KiB L1 while the MC×KC lhs
+//!   block (≤ 120 KiB) streams from L2.
+//! - Tiles that stick out of dst, or a dst whose columns are not contiguous, go through a
+//!   small scratch tile (copy in, compute, copy the valid part back).
+//!
+//! Determinism: each dst element is one FMA chain, dst (if `acc`) + a₀b₀ + a₁b₁ + … in
+//! increasing k, carried across KC blocks through dst itself. Block boundaries along k depend
+//! only on k, and threads split the output only (whole tiles), so neither the thread count nor
+//! the split changes a bit.
+
+use rayon::prelude::*;
+use std::arch::x86_64::*;
+use std::cell::RefCell;
+
+/// Whether this CPU can run the kernels (checked once by std, then a cached load).
+pub(crate) fn available() -> bool {
+    is_x86_feature_detected!("avx512f")
+}
+
+/// One SIMD element type: the handful of operations the microkernel needs.
+trait Simd {
+    type E: Copy + Default + Send + Sync + 'static;
+    type V: Copy;
+    /// Elements per zmm register.
+    const LANES: usize;
+    /// Depth of one packed block.
+    const KC: usize;
+    /// Rows of one packed lhs block (a multiple of every MR used).
+    const MC: usize;
+    /// Columns of one packed rhs block (a multiple of NR).
+    const NC: usize;
+    unsafe fn zero() -> Self::V;
+    unsafe fn loadu(p: *const Self::E) -> Self::V;
+    unsafe fn storeu(p: *mut Self::E, v: Self::V);
+    unsafe fn splat(x: Self::E) -> Self::V;
+    /// a·b + c, rounded once.
+    unsafe fn fma(a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+}
+
+struct F32;
+struct F64;
+
+impl Simd for F32 {
+    type E = f32;
+    type V = __m512;
+    const LANES: usize = 16;
+    const KC: usize = 256;
+    const MC: usize = 120;
+    const NC: usize = 512;
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn zero() -> __m512 {
+        _mm512_setzero_ps()
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn loadu(p: *const f32) -> __m512 {
+        _mm512_loadu_ps(p)
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn storeu(p: *mut f32, v: __m512) {
+        _mm512_storeu_ps(p, v)
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn splat(x: f32) -> __m512 {
+        _mm512_set1_ps(x)
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn fma(a: __m512, b: __m512, c: __m512) -> __m512 {
+        _mm512_fmadd_ps(a, b, c)
+    }
+}
+
+impl Simd for F64 {
+    type E = f64;
+    type V = __m512d;
+    const LANES: usize = 8;
+    const KC: usize = 256;
+    const MC: usize = 120;
+    const NC: usize = 512;
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn zero() -> __m512d {
+        _mm512_setzero_pd()
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn loadu(p: *const f64) -> __m512d {
+        _mm512_loadu_pd(p)
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn storeu(p: *mut f64, v: __m512d) {
+        _mm512_storeu_pd(p, v)
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn splat(x: f64) -> __m512d {
+        _mm512_set1_pd(x)
+    }
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn fma(a: __m512d, b: __m512d, c: __m512d) -> __m512d {
+        _mm512_fmadd_pd(a, b, c)
+    }
+}
+
+/// Rows per microkernel tile: 2·12 accumulators + 2 rhs vectors + 1 broadcast = 27 of the
+/// 32 zmm registers, and 24 FMAs per 14 loads keeps the two FMA ports the bottleneck.
+const MR: usize = 12;
+
+/// 64-byte unit of the packing buffers, so every packed rhs row starts on a cache line.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([u8; 64]);
+
+thread_local! {
+    /// Packed lhs and rhs blocks, reused across calls: a fresh 0.5 MiB allocation per product
+    /// would be an mmap plus page faults each time.
+    static PACK: RefCell<(Vec<Line>, Vec<Line>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+fn lines<E>(buf: &mut Vec<Line>, elems: usize) -> *mut E {
+    let n = (elems * std::mem::size_of::<E>()).div_ceil(64);
+    if buf.len() < n {
+        buf.resize(n, Line([0; 64]));
+    }
+    buf.as_mut_ptr().cast()
+}
+
+/// Raw pointers of one product, shareable across the output-splitting threads.
+#[derive(Clone, Copy)]
+struct Ptrs<E> {
+    dst: *mut E,
+    lhs: *const E,
+    rhs: *const E,
+}
+// SAFETY: the threads write disjoint dst tiles (non-overlapping dst layout is asserted) and
+// only read lhs and rhs.
+unsafe impl<E> Send for Ptrs<E> {}
+unsafe impl<E> Sync for Ptrs<E> {}
+
+/// Strides (row, column) in elements.
+type Strides = (usize, usize);
+
+/// Entry point for f32; `parts` > 1 splits the output over that many rayon tasks.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm_f32(
+    shape: (usize, usize, usize),
+    dst: &mut [f32],
+    dst_s: Strides,
+    acc: bool,
+    lhs: &[f32],
+    lhs_s: Strides,
+    rhs: &[f32],
+    rhs_s: Strides,
+    parts: usize,
+) {
+    gemm::<F32>(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+}
+
+/// Entry point for f64; see [`gemm_f32`].
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm_f64(
+    shape: (usize, usize, usize),
+    dst: &mut [f64],
+    dst_s: Strides,
+    acc: bool,
+    lhs: &[f64],
+    lhs_s: Strides,
+    rhs: &[f64],
+    rhs_s: Strides,
+    parts: usize,
+) {
+    gemm::<F64>(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+}
+
+fn span(rows: usize, cols: usize, (rs, cs): Strides) -> usize {
+    (rows.max(1) - 1) * rs + (cols.max(1) - 1) * cs + 1
+}
+
+#[allow(clippy::too_many_arguments)]
+fn gemm<S: Simd>(
+    (m, n, k): (usize, usize, usize),
+    dst: &mut [S::E],
+    dst_s: Strides,
+    acc: bool,
+    lhs: &[S::E],
+    lhs_s: Strides,
+    rhs: &[S::E],
+    rhs_s: Strides,
+    parts: usize,
+) {
+    assert!(available(), "avx512f not available");
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(dst.len() >= span(m, n, dst_s), "gemm: dst too short");
+    assert!(
+        lhs.len() >= span(m, k, lhs_s) || k == 0,
+        "gemm: lhs too short"
+    );
+    assert!(
+        rhs.len() >= span(k, n, rhs_s) || k == 0,
+        "gemm: rhs too short"
+    );
+    // Distinct (i, j) must be distinct dst elements, or parallel tiles would race.
+    let (rs, cs) = dst_s;
+    assert!(
+        (m == 1 || rs >= 1)
+            && (n == 1 || cs >= 1)
+            && (m == 1 || n == 1 || rs >= n * cs || cs >= m * rs),
+        "gemm: dst layout overlaps itself"
+    );
+    let p = Ptrs {
+        dst: dst.as_mut_ptr(),
+        lhs: lhs.as_ptr(),
+        rhs: rhs.as_ptr(),
+    };
+    let nr = 2 * S::LANES;
+    let (tm, tn) = (m.div_ceil(MR), n.div_ceil(nr));
+    // Split along the dimension with more tiles, in whole tiles, one task per thread.
+    let (tiles, by_cols) = if tn >= tm { (tn, true) } else { (tm, false) };
+    let parts = parts.clamp(1, tiles);
+    let run = move |part: usize| {
+        let p = p;
+        let (t0, t1) = (tiles * part / parts, tiles * (part + 1) / parts);
+        // SAFETY: bounds asserted above for the whole product; a sub-block of whole tiles
+        // addresses a subset of it, and the parts' dst tiles are disjoint.
+        unsafe {
+            if by_cols {
+                let (c0, c1) = (t0 * nr, (t1 * nr).min(n));
+                let sub = Ptrs {
+                    dst: p.dst.add(c0 * cs),
+                    lhs: p.lhs,
+                    rhs: p.rhs.add(c0 * rhs_s.1),
+                };
+                block::<S>((m, c1 - c0, k), sub, dst_s, acc, lhs_s, rhs_s)
+            } else {
+                let (r0, r1) = (t0 * MR, (t1 * MR).min(m));
+                let sub = Ptrs {
+                    dst: p.dst.add(r0 * rs),
+                    lhs: p.lhs.add(r0 * lhs_s.0),
+                    rhs: p.rhs,
+                };
+                block::<S>((r1 - r0, n, k), sub, dst_s, acc, lhs_s, rhs_s)
+            }
+        }
+    };
+    if parts == 1 {
+        run(0)
+    } else {
+        (0..parts).into_par_iter().for_each(run)
+    }
+}
+
+/// One thread's product on a sub-block.
+///
+/// # Safety
+/// Every strided index of the three views is in bounds; dst does not overlap lhs/rhs or
+/// itself; the CPU has avx512f.
+#[target_feature(enable = "avx512f")]
+unsafe fn block<S: Simd>(
+    (m, n, k): (usize, usize, usize),
+    p: Ptrs<S::E>,
+    (drs, dcs): Strides,
+    acc: bool,
+    (lrs, lcs): Strides,
+    (rrs, rcs): Strides,
+) {
+    let zero = S::E::default();
+    if k == 0 {
+        if !acc {
+            for i in 0..m {
+                for j in 0..n {
+                    *p.dst.add(i * drs + j * dcs) = zero;
+                }
+            }
+        }
+        return;
+    }
+    let nr = 2 * S::LANES;
+    PACK.with(|cell| {
+        let (abuf, bbuf) = &mut *cell.borrow_mut();
+        let ap = lines::<S::E>(abuf, S::MC.div_ceil(MR) * MR * S::KC);
+        let bp = lines::<S::E>(bbuf, S::NC * S::KC);
+        for jc in (0..n).step_by(S::NC) {
+            let nc = S::NC.min(n - jc);
+            for pc in (0..k).step_by(S::KC) {
+                let kc = S::KC.min(k - pc);
+                pack_rhs(kc, nc, nr, p.rhs.add(pc * rrs + jc * rcs), (rrs, rcs), bp);
+                // The first depth block of an overwrite starts from zero, the rest from dst.
+                let load = acc || pc > 0;
+                for ic in (0..m).step_by(S::MC) {
+                    let mc = S::MC.min(m - ic);
+                    pack_lhs(mc, kc, p.lhs.add(ic * lrs + pc * lcs), (lrs, lcs), ap);
+                    for jr in 0..nc.div_ceil(nr) {
+                        let cols = nr.min(nc - jr * nr);
+                        let b = bp.add(jr * nr * kc);
+                        for ir in 0..mc.div_ceil(MR) {
+                            let rows = MR.min(mc - ir * MR);
+                            let a = ap.add(ir * MR * kc);
+                            let c = p.dst.add((ic + ir * MR) * drs + (jc + jr * nr) * dcs);
+                            if rows == MR && cols == nr && dcs == 1 {
+                                kernel::<S>(kc, a, b, c, drs, load);
+                            } else {
+                                edge_tile::<S>(kc, a, b, c, (drs, dcs), rows, cols, load);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    })
+}
+
+/// A partial (or non-unit-column-stride) tile through a zeroed MR×NR scratch tile.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx512f")]
+unsafe fn edge_tile<S: Simd>(
+    kc: usize,
+    a: *const S::E,
+    b: *const S::E,
+    c: *mut S::E,
+    (drs, dcs): Strides,
+    rows: usize,
+    cols: usize,
+    load: bool,
+) {
+    let nr = 2 * S::LANES;
+    #[repr(C, align(64))]
+    struct Tile([u8; 2048]);
+    debug_assert!(MR * nr * std::mem::size_of::<S::E>() <= 2048);
+    let mut tile = Tile([0; 2048]);
+    let t: *mut S::E = tile.0.as_mut_ptr().cast();
+    if load {
+        for i in 0..rows {
+            for j in 0..cols {
+                *t.add(i * nr + j) = *c.add(i * drs + j * dcs);
+            }
+        }
+    }
+    kernel::<S>(kc, a, b, t, nr, load);
+    for i in 0..rows {
+        for j in 0..cols {
+            *c.add(i * drs + j * dcs) = *t.add(i * nr + j);
+        }
+    }
+}
+
+/// c[MR×NR] (row stride `rs_c`, unit column stride) = (c if `load`) + a-panel · b-panel.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn kernel<S: Simd>(
+    kc: usize,
+    mut a: *const S::E,
+    mut b: *const S::E,
+    c: *mut S::E,
+    rs_c: usize,
+    load: bool,
+) {
+    let l = S::LANES;
+    let mut acc = [[S::zero(); 2]; MR];
+    if load {
+        for (i, row) in acc.iter_mut().enumerate() {
+            row[0] = S::loadu(c.add(i * rs_c));
+            row[1] = S::loadu(c.add(i * rs_c + l));
+        }
+    }
+    for _ in 0..kc {
+        let b0 = S::loadu(b);
+        let b1 = S::loadu(b.add(l));
+        for (i, row) in acc.iter_mut().enumerate() {
+            let ai = S::splat(*a.add(i));
+            row[0] = S::fma(ai, b0, row[0]);
+            row[1] = S::fma(ai, b1, row[1]);
+        }
+        a = a.add(MR);
+        b = b.add(2 * l);
+    }
+    for (i, row) in acc.iter().enumerate() {
+        S::storeu(c.add(i * rs_c), row[0]);
+        S::storeu(c.add(i * rs_c + l), row[1]);
+    }
+}
+
+/// Packs lhs[mc×kc] into MR-row panels: panel r, depth p, row i at r·MR·kc + p·MR + i.
+unsafe fn pack_lhs<E: Copy + Default>(
+    mc: usize,
+    kc: usize,
+    a: *const E,
+    (rs, cs): Strides,
+    out: *mut E,
+) {
+    let zero = E::default();
+    for r in 0..mc.div_ceil(MR) {
+        let panel = out.add(r * MR * kc);
+        let rows = MR.min(mc - r * MR);
+        let src = a.add(r * MR * rs);
+        if cs == 1 {
+            // Rows contiguous in depth: read each row straight, write with stride MR.
+            for i in 0..rows {
+                let row = src.add(i * rs);
+                for p in 0..kc {
+                    *panel.add(p * MR + i) = *row.add(p);
+                }
+            }
+        } else {
+            for p in 0..kc {
+                let col = src.add(p * cs);
+                for i in 0..rows {
+                    *panel.add(p * MR + i) = *col.add(i * rs);
+                }
+            }
+        }
+        for p in 0..kc {
+            for i in rows..MR {
+                *panel.add(p * MR + i) = zero;
+            }
+        }
+    }
+}
+
+/// Packs rhs[kc×nc] into nr-column panels: panel q, depth p, column j at q·nr·kc + p·nr + j.
+unsafe fn pack_rhs<E: Copy + Default>(
+    kc: usize,
+    nc: usize,
+    nr: usize,
+    b: *const E,
+    (rs, cs): Strides,
+    out: *mut E,
+) {
+    let zero = E::default();
+    for q in 0..nc.div_ceil(nr) {
+        let panel = out.add(q * nr * kc);
+        let cols = nr.min(nc - q * nr);
+        let src = b.add(q * nr * cs);
+        if cs == 1 {
+            for p in 0..kc {
+                std::ptr::copy_nonoverlapping(src.add(p * rs), panel.add(p * nr), cols);
+            }
+        } else {
+            // Columns contiguous in depth (a transposed weight): read each column straight.
+            for j in 0..cols {
+                let col = src.add(j * cs);
+                for p in 0..kc {
+                    *panel.add(p * nr + j) = *col.add(p * rs);
+                }
+            }
+        }
+        if cols < nr {
+            for p in 0..kc {
+                for j in cols..nr {
+                    *panel.add(p * nr + j) = zero;
+                }
+            }
+        }
+    }
+}
