@@ -228,12 +228,30 @@ fn gemm<S: Simd>(
             && (m == 1 || n == 1 || rs >= n * cs || cs >= m * rs),
         "gemm: dst layout overlaps itself"
     );
+    let nr = 2 * S::LANES;
+    // A thin output (the 6- and 10-wide first/last SAC layers) would fill a 32-wide panel a
+    // third: compute dstᵀ = rhsᵀ·lhsᵀ instead when that pads less. Each element is still the
+    // same FMA chain over k in the same order (a·b = b·a exactly), so the bits do not change.
+    let padded = |rows: usize, cols: usize| rows.div_ceil(MR) * MR * cols.div_ceil(nr) * nr;
+    if padded(n, m) < padded(m, n) {
+        let t = |(r, c): Strides| (c, r);
+        return gemm::<S>(
+            (n, m, k),
+            dst,
+            t(dst_s),
+            acc,
+            rhs,
+            t(rhs_s),
+            lhs,
+            t(lhs_s),
+            parts,
+        );
+    }
     let p = Ptrs {
         dst: dst.as_mut_ptr(),
         lhs: lhs.as_ptr(),
         rhs: rhs.as_ptr(),
     };
-    let nr = 2 * S::LANES;
     let (tm, tn) = (m.div_ceil(MR), n.div_ceil(nr));
     // Split along the dimension with more tiles, in whole tiles, one task per thread.
     let (tiles, by_cols) = if tn >= tm { (tn, true) } else { (tm, false) };
