@@ -83,13 +83,7 @@ pub fn train_and_report(
         };
         let t = agents::sac::train(cfg, writer, &STOP, &mut on_progress)?;
         pb.finish_and_clear();
-        Trained {
-            manifest: t.manifest,
-            actor: t.actor,
-            total_steps: t.total_steps,
-            episodes_run: t.episodes_run,
-            wall_seconds: t.wall_seconds,
-        }
+        trained!(t)
     } else {
         let pb = progress_bar(bar, cfg.adhdp.episodes, "train");
         let mut on_progress = |p: agents::Progress| {
@@ -102,13 +96,7 @@ pub fn train_and_report(
         };
         let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
         pb.finish_and_clear();
-        Trained {
-            manifest: t.manifest,
-            actor: t.actor,
-            total_steps: t.total_steps,
-            episodes_run: t.episodes_run,
-            wall_seconds: t.wall_seconds,
-        }
+        trained!(t)
     };
 
     let horizon = cfg.plant.max_steps();
@@ -151,6 +139,21 @@ pub fn train_and_report(
     }
     Ok(summary)
 }
+
+/// The fields of either trainer's outcome that the report needs.
+macro_rules! trained {
+    ($t:expr) => {{
+        let t = $t;
+        Trained {
+            manifest: t.manifest,
+            actor: t.actor,
+            total_steps: t.total_steps,
+            episodes_run: t.episodes_run,
+            wall_seconds: t.wall_seconds,
+        }
+    }};
+}
+use trained;
 
 /// What either trainer hands back for the report.
 struct Trained {
