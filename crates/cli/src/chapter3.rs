@@ -91,15 +91,15 @@ fn classify(norms: &[f64], diverged: bool, stabilised: bool) -> (String, [f64; 3
     (class.into(), [first, mid, last], rising)
 }
 
-pub fn chapter3(out: &Path, seeds: u64, quick: bool) -> Result<()> {
+pub fn chapter3(out: &Path, seeds: u64, quick: bool, resume: bool) -> Result<()> {
     if seeds == 0 {
         return Err(usage(
             "--seeds 0: chapter 3 needs at least one seed (default 5)",
         ));
     }
-    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
+    if !resume && out.exists() && std::fs::read_dir(out)?.next().is_some() {
         return Err(usage(format!(
-            "{}: is not empty; choose a new --out directory",
+            "{}: is not empty; choose a new --out directory, or --resume to keep its finished runs",
             out.display()
         )));
     }
@@ -166,7 +166,7 @@ pub fn chapter3(out: &Path, seeds: u64, quick: bool) -> Result<()> {
     let rows: Vec<Result<RunRow>> = jobs
         .par_iter()
         .map(|j| {
-            let r = one(out, j, grid);
+            let r = one(out, j, grid, resume);
             pb.inc(1);
             r
         })
@@ -191,12 +191,21 @@ pub fn chapter3(out: &Path, seeds: u64, quick: bool) -> Result<()> {
 
 /// Train one job, build its landscapes (final, and the temporal snapshots of the first seed),
 /// and measure the rollout.
-fn one(out: &Path, j: &Job, grid: usize) -> Result<RunRow> {
+fn one(out: &Path, j: &Job, grid: usize, resume: bool) -> Result<RunRow> {
     let cfg = load_config(j.config, Some(j.seed), &j.sets)
         .map_err(|e| anyhow::anyhow!("built-in {} config: {e}", j.name))?;
     let dir = out.join(j.name).join(format!("seed-{}", j.seed));
     let run_dir = dir.join("run");
-    let summary = train_and_report(&cfg, &run_dir, true, false)?;
+    let summary = match finished(&run_dir, &cfg) {
+        Some(s) if resume => s,
+        _ => {
+            if resume && run_dir.exists() {
+                // an unfinished or different run: train it again from the start
+                std::fs::remove_dir_all(&run_dir)?;
+            }
+            train_and_report(&cfg, &run_dir, true, false)?
+        }
+    };
     let run = run::Run::open(&run_dir)?;
     let opts = Options {
         grid,
@@ -277,6 +286,18 @@ fn one(out: &Path, j: &Job, grid: usize) -> Result<RunRow> {
         critic_norm_rising_share: rising,
         classification,
     })
+}
+
+/// The summary of a finished run of exactly this config in `run_dir` (what `--resume` keeps).
+fn finished(run_dir: &Path, cfg: &agents::Config) -> Option<Summary> {
+    let run = run::Run::open(run_dir).ok()?;
+    let done = matches!(
+        run.manifest.status,
+        run::Status::Complete | run::Status::Diverged
+    );
+    let same = run.manifest.config == cfg.to_json() && run.manifest.seed == cfg.seed;
+    let text = std::fs::read_to_string(run_dir.join("summary.json")).ok()?;
+    (done && same).then(|| serde_json::from_str(&text).ok())?
 }
 
 fn f(v: Option<f64>) -> String {

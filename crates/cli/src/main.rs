@@ -110,6 +110,10 @@ enum Command {
         /// chapter3: a tenth of every run, for a first look (not the thesis's settings)
         #[arg(long)]
         quick: bool,
+        /// chapter3: keep the finished runs already in --out (same config and seed) and train
+        /// only the rest
+        #[arg(long)]
+        resume: bool,
     },
 }
 
@@ -238,8 +242,12 @@ fn run(cmd: Command) -> Result<()> {
             out,
             seeds,
             quick,
+            resume,
         } => match chapter.as_str() {
-            "chapter3" => chapter3::chapter3(&out, seeds.unwrap_or(5), quick),
+            "chapter3" => chapter3::chapter3(&out, seeds.unwrap_or(5), quick, resume),
+            _ if resume => Err(usage(format!(
+                "--resume is for chapter3; {chapter} runs in minutes already"
+            ))),
             _ if quick => Err(usage(format!(
                 "--quick is for chapter3; {chapter} runs in minutes already"
             ))),

@@ -3,7 +3,7 @@
 
 use crate::{plots, progress_bar, usage};
 use anyhow::Result;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -30,7 +30,7 @@ pub fn load_config(
 }
 
 /// `RUN/summary.json`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
     pub plant: String,
     pub seed: u64,

@@ -517,6 +517,11 @@ fn bad_sac_config_is_one_line_exit_2_and_writes_nothing() {
         &out,
         "--quick",
     );
+    assert_rejected(
+        &["reproduce", "chapter4", "--resume", "--out", o],
+        &out,
+        "--resume",
+    );
 }
 
 /// A short SAC run end to end: the SAC snapshot tensors, step-N reference batches, a temporal
