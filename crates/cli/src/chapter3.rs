@@ -91,7 +91,15 @@ fn classify(norms: &[f64], diverged: bool, stabilised: bool) -> (String, [f64; 3
     (class.into(), [first, mid, last], rising)
 }
 
-pub fn chapter3(out: &Path, seeds: u64, quick: bool, resume: bool) -> Result<()> {
+/// `resume`: keep finished runs; `analyse_only`: also train nothing, reporting what is there.
+pub fn chapter3(
+    out: &Path,
+    seeds: u64,
+    quick: bool,
+    resume: bool,
+    analyse_only: bool,
+) -> Result<()> {
+    let resume = resume || analyse_only;
     if seeds == 0 {
         return Err(usage(
             "--seeds 0: chapter 3 needs at least one seed (default 5)",
@@ -163,16 +171,27 @@ pub fn chapter3(out: &Path, seeds: u64, quick: bool, resume: bool) -> Result<()>
     });
     let grid = if quick { 25 } else { 51 };
     let pb = crate::progress_bar(true, jobs.len() as u64, "runs");
-    let rows: Vec<Result<RunRow>> = jobs
+    let rows: Vec<Result<Option<RunRow>>> = jobs
         .par_iter()
         .map(|j| {
-            let r = one(out, j, grid, resume);
+            let r = one(out, j, grid, resume, analyse_only);
             pb.inc(1);
             r
         })
         .collect();
     pb.finish_and_clear();
-    let rows: Vec<RunRow> = rows.into_iter().collect::<Result<_>>()?;
+    let rows: Vec<RunRow> = rows
+        .into_iter()
+        .collect::<Result<Vec<Option<RunRow>>>>()?
+        .into_iter()
+        .flatten()
+        .collect();
+    if rows.is_empty() {
+        return Err(usage(format!(
+            "{}: holds no finished chapter-3 run to analyse; run without --analyse-only",
+            out.display()
+        )));
+    }
     run::write_atomic(
         &out.join("runs.json"),
         serde_json::to_string_pretty(&rows)?.as_bytes(),
@@ -191,13 +210,20 @@ pub fn chapter3(out: &Path, seeds: u64, quick: bool, resume: bool) -> Result<()>
 
 /// Train one job, build its landscapes (final, and the temporal snapshots of the first seed),
 /// and measure the rollout.
-fn one(out: &Path, j: &Job, grid: usize, resume: bool) -> Result<RunRow> {
+fn one(
+    out: &Path,
+    j: &Job,
+    grid: usize,
+    resume: bool,
+    analyse_only: bool,
+) -> Result<Option<RunRow>> {
     let cfg = load_config(j.config, Some(j.seed), &j.sets)
         .map_err(|e| anyhow::anyhow!("built-in {} config: {e}", j.name))?;
     let dir = out.join(j.name).join(format!("seed-{}", j.seed));
     let run_dir = dir.join("run");
     let summary = match finished(&run_dir, &cfg) {
         Some(s) if resume => s,
+        _ if analyse_only => return Ok(None),
         _ => {
             if resume && run_dir.exists() {
                 // an unfinished or different run: train it again from the start
@@ -268,7 +294,7 @@ fn one(out: &Path, j: &Job, grid: usize, resume: bool) -> Result<RunRow> {
         critic_norms = Some(n3);
         rising = Some(r);
     }
-    Ok(RunRow {
+    Ok(Some(RunRow {
         experiment: j.name.into(),
         seed: j.seed,
         dir,
@@ -285,7 +311,7 @@ fn one(out: &Path, j: &Job, grid: usize, resume: bool) -> Result<RunRow> {
         critic_norms,
         critic_norm_rising_share: rising,
         classification,
-    })
+    }))
 }
 
 /// The summary of a finished run of exactly this config in `run_dir` (what `--resume` keeps).
@@ -320,9 +346,10 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
         .filter(|r| r.experiment == "sac-spacecraft")
         .collect();
     let ok = conv.iter().filter(|r| r.stabilised == Some(true)).count();
+    let present = conv.len();
     let _ = writeln!(
         s,
-        "## Convergent SAC on the chapter-3 spacecraft\n\n{ok} of {seeds} seeds stabilise \
+        "## Convergent SAC on the chapter-3 spacecraft\n\n{ok} of {present} seeds run ({seeds} asked for) stabilise \
          (error angle 2·acos|q₀| < {MAX_ERROR_DEG}° and ‖ω‖ < {MAX_RATE} rad/s at the end of the \
          deterministic {}-step rollout; acceptance: at least 4 of 5).\n",
         conv.first().map(|r| r.rollout_steps).unwrap_or(500)

@@ -114,6 +114,9 @@ enum Command {
         /// only the rest
         #[arg(long)]
         resume: bool,
+        /// chapter3: train nothing; report on the finished runs in --out
+        #[arg(long)]
+        analyse_only: bool,
     },
 }
 
@@ -243,10 +246,11 @@ fn run(cmd: Command) -> Result<()> {
             seeds,
             quick,
             resume,
+            analyse_only,
         } => match chapter.as_str() {
-            "chapter3" => chapter3::chapter3(&out, seeds.unwrap_or(5), quick, resume),
-            _ if resume => Err(usage(format!(
-                "--resume is for chapter3; {chapter} runs in minutes already"
+            "chapter3" => chapter3::chapter3(&out, seeds.unwrap_or(5), quick, resume, analyse_only),
+            _ if resume || analyse_only => Err(usage(format!(
+                "--resume and --analyse-only are for chapter3; {chapter} runs in minutes already"
             ))),
             _ if quick => Err(usage(format!(
                 "--quick is for chapter3; {chapter} runs in minutes already"
