@@ -59,7 +59,7 @@ pub struct SacWorkspace<T> {
     obs_act: Vec<T>,
     y: Vec<T>,
     g_q: [Vec<T>; 2],
-    g_obs_act: Vec<T>,
+    g_obs_act: [Vec<T>; 2],
     g_act: Vec<T>,
     g_log_prob: Vec<T>,
     /// mean |y − Q1(s, a)| of the last [`Sac::critic_loss`]
@@ -125,9 +125,12 @@ impl Sac {
         let alpha = p.log_alpha.exp();
         self.actor
             .sample(p.actor, batch.next_obs, batch.next_noise, &mut ws.next);
-        let (log_prob, [w1, w2]) = (ws.next.log_prob(), &mut ws.q);
-        let q1 = self.critic.forward(p.targets[0], ws.next.obs_act(), n, w1);
-        let q2 = self.critic.forward(p.targets[1], ws.next.obs_act(), n, w2);
+        let (log_prob, obs_act, [w1, w2]) = (ws.next.log_prob(), ws.next.obs_act(), &mut ws.q);
+        // the twin critics are independent: one per core (each sums in its own fixed order)
+        let (q1, q2) = rayon::join(
+            move || self.critic.forward(p.targets[0], obs_act, n, w1),
+            move || self.critic.forward(p.targets[1], obs_act, n, w2),
+        );
         ws.y.clear();
         ws.y.extend((0..n).map(|i| {
             let q_min = [q1[i], q2[i]][argmin2(q1[i], q2[i])];
@@ -150,23 +153,25 @@ impl Sac {
         self.td_target(p, batch, gamma, ws);
         concat_rows(batch.obs, batch.actions, n, &mut ws.obs_act);
         let half = c::<T>(0.5);
-        let mut losses = [T::zero(); 2];
-        for (k, grad) in grads.into_iter().enumerate() {
-            let q = self
-                .critic
-                .forward(p.critics[k], &ws.obs_act, n, &mut ws.q[k]);
-            let g = &mut ws.g_q[k];
+        let (y, x) = (&ws.y, &ws.obs_act);
+        // one critic's MSE, its gradient through ½, and mean |y − Q|
+        let one = |w: &[T], q_ws: &mut Workspace<T>, g: &mut Vec<T>, grad: &mut [T]| {
+            let q = self.critic.forward(w, x, n, q_ws);
             g.resize(n, T::zero());
-            losses[k] = mse(q, &ws.y, g);
-            if k == 0 {
-                let sum = q.iter().zip(&ws.y).map(|(&q, &y)| (y - q).abs()).sum::<T>();
-                ws.td_abs = sum / c::<T>(n as f64);
-            }
+            let loss = mse(q, y, g);
+            let td = q.iter().zip(y).map(|(&q, &y)| (y - q).abs()).sum::<T>() / c::<T>(n as f64);
             g.iter_mut().for_each(|g| *g *= half);
-            self.critic
-                .vjp(p.critics[k], &mut ws.q[k], g, Some(grad), None);
-        }
-        half * (losses[0] + losses[1])
+            self.critic.vjp(w, q_ws, g, Some(grad), None);
+            (loss, td)
+        };
+        let ([w1, w2], [g1, g2], [d1, d2]) = (&mut ws.q, &mut ws.g_q, grads);
+        // the twin critics are independent: one per core
+        let ((l1, td), (l2, _)) = rayon::join(
+            || one(p.critics[0], w1, g1, d1),
+            || one(p.critics[1], w2, g2, d2),
+        );
+        ws.td_abs = td;
+        half * (l1 + l2)
     }
 
     /// Actor loss mean(α·log π(a_π|s) − min(Q1, Q2)(s, a_π)) on the sample of the last
@@ -182,9 +187,11 @@ impl Sac {
         let (m, n_obs) = (self.actor.n_act(), self.actor.n_obs());
         let inv_n = T::one() / c::<T>(n as f64);
         let alpha = p.log_alpha.exp();
-        let [w1, w2] = &mut ws.q;
-        let q1 = self.critic.forward(p.critics[0], ws.pi.obs_act(), n, w1);
-        let q2 = self.critic.forward(p.critics[1], ws.pi.obs_act(), n, w2);
+        let ([w1, w2], obs_act) = (&mut ws.q, ws.pi.obs_act());
+        let (q1, q2) = rayon::join(
+            move || self.critic.forward(p.critics[0], obs_act, n, w1),
+            move || self.critic.forward(p.critics[1], obs_act, n, w2),
+        );
         let mut loss = T::zero();
         for g in &mut ws.g_q {
             g.clear();
@@ -197,11 +204,17 @@ impl Sac {
         }
         ws.g_act.clear();
         ws.g_act.resize(n * m, T::zero());
-        ws.g_obs_act.resize(n * (n_obs + m), T::zero());
-        for k in 0..2 {
-            let g = &mut ws.g_obs_act;
-            self.critic
-                .vjp(p.critics[k], &mut ws.q[k], &ws.g_q[k], None, Some(g));
+        let ([w1, w2], [g1, g2], [x1, x2]) = (&mut ws.q, &ws.g_q, &mut ws.g_obs_act);
+        let back = |w: &[T], q_ws: &mut Workspace<T>, g: &[T], gx: &mut Vec<T>| {
+            gx.resize(n * (n_obs + m), T::zero());
+            self.critic.vjp(w, q_ws, g, None, Some(gx));
+        };
+        rayon::join(
+            || back(p.critics[0], w1, g1, x1),
+            || back(p.critics[1], w2, g2, x2),
+        );
+        // ∂/∂a summed critic 1 then critic 2, whichever finished first
+        for g in [&ws.g_obs_act[0], &ws.g_obs_act[1]] {
             for (ga, row) in ws.g_act.chunks_exact_mut(m).zip(g.chunks_exact(n_obs + m)) {
                 ga.iter_mut().zip(&row[n_obs..]).for_each(|(a, &r)| *a += r);
             }

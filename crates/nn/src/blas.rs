@@ -18,8 +18,11 @@ use std::any::TypeId;
 /// Multiply–adds below which the blocked kernels are used instead: packing costs more than
 /// it saves for the chapter-2 and chapter-4 networks at any batch.
 const MIN_WORK: usize = 1 << 18;
-/// Multiply–adds from which a product is worth splitting across threads.
-const PAR_WORK: usize = 1 << 22;
+/// Multiply–adds from which a product is worth splitting across threads. Measured here: a
+/// SAC step (256³-sized products) took 13.2 ms with products split over 2 threads and 7.5 ms
+/// single-threaded (each split pays rayon's wake-ups and repeats the packing), so only
+/// products far above SAC's are split; SAC uses its two cores one twin critic each instead.
+const PAR_WORK: usize = 1 << 28;
 
 pub(crate) fn use_gemm(batch: usize, n_in: usize, n_out: usize) -> bool {
     batch >= 16 && batch * n_in * n_out >= MIN_WORK
