@@ -268,6 +268,10 @@ fn one(
         plant.max_steps(),
         policy,
     );
+    // a kept run trained with --no-figures gets its training figures here
+    if !run_dir.join("figures").exists() {
+        crate::plots::training(&run, &roll, &run_dir.join("figures"))?;
+    }
     let rollout_return = -roll.costs.iter().sum::<f64>();
     let last = roll.states.last().expect("rollout has the initial state");
     let (err, rate) = match plant {
