@@ -555,10 +555,12 @@ mod x86 {
                     *a = _mm256_fmadd_ps(_mm256_loadu_ps(row(r).add(c * 8)), xv, *a);
                 }
             }
+            // plain index loops: an iterator chain here was left as out-of-line calls per element
             let mut tail = [0.0f32; 8];
             for (r, t) in tail.iter_mut().enumerate() {
-                for (i, &xi) in x.iter().enumerate().take(n_in).skip(rem) {
-                    *t = (*row(r).add(i)).mul_add(xi, *t);
+                let wr = row(r);
+                for i in rem..n_in {
+                    *t = (*wr.add(i)).mul_add(*x.get_unchecked(i), *t);
                 }
             }
             // per row: s_k = a_k + a_{k+4}, then (s0 + s1) + (s2 + s3), as `imp::reduce`
