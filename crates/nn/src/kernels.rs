@@ -59,6 +59,11 @@ dispatch!(
     )
 );
 dispatch!(
+    /// gw[o, :] = delta[o] x[:] and gb = delta for one sample, overwriting: the same bits as
+    /// [`accumulate_param_grad`] onto zeros, without the pass that zeroes them first.
+    param_grad1(x: &[T], delta: &[T], n_in: usize, gw: &mut [T], gb: &mut [T])
+);
+dispatch!(
     /// dx[s, :] = Σ_o delta[s, o] w[o, :] (overwrites `dx[..batch · n_in]`).
     backprop_input(
         w: &[T], delta: &[T], n_in: usize, n_out: usize, batch: usize, dx: &mut [T]
@@ -87,7 +92,7 @@ dispatch!(
 /// compiled with the features of the dispatching function.
 mod imp {
     use super::{BLOCK, LANES};
-    use crate::{cst, Activation, Scalar};
+    use crate::{cst, Activation, Scalar, TANH_BLOCK};
 
     /// `c` = [β1, β2, step size, √bias2, ε]; one pass, vectorised over the four slices. The
     /// four variants (flush or not, √bias2 = 1 or not) are separate loops.
@@ -170,9 +175,8 @@ mod imp {
     /// `T`'s own precision ([`Scalar::tanh_fast`]): eight f32 lanes to a vector, not four.
     #[inline(always)]
     pub(super) fn activate<T: Scalar, const FMA: bool>(act: Activation, z: &mut [T]) {
-        let tanh_t = |v: T| v.tanh_fast();
         match act {
-            Activation::Tanh => z.iter_mut().for_each(|v| *v = tanh_t(*v)),
+            Activation::Tanh => tanh_all(z, None),
             // Written so NaN passes through (as in PyTorch); `max` would turn it into 0.
             Activation::Relu => z.iter_mut().for_each(|v| {
                 if *v < T::zero() {
@@ -182,7 +186,25 @@ mod imp {
             Activation::Identity => {}
             // tanh(q/2) rather than the quotient of exponentials: same function, no overflow
             // of e^{−q} for large negative q.
-            Activation::Bipolar => z.iter_mut().for_each(|v| *v = tanh_t(*v * cst(0.5))),
+            Activation::Bipolar => tanh_all(z, Some(cst(0.5))),
+        }
+    }
+
+    /// tanh(scale·z) over `z`, [`TANH_BLOCK`] values at a time through
+    /// [`Scalar::tanh_fast_block`] (several vectors in flight), the rest one by one: the
+    /// same bits either way.
+    #[inline(always)]
+    fn tanh_all<T: Scalar>(z: &mut [T], scale: Option<T>) {
+        let mut chunks = z.chunks_exact_mut(TANH_BLOCK);
+        for ch in &mut chunks {
+            let ch: &mut [T; TANH_BLOCK] = ch.try_into().unwrap();
+            if let Some(c) = scale {
+                ch.iter_mut().for_each(|v| *v = *v * c);
+            }
+            T::tanh_fast_block(ch);
+        }
+        for v in chunks.into_remainder() {
+            *v = scale.map_or(*v, |c| *v * c).tanh_fast();
         }
     }
 
@@ -418,18 +440,6 @@ mod imp {
         gb: &mut [T],
     ) {
         let n_out = gb.len();
-        if batch == 1 {
-            // one outer product, each element the same single madd as in the tiles below
-            for (gw_o, &d) in gw.chunks_exact_mut(n_in).zip(&delta[..n_out]) {
-                for (g, &xi) in gw_o.iter_mut().zip(&x[..n_in]) {
-                    *g = madd::<T, FMA>(d, xi, *g);
-                }
-            }
-            for (g, &d) in gb.iter_mut().zip(&delta[..n_out]) {
-                *g += d;
-            }
-            return;
-        }
         // gw[o, i] += Σ_s delta(s, o) · x(s, i): depth runs over the samples.
         let a = View {
             data: delta,
@@ -450,6 +460,26 @@ mod imp {
     }
 
     #[inline(always)]
+    pub(super) fn param_grad1<T: Scalar, const FMA: bool>(
+        x: &[T],
+        delta: &[T],
+        n_in: usize,
+        gw: &mut [T],
+        gb: &mut [T],
+    ) {
+        let n_out = gb.len();
+        // madd onto +0 and +0 + d, exactly what accumulating onto a zeroed gradient computes
+        for (gw_o, &d) in gw.chunks_exact_mut(n_in).zip(&delta[..n_out]) {
+            for (g, &xi) in gw_o.iter_mut().zip(&x[..n_in]) {
+                *g = madd::<T, FMA>(d, xi, T::zero());
+            }
+        }
+        for (g, &d) in gb.iter_mut().zip(&delta[..n_out]) {
+            *g = T::zero() + d;
+        }
+    }
+
+    #[inline(always)]
     pub(super) fn backprop_input<T: Scalar, const FMA: bool>(
         w: &[T],
         delta: &[T],
@@ -458,7 +488,6 @@ mod imp {
         batch: usize,
         dx: &mut [T],
     ) {
-        dx[..batch * n_in].fill(T::zero());
         if batch == 1 {
             // 32 inputs at a time held in registers over all outputs, summed from 0 over o in
             // order, as the tiles below sum them
@@ -466,7 +495,6 @@ mod imp {
             for i0 in (0..n_in).step_by(W) {
                 let width = W.min(n_in - i0);
                 let mut acc = [T::zero(); W];
-                acc[..width].copy_from_slice(&dx[i0..i0 + width]);
                 if width == W {
                     for (o, &d) in delta[..n_out].iter().enumerate() {
                         let wr: &[T; W] = w[o * n_in + i0..][..W].try_into().unwrap();
@@ -486,6 +514,7 @@ mod imp {
             }
             return;
         }
+        dx[..batch * n_in].fill(T::zero());
         // dx[s, i] = Σ_o delta(s, o) · w(o, i): depth runs over the layer's outputs.
         let a = View {
             data: delta,

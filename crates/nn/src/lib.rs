@@ -38,7 +38,12 @@ pub trait Scalar:
     fn to_f64(self) -> f64;
     /// The activations' tanh in this precision (vectorisable, a few ulp).
     fn tanh_fast(self) -> Self;
+    /// [`Scalar::tanh_fast`] on a block, element for element the same bits.
+    fn tanh_fast_block(x: &mut [Self; TANH_BLOCK]);
 }
+
+/// Values per [`Scalar::tanh_fast_block`] call.
+pub(crate) const TANH_BLOCK: usize = 32;
 
 impl Scalar for f64 {
     fn from_f64(v: f64) -> Self {
@@ -50,6 +55,10 @@ impl Scalar for f64 {
     #[inline(always)]
     fn tanh_fast(self) -> Self {
         tanh::tanh(self)
+    }
+    #[inline(always)]
+    fn tanh_fast_block(x: &mut [Self; TANH_BLOCK]) {
+        x.iter_mut().for_each(|v| *v = tanh::tanh(*v));
     }
 }
 
@@ -63,6 +72,10 @@ impl Scalar for f32 {
     #[inline(always)]
     fn tanh_fast(self) -> Self {
         tanh::tanh_f32(self)
+    }
+    #[inline(always)]
+    fn tanh_fast_block(x: &mut [Self; TANH_BLOCK]) {
+        tanh::tanh_f32_block(x);
     }
 }
 

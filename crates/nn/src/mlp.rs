@@ -1,6 +1,8 @@
 //! Layout, initialisation, batched forward pass and vector–Jacobian products of [`MlpSpec`].
 
-use crate::kernels::{accumulate_param_grad, activate, backprop_input, linear_forward, BLOCK};
+use crate::kernels::{
+    accumulate_param_grad, activate, backprop_input, linear_forward, param_grad1, BLOCK,
+};
 use crate::{blas, cst, Activation, LayerRange, MlpSpec, Scalar, Workspace};
 use rand::distributions::{Distribution, Uniform};
 
@@ -173,7 +175,10 @@ impl MlpSpec {
         assert_eq!(grad_out.len(), batch * self.n_outputs(), "grad_out length");
         if let Some(g) = grad_params.as_deref_mut() {
             assert_eq!(g.len(), params.len(), "grad_params length");
-            g.fill(T::zero());
+            // every layer's gradient is written below; a single sample's overwrites
+            if batch != 1 {
+                g.fill(T::zero());
+            }
         }
         if let Some(g) = grad_x.as_deref() {
             assert_eq!(g.len(), batch * self.n_inputs(), "grad_x length");
@@ -206,6 +211,8 @@ impl MlpSpec {
                 let (gw, gb) = g[w_start..end].split_at_mut(n_in * n_out);
                 if big {
                     blas::accumulate_param_grad(input, d, n_in, batch, gw, gb);
+                } else if batch == 1 {
+                    param_grad1(input, d, n_in, gw, gb);
                 } else {
                     accumulate_param_grad(input, d, n_in, batch, gw, gb);
                 }

@@ -114,3 +114,66 @@ pub(crate) fn tanh_f32(x: f32) -> f32 {
         big
     }
 }
+
+/// [`tanh_f32`] on `N` values at once, stage by stage: the same operations in the same order
+/// for each value (so the same bits), but each stage a loop over all `N`, which the compiler
+/// turns into `N / 8` independent vector operations. One value's chain of ~30 dependent
+/// operations otherwise leaves the CPU waiting on latency.
+#[inline(always)]
+pub(crate) fn tanh_f32_block<const N: usize>(x: &mut [f32; N]) {
+    const TP: [f32; 5] = [
+        -5.704_988_7e-3,
+        2.063_908_9e-2,
+        -5.373_971_6e-2,
+        1.333_144_2e-1,
+        -3.333_328_2e-1,
+    ];
+    const EP: [f32; 6] = [
+        1.987_569_1e-4,
+        1.398_199_9e-3,
+        8.333_452e-3,
+        4.166_579_6e-2,
+        1.666_666_5e-1,
+        5.000_000_1e-1,
+    ];
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const ROUND: f32 = 12_582_912.0;
+    #[inline(always)]
+    fn stage<const N: usize>(f: impl Fn(usize) -> f32) -> [f32; N] {
+        std::array::from_fn(f)
+    }
+
+    let ax = stage::<N>(|i| x[i].abs());
+    let s = stage::<N>(|i| x[i] * x[i]);
+    let mut small = stage::<N>(|i| TP[0] * s[i] + TP[1]);
+    for c in &TP[2..] {
+        small = stage::<N>(|i| small[i] * s[i] + c);
+    }
+    let small = stage::<N>(|i| small[i] * s[i] * x[i] + x[i]);
+
+    let y = stage::<N>(|i| 2.0 * if ax[i] > 10.0 { 10.0 } else { ax[i] });
+    let t = stage::<N>(|i| y[i] * std::f32::consts::LOG2_E + ROUND);
+    let r = stage::<N>(|i| {
+        let n = t[i] - ROUND;
+        y[i] - n * LN2_HI - n * LN2_LO
+    });
+    let mut p = stage::<N>(|i| EP[0] * r[i] + EP[1]);
+    for c in &EP[2..] {
+        p = stage::<N>(|i| p[i] * r[i] + c);
+    }
+    let p = stage::<N>(|i| p[i] * r[i] * r[i] + r[i] + 1.0);
+    let e = stage::<N>(|i| {
+        f32::from_bits(
+            t[i].to_bits()
+                .wrapping_sub(ROUND.to_bits())
+                .wrapping_add(127)
+                << 23,
+        ) * p[i]
+    });
+    let big = stage::<N>(|i| 1.0 - 2.0 / (e[i] + 1.0));
+    for i in 0..N {
+        let b = if x[i] < 0.0 { -big[i] } else { big[i] };
+        x[i] = if ax[i] < 0.625 { small[i] } else { b };
+    }
+}
