@@ -199,7 +199,7 @@ mod imp {
         for ch in &mut chunks {
             let ch: &mut [T; TANH_BLOCK] = ch.try_into().unwrap();
             if let Some(c) = scale {
-                ch.iter_mut().for_each(|v| *v = *v * c);
+                ch.iter_mut().for_each(|v| *v *= c);
             }
             T::tanh_fast_block(ch);
         }
