@@ -68,9 +68,20 @@ pub(crate) fn tanh(x: f64) -> f64 {
 /// tanh in f32 for f32 networks, eight lanes to a vector where the f64 version has four:
 /// Cephes' tanhf, both regimes evaluated and one selected. |x| < 0.625: x + x·s·P(s), s = x²;
 /// otherwise 1 − 2/(e + 1) with e = e^{2|x|} from Cephes' expf (2ⁿ times a degree-5
-/// polynomial on the reduced argument), |x| capped at 10, where tanh is 1 in f32.
+/// polynomial on the reduced argument), |x| capped at 10, where tanh is 1 in f32. One value
+/// is a block of one, so the two cannot round differently.
 #[inline(always)]
 pub(crate) fn tanh_f32(x: f32) -> f32 {
+    let mut v = [x];
+    tanh_f32_block(&mut v);
+    v[0]
+}
+
+/// [`tanh_f32`] on `N` values at once, stage by stage: each stage is a loop over all `N`, which
+/// the compiler turns into `N / 8` independent vector operations. One value's chain of ~30 dependent
+/// operations otherwise leaves the CPU waiting on latency.
+#[inline(always)]
+pub(crate) fn tanh_f32_block<const N: usize>(x: &mut [f32; N]) {
     const TP: [f32; 5] = [
         -5.704_988_7e-3,
         2.063_908_9e-2,
@@ -90,54 +101,6 @@ pub(crate) fn tanh_f32(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
     // adding then subtracting 1.5·2²³ rounds to an integer, left in the low mantissa bits
-    const ROUND: f32 = 12_582_912.0;
-
-    let ax = x.abs();
-    let s = x * x;
-    let small = ((((TP[0] * s + TP[1]) * s + TP[2]) * s + TP[3]) * s + TP[4]) * s * x + x;
-
-    let y = 2.0 * if ax > 10.0 { 10.0 } else { ax };
-    let t = y * std::f32::consts::LOG2_E + ROUND;
-    let n = t - ROUND;
-    let r = y - n * LN2_HI - n * LN2_LO;
-    let p = (((((EP[0] * r + EP[1]) * r + EP[2]) * r + EP[3]) * r + EP[4]) * r + EP[5]) * r * r
-        + r
-        + 1.0;
-    // e = 2ⁿ·p, 2ⁿ built from n's bits in t (n ≤ 29)
-    let e = f32::from_bits(t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127) << 23) * p;
-    let big = 1.0 - 2.0 / (e + 1.0);
-    let big = if x < 0.0 { -big } else { big };
-
-    if ax < 0.625 {
-        small
-    } else {
-        big
-    }
-}
-
-/// [`tanh_f32`] on `N` values at once, stage by stage: the same operations in the same order
-/// for each value (so the same bits), but each stage a loop over all `N`, which the compiler
-/// turns into `N / 8` independent vector operations. One value's chain of ~30 dependent
-/// operations otherwise leaves the CPU waiting on latency.
-#[inline(always)]
-pub(crate) fn tanh_f32_block<const N: usize>(x: &mut [f32; N]) {
-    const TP: [f32; 5] = [
-        -5.704_988_7e-3,
-        2.063_908_9e-2,
-        -5.373_971_6e-2,
-        1.333_144_2e-1,
-        -3.333_328_2e-1,
-    ];
-    const EP: [f32; 6] = [
-        1.987_569_1e-4,
-        1.398_199_9e-3,
-        8.333_452e-3,
-        4.166_579_6e-2,
-        1.666_666_5e-1,
-        5.000_000_1e-1,
-    ];
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
     const ROUND: f32 = 12_582_912.0;
     #[inline(always)]
     fn stage<const N: usize>(f: impl Fn(usize) -> f32) -> [f32; N] {
@@ -163,6 +126,7 @@ pub(crate) fn tanh_f32_block<const N: usize>(x: &mut [f32; N]) {
         p = stage::<N>(|i| p[i] * r[i] + c);
     }
     let p = stage::<N>(|i| p[i] * r[i] * r[i] + r[i] + 1.0);
+    // e = 2ⁿ·p, 2ⁿ built from n's bits in t (n ≤ 29)
     let e = stage::<N>(|i| {
         f32::from_bits(
             t[i].to_bits()

@@ -123,10 +123,14 @@ fn f32_tanh_matches_libm() {
         assert!(ulps <= 3, "tanh({xi}) = {g:e}, libm {w:e} ({ulps} ulp)");
     }
     println!("worst {worst} ulp");
-    // the batch went through the 32-wide staged tanh; alone, a value takes the scalar one
+    // the batch went through 32-wide blocks (`tanh_all`); alone, a value is the remainder
     for (i, (&xi, &g)) in x.iter().zip(&y).enumerate().step_by(97) {
         let alone = spec.forward(&[1.0f32, 0.0], &[xi], 1, &mut ws)[0];
-        assert_eq!(alone.to_bits(), g.to_bits(), "tanh({xi}) at {i}: block and scalar differ");
+        assert_eq!(
+            alone.to_bits(),
+            g.to_bits(),
+            "tanh({xi}) at {i}: block and scalar differ"
+        );
     }
     let nan = spec.forward(&[1.0f32, 0.0], &[f32::NAN], 1, &mut ws)[0];
     assert!(nan.is_nan(), "NaN must propagate");
