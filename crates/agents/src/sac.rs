@@ -112,6 +112,26 @@ impl Sac {
         self.actor.sample(actor, obs, eps, &mut ws.pi)
     }
 
+    /// [`Self::sample_policy`] at s and the target's sample a′ at s′ (what [`Self::td_target`]
+    /// draws), together: both use the actor before this step's update, so they are
+    /// independent, and each runs on its own core where one is free.
+    fn sample_both<T: Scalar>(
+        &self,
+        actor: &[T],
+        batch: &Transitions<T>,
+        eps: &[T],
+        ws: &mut SacWorkspace<T>,
+    ) {
+        let (pi, next) = (&mut ws.pi, &mut ws.next);
+        rayon::join(
+            || self.actor.sample(actor, batch.obs, eps, pi),
+            || {
+                self.actor
+                    .sample(actor, batch.next_obs, batch.next_noise, next)
+            },
+        );
+    }
+
     /// Soft TD target (eq. 3.4/3.5) y = r + (1 − done)·γ·(min(Q̄1, Q̄2)(s′, a′) − α·log π(a′|s′)),
     /// a′ the current actor's sample at s′ for `next_noise`; no gradient flows through y.
     pub fn td_target<'w, T: Scalar>(
@@ -121,10 +141,21 @@ impl Sac {
         gamma: T,
         ws: &'w mut SacWorkspace<T>,
     ) -> &'w [T] {
-        let n = batch.rewards.len();
-        let alpha = p.log_alpha.exp();
         self.actor
             .sample(p.actor, batch.next_obs, batch.next_noise, &mut ws.next);
+        self.td_target_sampled(p, batch, gamma, ws)
+    }
+
+    /// [`Self::td_target`] with a′ already sampled into `ws` (by [`Self::sample_both`]).
+    fn td_target_sampled<'w, T: Scalar>(
+        &self,
+        p: &Params<T>,
+        batch: &Transitions<T>,
+        gamma: T,
+        ws: &'w mut SacWorkspace<T>,
+    ) -> &'w [T] {
+        let n = batch.rewards.len();
+        let alpha = p.log_alpha.exp();
         let (log_prob, obs_act, [w1, w2]) = (ws.next.log_prob(), ws.next.obs_act(), &mut ws.q);
         // the twin critics are independent: one per core (each sums in its own fixed order)
         let (q1, q2) = rayon::join(
@@ -149,8 +180,19 @@ impl Sac {
         ws: &mut SacWorkspace<T>,
         grads: [&mut [T]; 2],
     ) -> T {
-        let n = batch.rewards.len();
         self.td_target(p, batch, gamma, ws);
+        self.critic_loss_on_target(p, batch, ws, grads)
+    }
+
+    /// [`Self::critic_loss`] on the targets already in `ws`.
+    fn critic_loss_on_target<T: Scalar>(
+        &self,
+        p: &Params<T>,
+        batch: &Transitions<T>,
+        ws: &mut SacWorkspace<T>,
+        grads: [&mut [T]; 2],
+    ) -> T {
+        let n = batch.rewards.len();
         concat_rows(batch.obs, batch.actions, n, &mut ws.obs_act);
         let half = c::<T>(0.5);
         let (y, x) = (&ws.y, &ws.obs_act);
@@ -628,9 +670,11 @@ impl<T: Scalar> Agent<T> {
         normal(&mut self.batch.eps);
         normal(&mut self.batch.next_noise);
 
-        // actions and log-probabilities of the current actor on s, kept for the actor loss
+        // actions and log-probabilities of the current actor on s, kept for the actor loss,
+        // and its sample a′ on s′ for the target (both before any update this step)
         let sac = &self.sac;
-        sac.sample_policy(&self.actor, &self.batch.obs, &self.batch.eps, &mut self.ws);
+        let batch = self.batch.transitions();
+        sac.sample_both(&self.actor, &batch, &self.batch.eps, &mut self.ws);
         // α of this step is taken before the temperature step
         let log_alpha = self.log_alpha;
         if self.auto_alpha {
@@ -644,7 +688,6 @@ impl<T: Scalar> Agent<T> {
             self.log_alpha = la[0];
         }
         let gamma = c::<T>(cfg.gamma);
-        let batch = self.batch.transitions();
         // targets from s′ with that α (eq. 3.4/3.5), critic loss ½(MSE₁ + MSE₂) and its step
         let p = Params {
             actor: &self.actor,
@@ -653,7 +696,8 @@ impl<T: Scalar> Agent<T> {
             log_alpha,
         };
         let [g1, g2] = &mut self.g_critics;
-        let critic_loss = sac.critic_loss(&p, &batch, gamma, &mut self.ws, [g1, g2]);
+        sac.td_target_sampled(&p, &batch, gamma, &mut self.ws);
+        let critic_loss = sac.critic_loss_on_target(&p, &batch, &mut self.ws, [g1, g2]);
         let td_abs = self.ws.td_abs_mean();
         for k in 0..2 {
             self.opt_critics[k].step(&mut self.critics[k], &self.g_critics[k]);

@@ -177,12 +177,11 @@ mod imp {
     pub(super) fn activate<T: Scalar, const FMA: bool>(act: Activation, z: &mut [T]) {
         match act {
             Activation::Tanh => tanh_all(z, None),
-            // Written so NaN passes through (as in PyTorch); `max` would turn it into 0.
-            Activation::Relu => z.iter_mut().for_each(|v| {
-                if *v < T::zero() {
-                    *v = T::zero()
-                }
-            }),
+            // Written so NaN passes through (as in PyTorch); `max` would turn it into 0. A
+            // select, not a conditional store, so it vectorises.
+            Activation::Relu => z
+                .iter_mut()
+                .for_each(|v| *v = if *v < T::zero() { T::zero() } else { *v }),
             Activation::Identity => {}
             // tanh(q/2) rather than the quotient of exponentials: same function, no overflow
             // of e^{−q} for large negative q.

@@ -6,6 +6,10 @@ use crate::kernels::{
 use crate::{blas, cst, Activation, LayerRange, MlpSpec, Scalar, Workspace};
 use rand::distributions::{Distribution, Uniform};
 
+/// Multiply–adds per product from which a layer's two backward products run in parallel
+/// (256 × 256 at batch 64 and up: SAC's actor); below, waking a second thread costs more.
+const JOIN_WORK: usize = 1 << 22;
+
 impl Activation {
     /// delta ← delta ⊙ f'(z), with f' written in terms of the activated value `a = f(z)`.
     fn backprop<T: Scalar>(self, a: &[T], delta: &mut [T]) {
@@ -15,12 +19,13 @@ impl Activation {
                 .iter_mut()
                 .zip(a)
                 .for_each(|(d, &a)| *d *= one - a * a),
-            // z ≤ 0 gets zero gradient, as PyTorch's threshold_backward does.
-            Activation::Relu => delta.iter_mut().zip(a).for_each(|(d, &a)| {
-                if a <= T::zero() {
-                    *d = T::zero()
-                }
-            }),
+            // z ≤ 0 gets zero gradient, as PyTorch's threshold_backward does. A select with an
+            // unconditional store, so it vectorises: a conditional store compiled to a branch per
+            // element, mispredicted on half of them (1.5 ms of a SAC step).
+            Activation::Relu => delta
+                .iter_mut()
+                .zip(a)
+                .for_each(|(d, &a)| *d = if a <= T::zero() { T::zero() } else { *d }),
             Activation::Identity => {}
             Activation::Bipolar => {
                 let half = cst::<T>(0.5);
@@ -207,32 +212,53 @@ impl MlpSpec {
             let input = &acts[l][..batch * n_in];
             let d = &delta[..batch * n_out];
             let big = blas::use_gemm(batch, n_in, n_out);
-            if let Some(g) = grad_params.as_deref_mut() {
-                let (gw, gb) = g[w_start..end].split_at_mut(n_in * n_out);
-                if big {
-                    blas::accumulate_param_grad(input, d, n_in, batch, gw, gb);
-                } else if batch == 1 {
-                    param_grad1(input, d, n_in, gw, gb);
-                } else {
-                    accumulate_param_grad(input, d, n_in, batch, gw, gb);
+            let grads = grad_params
+                .as_deref_mut()
+                .map(|g| g[w_start..end].split_at_mut(n_in * n_out));
+            let params_part = |grads: Option<(&mut [T], &mut [T])>| {
+                if let Some((gw, gb)) = grads {
+                    if big {
+                        blas::accumulate_param_grad(input, d, n_in, batch, gw, gb);
+                    } else if batch == 1 {
+                        param_grad1(input, d, n_in, gw, gb);
+                    } else {
+                        accumulate_param_grad(input, d, n_in, batch, gw, gb);
+                    }
                 }
+            };
+            // into the layer below's delta, or (first layer) the input gradient if asked for
+            let dst = if l > 0 {
+                Some(&mut delta_prev[..])
+            } else {
+                grad_x.as_deref_mut()
+            };
+            let input_part = |dst: Option<&mut [T]>| {
+                if let Some(dx) = dst {
+                    if big {
+                        blas::backprop_input(w, d, n_in, n_out, batch, dx);
+                    } else {
+                        backprop_input(w, d, n_in, n_out, batch, dx);
+                    }
+                }
+            };
+            // The two products are independent; on a thread of its own (not a rayon worker,
+            // whose sibling has work) a large pair runs on two cores. Each keeps its own sums,
+            // so the bits do not change.
+            if grads.is_some()
+                && dst.is_some()
+                && batch * n_in * n_out >= JOIN_WORK
+                && rayon::current_thread_index().is_none()
+            {
+                rayon::join(|| params_part(grads), || input_part(dst));
+            } else {
+                params_part(grads);
+                input_part(dst);
             }
             end = w_start;
             if l > 0 {
-                if big {
-                    blas::backprop_input(w, d, n_in, n_out, batch, delta_prev);
-                } else {
-                    backprop_input(w, d, n_in, n_out, batch, delta_prev);
-                }
                 self.hidden_activation
                     .backprop(input, &mut delta_prev[..batch * n_in]);
                 std::mem::swap(delta, delta_prev);
-            } else if let Some(gx) = grad_x.as_deref_mut() {
-                if big {
-                    blas::backprop_input(w, d, n_in, n_out, batch, gx);
-                } else {
-                    backprop_input(w, d, n_in, n_out, batch, gx);
-                }
             }
         }
     }

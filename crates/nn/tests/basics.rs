@@ -225,3 +225,48 @@ fn batch_composition_does_not_change_bits_f32() {
         }
     }
 }
+
+/// A large layer's two backward products run in parallel when the VJP is called from a thread
+/// outside the pool, one after the other inside a pool's worker: the same bits either way
+/// (and for any pool size).
+#[test]
+fn parallel_backward_products_do_not_change_bits() {
+    let s = MlpSpec {
+        layers: vec![10, 256, 256, 6],
+        hidden_activation: Activation::Relu,
+        output_activation: Activation::Identity,
+        output_scale: 1.0,
+    };
+    let p: Vec<f32> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(6));
+    let batch = 128;
+    let x: Vec<f32> = (0..batch * 10).map(|i| (i as f32 * 0.37).sin()).collect();
+    let g: Vec<f32> = (0..batch * 6).map(|i| (i as f32 * 0.53).cos()).collect();
+    let run = || {
+        let mut ws = Workspace::default();
+        s.forward(&p, &x, batch, &mut ws);
+        let (mut gp, mut gx) = (vec![0.0f32; p.len()], vec![0.0f32; x.len()]);
+        s.vjp(&p, &mut ws, &g, Some(&mut gp), Some(&mut gx));
+        (gp, gx)
+    };
+    let outside = run();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let inside = pool.install(run);
+        let same = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits());
+        assert!(
+            same(&outside.0, &inside.0),
+            "parameter gradient, {threads} threads"
+        );
+        assert!(
+            same(&outside.1, &inside.1),
+            "input gradient, {threads} threads"
+        );
+    }
+    assert!(
+        outside.0.iter().any(|&v| v != 0.0),
+        "the gradient must not be trivially zero"
+    );
+}
