@@ -241,14 +241,10 @@ impl MlpSpec {
                     }
                 }
             };
-            // The two products are independent; on a thread of its own (not a rayon worker,
-            // whose sibling has work) a large pair runs on two cores. Each keeps its own sums,
-            // so the bits do not change.
-            if grads.is_some()
-                && dst.is_some()
-                && batch * n_in * n_out >= JOIN_WORK
-                && rayon::current_thread_index().is_none()
-            {
+            // The two products are independent: a large pair is offered to a second core
+            // (rayon runs both here when the other is busy). Each keeps its own sums, so the
+            // bits do not change.
+            if grads.is_some() && dst.is_some() && batch * n_in * n_out >= JOIN_WORK {
                 rayon::join(|| params_part(grads), || input_part(dst));
             } else {
                 params_part(grads);

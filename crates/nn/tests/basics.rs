@@ -226,9 +226,9 @@ fn batch_composition_does_not_change_bits_f32() {
     }
 }
 
-/// A large layer's two backward products run in parallel when the VJP is called from a thread
-/// outside the pool, one after the other inside a pool's worker: the same bits either way
-/// (and for any pool size).
+/// A large layer's two backward products are offered to a second core (`rayon::join`): called
+/// from outside any pool, inside a one-thread pool (one after the other) or a two-thread one,
+/// the same bits.
 #[test]
 fn parallel_backward_products_do_not_change_bits() {
     let s = MlpSpec {
