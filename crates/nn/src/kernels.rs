@@ -177,11 +177,19 @@ mod imp {
     pub(super) fn activate<T: Scalar, const FMA: bool>(act: Activation, z: &mut [T]) {
         match act {
             Activation::Tanh => tanh_all(z, None),
-            // Written so NaN passes through (as in PyTorch); `max` would turn it into 0. A
-            // select, not a conditional store, so it vectorises.
-            Activation::Relu => z
-                .iter_mut()
-                .for_each(|v| *v = if *v < T::zero() { T::zero() } else { *v }),
+            // Written so NaN passes through (as in PyTorch); `max` would turn it into 0.
+            Activation::Relu => {
+                #[cfg(target_arch = "x86_64")]
+                if FMA {
+                    if let Some(z) = super::x86::as_f32_mut(z) {
+                        // SAFETY: FMA is only set in the AVX2+FMA build.
+                        unsafe { super::x86::relu_f32(z) };
+                        return;
+                    }
+                }
+                z.iter_mut()
+                    .for_each(|v| *v = if *v < T::zero() { T::zero() } else { *v })
+            }
             Activation::Identity => {}
             // tanh(q/2) rather than the quotient of exponentials: same function, no overflow
             // of e^{−q} for large negative q.
@@ -550,6 +558,26 @@ mod x86 {
         (TypeId::of::<T>() == TypeId::of::<f32>()).then(|| unsafe {
             std::slice::from_raw_parts_mut(s.as_mut_ptr().cast::<f32>(), s.len())
         })
+    }
+
+    /// z ← (z < 0 ? 0 : z) in place, as `imp::activate` computes it (NaN and −0 kept):
+    /// `max_ps(0, z)` returns its second operand when either is NaN or both are zero, which is
+    /// exactly that select. Written out because the compiler turned the select on a value
+    /// stored back into masked stores, which AMD Zen runs at a fraction of the speed.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn relu_f32(z: &mut [f32]) {
+        let zero = _mm256_setzero_ps();
+        let mut chunks = z.chunks_exact_mut(8);
+        for c in &mut chunks {
+            let v = _mm256_loadu_ps(c.as_ptr());
+            _mm256_storeu_ps(c.as_mut_ptr(), _mm256_max_ps(zero, v));
+        }
+        for v in chunks.into_remainder() {
+            *v = if *v < 0.0 { 0.0 } else { *v };
+        }
     }
 
     /// z[o] = b[o] + w[o, :]·x for the outputs in blocks of eight rows (one AVX vector of eight

@@ -135,3 +135,57 @@ fn f32_tanh_matches_libm() {
     let nan = spec.forward(&[1.0f32, 0.0], &[f32::NAN], 1, &mut ws)[0];
     assert!(nan.is_nan(), "NaN must propagate");
 }
+
+/// f32 ReLU (hand-vectorised on AVX2 CPUs, eight at a time, the rest one by one): negatives to
+/// +0, NaN kept, the same bits in a vector as alone.
+#[test]
+fn f32_relu() {
+    let spec = MlpSpec {
+        layers: vec![1, 1],
+        hidden_activation: Activation::Identity,
+        output_activation: Activation::Relu,
+        output_scale: 1.0,
+    };
+    let x: [f32; 11] = [
+        -2.0,
+        -1e-40,
+        0.0,
+        1e-40,
+        3.5,
+        f32::NAN,
+        f32::NEG_INFINITY,
+        f32::INFINITY,
+        1e30,
+        -7.0,
+        0.25,
+    ];
+    let want: [f32; 11] = [
+        0.0,
+        0.0,
+        0.0,
+        1e-40,
+        3.5,
+        f32::NAN,
+        0.0,
+        f32::INFINITY,
+        1e30,
+        0.0,
+        0.25,
+    ];
+    let mut ws = Workspace::default();
+    let y = spec.forward(&[1.0f32, 0.0], &x, x.len(), &mut ws).to_vec();
+    for (i, (&g, &w)) in y.iter().zip(&want).enumerate() {
+        if w.is_nan() {
+            assert!(g.is_nan(), "relu({}) = {g}, want NaN", x[i]);
+        } else {
+            assert_eq!(
+                g.to_bits(),
+                w.to_bits(),
+                "relu({}) = {g:e}, want {w:e}",
+                x[i]
+            );
+        }
+        let alone = spec.forward(&[1.0f32, 0.0], &x[i..i + 1], 1, &mut ws)[0];
+        assert_eq!(alone.to_bits(), g.to_bits(), "relu({}) alone", x[i]);
+    }
+}
