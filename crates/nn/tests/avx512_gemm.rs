@@ -244,9 +244,10 @@ fn thread_count_and_split_do_not_change_bits() {
     }
 }
 
-/// End to end through the public API: a SAC-sized forward+vjp from the main thread (where a
-/// 256×256 layer is split across the global pool) equals the one on a single-thread pool
-/// worker (where it never is), bit for bit.
+/// End to end through the public API: a SAC-sized forward+vjp from the main thread (where the
+/// 256×256 layer's two backward products are joined across the global pool)
+/// equals the one on a single-thread pool worker (where everything runs in turn) and on a
+/// two-thread one, bit for bit.
 #[test]
 fn mlp_forward_vjp_same_bits_on_any_thread() {
     let spec = MlpSpec {
@@ -268,8 +269,13 @@ fn mlp_forward_vjp_same_bits_on_any_thread() {
         (y, gp, gx)
     };
     let main = run();
-    let worker = pool(1).install(run);
-    assert!(same_bits(&main.0, &worker.0), "forward");
-    assert!(same_bits(&main.1, &worker.1), "grad params");
-    assert!(same_bits(&main.2, &worker.2), "grad x");
+    for threads in [1, 2] {
+        let worker = pool(threads).install(run);
+        assert!(same_bits(&main.0, &worker.0), "forward, {threads} threads");
+        assert!(
+            same_bits(&main.1, &worker.1),
+            "grad params, {threads} threads"
+        );
+        assert!(same_bits(&main.2, &worker.2), "grad x, {threads} threads");
+    }
 }
