@@ -94,5 +94,22 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// One Adam step over the chapter-4 basic variant's 9 796 f32 parameters (critic 10-64-64-1
+/// and actor 7-64-64-3), past bias correction: the floor of that variant's step, a square root
+/// and a division per parameter.
+fn adam(c: &mut Criterion) {
+    let n = 4929 + 4867;
+    let mut opt = nn::Adam::<f32>::new(n, 1e-3);
+    opt.flush_subnormal = true;
+    let mut p: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
+    let g: Vec<f32> = (0..n).map(|i| (i as f32 * 0.91).cos() * 1e-2).collect();
+    for _ in 0..20_000 {
+        opt.step(&mut p, &g);
+    }
+    c.bench_function("adam f32 9796 params (ch4 basic critic + actor)", |b| {
+        b.iter(|| opt.step(black_box(&mut p), black_box(&g)))
+    });
+}
+
+criterion_group!(benches, bench, adam);
 criterion_main!(benches);
