@@ -12,7 +12,7 @@ fn bench(c: &mut Criterion) {
     .unwrap();
     let plant = cfg.plant.clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut learner = agents::adhdp::Learner::new(&cfg.adhdp, &plant, &mut rng);
+    let mut learner = agents::adhdp::Learner::new(cfg.adhdp().unwrap(), &plant, &mut rng);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     // a state inside the limits, so the step is a regular (non-failure) one
     let x0 = vec![0.1, -0.05, 0.08, 0.01, 0.02, -0.01];
@@ -42,7 +42,7 @@ fn ch4_step(c: &mut Criterion, name: &str, dtype: &str) {
     .unwrap();
     let plant = cfg.plant.clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut learner = agents::adhdp::Learner::new(&cfg.adhdp, &plant, &mut rng);
+    let mut learner = agents::adhdp::Learner::new(cfg.adhdp().unwrap(), &plant, &mut rng);
     let x0 = plant.initial_state();
     let mut u0 = vec![0.0; 3];
     learner.act(&x0, &mut u0);

@@ -13,7 +13,7 @@ fn bench(c: &mut Criterion) {
         &[],
     )
     .unwrap();
-    let (s, plant) = (&cfg.sac, &cfg.plant);
+    let (s, plant) = (cfg.sac().unwrap(), &cfg.plant);
     let (n, m) = (plant.state_dim(), plant.action_dim());
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut agent = Agent::<f32>::new(s, n, m, &mut rng);

@@ -6,6 +6,7 @@
 //! (eq. A.12–A.15). One sample per step, no minibatch, no replay.
 
 use crate::config::Config;
+use crate::{Outcome, Progress};
 use nn::{Activation, MlpSpec, Scalar, Sgd, Workspace};
 use plants::Plant;
 use rand::SeedableRng;
@@ -314,6 +315,7 @@ impl AdhdpConfig {
         Ok(())
     }
 
+    /// The two networks as the run's analysis section describes them.
     pub fn networks(&self, plant: &Plant) -> run::Networks {
         let (n, m) = (plant.state_dim(), plant.action_dim());
         let layers = |first: usize, hidden: &[usize], last: usize| {
@@ -324,42 +326,75 @@ impl AdhdpConfig {
         };
         run::Networks {
             // critic output linear (eq. A.1)
-            critic: MlpSpec {
-                layers: layers(n + m, &self.critic_hidden, 1),
-                hidden_activation: self.hidden_activation,
-                output_activation: Activation::Identity,
-                output_scale: 1.0,
+            critic: run::Net {
+                mlp: MlpSpec {
+                    layers: layers(n + m, &self.critic_hidden, 1),
+                    hidden_activation: self.hidden_activation,
+                    output_activation: Activation::Identity,
+                    output_scale: 1.0,
+                },
+                bias: self.biases,
+                head: run::Head::Linear,
             },
             // actor output tanh scaled to the action bound (eq. A.4)
-            actor: MlpSpec {
-                layers: layers(n, &self.actor_hidden, m),
-                hidden_activation: self.hidden_activation,
-                output_activation: Activation::Tanh,
-                output_scale: plant.action_bound(),
+            actor: run::Net {
+                mlp: MlpSpec {
+                    layers: layers(n, &self.actor_hidden, m),
+                    hidden_activation: self.hidden_activation,
+                    output_activation: Activation::Tanh,
+                    output_scale: plant.action_bound(),
+                },
+                bias: self.biases,
+                head: run::Head::Tanh,
             },
         }
     }
-}
 
-/// Progress reported once per episode.
-#[derive(Clone, Copy, Debug)]
-pub struct Progress {
-    pub episode: u64,
-    pub episodes: u64,
-    pub steps_in_episode: u64,
-    pub total_steps: u64,
-    pub failed: bool,
-}
-
-/// What a finished training returns.
-#[derive(Clone, Debug)]
-pub struct TrainOutcome {
-    pub manifest: run::Manifest,
-    pub critic: Vec<f64>,
-    pub actor: Vec<f64>,
-    pub total_steps: u64,
-    pub episodes_run: u64,
-    pub wall_seconds: f64,
+    /// The analysis section of an ADHDP run: one critic J(x, u) of the cost-to-go, matched to
+    /// the frozen targets (eq. 2.9 / 4.3), and the actor loss of eq. 4.4 over the trace's states.
+    pub fn analysis(&self, plant: &Plant) -> run::Analysis {
+        use run::Role;
+        let m = plant.action_dim();
+        run::Analysis {
+            networks: self.networks(plant),
+            snapshots: [Role::Critic, Role::Actor]
+                .into_iter()
+                .map(|r| (r.tensor_name().to_string(), r))
+                .collect(),
+            gamma: self.gamma,
+            state_dim: plant.state_dim(),
+            // the actor's output is scaled to the bound already: its units are the plant's
+            action: run::ActionSpace::symmetric(m, plant.action_bound(), 1.0),
+            signal: run::Signal::Cost,
+            signal_divisor: self.cost_divisor, // eq. 4.8
+            dtype: match self.dtype {
+                Dtype::F64 => run::Dtype::F64,
+                Dtype::F32 => run::Dtype::F32,
+            },
+            dt: Some(plant.dt()),
+            learning_starts: 0,
+            critic_loss: run::CriticLoss {
+                critics: vec![Role::Critic],
+                coefficient: 1.0,
+                targets: run::Targets::TdTargets,
+            },
+            actor_loss: run::ActorLoss::CriticValue {
+                critic: Role::Critic,
+                sign: 1.0,
+                probe: run::Probe::Trace,
+            },
+            labels: run::Labels {
+                td_error: "TD error e_c".into(),
+                critic_loss: match self.critic_loss {
+                    CriticLoss::Squared => "critic loss ½e_c²".into(),
+                    CriticLoss::Huber => {
+                        format!("critic loss Huber(e_c), κ = {}", self.huber_kappa)
+                    }
+                },
+                actor_signal: "actor signal ∂J/∂u".into(),
+            },
+        }
+    }
 }
 
 /// A floating-point type the learner's networks run in. f64 is the reference arithmetic
@@ -623,15 +658,16 @@ impl<'a, T: Real> Core<'a, T> {
     fn new(a: &'a AdhdpConfig, plant: &Plant, rng: &mut ChaCha8Rng) -> Self {
         let (n, m) = (plant.state_dim(), plant.action_dim());
         let nets = a.networks(plant);
+        let (critic, actor) = (nets.critic.mlp, nets.actor.mlp);
         // drawn in f64 and rounded, so both precisions start from the same weights
         let init = |spec: &MlpSpec, rng: &mut ChaCha8Rng| match a.init {
             Init::Pytorch => spec.init_pytorch::<T, _>(rng),
             Init::Uniform => spec.init_uniform::<T, _>(rng, a.init_bound),
         };
-        let wc = init(&nets.critic, rng);
-        let wa = init(&nets.actor, rng);
-        let critic = Net::new(nets.critic, wc, a.biases);
-        let actor = Net::new(nets.actor, wa, a.biases);
+        let wc = init(&critic, rng);
+        let wa = init(&actor, rng);
+        let critic = Net::new(critic, wc, a.biases);
+        let actor = Net::new(actor, wa, a.biases);
         Core {
             a,
             n,
@@ -932,16 +968,17 @@ impl<'a> Learner<'a> {
     }
 }
 
-/// Train ADHDP per `cfg`, writing the run into `writer`. Stops early (status `interrupted`)
-/// when `stop` is set; marks the run `diverged` on non-finite or exploding weights and losses.
-pub fn train(
+/// Train ADHDP with the settings `a` of `cfg`, writing the run into `writer`. Stops early
+/// (status `interrupted`) when `stop` is set; marks the run `diverged` on non-finite or
+/// exploding weights and losses.
+pub(crate) fn train(
     cfg: &Config,
+    a: &AdhdpConfig,
     mut writer: RunWriter,
     stop: &AtomicBool,
     progress: &mut dyn FnMut(Progress),
-) -> Result<TrainOutcome, RunError> {
+) -> Result<Outcome, RunError> {
     let started = std::time::Instant::now();
-    let a = &cfg.adhdp;
     let plant = &cfg.plant;
     let (n, m) = (plant.state_dim(), plant.action_dim());
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -960,7 +997,7 @@ pub fn train(
     let mut last_snapshot = (learner.critic_weights(), learner.actor_weights());
     // Snapshot 0 is the initialisation: the optimisation path starts where training did, and a
     // run that diverges in its first episode still has a finite snapshot to analyse.
-    writer.snapshot(0, 0, &last_snapshot.0, &last_snapshot.1);
+    snapshot(&mut writer, 0, 0, &last_snapshot)?;
     writer.checkpoint()?;
 
     let mut x = vec![0.0; n];
@@ -1094,7 +1131,7 @@ pub fn train(
         episodes_run = ep;
         writer.log_episode(ep, t, ep_return, failed, critic_lr_ep)?;
         last_snapshot = (learner.critic_weights(), learner.actor_weights());
-        writer.snapshot(step_total, ep, &last_snapshot.0, &last_snapshot.1);
+        snapshot(&mut writer, step_total, ep, &last_snapshot)?;
         let mut batch = learner.reference(&episode, a.gamma, n, m);
         batch.episode = Some(ep);
         if cfg.record.reference_episodes.contains(&ep) {
@@ -1105,11 +1142,10 @@ pub fn train(
         writer.checkpoint()?;
         critic_lr0 = (critic_lr0 * a.critic_lr_growth).min(critic_lr_max);
         progress(Progress {
-            episode: ep,
-            episodes: a.episodes,
-            steps_in_episode: t,
-            total_steps: step_total,
-            failed,
+            done: ep,
+            total: a.episodes,
+            unit: "episodes",
+            message: format!("{t} steps{}", if failed { ", failed" } else { "" }),
         });
     }
     let interrupted = !diverged && episodes_run < a.episodes;
@@ -1120,7 +1156,7 @@ pub fn train(
     } else {
         (learner.critic_weights(), learner.actor_weights())
     };
-    Ok(TrainOutcome {
+    Ok(Outcome {
         manifest,
         critic: critic_w,
         actor: actor_w,
@@ -1128,4 +1164,14 @@ pub fn train(
         episodes_run,
         wall_seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// One snapshot row: (critic, actor) weights.
+fn snapshot(
+    writer: &mut RunWriter,
+    step: u64,
+    episode: u64,
+    (critic, actor): &(Vec<f64>, Vec<f64>),
+) -> Result<(), RunError> {
+    writer.snapshot(step, episode, &[("critic", critic), ("actor", actor)])
 }

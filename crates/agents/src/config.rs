@@ -26,16 +26,33 @@ pub struct RecordConfig {
     pub state_every: u64,
 }
 
+/// The learning algorithm, with its settings: the one place that knows which trainer a config
+/// (and so a run) belongs to. Everything a run's analysis needs to know of it goes into the
+/// run's analysis section ([`Config::analysis`]), so nothing downstream asks.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Algorithm {
+    /// online ADHDP (chapter 2, chapter-4 variants)
+    Adhdp(AdhdpConfig),
+    /// Soft Actor-Critic with SB3 semantics (chapter 3)
+    Sac(SacConfig),
+}
+
+impl Algorithm {
+    /// The config's `algorithm` value and its section's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Algorithm::Adhdp(_) => "adhdp",
+            Algorithm::Sac(_) => "sac",
+        }
+    }
+}
+
 /// A whole training configuration, resolved.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Config {
-    pub algorithm: String,
+    pub algorithm: Algorithm,
     pub seed: u64,
     pub plant: Plant,
-    /// the ADHDP settings (defaults when algorithm = "sac")
-    pub adhdp: AdhdpConfig,
-    /// the SAC settings (defaults when algorithm = "adhdp")
-    pub sac: SacConfig,
     pub record: RecordConfig,
 }
 
@@ -62,7 +79,7 @@ impl Config {
                 )));
             }
         }
-        let algorithm = match root.get("algorithm") {
+        let name = match root.get("algorithm") {
             None => {
                 return Err(err(
                     "config: `algorithm` is missing; set algorithm = \"adhdp\"",
@@ -85,67 +102,117 @@ impl Config {
             }
         };
         let plant = resolve_plant(root.get("plant"))?;
-        let other = if algorithm == "sac" { "adhdp" } else { "sac" };
+        let other = if name == "sac" { "adhdp" } else { "sac" };
         if root.contains_key(other) {
             return Err(err(format!(
-                "config: [{other}] is set but algorithm = \"{algorithm}\"; remove [{other}] or change algorithm"
+                "config: [{other}] is set but algorithm = \"{name}\"; remove [{other}] or change algorithm"
             )));
-        }
-        let adhdp: AdhdpConfig = section(&root, "adhdp")?;
-        adhdp.validate().map_err(|m| err(format!("adhdp.{m}")))?;
-        let sac: SacConfig = section(&root, "sac")?;
-        sac.validate().map_err(|m| err(format!("sac.{m}")))?;
-        if algorithm == "sac" && plant.kind() == "cartpole-discrete" {
-            return Err(err(
-                "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
-            ));
         }
         let record: RecordConfig = section(&root, "record")?;
-        if let Some(&e) = record
-            .reference_episodes
-            .iter()
-            .find(|&&e| e == 0 || e > adhdp.episodes)
-        {
-            return Err(err(format!(
-                "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
-                adhdp.episodes
-            )));
-        }
+        let algorithm = if name == "sac" {
+            let sac: SacConfig = section(&root, "sac")?;
+            sac.validate().map_err(|m| err(format!("sac.{m}")))?;
+            if plant.kind() == "cartpole-discrete" {
+                return Err(err(
+                    "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
+                ));
+            }
+            if !record.reference_episodes.is_empty() {
+                return Err(err(
+                    "record.reference_episodes: SAC records its reference batches at sac.reference_steps; remove it",
+                ));
+            }
+            Algorithm::Sac(sac)
+        } else {
+            let adhdp: AdhdpConfig = section(&root, "adhdp")?;
+            adhdp.validate().map_err(|m| err(format!("adhdp.{m}")))?;
+            if let Some(&e) = record
+                .reference_episodes
+                .iter()
+                .find(|&&e| e == 0 || e > adhdp.episodes)
+            {
+                return Err(err(format!(
+                    "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
+                    adhdp.episodes
+                )));
+            }
+            Algorithm::Adhdp(adhdp)
+        };
         Ok(Config {
             algorithm,
             seed,
             plant,
-            adhdp,
-            sac,
             record,
         })
     }
 
-    /// The resolved config as recorded in the manifest: only the algorithm's own section.
+    /// The resolved config as recorded in the manifest: `algorithm`, `seed`, `plant`, the
+    /// algorithm's own section and `record`.
     pub fn to_json(&self) -> serde_json::Value {
-        let mut v = serde_json::to_value(self).expect("config serialises");
-        let other = if self.algorithm == "sac" {
-            "adhdp"
-        } else {
-            "sac"
-        };
-        v.as_object_mut().expect("object").remove(other);
-        v
+        let section = match &self.algorithm {
+            Algorithm::Adhdp(a) => serde_json::to_value(a),
+            Algorithm::Sac(s) => serde_json::to_value(s),
+        }
+        .expect("config serialises");
+        let name = self.algorithm.name();
+        serde_json::json!({
+            "algorithm": name,
+            "seed": self.seed,
+            "plant": self.plant,
+            name: section,
+            "record": self.record,
+        })
     }
 
-    /// The networks the manifest describes.
+    /// The ADHDP settings, when the algorithm is ADHDP.
+    pub fn adhdp(&self) -> Option<&AdhdpConfig> {
+        match &self.algorithm {
+            Algorithm::Adhdp(a) => Some(a),
+            Algorithm::Sac(_) => None,
+        }
+    }
+
+    /// The SAC settings, when the algorithm is SAC.
+    pub fn sac(&self) -> Option<&SacConfig> {
+        match &self.algorithm {
+            Algorithm::Sac(s) => Some(s),
+            Algorithm::Adhdp(_) => None,
+        }
+    }
+
+    /// The networks the run's analysis section describes.
     pub fn networks(&self) -> run::Networks {
-        match self.algorithm.as_str() {
-            "sac" => self.sac.networks(&self.plant),
-            _ => self.adhdp.networks(&self.plant),
+        match &self.algorithm {
+            Algorithm::Adhdp(a) => a.networks(&self.plant),
+            Algorithm::Sac(s) => s.networks(&self.plant),
         }
     }
 
     /// Discount factor of the configured algorithm.
     pub fn gamma(&self) -> f64 {
-        match self.algorithm.as_str() {
-            "sac" => self.sac.gamma,
-            _ => self.adhdp.gamma,
+        match &self.algorithm {
+            Algorithm::Adhdp(a) => a.gamma,
+            Algorithm::Sac(s) => s.gamma,
+        }
+    }
+
+    /// The run's analysis section: what its losses are, written as data.
+    pub fn analysis(&self) -> run::Analysis {
+        match &self.algorithm {
+            Algorithm::Adhdp(a) => a.analysis(&self.plant),
+            Algorithm::Sac(s) => s.analysis(&self.plant),
+        }
+    }
+
+    /// What the run's manifest records of this config.
+    pub fn header(&self) -> run::Header {
+        run::Header {
+            algorithm: self.algorithm.name().into(),
+            plant: Some(self.plant.clone()),
+            environment: None,
+            config: self.to_json(),
+            seed: Some(self.seed),
+            analysis: self.analysis(),
         }
     }
 }

@@ -1,9 +1,53 @@
-//! Learners that train controllers and write runs (`rlscape-run/1`). Analysis never imports
-//! this crate: it reads the runs.
+//! Learners that train controllers and write runs (`rlscape-run/2`). The algorithm is a type
+//! here ([`Algorithm`]) and nowhere else: each one writes what its run's analysis needs into the
+//! run's analysis section, and analysis reads the runs, never this crate.
 
 pub mod adhdp;
 pub mod config;
 pub mod sac;
 
-pub use adhdp::{train, AdhdpConfig, Progress, TrainOutcome};
-pub use config::{Config, ConfigError};
+pub use adhdp::AdhdpConfig;
+pub use config::{Algorithm, Config, ConfigError};
+pub use sac::SacConfig;
+
+use run::{RunError, RunWriter};
+use std::sync::atomic::AtomicBool;
+
+/// How far a training has got, reported once per episode (ADHDP) or every 1000 env steps (SAC).
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// episodes or env steps done, of `total`
+    pub done: u64,
+    pub total: u64,
+    /// what `done` counts: "episodes" or "steps"
+    pub unit: &'static str,
+    /// a short note for a progress bar (the last episode's length, the last return)
+    pub message: String,
+}
+
+/// What a finished training returns, whichever the algorithm.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub manifest: run::Manifest,
+    /// the final (after a divergence: the last finite) primary critic and actor, in f64
+    pub critic: Vec<f64>,
+    pub actor: Vec<f64>,
+    pub total_steps: u64,
+    pub episodes_run: u64,
+    pub wall_seconds: f64,
+}
+
+/// Train `cfg`'s algorithm, writing the run into `writer` (created with [`Config::header`]).
+/// Stops early (status `interrupted`) when `stop` is set; a diverging run is marked `diverged`
+/// and its snapshots end at the last finite one.
+pub fn train(
+    cfg: &Config,
+    writer: RunWriter,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Outcome, RunError> {
+    match &cfg.algorithm {
+        Algorithm::Adhdp(a) => adhdp::train(cfg, a, writer, stop, progress),
+        Algorithm::Sac(s) => sac::train(cfg, s, writer, stop, progress),
+    }
+}

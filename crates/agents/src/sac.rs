@@ -282,6 +282,7 @@ pub fn temperature_loss<T: Scalar>(log_alpha: T, log_prob: &[T], target_entropy:
 // ---------------------------------------------------------------------------------------------
 
 use crate::config::Config;
+use crate::{Outcome, Progress};
 use nn::Adam;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -418,12 +419,70 @@ impl SacConfig {
         Ok(())
     }
 
-    /// The networks as the run manifest describes them.
+    /// The networks as the run's analysis section describes them.
     pub fn networks(&self, plant: &plants::Plant) -> run::Networks {
         let sac = Sac::with_hidden(plant.state_dim(), plant.action_dim(), self.hidden);
         run::Networks {
-            critic: sac.critic,
-            actor: sac.actor.net,
+            critic: run::Net {
+                mlp: sac.critic,
+                bias: true,
+                head: run::Head::Linear,
+            },
+            actor: run::Net {
+                mlp: sac.actor.net,
+                bias: true,
+                head: run::Head::SquashedGaussian {
+                    log_std_min: LOG_STD_MIN,
+                    log_std_max: LOG_STD_MAX,
+                },
+            },
+        }
+    }
+
+    /// The analysis section of a SAC run: the thesis's match loss of the primary critic alone
+    /// (§3.3.2: "the visualization focuses on the primary critic"), and SB3's actor loss
+    /// α·log π − min(Q₁, Q₂) with the reference batch's draws ε′.
+    pub fn analysis(&self, plant: &plants::Plant) -> run::Analysis {
+        use run::Role;
+        let (m, bound) = (plant.action_dim(), plant.action_bound());
+        run::Analysis {
+            networks: self.networks(plant),
+            snapshots: [
+                Role::Critic,
+                Role::Critic2,
+                Role::CriticTarget,
+                Role::Critic2Target,
+                Role::Actor,
+                Role::LogAlpha,
+            ]
+            .into_iter()
+            .map(|r| (r.tensor_name().to_string(), r))
+            .collect(),
+            gamma: self.gamma,
+            state_dim: plant.state_dim(),
+            // the squashed action a ∈ [−1, 1] drives the plant as u = bound · a
+            action: run::ActionSpace::symmetric(m, bound, bound),
+            signal: run::Signal::Reward,
+            signal_divisor: 1.0,
+            dtype: match self.dtype {
+                Dtype::F32 => run::Dtype::F32,
+                Dtype::F64 => run::Dtype::F64,
+            },
+            dt: Some(plant.dt()),
+            learning_starts: self.learning_starts,
+            critic_loss: run::CriticLoss {
+                critics: vec![Role::Critic],
+                coefficient: 1.0,
+                targets: run::Targets::TdTargets,
+            },
+            actor_loss: run::ActorLoss::Soft {
+                critics: vec![Role::Critic, Role::Critic2],
+            },
+            labels: run::Labels {
+                td_error: "mean |y − Q₁|".into(),
+                critic_loss: "critic loss ½(MSE₁ + MSE₂)".into(),
+                actor_signal: "actor loss mean(α log π − min Q)".into(),
+            },
         }
     }
 }
@@ -779,19 +838,19 @@ impl<T: Scalar> Agent<T> {
         }
     }
 
-    fn snapshot(&self, writer: &mut RunWriter, step: u64, episode: u64) {
+    fn snapshot(&self, writer: &mut RunWriter, step: u64, episode: u64) -> Result<(), RunError> {
         writer.snapshot(
             step,
             episode,
-            &to_f64(&self.critics[0]),
-            &to_f64(&self.actor),
-        );
-        writer.snapshot_sac(
-            &to_f64(&self.critics[1]),
-            &to_f64(&self.targets[0]),
-            &to_f64(&self.targets[1]),
-            Scalar::to_f64(self.log_alpha),
-        );
+            &[
+                ("critic", &to_f64(&self.critics[0])),
+                ("critic2", &to_f64(&self.critics[1])),
+                ("critic_target", &to_f64(&self.targets[0])),
+                ("critic2_target", &to_f64(&self.targets[1])),
+                ("actor", &to_f64(&self.actor)),
+                ("log_alpha", &[Scalar::to_f64(self.log_alpha)]),
+            ],
+        )
     }
 
     /// A reference batch at `step` (SPEC §4): `size` transitions drawn with a fixed seed from a
@@ -868,49 +927,31 @@ impl<T: Scalar> Agent<T> {
     }
 }
 
-/// Progress of a SAC run, reported every 1000 env steps and at the end.
-#[derive(Clone, Copy, Debug)]
-pub struct SacProgress {
-    pub step: u64,
-    pub total_steps: u64,
-    pub episodes: u64,
-    pub last_return: f64,
-}
-
-/// What a finished SAC training returns: the final (or, after a divergence, the last finite)
-/// actor in f64.
-#[derive(Clone, Debug)]
-pub struct SacOutcome {
-    pub manifest: run::Manifest,
-    pub actor: Vec<f64>,
-    pub total_steps: u64,
-    pub episodes_run: u64,
-    pub wall_seconds: f64,
-}
-
-/// Train SAC as configured, writing the run. Stops early (status `interrupted`) when `stop` is
-/// set, and at the first non-finite or exploded weight or loss (status `diverged`, the
-/// snapshots ending at the last finite one).
-pub fn train(
+/// Train SAC with the settings `s` of `cfg`, writing the run. Stops early (status
+/// `interrupted`) when `stop` is set, and at the first non-finite or exploded weight or loss
+/// (status `diverged`, the snapshots ending at the last finite one).
+pub(crate) fn train(
     cfg: &Config,
+    s: &SacConfig,
     writer: RunWriter,
     stop: &AtomicBool,
-    progress: &mut dyn FnMut(SacProgress),
-) -> Result<SacOutcome, RunError> {
-    match cfg.sac.dtype {
-        Dtype::F32 => train_in::<f32>(cfg, writer, stop, progress),
-        Dtype::F64 => train_in::<f64>(cfg, writer, stop, progress),
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Outcome, RunError> {
+    match s.dtype {
+        Dtype::F32 => train_in::<f32>(cfg, s, writer, stop, progress),
+        Dtype::F64 => train_in::<f64>(cfg, s, writer, stop, progress),
     }
 }
 
 fn train_in<T: Scalar>(
     cfg: &Config,
+    s: &SacConfig,
     mut writer: RunWriter,
     stop: &AtomicBool,
-    progress: &mut dyn FnMut(SacProgress),
-) -> Result<SacOutcome, RunError> {
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Outcome, RunError> {
     let started = std::time::Instant::now();
-    let (s, plant) = (&cfg.sac, &cfg.plant);
+    let plant = &cfg.plant;
     let (n, m) = (plant.state_dim(), plant.action_dim());
     let bound = plant.action_bound();
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -930,7 +971,7 @@ fn train_in<T: Scalar>(
     // the parameters of the last snapshot: a diverged run's result and `final` batch
     let mut saved = agent.params();
     let mut saved_step = 0;
-    agent.snapshot(&mut writer, 0, 0);
+    agent.snapshot(&mut writer, 0, 0)?;
     writer.checkpoint()?;
     while step < s.total_steps {
         if stop.load(Ordering::Relaxed) {
@@ -995,7 +1036,7 @@ fn train_in<T: Scalar>(
             x = plant.initial_state();
         }
         if snap_now {
-            agent.snapshot(&mut writer, step, episode);
+            agent.snapshot(&mut writer, step, episode)?;
             (saved, saved_step) = (agent.params(), step);
             if is_ref {
                 let b = agent.reference(s, plant, &buf, cfg.seed, step);
@@ -1004,11 +1045,11 @@ fn train_in<T: Scalar>(
             writer.checkpoint()?;
         }
         if step.is_multiple_of(1000) {
-            progress(SacProgress {
-                step,
-                total_steps: s.total_steps,
-                episodes: episode - 1,
-                last_return,
+            progress(Progress {
+                done: step,
+                total: s.total_steps,
+                unit: "steps",
+                message: format!("{} episodes, last return {last_return:.1}", episode - 1),
             });
         }
     }
@@ -1017,15 +1058,16 @@ fn train_in<T: Scalar>(
     if diverged {
         agent.restore(&saved);
     } else if saved_step != step {
-        agent.snapshot(&mut writer, step, episode);
+        agent.snapshot(&mut writer, step, episode)?;
         saved_step = step;
     }
     let b = agent.reference(s, plant, &buf, cfg.seed, saved_step);
     writer.set_final(b);
     let interrupted = !diverged && step < s.total_steps;
     let manifest = writer.finish(interrupted)?;
-    Ok(SacOutcome {
+    Ok(Outcome {
         manifest,
+        critic: to_f64(&agent.critics[0]),
         actor: to_f64(&agent.actor),
         total_steps: step,
         episodes_run: episode - 1,

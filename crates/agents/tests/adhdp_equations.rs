@@ -29,15 +29,7 @@ fn train(text: &str, sets: &[&str]) -> (tempfile::TempDir, run::Run) {
     let cfg = Config::from_toml(text, &sets).unwrap();
     let t = tempfile::tempdir().unwrap();
     let dir = t.path().join("run");
-    let w = run::RunWriter::create(
-        &dir,
-        "adhdp",
-        cfg.plant.clone(),
-        cfg.to_json(),
-        cfg.seed,
-        cfg.adhdp.networks(&cfg.plant),
-    )
-    .unwrap();
+    let w = run::RunWriter::create(&dir, cfg.header()).unwrap();
     agents::train(&cfg, w, &AtomicBool::new(false), &mut |_| {}).unwrap();
     let r = run::Run::open(&dir).unwrap();
     (t, r)
@@ -87,7 +79,7 @@ fn actor(w: &[f64], x: &[f64], h: usize) -> (f64, Vec<f64>) {
 #[test]
 fn one_step_matches_eq_a9_a11_and_a13_a15() {
     let (_t, r) = train(BASE, &["plant.max_steps=1"]);
-    let plant = &r.manifest.plant;
+    let plant = r.manifest.plant.as_ref().unwrap();
     let (wc0, wa0) = (r.critic.row(0).to_vec(), r.actor.row(0).to_vec());
     let (wc1, wa1) = (r.critic.row(1), r.actor.row(1));
     let (gamma, lc, la) = (0.9, 0.05, 0.02);
@@ -168,7 +160,7 @@ fn semi_gradient_form_moves_j_prev_toward_the_target() {
             "adhdp.actor_lr=1e-12",
         ],
     );
-    let plant = &r.manifest.plant;
+    let plant = r.manifest.plant.as_ref().unwrap();
     let (wc0, wa0) = (r.critic.row(0).to_vec(), r.actor.row(0).to_vec());
     let wc1 = r.critic.row(1).to_vec();
     let x0 = plant.initial_state();

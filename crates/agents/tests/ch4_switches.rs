@@ -89,7 +89,7 @@ fn one_critic_step_is_eq_4_8_to_4_11_and_the_target_follows_eq_4_7() {
         "adhdp.actor_freeze_steps=5",
     ]);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let mut l = Learner::new(&cfg.adhdp, &cfg.plant, &mut rng);
+    let mut l = Learner::new(cfg.adhdp().unwrap(), &cfg.plant, &mut rng);
     let (wc0, wa0) = (l.critic_weights().to_vec(), l.actor_weights().to_vec());
     assert_eq!(
         l.target_weights().unwrap(),
@@ -153,7 +153,7 @@ fn one_critic_step_is_eq_4_8_to_4_11_and_the_target_follows_eq_4_7() {
 fn the_actor_waits_out_its_freeze_then_moves_every_k_steps() {
     let cfg = config(&["adhdp.actor_freeze_steps=2", "adhdp.actor_every=3"]);
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let mut l = Learner::new(&cfg.adhdp, &cfg.plant, &mut rng);
+    let mut l = Learner::new(cfg.adhdp().unwrap(), &cfg.plant, &mut rng);
     let mut moved = vec![];
     for step in 1..=9u64 {
         let (xp, x) = (state(&mut rng), state(&mut rng));
@@ -183,7 +183,7 @@ fn the_actor_waits_out_its_freeze_then_moves_every_k_steps() {
 fn target_policy_smoothing_is_clipped_to_the_torque_bound() {
     let cfg = config(&["adhdp.tps_sigma=100.0"]);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut l = Learner::new(&cfg.adhdp, &cfg.plant, &mut rng);
+    let mut l = Learner::new(cfg.adhdp().unwrap(), &cfg.plant, &mut rng);
     let (xp, x) = (state(&mut rng), state(&mut rng));
     let mut u = vec![0.0; 3];
     l.act(&x, &mut u);
@@ -202,7 +202,7 @@ fn target_policy_smoothing_is_clipped_to_the_torque_bound() {
 fn gradient_norm_clipping_bounds_each_update() {
     let cfg = config(&["adhdp.grad_clip=0.001", "adhdp.actor_freeze_steps=5"]);
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut l = Learner::new(&cfg.adhdp, &cfg.plant, &mut rng);
+    let mut l = Learner::new(cfg.adhdp().unwrap(), &cfg.plant, &mut rng);
     let w0 = l.critic_weights().to_vec();
     let (xp, x) = (state(&mut rng), state(&mut rng));
     let mut u = vec![0.0; 3];

@@ -25,10 +25,21 @@ fn rel(a: &[f64], b: &[f64]) -> f64 {
 fn f32_and_f64_learners_agree_on_the_first_updates() {
     let c64 = config(CH4, &["adhdp.dtype=\"f64\""]);
     let c32 = config(CH4, &["adhdp.dtype=\"f32\""]);
-    assert_eq!((c64.adhdp.dtype, c32.adhdp.dtype), (Dtype::F64, Dtype::F32));
+    assert_eq!(
+        (c64.adhdp().unwrap().dtype, c32.adhdp().unwrap().dtype),
+        (Dtype::F64, Dtype::F32)
+    );
     let plant = &c64.plant;
-    let mut l64 = Learner::new(&c64.adhdp, plant, &mut ChaCha8Rng::seed_from_u64(7));
-    let mut l32 = Learner::new(&c32.adhdp, plant, &mut ChaCha8Rng::seed_from_u64(7));
+    let mut l64 = Learner::new(
+        c64.adhdp().unwrap(),
+        plant,
+        &mut ChaCha8Rng::seed_from_u64(7),
+    );
+    let mut l32 = Learner::new(
+        c32.adhdp().unwrap(),
+        plant,
+        &mut ChaCha8Rng::seed_from_u64(7),
+    );
     // the same draws, rounded to f32
     let (c0, a0) = (l64.critic_weights(), l64.actor_weights());
     assert!(rel(&l32.critic_weights(), &c0) < 1e-7);
@@ -88,17 +99,9 @@ fn f32_and_f64_learners_agree_on_the_first_updates() {
     );
 }
 
-fn train(cfg: &Config) -> (tempfile::TempDir, agents::adhdp::TrainOutcome) {
+fn train(cfg: &Config) -> (tempfile::TempDir, agents::Outcome) {
     let t = tempfile::tempdir().unwrap();
-    let w = run::RunWriter::create(
-        &t.path().join("run"),
-        "adhdp",
-        cfg.plant.clone(),
-        cfg.to_json(),
-        cfg.seed,
-        cfg.adhdp.networks(&cfg.plant),
-    )
-    .unwrap();
+    let w = run::RunWriter::create(&t.path().join("run"), cfg.header()).unwrap();
     let o = agents::train(cfg, w, &AtomicBool::new(false), &mut |_| {}).unwrap();
     (t, o)
 }
@@ -149,5 +152,5 @@ fn a_bad_dtype_names_the_field() {
         include_str!("../../../configs/ch2-adhdp-spacecraft.toml"),
         &[],
     );
-    assert_eq!(ch2.adhdp.dtype, Dtype::F64);
+    assert_eq!(ch2.adhdp().unwrap().dtype, Dtype::F64);
 }

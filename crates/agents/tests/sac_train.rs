@@ -182,17 +182,9 @@ fn run_config(text: &str, sets: &[&str]) -> Config {
     Config::from_toml(text, &sets).unwrap()
 }
 
-fn train_to(cfg: &Config, dir: &std::path::Path) -> agents::sac::SacOutcome {
-    let w = run::RunWriter::create(
-        dir,
-        &cfg.algorithm,
-        cfg.plant.clone(),
-        cfg.to_json(),
-        cfg.seed,
-        cfg.networks(),
-    )
-    .unwrap();
-    agents::sac::train(cfg, w, &AtomicBool::new(false), &mut |_| {}).unwrap()
+fn train_to(cfg: &Config, dir: &std::path::Path) -> agents::Outcome {
+    let w = run::RunWriter::create(dir, cfg.header()).unwrap();
+    agents::train(cfg, w, &AtomicBool::new(false), &mut |_| {}).unwrap()
 }
 
 const SPACECRAFT: &str = include_str!("../../../configs/ch3-sac-spacecraft.toml");
@@ -226,12 +218,15 @@ fn reference_targets_recompute_from_the_snapshot() {
             let k = run.snapshot_of_step(want_step).unwrap();
             let p = Params {
                 actor: run.actor.row(k),
-                critics: [run.critic.row(k), run.snapshots("critic2").unwrap().row(k)],
-                targets: [
-                    run.snapshots("critic_target").unwrap().row(k),
-                    run.snapshots("critic2_target").unwrap().row(k),
+                critics: [
+                    run.critic.row(k),
+                    run.snapshots(run::Role::Critic2).unwrap().row(k),
                 ],
-                log_alpha: run.log_alpha[k],
+                targets: [
+                    run.snapshots(run::Role::CriticTarget).unwrap().row(k),
+                    run.snapshots(run::Role::Critic2Target).unwrap().row(k),
+                ],
+                log_alpha: run.log_alpha().unwrap()[k],
             };
             let t = Transitions {
                 obs: &b.states,
@@ -242,7 +237,9 @@ fn reference_targets_recompute_from_the_snapshot() {
                 next_noise: &b.next_noise,
             };
             let mut ws = Default::default();
-            let y = sac.td_target(&p, &t, cfg.sac.gamma, &mut ws).to_vec();
+            let y = sac
+                .td_target(&p, &t, cfg.sac().unwrap().gamma, &mut ws)
+                .to_vec();
             // f64 runs recompute exactly; f32 runs to f32 rounding of a 32-wide network
             let tol = if dtype == "f64" { 1e-12 } else { 1e-5 };
             let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -327,7 +324,7 @@ fn fixed_temperature_is_fixed() {
         let dir = tempfile::tempdir().unwrap();
         train_to(&cfg, dir.path());
         let run = run::Run::open(dir.path()).unwrap();
-        let la = &run.log_alpha;
+        let la = run.log_alpha().unwrap();
         let start = alpha.map_or(0.0, |a: f64| a.ln() as f32 as f64);
         assert_eq!(la[0], start);
         assert_eq!(la.iter().any(|&v| v != start), moves, "{alpha:?}: {la:?}");
@@ -422,9 +419,12 @@ fn sac_actor_landscape_at_the_reference_is_the_sb3_actor_loss() {
     let sac = Sac::with_hidden(N_OBS, N_ACT, 32);
     let p = Params {
         actor: run.actor.row(k),
-        critics: [run.critic.row(k), run.snapshots("critic2").unwrap().row(k)],
+        critics: [
+            run.critic.row(k),
+            run.snapshots(run::Role::Critic2).unwrap().row(k),
+        ],
         targets: [run.critic.row(k), run.critic.row(k)],
-        log_alpha: run.log_alpha[k],
+        log_alpha: run.log_alpha().unwrap()[k],
     };
     let mut ws = Default::default();
     sac.sample_policy(p.actor, &b.next_states, &b.next_noise, &mut ws);

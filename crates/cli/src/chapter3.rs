@@ -258,19 +258,16 @@ fn one(
         }
     }
     // the deterministic rollout of the final (or last finite) actor
-    let plant = &run.manifest.plant;
-    let policy = landscape::perf::Policy::of(&run.manifest.algorithm);
+    let plant = run
+        .manifest
+        .plant_for("the control result")
+        .map_err(anyhow::Error::msg)?;
+    let policy = landscape::perf::Policy::of(run.analysis());
     let actor = run.actor.row(run.actor.rows - 1);
-    let roll = landscape::perf::rollout_policy(
-        plant,
-        &run.manifest.networks.actor,
-        actor,
-        plant.max_steps(),
-        policy,
-    );
+    let roll = landscape::perf::rollout(plant, policy, actor, plant.max_steps());
     // a kept run trained with --no-figures gets its training figures here
     if !run_dir.join("figures").exists() {
-        crate::plots::training(&run, &roll, &run_dir.join("figures"))?;
+        crate::plots::training(&run, plant, &roll, &run_dir.join("figures"))?;
     }
     let rollout_return = -roll.costs.iter().sum::<f64>();
     let last = roll.states.last().expect("rollout has the initial state");
@@ -325,7 +322,7 @@ fn finished(run_dir: &Path, cfg: &agents::Config) -> Option<Summary> {
         run.manifest.status,
         run::Status::Complete | run::Status::Diverged
     );
-    let same = run.manifest.config == cfg.to_json() && run.manifest.seed == cfg.seed;
+    let same = run.manifest.config == cfg.to_json() && run.manifest.seed == Some(cfg.seed);
     let text = std::fs::read_to_string(run_dir.join("summary.json")).ok()?;
     (done && same).then(|| serde_json::from_str(&text).ok())?
 }

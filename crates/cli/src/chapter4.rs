@@ -112,7 +112,7 @@ pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
                 td_last_episode_mean_abs: views.td.last_episode_mean_abs,
                 td_max_abs: views.td.max_abs,
                 td_std: views.td_std,
-                cost_divisor: cfg.adhdp.cost_divisor,
+                cost_divisor: cfg.analysis().signal_divisor,
                 final_episode_saturation: views.saturation.final_episode,
             })
         })

@@ -66,7 +66,7 @@ enum Command {
         out: PathBuf,
         #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
         directions: String,
-        /// final | episode-N (ADHDP) | step-N (SAC)
+        /// final | episode-N | step-N (the run's reference batches)
         #[arg(long, default_value = "final")]
         reference: String,
         /// points per axis
@@ -75,8 +75,8 @@ enum Command {
         /// seed of random directions
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// critic: the critic match loss (eq. 2.9); actor: the actor loss with the critic frozen
-        /// (eq. 4.4; for SAC runs α·log π − min Q with the twin critics, α and ε′ frozen)
+        /// critic: the critic match loss (eq. 2.9); actor: the actor loss with the critics frozen
+        /// (eq. 4.4, TD3's −Q₁, or SAC's α·log π − min Q, as the run's analysis section says)
         #[arg(long, default_value = "critic", value_parser = ["critic", "actor"])]
         net: String,
     },
@@ -230,6 +230,9 @@ fn run(cmd: Command) -> Result<()> {
             saturation,
         } => {
             let v = views::views(&run, &out, window, saturation)?;
+            for why in &v.skipped {
+                eprintln!("note: {why}");
+            }
             println!(
                 "{}: mean |TD| {:.4} (last episode {:.4}, max {:.4}), final-episode saturation {:.1} %",
                 out.display(),

@@ -130,33 +130,31 @@ fn history_panels(
 /// steps shown in the zoomed history of a long episode
 const ZOOM_STEPS: usize = 250;
 
-pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> Result<()> {
-    let plant = &run.manifest.plant;
-    let sac = run.manifest.algorithm == "sac";
+/// The training figures of `run` (with the plant it ran on) and its evaluation rollout `roll`:
+/// the losses and the stage signal, episode lengths and returns, weight norms, the final
+/// training episode (when its `final` reference batch is one), and the rollout.
+pub fn training(
+    run: &run::Run,
+    plant: &Plant,
+    roll: &landscape::perf::Rollout,
+    dir: &Path,
+) -> Result<()> {
+    let a = run.analysis();
     let mut steps = run.steps()?;
-    if sac {
-        // no update happens before learning starts (the log holds zeros there)
-        let starts = run.manifest.config["sac"]["learning_starts"]
-            .as_u64()
-            .unwrap_or(0);
-        steps.retain(|s| s.step > starts);
-    }
+    // no update happens before learning starts (the log holds placeholders there)
+    steps.retain(|s| s.step > a.learning_starts);
     let x: Vec<f64> = steps.iter().map(|s| s.step as f64).collect();
     let col = |f: fn(&run::StepRow) -> f64| -> Vec<f64> { steps.iter().map(f).collect() };
-    let (critic_title, actor_title, actor_name) = if sac {
-        (
-            "Critic loss ½(MSE₁ + MSE₂)",
-            "Actor loss mean(α log π − min Q)",
-            "actor loss",
-        )
-    } else {
-        ("Critic loss e_c²", "Actor signal ∂J/∂u", "∂J/∂u")
+    let capital = |s: &str| {
+        let mut c = s.chars();
+        c.next()
+            .map(|f| f.to_uppercase().chain(c).collect::<String>())
+            .unwrap_or_default()
     };
-    // SAC maximises the reward r = −c; ADHDP minimises the cost c
-    let (stage, sign) = if sac {
-        ("Reward", -1.0)
-    } else {
-        ("Stage cost", 1.0)
+    // a reward run maximises r = −c (steps.csv logs c); a cost run minimises c
+    let (stage, sign) = match a.signal {
+        run::Signal::Reward => ("Reward", -1.0),
+        run::Signal::Cost => ("Stage cost", 1.0),
     };
     figures::panels(
         &dir.join("training"),
@@ -165,22 +163,22 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
             plant.kind(),
             run.manifest.status.as_str()
         ),
-        if sac { "env step" } else { "update step" },
+        "step",
         &[
             panel(
-                critic_title,
+                &capital(&a.labels.critic_loss),
                 "loss",
                 vec![series(
-                    "critic loss",
+                    &a.labels.critic_loss,
                     downsample(&x, &col(|s| s.critic_loss), 3000),
                 )],
                 true,
             ),
             panel(
-                actor_title,
-                actor_name,
+                &capital(&a.labels.actor_signal),
+                &a.labels.actor_signal,
                 vec![series(
-                    actor_name,
+                    &a.labels.actor_signal,
                     downsample(&x, &col(|s| s.actor_signal), 3000),
                 )],
                 false,
@@ -201,50 +199,62 @@ pub fn training(run: &run::Run, roll: &landscape::perf::Rollout, dir: &Path) -> 
         ],
     )?;
     let eps = run.episodes()?;
-    if sac {
-        figures::per_episode_bars(
-            &dir.join("episode_return"),
-            "Episode return Σ r (training, with exploration)",
-            "return",
-            &eps.iter().map(|e| e.ret).collect::<Vec<_>>(),
-        )?;
-    } else {
-        figures::per_episode_bars(
-            &dir.join("steps_per_episode"),
-            "Actions taken per episode before failure or the step cap",
-            "steps",
-            &eps.iter().map(|e| e.steps as f64).collect::<Vec<_>>(),
-        )?;
-    }
-    // weight norms per snapshot (SAC: against the env step, both critics and the actor)
+    figures::per_episode_bars(
+        &dir.join("episode_return"),
+        &format!(
+            "Episode return Σ {} (training, with exploration)",
+            if a.signal == run::Signal::Reward {
+                "r"
+            } else {
+                "c"
+            }
+        ),
+        "return",
+        &eps.iter().map(|e| e.ret).collect::<Vec<_>>(),
+    )?;
+    figures::per_episode_bars(
+        &dir.join("steps_per_episode"),
+        "Actions taken per episode before failure or the step cap",
+        "steps",
+        &eps.iter().map(|e| e.steps as f64).collect::<Vec<_>>(),
+    )?;
+    // weight norms per snapshot, against the episode when every episode end is a snapshot
+    // (ADHDP), else against the step
+    let by_episode = run.episode.iter().enumerate().all(|(k, &e)| e == k as u64);
     let norms = |m: &run::Matrix| -> Vec<(f64, f64)> {
         (0..m.rows)
             .map(|k| {
-                let t = if sac { run.step[k] } else { run.episode[k] };
+                let t = if by_episode {
+                    run.episode[k]
+                } else {
+                    run.step[k]
+                };
                 (t as f64, m.row(k).iter().map(|v| v * v).sum::<f64>().sqrt())
             })
             .collect()
     };
     let mut norm_series = vec![series("critic", norms(&run.critic))];
-    if let Some(c2) = run.snapshots("critic2") {
+    if let Some(c2) = run.snapshots(run::Role::Critic2) {
         norm_series.push(series("critic 2", norms(c2)));
     }
     norm_series.push(series("actor", norms(&run.actor)));
     figures::panels(
         &dir.join("weight_norms"),
-        if sac {
-            "Weight norms at snapshots"
-        } else {
+        if by_episode {
             "Weight norms at episode ends"
+        } else {
+            "Weight norms at snapshots"
         },
-        if sac { "env step" } else { "episode" },
+        if by_episode { "episode" } else { "step" },
         &[panel("‖w‖", "norm", norm_series, false)],
     )?;
-    if sac {
-        // a SAC reference batch is a sample of transitions, not an episode: no history of it
-        return rollout_figure(plant, roll, dir);
-    }
-    if let Ok(b) = run.reference("final") {
+    // a `final` batch of one episode's transitions has a history to draw; a sample of
+    // transitions (SAC's) has none
+    if let Some(b) = run
+        .reference("final")
+        .ok()
+        .filter(|b| b.episode.is_some() && b.step.is_none())
+    {
         let (n, m) = (b.state_dim, b.action_dim);
         let dt = plant.dt();
         let t: Vec<f64> = (0..b.len()).map(|k| k as f64 * dt).collect();

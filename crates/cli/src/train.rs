@@ -63,52 +63,25 @@ pub fn train_and_report(
         )));
     }
     install_ctrlc();
-    let nets = cfg.networks();
-    let writer = run::RunWriter::create(
-        out,
-        &cfg.algorithm,
-        cfg.plant.clone(),
-        cfg.to_json(),
-        cfg.seed,
-        nets.clone(),
-    )?;
-    let t = if cfg.algorithm == "sac" {
-        let pb = progress_bar(bar, cfg.sac.total_steps, "train SAC");
-        let mut on_progress = |p: agents::sac::SacProgress| {
-            pb.set_position(p.step);
-            pb.set_message(format!(
-                "{} episodes, last return {:.1}",
-                p.episodes, p.last_return
-            ));
-        };
-        let t = agents::sac::train(cfg, writer, &STOP, &mut on_progress)?;
-        pb.finish_and_clear();
-        trained!(t)
-    } else {
-        let pb = progress_bar(bar, cfg.adhdp.episodes, "train");
-        let mut on_progress = |p: agents::Progress| {
-            pb.set_position(p.episode);
-            pb.set_message(format!(
-                "{} steps{}",
-                p.steps_in_episode,
-                if p.failed { ", failed" } else { "" }
-            ));
-        };
-        let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
-        pb.finish_and_clear();
-        trained!(t)
+    let header = cfg.header();
+    let analysis = header.analysis.clone();
+    let writer = run::RunWriter::create(out, header)?;
+    let pb = progress_bar(bar, 0, &format!("train {}", cfg.algorithm.name()));
+    let mut on_progress = |p: agents::Progress| {
+        pb.set_length(p.total);
+        pb.set_position(p.done);
+        pb.set_message(format!("{} {}", p.unit, p.message));
     };
+    let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
+    pb.finish_and_clear();
 
-    let horizon = cfg.plant.max_steps();
-    let policy = landscape::perf::Policy::of(&cfg.algorithm);
-    let roll = landscape::perf::rollout_policy(&cfg.plant, &nets.actor, &t.actor, horizon, policy);
-    let j = landscape::perf::performance_index(&roll, cfg.gamma(), horizon);
-    let outcome = landscape::perf::outcome(&cfg.plant, &roll);
+    let policy = landscape::perf::Policy::of(&analysis);
+    let (roll, eval) = landscape::perf::evaluate(&cfg.plant, policy, &t.actor, analysis.gamma);
     write_rollout(&cfg.plant, &roll, &out.join("rollout.csv"))?;
 
     let run = run::Run::open(out)?;
     let episodes = run.episodes()?;
-    let cap = horizon as u64;
+    let cap = eval.horizon as u64;
     let at_cap = episodes
         .iter()
         .rev()
@@ -119,10 +92,10 @@ pub fn train_and_report(
         seed: cfg.seed,
         status: t.manifest.status.as_str().into(),
         diverged_at_step: t.manifest.diverged_at_step,
-        outcome: outcome.as_str().into(),
-        j_tilde_h: j,
-        horizon,
-        gamma: cfg.gamma(),
+        outcome: eval.outcome.as_str().into(),
+        j_tilde_h: eval.j_tilde_h,
+        horizon: eval.horizon,
+        gamma: eval.gamma,
         episodes: t.episodes_run,
         steps: t.total_steps,
         final_episode_steps: episodes.last().map(|e| e.steps).unwrap_or(0),
@@ -135,33 +108,9 @@ pub fn train_and_report(
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     if figures {
-        plots::training(&run, &roll, &out.join("figures"))?;
+        plots::training(&run, &cfg.plant, &roll, &out.join("figures"))?;
     }
     Ok(summary)
-}
-
-/// The fields of either trainer's outcome that the report needs.
-macro_rules! trained {
-    ($t:expr) => {{
-        let t = $t;
-        Trained {
-            manifest: t.manifest,
-            actor: t.actor,
-            total_steps: t.total_steps,
-            episodes_run: t.episodes_run,
-            wall_seconds: t.wall_seconds,
-        }
-    }};
-}
-use trained;
-
-/// What either trainer hands back for the report.
-struct Trained {
-    manifest: run::Manifest,
-    actor: Vec<f64>,
-    total_steps: u64,
-    episodes_run: u64,
-    wall_seconds: f64,
 }
 
 /// `RUN/rollout.csv`: t, the states, the actions, the cost and the normalised cost.

@@ -1,6 +1,7 @@
 //! `rlscape views`: the chapter-4 views of any run (thesis Table 4.1 rows 3–4 and §4.3): the
 //! time–TD–actor trajectory, the state–TD map, TD by episode, torque saturation and TD
-//! statistics, as `views.json` and figures.
+//! statistics, and the last actor's J̃_H from a fresh rollout when the run has a plant, as
+//! `views.json` and figures.
 
 use anyhow::Result;
 use landscape::views;
@@ -17,6 +18,10 @@ pub struct Views {
     /// null when the run recorded no trace
     pub time_td_actor: Option<views::TimeTdActor>,
     pub state_td: Option<views::StateTd>,
+    /// the last actor snapshot's evaluation rollout: J̃_H and the outcome (null without a plant)
+    pub performance: Option<landscape::perf::Evaluation>,
+    /// the views left out, each with why (a run without a plant has no fresh rollout)
+    pub skipped: Vec<String>,
 }
 
 /// Compute every view the run supports, write `views.json` and the figures into `out`.
@@ -25,8 +30,7 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
     let steps = run.steps().map_err(|e| crate::usage(e.to_string()))?;
     let trace = run.trace().map_err(|e| crate::usage(e.to_string()))?;
     // steps.csv logs the applied action, in the plant's units (a SAC actor's output is not it)
-    let bound = run.manifest.plant.action_bound();
-    let sat = views::saturation_rows(&steps, bound, saturation_fraction)
+    let sat = views::saturation_rows(&steps, &run.analysis().action, saturation_fraction)
         .map_err(|e| crate::usage(e.0))?;
     let tds: Vec<f64> = steps
         .iter()
@@ -36,7 +40,7 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
     let mean = tds.iter().sum::<f64>() / tds.len().max(1) as f64;
     let td_std =
         (tds.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / tds.len().max(1) as f64).sqrt();
-    let pa = run.manifest.networks.actor.n_params();
+    let pa = run.analysis().networks.actor.n_params();
     // actor weights every k steps: the trace's, else the snapshots' (a SAC run snapshots every
     // `snapshot_every` steps, which is that already)
     let actor_rows = match &trace {
@@ -65,6 +69,18 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
         }
         None => (None, None),
     };
+    let mut skipped = vec![];
+    let performance = match run.manifest.plant_for("J̃_H") {
+        Ok(plant) => {
+            let policy = landscape::perf::Policy::of(run.analysis());
+            let w = run.actor.row(run.actor.rows - 1);
+            Some(landscape::perf::evaluate(plant, policy, w, run.analysis().gamma).1)
+        }
+        Err(why) => {
+            skipped.push(why);
+            None
+        }
+    };
     let v = Views {
         td: views::td_stats_rows(&steps),
         td_std,
@@ -72,17 +88,24 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
         saturation: sat,
         time_td_actor: tta,
         state_td: std_map,
+        performance,
+        skipped,
     };
     std::fs::create_dir_all(out)?;
     run::write_atomic(
         &out.join("views.json"),
         serde_json::to_string_pretty(&v)?.as_bytes(),
     )?;
-    draw(&v, out, run.manifest.plant.dt())?;
+    draw(&v, out, run.analysis().dt)?;
     Ok(v)
 }
 
-fn draw(v: &Views, out: &Path, dt: f64) -> Result<()> {
+/// `dt`: seconds per step, when the run has a fixed one (time axes in seconds, else in steps).
+fn draw(v: &Views, out: &Path, dt: Option<f64>) -> Result<()> {
+    let (dt, time) = match dt {
+        Some(dt) => (dt, "time [s]"),
+        None => (1.0, "step"),
+    };
     figures::per_episode_bars(
         &out.join("td_by_episode"),
         "Mean |TD| per episode",
@@ -110,7 +133,7 @@ fn draw(v: &Views, out: &Path, dt: f64) -> Result<()> {
                 100.0 * t.pc1_explained_variance
             ),
             [
-                "time [s]",
+                time,
                 &format!("mean |TD| ({} steps)", t.window),
                 "actor PC1",
             ],
@@ -130,7 +153,7 @@ fn draw(v: &Views, out: &Path, dt: f64) -> Result<()> {
             &title,
             "state PC1",
             "|TD|",
-            "time [s]",
+            time,
             &pts,
             false,
         )?;
@@ -147,8 +170,8 @@ fn draw(v: &Views, out: &Path, dt: f64) -> Result<()> {
         figures::scatter_3d(
             &out.join("state_td_3d"),
             &title,
-            ["time [s]", "state PC1", "|TD|"],
-            "time [s]",
+            [time, "state PC1", "|TD|"],
+            time,
             &pts3,
         )?;
     }

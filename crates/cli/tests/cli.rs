@@ -225,7 +225,7 @@ fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
     for k in [
         "config",
         "plant",
-        "networks",
+        "analysis",
         "seed",
         "status",
         "snapshots",
@@ -595,4 +595,85 @@ fn sac_run_trains_and_its_temporal_landscape_and_views_are_written() {
     // the SAC actor saturates at the plant's bound (u = 5·a), not at its unit output
     let sat = v["saturation"]["final_episode"].as_f64().unwrap();
     assert!(sat < 0.5, "saturation {sat}");
+}
+
+/// A run with no plant rlscape can step (as an SB3 callback on a Gymnasium environment writes
+/// one): landscapes and views work, and what needs a fresh rollout is skipped in one line.
+#[test]
+fn a_run_without_a_plant_is_analysed_and_says_what_it_skips() {
+    let t = tempfile::tempdir().unwrap();
+    let src = t.path().join("src");
+    let cp = configs().join("ch4-adhdp-basic.toml");
+    let o = rlscape(&[
+        "train",
+        cp.to_str().unwrap(),
+        "--out",
+        src.to_str().unwrap(),
+        "--set",
+        "adhdp.episodes=4",
+        "--set",
+        "plant.max_steps=100",
+        "--set",
+        "adhdp.critic_hidden=[8]",
+        "--set",
+        "adhdp.actor_hidden=[8]",
+        "--set",
+        "record.state_every=10",
+        "--set",
+        "record.reference_episodes=[]",
+        "--no-figures",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // the same run with its plant taken away
+    let run = t.path().join("run");
+    std::fs::create_dir_all(run.join("reference")).unwrap();
+    for f in [
+        "snapshots.safetensors",
+        "steps.csv",
+        "episodes.csv",
+        "trace.safetensors",
+        "reference/final.safetensors",
+    ] {
+        std::fs::copy(src.join(f), run.join(f)).unwrap();
+    }
+    let mut m = json(&src.join("run.json"));
+    m["plant"] = serde_json::Value::Null;
+    m["environment"] = serde_json::json!("gymnasium:Pendulum-v1");
+    std::fs::write(run.join("run.json"), m.to_string()).unwrap();
+
+    let with = landscape(&src, &t.path().join("l1"), "9", &["--net", "actor"]);
+    let without = landscape(&run, &t.path().join("l2"), "9", &["--net", "actor"]);
+    assert_eq!(with["indices"], without["indices"]);
+    let view = |r: &Path, out: &str| {
+        let out = t.path().join(out);
+        let o = rlscape(&[
+            "views",
+            r.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--window",
+            "20",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        (stderr(&o), json(&out.join("views.json")))
+    };
+    let (err, v) = view(&run, "v2");
+    let line = "J̃_H skipped: the run has no plant rlscape can step (gymnasium:Pendulum-v1)";
+    assert_eq!(err.trim_end(), format!("note: {line}"));
+    assert_eq!(v["skipped"], serde_json::json!([line]));
+    assert!(v["performance"].is_null());
+    let (err, w) = view(&src, "v1");
+    assert!(err.is_empty(), "{err}");
+    // with the plant: the fresh rollout gives what `train` reported
+    let s = json(&src.join("summary.json"));
+    assert_eq!(w["performance"]["j_tilde_h"], s["j_tilde_h"]);
+    for k in [
+        "td",
+        "td_by_episode",
+        "saturation",
+        "state_td",
+        "time_td_actor",
+    ] {
+        assert_eq!(v[k], w[k], "views.json {k}");
+    }
 }

@@ -22,6 +22,8 @@ fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize, f32: bool) {
         inputs,
         targets,
         f32,
+        critics: 1,
+        coefficient: 1.0,
     };
     let (a, b) = (axis(1.0, 51), axis(1.0, 51));
     c.bench_function(name, |bch| {

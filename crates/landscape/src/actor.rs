@@ -1,10 +1,11 @@
-//! The actor loss (eq. 4.4) and its probe set.
+//! The actor losses of a run's analysis section, and their probe sets.
 //!
-//! L_actor(w̃_a) = (1/|D|) Σ_{x ∈ D} J(x, π(x; w̃_a); w_c^r): the critic frozen at the reference
-//! snapshot serves as the cost surrogate, π is the actor (with its output tanh and scale, as
-//! the run's manifest describes it) and D a fixed set of probe states collected during
-//! training — the trace's sampled states when the run recorded a trace, else the reference
-//! batch's states. The critic's input is concat(x, u), as in the match loss.
+//! Critic value (eq. 4.4): L_actor(w̃_a) = sign · (1/|D|) Σ_{x ∈ D} Q(x, π(x; w̃_a); w_c^r): the
+//! critic frozen at the reference snapshot serves as the surrogate, π is the deterministic actor
+//! (its output tanh and scale as the analysis section describes it) and D a fixed set of probe
+//! states — the trace's sampled states, or the reference batch's. sign = +1 for a cost critic
+//! (ADHDP's J), −1 for a reward critic (TD3's −Q₁). The critic's input is concat(x, u), as in
+//! the match loss. Soft: SB3's SAC actor loss, [`SoftActorLoss`].
 
 use crate::grid::ParamLoss;
 use crate::LandscapeError;
@@ -19,6 +20,8 @@ pub struct ActorLoss<'a> {
     pub critic_w: &'a [f64],
     /// D, [|D|, n] row-major
     pub states: Vec<f64>,
+    /// +1: minimise a cost-to-go; −1: maximise a return
+    pub sign: f64,
 }
 
 /// Scratch of [`ActorLoss`]: one workspace serves the actor then the critic; `input` holds
@@ -37,6 +40,7 @@ impl<'a> ActorLoss<'a> {
         critic: &'a MlpSpec,
         critic_w: &'a [f64],
         states: Vec<f64>,
+        sign: f64,
     ) -> Result<Self, LandscapeError> {
         let (n, m) = (actor.n_inputs(), actor.n_outputs());
         if critic.n_inputs() != n + m || critic.n_outputs() != 1 {
@@ -62,6 +66,7 @@ impl<'a> ActorLoss<'a> {
             critic,
             critic_w,
             states,
+            sign,
         })
     }
 }
@@ -85,7 +90,7 @@ impl ParamLoss for ActorLoss<'_> {
         for v in j {
             sum += v;
         }
-        sum / k as f64
+        self.sign * (sum / k as f64)
     }
 
     fn len(&self) -> usize {
@@ -110,12 +115,17 @@ pub struct Probe {
     pub dropped: usize,
 }
 
-/// The probe set D of eq. 4.4: the trace's states when the run has a trace with states, else
-/// the states of the reference batch `label`. Rows with a non-finite component are left out
-/// (a diverging run may have sampled some); an empty set is an error.
-pub fn probe_states(run: &Run, label: &str) -> Result<Probe, LandscapeError> {
+/// The probe set D of eq. 4.4: with [`run::Probe::Trace`] the trace's states when the run has a
+/// trace with states, else (and with [`run::Probe::States`]) the states of the reference batch
+/// `label`. Rows with a non-finite component are left out (a diverging run may have sampled
+/// some); an empty set is an error.
+pub fn probe_states(run: &Run, label: &str, kind: run::Probe) -> Result<Probe, LandscapeError> {
     let n = run.state_dim();
-    let (states, source) = match run.trace()? {
+    let trace = match kind {
+        run::Probe::Trace => run.trace()?,
+        run::Probe::States => None,
+    };
+    let (states, source) = match trace {
         Some(t) if !t.state_step.is_empty() => (t.states, "trace".to_string()),
         _ => {
             let b = run.reference(label)?;
@@ -156,44 +166,52 @@ pub fn probe_states(run: &Run, label: &str) -> Result<Probe, LandscapeError> {
     })
 }
 
-/// The SAC actor loss (SPEC §5, SB3's actor loss): L(w̃_a) = mean over the probe set of
-/// α·log π(a|x) − min(Q₁, Q₂)(x, a) with a = tanh(μ + σε) for frozen draws ε, the twin critics
-/// and α frozen at the reference snapshot.
-pub struct SacActorLoss<'a> {
+/// SB3's SAC actor loss (SPEC §5): L(w̃_a) = mean over the probe set of α·log π(a|x) −
+/// min_i Q_i(x, a) with a = tanh(μ + σε) for frozen draws ε, the critics and α frozen at the
+/// reference snapshot.
+pub struct SoftActorLoss<'a> {
     pub actor: nn::squashed::Actor,
     pub critic: &'a MlpSpec,
-    pub critics: [&'a [f64]; 2],
+    /// the frozen critics the minimum is over (SAC: Q₁, Q₂)
+    pub critics: Vec<&'a [f64]>,
     pub alpha: f64,
     /// probe states [K, n] and their noise draws [K, m]
     pub states: Vec<f64>,
     pub noise: Vec<f64>,
 }
 
-/// Scratch of [`SacActorLoss`].
+/// Scratch of [`SoftActorLoss`]: the actor's sample and one critic's values at a time.
 #[derive(Default)]
-pub struct SacActorScratch {
+pub struct SoftActorScratch {
     actor: nn::squashed::ActorWorkspace<f64>,
     ws: Workspace<f64>,
+    q_min: Vec<f64>,
 }
 
-impl ParamLoss for SacActorLoss<'_> {
-    type Scratch = SacActorScratch;
+impl ParamLoss for SoftActorLoss<'_> {
+    type Scratch = SoftActorScratch;
 
-    fn eval(&self, w: &[f64], s: &mut SacActorScratch) -> f64 {
+    fn eval(&self, w: &[f64], s: &mut SoftActorScratch) -> f64 {
         let k = self.len();
         self.actor
             .sample(w, &self.states, &self.noise, &mut s.actor);
-        let q1 = self
-            .critic
-            .forward(self.critics[0], s.actor.obs_act(), k, &mut s.ws)
-            .to_vec();
-        let q2 = self
-            .critic
-            .forward(self.critics[1], s.actor.obs_act(), k, &mut s.ws);
-        // summed in index order: the same bits on any thread; NaN propagates as torch.min
+        // min over the critics in their order; NaN propagates as torch.min
+        for (i, wc) in self.critics.iter().enumerate() {
+            let q = self.critic.forward(wc, s.actor.obs_act(), k, &mut s.ws);
+            if i == 0 {
+                s.q_min.clear();
+                s.q_min.extend_from_slice(q);
+            } else {
+                for (a, &b) in s.q_min.iter_mut().zip(q) {
+                    if !(*a <= b || a.is_nan()) {
+                        *a = b;
+                    }
+                }
+            }
+        }
+        // summed in index order: the same bits on any thread
         let mut sum = 0.0;
-        for ((a, b), lp) in q1.iter().zip(q2).zip(s.actor.log_prob()) {
-            let q = if a <= b || a.is_nan() { *a } else { *b };
+        for (q, lp) in s.q_min.iter().zip(s.actor.log_prob()) {
             sum += self.alpha * lp - q;
         }
         sum / k as f64
@@ -204,24 +222,36 @@ impl ParamLoss for SacActorLoss<'_> {
     }
 }
 
-/// The SAC actor loss of `run` at snapshot `r_idx`: the probe set is the reference batch
-/// `label`'s next states with their recorded draws ε′ (the batch's only noise draws), rows with
-/// a non-finite component left out.
-pub fn sac_actor_loss<'a>(
+/// The soft actor loss of `run` at snapshot `r_idx` over the critics `roles`: the probe set is
+/// the reference batch `label`'s next states with their recorded draws ε′ (the batch's only
+/// noise draws), rows with a non-finite component left out.
+pub fn soft_actor_loss<'a>(
     run: &'a Run,
     label: &str,
     r_idx: usize,
-) -> Result<(SacActorLoss<'a>, Probe), LandscapeError> {
+    roles: &[run::Role],
+) -> Result<(SoftActorLoss<'a>, Probe), LandscapeError> {
     let b = run.reference(label)?;
     let (n, m) = (b.state_dim, b.action_dim);
     if b.next_noise.len() != b.len() * m {
         return Err(LandscapeError(format!(
-            "reference batch `{label}` has no noise draws (next_noise); the SAC actor loss needs \
+            "reference batch `{label}` has no noise draws (next_noise); the soft actor loss needs \
              them frozen"
         )));
     }
-    let c2 = run.snapshots("critic2").ok_or_else(|| {
-        LandscapeError("a SAC run's snapshots need `critic2` for the actor loss".into())
+    let critics = roles
+        .iter()
+        .map(|&r| {
+            run.snapshots(r).map(|c| c.row(r_idx)).ok_or_else(|| {
+                LandscapeError(format!(
+                    "the actor loss needs the {} snapshots, which this run lacks",
+                    r.as_str()
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let log_alpha = run.log_alpha().ok_or_else(|| {
+        LandscapeError("the soft actor loss needs log α at each snapshot (log_alpha)".into())
     })?;
     let (mut states, mut noise) = (vec![], vec![]);
     let mut dropped = 0;
@@ -242,12 +272,25 @@ pub fn sac_actor_loss<'a>(
             "actor landscape: reference batch `{label}` holds no finite next state"
         )));
     }
-    let spec = &run.manifest.networks.actor;
-    let loss = SacActorLoss {
-        actor: nn::squashed::Actor { net: spec.clone() },
-        critic: &run.manifest.networks.critic,
-        critics: [run.critic.row(r_idx), c2.row(r_idx)],
-        alpha: run.log_alpha[r_idx].exp(),
+    let a = run.analysis();
+    let run::Head::SquashedGaussian {
+        log_std_min,
+        log_std_max,
+    } = a.networks.actor.head
+    else {
+        return Err(LandscapeError(
+            "the soft actor loss needs a squashed-gaussian actor head".into(),
+        ));
+    };
+    let loss = SoftActorLoss {
+        actor: nn::squashed::Actor {
+            net: a.networks.actor.mlp.clone(),
+            log_std_min,
+            log_std_max,
+        },
+        critic: &a.networks.critic.mlp,
+        critics,
+        alpha: log_alpha[r_idx].exp(),
         states,
         noise,
     };

@@ -139,11 +139,16 @@ fn gaussian(p: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
     (0..p).map(|_| StandardNormal.sample(rng)).collect()
 }
 
-/// A random orthonormal pair: two Gaussian vectors, Gram–Schmidt.
-pub fn random(p: usize, seed: u64) -> Directions {
+/// A random orthonormal pair: two Gaussian vectors, Gram–Schmidt. Entries in `frozen` (the
+/// bias slots of a network without biases, which are not parameters of it) are 0 in both.
+pub fn random(p: usize, seed: u64, frozen: &[std::ops::Range<usize>]) -> Directions {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut delta = gaussian(p, &mut rng);
     let mut eta = gaussian(p, &mut rng);
+    for r in frozen {
+        delta[r.clone()].fill(0.0);
+        eta[r.clone()].fill(0.0);
+    }
     let nd = norm(&delta);
     delta.iter_mut().for_each(|a| *a /= nd);
     let c = dot(&eta, &delta);
@@ -161,18 +166,28 @@ pub fn random(p: usize, seed: u64) -> Directions {
 
 /// Filter-normalised random pair (Li et al. 2018): each output neuron's weight row of a Gaussian
 /// direction rescaled to the norm of the same row of `center`; bias entries 0 (their default
-/// `ignore=biasbn`); the two directions are not orthogonalised.
-pub fn filter_normalized(spec: &MlpSpec, center: &[f64], seed: u64) -> Directions {
+/// `ignore=biasbn`); the two directions are not orthogonalised. `center` holds one network of
+/// shape `spec` per range of `parts` (several critics side by side), each normalised on its own.
+pub fn filter_normalized(
+    spec: &MlpSpec,
+    parts: &[std::ops::Range<usize>],
+    center: &[f64],
+    seed: u64,
+) -> Directions {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let layers = spec.layer_ranges();
     let mut make = || {
         let mut d = gaussian(center.len(), &mut rng);
-        for l in spec.layer_ranges() {
-            for o in 0..l.n_out {
-                let r = l.weight.start + o * l.n_in..l.weight.start + (o + 1) * l.n_in;
-                let scale = norm(&center[r.clone()]) / norm(&d[r.clone()]).max(f64::MIN_POSITIVE);
-                d[r].iter_mut().for_each(|a| *a *= scale);
+        for part in parts {
+            let (c, d) = (&center[part.clone()], &mut d[part.clone()]);
+            for l in &layers {
+                for o in 0..l.n_out {
+                    let r = l.weight.start + o * l.n_in..l.weight.start + (o + 1) * l.n_in;
+                    let scale = norm(&c[r.clone()]) / norm(&d[r.clone()]).max(f64::MIN_POSITIVE);
+                    d[r].iter_mut().for_each(|a| *a *= scale);
+                }
+                d[l.bias.clone()].iter_mut().for_each(|a| *a = 0.0);
             }
-            d[l.bias].iter_mut().for_each(|a| *a = 0.0);
         }
         d
     };
@@ -255,7 +270,7 @@ mod tests {
 
     #[test]
     fn random_pair_is_orthonormal_and_projection_is_exact_in_plane() {
-        let d = random(50, 3);
+        let d = random(50, 3, &[]);
         assert!((norm(&d.delta) - 1.0).abs() < 1e-12 && (norm(&d.eta) - 1.0).abs() < 1e-12);
         assert!(dot(&d.delta, &d.eta).abs() < 1e-12);
         let c: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();

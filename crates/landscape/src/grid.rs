@@ -58,8 +58,11 @@ pub fn plane_point(center: &[f64], delta: &[f64], eta: &[f64], a: f64, b: f64, w
     }
 }
 
-/// The critic match loss (eq. 2.9 / 4.3): L(w) = mean over the reference batch of
-/// (J(x, u; w) − y)², with y frozen. Network inputs [M, n_in] and targets [M].
+/// The critic match loss (eq. 2.9 / 4.3): L(w) = coefficient · Σ_i mean over the reference
+/// batch of (J(x, u; w_i) − y)², with y frozen, over `critics` critics of one shape whose
+/// parameters w = [w_1, …, w_k] lie side by side (the run's analysis section says which and
+/// the coefficient: ADHDP and the thesis's SAC one critic and 1, SB3's SAC two and ½). Network
+/// inputs [M, n_in] and targets [M].
 ///
 /// `f32`: evaluate the network in single precision, the precision a run trained in f32 (SAC's
 /// default) computed its critic in; the squared errors are summed in f64 either way.
@@ -68,6 +71,8 @@ pub struct MatchLoss<'a> {
     pub inputs: Vec<f64>,
     pub targets: Vec<f64>,
     pub f32: bool,
+    pub critics: usize,
+    pub coefficient: f64,
 }
 
 /// Buffers of [`MatchLoss`]: both precisions' workspaces and the f32 copies.
@@ -84,27 +89,33 @@ impl ParamLoss for MatchLoss<'_> {
 
     fn eval(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
         let m = self.len();
-        // Summed in index order: the same bits on any thread.
-        let mut sum = 0.0;
-        if self.f32 {
-            s.w32.clear();
-            s.w32.extend(w.iter().map(|&v| v as f32));
-            if s.x32.len() != self.inputs.len() {
-                s.x32 = self.inputs.iter().map(|&v| v as f32).collect();
+        let p = w.len() / self.critics;
+        // Summed in index order, critic by critic: the same bits on any thread (and for one
+        // critic with coefficient 1 the bits of the plain mean).
+        let mut total = 0.0;
+        for wi in w.chunks_exact(p) {
+            let mut sum = 0.0;
+            if self.f32 {
+                s.w32.clear();
+                s.w32.extend(wi.iter().map(|&v| v as f32));
+                if s.x32.len() != self.inputs.len() {
+                    s.x32 = self.inputs.iter().map(|&v| v as f32).collect();
+                }
+                let y = self.spec.forward(&s.w32, &s.x32, m, &mut s.ws32);
+                for (p, t) in y.iter().zip(&self.targets) {
+                    let d = *p as f64 - t;
+                    sum += d * d;
+                }
+            } else {
+                let y = self.spec.forward(wi, &self.inputs, m, &mut s.ws);
+                for (p, t) in y.iter().zip(&self.targets) {
+                    let d = p - t;
+                    sum += d * d;
+                }
             }
-            let y = self.spec.forward(&s.w32, &s.x32, m, &mut s.ws32);
-            for (p, t) in y.iter().zip(&self.targets) {
-                let d = *p as f64 - t;
-                sum += d * d;
-            }
-        } else {
-            let y = self.spec.forward(w, &self.inputs, m, &mut s.ws);
-            for (p, t) in y.iter().zip(&self.targets) {
-                let d = p - t;
-                sum += d * d;
-            }
+            total += sum / m as f64;
         }
-        sum / m as f64
+        self.coefficient * total
     }
 
     fn len(&self) -> usize {

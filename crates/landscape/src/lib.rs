@@ -21,9 +21,9 @@ pub use indices::{IndexParams, Indices};
 
 use actor::ActorLoss;
 use grid::{axis, eval_grid, plane_point, MatchLoss, ParamLoss};
-use nn::MlpSpec;
-use run::{Matrix, Run, Tensor};
+use run::{ActorLoss as ActorLossDef, Matrix, Role, Run, Tensor};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
@@ -108,6 +108,13 @@ impl Default for Options {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LandscapeJson {
     pub net: String,
+    /// the snapshot roles whose parameters, side by side in this order, the plane perturbs
+    /// (`center`, `delta` and `eta` of landscape.safetensors are laid out so)
+    #[serde(default)]
+    pub perturbed: Vec<Role>,
+    /// the loss as the run's analysis section defines it (its `critic_loss` or `actor_loss`)
+    #[serde(default)]
+    pub loss: serde_json::Value,
     pub directions: DirectionKind,
     pub explained_variance: Vec<f64>,
     pub reference: String,
@@ -154,8 +161,10 @@ pub struct Landscape {
     pub eta: Vec<f64>,
 }
 
-/// Build the critic match loss landscape of `run` (eq. 2.9 / 4.3). `tick` is called once per
-/// grid point.
+/// Build the critic match loss landscape of `run` (eq. 2.9 / 4.3) as its analysis section
+/// defines it: the listed critics' parameters side by side, each matched to the reference
+/// batch's frozen targets, their mean squared errors summed with the coefficient. `tick` is
+/// called once per grid point.
 pub fn critic_landscape(
     run: &Run,
     opts: &Options,
@@ -170,6 +179,7 @@ pub fn critic_landscape(
             "reference batch `{label}` is empty"
         )));
     }
+    let a = run.analysis();
     // eq. 2.9: inputs (x_t, u_t) and the targets frozen at recording from w_r
     let (n, m) = (batch.state_dim, batch.action_dim);
     let mut inputs = Vec::with_capacity(batch.len() * (n + m));
@@ -177,27 +187,27 @@ pub fn critic_landscape(
         inputs.extend_from_slice(&batch.states[i * n..(i + 1) * n]);
         inputs.extend_from_slice(&batch.actions[i * m..(i + 1) * m]);
     }
+    let cl = &a.critic_loss;
     let ml = MatchLoss {
-        spec: &run.manifest.networks.critic,
+        spec: &a.networks.critic.mlp,
         inputs,
         targets: batch.td_targets.clone(),
-        f32: trained_in_f32(run),
+        f32: a.dtype == run::Dtype::F32,
+        critics: cl.critics.len(),
+        coefficient: cl.coefficient,
     };
-    let net = Net {
-        name: "critic",
-        snaps: &run.critic,
-        spec: &run.manifest.networks.critic,
-    };
-    build(run, opts, &net, r_idx, &ml, None, tick)
+    let net = Net::of(run, "critic", &cl.critics)?;
+    let mut l = build(run, opts, &net, r_idx, &ml, None, tick)?;
+    l.json.loss = serde_json::to_value(cl).expect("serialises");
+    Ok(l)
 }
 
-/// Build the actor loss landscape of `run`. SAC runs: SB3's actor loss α·log π − min Q with the
-/// twin critics, α and the noise draws frozen at the reference (SPEC §5, [`actor::sac_actor_loss`]).
-/// ADHDP runs (eq. 4.4): the critic frozen at the
-/// reference snapshot (`final`: the last one; `episode-N`: that episode's), the loss the mean of
-/// J(x, π(x; w̃_a); w_c^r) over the probe states ([`actor::probe_states`]: the trace's states,
-/// else the reference batch's), over the plane of the actor snapshots. `tick` is called once
-/// per grid point.
+/// Build the actor loss landscape of `run` as its analysis section defines it, over the plane
+/// of the actor snapshots. Critic value (eq. 4.4, TD3's −Q₁): the critic frozen at the
+/// reference snapshot (`final`: the last one; `episode-N`: that episode's), the loss sign ·
+/// mean of Q(x, π(x; w̃_a); w_c^r) over the probe states ([`actor::probe_states`]). Soft (SB3's
+/// SAC): α·log π − min Q with the critics, α and the noise draws frozen at the reference
+/// ([`actor::soft_actor_loss`]). `tick` is called once per grid point.
 pub fn actor_landscape(
     run: &Run,
     opts: &Options,
@@ -205,36 +215,39 @@ pub fn actor_landscape(
 ) -> Result<Landscape, LandscapeError> {
     check_options(opts)?;
     let r_idx = reference_index(run, &opts.reference)?;
-    let nets = &run.manifest.networks;
-    let net = Net {
-        name: "actor",
-        snaps: &run.actor,
-        spec: &nets.actor,
+    let a = run.analysis();
+    let net = Net::of(run, "actor", &[Role::Actor])?;
+    let label = opts.reference.label();
+    let mut l = match &a.actor_loss {
+        ActorLossDef::Soft { critics } => {
+            let (sl, probe) = actor::soft_actor_loss(run, &label, r_idx, critics)?;
+            let mut l = build(run, opts, &net, r_idx, &sl, Some(probe.source), tick)?;
+            l.json.probe_dropped = Some(probe.dropped);
+            l
+        }
+        ActorLossDef::CriticValue {
+            critic,
+            sign,
+            probe,
+        } => {
+            let p = actor::probe_states(run, &label, *probe)?;
+            let wc = run.snapshots(*critic).ok_or_else(|| {
+                LandscapeError(format!("the run has no {} snapshots", critic.as_str()))
+            })?;
+            let al = ActorLoss::new(
+                &a.networks.actor.mlp,
+                &a.networks.critic.mlp,
+                wc.row(r_idx),
+                p.states,
+                *sign,
+            )?;
+            let mut l = build(run, opts, &net, r_idx, &al, Some(p.source), tick)?;
+            l.json.probe_dropped = Some(p.dropped);
+            l
+        }
     };
-    if run.manifest.algorithm == "sac" {
-        let (sl, probe) = actor::sac_actor_loss(run, &opts.reference.label(), r_idx)?;
-        let mut l = build(run, opts, &net, r_idx, &sl, Some(probe.source), tick)?;
-        l.json.probe_dropped = Some(probe.dropped);
-        return Ok(l);
-    }
-    let probe = actor::probe_states(run, &opts.reference.label())?;
-    let al = ActorLoss::new(
-        &nets.actor,
-        &nets.critic,
-        run.critic.row(r_idx),
-        probe.states,
-    )?;
-    let mut l = build(run, opts, &net, r_idx, &al, Some(probe.source), tick)?;
-    l.json.probe_dropped = Some(probe.dropped);
+    l.json.loss = serde_json::to_value(&a.actor_loss).expect("serialises");
     Ok(l)
-}
-
-/// Whether the run's networks were trained in f32 (its config's `dtype`): the landscape then
-/// evaluates them in f32 too, as they computed during training.
-fn trained_in_f32(run: &Run) -> bool {
-    let c = &run.manifest.config;
-    let section = &c[c["algorithm"].as_str().unwrap_or("")];
-    section["dtype"].as_str() == Some("f32")
 }
 
 fn check_options(opts: &Options) -> Result<(), LandscapeError> {
@@ -270,7 +283,7 @@ fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeE
         });
     }
     match reference {
-        Reference::Final => Ok(run.critic.rows - 1),
+        Reference::Final => Ok(run.step.len() - 1),
         Reference::Step(n) => run.snapshot_of_step(*n).ok_or_else(|| {
             LandscapeError(format!(
                 "--reference step-{n}: the run has no snapshot at step {n} (snapshots at steps {:?})",
@@ -287,11 +300,67 @@ fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeE
     }
 }
 
-/// The network a landscape perturbs: its snapshots and shape.
+/// What a landscape perturbs: the snapshots of one or more roles of one network, side by side
+/// (a copy only when there are several), and each part's network.
 struct Net<'a> {
     name: &'static str,
-    snaps: &'a Matrix,
-    spec: &'a MlpSpec,
+    roles: Vec<Role>,
+    snaps: Cow<'a, Matrix>,
+    part: &'a run::Net,
+}
+
+impl<'a> Net<'a> {
+    fn of(run: &'a Run, name: &'static str, roles: &[Role]) -> Result<Self, LandscapeError> {
+        let mats = roles
+            .iter()
+            .map(|&r| {
+                run.snapshots(r).ok_or_else(|| {
+                    LandscapeError(format!("the run has no {} snapshots", r.as_str()))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let snaps = match mats.as_slice() {
+            [one] => Cow::Borrowed(*one),
+            _ => {
+                let (rows, cols) = (mats[0].rows, mats.iter().map(|m| m.cols).sum());
+                let mut data = Vec::with_capacity(rows * cols);
+                for k in 0..rows {
+                    for m in &mats {
+                        data.extend_from_slice(m.row(k));
+                    }
+                }
+                Cow::Owned(Matrix { rows, cols, data })
+            }
+        };
+        let kind = roles[0].network().expect("a network role");
+        Ok(Net {
+            name,
+            roles: roles.to_vec(),
+            snaps,
+            part: run.analysis().net(kind),
+        })
+    }
+
+    /// Each part's parameter ranges in the side-by-side vector.
+    fn parts(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        let p = self.part.n_params();
+        (0..self.roles.len()).map(move |i| i * p..(i + 1) * p)
+    }
+
+    /// The bias entries held at zero (networks without biases), which no direction moves.
+    fn frozen(&self) -> Vec<std::ops::Range<usize>> {
+        if self.part.bias {
+            return vec![];
+        }
+        let layers = self.part.mlp.layer_ranges();
+        self.parts()
+            .flat_map(|r| {
+                layers
+                    .iter()
+                    .map(move |l| r.start + l.bias.start..r.start + l.bias.end)
+            })
+            .collect()
+    }
 }
 
 /// The core shared by every landscape: directions from `net`'s snapshots, the plane centred
@@ -306,12 +375,17 @@ fn build<L: ParamLoss>(
     probe: Option<String>,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Landscape, LandscapeError> {
-    let snaps = net.snaps;
+    let snaps: &Matrix = &net.snaps;
     let center = snaps.row(r_idx).to_vec();
     let dirs = match opts.directions {
         DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
-        DirectionKind::Random => directions::random(center.len(), opts.seed),
-        DirectionKind::Filter => directions::filter_normalized(net.spec, &center, opts.seed),
+        DirectionKind::Random => directions::random(center.len(), opts.seed, &net.frozen()),
+        DirectionKind::Filter => directions::filter_normalized(
+            &net.part.mlp,
+            &net.parts().collect::<Vec<_>>(),
+            &center,
+            opts.seed,
+        ),
     };
 
     let mut traj = Vec::with_capacity(snaps.rows);
@@ -373,6 +447,8 @@ fn build<L: ParamLoss>(
     let nonfinite = grid.iter().filter(|v| !v.is_finite()).count();
     let json = LandscapeJson {
         net: net.name.into(),
+        perturbed: net.roles.clone(),
+        loss: serde_json::Value::Null,
         directions: dirs.kind,
         explained_variance: dirs.explained_variance.clone(),
         reference: opts.reference.label(),

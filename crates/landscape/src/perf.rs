@@ -1,7 +1,7 @@
 //! The final policy's evaluation rollout (no exploration noise), the system performance index
 //! J̃_H (eq. 2.14–2.16) and the control outcome.
 
-use nn::{MlpSpec, Workspace};
+use nn::Workspace;
 use plants::Plant;
 use serde::{Deserialize, Serialize};
 
@@ -20,41 +20,38 @@ pub struct Rollout {
     pub failed_at: Option<usize>,
 }
 
-/// How a run's actor network maps a state to the applied action, by the manifest's algorithm.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Policy {
-    /// ADHDP: the network's output is the action
-    Direct,
-    /// SAC: the network's output is [mean, log_std] of a squashed Gaussian; the deterministic
-    /// action is action_bound · tanh(mean)
-    SquashedGaussian,
+/// A run's deterministic policy as its analysis section describes it: the actor's action in
+/// its own units by its head (the output itself, or tanh of a squashed Gaussian's mean), then
+/// the action space's scale and offset to the plant's units.
+#[derive(Clone, Copy, Debug)]
+pub struct Policy<'a> {
+    pub actor: &'a run::Net,
+    pub action: &'a run::ActionSpace,
 }
 
-impl Policy {
-    pub fn of(algorithm: &str) -> Policy {
-        match algorithm {
-            "sac" => Policy::SquashedGaussian,
-            _ => Policy::Direct,
+impl<'a> Policy<'a> {
+    pub fn of(a: &'a run::Analysis) -> Self {
+        Policy {
+            actor: &a.networks.actor,
+            action: &a.action,
         }
+    }
+
+    /// The plant's action at state `x` for actor weights `w`.
+    pub fn act(&self, w: &[f64], x: &[f64], ws: &mut Workspace<f64>) -> Vec<f64> {
+        let y = self.actor.mlp.forward(w, x, 1, ws);
+        let m = self.action.dim();
+        let a: Vec<f64> = match self.actor.head {
+            run::Head::Linear | run::Head::Tanh => y.to_vec(),
+            run::Head::SquashedGaussian { .. } => y[..m].iter().map(|mu| mu.tanh()).collect(),
+        };
+        self.action.apply(&a)
     }
 }
 
-/// Roll the deterministic actor out from the plant's initial state for up to `horizon` steps,
-/// stopping at a failure.
-pub fn rollout(plant: &Plant, actor: &MlpSpec, w: &[f64], horizon: usize) -> Rollout {
-    rollout_policy(plant, actor, w, horizon, Policy::Direct)
-}
-
-/// [`rollout`] for either kind of actor.
-pub fn rollout_policy(
-    plant: &Plant,
-    actor: &MlpSpec,
-    w: &[f64],
-    horizon: usize,
-    policy: Policy,
-) -> Rollout {
-    let m = plant.action_dim();
-    let bound = plant.action_bound();
+/// Roll the deterministic `policy` (actor weights `w`) out from the plant's initial state for
+/// up to `horizon` steps, stopping at a failure.
+pub fn rollout(plant: &Plant, policy: Policy, w: &[f64], horizon: usize) -> Rollout {
     let mut ws = Workspace::default();
     let mut x = plant.initial_state();
     let mut r = Rollout {
@@ -63,11 +60,7 @@ pub fn rollout_policy(
         ..Default::default()
     };
     for t in 1..=horizon {
-        let y = actor.forward(w, &x, 1, &mut ws);
-        let u: Vec<f64> = match policy {
-            Policy::Direct => y.to_vec(),
-            Policy::SquashedGaussian => y[..m].iter().map(|mu| bound * mu.tanh()).collect(),
-        };
+        let u = policy.act(w, &x, &mut ws);
         if u.iter().any(|v| !v.is_finite()) {
             // a non-finite actor cannot act: count it as a failure here
             r.failed_at = Some(t);
@@ -84,6 +77,34 @@ pub fn rollout_policy(
         }
     }
     r
+}
+
+/// What the evaluation rollout says of a policy (SPEC §6): J̃_H over one training episode's
+/// length and the control outcome.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    pub j_tilde_h: f64,
+    pub outcome: Outcome,
+    /// H_eval: the plant's episode length in steps
+    pub horizon: usize,
+    pub gamma: f64,
+    /// step (1-based) at which the plant failed
+    pub failed_at: Option<usize>,
+}
+
+/// Roll `policy` (actor weights `w`) out over one episode of `plant` without exploration, and
+/// evaluate it: J̃_H with discount `gamma` (eq. 2.14–2.16) and the outcome.
+pub fn evaluate(plant: &Plant, policy: Policy, w: &[f64], gamma: f64) -> (Rollout, Evaluation) {
+    let horizon = plant.max_steps();
+    let roll = rollout(plant, policy, w, horizon);
+    let e = Evaluation {
+        j_tilde_h: performance_index(&roll, gamma, horizon),
+        outcome: outcome(plant, &roll),
+        horizon,
+        gamma,
+        failed_at: roll.failed_at,
+    };
+    (roll, e)
 }
 
 /// eq. 2.14–2.16: Σ γᵗ c_t over H steps, c = 1 from a failure to the horizon, divided by Σ γᵗ.

@@ -46,10 +46,12 @@ pub struct StateTd {
 /// Per episode, the fraction of steps whose action has any component at the bound.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Saturation {
-    /// a step counts when some |u_i| ≥ fraction · bound
+    /// a step counts when some |u_i − mid_i| ≥ fraction · half_i, the action space [low, high]
+    /// having midpoint mid and half-width half
     pub fraction: f64,
-    /// the actor's action bound (its output scale)
-    pub bound: f64,
+    /// the action space's bounds, as the run's analysis section gives them
+    pub low: Vec<f64>,
+    pub high: Vec<f64>,
     /// episode numbers, ascending, as in steps.csv
     pub episodes: Vec<u64>,
     /// saturated share of each episode's steps
@@ -121,7 +123,7 @@ pub fn time_td_actor(run: &Run, window: usize) -> Result<TimeTdActor, LandscapeE
     let t = need_trace(run, "time–TD–actor trajectory")?;
     time_td_actor_rows(
         &t,
-        run.manifest.networks.actor.n_params(),
+        run.analysis().networks.actor.n_params(),
         &run.steps()?,
         window,
     )
@@ -250,21 +252,17 @@ pub fn td_by_episode_rows(steps: &[StepRow]) -> Vec<f64> {
         .collect()
 }
 
-/// Per episode, the fraction of steps where any action component has |u_i| ≥ fraction · bound,
-/// bound = the actor's output scale (its action bound); the thesis-style default fraction is
-/// 0.98.
+/// Per episode, the fraction of steps where any applied action component reaches `fraction` of
+/// the way from the middle of the action space to its bound (steps.csv logs the applied
+/// action); the thesis-style default fraction is 0.98.
 pub fn saturation(run: &Run, fraction: f64) -> Result<Saturation, LandscapeError> {
-    saturation_rows(
-        &run.steps()?,
-        run.manifest.networks.actor.output_scale,
-        fraction,
-    )
+    saturation_rows(&run.steps()?, &run.analysis().action, fraction)
 }
 
-/// [`saturation`] from steps.csv rows and the action bound.
+/// [`saturation`] from steps.csv rows and the action space.
 pub fn saturation_rows(
     steps: &[StepRow],
-    bound: f64,
+    action: &run::ActionSpace,
     fraction: f64,
 ) -> Result<Saturation, LandscapeError> {
     if !(fraction.is_finite() && fraction > 0.0) {
@@ -272,21 +270,37 @@ pub fn saturation_rows(
             "saturation fraction {fraction}: use a positive share of the bound (0.98 by default)"
         )));
     }
-    let level = fraction * bound;
+    // per component: the midpoint and the level |u − mid| must reach
+    let (mid, level): (Vec<f64>, Vec<f64>) = action
+        .low
+        .iter()
+        .zip(&action.high)
+        .map(|(&lo, &hi)| {
+            // a symmetric space keeps mid = 0 exactly, so |u − 0| = |u| bit for bit
+            let mid = if lo == -hi { 0.0 } else { 0.5 * (lo + hi) };
+            (mid, fraction * (hi - mid))
+        })
+        .unzip();
     let groups = by_episode(steps);
     let per_episode: Vec<f64> = groups
         .iter()
         .map(|(_, rows)| {
             let hit = rows
                 .iter()
-                .filter(|r| r.action.iter().any(|u| u.abs() >= level))
+                .filter(|r| {
+                    r.action
+                        .iter()
+                        .zip(mid.iter().zip(&level))
+                        .any(|(u, (m, l))| (u - m).abs() >= *l)
+                })
                 .count();
             hit as f64 / rows.len() as f64
         })
         .collect();
     Ok(Saturation {
         fraction,
-        bound,
+        low: action.low.clone(),
+        high: action.high.clone(),
         episodes: groups.iter().map(|(e, _)| *e).collect(),
         final_episode: per_episode.last().copied().unwrap_or(f64::NAN),
         per_episode,

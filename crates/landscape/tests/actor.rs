@@ -2,6 +2,9 @@
 //! where the loss is a closed-form function of the plane coordinates, and a general nonlinear
 //! one checked point by point against a forward pass written out here (independent of `nn`).
 
+mod common;
+
+use common::mlp;
 use landscape::{actor_landscape, critic_landscape, DirectionKind, Options, Reference};
 use nn::{Activation, MlpSpec};
 use rand::{Rng, SeedableRng};
@@ -15,30 +18,6 @@ fn spec(layers: Vec<usize>, out: Activation, scale: f64) -> MlpSpec {
         output_activation: out,
         output_scale: scale,
     }
-}
-
-/// A tanh MLP by hand: per layer weight [out, in] row-major then bias; output tanh or linear,
-/// times `scale`.
-fn mlp(layers: &[usize], out_tanh: bool, scale: f64, w: &[f64], x: &[f64]) -> Vec<f64> {
-    let mut a = x.to_vec();
-    let mut off = 0;
-    for l in 0..layers.len() - 1 {
-        let (ni, no) = (layers[l], layers[l + 1]);
-        let last = l + 2 == layers.len();
-        a = (0..no)
-            .map(|o| {
-                let z =
-                    w[off + ni * no + o] + (0..ni).map(|i| w[off + o * ni + i] * a[i]).sum::<f64>();
-                if !last || out_tanh {
-                    z.tanh()
-                } else {
-                    z
-                }
-            })
-            .collect();
-        off += (ni + 1) * no;
-    }
-    a.iter().map(|v| v * scale).collect()
 }
 
 fn batch(states: &[Vec<f64>], m: usize) -> ReferenceBatch {
@@ -105,13 +84,9 @@ fn closed_form_run(with_trace: bool) -> ClosedForm {
     wr[BIAS[0]] = C[0];
     wr[BIAS[1]] = C[1];
     let wc = [P[0], P[1], Q[0], Q[1], B0];
-    let nets = run::Networks {
-        critic: critic.clone(),
-        actor: actor.clone(),
-    };
-    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
     let dir = t.path().join("run");
-    let mut w = RunWriter::create(&dir, "adhdp", plant, serde_json::Value::Null, 0, nets).unwrap();
+    let mut w =
+        RunWriter::create(&dir, common::cost_critic(critic.clone(), actor.clone())).unwrap();
     let cs = coords();
     let n = cs.len();
     for (k, (a, b)) in cs.iter().enumerate() {
@@ -120,7 +95,8 @@ fn closed_form_run(with_trace: bool) -> ClosedForm {
         wk[BIAS[1]] += b;
         // earlier critics differ: only the reference (last) one may be used
         let ck: Vec<f64> = wc.iter().map(|v| v + 0.1 * (n - 1 - k) as f64).collect();
-        w.snapshot(k as u64, k as u64, &ck, &wk);
+        w.snapshot(k as u64, k as u64, &[("critic", &ck), ("actor", &wk)])
+            .unwrap();
     }
     let trace: Vec<Vec<f64>> = (0..30)
         .map(|_| vec![rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)])
@@ -271,31 +247,40 @@ struct General {
 
 /// Actor [3, 4, 2] (tanh, tanh × 2), critic [5, 6, 1] (tanh, linear); actor snapshots on a
 /// plane through w_r with full-vector directions; critic snapshots all different; episodes
-/// numbered k + 1 so `episode-N` picks snapshot N − 1.
-fn general_run(algorithm: &str) -> General {
+/// numbered k + 1 so `episode-N` picks snapshot N − 1. `soft`: the SAC form instead, a
+/// squashed-Gaussian actor [3, 4, 4] with twin critics, their targets and log α.
+fn general_run(soft: bool) -> General {
     let t = tempfile::tempdir().unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
-    let actor = spec(AL.to_vec(), Activation::Tanh, SCALE);
+    let actor = if soft {
+        spec(vec![3, 4, 4], Activation::Identity, 1.0)
+    } else {
+        spec(AL.to_vec(), Activation::Tanh, SCALE)
+    };
     let critic = spec(CL.to_vec(), Activation::Identity, 1.0);
     let (pa, pc) = (actor.n_params(), critic.n_params());
     let wr: Vec<f64> = actor.init_uniform(&mut rng, 0.7);
     let d1: Vec<f64> = (0..pa).map(|_| rng.gen_range(-0.3..0.3)).collect();
     let d2: Vec<f64> = (0..pa).map(|_| rng.gen_range(-0.3..0.3)).collect();
-    let nets = run::Networks {
-        critic: critic.clone(),
-        actor: actor.clone(),
+    let header = if soft {
+        common::soft(critic, actor, &[run::Role::Critic], 1.0)
+    } else {
+        common::cost_critic(critic, actor)
     };
-    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
     let dir = t.path().join("run");
-    let mut w =
-        RunWriter::create(&dir, algorithm, plant, serde_json::Value::Null, 0, nets).unwrap();
+    let mut w = RunWriter::create(&dir, header).unwrap();
     for (k, (a, b)) in coords().iter().enumerate() {
         let wk: Vec<f64> = (0..pa).map(|i| wr[i] + a * d1[i] + b * d2[i]).collect();
         let ck: Vec<f64> = (0..pc).map(|_| rng.gen_range(-0.9..0.9)).collect();
-        w.snapshot(k as u64 * 100, k as u64 + 1, &ck, &wk);
-        if algorithm == "sac" {
-            // a SAC run's snapshots carry the second critic, the targets and log α too
-            w.snapshot_sac(&ck, &ck, &ck, 0.0);
+        let (step, episode) = (k as u64 * 100, k as u64 + 1);
+        if soft {
+            let nets = ["critic", "critic2", "critic_target", "critic2_target"]
+                .map(|n| (n, ck.as_slice()));
+            let row = [&nets[..], &[("actor", &wk), ("log_alpha", &[0.0])]].concat();
+            w.snapshot(step, episode, &row).unwrap();
+        } else {
+            w.snapshot(step, episode, &[("critic", &ck), ("actor", &wk)])
+                .unwrap();
         }
     }
     let probe: Vec<Vec<f64>> = (0..40)
@@ -326,7 +311,7 @@ fn actor_loss_by_hand(wa: &[f64], wc: &[f64], probe: &[Vec<f64>]) -> f64 {
 
 #[test]
 fn nonlinear_actor_landscape_matches_a_hand_forward_with_the_reference_critic() {
-    let g = general_run("adhdp");
+    let g = general_run(false);
     // the temporal reference episode-8: actor and critic both from snapshot 7
     let l = actor_landscape(
         &g.run,
@@ -380,7 +365,7 @@ fn nonlinear_actor_landscape_matches_a_hand_forward_with_the_reference_critic() 
 
 #[test]
 fn actor_grid_is_bit_identical_on_one_and_two_threads() {
-    let g = general_run("adhdp");
+    let g = general_run(false);
     let o = Options {
         grid: 41,
         ..Default::default()
@@ -409,7 +394,7 @@ fn actor_grid_is_bit_identical_on_one_and_two_threads() {
 
 #[test]
 fn actor_directions_use_the_actor_spec_and_sac_runs_need_noise_draws() {
-    let g = general_run("adhdp");
+    let g = general_run(false);
     let f = actor_landscape(
         &g.run,
         &Options {
@@ -421,7 +406,7 @@ fn actor_directions_use_the_actor_spec_and_sac_runs_need_noise_draws() {
         &|| {},
     )
     .unwrap();
-    for lr in g.run.manifest.networks.actor.layer_ranges() {
+    for lr in g.run.analysis().networks.actor.mlp.layer_ranges() {
         for o in 0..lr.n_out {
             let r = lr.weight.start + o * lr.n_in..lr.weight.start + (o + 1) * lr.n_in;
             let nd: f64 = f.delta[r.clone()].iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -443,7 +428,7 @@ fn actor_directions_use_the_actor_spec_and_sac_runs_need_noise_draws() {
     assert_eq!(r.delta.len(), g.run.actor.cols);
     assert!(r.json.direction_cosine.abs() < 1e-12);
 
-    let s = general_run("sac");
+    let s = general_run(true);
     let e = actor_landscape(&s.run, &Options::default(), &|| {})
         .err()
         .unwrap();

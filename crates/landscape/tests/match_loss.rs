@@ -23,6 +23,8 @@ fn f32_match_loss_agrees_with_f64_to_f32_rounding() {
             inputs: inputs.clone(),
             targets: targets.clone(),
             f32,
+            critics: 1,
+            coefficient: 1.0,
         };
         ml.eval(&w, &mut Default::default())
     };

@@ -2,6 +2,8 @@
 //! and perturbations confined to the critic's linear output layer, where the match loss is
 //! exactly quadratic in (α, β) with a Hessian computable by hand.
 
+mod common;
+
 use landscape::{critic_landscape, DirectionKind, Options, Reference};
 use nn::{Activation, MlpSpec};
 use rand::{Rng, SeedableRng};
@@ -59,13 +61,9 @@ fn planted() -> Planted {
         d1[i] = rng.gen_range(-1.0..1.0);
         d2[i] = rng.gen_range(-1.0..1.0);
     }
-    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
-    let nets = run::Networks {
-        critic: critic.clone(),
-        actor: actor.clone(),
-    };
     let dir = t.path().join("run");
-    let mut w = RunWriter::create(&dir, "adhdp", plant, serde_json::Value::Null, 0, nets).unwrap();
+    let mut w =
+        RunWriter::create(&dir, common::cost_critic(critic.clone(), actor.clone())).unwrap();
     let wa = vec![0.0; actor.n_params()];
     let coords: Vec<(f64, f64)> = (0..30)
         .map(|k| {
@@ -79,7 +77,8 @@ fn planted() -> Planted {
         .collect();
     for (k, (a, b)) in coords.iter().enumerate() {
         let wk: Vec<f64> = (0..p).map(|i| wr[i] + a * d1[i] + b * d2[i]).collect();
-        w.snapshot(k as u64, k as u64, &wk, &wa);
+        w.snapshot(k as u64, k as u64, &[("critic", &wk), ("actor", &wa)])
+            .unwrap();
     }
     // reference batch: inputs (x, u) packed as states [M, 2] and actions [M, 1]
     let m = 40;
@@ -268,7 +267,7 @@ fn random_and_filter_directions_are_reproducible_and_report_their_geometry() {
         assert_ne!(a.delta, c.delta, "the seed chooses the directions");
         if kind == DirectionKind::Filter {
             // each output neuron's row has the norm of the same row of w_r; biases are 0
-            let spec = &p.run.manifest.networks.critic;
+            let spec = &p.run.analysis().networks.critic.mlp;
             for lr in spec.layer_ranges() {
                 for o in 0..lr.n_out {
                     let r = lr.weight.start + o * lr.n_in..lr.weight.start + (o + 1) * lr.n_in;

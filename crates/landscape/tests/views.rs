@@ -2,45 +2,41 @@
 //! synthetic runs with hand-computed answers: weights and states planted on known lines and
 //! planes, TD values and actions written by hand.
 
+mod common;
+
 use landscape::views::{saturation, state_td, td_by_episode, td_stats, time_td_actor};
 use nn::{Activation, MlpSpec};
 use run::RunWriter;
 
 const BOUND: f64 = 0.5;
 
-fn nets() -> run::Networks {
-    run::Networks {
-        critic: MlpSpec {
+fn nets() -> (MlpSpec, MlpSpec) {
+    (
+        MlpSpec {
             layers: vec![5, 3, 1],
             hidden_activation: Activation::Tanh,
             output_activation: Activation::Identity,
             output_scale: 1.0,
         },
         // 3 states → 2 actions bounded by BOUND
-        actor: MlpSpec {
+        MlpSpec {
             layers: vec![3, 2, 2],
             hidden_activation: Activation::Tanh,
             output_activation: Activation::Tanh,
             output_scale: BOUND,
         },
-    }
+    )
 }
 
 const PA: usize = 14; // (3 + 1)·2 + (2 + 1)·2
 
 fn writer(t: &tempfile::TempDir) -> RunWriter {
-    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
-    let mut w = RunWriter::create(
-        &t.path().join("run"),
-        "adhdp",
-        plant,
-        serde_json::Value::Null,
-        0,
-        nets(),
-    )
-    .unwrap();
-    assert_eq!(nets().actor.n_params(), PA);
-    w.snapshot(0, 0, &[0.0; 22], &[0.0; PA]);
+    let (critic, actor) = nets();
+    assert_eq!(actor.n_params(), PA);
+    let mut w =
+        RunWriter::create(&t.path().join("run"), common::cost_critic(critic, actor)).unwrap();
+    w.snapshot(0, 0, &[("critic", &[0.0; 22]), ("actor", &[0.0; PA])])
+        .unwrap();
     w
 }
 
@@ -236,7 +232,10 @@ fn saturation_counts_steps_at_the_bound_per_episode() {
     w.finish(false).unwrap();
     let run = open(&t);
     let sat = saturation(&run, f).unwrap();
-    assert_eq!(sat.bound, BOUND);
+    assert_eq!(
+        (sat.low.clone(), sat.high.clone()),
+        (vec![-BOUND; 2], vec![BOUND; 2])
+    );
     assert_eq!(sat.episodes, [1, 2, 3]);
     assert_eq!(sat.per_episode, [0.5, 1.0, 0.2]);
     assert_eq!(sat.final_episode, 0.2);

@@ -44,6 +44,9 @@ pub fn concat_rows<T: Copy>(a: &[T], b: &[T], n: usize, out: &mut Vec<T>) {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Actor {
     pub net: MlpSpec,
+    /// the clamp of the log standard deviation (SB3: [`LOG_STD_MIN`], [`LOG_STD_MAX`])
+    pub log_std_min: f64,
+    pub log_std_max: f64,
 }
 
 /// What [`Actor::sample`] keeps for [`Actor::sample_vjp`].
@@ -83,8 +86,18 @@ impl Actor {
     }
 
     pub fn with_hidden(n_obs: usize, n_act: usize, hidden: usize) -> Self {
+        Self::of(relu_mlp(
+            &[n_obs, hidden, hidden, 2 * n_act],
+            Activation::Identity,
+        ))
+    }
+
+    /// The actor with network `net` ([n_obs, ..., 2m]) and SB3's log-std clamp.
+    pub fn of(net: MlpSpec) -> Self {
         Self {
-            net: relu_mlp(&[n_obs, hidden, hidden, 2 * n_act], Activation::Identity),
+            net,
+            log_std_min: LOG_STD_MIN,
+            log_std_max: LOG_STD_MAX,
         }
     }
 
@@ -156,7 +169,7 @@ impl Actor {
     /// Reparameterised squashed sample for the noise `eps` [B, m] at `obs` [B, n_obs]:
     /// a = tanh(mean + exp(log_std)·eps) [B, m] and its log-density [B]
     /// log π = Σ_j [−½eps_j² − log_std_j − ½ln 2π] − Σ_j ln(1 − a_j² + 1e-6), log_std clamped to
-    /// [−20, 2]. (SB3 evaluates the Gaussian term from (pre − mean)/std, which is eps.)
+    /// [log_std_min, log_std_max] (SB3: [−20, 2]). (SB3 evaluates the Gaussian term from (pre − mean)/std, which is eps.)
     pub fn sample<'w, T: Scalar>(
         &self,
         params: &[T],
@@ -175,7 +188,7 @@ impl Actor {
         ws.actions.resize(batch * m, T::zero());
         ws.log_prob.resize(batch, T::zero());
         let (half, one) = (cst::<T>(0.5), T::one());
-        let (lo, hi) = (cst::<T>(LOG_STD_MIN), cst::<T>(LOG_STD_MAX));
+        let (lo, hi) = (cst::<T>(self.log_std_min), cst::<T>(self.log_std_max));
         let half_ln_2pi = cst::<T>(0.5 * std::f64::consts::TAU.ln());
         for (b, lp) in ws.log_prob.iter_mut().enumerate() {
             let (mean, log_std) = ws.head[b * 2 * m..(b + 1) * 2 * m].split_at(m);
@@ -217,7 +230,7 @@ impl Actor {
         let batch = ws.log_prob.len();
         assert_eq!(grad_actions.len(), batch * m, "grad_actions length");
         assert_eq!(grad_log_prob.len(), batch, "grad_log_prob length");
-        let (lo, hi) = (cst::<T>(LOG_STD_MIN), cst::<T>(LOG_STD_MAX));
+        let (lo, hi) = (cst::<T>(self.log_std_min), cst::<T>(self.log_std_max));
         let (one, two) = (T::one(), cst::<T>(2.0));
         ws.g_head.resize(batch * 2 * m, T::zero());
         for (b, &glp) in grad_log_prob.iter().enumerate() {

@@ -113,7 +113,7 @@ pub fn decode(path: &Path) -> Result<Decoded, RunError> {
     let bytes = std::fs::read(path).map_err(|e| match e.kind() {
         std::io::ErrorKind::NotFound => RunError::file(
             path,
-            "missing; is this a run directory written by `rlscape train`?",
+            "missing; is this a run directory written by `rlscape train` or an rlscape recorder?",
         ),
         _ => RunError::io(path, e),
     })?;
@@ -167,7 +167,7 @@ impl Decoded {
         let (shape, v) = self.tensors.remove(name).ok_or_else(|| {
             RunError::file(
                 &self.path,
-                format!("has no tensor `{name}`; the file is not a complete rlscape-run/1 file"),
+                format!("has no tensor `{name}`; the file is not a complete rlscape run file"),
             )
         })?;
         if shape.len() != rank || rows.is_some_and(|r| shape[0] != r) {

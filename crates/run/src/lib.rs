@@ -1,13 +1,17 @@
-//! The run directory, format `rlscape-run/1` — the public contract between trainers and analysis.
+//! The run directory, format `rlscape-run/2` — the public contract between whatever trains and
+//! the analysis (`docs/run-format.md` spells it out tensor by tensor).
 //!
 //! ```text
-//! RUN/run.json                    manifest (status, plant, config, networks, how far it got)
-//! RUN/snapshots.safetensors       "critic" [N, Pc], "actor" [N, Pa], "step" [N], "episode" [N];
-//!                                 SAC adds "critic2", "critic_target", "critic2_target" [N, Pc],
-//!                                 "log_alpha" [N]
-//! RUN/reference/LABEL.safetensors "states", "actions", "costs" (SAC: "rewards"), "next_states",
+//! RUN/run.json                    manifest: status, how far it got, provenance (algorithm, plant
+//!                                 or environment, config, seed) and the `analysis` section
+//!                                 ([`Analysis`]): networks with heads, snapshot roles, γ, action
+//!                                 space, the critic match loss and the actor loss as data
+//! RUN/snapshots.safetensors       one [N, P] tensor per snapshot role the analysis names
+//!                                 (critic, actor, critic2, critic_target, ...; log_alpha [N]),
+//!                                 "step" [N], "episode" [N]
+//! RUN/reference/LABEL.safetensors "states", "actions", "costs" or "rewards", "next_states",
 //!                                 "next_actions", "dones", "td_targets", optional "episode" [1],
-//!                                 "step" [1]; SAC adds "next_noise"
+//!                                 "step" [1], "next_noise"
 //! RUN/steps.csv                   step, episode, td_error, critic_loss, actor_signal, cost, u1..um
 //! RUN/episodes.csv                episode, steps, return, failed, critic_lr
 //! RUN/trace.safetensors           optional: "actor_step" [K], "actor" [K, Pa] (actor weights
@@ -16,22 +20,31 @@
 //! Whole files are written to a temporary name and renamed, so a killed run never leaves a
 //! half-written one; a kill between two renames can leave a file one checkpoint ahead of the
 //! manifest, so readers take the manifest's row counts and match reference batches to their
-//! snapshot by the episode recorded in them. The two logs grow by appending; `run.json` records how many rows of each were
-//! complete at the last checkpoint, and readers take exactly that many — a torn last line from a
-//! kill is never read. Analysis depends on this crate, never on the trainer.
+//! snapshot by the episode or step recorded in them. The two logs grow by appending; `run.json`
+//! records how many rows of each were complete at the last checkpoint, and readers take exactly
+//! that many — a torn last line from a kill is never read. Runs in the earlier format
+//! `rlscape-run/1` are read too ([`compat`] derives their analysis section). Analysis depends on
+//! this crate, never on the trainer.
 
+pub mod analysis;
+mod compat;
 mod io;
 mod reader;
 mod writer;
 
+pub use analysis::{
+    ActionSpace, ActorLoss, Analysis, CriticLoss, Dtype, Head, Labels, Net, NetKind, Networks,
+    Probe, Role, Signal, Targets,
+};
 pub use io::{decode, encode, iso8601_now, write_atomic, Decoded, Tensor, TensorData};
-pub use reader::{EpisodeRow, Matrix, Run, StepRow, SAC_CRITICS};
-pub use writer::RunWriter;
+pub use reader::{EpisodeRow, Matrix, Run, StepRow};
+pub use writer::{Header, RunWriter};
 
-use nn::MlpSpec;
 use serde::{Deserialize, Serialize};
 
-pub const FORMAT: &str = "rlscape-run/1";
+pub const FORMAT: &str = "rlscape-run/2";
+/// The earlier format, still read.
+pub const FORMAT_V1: &str = "rlscape-run/1";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -53,12 +66,6 @@ impl Status {
     }
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Networks {
-    pub critic: MlpSpec,
-    pub actor: MlpSpec,
-}
-
 /// Who is writing a `running` run, so a reader can tell a live run from a killed one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Writer {
@@ -66,24 +73,31 @@ pub struct Writer {
     pub host: String,
 }
 
-/// `run.json`. The fields after `finished` extend the contract (readers of the published
-/// fields can ignore them).
+/// `run.json`. `algorithm`, `plant`, `environment`, `config` and `seed` are provenance, for people
+/// and for re-running; analysis reads `analysis` (and `plant`, for what needs a fresh rollout).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
     pub format: String,
     pub status: Status,
     pub diverged_at_step: Option<u64>,
-    pub algorithm: String,
-    pub plant: plants::Plant,
-    pub config: serde_json::Value,
-    pub seed: u64,
-    pub networks: Networks,
-    pub rlscape_version: String,
-    pub started: String,
-    pub finished: Option<String>,
     /// why the run was marked diverged (e.g. "critic loss is NaN")
     #[serde(default)]
     pub divergence_reason: Option<String>,
+    /// who trained it, in words ("adhdp", "sac", "sb3:TD3", ...); nothing branches on it
+    pub algorithm: String,
+    /// the plant, when it is one rlscape can step (absent for a Gymnasium environment)
+    #[serde(default)]
+    pub plant: Option<plants::Plant>,
+    /// the environment in words when there is no plant (e.g. "gymnasium:Pendulum-v1")
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub environment: Option<String>,
+    pub config: serde_json::Value,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    pub analysis: Analysis,
+    pub rlscape_version: String,
+    pub started: String,
+    pub finished: Option<String>,
     /// complete data rows in steps.csv / episodes.csv at the last checkpoint
     #[serde(default)]
     pub steps_logged: u64,
@@ -99,11 +113,46 @@ pub struct Manifest {
     pub writer: Option<Writer>,
 }
 
+impl Manifest {
+    /// Parse `run.json`'s text, in either format (a /1 manifest gets the analysis section its
+    /// algorithm implied), and validate its analysis section. Errors say what is wrong in one
+    /// line, naming the field.
+    pub fn from_json(text: &str) -> Result<Manifest, String> {
+        let invalid = |e: String| format!("not a valid rlscape run manifest ({e})");
+        let value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| invalid(e.to_string()))?;
+        let m: Manifest = match value["format"].as_str() {
+            Some(FORMAT) => serde_json::from_value(value).map_err(|e| invalid(e.to_string()))?,
+            Some(FORMAT_V1) => compat::manifest_from_v1(value).map_err(invalid)?,
+            other => {
+                return Err(format!(
+                    "format is {}; this rlscape reads `{FORMAT}` and `{FORMAT_V1}`",
+                    other.map_or("missing".into(), |f| format!("`{f}`"))
+                ))
+            }
+        };
+        m.analysis.validate()?;
+        Ok(m)
+    }
+
+    /// The plant, or an error that says which analysis needs one (`what`, e.g. "J̃_H").
+    pub fn plant_for(&self, what: &str) -> Result<&plants::Plant, String> {
+        self.plant.as_ref().ok_or_else(|| {
+            format!(
+                "{what} skipped: the run has no plant rlscape can step ({})",
+                self.environment
+                    .as_deref()
+                    .unwrap_or("no environment named")
+            )
+        })
+    }
+}
+
 /// A reference batch (SPEC §4): one episode's transitions (ADHDP) or a fixed batch of
 /// transitions (SAC) with the TD targets computed at recording from the snapshot taken at the
 /// same point. `next_actions` is the action the target bootstraps on at `next_states`, so
-/// targets can be recomputed exactly. `costs` holds the stage costs of an ADHDP run and the
-/// rewards of a SAC run (stored as "rewards"); SAC actions are in the actor's [−1, 1] units.
+/// targets can be recomputed exactly. `costs` holds the run's signal (stored as "costs" or
+/// "rewards", [`Analysis::signal`]); actions are in the policy's units ([`ActionSpace`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ReferenceBatch {
     pub state_dim: usize,
@@ -120,8 +169,8 @@ pub struct ReferenceBatch {
     pub episode: Option<u64>,
     /// the training step of the snapshot that gave the targets (tensor "step" [1]; SAC runs)
     pub step: Option<u64>,
-    /// SAC: the standard-normal draws ε′ [M, m] behind `next_actions` (a′ = tanh(μ + σε′)), so
-    /// the soft targets can be recomputed exactly; empty for ADHDP
+    /// the standard-normal draws ε′ [M, m] behind `next_actions` of a squashed-Gaussian actor
+    /// (a′ = tanh(μ + σε′)), so soft targets can be recomputed exactly; empty otherwise
     pub next_noise: Vec<f64>,
 }
 

@@ -1,7 +1,8 @@
 //! Reading a run for analysis: every file checked, errors naming the file.
 
 use crate::io::decode;
-use crate::{Manifest, ReferenceBatch, RunError, Status, Trace, FORMAT};
+use crate::{Analysis, Manifest, ReferenceBatch, Role, RunError, Status, Trace};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A dense row-major matrix of snapshot rows.
@@ -42,18 +43,16 @@ pub struct EpisodeRow {
 pub struct Run {
     pub dir: PathBuf,
     pub manifest: Manifest,
+    /// the snapshots of the roles `critic` and `actor`
     pub critic: Matrix,
     pub actor: Matrix,
     pub step: Vec<u64>,
     pub episode: Vec<u64>,
-    /// SAC runs: "critic2", "critic_target", "critic2_target" snapshot matrices
-    pub sac_critics: Vec<(String, Matrix)>,
-    /// SAC runs: log α at each snapshot
-    pub log_alpha: Vec<f64>,
+    /// the snapshots of the other network roles (second critic, targets, ...)
+    others: BTreeMap<Role, Matrix>,
+    /// log α at each snapshot, when the run has a log-alpha tensor
+    log_alpha: Option<Vec<f64>>,
 }
-
-/// The snapshot tensors only SAC runs have.
-pub const SAC_CRITICS: [&str; 3] = ["critic2", "critic_target", "critic2_target"];
 
 impl Run {
     pub fn open(dir: &Path) -> Result<Run, RunError> {
@@ -61,22 +60,11 @@ impl Run {
         let text = std::fs::read_to_string(&mpath).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => RunError::file(
                 &mpath,
-                "missing; point at a run directory written by `rlscape train`",
+                "missing; point at a run directory written by `rlscape train` or an rlscape recorder",
             ),
             _ => RunError::io(&mpath, e),
         })?;
-        let mut manifest: Manifest = serde_json::from_str(&text).map_err(|e| {
-            RunError::file(&mpath, format!("not a valid rlscape-run/1 manifest ({e})"))
-        })?;
-        if manifest.format != FORMAT {
-            return Err(RunError::file(
-                &mpath,
-                format!(
-                    "format is `{}`; this rlscape reads `{FORMAT}`",
-                    manifest.format
-                ),
-            ));
-        }
+        let mut manifest = Manifest::from_json(&text).map_err(|m| RunError::file(&mpath, m))?;
         if manifest.status == Status::Running && !writer_alive(&manifest) {
             // The writer is gone without finishing: killed mid-way.
             manifest.status = Status::Interrupted;
@@ -92,103 +80,91 @@ impl Run {
         let n = manifest.snapshots as usize;
         // A kill between the snapshot file's rename and the manifest's leaves the file a
         // checkpoint ahead: the manifest's count is the one that holds.
-        let mut rows = |name: &str| -> Result<(Vec<usize>, Vec<f64>), RunError> {
-            let (shape, mut v) = d.take(
-                name,
-                if ["step", "episode", "log_alpha"].contains(&name) {
-                    1
-                } else {
-                    2
-                },
-                None,
-            )?;
+        let mut rows = |name: &str, width: Option<usize>| -> Result<Vec<f64>, RunError> {
+            let (shape, mut v) = d.take(name, if width.is_none() { 1 } else { 2 }, None)?;
             if shape[0] < n {
                 return Err(RunError::file(
                     &spath,
                     format!("tensor `{name}` has {} rows; run.json says {n}", shape[0]),
                 ));
             }
-            let width: usize = shape[1..].iter().product();
-            v.truncate(n * width);
-            Ok((shape, v))
-        };
-        let (cs, critic) = rows("critic")?;
-        let (as_, actor) = rows("actor")?;
-        let (_, step) = rows("step")?;
-        let (_, episode) = rows("episode")?;
-        let sac = manifest.algorithm == "sac";
-        let mut sac_critics = vec![];
-        let mut log_alpha = vec![];
-        if sac {
-            for name in SAC_CRITICS {
-                let (shape, v) = rows(name)?;
-                sac_critics.push((
-                    name.to_string(),
-                    Matrix {
-                        rows: n,
-                        cols: shape[1],
-                        data: v,
-                    },
-                ));
+            if let Some(w) = width {
+                if shape[1] != w {
+                    return Err(RunError::file(
+                        &spath,
+                        format!(
+                            "tensor `{name}` has rows of {}; its network in run.json's analysis has {w} parameters",
+                            shape[1]
+                        ),
+                    ));
+                }
             }
-            log_alpha = rows("log_alpha")?.1;
+            v.truncate(n * width.unwrap_or(1));
+            Ok(v)
+        };
+        let a = &manifest.analysis;
+        let mut nets = BTreeMap::new();
+        let mut log_alpha = None;
+        for (name, &role) in &a.snapshots {
+            match role.network() {
+                Some(k) => {
+                    let cols = a.net(k).n_params();
+                    let data = rows(name, Some(cols))?;
+                    nets.insert(
+                        role,
+                        Matrix {
+                            rows: n,
+                            cols,
+                            data,
+                        },
+                    );
+                }
+                None => log_alpha = Some(rows(name, None)?),
+            }
         }
-        let (pc, pa) = (
-            manifest.networks.critic.n_params(),
-            manifest.networks.actor.n_params(),
-        );
-        if cs[1] != pc || as_[1] != pa || sac_critics.iter().any(|(_, m)| m.cols != pc) {
-            return Err(RunError::file(
-                &spath,
-                format!("snapshot widths {}/{} do not match the manifest's networks ({pc}/{pa} parameters)", cs[1], as_[1]),
-            ));
-        }
+        let step = rows("step", None)?;
+        let episode = rows("episode", None)?;
+        let critic = nets
+            .remove(&Role::Critic)
+            .expect("validated: a critic role");
+        let actor = nets.remove(&Role::Actor).expect("validated: an actor role");
         Ok(Run {
             dir: dir.to_path_buf(),
             manifest,
-            critic: Matrix {
-                rows: n,
-                cols: pc,
-                data: critic,
-            },
-            actor: Matrix {
-                rows: n,
-                cols: pa,
-                data: actor,
-            },
+            critic,
+            actor,
             step: step.into_iter().map(|s| s as u64).collect(),
             episode: episode.into_iter().map(|s| s as u64).collect(),
-            sac_critics,
+            others: nets,
             log_alpha,
         })
     }
 
+    pub fn analysis(&self) -> &Analysis {
+        &self.manifest.analysis
+    }
+
     pub fn state_dim(&self) -> usize {
-        self.manifest.networks.actor.n_inputs()
+        self.analysis().state_dim
     }
 
-    /// The actor's outputs; a SAC actor outputs a mean and a log-std per action.
     pub fn action_dim(&self) -> usize {
-        let out = self.manifest.networks.actor.n_outputs();
-        if self.manifest.algorithm == "sac" {
-            out / 2
-        } else {
-            out
+        self.analysis().action.dim()
+    }
+
+    /// The snapshot matrix of `role`, if the run recorded one (log-alpha has none: see
+    /// [`Self::log_alpha`]).
+    pub fn snapshots(&self, role: Role) -> Option<&Matrix> {
+        match role {
+            Role::Critic => Some(&self.critic),
+            Role::Actor => Some(&self.actor),
+            _ => self.others.get(&role),
         }
     }
 
-    /// Snapshot matrix of `net` ("critic", "actor", and for SAC runs "critic2",
-    /// "critic_target", "critic2_target").
-    pub fn snapshots(&self, net: &str) -> Option<&Matrix> {
-        match net {
-            "critic" => Some(&self.critic),
-            "actor" => Some(&self.actor),
-            _ => self
-                .sac_critics
-                .iter()
-                .find(|(n, _)| n == net)
-                .map(|(_, m)| m),
-        }
+    /// log α at each snapshot, when the run has a log-alpha tensor.
+    pub fn log_alpha(&self) -> Option<&[f64]> {
+        self.log_alpha.as_deref()
     }
 
     /// Index of the snapshot taken at training step `step`.
@@ -219,12 +195,7 @@ impl Run {
         let (ss, states) = d.take("states", 2, None)?;
         let m = ss[0];
         let (asz, actions) = d.take("actions", 2, Some(m))?;
-        let costs_key = if d.tensors.contains_key("rewards") {
-            "rewards"
-        } else {
-            "costs"
-        };
-        let (_, costs) = d.take(costs_key, 1, Some(m))?;
+        let (_, costs) = d.take(self.analysis().signal.tensor_name(), 1, Some(m))?;
         let (_, next_states) = d.take("next_states", 2, Some(m))?;
         let (_, next_actions) = d.take("next_actions", 2, Some(m))?;
         let (_, dones) = d.take("dones", 1, Some(m))?;

@@ -3,21 +3,41 @@
 //! `run.json`.
 
 use crate::io::{encode, write_atomic, Tensor};
-use crate::{iso8601_now, Manifest, Networks, ReferenceBatch, RunError, Status, Writer, FORMAT};
+use crate::{iso8601_now, Analysis, Manifest, ReferenceBatch, RunError, Status, Writer, FORMAT};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+
+/// What a run is, as its manifest records it: provenance and the analysis section.
+#[derive(Clone, Debug)]
+pub struct Header {
+    /// who trains, in words ("adhdp", "sac", "sb3:TD3", ...)
+    pub algorithm: String,
+    pub plant: Option<plants::Plant>,
+    /// the environment in words, for a run without a plant
+    pub environment: Option<String>,
+    pub config: serde_json::Value,
+    pub seed: Option<u64>,
+    pub analysis: Analysis,
+}
+
+/// One snapshot tensor being collected: its name, its row width (a network's parameter count,
+/// or 1 for a scalar per snapshot, stored as [N]) and its rows so far.
+struct Column {
+    name: String,
+    width: usize,
+    scalar: bool,
+    data: Vec<f64>,
+}
 
 pub struct RunWriter {
     dir: PathBuf,
     manifest: Manifest,
     action_dim: usize,
-    critic: Vec<f64>,
-    actor: Vec<f64>,
+    /// the analysis's snapshot tensors, in its (sorted) order
+    columns: Vec<Column>,
     snap_step: Vec<i64>,
     snap_episode: Vec<i64>,
-    /// SAC's extra snapshot tensors: critic2, critic_target, critic2_target, log_alpha
-    sac: [Vec<f64>; 4],
     trace: crate::Trace,
     last_tensor_write: std::time::Instant,
     pending_final: Option<ReferenceBatch>,
@@ -30,32 +50,57 @@ pub struct RunWriter {
 
 impl RunWriter {
     /// Create `dir` (which must not hold a run already) and write the manifest with status
-    /// `running`.
-    pub fn create(
-        dir: &Path,
-        algorithm: &str,
-        plant: plants::Plant,
-        config: serde_json::Value,
-        seed: u64,
-        networks: Networks,
-    ) -> Result<Self, RunError> {
-        if dir.join("run.json").exists() {
+    /// `running`. The analysis section is validated first, so a bad one writes nothing.
+    pub fn create(dir: &Path, h: Header) -> Result<Self, RunError> {
+        let mpath = dir.join("run.json");
+        h.analysis
+            .validate()
+            .map_err(|m| RunError::file(&mpath, m))?;
+        if let Some(p) = &h.plant {
+            let a = &h.analysis;
+            if (p.state_dim(), p.action_dim()) != (a.state_dim, a.action.dim()) {
+                return Err(RunError::file(
+                    &mpath,
+                    format!(
+                        "analysis.state_dim / action: {} states and {} actions, but plant `{}` has {} and {}",
+                        a.state_dim,
+                        a.action.dim(),
+                        p.kind(),
+                        p.state_dim(),
+                        p.action_dim()
+                    ),
+                ));
+            }
+        }
+        if mpath.exists() {
             return Err(RunError::file(
                 dir,
                 "already holds a run (run.json exists); choose another --out or delete it",
             ));
         }
         std::fs::create_dir_all(dir.join("reference")).map_err(|e| RunError::io(dir, e))?;
-        let action_dim = networks.actor.n_outputs();
+        let a = &h.analysis;
+        let action_dim = a.action.dim();
+        let columns = a
+            .snapshots
+            .iter()
+            .map(|(name, role)| Column {
+                name: name.clone(),
+                width: role.network().map_or(1, |k| a.net(k).n_params()),
+                scalar: role.network().is_none(),
+                data: vec![],
+            })
+            .collect();
         let manifest = Manifest {
             format: FORMAT.into(),
             status: Status::Running,
             diverged_at_step: None,
-            algorithm: algorithm.into(),
-            plant,
-            config,
-            seed,
-            networks,
+            algorithm: h.algorithm,
+            plant: h.plant,
+            environment: h.environment,
+            config: h.config,
+            seed: h.seed,
+            analysis: h.analysis,
             rlscape_version: env!("CARGO_PKG_VERSION").into(),
             started: iso8601_now(),
             finished: None,
@@ -95,11 +140,9 @@ impl RunWriter {
             dir: dir.to_path_buf(),
             manifest,
             action_dim,
-            critic: vec![],
-            actor: vec![],
+            columns,
             snap_step: vec![],
             snap_episode: vec![],
-            sac: Default::default(),
             trace: crate::Trace::default(),
             last_tensor_write: std::time::Instant::now(),
             pending_final: None,
@@ -134,7 +177,16 @@ impl RunWriter {
         cost: f64,
         action: &[f64],
     ) -> Result<(), RunError> {
-        debug_assert_eq!(action.len(), self.action_dim);
+        if action.len() != self.action_dim {
+            return Err(RunError::file(
+                &self.dir.join("steps.csv"),
+                format!(
+                    "step {step}: {} action components logged; the action space has {}",
+                    action.len(),
+                    self.action_dim
+                ),
+            ));
+        }
         self.line.clear();
         let _ = write!(
             self.line,
@@ -167,39 +219,64 @@ impl RunWriter {
         Ok(())
     }
 
-    /// Append one snapshot row (kept in memory until the next [`Self::checkpoint`]).
-    pub fn snapshot(&mut self, step: u64, episode: u64, critic: &[f64], actor: &[f64]) {
-        debug_assert_eq!(critic.len(), self.manifest.networks.critic.n_params());
-        debug_assert_eq!(actor.len(), self.manifest.networks.actor.n_params());
-        self.critic.extend_from_slice(critic);
-        self.actor.extend_from_slice(actor);
+    /// Append one snapshot row (kept in memory until the next [`Self::checkpoint`]): every
+    /// tensor the analysis section names, each once, `(name, values)`, finite and of its
+    /// network's parameter count (1 for log-alpha). A row that is not is refused whole, with an
+    /// error naming the tensor, and nothing is appended.
+    pub fn snapshot(
+        &mut self,
+        step: u64,
+        episode: u64,
+        tensors: &[(&str, &[f64])],
+    ) -> Result<(), RunError> {
+        let path = self.dir.join("snapshots.safetensors");
+        let bad = |m: String| Err(RunError::file(&path, m));
+        for (i, (name, v)) in tensors.iter().enumerate() {
+            let Some(c) = self.columns.iter().find(|c| c.name == *name) else {
+                let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
+                return bad(format!(
+                    "snapshot tensor `{name}` is not in analysis.snapshots ({})",
+                    names.join(", ")
+                ));
+            };
+            if tensors[..i].iter().any(|(n, _)| n == name) {
+                return bad(format!("snapshot tensor `{name}` is given twice"));
+            }
+            if v.len() != c.width {
+                return bad(format!(
+                    "snapshot tensor `{name}` has {} values; its network has {} parameters",
+                    v.len(),
+                    c.width
+                ));
+            }
+            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                return bad(format!(
+                    "snapshot tensor `{name}` has a non-finite value at index {k} ({}); a diverged run's snapshots end at its last finite one",
+                    v[k]
+                ));
+            }
+        }
+        if let Some(c) = self
+            .columns
+            .iter()
+            .find(|c| !tensors.iter().any(|(n, _)| *n == c.name))
+        {
+            return bad(format!(
+                "snapshot at step {step} lacks tensor `{}`; every snapshot holds every tensor of analysis.snapshots",
+                c.name
+            ));
+        }
+        for (name, v) in tensors {
+            let c = self
+                .columns
+                .iter_mut()
+                .find(|c| c.name == *name)
+                .expect("checked");
+            c.data.extend_from_slice(v);
+        }
         self.snap_step.push(step as i64);
         self.snap_episode.push(episode as i64);
-    }
-
-    /// SAC's part of the snapshot just appended with [`Self::snapshot`]: the second critic, both
-    /// target critics and log α. Either every snapshot of a run has it or none.
-    pub fn snapshot_sac(
-        &mut self,
-        critic2: &[f64],
-        critic_target: &[f64],
-        critic2_target: &[f64],
-        log_alpha: f64,
-    ) {
-        let pc = self.manifest.networks.critic.n_params();
-        assert!(
-            critic2.len() == pc && critic_target.len() == pc && critic2_target.len() == pc,
-            "snapshot_sac: critic lengths"
-        );
-        self.sac[0].extend_from_slice(critic2);
-        self.sac[1].extend_from_slice(critic_target);
-        self.sac[2].extend_from_slice(critic2_target);
-        self.sac[3].push(log_alpha);
-        assert_eq!(
-            self.sac[3].len(),
-            self.snap_step.len(),
-            "snapshot_sac after snapshot"
-        );
+        Ok(())
     }
 
     /// Record the actor's weights at `step` in `trace.safetensors` (the time–TD–actor view).
@@ -232,11 +309,11 @@ impl RunWriter {
         let episode: Vec<i64> = b.episode.map(|e| vec![e as i64]).unwrap_or_default();
         let step: Vec<i64> = b.step.map(|e| vec![e as i64]).unwrap_or_default();
         let (n, a) = (b.state_dim, b.action_dim);
-        let sac = self.manifest.algorithm == "sac";
+        let signal = self.manifest.analysis.signal.tensor_name();
         let mut tensors = vec![
             Tensor::f64("states", vec![m, n], &b.states),
             Tensor::f64("actions", vec![m, a], &b.actions),
-            Tensor::f64(if sac { "rewards" } else { "costs" }, vec![m], &b.costs),
+            Tensor::f64(signal, vec![m], &b.costs),
             Tensor::f64("next_states", vec![m, n], &b.next_states),
             Tensor::f64("next_actions", vec![m, a], &b.next_actions),
             Tensor::f64("dones", vec![m], &b.dones),
@@ -272,9 +349,7 @@ impl RunWriter {
     /// episode made the I/O quadratic); `force` (the end of the run) always writes them.
     fn save(&mut self, force: bool) -> Result<(), RunError> {
         let bytes = 8
-            * (self.critic.len()
-                + self.actor.len()
-                + self.sac.iter().map(Vec::len).sum::<usize>()
+            * (self.columns.iter().map(|c| c.data.len()).sum::<usize>()
                 + self.trace.actor.len()
                 + self.trace.states.len());
         let write_tensors =
@@ -287,30 +362,23 @@ impl RunWriter {
             .map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
         let n = self.snap_step.len();
         if write_tensors && n > 0 {
-            let nets = &self.manifest.networks;
-            let (pc, pa) = (nets.critic.n_params(), nets.actor.n_params());
-            let mut tensors = vec![
-                Tensor::f64("critic", vec![n, pc], &self.critic),
-                Tensor::f64("actor", vec![n, pa], &self.actor),
-                Tensor::i64("step", vec![n], self.snap_step.clone()),
-                Tensor::i64("episode", vec![n], self.snap_episode.clone()),
-            ];
-            if !self.sac[3].is_empty() {
-                let [c2, ct, c2t, la] = &self.sac;
-                tensors.push(Tensor::f64("critic2", vec![n, pc], c2));
-                tensors.push(Tensor::f64("critic_target", vec![n, pc], ct));
-                tensors.push(Tensor::f64("critic2_target", vec![n, pc], c2t));
-                tensors.push(Tensor::f64("log_alpha", vec![n], la));
-            }
+            let mut tensors: Vec<Tensor> = self
+                .columns
+                .iter()
+                .map(|c| {
+                    let shape = if c.scalar { vec![n] } else { vec![n, c.width] };
+                    Tensor::f64(&c.name, shape, &c.data)
+                })
+                .collect();
+            tensors.push(Tensor::i64("step", vec![n], self.snap_step.clone()));
+            tensors.push(Tensor::i64("episode", vec![n], self.snap_episode.clone()));
             let bytes = encode(&tensors);
             write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
         }
         let t = &self.trace;
         if write_tensors && (!t.actor_step.is_empty() || !t.state_step.is_empty()) {
-            let (pa, n) = (
-                self.manifest.networks.actor.n_params(),
-                self.manifest.networks.actor.n_inputs(),
-            );
+            let actor = &self.manifest.analysis.networks.actor.mlp;
+            let (pa, n) = (actor.n_params(), actor.n_inputs());
             let steps = |v: &[u64]| v.iter().map(|&s| s as i64).collect::<Vec<i64>>();
             let bytes = encode(&[
                 Tensor::i64("actor_step", vec![t.actor_step.len()], steps(&t.actor_step)),

@@ -2,27 +2,66 @@
 //! not misread.
 
 use nn::{Activation, MlpSpec};
-use run::{ReferenceBatch, Run, RunWriter, Status};
+use run::{Head, ReferenceBatch, Role, Run, RunWriter, Status};
 use std::path::Path;
 
 fn nets() -> run::Networks {
-    let spec = |layers: Vec<usize>, out| MlpSpec {
-        layers,
-        hidden_activation: Activation::Tanh,
-        output_activation: out,
-        output_scale: 1.0,
+    let spec = |layers: Vec<usize>, out, head| run::Net {
+        mlp: MlpSpec {
+            layers,
+            hidden_activation: Activation::Tanh,
+            output_activation: out,
+            output_scale: 1.0,
+        },
+        bias: true,
+        head,
     };
     run::Networks {
-        critic: spec(vec![5, 3, 1], Activation::Identity),
-        actor: spec(vec![4, 2, 1], Activation::Tanh),
+        critic: spec(vec![5, 3, 1], Activation::Identity, Head::Linear),
+        actor: spec(vec![4, 2, 1], Activation::Tanh, Head::Tanh),
+    }
+}
+
+/// A cart-pole run with a cost critic and a deterministic actor (the ADHDP form).
+fn header() -> run::Header {
+    run::Header {
+        algorithm: "adhdp".into(),
+        plant: plants::Plant::preset("cartpole-discrete"),
+        environment: None,
+        config: serde_json::json!({"x": 1}),
+        seed: Some(7),
+        analysis: run::Analysis {
+            networks: nets(),
+            snapshots: [Role::Critic, Role::Actor]
+                .map(|r| (r.tensor_name().to_string(), r))
+                .into(),
+            gamma: 0.95,
+            state_dim: 4,
+            action: run::ActionSpace::symmetric(1, 1.0, 1.0),
+            signal: run::Signal::Cost,
+            signal_divisor: 1.0,
+            dtype: run::Dtype::F64,
+            dt: Some(0.02),
+            learning_starts: 0,
+            critic_loss: run::CriticLoss {
+                critics: vec![Role::Critic],
+                coefficient: 1.0,
+                targets: run::Targets::TdTargets,
+            },
+            actor_loss: run::ActorLoss::CriticValue {
+                critic: Role::Critic,
+                sign: 1.0,
+                probe: run::Probe::Trace,
+            },
+            labels: Default::default(),
+        },
     }
 }
 
 fn write_run(dir: &Path, episodes: u64) -> RunWriter {
-    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
     let n = nets();
     let (pc, pa) = (n.critic.n_params(), n.actor.n_params());
-    let mut w = RunWriter::create(dir, "adhdp", plant, serde_json::json!({"x": 1}), 7, n).unwrap();
+    let mut w = RunWriter::create(dir, header()).unwrap();
     for ep in 1..=episodes {
         for s in 0..3u64 {
             let step = (ep - 1) * 3 + s + 1;
@@ -32,7 +71,8 @@ fn write_run(dir: &Path, episodes: u64) -> RunWriter {
         w.log_episode(ep, 3, 0.0, false, 0.01).unwrap();
         let c: Vec<f64> = (0..pc).map(|i| i as f64 + ep as f64).collect();
         let a: Vec<f64> = (0..pa).map(|i| -(i as f64) * 0.5 - ep as f64).collect();
-        w.snapshot(ep * 3, ep, &c, &a);
+        w.snapshot(ep * 3, ep, &[("critic", &c), ("actor", &a)])
+            .unwrap();
         w.checkpoint().unwrap();
     }
     w
@@ -74,12 +114,12 @@ fn written_values_read_back_bit_for_bit() {
     // manifest published fields as the contract spells them
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(t.path().join("run.json")).unwrap()).unwrap();
-    assert_eq!(j["format"], "rlscape-run/1");
-    assert_eq!(
-        j["networks"]["critic"]["layers"],
-        serde_json::json!([5, 3, 1])
-    );
-    assert_eq!(j["networks"]["actor"]["output_activation"], "tanh");
+    assert_eq!(j["format"], "rlscape-run/2");
+    let nets = &j["analysis"]["networks"];
+    assert_eq!(nets["critic"]["layers"], serde_json::json!([5, 3, 1]));
+    assert_eq!(nets["actor"]["output_activation"], "tanh");
+    assert_eq!(nets["actor"]["head"]["kind"], "tanh");
+    assert_eq!(j["analysis"]["snapshots"]["critic"], "critic");
     assert_eq!(j["plant"]["kind"], "cartpole-discrete");
 }
 
@@ -176,10 +216,7 @@ fn damaged_files_give_errors_naming_the_file() {
 fn creating_over_an_existing_run_is_refused() {
     let t = tempfile::tempdir().unwrap();
     write_run(t.path(), 1).finish(false).unwrap();
-    let plant = plants::Plant::preset("cartpole-discrete").unwrap();
-    let e = RunWriter::create(t.path(), "adhdp", plant, serde_json::Value::Null, 0, nets())
-        .err()
-        .unwrap();
+    let e = RunWriter::create(t.path(), header()).err().unwrap();
     assert!(e.to_string().contains("already holds a run"));
 }
 
@@ -225,5 +262,203 @@ fn a_snapshot_file_ahead_of_the_manifest_is_read_to_the_manifest() {
     assert!(
         e.contains("snapshots.safetensors") && e.contains("run.json says 9"),
         "{e}"
+    );
+}
+
+// ---- the analysis section (rlscape-run/2) ---------------------------------------------------
+
+/// Bad analysis sections: one line naming the field, and nothing written.
+#[test]
+fn a_bad_analysis_section_is_refused_naming_the_field_and_nothing_is_written() {
+    type Edit = fn(&mut run::Header);
+    let cases: &[(&str, Edit)] = &[
+        ("analysis.networks.critic.layers", |h| {
+            h.analysis.networks.critic.mlp.layers[0] = 6
+        }),
+        ("analysis.networks.actor.output_activation", |h| {
+            h.analysis.networks.actor.head = Head::SquashedGaussian {
+                log_std_min: -20.0,
+                log_std_max: 2.0,
+            }
+        }),
+        ("analysis.networks.critic.head", |h| {
+            h.analysis.networks.critic.head = Head::Tanh
+        }),
+        ("analysis.critic_loss.critics", |h| {
+            h.analysis.critic_loss.critics = vec![Role::Critic2]
+        }),
+        ("analysis.critic_loss.critics", |h| {
+            h.analysis.critic_loss.critics = vec![Role::Actor]
+        }),
+        ("analysis.critic_loss.coefficient", |h| {
+            h.analysis.critic_loss.coefficient = 0.0
+        }),
+        ("analysis.actor_loss.sign", |h| {
+            h.analysis.actor_loss = run::ActorLoss::CriticValue {
+                critic: Role::Critic,
+                sign: 2.0,
+                probe: run::Probe::States,
+            }
+        }),
+        ("analysis.actor_loss.kind", |h| {
+            h.analysis.actor_loss = run::ActorLoss::Soft {
+                critics: vec![Role::Critic],
+            }
+        }),
+        ("analysis.action.high", |h| {
+            h.analysis.action.high = vec![1.0, 1.0]
+        }),
+        ("analysis.action.low", |h| {
+            h.analysis.action.low = vec![f64::NAN]
+        }),
+        ("analysis.action.scale", |h| {
+            h.analysis.action.scale = vec![0.0]
+        }),
+        ("analysis.gamma", |h| h.analysis.gamma = 1.5),
+        ("analysis.signal_divisor", |h| {
+            h.analysis.signal_divisor = -1.0
+        }),
+        ("analysis.snapshots", |h| {
+            h.analysis.snapshots.remove("actor");
+        }),
+        ("analysis.snapshots.second", |h| {
+            h.analysis.snapshots.insert("second".into(), Role::Critic);
+        }),
+        ("plant `spacecraft-euler`", |h| {
+            h.plant = plants::Plant::preset("spacecraft-euler")
+        }),
+    ];
+    for (field, edit) in cases {
+        let t = tempfile::tempdir().unwrap();
+        let dir = t.path().join("run");
+        let mut h = header();
+        edit(&mut h);
+        let e = RunWriter::create(&dir, h).err().expect(field).to_string();
+        assert!(e.contains(field), "`{field}` not named in: {e}");
+        assert!(!e.contains('\n'), "{e}");
+        assert!(!dir.exists(), "{field}: {} was written", dir.display());
+    }
+}
+
+#[test]
+fn a_damaged_analysis_section_on_disk_is_reported_naming_the_field() {
+    let t = tempfile::tempdir().unwrap();
+    write_run(t.path(), 2).finish(false).unwrap();
+    let p = t.path().join("run.json");
+    let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    let mut bad = good.clone();
+    bad["analysis"]["critic_loss"]["critics"] = serde_json::json!(["critic2-target"]);
+    std::fs::write(&p, bad.to_string()).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(
+        e.contains("run.json") && e.contains("analysis.critic_loss.critics"),
+        "{e}"
+    );
+    let mut bad = good.clone();
+    bad["format"] = serde_json::json!("rlscape-run/9");
+    std::fs::write(&p, bad.to_string()).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(
+        e.contains("rlscape-run/9") && e.contains("rlscape-run/2"),
+        "{e}"
+    );
+    let mut bad = good;
+    bad["analysis"]
+        .as_object_mut()
+        .unwrap()
+        .remove("actor_loss");
+    std::fs::write(&p, bad.to_string()).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(e.contains("actor_loss"), "{e}");
+}
+
+#[test]
+fn a_bad_snapshot_row_is_refused_whole_naming_the_tensor() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = write_run(t.path(), 2);
+    let n = nets();
+    let (c, a) = (
+        vec![0.5; n.critic.n_params()],
+        vec![0.25; n.actor.n_params()],
+    );
+    let mut nan = a.clone();
+    nan[3] = f64::NAN;
+    let short = &c[1..];
+    type Row<'a> = Vec<(&'a str, &'a [f64])>;
+    let cases: Vec<(Row, &str)> = vec![
+        (vec![("critic", &c)], "lacks tensor `actor`"),
+        (
+            vec![("critic", &c), ("actor", &a), ("critic2", &c)],
+            "`critic2` is not in analysis.snapshots",
+        ),
+        (
+            vec![("critic", short), ("actor", &a)],
+            "`critic` has 21 values",
+        ),
+        (
+            vec![("critic", &c), ("actor", &nan)],
+            "`actor` has a non-finite value at index 3",
+        ),
+        (
+            vec![("critic", &c), ("critic", &c)],
+            "`critic` is given twice",
+        ),
+    ];
+    for (row, msg) in &cases {
+        let e = w.snapshot(100, 3, row).err().unwrap().to_string();
+        assert!(
+            e.contains(msg) && e.contains("snapshots.safetensors"),
+            "{msg}: {e}"
+        );
+        assert_eq!(w.n_snapshots(), 2, "{msg}: a refused row was appended");
+    }
+    w.snapshot(9, 3, &[("actor", &a), ("critic", &c)]).unwrap();
+    w.finish(false).unwrap();
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!((r.critic.rows, r.step.clone()), (3, vec![3, 6, 9]));
+    assert_eq!((r.critic.row(2), r.actor.row(2)), (&c[..], &a[..]));
+}
+
+#[test]
+fn a_run_without_a_plant_is_written_and_read_and_says_what_needs_one() {
+    let t = tempfile::tempdir().unwrap();
+    let mut h = header();
+    h.plant = None;
+    h.environment = Some("gymnasium:Pendulum-v1".into());
+    h.seed = None;
+    h.analysis.signal = run::Signal::Reward;
+    let n = nets();
+    let mut w = RunWriter::create(t.path(), h).unwrap();
+    let (c, a) = (
+        vec![0.5; n.critic.n_params()],
+        vec![0.25; n.actor.n_params()],
+    );
+    w.snapshot(0, 0, &[("critic", &c), ("actor", &a)]).unwrap();
+    let b = ReferenceBatch {
+        state_dim: 4,
+        action_dim: 1,
+        states: vec![0.0; 4],
+        actions: vec![0.5],
+        costs: vec![-1.5],
+        next_states: vec![0.1; 4],
+        next_actions: vec![0.0],
+        dones: vec![0.0],
+        td_targets: vec![-1.25],
+        step: Some(0),
+        ..Default::default()
+    };
+    w.reference("final", &b).unwrap();
+    w.finish(false).unwrap();
+    let r = Run::open(t.path()).unwrap();
+    assert!(r.manifest.plant.is_none());
+    assert_eq!(r.manifest.seed, None);
+    // a reward run's batches hold "rewards"
+    let d = run::decode(&t.path().join("reference/final.safetensors")).unwrap();
+    assert!(d.tensors.contains_key("rewards") && !d.tensors.contains_key("costs"));
+    assert_eq!(r.reference("final").unwrap(), b);
+    let e = r.manifest.plant_for("J̃_H").err().unwrap();
+    assert_eq!(
+        e,
+        "J̃_H skipped: the run has no plant rlscape can step (gymnasium:Pendulum-v1)"
     );
 }
