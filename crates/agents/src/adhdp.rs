@@ -1090,7 +1090,7 @@ pub(crate) fn train(
                 &u_prev,
             )?;
             if rec.trace_every > 0 && step_total.is_multiple_of(rec.trace_every) {
-                writer.trace_actor(step_total, &learner.actor_f64());
+                writer.trace_actor(step_total, &learner.actor_f64())?;
             }
             if rec.state_every > 0 && step_total.is_multiple_of(rec.state_every) {
                 writer.trace_state(step_total, &x_prev, log.td_error);

@@ -267,7 +267,8 @@ fn one(
     let roll = landscape::perf::rollout(plant, policy, actor, plant.max_steps());
     // a kept run trained with --no-figures gets its training figures here
     if !run_dir.join("figures").exists() {
-        crate::plots::training(&run, plant, &roll, &run_dir.join("figures"))?;
+        outputs::plots::training(&run, plant, &roll, &run_dir.join("figures"))
+            .map_err(crate::cli_error)?;
     }
     let rollout_return = -roll.costs.iter().sum::<f64>();
     let last = roll.states.last().expect("rollout has the initial state");

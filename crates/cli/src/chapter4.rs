@@ -97,7 +97,8 @@ pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
             write_landscape(&critic, &dir.join("critic-landscape"))?;
             let actor = build_landscape(&run_dir, &Options::default(), true, false)?;
             write_landscape(&actor, &dir.join("actor-landscape"))?;
-            let views = crate::views::views(&run_dir, &dir.join("views"), 500, 0.98)?;
+            let views = outputs::views::views(&run_dir, &dir.join("views"), 500, 0.98)
+                .map_err(crate::cli_error)?;
             pb.inc(1);
             Ok(Row {
                 variant: name.into(),

@@ -2,10 +2,8 @@
 
 mod chapter3;
 mod chapter4;
-mod plots;
 mod reproduce;
 mod train;
-mod views;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -229,7 +227,7 @@ fn run(cmd: Command) -> Result<()> {
             window,
             saturation,
         } => {
-            let v = views::views(&run, &out, window, saturation)?;
+            let v = outputs::views::views(&run, &out, window, saturation).map_err(cli_error)?;
             for why in &v.skipped {
                 eprintln!("note: {why}");
             }
@@ -268,6 +266,14 @@ pub fn fmt_opt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "n/a".into())
 }
 
+/// Bad input (exit 2) for an input error of the outputs crate, else a plain error (exit 1).
+pub fn cli_error(e: outputs::Error) -> anyhow::Error {
+    match e {
+        outputs::Error::Input(m) => usage(m),
+        outputs::Error::Output(m) => anyhow::anyhow!(m),
+    }
+}
+
 /// Open a run and build its landscape (nothing written yet), with a progress bar.
 /// `actor`: the actor loss landscape (eq. 4.4) instead of the critic's.
 pub fn build_landscape(
@@ -276,22 +282,16 @@ pub fn build_landscape(
     actor: bool,
     bar: bool,
 ) -> Result<landscape::Landscape> {
-    let run = run::Run::open(run_dir).map_err(|e| usage(e.to_string()))?;
     let pb = progress_bar(bar, (opts.grid * opts.grid) as u64, "grid");
-    let tick = || pb.inc(1);
-    let l = if actor {
-        landscape::actor_landscape(&run, opts, &tick)
-    } else {
-        landscape::critic_landscape(&run, opts, &tick)
-    }
-    .map_err(|e| usage(e.0))?;
+    let l = outputs::landscape(run_dir, opts, actor, &|| pb.inc(1)).map_err(cli_error)?;
     pb.finish_and_clear();
     Ok(l)
 }
 
 pub fn write_landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
-    l.write(out).map_err(|e| anyhow::anyhow!(e.0))?;
-    plots::landscape(l, out).context("drawing the landscape figures")
+    outputs::write_landscape(l, out)
+        .map_err(cli_error)
+        .context("writing the landscape")
 }
 
 pub fn progress_bar(show: bool, len: u64, what: &str) -> indicatif::ProgressBar {
@@ -344,7 +344,7 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    plots::pd_baseline(&r, out)?;
+    outputs::plots::pd_baseline(&r, out).map_err(cli_error)?;
     println!(
         "{}: settled at {} s, max |u| = {:.4} N·m",
         out.display(),

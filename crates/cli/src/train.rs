@@ -1,7 +1,7 @@
 //! `rlscape train`: validate the config, train, and write the run with its evaluation rollout,
 //! summary and figures.
 
-use crate::{plots, progress_bar, usage};
+use crate::{cli_error, progress_bar, usage};
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -108,7 +108,8 @@ pub fn train_and_report(
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     if figures {
-        plots::training(&run, &cfg.plant, &roll, &out.join("figures"))?;
+        outputs::plots::training(&run, &cfg.plant, &roll, &out.join("figures"))
+            .map_err(cli_error)?;
     }
     Ok(summary)
 }

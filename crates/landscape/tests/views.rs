@@ -79,7 +79,7 @@ fn time_td_actor_recovers_a_planted_line_and_windowed_td() {
     let steps = [2u64, 10, 12, 20, 24, 30];
     for (s, tk) in steps.iter().zip(tau) {
         let row: Vec<f64> = w0.iter().zip(&v).map(|(a, b)| a + tk * b).collect();
-        w.trace_actor(*s, &row);
+        w.trace_actor(*s, &row).unwrap();
     }
     w.trace_state(1, &[0.0, 0.0, 0.0], 0.0);
     w.finish(false).unwrap();

@@ -46,7 +46,7 @@ pub fn iso8601_now() -> String {
     )
 }
 
-/// A tensor to write: name, shape, values (stored as F64, or I64 when `int`).
+/// A tensor to write: name, shape, values.
 pub struct Tensor<'a> {
     pub name: &'a str,
     pub shape: Vec<usize>,
@@ -55,6 +55,8 @@ pub struct Tensor<'a> {
 
 pub enum TensorData<'a> {
     F64(&'a [f64]),
+    /// f64 values stored as F32: each must be an f32 value exactly (the caller checks)
+    F32(&'a [f64]),
     I64(Vec<i64>),
 }
 
@@ -64,6 +66,18 @@ impl<'a> Tensor<'a> {
             name,
             shape,
             data: TensorData::F64(data),
+        }
+    }
+    /// Stored as F32 when `f32` (the values are f32 ones widened), else as F64.
+    pub fn real(name: &'a str, shape: Vec<usize>, data: &'a [f64], f32: bool) -> Self {
+        Tensor {
+            name,
+            shape,
+            data: if f32 {
+                TensorData::F32(data)
+            } else {
+                TensorData::F64(data)
+            },
         }
     }
     pub fn i64(name: &'a str, shape: Vec<usize>, data: Vec<i64>) -> Self {
@@ -83,6 +97,10 @@ pub fn encode(tensors: &[Tensor]) -> Vec<u8> {
                 TensorData::F64(v) => {
                     (Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect())
                 }
+                TensorData::F32(v) => (
+                    Dtype::F32,
+                    v.iter().flat_map(|&x| (x as f32).to_le_bytes()).collect(),
+                ),
                 TensorData::I64(v) => {
                     (Dtype::I64, v.iter().flat_map(|x| x.to_le_bytes()).collect())
                 }

@@ -255,6 +255,12 @@ impl RunWriter {
                     v[k]
                 ));
             }
+            if let Some(k) = self.f32_mismatch(v) {
+                return bad(format!(
+                    "snapshot tensor `{name}`: value {} at index {k} is not an f32, but analysis.dtype is f32; pass the network's own f32 values",
+                    v[k]
+                ));
+            }
         }
         if let Some(c) = self
             .columns
@@ -279,10 +285,42 @@ impl RunWriter {
         Ok(())
     }
 
+    /// The index of the first value of `v` that is not an f32 when the networks are f32 (their
+    /// snapshots are stored so; see [`Self::f32`]).
+    fn f32_mismatch(&self, v: &[f64]) -> Option<usize> {
+        self.f32()
+            .then(|| v.iter().position(|&x| x as f32 as f64 != x))
+            .flatten()
+    }
+
+    /// Whether network weights are stored as F32: the networks computed in f32, so their
+    /// values are f32 ones and F32 holds them exactly in half the bytes.
+    fn f32(&self) -> bool {
+        self.manifest.analysis.dtype == crate::Dtype::F32
+    }
+
     /// Record the actor's weights at `step` in `trace.safetensors` (the time–TD–actor view).
-    pub fn trace_actor(&mut self, step: u64, actor: &[f64]) {
+    pub fn trace_actor(&mut self, step: u64, actor: &[f64]) -> Result<(), RunError> {
+        let pa = self.manifest.analysis.networks.actor.n_params();
+        let path = self.dir.join("trace.safetensors");
+        if actor.len() != pa {
+            return Err(RunError::file(
+                &path,
+                format!(
+                    "actor trace at step {step}: {} values for {pa} parameters",
+                    actor.len()
+                ),
+            ));
+        }
+        if let Some(k) = self.f32_mismatch(actor) {
+            return Err(RunError::file(
+                &path,
+                format!("actor trace at step {step}: value {} at index {k} is not an f32, but analysis.dtype is f32", actor[k]),
+            ));
+        }
         self.trace.actor_step.push(step);
         self.trace.actor.extend_from_slice(actor);
+        Ok(())
     }
 
     /// Record a state with its TD error at `step` in `trace.safetensors` (the state–TD map and
@@ -367,7 +405,7 @@ impl RunWriter {
                 .iter()
                 .map(|c| {
                     let shape = if c.scalar { vec![n] } else { vec![n, c.width] };
-                    Tensor::f64(&c.name, shape, &c.data)
+                    Tensor::real(&c.name, shape, &c.data, self.f32() && !c.scalar)
                 })
                 .collect();
             tensors.push(Tensor::i64("step", vec![n], self.snap_step.clone()));
@@ -382,7 +420,7 @@ impl RunWriter {
             let steps = |v: &[u64]| v.iter().map(|&s| s as i64).collect::<Vec<i64>>();
             let bytes = encode(&[
                 Tensor::i64("actor_step", vec![t.actor_step.len()], steps(&t.actor_step)),
-                Tensor::f64("actor", vec![t.actor_step.len(), pa], &t.actor),
+                Tensor::real("actor", vec![t.actor_step.len(), pa], &t.actor, self.f32()),
                 Tensor::i64("state_step", vec![t.state_step.len()], steps(&t.state_step)),
                 Tensor::f64("states", vec![t.state_step.len(), n], &t.states),
                 Tensor::f64("state_td", vec![t.state_step.len()], &t.state_td),

@@ -227,7 +227,7 @@ fn the_trace_reads_back_and_is_absent_when_not_recorded() {
     assert!(Run::open(t.path()).unwrap().trace().unwrap().is_none());
     let pa = nets().actor.n_params();
     for s in [10u64, 20, 30] {
-        w.trace_actor(s, &vec![s as f64 * 0.5; pa]);
+        w.trace_actor(s, &vec![s as f64 * 0.5; pa]).unwrap();
     }
     w.trace_state(5, &[0.1, 0.2, 0.3, 0.4], -0.25);
     w.trace_state(15, &[1.0, 2.0, 3.0, 4.0], 0.75);
@@ -461,4 +461,41 @@ fn a_run_without_a_plant_is_written_and_read_and_says_what_needs_one() {
         e,
         "J̃_H skipped: the run has no plant rlscape can step (gymnasium:Pendulum-v1)"
     );
+}
+
+#[test]
+fn an_f32_run_stores_its_weights_as_f32_exactly_and_refuses_values_that_are_not() {
+    let t = tempfile::tempdir().unwrap();
+    let mut h = header();
+    h.analysis.dtype = run::Dtype::F32;
+    let n = nets();
+    let mut w = RunWriter::create(t.path(), h).unwrap();
+    let c: Vec<f64> = (0..n.critic.n_params())
+        .map(|i| (0.1f32 * i as f32) as f64)
+        .collect();
+    let a: Vec<f64> = (0..n.actor.n_params())
+        .map(|i| (-0.3f32 + i as f32 * 1e-3) as f64)
+        .collect();
+    w.snapshot(0, 0, &[("critic", &c), ("actor", &a)]).unwrap();
+    // 0.1 in f64 is no f32: it would be rounded, so it is refused
+    let mut bad = a.clone();
+    bad[2] = 0.1;
+    let e = w.snapshot(1, 1, &[("critic", &c), ("actor", &bad)]);
+    assert!(e
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("`actor`: value 0.1 at index 2 is not an f32"));
+    w.finish(false).unwrap();
+    let bytes = std::fs::read(t.path().join("snapshots.safetensors")).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    for (name, dtype) in [("critic", "F32"), ("actor", "F32"), ("step", "I64")] {
+        assert_eq!(
+            format!("{:?}", st.tensor(name).unwrap().dtype()),
+            dtype,
+            "{name}"
+        );
+    }
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!((r.critic.row(0), r.actor.row(0)), (&c[..], &a[..]));
 }

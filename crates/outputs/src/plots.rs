@@ -1,6 +1,7 @@
 //! Turning runs, rollouts and landscapes into figures (the figures crate draws; this maps data).
+//! Every function writes PNG and SVG files; a failure to write is an [`Error::Output`].
 
-use anyhow::Result;
+use crate::Result;
 use figures::{Panel, PathPoint, Series, Surface};
 use plants::Plant;
 use std::path::Path;

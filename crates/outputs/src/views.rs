@@ -1,9 +1,9 @@
-//! `rlscape views`: the chapter-4 views of any run (thesis Table 4.1 rows 3–4 and §4.3): the
+//! The views of a run (`rlscape views`, Python `rlscape.views`): the chapter-4 views of any run (thesis Table 4.1 rows 3–4 and §4.3): the
 //! time–TD–actor trajectory, the state–TD map, TD by episode, torque saturation and TD
 //! statistics, and the last actor's J̃_H from a fresh rollout when the run has a plant, as
 //! `views.json` and figures.
 
-use anyhow::Result;
+use crate::{Error, Result};
 use landscape::views;
 use serde::Serialize;
 use std::path::Path;
@@ -26,12 +26,12 @@ pub struct Views {
 
 /// Compute every view the run supports, write `views.json` and the figures into `out`.
 pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64) -> Result<Views> {
-    let run = run::Run::open(run_dir).map_err(|e| crate::usage(e.to_string()))?;
-    let steps = run.steps().map_err(|e| crate::usage(e.to_string()))?;
-    let trace = run.trace().map_err(|e| crate::usage(e.to_string()))?;
+    let run = run::Run::open(run_dir).map_err(Error::input)?;
+    let steps = run.steps().map_err(Error::input)?;
+    let trace = run.trace().map_err(Error::input)?;
     // steps.csv logs the applied action, in the plant's units (a SAC actor's output is not it)
     let sat = views::saturation_rows(&steps, &run.analysis().action, saturation_fraction)
-        .map_err(|e| crate::usage(e.0))?;
+        .map_err(Error::input)?;
     let tds: Vec<f64> = steps
         .iter()
         .map(|s| s.td_error)
@@ -53,15 +53,13 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
         _ => None,
     };
     let tta = match &actor_rows {
-        Some(t) => {
-            Some(views::time_td_actor_rows(t, pa, &steps, window).map_err(|e| crate::usage(e.0))?)
-        }
+        Some(t) => Some(views::time_td_actor_rows(t, pa, &steps, window).map_err(Error::input)?),
         None => None,
     };
     let (tta, std_map) = match &trace {
         Some(t) => {
             let map = if t.state_step.len() >= 3 {
-                Some(views::state_td_trace(t, run.state_dim()).map_err(|e| crate::usage(e.0))?)
+                Some(views::state_td_trace(t, run.state_dim()).map_err(Error::input)?)
             } else {
                 None
             };
@@ -92,10 +90,8 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
         skipped,
     };
     std::fs::create_dir_all(out)?;
-    run::write_atomic(
-        &out.join("views.json"),
-        serde_json::to_string_pretty(&v)?.as_bytes(),
-    )?;
+    let json = serde_json::to_string_pretty(&v).expect("views serialise");
+    run::write_atomic(&out.join("views.json"), json.as_bytes()).map_err(Error::output)?;
     draw(&v, out, run.analysis().dt)?;
     Ok(v)
 }
