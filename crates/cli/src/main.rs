@@ -77,6 +77,9 @@ enum Command {
         /// (eq. 4.4, TD3's −Q₁, or SAC's α·log π − min Q, as the run's analysis section says)
         #[arg(long, default_value = "critic", value_parser = ["critic", "actor"])]
         net: String,
+        /// run: evaluate the critic in the precision the run's networks computed in; f64: in f64
+        #[arg(long, default_value = "run", value_parser = ["run", "f64"])]
+        precision: String,
     },
     /// The chapter-4 views of a run: time–TD–actor, state–TD, TD by episode, saturation
     Views {
@@ -196,6 +199,7 @@ fn run(cmd: Command) -> Result<()> {
             grid,
             seed,
             net,
+            precision,
         } => {
             let opts = landscape::Options {
                 directions: match directions.as_str() {
@@ -206,6 +210,7 @@ fn run(cmd: Command) -> Result<()> {
                 reference: landscape::Reference::parse(&reference).map_err(|e| usage(e.0))?,
                 grid,
                 seed,
+                f64: precision == "f64",
                 ..Default::default()
             };
             let l = build_landscape(&run, &opts, net == "actor", true)?;

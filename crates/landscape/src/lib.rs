@@ -87,6 +87,9 @@ pub struct Options {
     /// a snapshot whose off-plane share of its distance from the reference exceeds this is
     /// marked far from the plane
     pub off_plane: f64,
+    /// evaluate the critic in f64 even when the run's networks computed in f32 (its analysis
+    /// section's dtype, the default precision of the critic match loss)
+    pub f64: bool,
 }
 
 impl Default for Options {
@@ -100,6 +103,7 @@ impl Default for Options {
             min_half: 1.0,
             index: IndexParams::default(),
             off_plane: 0.5,
+            f64: false,
         }
     }
 }
@@ -192,7 +196,7 @@ pub fn critic_landscape(
         spec: &a.networks.critic.mlp,
         inputs,
         targets: batch.td_targets.clone(),
-        f32: a.dtype == run::Dtype::F32,
+        f32: a.dtype == run::Dtype::F32 && !opts.f64,
         critics: cl.critics.len(),
         coefficient: cl.coefficient,
     };

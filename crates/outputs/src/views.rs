@@ -26,6 +26,18 @@ pub struct Views {
 
 /// Compute every view the run supports, write `views.json` and the figures into `out`.
 pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64) -> Result<Views> {
+    let (v, dt) = compute(run_dir, window, saturation_fraction)?;
+    write(&v, out, dt)?;
+    Ok(v)
+}
+
+/// Every view the run in `run_dir` supports, and its seconds per step (for the figures' time
+/// axes), without writing anything.
+pub fn compute(
+    run_dir: &Path,
+    window: usize,
+    saturation_fraction: f64,
+) -> Result<(Views, Option<f64>)> {
     let run = run::Run::open(run_dir).map_err(Error::input)?;
     let steps = run.steps().map_err(Error::input)?;
     let trace = run.trace().map_err(Error::input)?;
@@ -89,11 +101,16 @@ pub fn views(run_dir: &Path, out: &Path, window: usize, saturation_fraction: f64
         performance,
         skipped,
     };
+    Ok((v, run.analysis().dt))
+}
+
+/// Write `views.json` and the views' figures into `out`; `dt`: seconds per step, when the run
+/// has a fixed one.
+pub fn write(v: &Views, out: &Path, dt: Option<f64>) -> Result<()> {
     std::fs::create_dir_all(out)?;
-    let json = serde_json::to_string_pretty(&v).expect("views serialise");
+    let json = serde_json::to_string_pretty(v).expect("views serialise");
     run::write_atomic(&out.join("views.json"), json.as_bytes()).map_err(Error::output)?;
-    draw(&v, out, run.analysis().dt)?;
-    Ok(v)
+    draw(v, out, dt)
 }
 
 /// `dt`: seconds per step, when the run has a fixed one (time axes in seconds, else in steps).

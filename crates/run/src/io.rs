@@ -127,7 +127,20 @@ pub struct Decoded {
     pub tensors: HashMap<String, (Vec<usize>, Vec<f64>)>,
 }
 
-pub fn decode(path: &Path) -> Result<Decoded, RunError> {
+/// How a tensor's values are stored in a run file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stored {
+    F32,
+    F64,
+    I64,
+}
+
+/// Visit every tensor of the safetensors file at `path` with its name, stored type, shape and
+/// little-endian bytes, after checking the file is whole. Errors name the file.
+pub fn read_tensors(
+    path: &Path,
+    mut visit: impl FnMut(&str, Stored, &[usize], &[u8]) -> Result<(), RunError>,
+) -> Result<(), RunError> {
     let bytes = std::fs::read(path).map_err(|e| match e.kind() {
         std::io::ErrorKind::NotFound => RunError::file(
             path,
@@ -143,22 +156,11 @@ pub fn decode(path: &Path) -> Result<Decoded, RunError> {
             ),
         )
     })?;
-    let mut tensors = HashMap::new();
     for (name, view) in st.tensors() {
-        let data = view.data();
-        let values: Vec<f64> = match view.dtype() {
-            Dtype::F64 => data
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-                .collect(),
-            Dtype::F32 => data
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
-                .collect(),
-            Dtype::I64 => data
-                .chunks_exact(8)
-                .map(|c| i64::from_le_bytes(c.try_into().unwrap()) as f64)
-                .collect(),
+        let stored = match view.dtype() {
+            Dtype::F64 => Stored::F64,
+            Dtype::F32 => Stored::F32,
+            Dtype::I64 => Stored::I64,
             other => {
                 return Err(RunError::file(
                     path,
@@ -166,8 +168,32 @@ pub fn decode(path: &Path) -> Result<Decoded, RunError> {
                 ))
             }
         };
-        tensors.insert(name, (view.shape().to_vec(), values));
+        visit(&name, stored, view.shape(), view.data())?;
     }
+    Ok(())
+}
+
+/// Every tensor of the file at `path`, its values widened (exactly) to f64.
+pub fn decode(path: &Path) -> Result<Decoded, RunError> {
+    let mut tensors = HashMap::new();
+    read_tensors(path, |name, stored, shape, data| {
+        let values: Vec<f64> = match stored {
+            Stored::F64 => data
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect(),
+            Stored::F32 => data
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+            Stored::I64 => data
+                .chunks_exact(8)
+                .map(|c| i64::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+        };
+        tensors.insert(name.to_string(), (shape.to_vec(), values));
+        Ok(())
+    })?;
     Ok(Decoded {
         path: path.to_path_buf(),
         tensors,

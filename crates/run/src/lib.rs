@@ -36,8 +36,10 @@ pub use analysis::{
     ActionSpace, ActorLoss, Analysis, CriticLoss, Dtype, Head, Labels, Net, NetKind, Networks,
     Probe, Role, Signal, Targets,
 };
-pub use io::{decode, encode, iso8601_now, write_atomic, Decoded, Tensor, TensorData};
-pub use reader::{EpisodeRow, Matrix, Run, StepRow};
+pub use io::{
+    decode, encode, iso8601_now, read_tensors, write_atomic, Decoded, Stored, Tensor, TensorData,
+};
+pub use reader::{read_episodes, read_manifest, read_steps, EpisodeRow, Matrix, Run, StepRow};
 pub use writer::{Header, RunWriter};
 
 use serde::{Deserialize, Serialize};

@@ -54,21 +54,28 @@ pub struct Run {
     log_alpha: Option<Vec<f64>>,
 }
 
+/// `dir/run.json`, in either format, validated; a `running` run whose writer is gone reads as
+/// `interrupted`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, RunError> {
+    let mpath = dir.join("run.json");
+    let text = std::fs::read_to_string(&mpath).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => RunError::file(
+            &mpath,
+            "missing; point at a run directory written by `rlscape train` or an rlscape recorder",
+        ),
+        _ => RunError::io(&mpath, e),
+    })?;
+    let mut manifest = Manifest::from_json(&text).map_err(|m| RunError::file(&mpath, m))?;
+    if manifest.status == Status::Running && !writer_alive(&manifest) {
+        // The writer is gone without finishing: killed mid-way.
+        manifest.status = Status::Interrupted;
+    }
+    Ok(manifest)
+}
+
 impl Run {
     pub fn open(dir: &Path) -> Result<Run, RunError> {
-        let mpath = dir.join("run.json");
-        let text = std::fs::read_to_string(&mpath).map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => RunError::file(
-                &mpath,
-                "missing; point at a run directory written by `rlscape train` or an rlscape recorder",
-            ),
-            _ => RunError::io(&mpath, e),
-        })?;
-        let mut manifest = Manifest::from_json(&text).map_err(|m| RunError::file(&mpath, m))?;
-        if manifest.status == Status::Running && !writer_alive(&manifest) {
-            // The writer is gone without finishing: killed mid-way.
-            manifest.status = Status::Interrupted;
-        }
+        let manifest = read_manifest(dir)?;
         let spath = dir.join("snapshots.safetensors");
         if manifest.snapshots == 0 {
             return Err(RunError::file(
@@ -251,37 +258,44 @@ impl Run {
 
     /// The complete rows of steps.csv (as many as the manifest says were checkpointed).
     pub fn steps(&self) -> Result<Vec<StepRow>, RunError> {
-        let m = self.action_dim();
-        read_rows(
-            &self.dir.join("steps.csv"),
-            self.manifest.steps_logged,
-            6 + m,
-            |v| StepRow {
-                step: v[0] as u64,
-                episode: v[1] as u64,
-                td_error: v[2],
-                critic_loss: v[3],
-                actor_signal: v[4],
-                cost: v[5],
-                action: v[6..].to_vec(),
-            },
-        )
+        read_steps(&self.dir, &self.manifest)
     }
 
     pub fn episodes(&self) -> Result<Vec<EpisodeRow>, RunError> {
-        read_rows(
-            &self.dir.join("episodes.csv"),
-            self.manifest.episodes_logged,
-            5,
-            |v| EpisodeRow {
-                episode: v[0] as u64,
-                steps: v[1] as u64,
-                ret: v[2],
-                failed: v[3] != 0.0,
-                critic_lr: v[4],
-            },
-        )
+        read_episodes(&self.dir, &self.manifest)
     }
+}
+
+/// The complete rows of `dir/steps.csv` (as many as `manifest` says were checkpointed).
+pub fn read_steps(dir: &Path, manifest: &Manifest) -> Result<Vec<StepRow>, RunError> {
+    let m = manifest.analysis.action.dim();
+    read_rows(&dir.join("steps.csv"), manifest.steps_logged, 6 + m, |v| {
+        StepRow {
+            step: v[0] as u64,
+            episode: v[1] as u64,
+            td_error: v[2],
+            critic_loss: v[3],
+            actor_signal: v[4],
+            cost: v[5],
+            action: v[6..].to_vec(),
+        }
+    })
+}
+
+/// The complete rows of `dir/episodes.csv`.
+pub fn read_episodes(dir: &Path, manifest: &Manifest) -> Result<Vec<EpisodeRow>, RunError> {
+    read_rows(
+        &dir.join("episodes.csv"),
+        manifest.episodes_logged,
+        5,
+        |v| EpisodeRow {
+            episode: v[0] as u64,
+            steps: v[1] as u64,
+            ret: v[2],
+            failed: v[3] != 0.0,
+            critic_lr: v[4],
+        },
+    )
 }
 
 fn read_rows<T>(

@@ -9,14 +9,18 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// What a run is, as its manifest records it: provenance and the analysis section.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Header {
     /// who trains, in words ("adhdp", "sac", "sb3:TD3", ...)
     pub algorithm: String,
+    #[serde(default)]
     pub plant: Option<plants::Plant>,
     /// the environment in words, for a run without a plant
+    #[serde(default)]
     pub environment: Option<String>,
+    #[serde(default)]
     pub config: serde_json::Value,
+    #[serde(default)]
     pub seed: Option<u64>,
     pub analysis: Analysis,
 }
@@ -341,13 +345,58 @@ impl RunWriter {
         self.snap_step.len()
     }
 
-    /// Write `reference/LABEL.safetensors`.
+    /// Write `reference/LABEL.safetensors`. The batch must fit the analysis section: states of
+    /// its state dimension, actions of its action dimension, every tensor with the batch's rows;
+    /// the error names the tensor.
     pub fn reference(&mut self, label: &str, b: &ReferenceBatch) -> Result<(), RunError> {
         let m = b.len();
+        let path = self
+            .dir
+            .join("reference")
+            .join(format!("{label}.safetensors"));
+        let (n, a) = (self.manifest.analysis.state_dim, self.action_dim);
+        if (b.state_dim, b.action_dim) != (n, a) {
+            return Err(RunError::file(
+                &path,
+                format!(
+                    "states of {} and actions of {} components; the analysis section has {n} and {a}",
+                    b.state_dim, b.action_dim
+                ),
+            ));
+        }
+        let signal = self.manifest.analysis.signal.tensor_name();
+        let widths = [
+            ("states", b.states.len(), n),
+            ("actions", b.actions.len(), a),
+            (signal, b.costs.len(), 1),
+            ("next_states", b.next_states.len(), n),
+            ("next_actions", b.next_actions.len(), a),
+            ("dones", b.dones.len(), 1),
+            ("td_targets", b.td_targets.len(), 1),
+        ];
+        for (name, len, w) in widths {
+            if len != m * w {
+                return Err(RunError::file(
+                    &path,
+                    format!(
+                        "tensor `{name}` holds {len} values; {m} rows of {w} need {}",
+                        m * w
+                    ),
+                ));
+            }
+        }
+        if !b.next_noise.is_empty() && b.next_noise.len() != m * a {
+            return Err(RunError::file(
+                &path,
+                format!(
+                    "tensor `next_noise` holds {} values; {m} rows of {a} need {}",
+                    b.next_noise.len(),
+                    m * a
+                ),
+            ));
+        }
         let episode: Vec<i64> = b.episode.map(|e| vec![e as i64]).unwrap_or_default();
         let step: Vec<i64> = b.step.map(|e| vec![e as i64]).unwrap_or_default();
-        let (n, a) = (b.state_dim, b.action_dim);
-        let signal = self.manifest.analysis.signal.tensor_name();
         let mut tensors = vec![
             Tensor::f64("states", vec![m, n], &b.states),
             Tensor::f64("actions", vec![m, a], &b.actions),
@@ -363,13 +412,7 @@ impl RunWriter {
             tensors.push(Tensor::f64("next_noise", vec![m, a], &b.next_noise));
         }
         let bytes = encode(&tensors);
-        write_atomic(
-            &self
-                .dir
-                .join("reference")
-                .join(format!("{label}.safetensors")),
-            &bytes,
-        )?;
+        write_atomic(&path, &bytes)?;
         if !self.manifest.references.iter().any(|l| l == label) {
             self.manifest.references.push(label.to_string());
         }

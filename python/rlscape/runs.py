@@ -1,0 +1,79 @@
+"""Reading a run directory (format rlscape-run/2, or /1) into numpy."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from typing import Dict, Optional
+
+import numpy as np
+
+from . import _rlscape
+
+Arrays = Dict[str, np.ndarray]
+
+
+@dataclass
+class Run:
+    """A run as its files hold it.
+
+    ``manifest`` is run.json (for a /1 run with the analysis section its trainer implied);
+    ``snapshots`` maps each snapshot tensor name (``critic``, ``actor``, ``critic2``, ...) to an
+    ``[N, P]`` array (``log_alpha`` to ``[N]``), cut to the rows the manifest vouches for;
+    ``step`` and ``episode`` give each snapshot's training step and episode; ``references``
+    maps each reference batch label to its tensors; ``trace`` holds the optional trace;
+    ``steps`` and ``episodes`` are the columns of steps.csv and episodes.csv (``steps["action"]``
+    is ``[T, m]``). Arrays keep their stored type: float32 for a run whose networks computed in
+    f32, float64 otherwise.
+    """
+
+    dir: str
+    manifest: dict
+    snapshots: Arrays
+    step: np.ndarray
+    episode: np.ndarray
+    references: Dict[str, Arrays]
+    trace: Optional[Arrays]
+    steps: Arrays
+    episodes: Arrays
+
+    @property
+    def analysis(self) -> dict:
+        """The analysis section: networks, snapshot roles, γ, action space, the losses."""
+        return self.manifest["analysis"]
+
+    @property
+    def status(self) -> str:
+        """running, complete, diverged or interrupted (a run whose writer died reads so)."""
+        return self.manifest["status"]
+
+    def role(self, role: str) -> np.ndarray:
+        """The snapshots of ``role`` (``critic``, ``critic2``, ``critic-target``, ``actor``, ...)."""
+        for name, r in self.analysis["snapshots"].items():
+            if r == role:
+                return self.snapshots[name]
+        raise KeyError(f"the run has no snapshot tensor with role {role!r}")
+
+
+def load_run(dir: str | os.PathLike) -> Run:
+    """Read the run in ``dir``: the manifest and every tensor and log column as numpy arrays.
+
+    Raises ``ValueError`` (naming the file and what is wrong) for a directory that holds no
+    complete run, ``OSError`` when a file cannot be read.
+    """
+    d = _rlscape.load_run(os.fspath(dir))
+    snaps = d["snapshots"]
+    step = snaps.pop("step")
+    episode = snaps.pop("episode")
+    return Run(
+        dir=os.fspath(dir),
+        manifest=json.loads(d["manifest"]),
+        snapshots=snaps,
+        step=step,
+        episode=episode,
+        references=d["references"],
+        trace=d["trace"],
+        steps=d["steps"],
+        episodes=d["episodes"],
+    )

@@ -1,0 +1,122 @@
+"""rlscape.load_run against readers we did not write: the safetensors package and numpy's CSV
+reader, on runs of both formats; and the five-line numpy reader of docs/run-format.md, as
+written there."""
+
+import csv
+import json
+import os
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from safetensors.numpy import load_file
+
+import rlscape
+
+REPO = Path(__file__).resolve().parents[2]
+V1 = REPO / "tests" / "fixtures" / "runs-v1"
+
+
+def rlscape_bin():
+    b = Path(os.environ.get("RLSCAPE_BIN", REPO / "target" / "release" / "rlscape"))
+    assert b.is_file(), f"{b}: build the binary first (cargo build --release)"
+    return str(b)
+
+
+@pytest.fixture(scope="module")
+def v2_run(tmp_path_factory):
+    """A chapter-4 ADHDP run written by `rlscape train` in f32, with a trace."""
+    d = tmp_path_factory.mktemp("v2") / "run"
+    subprocess.run(
+        [rlscape_bin(), "train", str(REPO / "configs" / "ch4-adhdp-basic.toml"), "--out", str(d),
+         "--set", "adhdp.episodes=4", "--set", "plant.max_steps=120", "--set", "adhdp.critic_hidden=[16]",
+         "--set", "adhdp.actor_hidden=[16]", "--set", 'adhdp.dtype="f32"', "--set", "record.reference_episodes=[2]",
+         "--set", "record.trace_every=40", "--set", "record.state_every=10", "--no-figures"],
+        check=True, capture_output=True,
+    )
+    return d
+
+
+def csv_columns(path, n, named):
+    """The first ``named`` columns by their header names, the rest as one [n, k] array "u" (a
+    /1 SAC run's steps.csv header names 2m action columns, its rows hold m)."""
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], np.array([[float(x) for x in r] for r in rows[1 : 1 + n]])
+    body = body.reshape(len(rows[1 : 1 + n]), -1)
+    cols = {h: body[:, i] for i, h in enumerate(header[:named])}
+    cols["u"] = body[:, named:]
+    return cols
+
+
+@pytest.mark.parametrize("which", ["v1/adhdp-ch2", "v1/adhdp-ch4", "v1/sac-ch3", "v2"])
+def test_load_run_gives_what_the_files_hold(which, v2_run):
+    d = v2_run if which == "v2" else V1 / which.split("/")[1]
+    run = rlscape.load_run(d)
+    m = json.loads((d / "run.json").read_text())
+    n = m["snapshots"]
+    st = load_file(str(d / "snapshots.safetensors"))
+    assert set(run.snapshots) | {"step", "episode"} == set(st)
+    for k, v in run.snapshots.items():
+        assert v.dtype == st[k].dtype and np.array_equal(v, st[k][:n]), k
+    assert np.array_equal(run.step, st["step"][:n]) and np.array_equal(run.episode, st["episode"][:n])
+    for label in m["references"]:
+        ref = load_file(str(d / "reference" / f"{label}.safetensors"))
+        assert set(run.references[label]) == set(ref)
+        for k in ref:
+            assert np.array_equal(run.references[label][k], ref[k]), (label, k)
+    cols = csv_columns(d / "steps.csv", m["steps_logged"], 6)
+    assert np.array_equal(run.steps["step"], cols["step"].astype(np.int64))
+    for k in ("td_error", "critic_loss", "actor_signal", "cost"):
+        assert np.array_equal(run.steps[k], cols[k], equal_nan=True), k
+    assert np.array_equal(run.steps["action"], cols["u"])
+    ep = csv_columns(d / "episodes.csv", m["episodes_logged"], 5)
+    assert np.array_equal(run.episodes["return"], ep["return"])
+    if (d / "trace.safetensors").exists():
+        tr = load_file(str(d / "trace.safetensors"))
+        assert all(np.array_equal(run.trace[k], tr[k]) for k in tr)
+    # the analysis section: written by the trainer (/2) or derived from the /1 algorithm
+    a = run.analysis
+    assert a["networks"]["critic"]["layers"][0] == a["state_dim"] + len(a["action"]["low"])
+    assert run.manifest["format"] == ("rlscape-run/2" if which == "v2" else "rlscape-run/1")
+    if which == "v2":
+        assert run.snapshots["critic"].dtype == np.float32 and a["dtype"] == "f32"
+        assert run.role("actor") is run.snapshots["actor"]
+
+
+def test_the_numpy_reader_of_the_format_doc_runs_as_written(v2_run):
+    doc = (REPO / "docs" / "run-format.md").read_text()
+    code = re.search(r"```python\n(.*?)```", doc, re.S).group(1)
+    assert len(code.strip().splitlines()) == 5
+    ns = {}
+    exec(code.replace("RUN/", f"{v2_run}/"), ns)
+    run = rlscape.load_run(v2_run)
+    assert set(ns["snaps"]) == set(run.snapshots) | {"step", "episode"}
+    assert all(np.array_equal(ns["snaps"][k], v) for k, v in run.snapshots.items())
+
+
+def test_a_snapshot_file_ahead_of_the_manifest_is_read_to_the_manifest(tmp_path, v2_run):
+    d = tmp_path / "run"
+    subprocess.run(["cp", "-r", str(v2_run), str(d)], check=True)
+    m = json.loads((d / "run.json").read_text())
+    m["snapshots"] -= 2
+    (d / "run.json").write_text(json.dumps(m))
+    run = rlscape.load_run(d)
+    assert run.snapshots["critic"].shape[0] == m["snapshots"] == len(run.step)
+
+
+def test_what_is_not_a_run_is_one_value_error_naming_the_file(tmp_path, v2_run):
+    with pytest.raises(ValueError, match=r"nope/run.json: missing"):
+        rlscape.load_run(tmp_path / "nope")
+    d = tmp_path / "cut"
+    subprocess.run(["cp", "-r", str(v2_run), str(d)], check=True)
+    p = d / "snapshots.safetensors"
+    p.write_bytes(p.read_bytes()[:1000])
+    with pytest.raises(ValueError, match=r"snapshots.safetensors: truncated or corrupt"):
+        rlscape.load_run(d)
+    with pytest.raises(ValueError, match=r"snapshots.safetensors: truncated or corrupt"):
+        rlscape.landscape(d, grid=5)
+    with pytest.raises(ValueError, match=r'net = "value"'):
+        rlscape.landscape(v2_run, net="value")
