@@ -32,6 +32,8 @@ class Landscape:
     eta: np.ndarray
     json: dict = field(repr=False)
     out: Optional[str] = None
+    #: wall-clock seconds of the steps: directions, trajectory, grid, indices
+    seconds: dict = field(default_factory=dict, repr=False)
 
     @property
     def indices(self) -> dict:
@@ -113,6 +115,7 @@ def landscape(
         eta=d["eta"],
         json=j,
         out=None if out is None else os.fspath(out),
+        seconds=json.loads(d["seconds"]),
     )
 
 

@@ -120,3 +120,26 @@ def test_what_is_not_a_run_is_one_value_error_naming_the_file(tmp_path, v2_run):
         rlscape.landscape(d, grid=5)
     with pytest.raises(ValueError, match=r'net = "value"'):
         rlscape.landscape(v2_run, net="value")
+
+
+def test_reading_and_analysing_need_only_numpy(tmp_path):
+    """torch, SB3 and gymnasium are optional: with them unimportable, load_run, landscape and
+    views still work."""
+    code = f"""
+import sys
+for m in ("torch", "stable_baselines3", "gymnasium"):
+    sys.modules[m] = None  # import fails
+import rlscape
+run = rlscape.load_run({str(V1 / 'sac-ch3')!r})
+land = rlscape.landscape({str(V1 / 'sac-ch3')!r}, grid=5, out={str(tmp_path / 'land')!r})
+v = rlscape.views({str(V1 / 'adhdp-ch4')!r})
+print(run.snapshots["critic"].shape, land.loss.shape, v["performance"]["outcome"])
+try:
+    import rlscape.sb3
+except ImportError as e:
+    print("sb3:", e)
+"""
+    p = subprocess.run([os.sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "(7, 169) (5, 5) not-settled" in p.stdout, p.stdout
+    assert "rlscape.sb3 needs torch and stable-baselines3" in p.stdout, p.stdout

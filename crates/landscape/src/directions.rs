@@ -41,6 +41,10 @@ pub struct Directions {
     pub cosine: f64,
 }
 
+/// Multiply–adds of the snapshots' Gram matrix from which [`pca`] computes it as a packed
+/// matrix product (a shape always takes the same path, so it always rounds the same way).
+pub const GRAM_GEMM: usize = 1 << 29;
+
 /// PCA of the snapshot rows (eq. 2.4–2.7): centre with the mean, eigenvectors of
 /// C = XᵀX/(N−1). Solved on the smaller of XᵀX and XXᵀ (the Gram trick when N < P); the
 /// eigenvalue ratios are the same. Each direction's sign is chosen so the trajectory runs from
@@ -57,16 +61,10 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         }
     }
     mean.iter_mut().for_each(|m| *m /= n as f64);
-    let x: Vec<f64> = (0..n)
-        .flat_map(|i| {
-            snaps
-                .row(i)
-                .iter()
-                .zip(&mean)
-                .map(|(v, m)| v - m)
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let mut x = Vec::with_capacity(n * p);
+    for i in 0..n {
+        x.extend(snaps.row(i).iter().zip(&mean).map(|(v, m)| v - m));
+    }
     let row = |i: usize| &x[i * p..(i + 1) * p];
     let (values, dirs): (Vec<f64>, [Vec<f64>; 2]) = if p <= n {
         let mut c = vec![0.0; p * p];
@@ -87,14 +85,22 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         let col = |k: usize| (0..p).map(|a| vecs[a * p + k]).collect::<Vec<f64>>();
         (vals, [col(0), col(1.min(p - 1))])
     } else {
-        let mut g = vec![0.0; n * n];
-        for i in 0..n {
-            for j in i..n {
-                let d = dot(row(i), row(j));
-                g[i * n + j] = d;
-                g[j * n + i] = d;
+        // XXᵀ: dot by dot while small (the results of every thesis experiment are pinned to
+        // these bits), on the packed matrix kernels from GRAM_GEMM multiply–adds on (a run of
+        // hundreds of SAC-sized snapshots: 201 × 134 658 took 3.3 s dot by dot, 0.1 s so)
+        let g = if n * n * p >= GRAM_GEMM {
+            nn::gram(&x, n, p)
+        } else {
+            let mut g = vec![0.0; n * n];
+            for i in 0..n {
+                for j in i..n {
+                    let d = dot(row(i), row(j));
+                    g[i * n + j] = d;
+                    g[j * n + i] = d;
+                }
             }
-        }
+            g
+        };
         let (vals, vecs) = symmetric_eigen(&g, n);
         // v_k = Xᵀ u_k / ‖Xᵀ u_k‖
         let lift = |k: usize| {
@@ -266,6 +272,77 @@ mod tests {
             .sum::<f64>();
         assert!((d.explained_variance[0] - var0 / (var0 + var1)).abs() < 1e-10);
         assert!(d.cosine.abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_packed_gram_path_gives_the_dot_by_dot_directions() {
+        // 40 snapshots of 400 000 parameters: 40² × 400 000 ≥ GRAM_GEMM multiply–adds
+        let (n, p) = (40, 400_000);
+        assert!(n * n * p >= GRAM_GEMM);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (u, v): (Vec<f64>, Vec<f64>) = (gaussian(p, &mut rng), gaussian(p, &mut rng));
+        // u and v are near-orthogonal (random in 400 000 dimensions)
+        let mut data = Vec::with_capacity(n * p);
+        for i in 0..n {
+            let t = i as f64 / (n - 1) as f64;
+            let (a, b) = (3.0 * t, (6.0 * t).sin());
+            let noise = gaussian(p, &mut rng);
+            data.extend((0..p).map(|k| a * u[k] + b * v[k] + 1e-3 * noise[k]));
+        }
+        let m = Matrix {
+            rows: n,
+            cols: p,
+            data,
+        };
+        let packed = pca(&m).unwrap();
+        // the same PCA with the Gram matrix dot by dot, written out here
+        let x: Vec<f64> = {
+            let mut mean = vec![0.0; p];
+            for i in 0..n {
+                for (a, b) in mean.iter_mut().zip(m.row(i)) {
+                    *a += b / n as f64;
+                }
+            }
+            (0..n)
+                .flat_map(|i| {
+                    m.row(i)
+                        .iter()
+                        .zip(&mean)
+                        .map(|(a, b)| a - b)
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        let mut g = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                g[i * n + j] = dot(&x[i * p..(i + 1) * p], &x[j * p..(j + 1) * p]);
+            }
+        }
+        let gp = nn::gram(&x, n, p);
+        for (a, b) in g.iter().zip(&gp) {
+            assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} vs {b}");
+        }
+        let (vals, vecs) = symmetric_eigen(&g, n);
+        let total: f64 = vals.iter().map(|v| v.max(0.0)).sum();
+        assert!((packed.explained_variance[0] - vals[0] / total).abs() < 1e-10);
+        assert!((packed.explained_variance[1] - vals[1] / total).abs() < 1e-10);
+        // the directions: v_k = Xᵀ u_k / ‖Xᵀ u_k‖ from the dot-by-dot Gram matrix
+        for (k, d) in [&packed.delta, &packed.eta].into_iter().enumerate() {
+            let mut v = vec![0.0; p];
+            for i in 0..n {
+                for (a, b) in v.iter_mut().zip(&x[i * p..(i + 1) * p]) {
+                    *a += vecs[i * n + k] * b;
+                }
+            }
+            let c = dot(d, &v) / (norm(d) * norm(&v));
+            assert!(c.abs() > 1.0 - 1e-10, "PC{}: cos {c}", k + 1);
+        }
+        // and they span the planted plane
+        for d in [&packed.delta, &packed.eta] {
+            let (cu, cv) = (dot(d, &u) / norm(&u), dot(d, &v) / norm(&v));
+            assert!(cu * cu + cv * cv > 0.99, "{cu} {cv}");
+        }
     }
 
     #[test]

@@ -17,6 +17,22 @@ pub trait ParamLoss: Sync {
     /// L(w). Must be a deterministic function of `w` alone (the scratch holds no state that
     /// changes the result), summing in a fixed order, so grids are reproducible bit for bit.
     fn eval(&self, w: &[f64], scratch: &mut Self::Scratch) -> f64;
+    /// L(center + a·δ + b·η) with `w` as room for the point (eq. 2.8); a loss that evaluates in
+    /// another precision may build the point there directly, with the same bits.
+    #[allow(clippy::too_many_arguments)]
+    fn eval_plane(
+        &self,
+        center: &[f64],
+        delta: &[f64],
+        eta: &[f64],
+        a: f64,
+        b: f64,
+        w: &mut [f64],
+        scratch: &mut Self::Scratch,
+    ) -> f64 {
+        plane_point(center, delta, eta, a, b, w);
+        self.eval(w, scratch)
+    }
     /// Number of samples the loss averages over (the reference batch or the probe set).
     fn len(&self) -> usize;
     fn is_empty(&self) -> bool {
@@ -42,8 +58,7 @@ pub fn eval_grid<L: ParamLoss + ?Sized>(
             || (L::Scratch::default(), vec![0.0; center.len()]),
             |(s, w), k| {
                 let (a, b) = (alpha[k / nb], beta[k % nb]);
-                plane_point(center, delta, eta, a, b, w);
-                let l = loss.eval(w, s);
+                let l = loss.eval_plane(center, delta, eta, a, b, w, s);
                 tick();
                 l
             },
@@ -75,6 +90,47 @@ pub struct MatchLoss<'a> {
     pub coefficient: f64,
 }
 
+impl MatchLoss<'_> {
+    /// The loss of the f64 parameters `w`: summed in index order, critic by critic (the same
+    /// bits on any thread, and for one critic with coefficient 1 the bits of the plain mean).
+    fn eval_f64(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
+        let m = self.len();
+        let mut total = 0.0;
+        for wi in w.chunks_exact(w.len() / self.critics) {
+            let y = self.spec.forward(wi, &self.inputs, m, &mut s.ws);
+            let mut sum = 0.0;
+            for (p, t) in y.iter().zip(&self.targets) {
+                let d = p - t;
+                sum += d * d;
+            }
+            total += sum / m as f64;
+        }
+        self.coefficient * total
+    }
+
+    /// The loss of the f32 parameters in `s.w32`, the network in f32, the squared errors in f64.
+    fn eval_f32(&self, s: &mut MatchScratch) -> f64 {
+        let m = self.len();
+        if s.x32.len() != self.inputs.len() {
+            s.x32 = self.inputs.iter().map(|&v| v as f32).collect();
+        }
+        let p = s.w32.len() / self.critics;
+        let mut total = 0.0;
+        for i in 0..self.critics {
+            let y = self
+                .spec
+                .forward(&s.w32[i * p..(i + 1) * p], &s.x32, m, &mut s.ws32);
+            let mut sum = 0.0;
+            for (p, t) in y.iter().zip(&self.targets) {
+                let d = *p as f64 - t;
+                sum += d * d;
+            }
+            total += sum / m as f64;
+        }
+        self.coefficient * total
+    }
+}
+
 /// Buffers of [`MatchLoss`]: both precisions' workspaces and the f32 copies.
 #[derive(Default)]
 pub struct MatchScratch {
@@ -88,34 +144,39 @@ impl ParamLoss for MatchLoss<'_> {
     type Scratch = MatchScratch;
 
     fn eval(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
-        let m = self.len();
-        let p = w.len() / self.critics;
-        // Summed in index order, critic by critic: the same bits on any thread (and for one
-        // critic with coefficient 1 the bits of the plain mean).
-        let mut total = 0.0;
-        for wi in w.chunks_exact(p) {
-            let mut sum = 0.0;
-            if self.f32 {
-                s.w32.clear();
-                s.w32.extend(wi.iter().map(|&v| v as f32));
-                if s.x32.len() != self.inputs.len() {
-                    s.x32 = self.inputs.iter().map(|&v| v as f32).collect();
-                }
-                let y = self.spec.forward(&s.w32, &s.x32, m, &mut s.ws32);
-                for (p, t) in y.iter().zip(&self.targets) {
-                    let d = *p as f64 - t;
-                    sum += d * d;
-                }
-            } else {
-                let y = self.spec.forward(wi, &self.inputs, m, &mut s.ws);
-                for (p, t) in y.iter().zip(&self.targets) {
-                    let d = p - t;
-                    sum += d * d;
-                }
-            }
-            total += sum / m as f64;
+        if self.f32 {
+            s.w32.clear();
+            s.w32.extend(w.iter().map(|&v| v as f32));
+            self.eval_f32(s)
+        } else {
+            self.eval_f64(w, s)
         }
-        self.coefficient * total
+    }
+
+    fn eval_plane(
+        &self,
+        center: &[f64],
+        delta: &[f64],
+        eta: &[f64],
+        a: f64,
+        b: f64,
+        w: &mut [f64],
+        s: &mut MatchScratch,
+    ) -> f64 {
+        if !self.f32 {
+            plane_point(center, delta, eta, a, b, w);
+            return self.eval_f64(w, s);
+        }
+        // the point in f32 straight away: the same rounding of the same f64 sum as eq. 2.8's
+        // point cast afterwards, without writing and reading it in f64
+        s.w32.clear();
+        s.w32.extend(
+            center
+                .iter()
+                .zip(delta.iter().zip(eta))
+                .map(|(c, (d, e))| (c + a * d + b * e) as f32),
+        );
+        self.eval_f32(s)
     }
 
     fn len(&self) -> usize {

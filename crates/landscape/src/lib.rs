@@ -21,6 +21,7 @@ pub use indices::{IndexParams, Indices};
 
 use actor::ActorLoss;
 use grid::{axis, eval_grid, plane_point, MatchLoss, ParamLoss};
+use rayon::prelude::*;
 use run::{ActorLoss as ActorLossDef, Matrix, Role, Run, Tensor};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
@@ -163,6 +164,22 @@ pub struct Landscape {
     pub center: Vec<f64>,
     pub delta: Vec<f64>,
     pub eta: Vec<f64>,
+    /// where the time went (not written to landscape.json, which stays the same bits on every
+    /// run)
+    pub seconds: Seconds,
+}
+
+/// Wall-clock seconds of a landscape's steps.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Seconds {
+    /// the plane's directions (PCA of the snapshots, or the random pair)
+    pub directions: f64,
+    /// the snapshots projected on the plane, their true and plane losses
+    pub trajectory: f64,
+    /// the loss over the grid
+    pub grid: f64,
+    /// the indices
+    pub indices: f64,
 }
 
 /// Build the critic match loss landscape of `run` (eq. 2.9 / 4.3) as its analysis section
@@ -381,6 +398,13 @@ fn build<L: ParamLoss>(
 ) -> Result<Landscape, LandscapeError> {
     let snaps: &Matrix = &net.snaps;
     let center = snaps.row(r_idx).to_vec();
+    let lap = |t: &mut std::time::Instant| {
+        let s = t.elapsed().as_secs_f64();
+        *t = std::time::Instant::now();
+        s
+    };
+    let mut t = std::time::Instant::now();
+    let mut seconds = Seconds::default();
     let dirs = match opts.directions {
         DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
         DirectionKind::Random => directions::random(center.len(), opts.seed, &net.frozen()),
@@ -392,13 +416,33 @@ fn build<L: ParamLoss>(
         ),
     };
 
-    let mut traj = Vec::with_capacity(snaps.rows);
-    let mut residual = Vec::with_capacity(snaps.rows);
-    for k in 0..snaps.rows {
-        let (a, b, r) = directions::project(&dirs, &center, snaps.row(k));
-        traj.push([a, b]);
-        residual.push(r);
-    }
+    seconds.directions = lap(&mut t);
+
+    // each snapshot's projection, true loss and plane loss: independent, so in parallel, each
+    // by the same sequential code whatever the thread count
+    let per_snapshot: Vec<(f64, f64, f64, f64)> = (0..snaps.rows)
+        .into_par_iter()
+        .map_init(L::Scratch::default, |scratch, k| {
+            let (a, b, r) = directions::project(&dirs, &center, snaps.row(k));
+            (a, b, r, loss.eval(snaps.row(k), scratch))
+        })
+        .collect();
+    let traj: Vec<[f64; 2]> = per_snapshot.iter().map(|p| [p.0, p.1]).collect();
+    let residual: Vec<f64> = per_snapshot.iter().map(|p| p.2).collect();
+    let trajectory_loss: Vec<f64> = per_snapshot.iter().map(|p| p.3).collect();
+    let plane_loss_at_trajectory: Vec<f64> = traj
+        .par_iter()
+        .map_init(
+            || (L::Scratch::default(), vec![0.0; center.len()]),
+            |(scratch, w), &[a, b]| {
+                plane_point(&center, &dirs.delta, &dirs.eta, a, b, w);
+                loss.eval(w, scratch)
+            },
+        )
+        .collect();
+    let l_star = loss.eval(&center, &mut L::Scratch::default());
+    seconds.trajectory = lap(&mut t);
+
     let half = |c: usize| {
         let ext = traj.iter().map(|p| p[c].abs()).fold(0.0, f64::max);
         (opts.margin * ext).max(opts.min_half)
@@ -406,20 +450,7 @@ fn build<L: ParamLoss>(
     let (ha, hb) = (half(0), half(1));
     let (alpha, beta) = (axis(ha, opts.grid), axis(hb, opts.grid));
     let grid = eval_grid(loss, &center, &dirs.delta, &dirs.eta, &alpha, &beta, tick);
-
-    let mut scratch = L::Scratch::default();
-    let l_star = loss.eval(&center, &mut scratch);
-    let trajectory_loss: Vec<f64> = (0..snaps.rows)
-        .map(|k| loss.eval(snaps.row(k), &mut scratch))
-        .collect();
-    let mut w = vec![0.0; center.len()];
-    let plane_loss_at_trajectory: Vec<f64> = traj
-        .iter()
-        .map(|&[a, b]| {
-            plane_point(&center, &dirs.delta, &dirs.eta, a, b, &mut w);
-            loss.eval(&w, &mut scratch)
-        })
-        .collect();
+    seconds.grid = lap(&mut t);
 
     let da = alpha[1] - alpha[0];
     let db = beta[1] - beta[0];
@@ -478,7 +509,9 @@ fn build<L: ParamLoss>(
         probe_dropped: None,
         run_status: run.manifest.status.as_str().into(),
     };
+    seconds.indices = lap(&mut t);
     Ok(Landscape {
+        seconds,
         json,
         loss: grid,
         center,

@@ -56,6 +56,25 @@ fn product<T: Scalar>(
     }
 }
 
+/// The Gram matrix G = X·Xᵀ [rows × rows] of the row-major `x` [rows × cols], on the packed
+/// matrix kernels (threaded when large, bit-identical for any thread count). Each G[i][j] is
+/// one fixed-order sum over the columns, so G is exactly symmetric.
+pub fn gram<T: Scalar>(x: &[T], rows: usize, cols: usize) -> Vec<T> {
+    assert_eq!(x.len(), rows * cols, "gram: x is rows × cols");
+    let mut g = vec![T::zero(); rows * rows];
+    product(
+        (rows, rows, cols),
+        &mut g,
+        (rows, 1),
+        false,
+        x,
+        (cols, 1),
+        x,
+        (1, cols),
+    );
+    g
+}
+
 /// [`product`] on the AVX-512 kernels split over `parts` rayon tasks; false (nothing done)
 /// when the CPU lacks avx512f.
 #[allow(clippy::too_many_arguments)]

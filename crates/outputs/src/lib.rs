@@ -57,7 +57,14 @@ pub fn landscape(
     actor: bool,
     tick: &(dyn Fn() + Sync),
 ) -> Result<landscape::Landscape> {
-    let run = run::Run::open(run_dir).map_err(Error::input)?;
+    // no landscape reads a target network's snapshots
+    let run = run::Run::open_with(run_dir, |r| {
+        !matches!(
+            r,
+            run::Role::CriticTarget | run::Role::Critic2Target | run::Role::ActorTarget
+        )
+    })
+    .map_err(Error::input)?;
     if actor {
         landscape::actor_landscape(&run, opts, tick)
     } else {

@@ -38,7 +38,8 @@ pub fn compute(
     window: usize,
     saturation_fraction: f64,
 ) -> Result<(Views, Option<f64>)> {
-    let run = run::Run::open(run_dir).map_err(Error::input)?;
+    // the views read the actor snapshots only
+    let run = run::Run::open_with(run_dir, |_| false).map_err(Error::input)?;
     let steps = run.steps().map_err(Error::input)?;
     let trace = run.trace().map_err(Error::input)?;
     // steps.csv logs the applied action, in the plant's units (a SAC actor's output is not it)

@@ -296,6 +296,10 @@ fn build_landscape<'py>(
     let d = PyDict::new(py);
     let json = serde_json::to_string(&l.json).expect("landscape serialises");
     d.set_item("json", json)?;
+    d.set_item(
+        "seconds",
+        serde_json::to_string(&l.seconds).expect("seconds serialise"),
+    )?;
     let (na, nb) = (l.json.alpha.len(), l.json.beta.len());
     d.set_item(
         "loss",

@@ -175,8 +175,17 @@ pub fn read_tensors(
 
 /// Every tensor of the file at `path`, its values widened (exactly) to f64.
 pub fn decode(path: &Path) -> Result<Decoded, RunError> {
+    decode_where(path, |_| true)
+}
+
+/// The tensors of the file at `path` whose names `keep` accepts, widened to f64 (the file is
+/// still checked whole).
+pub fn decode_where(path: &Path, keep: impl Fn(&str) -> bool) -> Result<Decoded, RunError> {
     let mut tensors = HashMap::new();
     read_tensors(path, |name, stored, shape, data| {
+        if !keep(name) {
+            return Ok(());
+        }
         let values: Vec<f64> = match stored {
             Stored::F64 => data
                 .chunks_exact(8)

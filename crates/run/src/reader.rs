@@ -75,6 +75,12 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, RunError> {
 
 impl Run {
     pub fn open(dir: &Path) -> Result<Run, RunError> {
+        Self::open_with(dir, |_| true)
+    }
+
+    /// [`Self::open`], reading the snapshots of only the roles `keep` accepts besides the
+    /// critic and the actor (an analysis that needs no target network leaves them on disk).
+    pub fn open_with(dir: &Path, keep: impl Fn(Role) -> bool) -> Result<Run, RunError> {
         let manifest = read_manifest(dir)?;
         let spath = dir.join("snapshots.safetensors");
         if manifest.snapshots == 0 {
@@ -83,7 +89,10 @@ impl Run {
                 "the run recorded no snapshot yet; train for at least one episode",
             ));
         }
-        let mut d = decode(&spath)?;
+        let wanted = |r: Role| keep(r) || r == Role::Critic || r == Role::Actor;
+        let roles = &manifest.analysis.snapshots;
+        let mut d =
+            crate::io::decode_where(&spath, |name| roles.get(name).is_none_or(|&r| wanted(r)))?;
         let n = manifest.snapshots as usize;
         // A kill between the snapshot file's rename and the manifest's leaves the file a
         // checkpoint ahead: the manifest's count is the one that holds.
@@ -112,7 +121,7 @@ impl Run {
         let a = &manifest.analysis;
         let mut nets = BTreeMap::new();
         let mut log_alpha = None;
-        for (name, &role) in &a.snapshots {
+        for (name, &role) in a.snapshots.iter().filter(|(_, &r)| wanted(r)) {
             match role.network() {
                 Some(k) => {
                     let cols = a.net(k).n_params();
