@@ -87,8 +87,9 @@ def landscape(
     ``"final"``, ``"step-N"`` or ``"episode-N"``, a reference batch of the run; ``margin`` and
     ``min_half`` size the grid around the trajectory; ``epsilon``, ``rho`` and ``fit_cells`` are
     the indices' parameters. ``precision``: ``"run"`` evaluates the critic in the precision the
-    run's networks computed in (float32 for torch's default), ``"f64"`` in float64. With ``out``, writes landscape.json, landscape.safetensors and the
-    surface and contour figures there, as ``rlscape landscape`` does.
+    run's networks computed in (float32 for torch's default), ``"f64"`` in float64. With
+    ``out``, writes landscape.json, landscape.safetensors and the surface and contour figures
+    there, as ``rlscape landscape`` does. The result's ``seconds`` says where the time went.
     """
     d = _rlscape.landscape(
         os.fspath(run_dir),

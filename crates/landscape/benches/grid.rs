@@ -1,16 +1,18 @@
 //! 51×51 critic-match-loss grids: the chapter-2 spacecraft critic on one 100 s episode, and the
 //! SAC-sized critic (10-256-256-1 ReLU, 64 samples) that the architecture's PyTorch peer
-//! figures refer to.
+//! figures refer to, and SB3's twin critics on Pendulum-v1 (benches/peers/py_landscape.py).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use landscape::grid::{axis, eval_grid, MatchLoss};
 use nn::{Activation, MlpSpec};
 use rand::{Rng, SeedableRng};
 
-fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize, f32: bool) {
+fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize, f32: bool, critics: usize) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let p = spec.n_params();
-    let center: Vec<f64> = spec.init_pytorch(&mut rng);
+    let p = spec.n_params() * critics;
+    let center: Vec<f64> = (0..critics)
+        .flat_map(|_| spec.init_pytorch(&mut rng))
+        .collect();
     let delta: Vec<f64> = (0..p).map(|_| rng.gen_range(-0.01..0.01)).collect();
     let eta: Vec<f64> = (0..p).map(|_| rng.gen_range(-0.01..0.01)).collect();
     let inputs: Vec<f64> = (0..batch * spec.n_inputs())
@@ -22,8 +24,8 @@ fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize, f32: bool) {
         inputs,
         targets,
         f32,
-        critics: 1,
-        coefficient: 1.0,
+        critics,
+        coefficient: if critics == 1 { 1.0 } else { 0.5 },
     };
     let (a, b) = (axis(1.0, 51), axis(1.0, 51));
     c.bench_function(name, |bch| {
@@ -44,6 +46,7 @@ fn bench(c: &mut Criterion) {
         tanh(vec![9, 10, 1]),
         2000,
         false,
+        1,
     );
     let relu = MlpSpec {
         layers: vec![10, 256, 256, 1],
@@ -57,6 +60,7 @@ fn bench(c: &mut Criterion) {
         relu.clone(),
         64,
         false,
+        1,
     );
     grid(
         c,
@@ -64,6 +68,21 @@ fn bench(c: &mut Criterion) {
         relu,
         64,
         true,
+        1,
+    );
+    // SB3's SAC on Pendulum-v1: twin 4-256-256-1 critics, SB3's loss ½·Σ MSE, f32
+    grid(
+        c,
+        "grid_51x51_sb3_twin_critics_4_256_256_1_batch_64_f32",
+        MlpSpec {
+            layers: vec![4, 256, 256, 1],
+            hidden_activation: Activation::Relu,
+            output_activation: Activation::Identity,
+            output_scale: 1.0,
+        },
+        64,
+        true,
+        2,
     );
 }
 

@@ -1,11 +1,12 @@
 //! The two directions (δ, η) spanning a landscape plane (eq. 2.1 / 2.8), and projection of
 //! snapshots onto it.
 
-use crate::linalg::{dot, norm, solve, symmetric_eigen};
+use crate::linalg::{dot, norm, solve, symmetric_eigen, tridiagonal_eigen};
 use nn::MlpSpec;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 use run::Matrix;
 use serde::{Deserialize, Serialize};
 
@@ -41,8 +42,10 @@ pub struct Directions {
     pub cosine: f64,
 }
 
-/// Multiply–adds of the snapshots' Gram matrix from which [`pca`] computes it as a packed
-/// matrix product (a shape always takes the same path, so it always rounds the same way).
+/// Multiply–adds of the snapshots' Gram matrix from which [`pca`] treats a run as large: the
+/// Gram matrix as a packed matrix product, its eigenvectors by tridiagonal QR instead of
+/// Jacobi. No thesis experiment is large (their results keep their bits); a shape always takes
+/// the same path, so it always rounds the same way.
 pub const GRAM_GEMM: usize = 1 << 29;
 
 /// PCA of the snapshot rows (eq. 2.4–2.7): centre with the mean, eigenvectors of
@@ -54,17 +57,25 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
     if n < 3 {
         return Err(format!("PCA needs at least 3 snapshots; this run has {n} (train longer or use --directions random)"));
     }
+    // centred in parallel over fixed column blocks and rows: each mean is still summed over
+    // the snapshots in order, so the bits do not depend on the thread count
     let mut mean = vec![0.0; p];
-    for i in 0..n {
-        for (m, v) in mean.iter_mut().zip(snaps.row(i)) {
-            *m += v;
+    mean.par_chunks_mut(4096)
+        .enumerate()
+        .for_each(|(b, block)| {
+            let j0 = b * 4096;
+            for i in 0..n {
+                let r = &snaps.row(i)[j0..j0 + block.len()];
+                block.iter_mut().zip(r).for_each(|(m, v)| *m += v);
+            }
+            block.iter_mut().for_each(|m| *m /= n as f64);
+        });
+    let mut x = vec![0.0; n * p];
+    x.par_chunks_mut(p).enumerate().for_each(|(i, xi)| {
+        for ((x, v), m) in xi.iter_mut().zip(snaps.row(i)).zip(&mean) {
+            *x = v - m;
         }
-    }
-    mean.iter_mut().for_each(|m| *m /= n as f64);
-    let mut x = Vec::with_capacity(n * p);
-    for i in 0..n {
-        x.extend(snaps.row(i).iter().zip(&mean).map(|(v, m)| v - m));
-    }
+    });
     let row = |i: usize| &x[i * p..(i + 1) * p];
     let (values, dirs): (Vec<f64>, [Vec<f64>; 2]) = if p <= n {
         let mut c = vec![0.0; p * p];
@@ -85,10 +96,12 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         let col = |k: usize| (0..p).map(|a| vecs[a * p + k]).collect::<Vec<f64>>();
         (vals, [col(0), col(1.min(p - 1))])
     } else {
-        // XXᵀ: dot by dot while small (the results of every thesis experiment are pinned to
-        // these bits), on the packed matrix kernels from GRAM_GEMM multiply–adds on (a run of
-        // hundreds of SAC-sized snapshots: 201 × 134 658 took 3.3 s dot by dot, 0.1 s so)
-        let g = if n * n * p >= GRAM_GEMM {
+        // XXᵀ: dot by dot and Jacobi while small (the results of every thesis experiment are
+        // pinned to these bits); from GRAM_GEMM multiply–adds on, the packed matrix kernels and
+        // tridiagonal QR (201 SAC-sized snapshots of 134 658 parameters: 3.3 s dot by dot, 0.14
+        // s so; Jacobi 0.25 s on the 201 × 201 matrix)
+        let large = n * n * p >= GRAM_GEMM;
+        let g = if large {
             nn::gram(&x, n, p)
         } else {
             let mut g = vec![0.0; n * n];
@@ -101,7 +114,11 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
             }
             g
         };
-        let (vals, vecs) = symmetric_eigen(&g, n);
+        let (vals, vecs) = if large {
+            tridiagonal_eigen(&g, n)
+        } else {
+            symmetric_eigen(&g, n)
+        };
         // v_k = Xᵀ u_k / ‖Xᵀ u_k‖
         let lift = |k: usize| {
             let mut v = vec![0.0; p];
@@ -275,7 +292,7 @@ mod tests {
     }
 
     #[test]
-    fn the_packed_gram_path_gives_the_dot_by_dot_directions() {
+    fn the_large_path_gives_the_dot_by_dot_and_jacobi_directions() {
         // 40 snapshots of 400 000 parameters: 40² × 400 000 ≥ GRAM_GEMM multiply–adds
         let (n, p) = (40, 400_000);
         assert!(n * n * p >= GRAM_GEMM);

@@ -17,20 +17,21 @@ pub trait ParamLoss: Sync {
     /// L(w). Must be a deterministic function of `w` alone (the scratch holds no state that
     /// changes the result), summing in a fixed order, so grids are reproducible bit for bit.
     fn eval(&self, w: &[f64], scratch: &mut Self::Scratch) -> f64;
-    /// L(center + a·δ + b·η) with `w` as room for the point (eq. 2.8); a loss that evaluates in
-    /// another precision may build the point there directly, with the same bits.
-    #[allow(clippy::too_many_arguments)]
-    fn eval_plane(
+    /// L(line + b·η) with `w` as room for the point, where line = center + a·δ: eq. 2.8's
+    /// point, center + a·δ + b·η, is summed left to right, so a grid row shares its line and
+    /// the bits are those of [`plane_point`]. A loss that evaluates in another precision may
+    /// build the point there directly, with the same bits.
+    fn eval_line(
         &self,
-        center: &[f64],
-        delta: &[f64],
+        line: &[f64],
         eta: &[f64],
-        a: f64,
         b: f64,
         w: &mut [f64],
         scratch: &mut Self::Scratch,
     ) -> f64 {
-        plane_point(center, delta, eta, a, b, w);
+        for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
+            *wi = l + b * e;
+        }
         self.eval(w, scratch)
     }
     /// Number of samples the loss averages over (the reference batch or the probe set).
@@ -41,7 +42,9 @@ pub trait ParamLoss: Sync {
 }
 
 /// L over the grid w_r + α_i δ + β_j η (eq. 2.8 / 4.2), row-major [i][j], in parallel over the
-/// points. `tick` is called once per finished grid point (for a progress bar).
+/// rows (each row's line w_r + α_i δ computed once; a 2×67 329-parameter point read three f64
+/// vectors where it now reads two). `tick` is called once per finished grid point (for a
+/// progress bar).
 pub fn eval_grid<L: ParamLoss + ?Sized>(
     loss: &L,
     center: &[f64],
@@ -51,19 +54,28 @@ pub fn eval_grid<L: ParamLoss + ?Sized>(
     beta: &[f64],
     tick: &(dyn Fn() + Sync),
 ) -> Vec<f64> {
-    let nb = beta.len();
-    (0..alpha.len() * nb)
-        .into_par_iter()
+    let rows: Vec<Vec<f64>> = alpha
+        .par_iter()
         .map_init(
-            || (L::Scratch::default(), vec![0.0; center.len()]),
-            |(s, w), k| {
-                let (a, b) = (alpha[k / nb], beta[k % nb]);
-                let l = loss.eval_plane(center, delta, eta, a, b, w, s);
-                tick();
-                l
+            || {
+                let w = vec![0.0; center.len()];
+                (L::Scratch::default(), w.clone(), w)
+            },
+            |(s, w, line), &a| {
+                for ((l, c), d) in line.iter_mut().zip(center).zip(delta) {
+                    *l = c + a * d;
+                }
+                beta.iter()
+                    .map(|&b| {
+                        let l = loss.eval_line(line, eta, b, w, s);
+                        tick();
+                        l
+                    })
+                    .collect()
             },
         )
-        .collect()
+        .collect();
+    rows.concat()
 }
 
 /// w ← center + a·δ + b·η (eq. 2.8).
@@ -153,29 +165,25 @@ impl ParamLoss for MatchLoss<'_> {
         }
     }
 
-    fn eval_plane(
+    fn eval_line(
         &self,
-        center: &[f64],
-        delta: &[f64],
+        line: &[f64],
         eta: &[f64],
-        a: f64,
         b: f64,
         w: &mut [f64],
         s: &mut MatchScratch,
     ) -> f64 {
         if !self.f32 {
-            plane_point(center, delta, eta, a, b, w);
+            for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
+                *wi = l + b * e;
+            }
             return self.eval_f64(w, s);
         }
         // the point in f32 straight away: the same rounding of the same f64 sum as eq. 2.8's
         // point cast afterwards, without writing and reading it in f64
         s.w32.clear();
-        s.w32.extend(
-            center
-                .iter()
-                .zip(delta.iter().zip(eta))
-                .map(|(c, (d, e))| (c + a * d + b * e) as f32),
-        );
+        s.w32
+            .extend(line.iter().zip(eta).map(|(l, e)| (l + b * e) as f32));
         self.eval_f32(s)
     }
 

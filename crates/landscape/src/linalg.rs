@@ -1,4 +1,5 @@
-//! The little dense linear algebra the landscapes need: a symmetric eigensolver (cyclic Jacobi,
+//! The little dense linear algebra the landscapes need: two symmetric eigensolvers (cyclic
+//! Jacobi, and Householder tridiagonalisation with implicit QR for large matrices; both
 //! sequential and so bit-reproducible), a small linear solve, dot products.
 
 /// Eigen-decomposition of the symmetric `n × n` row-major matrix `a`: eigenvalues sorted in
@@ -60,6 +61,135 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     for (col, &i) in order.iter().enumerate() {
         for k in 0..n {
             vectors[k * n + col] = v[k * n + i];
+        }
+    }
+    (values, vectors)
+}
+
+/// As [`symmetric_eigen`], by Householder reduction to a tridiagonal T = Qᵀ A Q and implicit
+/// symmetric QR steps with Wilkinson's shift on T (Golub & Van Loan §8.3): O(n³) once, where
+/// cyclic Jacobi is O(n³) per sweep (a 201 × 201 Gram matrix: 0.25 s by Jacobi). Q is kept
+/// transposed, so both phases update contiguous rows.
+pub fn tridiagonal_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut a = a.to_vec();
+    // qt = Qᵀ, its rows the basis vectors
+    let mut qt = vec![0.0; n * n];
+    for i in 0..n {
+        qt[i * n + i] = 1.0;
+    }
+    let (mut v, mut w) = (vec![0.0; n], vec![0.0; n]);
+    // Householder: H_k = I − 2 v vᵀ zeroes row (and column) k beyond k + 1; A ← H A H
+    for k in 0..n.saturating_sub(2) {
+        let x = &a[k * n + k + 1..(k + 1) * n];
+        let xn = norm(x);
+        if xn == 0.0 {
+            continue;
+        }
+        let alpha = if x[0] > 0.0 { -xn } else { xn };
+        let v = &mut v[k + 1..];
+        v.copy_from_slice(x);
+        v[0] -= alpha;
+        let vn = norm(v);
+        if vn == 0.0 {
+            continue;
+        }
+        v.iter_mut().for_each(|e| *e /= vn);
+        // p = A v on the trailing block, then w = p − (vᵀp) v: H A H = A − 2 v wᵀ − 2 w vᵀ
+        let w = &mut w[k + 1..];
+        for (i, wi) in w.iter_mut().enumerate() {
+            *wi = dot(&a[(k + 1 + i) * n + k + 1..(k + 2 + i) * n], v);
+        }
+        let vp = dot(v, w);
+        w.iter_mut()
+            .zip(v.iter())
+            .for_each(|(wi, vi)| *wi -= vp * vi);
+        for i in 0..n - k - 1 {
+            let row = &mut a[(k + 1 + i) * n + k + 1..(k + 2 + i) * n];
+            let (vi, wi) = (v[i], w[i]);
+            for ((r, vj), wj) in row.iter_mut().zip(v.iter()).zip(w.iter()) {
+                *r -= 2.0 * (vi * wj + wi * vj);
+            }
+        }
+        a[k * n + k + 1] = alpha;
+        a[(k + 1) * n + k] = alpha;
+        for j in k + 2..n {
+            a[k * n + j] = 0.0;
+            a[j * n + k] = 0.0;
+        }
+        // Q ← Q H_k, i.e. Qᵀ ← H_k Qᵀ on rows k + 1..: rows −= 2 v (vᵀ rows)
+        let mut u = vec![0.0; n];
+        for (i, vi) in v.iter().enumerate() {
+            let row = &qt[(k + 1 + i) * n..(k + 2 + i) * n];
+            u.iter_mut().zip(row).for_each(|(uj, r)| *uj += vi * r);
+        }
+        for (i, vi) in v.iter().enumerate() {
+            let row = &mut qt[(k + 1 + i) * n..(k + 2 + i) * n];
+            row.iter_mut()
+                .zip(&u)
+                .for_each(|(r, uj)| *r -= 2.0 * vi * uj);
+        }
+    }
+    let mut d: Vec<f64> = (0..n).map(|i| a[i * n + i]).collect();
+    let mut e: Vec<f64> = (0..n.saturating_sub(1))
+        .map(|i| a[(i + 1) * n + i])
+        .collect();
+    // implicit QR on T: deflate negligible e[i], then sweep a shifted step over the lowest
+    // unreduced block [l, m], chasing the bulge down with Givens rotations
+    let mut m = n.saturating_sub(1);
+    let mut steps = 0;
+    while m > 0 && steps < 64 * n {
+        for i in 0..m {
+            if e[i].abs() <= f64::EPSILON * (d[i].abs() + d[i + 1].abs()) {
+                e[i] = 0.0;
+            }
+        }
+        if e[m - 1] == 0.0 {
+            m -= 1;
+            continue;
+        }
+        let mut l = m - 1;
+        while l > 0 && e[l - 1] != 0.0 {
+            l -= 1;
+        }
+        steps += 1;
+        // Wilkinson's shift: the eigenvalue of T's trailing 2 × 2 nearer to d[m]
+        let delta = (d[m - 1] - d[m]) / 2.0;
+        let sgn = if delta >= 0.0 { 1.0 } else { -1.0 };
+        let mu = d[m] - e[m - 1] * e[m - 1] / (delta + sgn * delta.hypot(e[m - 1]));
+        let (mut x, mut z) = (d[l] - mu, e[l]);
+        for k in l..m {
+            // R = [[c, s], [−s, c]] on (k, k + 1) maps (x, z) to (r, 0); T ← R T Rᵀ
+            let r = x.hypot(z);
+            let (c, s) = if r == 0.0 { (1.0, 0.0) } else { (x / r, z / r) };
+            if k > l {
+                e[k - 1] = r;
+            }
+            let (dk, ek, dk1) = (d[k], e[k], d[k + 1]);
+            d[k] = c * c * dk + 2.0 * c * s * ek + s * s * dk1;
+            d[k + 1] = s * s * dk - 2.0 * c * s * ek + c * c * dk1;
+            e[k] = c * s * (dk1 - dk) + (c * c - s * s) * ek;
+            if k + 1 < m {
+                z = s * e[k + 1];
+                e[k + 1] *= c;
+            }
+            x = e[k];
+            // Q ← Q Rᵀ, i.e. Qᵀ ← R Qᵀ on rows k, k + 1
+            let (top, bottom) = qt.split_at_mut((k + 1) * n);
+            let (rk, rk1) = (&mut top[k * n..], &mut bottom[..n]);
+            for (p, q) in rk.iter_mut().zip(rk1.iter_mut()) {
+                let (vp, vq) = (*p, *q);
+                *p = c * vp + s * vq;
+                *q = -s * vp + c * vq;
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| d[j].total_cmp(&d[i]));
+    let values = order.iter().map(|&i| d[i]).collect();
+    let mut vectors = vec![0.0; n * n];
+    for (col, &i) in order.iter().enumerate() {
+        for k in 0..n {
+            vectors[k * n + col] = qt[i * n + k];
         }
     }
     (values, vectors)
@@ -128,6 +258,82 @@ mod tests {
         // first eigenvector is ±(c, s, 0)
         let v0 = [vecs[0], vecs[3], vecs[6]];
         assert!((dot(&v0, &[c, s, 0.0]).abs() - 1.0).abs() < 1e-12);
+    }
+
+    /// ‖A v − λ v‖, ‖VᵀV − I‖ and the eigenvalues against Jacobi's, all relative to ‖A‖.
+    fn check_against_jacobi(a: &[f64], n: usize) {
+        let (vals, vecs) = tridiagonal_eigen(a, n);
+        let (jv, _) = symmetric_eigen(a, n);
+        let scale = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for k in 0..n {
+            assert!(
+                (vals[k] - jv[k]).abs() <= 1e-12 * scale,
+                "λ{k}: {} vs Jacobi {}",
+                vals[k],
+                jv[k]
+            );
+            let col: Vec<f64> = (0..n).map(|i| vecs[i * n + k]).collect();
+            for i in 0..n {
+                let av = dot(&a[i * n..(i + 1) * n], &col);
+                assert!(
+                    (av - vals[k] * col[i]).abs() <= 1e-12 * scale,
+                    "A v{k} ≠ λ v{k} at {i}"
+                );
+            }
+            for j in 0..n {
+                let cj: Vec<f64> = (0..n).map(|i| vecs[i * n + j]).collect();
+                let want = if j == k { 1.0 } else { 0.0 };
+                assert!((dot(&col, &cj) - want).abs() <= 1e-12, "v{k}·v{j}");
+            }
+        }
+    }
+
+    #[test]
+    fn tridiagonal_qr_agrees_with_jacobi_and_reconstructs() {
+        let mut seed = 7u64;
+        let mut next = || {
+            // a small LCG: the matrices need only be arbitrary, not random
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        // a dense symmetric matrix with eigenvalues of both signs
+        let n = 60;
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..=i {
+                let x = next();
+                a[i * n + j] = x;
+                a[j * n + i] = x;
+            }
+        }
+        check_against_jacobi(&a, n);
+        // a Gram matrix of nearly collinear rows (the PCA case: two large eigenvalues, the rest
+        // tiny and clustered)
+        let (n, p) = (40, 300);
+        let u: Vec<f64> = (0..p).map(|_| next()).collect();
+        let w: Vec<f64> = (0..p).map(|_| next()).collect();
+        let rows: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64;
+                (0..p)
+                    .map(|k| 5.0 * t * u[k] + t.sin() * w[k] + 1e-6 * next())
+                    .collect()
+            })
+            .collect();
+        let g: Vec<f64> = (0..n * n)
+            .map(|ij| dot(&rows[ij / n], &rows[ij % n]))
+            .collect();
+        check_against_jacobi(&g, n);
+        // already diagonal, with a repeated eigenvalue; 1 × 1 and 2 × 2
+        let mut d = vec![0.0; 25];
+        for (i, x) in [3.0, 1.0, 3.0, -2.0, 0.0].iter().enumerate() {
+            d[i * 5 + i] = *x;
+        }
+        check_against_jacobi(&d, 5);
+        check_against_jacobi(&[4.0], 1);
+        check_against_jacobi(&[2.0, 1.0, 1.0, 2.0], 2);
     }
 
     #[test]
