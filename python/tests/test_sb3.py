@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch as th
 import torch.nn.functional as F
-from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3 import DDPG, PPO, SAC, TD3
 
 import rlscape
 from rlscape.sb3 import RlscapeCallback
@@ -17,10 +17,10 @@ from rlscape.sb3 import RlscapeCallback
 STEPS = 3000
 
 
-def train(cls, d, **kw):
+def train(cls, d, steps=STEPS, **kw):
     model = cls("MlpPolicy", "Pendulum-v1", seed=0, device="cpu", learning_starts=200, **kw)
     cb = RlscapeCallback(d / "run", snapshot_every=250, reference_steps=[1500], reference_size=64, seed=3)
-    model.learn(STEPS, callback=cb)
+    model.learn(steps, callback=cb)
     model.save(d / "model.zip")
     return cls.load(d / "model.zip", device="cpu")
 
@@ -35,6 +35,12 @@ def sac(tmp_path_factory):
 def td3(tmp_path_factory):
     d = tmp_path_factory.mktemp("td3")
     return d, train(TD3, d)
+
+
+@pytest.fixture(scope="module")
+def ddpg(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ddpg")
+    return d, train(DDPG, d, steps=1500)
 
 
 def f32(a):
@@ -62,7 +68,8 @@ def sac_targets(model, b):
 
 
 def td3_targets(model, b):
-    """SB3's TD3.train() target with the batch's recorded draws ε′ (noise = clamp(σ·ε′, ±c))."""
+    """SB3's TD3.train() target with the batch's recorded draws ε′ (noise = clamp(σ·ε′, ±c));
+    DDPG's too, which SB3 runs as TD3 with its target noise clipped to ±0 and one critic."""
     with th.no_grad():
         noise = (b["next_noise"] * model.target_policy_noise).clamp(-model.target_noise_clip, model.target_noise_clip)
         next_actions = (model.actor_target(b["next_states"]) + noise).clamp(-1, 1)
@@ -88,7 +95,7 @@ def check_critic(model, d, targets, coefficient):
     p = sum(t.numel() for t in nets[0].parameters())
     for precision, dtype, rtol in (("f64", th.float64, 1e-10), ("run", th.float32, 1e-5)):
         land = rlscape.landscape(d / "run", grid=15, precision=precision)
-        assert land.json["perturbed"] == ["critic", "critic2"] and land.center.size == 2 * p
+        assert land.json["perturbed"] == ["critic", "critic2"][: len(nets)] and land.center.size == len(nets) * p
         c = len(land.alpha) // 2
         assert land.loss[c, c] == land.loss_at_reference
         critic = copy.deepcopy(model.critic).to(dtype)
@@ -103,7 +110,7 @@ def check_critic(model, d, targets, coefficient):
         for i, j in [(0, 0), (n - 1, n - 1), (0, n - 1), (n // 3, 2 * n // 3), (n - 2, 1), (c, c // 2)]:
             w = land.weights(i, j)
             total = 0.0
-            for k in range(2):
+            for k in range(len(nets)):
                 net = critic.q_networks[k]
                 with th.no_grad():
                     th.nn.utils.vector_to_parameters(th.as_tensor(w[k * p:(k + 1) * p], dtype=dtype), net.parameters())
@@ -153,6 +160,16 @@ def test_td3_critic_match_loss_is_sb3s_critic_loss(td3):
     assert v["performance"] is None
     assert v["skipped"] == ["J̃_H skipped: the run has no plant rlscape can step (gymnasium:Pendulum-v1)"]
     assert len(v["td_by_episode"]) == STEPS // 200 and v["td"]["nonfinite"] == 0
+
+
+def test_ddpg_one_critic_match_loss_is_sb3s_critic_loss(ddpg):
+    d, model = ddpg
+    # SB3 runs DDPG as TD3 with its target noise clipped to ±0 and one critic
+    assert model.target_noise_clip == 0.0 and len(model.critic.q_networks) == 1
+    run, _ = check_critic(model, d, td3_targets, 1.0)
+    assert run.manifest["algorithm"] == "sb3:DDPG"
+    assert run.analysis["critic_loss"] == {"critics": ["critic"], "coefficient": 1.0, "targets": "td_targets"}
+    assert set(run.snapshots) == {"critic", "critic_target", "actor", "actor_target"}
 
 
 def test_other_models_get_one_error_naming_the_supported_ones(tmp_path):

@@ -29,9 +29,7 @@ pub trait ParamLoss: Sync {
         w: &mut [f64],
         scratch: &mut Self::Scratch,
     ) -> f64 {
-        for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
-            *wi = l + b * e;
-        }
+        line_point(line, eta, b, w);
         self.eval(w, scratch)
     }
     /// Number of samples the loss averages over (the reference batch or the probe set).
@@ -76,6 +74,13 @@ pub fn eval_grid<L: ParamLoss + ?Sized>(
         )
         .collect();
     rows.concat()
+}
+
+/// w ← line + b·η, the point of eq. 2.8 on a grid row's line (center + a·δ).
+fn line_point(line: &[f64], eta: &[f64], b: f64, w: &mut [f64]) {
+    for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
+        *wi = l + b * e;
+    }
 }
 
 /// w ← center + a·δ + b·η (eq. 2.8).
@@ -174,9 +179,7 @@ impl ParamLoss for MatchLoss<'_> {
         s: &mut MatchScratch,
     ) -> f64 {
         if !self.f32 {
-            for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
-                *wi = l + b * e;
-            }
+            line_point(line, eta, b, w);
             return self.eval_f64(w, s);
         }
         // the point in f32 straight away: the same rounding of the same f64 sum as eq. 2.8's

@@ -46,7 +46,8 @@ dispatch!(
     activate(act: Activation, z: &mut [T])
 );
 dispatch!(
-    /// z[s, o] = b[o] + Σ_i w[o, i] x[s, i]; `pack` is scratch of at least BLOCK · n_in.
+    /// z[s, o] = b[o] + Σ_i w[o, i] x[s, i]; `pack` is scratch of at least BLOCK · n_in, and
+    /// of n_in · n_out when n_in < 8.
     linear_forward(
         w: &[T], b: &[T], x: &[T], n_in: usize, batch: usize, z: &mut [T], pack: &mut [T]
     )
@@ -313,6 +314,35 @@ mod imp {
                 }
                 return;
             }
+        }
+        if n_in < LANES && batch >= 2 * BLOCK {
+            // Fewer inputs than lanes: `dot` and `dot4` reduce to their remainder, one madd
+            // chain over the inputs from zero, plus the +0 of the empty lanes. The same
+            // arithmetic over all outputs at once, with w transposed (a critic's 4-input first
+            // layer was a sixth of a landscape grid, one dot4 of four products per output); from
+            // a few samples on, where the transpose pays
+            let wt = &mut pack[..n_in * n_out];
+            for (o, wo) in w.chunks_exact(n_in).enumerate() {
+                for (i, &v) in wo.iter().enumerate() {
+                    wt[i * n_out + o] = v;
+                }
+            }
+            for (xs, zs) in x
+                .chunks_exact(n_in)
+                .zip(z.chunks_exact_mut(n_out))
+                .take(batch)
+            {
+                zs.fill(T::zero());
+                for (&xi, wi) in xs.iter().zip(wt.chunks_exact(n_out)) {
+                    for (zo, &wio) in zs.iter_mut().zip(wi) {
+                        *zo = madd::<T, FMA>(wio, xi, *zo);
+                    }
+                }
+                for (zo, &bo) in zs.iter_mut().zip(b) {
+                    *zo = bo + (*zo + T::zero());
+                }
+            }
+            return;
         }
         let full = batch / BLOCK * BLOCK;
         let pack = &mut pack[..BLOCK * n_in];

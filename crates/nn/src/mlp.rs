@@ -127,7 +127,8 @@ impl MlpSpec {
         }
         ws.delta.resize(batch * widest, T::zero());
         ws.delta_prev.resize(batch * widest, T::zero());
-        ws.pack.resize(BLOCK * widest, T::zero());
+        // the thin-input layer path transposes w (n_in < 8 inputs) into it
+        ws.pack.resize(2 * BLOCK * widest, T::zero());
         ws.acts[0][..x.len()].copy_from_slice(x);
 
         let mut off = 0;

@@ -160,29 +160,35 @@ fn workspace_reuse_does_not_reallocate() {
 }
 
 /// A sample's output and input gradient are the same bits whether it is evaluated alone or in
-/// a batch, whatever kernel path (blocked or leftover) it falls on.
+/// a batch, whatever kernel path (blocked, leftover, or the thin-input layer's) it falls on.
 #[test]
 fn batch_composition_does_not_change_bits() {
-    let s = MlpSpec {
-        layers: vec![10, 64, 64, 3],
-        hidden_activation: Activation::Tanh,
-        output_activation: Activation::Bipolar,
-        output_scale: 2.0,
-    };
-    let p: Vec<f64> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(4));
-    let batch = 9;
-    let x: Vec<f64> = (0..batch * 10).map(|i| (i as f64 * 0.73).cos()).collect();
-    let g: Vec<f64> = (0..batch * 3).map(|i| (i as f64 * 0.41).sin()).collect();
-    let mut ws = Workspace::default();
-    let y = s.forward(&p, &x, batch, &mut ws).to_vec();
-    let mut gx = vec![0.0; x.len()];
-    s.vjp(&p, &mut ws, &g, None, Some(&mut gx));
-    for b in 0..batch {
-        let y1 = s.forward(&p, &x[b * 10..][..10], 1, &mut ws).to_vec();
-        let mut gx1 = [0.0; 10];
-        s.vjp(&p, &mut ws, &g[b * 3..][..3], None, Some(&mut gx1));
-        assert_eq!(&y1[..], &y[b * 3..][..3], "y of sample {b}");
-        assert_eq!(&gx1[..], &gx[b * 10..][..10], "grad_x of sample {b}");
+    for n_in in [4, 10] {
+        let s = MlpSpec {
+            layers: vec![n_in, 64, 64, 3],
+            hidden_activation: Activation::Tanh,
+            output_activation: Activation::Bipolar,
+            output_scale: 2.0,
+        };
+        let p: Vec<f64> = s.init_pytorch(&mut ChaCha8Rng::seed_from_u64(4));
+        let batch = 9;
+        let x: Vec<f64> = (0..batch * n_in).map(|i| (i as f64 * 0.73).cos()).collect();
+        let g: Vec<f64> = (0..batch * 3).map(|i| (i as f64 * 0.41).sin()).collect();
+        let mut ws = Workspace::default();
+        let y = s.forward(&p, &x, batch, &mut ws).to_vec();
+        let mut gx = vec![0.0; x.len()];
+        s.vjp(&p, &mut ws, &g, None, Some(&mut gx));
+        for b in 0..batch {
+            let y1 = s.forward(&p, &x[b * n_in..][..n_in], 1, &mut ws).to_vec();
+            let mut gx1 = vec![0.0; n_in];
+            s.vjp(&p, &mut ws, &g[b * 3..][..3], None, Some(&mut gx1));
+            assert_eq!(&y1[..], &y[b * 3..][..3], "{n_in} inputs: y of sample {b}");
+            assert_eq!(
+                &gx1[..],
+                &gx[b * n_in..][..n_in],
+                "{n_in} inputs: grad_x of {b}"
+            );
+        }
     }
 }
 
