@@ -312,6 +312,17 @@ mod tests {
             data,
         };
         let packed = pca(&m).unwrap();
+        // the parallel centring, the packed product and QR: the same bits on one thread
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| pca(&m).unwrap());
+        assert!(
+            one.delta == packed.delta && one.eta == packed.eta,
+            "1 thread differs"
+        );
+        assert_eq!(one.explained_variance, packed.explained_variance);
         // the same PCA with the Gram matrix dot by dot, written out here
         let x: Vec<f64> = {
             let mut mean = vec![0.0; p];

@@ -4,8 +4,8 @@
 //! space" — evaluated at w_r + αδ + βη for every grid point. Two losses implement it: the critic
 //! match loss [`MatchLoss`] (eq. 2.9 / 4.3) here, and the actor loss
 //! [`crate::actor::ActorLoss`] (eq. 4.4). Grid points are independent, so [`eval_grid`]
-//! evaluates them in parallel; each point's value is computed by the same sequential code
-//! whatever the thread count, so the grid is bit-identical for 1 or N threads.
+//! evaluates the grid's rows in parallel; each point's value is computed by the same sequential
+//! code whatever the thread count, so the grid is bit-identical for 1 or N threads.
 
 use nn::{MlpSpec, Workspace};
 use rayon::prelude::*;
