@@ -357,10 +357,7 @@ impl AdhdpConfig {
         let m = plant.action_dim();
         run::Analysis {
             networks: self.networks(plant),
-            snapshots: [Role::Critic, Role::Actor]
-                .into_iter()
-                .map(|r| (r.tensor_name().to_string(), r))
-                .collect(),
+            snapshots: Role::named(&[Role::Critic, Role::Actor]),
             gamma: self.gamma,
             state_dim: plant.state_dim(),
             // the actor's output is scaled to the bound already: its units are the plant's

@@ -447,17 +447,14 @@ impl SacConfig {
         let (m, bound) = (plant.action_dim(), plant.action_bound());
         run::Analysis {
             networks: self.networks(plant),
-            snapshots: [
+            snapshots: Role::named(&[
                 Role::Critic,
                 Role::Critic2,
                 Role::CriticTarget,
                 Role::Critic2Target,
                 Role::Actor,
                 Role::LogAlpha,
-            ]
-            .into_iter()
-            .map(|r| (r.tensor_name().to_string(), r))
-            .collect(),
+            ]),
             gamma: self.gamma,
             state_dim: plant.state_dim(),
             // the squashed action a ∈ [−1, 1] drives the plant as u = bound · a

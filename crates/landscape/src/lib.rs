@@ -440,7 +440,8 @@ fn build<L: ParamLoss>(
             },
         )
         .collect();
-    let l_star = loss.eval(&center, &mut L::Scratch::default());
+    // the reference is snapshot r_idx, whose loss is already there
+    let l_star = trajectory_loss[r_idx];
     seconds.trajectory = lap(&mut t);
 
     let half = |c: usize| {

@@ -130,6 +130,15 @@ impl Role {
         }
     }
 
+    /// `roles`, each under the tensor name rlscape's own writers use: an analysis section's
+    /// `snapshots` map.
+    pub fn named(roles: &[Role]) -> BTreeMap<String, Role> {
+        roles
+            .iter()
+            .map(|r| (r.tensor_name().to_string(), *r))
+            .collect()
+    }
+
     /// The tensor name rlscape's own writers use for this role.
     pub fn tensor_name(self) -> &'static str {
         match self {

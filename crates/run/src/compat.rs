@@ -82,12 +82,6 @@ fn analysis_from_v1(
         _ => default,
     };
     let (m, bound) = (plant.action_dim(), plant.action_bound());
-    let snapshots = |roles: &[Role]| {
-        roles
-            .iter()
-            .map(|r| (r.tensor_name().to_string(), *r))
-            .collect()
-    };
     let critic = Net {
         mlp: nets.critic,
         bias: true,
@@ -107,7 +101,7 @@ fn analysis_from_v1(
                     },
                 },
             },
-            snapshots: snapshots(&[
+            snapshots: Role::named(&[
                 Role::Critic,
                 Role::Critic2,
                 Role::CriticTarget,
@@ -145,7 +139,7 @@ fn analysis_from_v1(
                     head: Head::Tanh,
                 },
             },
-            snapshots: snapshots(&[Role::Critic, Role::Actor]),
+            snapshots: Role::named(&[Role::Critic, Role::Actor]),
             gamma: num("gamma", 0.95),
             state_dim: plant.state_dim(),
             // the actor's tanh output is scaled to the bound already: policy units are the plant's

@@ -32,9 +32,7 @@ fn header() -> run::Header {
         seed: Some(7),
         analysis: run::Analysis {
             networks: nets(),
-            snapshots: [Role::Critic, Role::Actor]
-                .map(|r| (r.tensor_name().to_string(), r))
-                .into(),
+            snapshots: Role::named(&[Role::Critic, Role::Actor]),
             gamma: 0.95,
             state_dim: 4,
             action: run::ActionSpace::symmetric(1, 1.0, 1.0),

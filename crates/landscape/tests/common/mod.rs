@@ -15,12 +15,6 @@ fn net(mlp: MlpSpec, head: Head) -> Net {
     }
 }
 
-fn roles(rs: &[Role]) -> std::collections::BTreeMap<String, Role> {
-    rs.iter()
-        .map(|r| (r.tensor_name().to_string(), *r))
-        .collect()
-}
-
 /// A deterministic tanh actor bounded by its output scale, one cost critic J(x, u) matched to
 /// the frozen targets, the actor loss of eq. 4.4 over the trace's states; no plant.
 pub fn cost_critic(critic: MlpSpec, actor: MlpSpec) -> run::Header {
@@ -30,7 +24,7 @@ pub fn cost_critic(critic: MlpSpec, actor: MlpSpec) -> run::Header {
             critic: net(critic, Head::Linear),
             actor: net(actor, Head::Tanh),
         },
-        snapshots: roles(&[Role::Critic, Role::Actor]),
+        snapshots: Role::named(&[Role::Critic, Role::Actor]),
         gamma: 0.95,
         state_dim: n,
         action: ActionSpace::symmetric(m, bound, 1.0),
@@ -73,7 +67,7 @@ pub fn soft(
                 },
             ),
         },
-        snapshots: roles(&[
+        snapshots: Role::named(&[
             Role::Critic,
             Role::Critic2,
             Role::CriticTarget,
