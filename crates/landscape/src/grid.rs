@@ -17,20 +17,30 @@ pub trait ParamLoss: Sync {
     /// L(w). Must be a deterministic function of `w` alone (the scratch holds no state that
     /// changes the result), summing in a fixed order, so grids are reproducible bit for bit.
     fn eval(&self, w: &[f64], scratch: &mut Self::Scratch) -> f64;
-    /// L(line + b·η) with `w` as room for the point, where line = center + a·δ: eq. 2.8's
-    /// point, center + a·δ + b·η, is summed left to right, so a grid row shares its line and
-    /// the bits are those of [`plane_point`]. A loss that evaluates in another precision may
-    /// build the point there directly, with the same bits.
-    fn eval_line(
+    /// L(line + b·η) for each b of `betas`, with `w` as room for a point, where
+    /// line = center + a·δ: eq. 2.8's point, center + a·δ + b·η, summed left to right, so a
+    /// grid row shares its line and the bits are those of [`plane_point`]. `tick` is called
+    /// once per finished point. A loss may evaluate the row in another order (or build the
+    /// point in another precision) if every value keeps the bits of [`ParamLoss::eval`] at
+    /// that point.
+    fn eval_row(
         &self,
         line: &[f64],
         eta: &[f64],
-        b: f64,
+        betas: &[f64],
         w: &mut [f64],
         scratch: &mut Self::Scratch,
-    ) -> f64 {
-        line_point(line, eta, b, w);
-        self.eval(w, scratch)
+        tick: &(dyn Fn() + Sync),
+    ) -> Vec<f64> {
+        betas
+            .iter()
+            .map(|&b| {
+                line_point(line, eta, b, w);
+                let l = self.eval(w, scratch);
+                tick();
+                l
+            })
+            .collect()
     }
     /// Number of samples the loss averages over (the reference batch or the probe set).
     fn len(&self) -> usize;
@@ -63,13 +73,7 @@ pub fn eval_grid<L: ParamLoss + ?Sized>(
                 for ((l, c), d) in line.iter_mut().zip(center).zip(delta) {
                     *l = c + a * d;
                 }
-                beta.iter()
-                    .map(|&b| {
-                        let l = loss.eval_line(line, eta, b, w, s);
-                        tick();
-                        l
-                    })
-                    .collect()
+                loss.eval_row(line, eta, beta, w, s, tick)
             },
         )
         .collect();
@@ -81,6 +85,54 @@ fn line_point(line: &[f64], eta: &[f64], b: f64, w: &mut [f64]) {
     for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
         *wi = l + b * e;
     }
+}
+
+/// w ← the points (line + b·η) as f32 for each b of `bs` (at most [`POINTS`]), one after
+/// the other: one mul, one add and one rounding per element (never fused, so the bits are
+/// those of the f64 point cast), in the widest vectors the CPU has. The baseline x86-64 build
+/// does it two doubles at a time, and at that it was a fifth of a SAC grid.
+fn points_f32(line: &[f64], eta: &[f64], bs: &[f64], w: &mut Vec<f32>) {
+    #[inline(always)]
+    fn build(line: &[f64], eta: &[f64], bs: &[f64], w: &mut Vec<f32>) {
+        let p = line.len();
+        w.resize(bs.len() * p, 0.0);
+        if let &[b0, b1, b2, b3] = bs {
+            let (w01, w23) = w.split_at_mut(2 * p);
+            let ((w0, w1), (w2, w3)) = (w01.split_at_mut(p), w23.split_at_mut(p));
+            let out = w0.iter_mut().zip(w1).zip(w2.iter_mut().zip(w3));
+            for ((l, e), ((o0, o1), (o2, o3))) in line.iter().zip(eta).zip(out) {
+                *o0 = (l + b0 * e) as f32;
+                *o1 = (l + b1 * e) as f32;
+                *o2 = (l + b2 * e) as f32;
+                *o3 = (l + b3 * e) as f32;
+            }
+            return;
+        }
+        for (wk, b) in w.chunks_exact_mut(p).zip(bs) {
+            for ((wi, l), e) in wk.iter_mut().zip(line).zip(eta) {
+                *wi = (l + b * e) as f32;
+            }
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn avx512(line: &[f64], eta: &[f64], bs: &[f64], w: &mut Vec<f32>) {
+            build(line, eta, bs, w)
+        }
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(line: &[f64], eta: &[f64], bs: &[f64], w: &mut Vec<f32>) {
+            build(line, eta, bs, w)
+        }
+        // SAFETY: each runs only where the CPU has its feature.
+        if is_x86_feature_detected!("avx512f") {
+            return unsafe { avx512(line, eta, bs, w) };
+        }
+        if is_x86_feature_detected!("avx2") {
+            return unsafe { avx2(line, eta, bs, w) };
+        }
+    }
+    build(line, eta, bs, w)
 }
 
 /// w ← center + a·δ + b·η (eq. 2.8).
@@ -108,43 +160,35 @@ pub struct MatchLoss<'a> {
 }
 
 impl MatchLoss<'_> {
-    /// The loss of the f64 parameters `w`: summed in index order, critic by critic (the same
-    /// bits on any thread, and for one critic with coefficient 1 the bits of the plain mean).
-    fn eval_f64(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
+    /// Σ over the reference batch of (J(x, u; w) − y)² / M for one critic's f64 parameters.
+    fn critic_f64(&self, w: &[f64], ws: &mut Workspace<f64>) -> f64 {
         let m = self.len();
-        let mut total = 0.0;
-        for wi in w.chunks_exact(w.len() / self.critics) {
-            let y = self.spec.forward(wi, &self.inputs, m, &mut s.ws);
-            let mut sum = 0.0;
-            for (p, t) in y.iter().zip(&self.targets) {
-                let d = p - t;
-                sum += d * d;
-            }
-            total += sum / m as f64;
+        let y = self.spec.forward(w, &self.inputs, m, ws);
+        let mut sum = 0.0;
+        for (p, t) in y.iter().zip(&self.targets) {
+            let d = p - t;
+            sum += d * d;
         }
-        self.coefficient * total
+        sum / m as f64
     }
 
-    /// The loss of the f32 parameters in `s.w32`, the network in f32, the squared errors in f64.
-    fn eval_f32(&self, s: &mut MatchScratch) -> f64 {
+    /// The same for one critic's f32 parameters, the network in f32, the squared errors in
+    /// f64 (`x32` the inputs in f32).
+    fn critic_f32(&self, w: &[f32], x32: &[f32], ws: &mut Workspace<f32>) -> f64 {
         let m = self.len();
+        let y = self.spec.forward(w, x32, m, ws);
+        let mut sum = 0.0;
+        for (p, t) in y.iter().zip(&self.targets) {
+            let d = *p as f64 - t;
+            sum += d * d;
+        }
+        sum / m as f64
+    }
+
+    fn inputs_f32(&self, s: &mut MatchScratch) {
         if s.x32.len() != self.inputs.len() {
             s.x32 = self.inputs.iter().map(|&v| v as f32).collect();
         }
-        let p = s.w32.len() / self.critics;
-        let mut total = 0.0;
-        for i in 0..self.critics {
-            let y = self
-                .spec
-                .forward(&s.w32[i * p..(i + 1) * p], &s.x32, m, &mut s.ws32);
-            let mut sum = 0.0;
-            for (p, t) in y.iter().zip(&self.targets) {
-                let d = *p as f64 - t;
-                sum += d * d;
-            }
-            total += sum / m as f64;
-        }
-        self.coefficient * total
     }
 }
 
@@ -155,39 +199,76 @@ pub struct MatchScratch {
     ws32: Workspace<f32>,
     w32: Vec<f32>,
     x32: Vec<f32>,
+    /// [`POINTS`] f32 points of one critic, built in one pass over its line and η.
+    points: Vec<f32>,
 }
 
+/// Points of a row built per pass over a critic's line and η in f32 grids: each pass reads
+/// 16 bytes per parameter from L2 or L3, where the work per point is a few shuffles.
+const POINTS: usize = 4;
+
+/// L(w) is summed critic by critic in index order, coefficient · (0 + L₁ + L₂ + …): the same
+/// bits on any thread, and for one critic with coefficient 1 the bits of the plain mean.
 impl ParamLoss for MatchLoss<'_> {
     type Scratch = MatchScratch;
 
     fn eval(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
-        if self.f32 {
-            s.w32.clear();
-            s.w32.extend(w.iter().map(|&v| v as f32));
-            self.eval_f32(s)
-        } else {
-            self.eval_f64(w, s)
+        let mut total = 0.0;
+        for wi in w.chunks_exact(w.len() / self.critics) {
+            total += if self.f32 {
+                self.inputs_f32(s);
+                s.w32.clear();
+                s.w32.extend(wi.iter().map(|&v| v as f32));
+                self.critic_f32(&s.w32, &s.x32, &mut s.ws32)
+            } else {
+                self.critic_f64(wi, &mut s.ws)
+            };
         }
+        self.coefficient * total
     }
 
-    fn eval_line(
+    /// Critic by critic over the row: one critic's line and η (2 × 0.5 MiB for SB3's) stay in
+    /// L2 across the row's points, where a point at a time read both critics' (2 MiB, from L3:
+    /// a quarter of a grid). Each point's total still adds its critics in index order, so its
+    /// bits are those of `eval`. In f32 the point is built in f32 straight away: the same
+    /// rounding of the same f64 sum as eq. 2.8's point cast afterwards.
+    fn eval_row(
         &self,
         line: &[f64],
         eta: &[f64],
-        b: f64,
+        betas: &[f64],
         w: &mut [f64],
         s: &mut MatchScratch,
-    ) -> f64 {
-        if !self.f32 {
-            line_point(line, eta, b, w);
-            return self.eval_f64(w, s);
+        tick: &(dyn Fn() + Sync),
+    ) -> Vec<f64> {
+        let p = line.len() / self.critics;
+        let mut total = vec![0.0; betas.len()];
+        if self.f32 {
+            self.inputs_f32(s);
         }
-        // the point in f32 straight away: the same rounding of the same f64 sum as eq. 2.8's
-        // point cast afterwards, without writing and reading it in f64
-        s.w32.clear();
-        s.w32
-            .extend(line.iter().zip(eta).map(|(l, e)| (l + b * e) as f32));
-        self.eval_f32(s)
+        for (c, (l, e)) in line.chunks_exact(p).zip(eta.chunks_exact(p)).enumerate() {
+            let last = c + 1 == self.critics;
+            if self.f32 {
+                for (t, b) in total.chunks_mut(POINTS).zip(betas.chunks(POINTS)) {
+                    points_f32(l, e, b, &mut s.points);
+                    for (t, wi) in t.iter_mut().zip(s.points.chunks_exact(p)) {
+                        *t += self.critic_f32(wi, &s.x32, &mut s.ws32);
+                        if last {
+                            tick();
+                        }
+                    }
+                }
+                continue;
+            }
+            for (t, &b) in total.iter_mut().zip(betas) {
+                line_point(l, e, b, &mut w[..p]);
+                *t += self.critic_f64(&w[..p], &mut s.ws);
+                if last {
+                    tick();
+                }
+            }
+        }
+        total.iter().map(|t| self.coefficient * t).collect()
     }
 
     fn len(&self) -> usize {

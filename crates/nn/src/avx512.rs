@@ -8,7 +8,10 @@
 //! - rhs is packed, per (NC columns × KC depth) block, into column panels NR = two vectors
 //!   wide (32 f32 / 16 f64), row p of a panel contiguous; lhs, per (MC × KC) block, into row
 //!   panels of MR rows, column p of a panel contiguous. Panels are zero-padded past the
-//!   matrix edges, so the microkernel never branches on the shape.
+//!   matrix edges, so the microkernel never branches on the shape. An lhs whose rows are
+//!   contiguous in depth (a layer's weight, in the transposed product below) is not packed:
+//!   the microkernel broadcasts from its MR rows in place, and only a partial last panel is
+//!   packed.
 //! - The MR×NR microkernel keeps the whole output tile in 2·MR zmm accumulators and, per
 //!   depth step, loads two rhs vectors and broadcasts MR lhs values into FMAs.
 //! - KC = 256 keeps a kc×NR rhs micro-panel (32 KiB) in the 48 KiB L1 while the MC×KC lhs
@@ -48,6 +51,26 @@ trait Simd {
     unsafe fn splat(x: Self::E) -> Self::V;
     /// a·b + c, rounded once.
     unsafe fn fma(a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// Copies a whole column-major MR×NR dst tile (row stride 1, column stride `cs`) into the
+    /// row-major scratch `t` (row stride NR), or back when `out`; false if this type has no
+    /// faster way than element by element.
+    #[inline]
+    unsafe fn copy_tile_t(c: *mut Self::E, cs: usize, t: *mut Self::E, out: bool) -> bool {
+        let _ = (c, cs, t, out);
+        false
+    }
+    /// [`pack_rhs`], or a faster way to the same panels.
+    #[inline]
+    unsafe fn pack_rhs(
+        kc: usize,
+        nc: usize,
+        nr: usize,
+        b: *const Self::E,
+        s: Strides,
+        out: *mut Self::E,
+    ) {
+        pack_rhs(kc, nc, nr, b, s, out)
+    }
 }
 
 struct F32;
@@ -85,6 +108,103 @@ impl Simd for F32 {
     unsafe fn fma(a: __m512, b: __m512, c: __m512) -> __m512 {
         _mm512_fmadd_ps(a, b, c)
     }
+    /// Two 16×16 register transposes per half tile, with the MR = 12 rows of each dst column
+    /// moved by one masked load or store (the element-by-element copy was a quarter of the
+    /// tile's time in a thin batch's turned-around product).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn copy_tile_t(c: *mut f32, cs: usize, t: *mut f32, out: bool) -> bool {
+        const ROWS: __mmask16 = (1 << MR) - 1;
+        for h in 0..2 {
+            if out {
+                let rows: [__m512; 16] = std::array::from_fn(|i| {
+                    if i < MR {
+                        _mm512_loadu_ps(t.add(i * 32 + h * 16))
+                    } else {
+                        _mm512_setzero_ps()
+                    }
+                });
+                for (j, v) in transpose16(rows).into_iter().enumerate() {
+                    _mm512_mask_storeu_ps(c.add((h * 16 + j) * cs), ROWS, v);
+                }
+            } else {
+                let cols: [__m512; 16] =
+                    std::array::from_fn(|j| _mm512_maskz_loadu_ps(ROWS, c.add((h * 16 + j) * cs)));
+                for (i, v) in transpose16(cols).into_iter().take(MR).enumerate() {
+                    _mm512_storeu_ps(t.add(i * 32 + h * 16), v);
+                }
+            }
+        }
+        true
+    }
+    /// An rhs whose columns are contiguous in depth (the activations' transpose, in a layer
+    /// whose product was turned around for a thin batch) is packed by 16×16 register
+    /// transposes, where element by element it was a sixth of a SAC landscape grid.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn pack_rhs(kc: usize, nc: usize, nr: usize, b: *const f32, s: Strides, out: *mut f32) {
+        let (rs, cs) = s;
+        if rs != 1 || cs == 1 {
+            return pack_rhs(kc, nc, nr, b, s, out);
+        }
+        for q in 0..nc.div_ceil(nr) {
+            let panel = out.add(q * nr * kc);
+            let cols = nr.min(nc - q * nr);
+            let src = b.add(q * nr * cs);
+            if cols < nr {
+                pack_rhs(kc, cols, nr, src, s, panel);
+                continue;
+            }
+            let deep = kc / 16 * 16;
+            for j0 in (0..nr).step_by(16) {
+                for p0 in (0..deep).step_by(16) {
+                    let rows: [__m512; 16] =
+                        std::array::from_fn(|j| _mm512_loadu_ps(src.add((j0 + j) * cs + p0)));
+                    for (p, v) in transpose16(rows).into_iter().enumerate() {
+                        _mm512_storeu_ps(panel.add((p0 + p) * nr + j0), v);
+                    }
+                }
+            }
+            for p in deep..kc {
+                for j in 0..nr {
+                    *panel.add(p * nr + j) = *src.add(j * cs + p);
+                }
+            }
+        }
+    }
+}
+
+/// The 16×16 transpose of the rows `r`: element (i, j) of the result is r[j][i].
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn transpose16(r: [__m512; 16]) -> [__m512; 16] {
+    // Within each 128-bit lane L: pairs of rows interleaved, then pairs of pairs, leave
+    // t[4g + c] = column 4L + c of rows 4g..4g+3.
+    let lo: [__m512; 8] = std::array::from_fn(|i| _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]));
+    let hi: [__m512; 8] = std::array::from_fn(|i| _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]));
+    let pd = _mm512_castps_pd;
+    let mut t = [_mm512_setzero_ps(); 16];
+    for g in 0..4 {
+        let (a, b, c, d) = (lo[2 * g], lo[2 * g + 1], hi[2 * g], hi[2 * g + 1]);
+        t[4 * g] = _mm512_castpd_ps(_mm512_unpacklo_pd(pd(a), pd(b)));
+        t[4 * g + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(pd(a), pd(b)));
+        t[4 * g + 2] = _mm512_castpd_ps(_mm512_unpacklo_pd(pd(c), pd(d)));
+        t[4 * g + 3] = _mm512_castpd_ps(_mm512_unpackhi_pd(pd(c), pd(d)));
+    }
+    // Then the 4×4 transpose of 128-bit lanes across the groups: column 4L + c is
+    // [t[c] lane L, t[4 + c] lane L, t[8 + c] lane L, t[12 + c] lane L].
+    let mut out = [_mm512_setzero_ps(); 16];
+    for c in 0..4 {
+        let u0 = _mm512_shuffle_f32x4::<0x44>(t[c], t[4 + c]);
+        let u1 = _mm512_shuffle_f32x4::<0xEE>(t[c], t[4 + c]);
+        let u2 = _mm512_shuffle_f32x4::<0x44>(t[8 + c], t[12 + c]);
+        let u3 = _mm512_shuffle_f32x4::<0xEE>(t[8 + c], t[12 + c]);
+        out[c] = _mm512_shuffle_f32x4::<0x88>(u0, u2);
+        out[4 + c] = _mm512_shuffle_f32x4::<0xDD>(u0, u2);
+        out[8 + c] = _mm512_shuffle_f32x4::<0x88>(u1, u3);
+        out[12 + c] = _mm512_shuffle_f32x4::<0xDD>(u1, u3);
+    }
+    out
 }
 
 impl Simd for F64 {
@@ -322,21 +442,36 @@ unsafe fn block<S: Simd>(
             let nc = S::NC.min(n - jc);
             for pc in (0..k).step_by(S::KC) {
                 let kc = S::KC.min(k - pc);
-                pack_rhs(kc, nc, nr, p.rhs.add(pc * rrs + jc * rcs), (rrs, rcs), bp);
+                S::pack_rhs(kc, nc, nr, p.rhs.add(pc * rrs + jc * rcs), (rrs, rcs), bp);
                 // The first depth block of an overwrite starts from zero, the rest from dst.
                 let load = acc || pc > 0;
                 for ic in (0..m).step_by(S::MC) {
                     let mc = S::MC.min(m - ic);
-                    pack_lhs(mc, kc, p.lhs.add(ic * lrs + pc * lcs), (lrs, lcs), ap);
+                    let lhs = p.lhs.add(ic * lrs + pc * lcs);
+                    // Rows contiguous in depth (a weight matrix as lhs): whole MR-row panels
+                    // are read in place, and only a partial last panel is packed. Packing a
+                    // fresh 256×256 weight per product was 15 % of a landscape grid.
+                    let in_place = if lcs == 1 { mc / MR } else { 0 };
+                    pack_lhs(
+                        mc - in_place * MR,
+                        kc,
+                        lhs.add(in_place * MR * lrs),
+                        (lrs, lcs),
+                        ap,
+                    );
                     for jr in 0..nc.div_ceil(nr) {
                         let cols = nr.min(nc - jr * nr);
                         let b = bp.add(jr * nr * kc);
                         for ir in 0..mc.div_ceil(MR) {
                             let rows = MR.min(mc - ir * MR);
-                            let a = ap.add(ir * MR * kc);
                             let c = p.dst.add((ic + ir * MR) * drs + (jc + jr * nr) * dcs);
+                            let a = if ir < in_place {
+                                Lhs::InPlace(lhs.add(ir * MR * lrs), lrs)
+                            } else {
+                                Lhs::Packed(ap.add((ir - in_place) * MR * kc))
+                            };
                             if rows == MR && cols == nr && dcs == 1 {
-                                kernel::<S>(kc, a, b, c, drs, load);
+                                a.kernel::<S>(kc, b, c, drs, load);
                             } else {
                                 edge_tile::<S>(kc, a, b, c, (drs, dcs), rows, cols, load);
                             }
@@ -353,7 +488,7 @@ unsafe fn block<S: Simd>(
 #[target_feature(enable = "avx512f")]
 unsafe fn edge_tile<S: Simd>(
     kc: usize,
-    a: *const S::E,
+    a: Lhs<S::E>,
     b: *const S::E,
     c: *mut S::E,
     (drs, dcs): Strides,
@@ -365,16 +500,24 @@ unsafe fn edge_tile<S: Simd>(
     #[repr(C, align(64))]
     struct Tile([u8; 2048]);
     debug_assert!(MR * nr * std::mem::size_of::<S::E>() <= 2048);
-    let mut tile = Tile([0; 2048]);
-    let t: *mut S::E = tile.0.as_mut_ptr().cast();
-    if load {
+    // Uninitialised unless the kernel loads it: without `load` it only writes the tile.
+    let mut tile = std::mem::MaybeUninit::<Tile>::uninit();
+    let t: *mut S::E = tile.as_mut_ptr().cast();
+    // A whole column-major tile (a turned-around product's dst) may have a faster copy.
+    let whole_t = drs == 1 && rows == MR && cols == nr;
+    if load && !(whole_t && S::copy_tile_t(c, dcs, t, false)) {
+        // the lanes past a partial tile's edge are computed and dropped: zeros, not garbage
+        std::ptr::write_bytes(t, 0, MR * nr);
         for i in 0..rows {
             for j in 0..cols {
                 *t.add(i * nr + j) = *c.add(i * drs + j * dcs);
             }
         }
     }
-    kernel::<S>(kc, a, b, t, nr, load);
+    a.kernel::<S>(kc, b, t, nr, load);
+    if whole_t && S::copy_tile_t(c, dcs, t, true) {
+        return;
+    }
     for i in 0..rows {
         for j in 0..cols {
             *c.add(i * drs + j * dcs) = *t.add(i * nr + j);
@@ -382,12 +525,43 @@ unsafe fn edge_tile<S: Simd>(
     }
 }
 
-/// c[MR×NR] (row stride `rs_c`, unit column stride) = (c if `load`) + a-panel · b-panel.
+/// Where a microkernel reads its MR×kc lhs panel.
+#[derive(Clone, Copy)]
+enum Lhs<E> {
+    /// Packed by [`pack_lhs`]: depth p, row i at p·MR + i.
+    Packed(*const E),
+    /// The matrix itself: row i, depth p at i·rs + p.
+    InPlace(*const E, usize),
+}
+
+impl<E> Lhs<E> {
+    /// Runs [`kernel`] on this panel.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn kernel<S: Simd<E = E>>(
+        self,
+        kc: usize,
+        b: *const E,
+        c: *mut E,
+        rs_c: usize,
+        load: bool,
+    ) {
+        match self {
+            Lhs::Packed(a) => kernel::<S, false>(kc, a, 0, b, c, rs_c, load),
+            Lhs::InPlace(a, rs) => kernel::<S, true>(kc, a, rs, b, c, rs_c, load),
+        }
+    }
+}
+
+/// c[MR×NR] (row stride `rs_c`, unit column stride) = (c if `load`) + a-panel · b-panel, the
+/// a-panel packed or (IN_PLACE) rows of the matrix at stride `a_rs`. Both read the same
+/// elements in the same order, so the bits do not depend on which.
 #[inline]
 #[target_feature(enable = "avx512f")]
-unsafe fn kernel<S: Simd>(
+unsafe fn kernel<S: Simd, const IN_PLACE: bool>(
     kc: usize,
     mut a: *const S::E,
+    a_rs: usize,
     mut b: *const S::E,
     c: *mut S::E,
     rs_c: usize,
@@ -405,11 +579,15 @@ unsafe fn kernel<S: Simd>(
         let b0 = S::loadu(b);
         let b1 = S::loadu(b.add(l));
         for (i, row) in acc.iter_mut().enumerate() {
-            let ai = S::splat(*a.add(i));
+            let ai = S::splat(if IN_PLACE {
+                *a.add(i * a_rs)
+            } else {
+                *a.add(i)
+            });
             row[0] = S::fma(ai, b0, row[0]);
             row[1] = S::fma(ai, b1, row[1]);
         }
-        a = a.add(MR);
+        a = a.add(if IN_PLACE { 1 } else { MR });
         b = b.add(2 * l);
     }
     for (i, row) in acc.iter().enumerate() {

@@ -327,24 +327,49 @@ mod imp {
                     wt[i * n_out + o] = v;
                 }
             }
+            // Outputs in blocks of OB held in registers over the inputs (a pass over all
+            // outputs per input stored and reloaded each partial sum); per output the same
+            // chain in the same order.
+            const OB: usize = 16;
+            let full = n_out / OB * OB;
             for (xs, zs) in x
                 .chunks_exact(n_in)
                 .zip(z.chunks_exact_mut(n_out))
                 .take(batch)
             {
+                for o in (0..full).step_by(OB) {
+                    let mut acc = [T::zero(); OB];
+                    for (i, &xi) in xs.iter().enumerate() {
+                        let wi: &[T; OB] = wt[i * n_out + o..][..OB].try_into().unwrap();
+                        for (a, &wio) in acc.iter_mut().zip(wi) {
+                            *a = madd::<T, FMA>(wio, xi, *a);
+                        }
+                    }
+                    for ((zo, a), &bo) in zs[o..o + OB].iter_mut().zip(acc).zip(&b[o..o + OB]) {
+                        *zo = bo + (a + T::zero());
+                    }
+                }
+                let zs = &mut zs[full..];
                 zs.fill(T::zero());
                 for (&xi, wi) in xs.iter().zip(wt.chunks_exact(n_out)) {
-                    for (zo, &wio) in zs.iter_mut().zip(wi) {
+                    for (zo, &wio) in zs.iter_mut().zip(&wi[full..]) {
                         *zo = madd::<T, FMA>(wio, xi, *zo);
                     }
                 }
-                for (zo, &bo) in zs.iter_mut().zip(b) {
+                for (zo, &bo) in zs.iter_mut().zip(&b[full..]) {
                     *zo = bo + (*zo + T::zero());
                 }
             }
             return;
         }
-        let full = batch / BLOCK * BLOCK;
+        // Packing four samples costs as much as a row's dot products with them, so with
+        // fewer outputs than that (a critic's value head) every sample takes `dot`, which
+        // sums exactly as `dot4` does.
+        let full = if n_out < BLOCK {
+            0
+        } else {
+            batch / BLOCK * BLOCK
+        };
         let pack = &mut pack[..BLOCK * n_in];
         for s in (0..full).step_by(BLOCK) {
             for (k, xk) in rows4(x, s, n_in).into_iter().enumerate() {

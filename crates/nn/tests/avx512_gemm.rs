@@ -279,3 +279,56 @@ fn mlp_forward_vjp_same_bits_on_any_thread() {
         assert!(same_bits(&main.2, &worker.2), "grad x, {threads} threads");
     }
 }
+
+/// The determinism contract, exactly: every dst element is the one FMA chain
+/// dst (if `acc`) + a₀b₀ + a₁b₁ + … in increasing depth, rounded after each term, whichever
+/// way its tile read the lhs (packed, or in place for row-contiguous lhs) or was stored.
+fn exact_chain<T: Scalar>(name: &str) {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let shapes = [
+        (64, 256, 256),
+        (256, 64, 256),
+        (13, 40, 300),
+        (121, 33, 7),
+        (24, 64, 520),
+    ];
+    for &(m, n, k) in &shapes {
+        for layout in [
+            Layout::Forward,
+            Layout::ParamGrad,
+            Layout::Backprop,
+            Layout::ColMajorDst,
+        ] {
+            let c = case::<T>(&mut rng, m, n, k, layout);
+            let ((drs, dcs), (lrs, lcs), (rrs, rcs)) = c.s;
+            for acc in [false, true] {
+                let got = c.run(acc, 1);
+                for i in 0..m {
+                    for j in 0..n {
+                        let mut s = if acc {
+                            c.dst0[i * drs + j * dcs]
+                        } else {
+                            T::zero()
+                        };
+                        for p in 0..k {
+                            s = c.lhs[i * lrs + p * lcs].mul_add(c.rhs[p * rrs + j * rcs], s);
+                        }
+                        let g = got[i * drs + j * dcs];
+                        assert!(
+                            f(g).to_bits() == f(s).to_bits(),
+                            "{name} {layout:?} ({m},{n},{k}) acc={acc} [{i},{j}]: {g:?} vs {s:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn every_element_is_one_fma_chain() {
+    if !skip() {
+        exact_chain::<f32>("f32");
+        exact_chain::<f64>("f64");
+    }
+}
