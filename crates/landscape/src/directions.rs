@@ -229,12 +229,27 @@ pub fn filter_normalized(
 /// Coordinates of `w − center` in the plane (least squares, so it holds for non-orthogonal
 /// pairs too) and the relative residual ‖d − (αδ + βη)‖ / ‖d‖ (0 at the centre itself).
 pub fn project(dirs: &Directions, center: &[f64], w: &[f64]) -> (f64, f64, f64) {
-    let d: Vec<f64> = w.iter().zip(center).map(|(a, b)| a - b).collect();
-    let (dd, de, ee) = (
+    project_with(dirs, &gram(dirs), center, w)
+}
+
+/// [δ·δ, δ·η, η·η], the plane's Gram matrix that every projection onto it solves with.
+pub fn gram(dirs: &Directions) -> [f64; 3] {
+    [
         dot(&dirs.delta, &dirs.delta),
         dot(&dirs.delta, &dirs.eta),
         dot(&dirs.eta, &dirs.eta),
-    );
+    ]
+}
+
+/// [`project`] with the plane's [`gram`] computed once for many snapshots (201 SAC-sized
+/// snapshots read δ and η three extra times each for the same three numbers).
+pub fn project_with(
+    dirs: &Directions,
+    &[dd, de, ee]: &[f64; 3],
+    center: &[f64],
+    w: &[f64],
+) -> (f64, f64, f64) {
+    let d: Vec<f64> = w.iter().zip(center).map(|(a, b)| a - b).collect();
     let rhs = [dot(&dirs.delta, &d), dot(&dirs.eta, &d)];
     let [a, b] = solve(&[dd, de, de, ee], &rhs, 2)
         .map(|v| [v[0], v[1]])

@@ -420,10 +420,11 @@ fn build<L: ParamLoss>(
 
     // each snapshot's projection, true loss and plane loss: independent, so in parallel, each
     // by the same sequential code whatever the thread count
+    let gram = directions::gram(&dirs);
     let per_snapshot: Vec<(f64, f64, f64, f64)> = (0..snaps.rows)
         .into_par_iter()
         .map_init(L::Scratch::default, |scratch, k| {
-            let (a, b, r) = directions::project(&dirs, &center, snaps.row(k));
+            let (a, b, r) = directions::project_with(&dirs, &gram, &center, snaps.row(k));
             (a, b, r, loss.eval(snaps.row(k), scratch))
         })
         .collect();

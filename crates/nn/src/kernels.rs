@@ -282,6 +282,75 @@ mod imp {
         std::array::from_fn(|s| tail[s] + reduce(&std::array::from_fn(|k| acc[k][s])))
     }
 
+    /// [`dot`] of one weight row with four samples at once, each summed exactly as `dot`
+    /// sums it (the same lanes, tail and reduction), in four independent chains.
+    #[inline(always)]
+    fn dot_x4<T: Scalar, const FMA: bool>(w: &[T], xs: [&[T]; BLOCK]) -> [T; BLOCK] {
+        let mut acc = [[T::zero(); LANES]; BLOCK];
+        let mut tail = [T::zero(); BLOCK];
+        let cw = w.chunks_exact(LANES);
+        let full = w.len() - cw.remainder().len();
+        for (j, &wj) in cw.remainder().iter().enumerate() {
+            for s in 0..BLOCK {
+                tail[s] = madd::<T, FMA>(wj, xs[s][full + j], tail[s]);
+            }
+        }
+        for (c, wc) in cw.enumerate() {
+            for s in 0..BLOCK {
+                lanes_madd::<T, FMA>(&mut acc[s], wc, &xs[s][c * LANES..(c + 1) * LANES]);
+            }
+        }
+        std::array::from_fn(|s| tail[s] + reduce(&acc[s]))
+    }
+
+    /// z[s, o] = b[o] + (Σ_i wt[i, o] x[s, i] + 0) for N < LANES inputs, `wt` the weight
+    /// transposed [N, n_out]: what `dot` computes for so few inputs (its tail chain from zero
+    /// plus the empty lanes' zero). Outputs in blocks of OB whose N weight vectors stay in
+    /// registers over the whole batch, where a pass over all outputs per input stored and
+    /// reloaded each partial sum.
+    #[inline(always)]
+    fn thin<T: Scalar, const FMA: bool, const N: usize>(
+        wt: &[T],
+        b: &[T],
+        x: &[T],
+        batch: usize,
+        z: &mut [T],
+    ) {
+        const OB: usize = 16;
+        let n_out = b.len();
+        let mut o = 0;
+        while o < n_out {
+            let ob = OB.min(n_out - o);
+            if ob == OB {
+                let wb: [[T; OB]; N] =
+                    std::array::from_fn(|i| wt[i * n_out + o..][..OB].try_into().unwrap());
+                let bb: &[T; OB] = b[o..o + OB].try_into().unwrap();
+                for (xs, zs) in x.chunks_exact(N).zip(z.chunks_exact_mut(n_out)).take(batch) {
+                    let mut acc = [T::zero(); OB];
+                    for (wi, &xi) in wb.iter().zip(xs) {
+                        for (a, &wio) in acc.iter_mut().zip(wi) {
+                            *a = madd::<T, FMA>(wio, xi, *a);
+                        }
+                    }
+                    for ((zo, a), &bo) in zs[o..o + OB].iter_mut().zip(acc).zip(bb) {
+                        *zo = bo + (a + T::zero());
+                    }
+                }
+            } else {
+                for (xs, zs) in x.chunks_exact(N).zip(z.chunks_exact_mut(n_out)).take(batch) {
+                    for (j, zo) in zs[o..o + ob].iter_mut().enumerate() {
+                        let mut a = T::zero();
+                        for (i, &xi) in xs.iter().enumerate() {
+                            a = madd::<T, FMA>(wt[i * n_out + o + j], xi, a);
+                        }
+                        *zo = b[o + j] + (a + T::zero());
+                    }
+                }
+            }
+            o += ob;
+        }
+    }
+
     /// The four consecutive `width`-long rows of `m` starting at row `s`.
     #[inline(always)]
     fn rows4<T>(m: &[T], s: usize, width: usize) -> [&[T]; BLOCK] {
@@ -327,49 +396,42 @@ mod imp {
                     wt[i * n_out + o] = v;
                 }
             }
-            // Outputs in blocks of OB held in registers over the inputs (a pass over all
-            // outputs per input stored and reloaded each partial sum); per output the same
-            // chain in the same order.
-            const OB: usize = 16;
-            let full = n_out / OB * OB;
-            for (xs, zs) in x
-                .chunks_exact(n_in)
-                .zip(z.chunks_exact_mut(n_out))
-                .take(batch)
-            {
-                for o in (0..full).step_by(OB) {
-                    let mut acc = [T::zero(); OB];
-                    for (i, &xi) in xs.iter().enumerate() {
-                        let wi: &[T; OB] = wt[i * n_out + o..][..OB].try_into().unwrap();
-                        for (a, &wio) in acc.iter_mut().zip(wi) {
-                            *a = madd::<T, FMA>(wio, xi, *a);
-                        }
-                    }
-                    for ((zo, a), &bo) in zs[o..o + OB].iter_mut().zip(acc).zip(&b[o..o + OB]) {
-                        *zo = bo + (a + T::zero());
-                    }
-                }
-                let zs = &mut zs[full..];
-                zs.fill(T::zero());
-                for (&xi, wi) in xs.iter().zip(wt.chunks_exact(n_out)) {
-                    for (zo, &wio) in zs.iter_mut().zip(&wi[full..]) {
-                        *zo = madd::<T, FMA>(wio, xi, *zo);
-                    }
-                }
-                for (zo, &bo) in zs.iter_mut().zip(&b[full..]) {
-                    *zo = bo + (*zo + T::zero());
-                }
+            match n_in {
+                1 => thin::<T, FMA, 1>(wt, b, x, batch, z),
+                2 => thin::<T, FMA, 2>(wt, b, x, batch, z),
+                3 => thin::<T, FMA, 3>(wt, b, x, batch, z),
+                4 => thin::<T, FMA, 4>(wt, b, x, batch, z),
+                5 => thin::<T, FMA, 5>(wt, b, x, batch, z),
+                6 => thin::<T, FMA, 6>(wt, b, x, batch, z),
+                _ => thin::<T, FMA, 7>(wt, b, x, batch, z),
             }
             return;
         }
         // Packing four samples costs as much as a row's dot products with them, so with
-        // fewer outputs than that (a critic's value head) every sample takes `dot`, which
-        // sums exactly as `dot4` does.
-        let full = if n_out < BLOCK {
-            0
-        } else {
-            batch / BLOCK * BLOCK
-        };
+        // fewer outputs than that (a critic's value head) the samples take `dot_x4` unpacked.
+        let full = batch / BLOCK * BLOCK;
+        if n_out < BLOCK {
+            // four samples' `dot`s side by side: four independent chains where one sample
+            // at a time waited on its own
+            let quads = batch / BLOCK * BLOCK;
+            for s in (0..quads).step_by(BLOCK) {
+                let xs = rows4(x, s, n_in);
+                for (o, (wr, &bo)) in w.chunks_exact(n_in).zip(b).enumerate() {
+                    let d = dot_x4::<T, FMA>(wr, xs);
+                    for k in 0..BLOCK {
+                        z[(s + k) * n_out + o] = bo + d[k];
+                    }
+                }
+            }
+            for s in quads..batch {
+                let xs = &x[s * n_in..(s + 1) * n_in];
+                let zs = &mut z[s * n_out..(s + 1) * n_out];
+                for ((zo, wr), &bo) in zs.iter_mut().zip(w.chunks_exact(n_in)).zip(b) {
+                    *zo = bo + dot::<T, FMA>(wr, xs);
+                }
+            }
+            return;
+        }
         let pack = &mut pack[..BLOCK * n_in];
         for s in (0..full).step_by(BLOCK) {
             for (k, xk) in rows4(x, s, n_in).into_iter().enumerate() {
