@@ -119,20 +119,28 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         } else {
             symmetric_eigen(&g, n)
         };
-        // v_k = Xᵀ u_k / ‖Xᵀ u_k‖
-        let lift = |k: usize| {
-            let mut v = vec![0.0; p];
-            for i in 0..n {
-                let u = vecs[i * n + k];
-                for (vj, xj) in v.iter_mut().zip(row(i)) {
-                    *vj += u * xj;
+        // v_k = Xᵀ u_k / ‖Xᵀ u_k‖, both in one pass over X, in parallel over fixed column
+        // blocks: each v_k[j] is still summed over the snapshots in order
+        let mut v = [vec![0.0; p], vec![0.0; p]];
+        let [v0, v1] = &mut v;
+        v0.par_chunks_mut(4096)
+            .zip(v1.par_chunks_mut(4096))
+            .enumerate()
+            .for_each(|(b, (b0, b1))| {
+                for i in 0..n {
+                    let (u0, u1) = (vecs[i * n], vecs[i * n + 1]);
+                    let xs = &row(i)[b * 4096..b * 4096 + b0.len()];
+                    for ((a0, a1), xj) in b0.iter_mut().zip(b1.iter_mut()).zip(xs) {
+                        *a0 += u0 * xj;
+                        *a1 += u1 * xj;
+                    }
                 }
-            }
-            let nv = norm(&v);
-            v.iter_mut().for_each(|a| *a /= nv.max(f64::MIN_POSITIVE));
-            v
-        };
-        (vals, [lift(0), lift(1)])
+            });
+        for vk in &mut v {
+            let nv = norm(vk);
+            vk.iter_mut().for_each(|a| *a /= nv.max(f64::MIN_POSITIVE));
+        }
+        (vals, v)
     };
     let total: f64 = values.iter().map(|v| v.max(0.0)).sum();
     if total.is_nan() || total <= 0.0 {

@@ -343,13 +343,19 @@ impl<'a> Net<'a> {
         let snaps = match mats.as_slice() {
             [one] => Cow::Borrowed(*one),
             _ => {
-                let (rows, cols) = (mats[0].rows, mats.iter().map(|m| m.cols).sum());
-                let mut data = Vec::with_capacity(rows * cols);
-                for k in 0..rows {
-                    for m in &mats {
-                        data.extend_from_slice(m.row(k));
-                    }
-                }
+                // side by side, row by row in parallel (2 × 108 MB for SB3's SAC critics)
+                let (rows, cols): (usize, usize) =
+                    (mats[0].rows, mats.iter().map(|m| m.cols).sum());
+                let mut data = vec![0.0; rows * cols];
+                data.par_chunks_mut(cols.max(1))
+                    .enumerate()
+                    .for_each(|(k, out)| {
+                        let mut at = 0;
+                        for m in &mats {
+                            out[at..at + m.cols].copy_from_slice(m.row(k));
+                            at += m.cols;
+                        }
+                    });
                 Cow::Owned(Matrix { rows, cols, data })
             }
         };

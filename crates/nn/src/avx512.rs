@@ -245,6 +245,10 @@ impl Simd for F64 {
 /// 32 zmm registers, and 24 FMAs per 14 loads keeps the two FMA ports the bottleneck.
 const MR: usize = 12;
 
+/// Largest lhs row stride, in bytes, read in place: MR rows 1 KiB apart fall in 4 of the L1's
+/// 64 sets, 3 lines each beside the rhs panel's 8 in 12 ways; 2 KiB apart they would need 14.
+const IN_PLACE_STRIDE: usize = 1024;
+
 /// 64-byte unit of the packing buffers, so every packed rhs row starts on a cache line.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
@@ -448,10 +452,14 @@ unsafe fn block<S: Simd>(
                 for ic in (0..m).step_by(S::MC) {
                     let mc = S::MC.min(m - ic);
                     let lhs = p.lhs.add(ic * lrs + pc * lcs);
-                    // Rows contiguous in depth (a weight matrix as lhs): whole MR-row panels
-                    // are read in place, and only a partial last panel is packed. Packing a
-                    // fresh 256×256 weight per product was 15 % of a landscape grid.
-                    let in_place = if lcs == 1 { mc / MR } else { 0 };
+                    // Rows contiguous in depth and close together (a weight matrix as lhs):
+                    // whole MR-row panels are read in place, and only a partial last panel is
+                    // packed. Packing a fresh 256×256 weight per product was 15 % of a
+                    // landscape grid. Rows further apart than IN_PLACE_STRIDE share too few
+                    // cache sets (a Gram matrix's 1 MiB rows all fall in one), so they are
+                    // packed.
+                    let close = lrs * std::mem::size_of::<S::E>() <= IN_PLACE_STRIDE;
+                    let in_place = if lcs == 1 && close { mc / MR } else { 0 };
                     pack_lhs(
                         mc - in_place * MR,
                         kc,

@@ -1,5 +1,6 @@
-//! The Gram matrix X·Xᵀ on the packed kernels: against dot products summed in f128-like
-//! compensated arithmetic, exactly symmetric, and the same bits on 1 and 2 threads.
+//! The Gram matrix X·Xᵀ on the packed kernels: each entry the bits of one in-order FMA chain,
+//! against dot products summed in f128-like compensated arithmetic, exactly symmetric, and the
+//! same bits on 1 and 2 threads.
 
 use rand::{Rng, SeedableRng};
 
@@ -38,6 +39,13 @@ fn gram_is_x_xt_symmetric_and_thread_count_free() {
         for j in 0..rows {
             assert_eq!(g1[i * rows + j], g1[j * rows + i], "({i}, {j})");
             let (a, b) = (&x[i * cols..(i + 1) * cols], &x[j * cols..(j + 1) * cols]);
+            // the kernels' contract, to the bit: one FMA chain over the columns in order
+            let chain = a.iter().zip(b).fold(0.0f64, |s, (x, y)| x.mul_add(*y, s));
+            assert_eq!(
+                g1[i * rows + j].to_bits(),
+                chain.to_bits(),
+                "({i}, {j}) chain"
+            );
             let want = dot_exactish(a, b);
             // a blocked f64 sum of 70 001 products errs by ~√n·ε of Σ|a_k b_k| (≈ 3e-14 of it);
             // a wrong index or a dropped block errs by whole products

@@ -1,6 +1,7 @@
 //! Low-level file helpers: atomic writes, timestamps, safetensors encode/decode.
 
 use crate::RunError;
+use rayon::prelude::*;
 use safetensors::tensor::{Dtype, TensorView};
 use std::collections::HashMap;
 use std::io::Write;
@@ -186,20 +187,23 @@ pub fn decode_where(path: &Path, keep: impl Fn(&str) -> bool) -> Result<Decoded,
         if !keep(name) {
             return Ok(());
         }
-        let values: Vec<f64> = match stored {
-            Stored::F64 => data
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-                .collect(),
-            Stored::F32 => data
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
-                .collect(),
-            Stored::I64 => data
-                .chunks_exact(8)
-                .map(|c| i64::from_le_bytes(c.try_into().unwrap()) as f64)
-                .collect(),
+        let width = if stored == Stored::F32 { 4 } else { 8 };
+        let widen = |c: &[u8]| match stored {
+            Stored::F64 => f64::from_le_bytes(c.try_into().unwrap()),
+            Stored::F32 => f32::from_le_bytes(c.try_into().unwrap()) as f64,
+            Stored::I64 => i64::from_le_bytes(c.try_into().unwrap()) as f64,
         };
+        // exact conversions, so in parallel over fixed blocks (a SAC run's snapshots are
+        // 10⁸ values)
+        let mut values = vec![0.0; data.len() / width];
+        values
+            .par_chunks_mut(1 << 16)
+            .zip(data.par_chunks(width << 16))
+            .for_each(|(out, bytes)| {
+                for (v, c) in out.iter_mut().zip(bytes.chunks_exact(width)) {
+                    *v = widen(c);
+                }
+            });
         tensors.insert(name.to_string(), (shape.to_vec(), values));
         Ok(())
     })?;
