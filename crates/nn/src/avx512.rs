@@ -239,6 +239,67 @@ impl Simd for F64 {
     unsafe fn fma(a: __m512d, b: __m512d, c: __m512d) -> __m512d {
         _mm512_fmadd_pd(a, b, c)
     }
+    /// As for f32, by 8×8 register transposes (a large Gram matrix's rhs is the snapshots'
+    /// transpose: element by element its packing took as long as its products).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn pack_rhs(kc: usize, nc: usize, nr: usize, b: *const f64, s: Strides, out: *mut f64) {
+        let (rs, cs) = s;
+        if rs != 1 || cs == 1 {
+            return pack_rhs(kc, nc, nr, b, s, out);
+        }
+        for q in 0..nc.div_ceil(nr) {
+            let panel = out.add(q * nr * kc);
+            let cols = nr.min(nc - q * nr);
+            let src = b.add(q * nr * cs);
+            if cols < nr {
+                pack_rhs(kc, cols, nr, src, s, panel);
+                continue;
+            }
+            let deep = kc / 8 * 8;
+            for j0 in (0..nr).step_by(8) {
+                for p0 in (0..deep).step_by(8) {
+                    let rows: [__m512d; 8] =
+                        std::array::from_fn(|j| _mm512_loadu_pd(src.add((j0 + j) * cs + p0)));
+                    for (p, v) in transpose8(rows).into_iter().enumerate() {
+                        _mm512_storeu_pd(panel.add((p0 + p) * nr + j0), v);
+                    }
+                }
+            }
+            for p in deep..kc {
+                for j in 0..nr {
+                    *panel.add(p * nr + j) = *src.add(j * cs + p);
+                }
+            }
+        }
+    }
+}
+
+/// The 8×8 transpose of the rows `r` (f64): element (i, j) of the result is r[j][i].
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn transpose8(r: [__m512d; 8]) -> [__m512d; 8] {
+    // Within each 128-bit lane L, pairs of rows interleaved: t[2g + h] = column 2L + h of
+    // rows 2g, 2g + 1.
+    let mut t = [_mm512_setzero_pd(); 8];
+    for g in 0..4 {
+        t[2 * g] = _mm512_unpacklo_pd(r[2 * g], r[2 * g + 1]);
+        t[2 * g + 1] = _mm512_unpackhi_pd(r[2 * g], r[2 * g + 1]);
+    }
+    // Then the 4×4 transpose of 128-bit lanes: column 2L + h is
+    // [t[h] lane L, t[2 + h] lane L, t[4 + h] lane L, t[6 + h] lane L].
+    let mut out = [_mm512_setzero_pd(); 8];
+    for h in 0..2 {
+        let u0 = _mm512_shuffle_f64x2::<0x44>(t[h], t[2 + h]);
+        let u1 = _mm512_shuffle_f64x2::<0xEE>(t[h], t[2 + h]);
+        let u2 = _mm512_shuffle_f64x2::<0x44>(t[4 + h], t[6 + h]);
+        let u3 = _mm512_shuffle_f64x2::<0xEE>(t[4 + h], t[6 + h]);
+        out[h] = _mm512_shuffle_f64x2::<0x88>(u0, u2);
+        out[2 + h] = _mm512_shuffle_f64x2::<0xDD>(u0, u2);
+        out[4 + h] = _mm512_shuffle_f64x2::<0x88>(u1, u3);
+        out[6 + h] = _mm512_shuffle_f64x2::<0xDD>(u1, u3);
+    }
+    out
 }
 
 /// Rows per microkernel tile: 2·12 accumulators + 2 rhs vectors + 1 broadcast = 27 of the
