@@ -96,15 +96,11 @@ fn points_f32(line: &[f64], eta: &[f64], bs: &[f64], w: &mut Vec<f32>) {
     fn build(line: &[f64], eta: &[f64], bs: &[f64], w: &mut Vec<f32>) {
         let p = line.len();
         w.resize(bs.len() * p, 0.0);
-        if let &[b0, b1, b2, b3] = bs {
-            let (w01, w23) = w.split_at_mut(2 * p);
-            let ((w0, w1), (w2, w3)) = (w01.split_at_mut(p), w23.split_at_mut(p));
-            let out = w0.iter_mut().zip(w1).zip(w2.iter_mut().zip(w3));
-            for ((l, e), ((o0, o1), (o2, o3))) in line.iter().zip(eta).zip(out) {
+        if let &[b0, b1] = bs {
+            let (w0, w1) = w.split_at_mut(p);
+            for ((l, e), (o0, o1)) in line.iter().zip(eta).zip(w0.iter_mut().zip(w1)) {
                 *o0 = (l + b0 * e) as f32;
                 *o1 = (l + b1 * e) as f32;
-                *o2 = (l + b2 * e) as f32;
-                *o3 = (l + b3 * e) as f32;
             }
             return;
         }
@@ -204,8 +200,10 @@ pub struct MatchScratch {
 }
 
 /// Points of a row built per pass over a critic's line and η in f32 grids: each pass reads
-/// 16 bytes per parameter from L2 or L3, where the work per point is a few shuffles.
-const POINTS: usize = 4;
+/// 16 bytes per parameter from L2, where the work per point is a few instructions. Measured on
+/// SB3's twin critics (2 × 67 329 parameters): 2 points a pass beat 1 and 4 (four points'
+/// buffers no longer fit in L2 beside the line, η and the forward).
+const POINTS: usize = 2;
 
 /// L(w) is summed critic by critic in index order, coefficient · (0 + L₁ + L₂ + …): the same
 /// bits on any thread, and for one critic with coefficient 1 the bits of the plain mean.
