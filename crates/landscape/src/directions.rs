@@ -257,14 +257,20 @@ pub fn project_with(
     center: &[f64],
     w: &[f64],
 ) -> (f64, f64, f64) {
-    let d: Vec<f64> = w.iter().zip(center).map(|(a, b)| a - b).collect();
-    let rhs = [dot(&dirs.delta, &d), dot(&dirs.eta, &d)];
-    let [a, b] = solve(&[dd, de, de, ee], &rhs, 2)
+    // d = w − center, never stored: its three sums (δ·d, η·d, d·d) in one pass, each the
+    // in-order chain `dot` sums (from −0.0, as `Sum` starts), then the residual's
+    let d = || w.iter().zip(center).map(|(a, b)| a - b);
+    let (mut sd, mut se, mut ss) = (-0.0, -0.0, -0.0);
+    for (x, (p, q)) in d().zip(dirs.delta.iter().zip(&dirs.eta)) {
+        sd += p * x;
+        se += q * x;
+        ss += x * x;
+    }
+    let [a, b] = solve(&[dd, de, de, ee], &[sd, se], 2)
         .map(|v| [v[0], v[1]])
         .unwrap_or([0.0, 0.0]);
-    let nd = norm(&d);
-    let resid: f64 = d
-        .iter()
+    let nd = ss.sqrt();
+    let resid: f64 = d()
         .zip(dirs.delta.iter().zip(&dirs.eta))
         .map(|(x, (p, q))| (x - a * p - b * q).powi(2))
         .sum::<f64>()
@@ -393,6 +399,48 @@ mod tests {
         for d in [&packed.delta, &packed.eta] {
             let (cu, cv) = (dot(d, &u) / norm(&u), dot(d, &v) / norm(&v));
             assert!(cu * cu + cv * cv > 0.99, "{cu} {cv}");
+        }
+    }
+
+    /// The fused projection keeps the bits of d = w − c stored and summed by `dot` and
+    /// `norm`, for a non-orthogonal pair, and at the centre itself (all-zero sums: −0.0).
+    #[test]
+    fn projection_keeps_the_bits_of_the_stored_difference() {
+        let dirs = filter_normalized(
+            &MlpSpec {
+                layers: vec![3, 16, 1],
+                hidden_activation: nn::Activation::Tanh,
+                output_activation: nn::Activation::Identity,
+                output_scale: 1.0,
+            },
+            &[0..81],
+            &(0..81).map(|i| (i as f64 * 0.7).sin()).collect::<Vec<_>>(),
+            5,
+        );
+        let c: Vec<f64> = (0..81).map(|i| (i as f64 * 0.3).cos()).collect();
+        let g = gram(&dirs);
+        for w in [
+            (0..81)
+                .map(|i| (i as f64 * 1.1).sin())
+                .collect::<Vec<f64>>(),
+            c.clone(),
+        ] {
+            let d: Vec<f64> = w.iter().zip(&c).map(|(a, b)| a - b).collect();
+            let rhs = [dot(&dirs.delta, &d), dot(&dirs.eta, &d)];
+            let [a, b] = solve(&[g[0], g[1], g[1], g[2]], &rhs, 2)
+                .map(|v| [v[0], v[1]])
+                .unwrap_or([0.0, 0.0]);
+            let nd = norm(&d);
+            let resid: f64 = d
+                .iter()
+                .zip(dirs.delta.iter().zip(&dirs.eta))
+                .map(|(x, (p, q))| (x - a * p - b * q).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let want = (a, b, if nd > 0.0 { resid / nd } else { 0.0 });
+            let got = project_with(&dirs, &g, &c, &w);
+            let bits = |t: (f64, f64, f64)| [t.0.to_bits(), t.1.to_bits(), t.2.to_bits()];
+            assert_eq!(bits(got), bits(want));
         }
     }
 
