@@ -413,7 +413,7 @@ mod tests {
                 output_activation: nn::Activation::Identity,
                 output_scale: 1.0,
             },
-            &[0..81],
+            &[std::ops::Range { start: 0, end: 81 }],
             &(0..81).map(|i| (i as f64 * 0.7).sin()).collect::<Vec<_>>(),
             5,
         );
