@@ -3,6 +3,7 @@
 mod chapter3;
 mod chapter4;
 mod reproduce;
+mod sweep;
 mod train;
 
 use anyhow::{Context, Result};
@@ -94,6 +95,27 @@ enum Command {
         /// a step is saturated when any |u_i| reaches this fraction of u_max
         #[arg(long, default_value_t = 0.98)]
         saturation: f64,
+    },
+    /// Run a plan's configs × factor levels × seeds, each trained and analysed, in parallel or
+    /// as one shard of a cluster array; `rlscape sweep merge DIR` gathers the results
+    Sweep {
+        /// the plan (TOML; see plans/), or `merge` followed by a sweep directory
+        plan: PathBuf,
+        /// with `merge`: the sweep directory
+        dir: Option<PathBuf>,
+        /// sweep directory to create (or, with --resume or --shard, the same plan's)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// runs at a time (default: one per core)
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// i/n: run only the plan's runs k with k mod n = i (default from
+        /// SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT, else 0/1)
+        #[arg(long)]
+        shard: Option<String>,
+        /// keep the finished runs already in --out and do the rest
+        #[arg(long)]
+        resume: bool,
     },
     /// Regenerate a thesis chapter's results
     Reproduce {
@@ -245,6 +267,27 @@ fn run(cmd: Command) -> Result<()> {
                 100.0 * v.saturation.final_episode
             );
             Ok(())
+        }
+        Command::Sweep {
+            plan,
+            dir,
+            out,
+            jobs,
+            shard,
+            resume,
+        } => {
+            if plan.as_os_str() == "merge" {
+                let dir = dir.ok_or_else(|| usage("sweep merge: name the sweep directory"))?;
+                return sweep::merge(&dir);
+            }
+            if let Some(d) = dir {
+                return Err(usage(format!(
+                    "sweep: unexpected argument {}; the directory goes after --out",
+                    d.display()
+                )));
+            }
+            let out = out.ok_or_else(|| usage("sweep: --out DIR is required"))?;
+            sweep::sweep(&plan, &out, jobs, shard.as_deref(), resume)
         }
         Command::Reproduce {
             chapter,

@@ -1,0 +1,883 @@
+//! `rlscape sweep PLAN --out DIR`: many runs from one plan (base configs × factor levels ×
+//! seeds), each trained, analysed (landscapes, views) and summarised, in parallel on one
+//! machine or as the shards of a cluster array; `rlscape sweep merge DIR` gathers the runs'
+//! results into `sweep.csv` and `sweep.json` (done by the sweep itself once every run is in).
+//!
+//! DIR holds `plan.toml` (the plan as given: a resumed sweep or another shard must bring the
+//! same), `runs/ID/run` and `runs/ID/landscape-NAME` (each run and its analyses) and
+//! `results/ID.json`, written last and atomically: a run is finished exactly when its result
+//! exists. A killed sweep resumes from the results; a run directory without one is a run cut
+//! off mid-way, and is done again. Shards take the runs k ≡ i (mod n) of the plan's order, so
+//! they never write the same file, and the merge lists runs in plan order, whoever ran them.
+
+use crate::train::{load_config, train_and_report, STOP};
+use crate::{build_landscape, progress_bar, usage};
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+
+/// A plan file. Unknown keys are errors (a misspelt key would otherwise silently not apply).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlanFile {
+    /// base configs, relative to the plan file
+    configs: Vec<PathBuf>,
+    /// a list, or a half-open range { start = 0, end = 8 }
+    seeds: toml::Value,
+    /// `--set` overrides applied to every run, before the factors' own
+    #[serde(default)]
+    sets: Vec<String>,
+    /// how factors combine: "cross" (every combination) or "zip" (level i of each)
+    #[serde(default = "cross")]
+    combine: String,
+    #[serde(default)]
+    factors: Vec<FactorFile>,
+    #[serde(default)]
+    landscapes: Vec<LandscapeSpec>,
+    /// the chapter-4 views of every run
+    #[serde(default)]
+    views: bool,
+    /// each run's training and landscape figures (off: a sweep is read through its tables)
+    #[serde(default)]
+    figures: bool,
+}
+
+fn cross() -> String {
+    "cross".into()
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FactorFile {
+    name: String,
+    /// each level a `--set` override or a list of them
+    levels: Vec<toml::Value>,
+}
+
+/// One landscape of every run.
+#[derive(Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct LandscapeSpec {
+    #[serde(default = "critic")]
+    net: String,
+    #[serde(default = "pca")]
+    directions: String,
+    #[serde(default = "final_")]
+    reference: String,
+    #[serde(default = "grid51")]
+    grid: usize,
+    #[serde(default)]
+    seed: u64,
+}
+
+fn critic() -> String {
+    "critic".into()
+}
+fn pca() -> String {
+    "pca".into()
+}
+fn final_() -> String {
+    "final".into()
+}
+fn grid51() -> usize {
+    51
+}
+
+impl LandscapeSpec {
+    /// Its name in run directories and table columns: `critic-final-pca`.
+    fn name(&self) -> String {
+        format!("{}-{}-{}", self.net, self.reference, self.directions)
+    }
+
+    fn options(&self) -> landscape::Options {
+        landscape::Options {
+            directions: match self.directions.as_str() {
+                "random" => landscape::DirectionKind::Random,
+                "filter" => landscape::DirectionKind::Filter,
+                _ => landscape::DirectionKind::Pca,
+            },
+            reference: landscape::Reference::parse(&self.reference).expect("validated"),
+            grid: self.grid,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+}
+
+/// A validated plan: what runs, named, in a fixed order.
+pub struct Plan {
+    text: String,
+    configs: Vec<(String, PathBuf)>,
+    sets: Vec<String>,
+    seeds: Vec<u64>,
+    /// (name, levels), each level its overrides
+    factors: Vec<(String, Vec<Vec<String>>)>,
+    zip: bool,
+    landscapes: Vec<LandscapeSpec>,
+    views: bool,
+    figures: bool,
+}
+
+/// One run of a plan.
+struct RunSpec {
+    id: String,
+    config: String,
+    /// per factor, its level's overrides joined by spaces
+    levels: Vec<String>,
+    sets: Vec<String>,
+    seed: u64,
+}
+
+/// `plan.toml: KEY: what is wrong; what to write`, as a usage error.
+fn bad(path: &Path, key: &str, msg: impl std::fmt::Display) -> anyhow::Error {
+    usage(format!("{}: {key}: {msg}", path.display()))
+}
+
+impl Plan {
+    /// Parses and checks a plan (nothing written, no config loaded yet).
+    pub fn parse(path: &Path, text: &str) -> Result<Plan> {
+        let f: PlanFile = toml::from_str(text).map_err(|e| {
+            usage(format!(
+                "{}: {}",
+                path.display(),
+                e.to_string().replace('\n', " ")
+            ))
+        })?;
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        if f.configs.is_empty() {
+            return Err(bad(
+                path,
+                "configs",
+                "is empty; name at least one config file",
+            ));
+        }
+        let mut configs = Vec::new();
+        for c in &f.configs {
+            let stem = c
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .filter(|s| id_safe(s))
+                .ok_or_else(|| {
+                    bad(
+                        path,
+                        "configs",
+                        format!(
+                            "{}: name configs with letters, digits, '-' and '_' only",
+                            c.display()
+                        ),
+                    )
+                })?;
+            if configs.iter().any(|(s, _)| s == stem) {
+                return Err(bad(
+                    path,
+                    "configs",
+                    format!("two configs are named `{stem}`; rename one"),
+                ));
+            }
+            configs.push((stem.to_string(), dir.join(c)));
+        }
+        if let Some(s) = f.sets.iter().find(|s| !s.contains('=')) {
+            return Err(bad(
+                path,
+                "sets",
+                format!("`{s}` is not an override: write section.key=value"),
+            ));
+        }
+        let seeds = parse_seeds(path, &f.seeds)?;
+        let zip = match f.combine.as_str() {
+            "cross" => false,
+            "zip" => true,
+            other => {
+                return Err(bad(
+                    path,
+                    "combine",
+                    format!("`{other}`: use \"cross\" or \"zip\""),
+                ))
+            }
+        };
+        let mut factors: Vec<(String, Vec<Vec<String>>)> = Vec::new();
+        for (k, fa) in f.factors.iter().enumerate() {
+            let key = format!("factors[{k}]");
+            if !id_safe(&fa.name) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.name"),
+                    format!("`{}`: use letters, digits, '-' and '_'", fa.name),
+                ));
+            }
+            if factors.iter().any(|(n, _)| n == &fa.name) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.name"),
+                    format!("`{}` names two factors", fa.name),
+                ));
+            }
+            if fa.levels.is_empty() {
+                return Err(bad(
+                    path,
+                    &format!("factors.{}.levels", fa.name),
+                    "is empty; give at least one level (a --set override or a list of them)",
+                ));
+            }
+            let mut levels = Vec::new();
+            for (j, l) in fa.levels.iter().enumerate() {
+                let lkey = format!("factors.{}.levels[{j}]", fa.name);
+                let sets: Vec<String> = match l {
+                    toml::Value::String(s) => vec![s.clone()],
+                    toml::Value::Array(a) => a
+                        .iter()
+                        .map(|v| v.as_str().map(str::to_string))
+                        .collect::<Option<_>>()
+                        .ok_or_else(|| bad(path, &lkey, "write each override as a string"))?,
+                    _ => {
+                        return Err(bad(
+                            path,
+                            &lkey,
+                            "write \"section.key=value\" or a list of such strings",
+                        ))
+                    }
+                };
+                if let Some(s) = sets.iter().find(|s| !s.contains('=')) {
+                    return Err(bad(
+                        path,
+                        &lkey,
+                        format!("`{s}` is not an override: write section.key=value"),
+                    ));
+                }
+                levels.push(sets);
+            }
+            factors.push((fa.name.clone(), levels));
+        }
+        if zip {
+            if let Some((n, l)) = factors.iter().find(|(_, l)| l.len() != factors[0].1.len()) {
+                return Err(bad(
+                    path,
+                    &format!("factors.{n}.levels"),
+                    format!(
+                        "has {} levels where `{}` has {}; zipped factors need as many each",
+                        l.len(),
+                        factors[0].0,
+                        factors[0].1.len()
+                    ),
+                ));
+            }
+        }
+        let mut names = Vec::new();
+        for (k, l) in f.landscapes.iter().enumerate() {
+            let key = format!("landscapes[{k}]");
+            if !["critic", "actor"].contains(&l.net.as_str()) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.net"),
+                    format!("`{}`: use \"critic\" or \"actor\"", l.net),
+                ));
+            }
+            if !["pca", "random", "filter"].contains(&l.directions.as_str()) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.directions"),
+                    format!("`{}`: use \"pca\", \"random\" or \"filter\"", l.directions),
+                ));
+            }
+            landscape::Reference::parse(&l.reference)
+                .map_err(|e| bad(path, &format!("{key}.reference"), e.0))?;
+            if l.grid < 3 {
+                return Err(bad(
+                    path,
+                    &format!("{key}.grid"),
+                    format!("{}: use at least 3 points per axis", l.grid),
+                ));
+            }
+            if names.contains(&l.name()) {
+                return Err(bad(path, &key, format!("`{}` is listed twice", l.name())));
+            }
+            names.push(l.name());
+        }
+        Ok(Plan {
+            text: text.to_string(),
+            configs,
+            sets: f.sets,
+            seeds,
+            factors,
+            zip,
+            landscapes: f.landscapes,
+            views: f.views,
+            figures: f.figures,
+        })
+    }
+
+    /// Every run, in the plan's order: config, then factor levels (the last factor fastest),
+    /// then seed.
+    fn runs(&self) -> Vec<RunSpec> {
+        let combos: Vec<Vec<usize>> = if self.factors.is_empty() {
+            vec![vec![]]
+        } else if self.zip {
+            (0..self.factors[0].1.len())
+                .map(|j| vec![j; self.factors.len()])
+                .collect()
+        } else {
+            let mut c = vec![vec![]];
+            for (_, levels) in &self.factors {
+                c = c
+                    .into_iter()
+                    .flat_map(|p: Vec<usize>| {
+                        (0..levels.len()).map(move |j| {
+                            let mut q = p.clone();
+                            q.push(j);
+                            q
+                        })
+                    })
+                    .collect();
+            }
+            c
+        };
+        let mut runs = Vec::new();
+        for (stem, _) in &self.configs {
+            for combo in &combos {
+                for &seed in &self.seeds {
+                    let mut id = stem.clone();
+                    let mut sets = self.sets.clone();
+                    let mut levels = Vec::new();
+                    for ((name, ls), &j) in self.factors.iter().zip(combo) {
+                        id.push_str(&format!(".{name}{j}"));
+                        sets.extend(ls[j].iter().cloned());
+                        levels.push(ls[j].join(" "));
+                    }
+                    id.push_str(&format!(".seed{seed}"));
+                    runs.push(RunSpec {
+                        id,
+                        config: stem.clone(),
+                        levels,
+                        sets,
+                        seed,
+                    });
+                }
+            }
+        }
+        runs
+    }
+}
+
+fn id_safe(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
+    let seed = |x: &toml::Value, key: &str| -> Result<u64> {
+        x.as_integer()
+            .and_then(|i| u64::try_from(i).ok())
+            .ok_or_else(|| bad(path, key, format!("{x}: a seed is a non-negative integer")))
+    };
+    let seeds = match v {
+        toml::Value::Array(a) => {
+            let s = a
+                .iter()
+                .map(|x| seed(x, "seeds"))
+                .collect::<Result<Vec<_>>>()?;
+            if let Some(d) = s.iter().enumerate().find(|(i, x)| s[..*i].contains(x)) {
+                return Err(bad(path, "seeds", format!("seed {} is listed twice", d.1)));
+            }
+            s
+        }
+        toml::Value::Table(t) => {
+            if let Some(k) = t.keys().find(|k| *k != "start" && *k != "end") {
+                return Err(bad(
+                    path,
+                    "seeds",
+                    format!("unknown key `{k}`: a range is {{ start = 0, end = 8 }}"),
+                ));
+            }
+            let get = |k: &str| {
+                t.get(k)
+                    .ok_or_else(|| bad(path, "seeds", format!("the range needs `{k}`")))
+                    .and_then(|x| seed(x, &format!("seeds.{k}")))
+            };
+            let (a, b) = (get("start")?, get("end")?);
+            if b < a {
+                return Err(bad(
+                    path,
+                    "seeds",
+                    format!(
+                        "the range {a}..{b} runs backwards; write {{ start = {b}, end = {a} }}"
+                    ),
+                ));
+            }
+            (a..b).collect()
+        }
+        _ => {
+            return Err(bad(
+                path,
+                "seeds",
+                "write a list [0, 1, 2] or a range { start = 0, end = 8 }",
+            ))
+        }
+    };
+    if seeds.is_empty() {
+        return Err(bad(path, "seeds", "names no seed"));
+    }
+    Ok(seeds)
+}
+
+/// A finished run's row: `results/ID.json`, and one line of `sweep.csv`.
+#[derive(Clone, Serialize, Deserialize)]
+struct RunResult {
+    id: String,
+    config: String,
+    levels: Vec<String>,
+    seed: u64,
+    /// the run's status (complete, diverged), or `error`
+    status: String,
+    outcome: Option<String>,
+    j_tilde_h: Option<f64>,
+    episodes: Option<u64>,
+    steps: Option<u64>,
+    diverged_at_step: Option<u64>,
+    landscapes: Vec<LandscapeRow>,
+    /// what went wrong, for a run that could not be trained or analysed
+    error: Option<String>,
+    wall_seconds: f64,
+}
+
+#[derive(Clone, Serialize, Deserialize)]
+struct LandscapeRow {
+    name: String,
+    indices: landscape::Indices,
+    indices_grid_relative: landscape::Indices,
+    nonfinite_fraction: f64,
+    explained_variance: Vec<f64>,
+}
+
+/// `--shard i/n` (0 ≤ i < n), else the Slurm array task's position in its array, else 0/1.
+pub fn shard(arg: Option<&str>) -> Result<(usize, usize)> {
+    let parse = |s: &str| -> Option<(usize, usize)> {
+        let (i, n) = s.split_once('/')?;
+        let (i, n) = (i.trim().parse().ok()?, n.trim().parse().ok()?);
+        (n > 0 && i < n).then_some((i, n))
+    };
+    if let Some(s) = arg {
+        return parse(s).ok_or_else(|| {
+            usage(format!(
+                "--shard {s}: write i/n with 0 ≤ i < n, e.g. --shard 0/4"
+            ))
+        });
+    }
+    let var = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<usize>().ok());
+    match (
+        var("SLURM_ARRAY_TASK_ID"),
+        var("SLURM_ARRAY_TASK_COUNT"),
+        var("SLURM_ARRAY_TASK_MIN"),
+    ) {
+        (Some(id), Some(n), min)
+            if n > 0 && id >= min.unwrap_or(0) && id - min.unwrap_or(0) < n =>
+        {
+            Ok((id - min.unwrap_or(0), n))
+        }
+        _ => Ok((0, 1)),
+    }
+}
+
+/// `rlscape sweep PLAN --out DIR`.
+pub fn sweep(
+    plan_path: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    shard_arg: Option<&str>,
+    resume: bool,
+) -> Result<()> {
+    let text = std::fs::read_to_string(plan_path).map_err(|e| {
+        usage(format!(
+            "{}: cannot read the plan ({e})",
+            plan_path.display()
+        ))
+    })?;
+    let plan = Plan::parse(plan_path, &text)?;
+    let (i, n) = shard(shard_arg)?;
+    if jobs == Some(0) {
+        return Err(usage(
+            "--jobs 0: use at least 1 (the default is one per core)",
+        ));
+    }
+    // every run's config, with its overrides and seed, checked before anything is written
+    let mut texts = Vec::new();
+    for (stem, p) in &plan.configs {
+        let t = std::fs::read_to_string(p).map_err(|e| {
+            usage(format!(
+                "{}: configs: {}: cannot read ({e})",
+                plan_path.display(),
+                p.display()
+            ))
+        })?;
+        texts.push((stem.clone(), t));
+    }
+    let runs = plan.runs();
+    let mut cfgs = Vec::new();
+    for r in &runs {
+        let t = &texts
+            .iter()
+            .find(|(s, _)| *s == r.config)
+            .expect("a plan config")
+            .1;
+        let cfg = load_config(t, Some(r.seed), &r.sets)
+            .map_err(|e| usage(format!("{}: run {}: {e}", plan_path.display(), r.id)))?;
+        cfgs.push(cfg);
+    }
+    // DIR: new, or (resuming, or one shard of several) the same plan's
+    let plan_copy = out.join("plan.toml");
+    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
+        match std::fs::read_to_string(&plan_copy) {
+            Ok(t) if t == text => {
+                if !resume && n == 1 {
+                    return Err(usage(format!(
+                        "{}: holds this sweep already; add --resume to finish it, or choose a new --out",
+                        out.display()
+                    )));
+                }
+            }
+            Ok(_) => {
+                return Err(usage(format!(
+                    "{}: holds a sweep of another plan; choose a new --out",
+                    out.display()
+                )))
+            }
+            Err(_) => {
+                return Err(usage(format!(
+                    "{}: is not empty and holds no sweep; choose a new --out",
+                    out.display()
+                )))
+            }
+        }
+    }
+    std::fs::create_dir_all(out.join("results"))
+        .with_context(|| format!("{}: cannot create", out.display()))?;
+    write_shared(&plan_copy, text.as_bytes())?;
+
+    let mine: Vec<usize> = (0..runs.len())
+        .filter(|k| k % n == i)
+        .filter(|&k| !result_path(out, &runs[k].id).exists())
+        .collect();
+    let done_before = runs.iter().skip(i).step_by(n).count() - mine.len();
+    if done_before > 0 {
+        eprintln!(
+            "{done_before} runs of this shard already finished; {} to go",
+            mine.len()
+        );
+    }
+    let pb = progress_bar(true, mine.len() as u64, "sweep");
+    crate::train::install_ctrlc();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|p| p.get())
+                .unwrap_or(1)
+        }))
+        .build()?;
+    let failures = std::sync::atomic::AtomicUsize::new(0);
+    pool.install(|| {
+        mine.par_iter().try_for_each(|&k| -> Result<()> {
+            if STOP.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let r = run_one(&plan, &runs[k], &cfgs[k], out);
+            if STOP.load(Ordering::Relaxed) {
+                // cut off by Ctrl-C: no result, so --resume does it again
+                return Ok(());
+            }
+            let line = match &r.error {
+                Some(e) => {
+                    failures.fetch_add(1, Ordering::Relaxed);
+                    format!("{}: error: {e}", r.id)
+                }
+                None => format!(
+                    "{}: outcome {} · run {} · J̃_H {} · {:.1} s",
+                    r.id,
+                    r.outcome.as_deref().unwrap_or("?"),
+                    r.status,
+                    r.j_tilde_h
+                        .map(|j| format!("{j:.6}"))
+                        .unwrap_or_else(|| "n/a".into()),
+                    r.wall_seconds
+                ),
+            };
+            run::write_atomic(
+                &result_path(out, &r.id),
+                serde_json::to_string_pretty(&r)?.as_bytes(),
+            )?;
+            // a line per finished run, above the bar (or alone, without a terminal)
+            pb.suspend(|| eprintln!("{line}"));
+            pb.inc(1);
+            Ok(())
+        })
+    })?;
+    pb.finish_and_clear();
+    if STOP.load(Ordering::Relaxed) {
+        return Err(anyhow::anyhow!(
+            "interrupted; `rlscape sweep {} --out {} --resume` finishes the sweep",
+            plan_path.display(),
+            out.display()
+        ));
+    }
+    let failed = failures.load(Ordering::Relaxed);
+    if failed > 0 {
+        eprintln!("{failed} runs could not be trained or analysed (their errors are in sweep.csv)");
+    }
+    let missing = runs
+        .iter()
+        .filter(|r| !result_path(out, &r.id).exists())
+        .count();
+    if missing == 0 {
+        merge_runs(out, &plan, &runs)?;
+        println!(
+            "{}: {} runs; sweep.csv, sweep.json",
+            out.display(),
+            runs.len()
+        );
+    } else {
+        println!(
+            "{}: shard {i}/{n} done; {missing} runs of other shards to go (the last one merges)",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn result_path(out: &Path, id: &str) -> PathBuf {
+    out.join("results").join(format!("{id}.json"))
+}
+
+/// A file several shards may write at once, with the same bytes: each through its own
+/// temporary name, so every rename is of a whole file.
+fn write_shared(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
+    std::fs::write(&tmp, bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+/// Trains and analyses one run into `out/runs/ID`; its errors become the result's.
+fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> RunResult {
+    let t = std::time::Instant::now();
+    let dir = out.join("runs").join(&spec.id);
+    let mut r = RunResult {
+        id: spec.id.clone(),
+        config: spec.config.clone(),
+        levels: spec.levels.clone(),
+        seed: spec.seed,
+        status: "error".into(),
+        outcome: None,
+        j_tilde_h: None,
+        episodes: None,
+        steps: None,
+        diverged_at_step: None,
+        landscapes: Vec::new(),
+        error: None,
+        wall_seconds: 0.0,
+    };
+    let result = (|| -> Result<()> {
+        if dir.exists() {
+            // a run cut off before its result was written
+            std::fs::remove_dir_all(&dir)
+                .with_context(|| format!("{}: cannot clear", dir.display()))?;
+        }
+        let run_dir = dir.join("run");
+        let s = train_and_report(cfg, &run_dir, plan.figures, false)?;
+        r.status = s.status.clone();
+        r.outcome = Some(s.outcome.clone());
+        r.j_tilde_h = Some(s.j_tilde_h);
+        r.episodes = Some(s.episodes);
+        r.steps = Some(s.steps);
+        r.diverged_at_step = s.diverged_at_step;
+        for l in &plan.landscapes {
+            let land = build_landscape(&run_dir, &l.options(), l.net == "actor", false)
+                .with_context(|| format!("landscape {}", l.name()))?;
+            let ldir = dir.join(format!("landscape-{}", l.name()));
+            if plan.figures {
+                crate::write_landscape(&land, &ldir)?;
+            } else {
+                land.write(&ldir)
+                    .map_err(|e| anyhow::anyhow!("{}: {}", ldir.display(), e.0))?;
+            }
+            r.landscapes.push(LandscapeRow {
+                name: l.name(),
+                indices: land.json.indices.clone(),
+                indices_grid_relative: land.json.indices_grid_relative.clone(),
+                nonfinite_fraction: land.json.nonfinite_fraction,
+                explained_variance: land.json.explained_variance.clone(),
+            });
+        }
+        if plan.views {
+            outputs::views::views(&run_dir, &dir.join("views"), 500, 0.98)
+                .map_err(crate::cli_error)
+                .context("views")?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        r.status = "error".into();
+        r.error = Some(format!("{e:#}").replace('\n', " "));
+    }
+    r.wall_seconds = t.elapsed().as_secs_f64();
+    r
+}
+
+/// `rlscape sweep merge DIR`.
+pub fn merge(out: &Path) -> Result<()> {
+    let plan_copy = out.join("plan.toml");
+    let text = std::fs::read_to_string(&plan_copy).map_err(|e| {
+        usage(format!(
+            "{}: cannot read ({e}); is {} a sweep directory?",
+            plan_copy.display(),
+            out.display()
+        ))
+    })?;
+    let plan = Plan::parse(&plan_copy, &text)?;
+    let runs = plan.runs();
+    let missing: Vec<&str> = runs
+        .iter()
+        .filter(|r| !result_path(out, &r.id).exists())
+        .map(|r| r.id.as_str())
+        .collect();
+    if !missing.is_empty() {
+        return Err(usage(format!(
+            "{}: {} of {} runs have no result yet (first: {}); finish them with `rlscape sweep PLAN --out {} --resume`",
+            out.display(),
+            missing.len(),
+            runs.len(),
+            missing[0],
+            out.display()
+        )));
+    }
+    merge_runs(out, &plan, &runs)?;
+    println!(
+        "{}: {} runs; sweep.csv, sweep.json",
+        out.display(),
+        runs.len()
+    );
+    Ok(())
+}
+
+/// `sweep.csv` and `sweep.json` from every run's result, in plan order.
+fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<()> {
+    let results = runs
+        .iter()
+        .map(|r| {
+            let p = result_path(out, &r.id);
+            let bytes = std::fs::read(&p).with_context(|| format!("{}", p.display()))?;
+            serde_json::from_slice::<RunResult>(&bytes)
+                .map_err(|e| anyhow::anyhow!("{}: not a run result ({e})", p.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    write_shared(&out.join("sweep.csv"), csv(plan, &results).as_bytes())?;
+    #[derive(Serialize)]
+    struct SweepJson<'a> {
+        format: &'static str,
+        plan: &'a str,
+        runs: &'a [RunResult],
+    }
+    let json = SweepJson {
+        format: "rlscape-sweep/1",
+        plan: &plan.text,
+        runs: &results,
+    };
+    write_shared(
+        &out.join("sweep.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// The index columns of one landscape, in one unit.
+const INDEX_COLUMNS: [&str; 4] = [
+    "sharpness",
+    "basin_area_total",
+    "basin_area_component",
+    "log_kappa",
+];
+
+fn index_values(ix: &landscape::Indices) -> [Option<f64>; 4] {
+    [
+        ix.sharpness,
+        ix.basin_area_total,
+        ix.basin_area_component,
+        ix.log_kappa,
+    ]
+}
+
+/// One row per run. Wall time is left out (it is in sweep.json): the table is then the same,
+/// byte for byte, however the sweep was split or scheduled.
+fn csv(plan: &Plan, results: &[RunResult]) -> String {
+    let mut head: Vec<String> = vec!["id".into(), "config".into()];
+    head.extend(plan.factors.iter().map(|(n, _)| n.clone()));
+    head.extend(
+        [
+            "seed",
+            "status",
+            "outcome",
+            "j_tilde_h",
+            "episodes",
+            "steps",
+            "diverged_at_step",
+        ]
+        .map(String::from),
+    );
+    for l in &plan.landscapes {
+        let n = l.name();
+        for c in INDEX_COLUMNS {
+            head.push(format!("{n}.{c}"));
+        }
+        for c in INDEX_COLUMNS {
+            head.push(format!("{n}.grid.{c}"));
+        }
+        head.push(format!("{n}.nonfinite_fraction"));
+        head.push(format!("{n}.pc1"));
+        head.push(format!("{n}.pc2"));
+    }
+    head.push("error".into());
+    let mut s = head.iter().map(|h| field(h)).collect::<Vec<_>>().join(",");
+    s.push('\n');
+    // shortest round-trip form, with an exponent where one is shorter
+    let num = |v: Option<f64>| v.map(|x| format!("{x:?}")).unwrap_or_default();
+    for r in results {
+        let mut row: Vec<String> = vec![field(&r.id), field(&r.config)];
+        row.extend(r.levels.iter().map(|l| field(l)));
+        row.push(r.seed.to_string());
+        row.push(field(&r.status));
+        row.push(field(r.outcome.as_deref().unwrap_or("")));
+        row.push(num(r.j_tilde_h));
+        row.push(r.episodes.map(|v| v.to_string()).unwrap_or_default());
+        row.push(r.steps.map(|v| v.to_string()).unwrap_or_default());
+        row.push(
+            r.diverged_at_step
+                .map(|v| v.to_string())
+                .unwrap_or_default(),
+        );
+        for l in &plan.landscapes {
+            match r.landscapes.iter().find(|x| x.name == l.name()) {
+                Some(x) => {
+                    row.extend(index_values(&x.indices).map(num));
+                    row.extend(index_values(&x.indices_grid_relative).map(num));
+                    row.push(num(Some(x.nonfinite_fraction)));
+                    row.push(num(x.explained_variance.first().copied()));
+                    row.push(num(x.explained_variance.get(1).copied()));
+                }
+                None => row.extend(std::iter::repeat_n(String::new(), 11)),
+            }
+        }
+        row.push(field(r.error.as_deref().unwrap_or("")));
+        s.push_str(&row.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break.
+fn field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}

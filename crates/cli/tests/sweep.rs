@@ -1,0 +1,288 @@
+//! `rlscape sweep` as a user runs it: every row equals the same run trained and analysed by
+//! hand, the table is the same bytes however the sweep is split or resumed, a run that fails is
+//! recorded and the sweep goes on, and bad plans are refused before anything is written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rlscape(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .output()
+        .expect("rlscape runs")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = rlscape(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/ch2-adhdp-cartpole.toml")
+}
+
+/// Two seeds × two critic learning rates of a 12-episode cart-pole, landscapes at episode 5
+/// and at the end.
+fn plan(dir: &Path, extra: &str) -> PathBuf {
+    let p = dir.join("plan.toml");
+    std::fs::write(
+        &p,
+        format!(
+            r#"configs = [{config:?}]
+seeds = {{ start = 3, end = 5 }}
+sets = ["adhdp.episodes=12", "record.reference_episodes=[5]"]
+[[factors]]
+name = "clr"
+levels = ["adhdp.critic_lr=0.3", ["adhdp.critic_lr=0.2", "adhdp.actor_lr=0.05"]]
+[[landscapes]]
+reference = "episode-5"
+grid = 7
+[[landscapes]]
+grid = 7
+directions = "random"
+{extra}"#,
+            config = config().to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn csv(dir: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(dir.join("sweep.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+fn col(rows: &[Vec<String>], name: &str) -> usize {
+    rows[0]
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+#[test]
+fn sweep_rows_equal_runs_by_hand_and_any_split_or_resume_gives_the_same_table() {
+    let t = tempfile::tempdir().unwrap();
+    let p = plan(t.path(), "");
+    let (p, a, b) = (p.to_str().unwrap(), t.path().join("a"), t.path().join("b"));
+    ok(&["sweep", p, "--out", a.to_str().unwrap(), "--jobs", "2"]);
+    let rows = csv(&a);
+    assert_eq!(rows.len(), 1 + 4, "a header and 2 seeds × 2 levels");
+    let ids: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "ch2-adhdp-cartpole.clr0.seed3",
+            "ch2-adhdp-cartpole.clr0.seed4",
+            "ch2-adhdp-cartpole.clr1.seed3",
+            "ch2-adhdp-cartpole.clr1.seed4"
+        ],
+        "plan order: config, factor levels, seed"
+    );
+
+    // the oracle: the same run by hand, with the same overrides, through train and landscape
+    let hand = t.path().join("hand");
+    let run = hand.join("run");
+    ok(&[
+        "train",
+        config().to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--seed",
+        "4",
+        "--set",
+        "adhdp.episodes=12",
+        "--set",
+        "record.reference_episodes=[5]",
+        "--set",
+        "adhdp.critic_lr=0.2",
+        "--set",
+        "adhdp.actor_lr=0.05",
+        "--no-figures",
+    ]);
+    let summary = json(&run.join("summary.json"));
+    let l5 = hand.join("l5");
+    ok(&[
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        l5.to_str().unwrap(),
+        "--grid",
+        "7",
+        "--reference",
+        "episode-5",
+    ]);
+    let lr = hand.join("lr");
+    ok(&[
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        lr.to_str().unwrap(),
+        "--grid",
+        "7",
+        "--directions",
+        "random",
+    ]);
+    let row = &rows[4];
+    let f = |c: &str| row[col(&rows, c)].parse::<f64>().unwrap();
+    assert_eq!(
+        row[col(&rows, "outcome")],
+        summary["outcome"].as_str().unwrap()
+    );
+    assert_eq!(f("j_tilde_h"), summary["j_tilde_h"].as_f64().unwrap());
+    assert_eq!(f("steps"), summary["steps"].as_f64().unwrap());
+    assert_eq!(
+        row[col(&rows, "clr")],
+        "adhdp.critic_lr=0.2 adhdp.actor_lr=0.05"
+    );
+    for (name, dir) in [("critic-episode-5-pca", &l5), ("critic-final-random", &lr)] {
+        let l = json(&dir.join("landscape.json"));
+        for (unit, key) in [("", "indices"), ("grid.", "indices_grid_relative")] {
+            for ix in ["sharpness", "basin_area_total", "log_kappa"] {
+                let cell = &row[col(&rows, &format!("{name}.{unit}{ix}"))];
+                match l[key][ix].as_f64() {
+                    Some(v) => assert_eq!(cell.parse::<f64>().unwrap(), v, "{name}.{unit}{ix}"),
+                    None => assert_eq!(cell, "", "{name}.{unit}{ix} is null by hand"),
+                }
+            }
+        }
+    }
+
+    // three shards, the second last, one of them twice (the merge waits for all)
+    for s in ["0/3", "2/3"] {
+        ok(&["sweep", p, "--out", b.to_str().unwrap(), "--shard", s]);
+    }
+    assert!(
+        !b.join("sweep.csv").exists(),
+        "merged before every shard was done"
+    );
+    let early = rlscape(&["sweep", "merge", b.to_str().unwrap()]);
+    assert_eq!(
+        early.status.code(),
+        Some(2),
+        "a merge with runs missing is refused"
+    );
+    ok(&["sweep", p, "--out", b.to_str().unwrap(), "--shard", "1/3"]);
+    let table = std::fs::read(a.join("sweep.csv")).unwrap();
+    assert_eq!(
+        std::fs::read(b.join("sweep.csv")).unwrap(),
+        table,
+        "sharded ≠ local"
+    );
+
+    // a killed sweep: one result gone and its run half there; --resume redoes only that one
+    let id = "ch2-adhdp-cartpole.clr0.seed4";
+    std::fs::remove_file(a.join("results").join(format!("{id}.json"))).unwrap();
+    std::fs::remove_file(a.join("runs").join(id).join("run/summary.json")).unwrap();
+    let again = rlscape(&["sweep", p, "--out", a.to_str().unwrap()]);
+    assert_eq!(
+        again.status.code(),
+        Some(2),
+        "reusing a sweep's --out needs --resume"
+    );
+    let o = ok(&["sweep", p, "--out", a.to_str().unwrap(), "--resume"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("3 runs of this shard already finished; 1 to go"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(a.join("sweep.csv")).unwrap(),
+        table,
+        "resumed ≠ first"
+    );
+    ok(&["sweep", "merge", a.to_str().unwrap()]);
+    assert_eq!(std::fs::read(a.join("sweep.csv")).unwrap(), table);
+}
+
+#[test]
+fn a_run_that_fails_is_recorded_and_the_sweep_goes_on() {
+    let t = tempfile::tempdir().unwrap();
+    // level 1 records no batch at episode 5, so its episode-5 landscape cannot be built
+    let p = plan(
+        t.path(),
+        "[[factors]]\nname = \"rec\"\nlevels = [\"record.reference_episodes=[5]\", \"record.reference_episodes=[]\"]\n",
+    );
+    let out = t.path().join("s");
+    ok(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let rows = csv(&out);
+    assert_eq!(rows.len(), 1 + 8);
+    let (st, er) = (col(&rows, "status"), col(&rows, "error"));
+    for r in &rows[1..] {
+        if r[0].contains(".rec1.") {
+            assert_eq!(r[st], "error", "{r:?}");
+            assert!(
+                r[er..].join(",").contains("episode-5"),
+                "the message names it: {r:?}"
+            );
+        } else {
+            assert_eq!(r[st], "complete", "{r:?}");
+            assert!(r[er].is_empty());
+        }
+    }
+}
+
+#[test]
+fn bad_plans_are_one_line_exit_2_and_write_nothing() {
+    let t = tempfile::tempdir().unwrap();
+    let cfg = config();
+    let cases: [(&str, &str); 7] = [
+        ("seeds = [0]\nconfigs = [\"C\"]\nsed = 3\n", "sed"),
+        ("configs = [\"C\"]\nseeds = { start = 5, end = 2 }\n", "backwards"),
+        (
+            "configs = [\"C\"]\nseeds = [0]\n[[factors]]\nname = \"lr\"\nlevels = []\n",
+            "factors.lr.levels",
+        ),
+        (
+            "configs = [\"C\"]\nseeds = [0]\ncombine = \"zip\"\n[[factors]]\nname = \"a\"\nlevels = [\"adhdp.gamma=0.9\"]\n[[factors]]\nname = \"b\"\nlevels = [\"adhdp.critic_lr=0.1\", \"adhdp.critic_lr=0.2\"]\n",
+            "factors.b.levels",
+        ),
+        (
+            "configs = [\"C\"]\nseeds = [0]\nsets = [\"adhdp.gamma=2.0\"]\n",
+            "adhdp.gamma",
+        ),
+        (
+            "configs = [\"C\"]\nseeds = [0]\n[[landscapes]]\ngrid = 2\n",
+            "landscapes[0].grid",
+        ),
+        ("configs = [\"C\"]\nseeds = []\n", "seeds"),
+    ];
+    for (k, (text, names)) in cases.iter().enumerate() {
+        let p = t.path().join(format!("bad{k}.toml"));
+        std::fs::write(&p, text.replace('C', cfg.to_str().unwrap())).unwrap();
+        let out = t.path().join(format!("out{k}"));
+        let o = rlscape(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+        assert!(err.contains(names), "`{names}` not named in: {err}");
+        assert!(!out.exists(), "{} was written", out.display());
+    }
+    let p = plan(t.path(), "");
+    let out = t.path().join("shard");
+    let o = rlscape(&[
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--shard",
+        "3/3",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard 3/3"));
+    assert!(!out.exists());
+}
