@@ -116,6 +116,16 @@ enum Command {
         /// keep the finished runs already in --out and do the rest
         #[arg(long)]
         resume: bool,
+        /// write DIR/sweep.sbatch (an array of --tasks shards, --jobs cores each) and
+        /// DIR/merge.sbatch instead of running
+        #[arg(long)]
+        slurm: bool,
+        /// with --slurm: submit both, the merge after the array
+        #[arg(long, requires = "slurm")]
+        submit: bool,
+        /// with --slurm: array tasks (default: the runs, at most 16)
+        #[arg(long, requires = "slurm")]
+        tasks: Option<usize>,
     },
     /// Regenerate a thesis chapter's results
     Reproduce {
@@ -275,6 +285,9 @@ fn run(cmd: Command) -> Result<()> {
             jobs,
             shard,
             resume,
+            slurm,
+            submit,
+            tasks,
         } => {
             if plan.as_os_str() == "merge" {
                 let dir = dir.ok_or_else(|| usage("sweep merge: name the sweep directory"))?;
@@ -287,6 +300,14 @@ fn run(cmd: Command) -> Result<()> {
                 )));
             }
             let out = out.ok_or_else(|| usage("sweep: --out DIR is required"))?;
+            if slurm {
+                if shard.is_some() || resume {
+                    return Err(usage(
+                        "sweep --slurm: --shard and --resume are the array tasks' own; leave them out",
+                    ));
+                }
+                return sweep::slurm(&plan, &out, tasks, jobs, submit);
+            }
             sweep::sweep(&plan, &out, jobs, shard.as_deref(), resume)
         }
         Command::Reproduce {

@@ -480,14 +480,15 @@ pub fn shard(arg: Option<&str>) -> Result<(usize, usize)> {
     }
 }
 
-/// `rlscape sweep PLAN --out DIR`.
-pub fn sweep(
-    plan_path: &Path,
-    out: &Path,
-    jobs: Option<usize>,
-    shard_arg: Option<&str>,
-    resume: bool,
-) -> Result<()> {
+/// A plan read and checked, with every run's config loaded (nothing written yet).
+struct Prepared {
+    text: String,
+    plan: Plan,
+    runs: Vec<RunSpec>,
+    cfgs: Vec<agents::Config>,
+}
+
+fn prepare(plan_path: &Path) -> Result<Prepared> {
     let text = std::fs::read_to_string(plan_path).map_err(|e| {
         usage(format!(
             "{}: cannot read the plan ({e})",
@@ -495,12 +496,6 @@ pub fn sweep(
         ))
     })?;
     let plan = Plan::parse(plan_path, &text)?;
-    let (i, n) = shard(shard_arg)?;
-    if jobs == Some(0) {
-        return Err(usage(
-            "--jobs 0: use at least 1 (the default is one per core)",
-        ));
-    }
     // every run's config, with its overrides and seed, checked before anything is written
     let mut texts = Vec::new();
     for (stem, p) in &plan.configs {
@@ -525,12 +520,21 @@ pub fn sweep(
             .map_err(|e| usage(format!("{}: run {}: {e}", plan_path.display(), r.id)))?;
         cfgs.push(cfg);
     }
-    // DIR: new, or (resuming, or one shard of several) the same plan's
+    Ok(Prepared {
+        text,
+        plan,
+        runs,
+        cfgs,
+    })
+}
+
+/// DIR new or empty, or holding this plan's sweep when `same_ok`; then made, with plan.toml.
+fn claim_out(out: &Path, text: &str, same_ok: bool) -> Result<()> {
     let plan_copy = out.join("plan.toml");
     if out.exists() && std::fs::read_dir(out)?.next().is_some() {
         match std::fs::read_to_string(&plan_copy) {
             Ok(t) if t == text => {
-                if !resume && n == 1 {
+                if !same_ok {
                     return Err(usage(format!(
                         "{}: holds this sweep already; add --resume to finish it, or choose a new --out",
                         out.display()
@@ -553,7 +557,31 @@ pub fn sweep(
     }
     std::fs::create_dir_all(out.join("results"))
         .with_context(|| format!("{}: cannot create", out.display()))?;
-    write_shared(&plan_copy, text.as_bytes())?;
+    write_shared(&plan_copy, text.as_bytes())
+}
+
+/// `rlscape sweep PLAN --out DIR`.
+pub fn sweep(
+    plan_path: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    shard_arg: Option<&str>,
+    resume: bool,
+) -> Result<()> {
+    let Prepared {
+        text,
+        plan,
+        runs,
+        cfgs,
+    } = prepare(plan_path)?;
+    let (i, n) = shard(shard_arg)?;
+    if jobs == Some(0) {
+        return Err(usage(
+            "--jobs 0: use at least 1 (the default is one per core)",
+        ));
+    }
+    // DIR: new, or (resuming, or one shard of several) the same plan's
+    claim_out(out, &text, resume || n > 1)?;
 
     let mine: Vec<usize> = (0..runs.len())
         .filter(|k| k % n == i)
@@ -721,6 +749,101 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
     }
     r.wall_seconds = t.elapsed().as_secs_f64();
     r
+}
+
+/// `rlscape sweep PLAN --out DIR --slurm [--submit]`: DIR/sweep.sbatch, an array of `tasks`
+/// shards of `cpus` cores each, and DIR/merge.sbatch, to run after it; submitted (the merge
+/// with `--dependency=afterok` on the array) with `submit`.
+pub fn slurm(
+    plan_path: &Path,
+    out: &Path,
+    tasks: Option<usize>,
+    cpus: Option<usize>,
+    submit: bool,
+) -> Result<()> {
+    let p = prepare(plan_path)?;
+    let tasks = tasks.unwrap_or(p.runs.len().min(16));
+    if tasks == 0 || tasks > p.runs.len() {
+        return Err(usage(format!(
+            "--tasks {tasks}: use 1 to {} (the plan's runs)",
+            p.runs.len()
+        )));
+    }
+    let cpus = cpus.unwrap_or(1);
+    if cpus == 0 {
+        return Err(usage("--jobs 0: use at least 1 core per task"));
+    }
+    claim_out(out, &p.text, true)?;
+    std::fs::create_dir_all(out.join("slurm"))
+        .with_context(|| format!("{}: cannot create", out.display()))?;
+    let abs = |q: &Path| {
+        std::fs::canonicalize(q).with_context(|| format!("{}: cannot resolve", q.display()))
+    };
+    let (exe, plan_abs, out_abs) = (
+        std::env::current_exe().context("the rlscape binary's path")?,
+        abs(plan_path)?,
+        abs(out)?,
+    );
+    let q = |x: &Path| format!("'{}'", x.display().to_string().replace('\'', "'\\''"));
+    let logs = out_abs.join("slurm");
+    let array = format!(
+        "#!/bin/bash\n#SBATCH --job-name=rlscape-sweep\n#SBATCH --array=0-{last}\n#SBATCH --cpus-per-task={cpus}\n#SBATCH --output={log}\n# one shard per array task: the shard comes from SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT\nexec {exe} sweep {plan} --out {out} --resume --jobs \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
+        last = tasks - 1,
+        log = q(&logs.join("task-%a.log")),
+        exe = q(&exe),
+        plan = q(&plan_abs),
+        out = q(&out_abs),
+    );
+    let merge = format!(
+        "#!/bin/bash\n#SBATCH --job-name=rlscape-merge\n#SBATCH --output={log}\nexec {exe} sweep merge {out}\n",
+        log = q(&logs.join("merge.log")),
+        exe = q(&exe),
+        out = q(&out_abs),
+    );
+    let (sa, sm) = (out.join("sweep.sbatch"), out.join("merge.sbatch"));
+    write_shared(&sa, array.as_bytes())?;
+    write_shared(&sm, merge.as_bytes())?;
+    if !submit {
+        println!(
+            "{}: sweep.sbatch ({tasks} tasks × {cpus} cores, {} runs) and merge.sbatch; submit with --submit, or `sbatch` them yourself (the merge after the array)",
+            out.display(),
+            p.runs.len()
+        );
+        return Ok(());
+    }
+    let sbatch = |args: &[&str]| -> Result<String> {
+        let o = std::process::Command::new("sbatch")
+            .arg("--parsable")
+            .args(args)
+            .output()
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "sbatch: cannot run ({e}); is Slurm installed here? The scripts are in {}",
+                    out.display()
+                )
+            })?;
+        if !o.status.success() {
+            return Err(anyhow::anyhow!(
+                "sbatch {}: {}",
+                args.join(" "),
+                String::from_utf8_lossy(&o.stderr).trim().replace('\n', " ")
+            ));
+        }
+        // `--parsable` prints `JOBID` or `JOBID;CLUSTER`
+        let s = String::from_utf8_lossy(&o.stdout);
+        Ok(s.trim().split(';').next().unwrap_or("").to_string())
+    };
+    let a = sbatch(&[sa.to_str().context("a UTF-8 path")?])?;
+    let m = sbatch(&[
+        &format!("--dependency=afterok:{a}"),
+        sm.to_str().context("a UTF-8 path")?,
+    ])?;
+    println!(
+        "{}: submitted the array as job {a} ({tasks} tasks) and the merge as job {m}; logs in {}",
+        out.display(),
+        logs.display()
+    );
+    Ok(())
 }
 
 /// `rlscape sweep merge DIR`.

@@ -286,3 +286,87 @@ fn bad_plans_are_one_line_exit_2_and_write_nothing() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard 3/3"));
     assert!(!out.exists());
 }
+
+/// The plan as a 4-task array on a real Slurm, the merge job after it: the same table, byte for
+/// byte, as the plan run here. Needs a Slurm the client commands reach (`scripts/slurm-local.sh
+/// up` brings one up on this machine); without one the test says so and passes, unless
+/// RLSCAPE_REQUIRE_SLURM=1 (CI sets it after bringing Slurm up).
+#[test]
+fn a_slurm_array_gives_the_local_table() {
+    let reachable = Command::new("sinfo")
+        .arg("-h")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !reachable {
+        assert_ne!(
+            std::env::var("RLSCAPE_REQUIRE_SLURM").as_deref(),
+            Ok("1"),
+            "RLSCAPE_REQUIRE_SLURM=1 but no Slurm answers (sinfo)"
+        );
+        eprintln!("no Slurm reachable (scripts/slurm-local.sh up starts one): Slurm test skipped");
+        return;
+    }
+    let t = tempfile::tempdir().unwrap();
+    let p = plan(t.path(), "");
+    let (local, array) = (t.path().join("local"), t.path().join("array"));
+    ok(&[
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        local.to_str().unwrap(),
+    ]);
+    let o = ok(&[
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        array.to_str().unwrap(),
+        "--slurm",
+        "--submit",
+        "--tasks",
+        "4",
+    ]);
+    let said = String::from_utf8_lossy(&o.stdout).into_owned();
+    // "...submitted the array as job A (4 tasks) and the merge as job M; ..."
+    let job = |after: &str| -> String {
+        let i = said.find(after).unwrap_or_else(|| panic!("{said}")) + after.len();
+        said[i..]
+            .chars()
+            .take_while(|c| c.is_ascii_digit())
+            .collect()
+    };
+    let (a, m) = (job("the array as job "), job("the merge as job "));
+    let script = std::fs::read_to_string(array.join("sweep.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=0-3"), "{script}");
+    let t0 = std::time::Instant::now();
+    loop {
+        let q = Command::new("squeue")
+            .args(["-h", "-j", &format!("{a},{m}")])
+            .output()
+            .unwrap();
+        if q.stdout.is_empty() {
+            break;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 300,
+            "jobs {a}, {m} still queued after 5 min"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+    let merged = std::fs::read_to_string(array.join("slurm/merge.log")).unwrap();
+    assert!(
+        merged.contains("4 runs; sweep.csv"),
+        "the merge job ran: {merged}"
+    );
+    for k in 0..4 {
+        assert!(
+            array.join(format!("slurm/task-{k}.log")).exists(),
+            "task {k} ran"
+        );
+    }
+    assert_eq!(
+        std::fs::read(array.join("sweep.csv")).unwrap(),
+        std::fs::read(local.join("sweep.csv")).unwrap(),
+        "the array's table differs from the local one"
+    );
+}
