@@ -4,6 +4,7 @@ mod chapter3;
 mod chapter4;
 mod reproduce;
 mod sweep;
+mod sweep_stats;
 mod train;
 
 use anyhow::{Context, Result};

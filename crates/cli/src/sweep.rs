@@ -308,6 +308,11 @@ impl Plan {
         })
     }
 
+    /// The names of its landscapes, in the plan's order.
+    pub(crate) fn landscape_names(&self) -> Vec<String> {
+        self.landscapes.iter().map(LandscapeSpec::name).collect()
+    }
+
     /// Every run, in the plan's order: config, then factor levels (the last factor fastest),
     /// then seed.
     fn runs(&self) -> Vec<RunSpec> {
@@ -424,31 +429,31 @@ fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
 
 /// A finished run's row: `results/ID.json`, and one line of `sweep.csv`.
 #[derive(Clone, Serialize, Deserialize)]
-struct RunResult {
-    id: String,
-    config: String,
-    levels: Vec<String>,
-    seed: u64,
+pub(crate) struct RunResult {
+    pub(crate) id: String,
+    pub(crate) config: String,
+    pub(crate) levels: Vec<String>,
+    pub(crate) seed: u64,
     /// the run's status (complete, diverged), or `error`
-    status: String,
-    outcome: Option<String>,
-    j_tilde_h: Option<f64>,
-    episodes: Option<u64>,
-    steps: Option<u64>,
-    diverged_at_step: Option<u64>,
-    landscapes: Vec<LandscapeRow>,
+    pub(crate) status: String,
+    pub(crate) outcome: Option<String>,
+    pub(crate) j_tilde_h: Option<f64>,
+    pub(crate) episodes: Option<u64>,
+    pub(crate) steps: Option<u64>,
+    pub(crate) diverged_at_step: Option<u64>,
+    pub(crate) landscapes: Vec<LandscapeRow>,
     /// what went wrong, for a run that could not be trained or analysed
-    error: Option<String>,
-    wall_seconds: f64,
+    pub(crate) error: Option<String>,
+    pub(crate) wall_seconds: f64,
 }
 
 #[derive(Clone, Serialize, Deserialize)]
-struct LandscapeRow {
-    name: String,
-    indices: landscape::Indices,
-    indices_grid_relative: landscape::Indices,
-    nonfinite_fraction: f64,
-    explained_variance: Vec<f64>,
+pub(crate) struct LandscapeRow {
+    pub(crate) name: String,
+    pub(crate) indices: landscape::Indices,
+    pub(crate) indices_grid_relative: landscape::Indices,
+    pub(crate) nonfinite_fraction: f64,
+    pub(crate) explained_variance: Vec<f64>,
 }
 
 /// `--shard i/n` (0 ≤ i < n), else the Slurm array task's position in its array, else 0/1.
@@ -659,7 +664,7 @@ pub fn sweep(
     if missing == 0 {
         merge_runs(out, &plan, &runs)?;
         println!(
-            "{}: {} runs; sweep.csv, sweep.json",
+            "{}: {} runs; sweep.csv, sweep.json, stats.md",
             out.display(),
             runs.len()
         );
@@ -875,7 +880,7 @@ pub fn merge(out: &Path) -> Result<()> {
     }
     merge_runs(out, &plan, &runs)?;
     println!(
-        "{}: {} runs; sweep.csv, sweep.json",
+        "{}: {} runs; sweep.csv, sweep.json, stats.md",
         out.display(),
         runs.len()
     );
@@ -894,6 +899,10 @@ fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     write_shared(&out.join("sweep.csv"), csv(plan, &results).as_bytes())?;
+    write_shared(
+        &out.join("stats.md"),
+        crate::sweep_stats::markdown(plan, &results).as_bytes(),
+    )?;
     #[derive(Serialize)]
     struct SweepJson<'a> {
         format: &'static str,

@@ -209,6 +209,48 @@ fn sweep_rows_equal_runs_by_hand_and_any_split_or_resume_gives_the_same_table() 
     assert_eq!(std::fs::read(a.join("sweep.csv")).unwrap(), table);
 }
 
+/// stats.md's per-setting table against sweep.csv: the runs of each setting, its successes,
+/// and its median J̃_H (the middle of the sorted values, by hand).
+#[test]
+fn stats_md_counts_and_medians_match_the_table() {
+    let t = tempfile::tempdir().unwrap();
+    let p = plan(t.path(), "");
+    let out = t.path().join("s");
+    ok(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let rows = csv(&out);
+    let md = std::fs::read_to_string(out.join("stats.md")).unwrap();
+    let (clr, outcome, j) = (
+        col(&rows, "clr"),
+        col(&rows, "outcome"),
+        col(&rows, "j_tilde_h"),
+    );
+    for level in [
+        "adhdp.critic_lr=0.3",
+        "adhdp.critic_lr=0.2 adhdp.actor_lr=0.05",
+    ] {
+        let mine: Vec<&Vec<String>> = rows[1..].iter().filter(|r| r[clr] == level).collect();
+        let wins = mine.iter().filter(|r| r[outcome] == "balanced").count();
+        let mut js: Vec<f64> = mine.iter().map(|r| r[j].parse().unwrap()).collect();
+        js.sort_by(f64::total_cmp);
+        let med = 0.5 * (js[js.len() / 2 - 1] + js[js.len() / 2]);
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| ch2-adhdp-cartpole · {level} | ")))
+            .unwrap_or_else(|| panic!("no row for {level}:\n{md}"));
+        let cells: Vec<&str> = line.split(" | ").collect();
+        assert_eq!(cells[1], mine.len().to_string(), "{line}");
+        assert_eq!(cells[2], wins.to_string(), "{line}");
+        assert!(
+            cells[6].starts_with(&format!("{med:.4} [")),
+            "{line}: median {med}"
+        );
+    }
+    assert!(
+        md.contains("## Between settings"),
+        "two settings are compared"
+    );
+}
+
 #[test]
 fn a_run_that_fails_is_recorded_and_the_sweep_goes_on() {
     let t = tempfile::tempdir().unwrap();

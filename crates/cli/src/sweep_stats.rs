@@ -1,0 +1,316 @@
+//! `stats.md` of a sweep: what a reviewer asks of a seed study. Per setting (config and factor
+//! levels): outcome counts, and the median of J̃_H and of every index with a bootstrap 95 %
+//! interval. Between settings: each against the first, a Mann–Whitney test of J̃_H with the
+//! effect size (the AUC, P(J̃_H of the setting > of the first)) and its interval. Whether the
+//! geometry predicts failure: per landscape and index, Spearman's ρ with J̃_H and the AUC for
+//! the eventual outcome, with intervals, and the earliest landscape at which an index
+//! separates the runs that will fail.
+//!
+//! Intervals are bootstrap percentile intervals of 2000 resamples, seeded in the table's order,
+//! so the file is the same bytes for the same results.
+
+use crate::sweep::{Plan, RunResult};
+use std::fmt::Write as _;
+
+const REPS: usize = 2000;
+const LEVEL: f64 = 0.95;
+/// Fewest runs per group for a correlation, an AUC or a test: below it a bootstrap of the
+/// few resamples there are says nothing (two failed runs and one success give AUC 1 [1, 1]).
+const MIN_GROUP: usize = 5;
+
+/// A run that reached the goal: the cart-pole balanced, the spacecraft stabilised.
+fn success(r: &RunResult) -> bool {
+    matches!(r.outcome.as_deref(), Some("balanced" | "stabilised"))
+}
+
+/// The plane-unit indices a sweep tabulates, by name.
+const INDICES: [&str; 4] = [
+    "sharpness",
+    "basin_area_total",
+    "basin_area_component",
+    "log_kappa",
+];
+
+fn index(r: &RunResult, landscape: &str, name: &str) -> Option<f64> {
+    let l = r.landscapes.iter().find(|l| l.name == landscape)?;
+    let ix = &l.indices;
+    match name {
+        "sharpness" => ix.sharpness,
+        "basin_area_total" => ix.basin_area_total,
+        "basin_area_component" => ix.basin_area_component,
+        _ => ix.log_kappa,
+    }
+    .filter(|v| v.is_finite())
+}
+
+/// Seeds for the bootstraps, one per statistic, in the order the file is written.
+struct Seeds(u64);
+impl Seeds {
+    fn next(&mut self) -> u64 {
+        self.0 += 1;
+        self.0
+    }
+}
+
+/// An AUC with its bootstrap interval.
+type Auc = (f64, Option<(f64, f64)>);
+
+fn g(v: f64) -> String {
+    format!("{v:.4}")
+}
+
+fn ci(v: Option<(f64, f64)>) -> String {
+    v.map(|(a, b)| format!("[{}, {}]", g(a), g(b)))
+        .unwrap_or_else(|| "–".into())
+}
+
+/// "median [lo, hi]" of finite values, or "–".
+fn median_ci(x: &[f64], seeds: &mut Seeds) -> String {
+    let seed = seeds.next();
+    match stats::median(x) {
+        None => "–".into(),
+        Some(m) => {
+            let b = stats::bootstrap(x.len(), REPS, seed, |i| stats::median(&stats::pick(x, i)));
+            format!("{} {}", g(m), ci(stats::percentile_interval(&b, LEVEL)))
+        }
+    }
+}
+
+/// The settings of a plan in its order, each with its runs.
+fn settings(results: &[RunResult]) -> Vec<(String, Vec<&RunResult>)> {
+    let mut out: Vec<(String, Vec<&RunResult>)> = Vec::new();
+    for r in results {
+        let mut key = r.config.clone();
+        for l in &r.levels {
+            key.push_str(" · ");
+            key.push_str(l);
+        }
+        match out.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, v)) => v.push(r),
+            None => out.push((key, vec![r])),
+        }
+    }
+    out
+}
+
+pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
+    let mut seeds = Seeds(0);
+    let mut s = String::new();
+    let ok = results.iter().filter(|r| r.error.is_none()).count();
+    let _ = writeln!(
+        s,
+        "# Sweep statistics\n\n{} runs ({} trained and analysed, {} errors). A run succeeds when \
+         its evaluation rollout balanced or stabilised. Intervals: bootstrap percentile, 95 %, \
+         {REPS} resamples. Indices are in plane units; runs where an index is undefined are left \
+         out of its statistics (n says how many remain); a correlation, an AUC or a test needs \
+         {MIN_GROUP} runs in each group (– below).\n",
+        results.len(),
+        ok,
+        results.len() - ok
+    );
+    let sets = settings(results);
+    let landscapes: Vec<String> = plan.landscape_names();
+
+    // per setting
+    let _ = writeln!(s, "## Per setting\n");
+    let _ = writeln!(
+        s,
+        "| setting | runs | succeeded | failed | not settled | errors | median J̃_H |\n|---|---|---|---|---|---|---|"
+    );
+    for (k, rs) in &sets {
+        let count = |f: &dyn Fn(&RunResult) -> bool| rs.iter().filter(|r| f(r)).count();
+        let j: Vec<f64> = rs
+            .iter()
+            .filter_map(|r| r.j_tilde_h)
+            .filter(|v| v.is_finite())
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {k} | {} | {} | {} | {} | {} | {} |",
+            rs.len(),
+            count(&|r| success(r)),
+            count(&|r| r.outcome.as_deref() == Some("failed")),
+            count(&|r| r.outcome.as_deref() == Some("not-settled")),
+            count(&|r| r.error.is_some()),
+            median_ci(&j, &mut seeds)
+        );
+    }
+    for l in &landscapes {
+        let _ = writeln!(s, "\n### `{l}`: median of each index\n");
+        let _ = writeln!(
+            s,
+            "| setting | {} |\n|---|{}",
+            INDICES.join(" | "),
+            "---|".repeat(INDICES.len())
+        );
+        for (k, rs) in &sets {
+            let cells: Vec<String> = INDICES
+                .iter()
+                .map(|ix| {
+                    let v: Vec<f64> = rs.iter().filter_map(|r| index(r, l, ix)).collect();
+                    format!("{} (n {})", median_ci(&v, &mut seeds), v.len())
+                })
+                .collect();
+            let _ = writeln!(s, "| {k} | {} |", cells.join(" | "));
+        }
+    }
+
+    // between settings: each against the first
+    if sets.len() > 1 {
+        let _ = writeln!(
+            s,
+            "\n## Between settings (J̃_H, each against `{}`)\n\nMann–Whitney U, two-sided; \
+             effect size: the AUC, P(J̃_H of the setting > J̃_H of the first), 0.5 for no \
+             difference.\n",
+            sets[0].0
+        );
+        let _ = writeln!(
+            s,
+            "| setting | n | p | AUC | difference of medians |\n|---|---|---|---|---|"
+        );
+        let base: Vec<f64> = sets[0]
+            .1
+            .iter()
+            .filter_map(|r| r.j_tilde_h)
+            .filter(|v| v.is_finite())
+            .collect();
+        for (k, rs) in &sets[1..] {
+            let x: Vec<f64> = rs
+                .iter()
+                .filter_map(|r| r.j_tilde_h)
+                .filter(|v| v.is_finite())
+                .collect();
+            let (s1, s2) = (seeds.next(), seeds.next());
+            let row = match (stats::mann_whitney(&x, &base), stats::auc(&x, &base)) {
+                (Some(m), Some(a)) if x.len() >= MIN_GROUP && base.len() >= MIN_GROUP => {
+                    let ba = stats::bootstrap2(x.len(), base.len(), REPS, s1, |i, j| {
+                        stats::auc(&stats::pick(&x, i), &stats::pick(&base, j))
+                    });
+                    let dm = |i: &[usize], j: &[usize]| {
+                        Some(
+                            stats::median(&stats::pick(&x, i))?
+                                - stats::median(&stats::pick(&base, j))?,
+                        )
+                    };
+                    let bd = stats::bootstrap2(x.len(), base.len(), REPS, s2, dm);
+                    format!(
+                        "{} | {} | {} {} | {} {}",
+                        x.len(),
+                        if m.p >= 1e-3 {
+                            format!("{:.3}", m.p)
+                        } else {
+                            format!("{:.1e}", m.p)
+                        },
+                        g(a),
+                        ci(stats::percentile_interval(&ba, LEVEL)),
+                        g(dm(
+                            &(0..x.len()).collect::<Vec<_>>(),
+                            &(0..base.len()).collect::<Vec<_>>()
+                        )
+                        .unwrap_or(f64::NAN)),
+                        ci(stats::percentile_interval(&bd, LEVEL))
+                    )
+                }
+                _ => format!("{} | – | – | –", x.len()),
+            };
+            let _ = writeln!(s, "| {k} | {row} |");
+        }
+    }
+
+    // does geometry predict failure?
+    let _ = writeln!(
+        s,
+        "\n## Does landscape geometry predict failure?\n\nOver all runs. ρ: Spearman's \
+         correlation of the index with J̃_H. AUC: P(index of a failed run > index of a \
+         successful run); 0.5 is chance, ≥ 0.8 or ≤ 0.2 separates.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| landscape | index | n (failed / succeeded) | ρ with J̃_H | AUC for failure |\n|---|---|---|---|---|"
+    );
+    // (landscape, index) → (AUC, interval), for the early warning
+    let mut aucs: Vec<(String, &str, Option<Auc>)> = Vec::new();
+    for l in &landscapes {
+        for ix in INDICES {
+            let rows: Vec<(&RunResult, f64)> = results
+                .iter()
+                .filter_map(|r| Some((r, index(r, l, ix)?)))
+                .collect();
+            let paired: Vec<(f64, f64)> = rows
+                .iter()
+                .filter_map(|(r, v)| Some((*v, r.j_tilde_h.filter(|j| j.is_finite())?)))
+                .collect();
+            let (xs, js): (Vec<f64>, Vec<f64>) = paired.iter().copied().unzip();
+            let s1 = seeds.next();
+            let rho = stats::spearman(&xs, &js)
+                .filter(|_| xs.len() >= MIN_GROUP)
+                .map(|r| {
+                    let b = stats::bootstrap(xs.len(), REPS, s1, |i| {
+                        stats::spearman(&stats::pick(&xs, i), &stats::pick(&js, i))
+                    });
+                    format!("{} {}", g(r), ci(stats::percentile_interval(&b, LEVEL)))
+                });
+            let fail: Vec<f64> = rows
+                .iter()
+                .filter(|(r, _)| !success(r))
+                .map(|p| p.1)
+                .collect();
+            let succ: Vec<f64> = rows
+                .iter()
+                .filter(|(r, _)| success(r))
+                .map(|p| p.1)
+                .collect();
+            let s2 = seeds.next();
+            let enough = fail.len() >= MIN_GROUP && succ.len() >= MIN_GROUP;
+            let auc = stats::auc(&fail, &succ).filter(|_| enough).map(|a| {
+                let b = stats::bootstrap2(fail.len(), succ.len(), REPS, s2, |i, j| {
+                    stats::auc(&stats::pick(&fail, i), &stats::pick(&succ, j))
+                });
+                (a, stats::percentile_interval(&b, LEVEL))
+            });
+            let _ = writeln!(
+                s,
+                "| {l} | {ix} | {} ({} / {}) | {} | {} |",
+                rows.len(),
+                fail.len(),
+                succ.len(),
+                rho.unwrap_or_else(|| "–".into()),
+                auc.map(|(a, c)| format!("{} {}", g(a), ci(c)))
+                    .unwrap_or_else(|| "–".into())
+            );
+            aucs.push((l.clone(), ix, auc));
+        }
+    }
+
+    // early warning: the landscapes in training order (episode N, step N, then final)
+    let order = |name: &str| -> (u8, u64) {
+        let reference = name.split('-').skip(1).collect::<Vec<_>>();
+        match reference.as_slice() {
+            ["episode", n, ..] | ["step", n, ..] => (0, n.parse().unwrap_or(u64::MAX)),
+            _ => (1, 0),
+        }
+    };
+    let mut ordered = landscapes.clone();
+    ordered.sort_by_key(|n| order(n));
+    let _ =
+        writeln!(
+        s,
+        "\n## Early warning\n\nThe earliest landscape (in training order: {}) at which an index \
+         separates the runs that will fail (AUC ≥ 0.8 or ≤ 0.2, its interval clear of 0.5).\n",
+        ordered.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+    );
+    let _ = writeln!(s, "| index | earliest | AUC |\n|---|---|---|");
+    for ix in INDICES {
+        let hit = ordered.iter().find_map(|l| {
+            let (_, _, a) = aucs.iter().find(|(n, i, _)| n == l && *i == ix)?;
+            let (a, c) = (*a)?;
+            let (lo, hi) = c?;
+            ((a >= 0.8 && lo > 0.5) || (a <= 0.2 && hi < 0.5)).then_some((l, a, (lo, hi)))
+        });
+        let _ = match hit {
+            Some((l, a, c)) => writeln!(s, "| {ix} | `{l}` | {} {} |", g(a), ci(Some(c))),
+            None => writeln!(s, "| {ix} | none | – |"),
+        };
+    }
+    s
+}
