@@ -903,6 +903,7 @@ fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<()> {
         &out.join("stats.md"),
         crate::sweep_stats::markdown(plan, &results).as_bytes(),
     )?;
+    crate::sweep_stats::figures(out, plan, &results)?;
     #[derive(Serialize)]
     struct SweepJson<'a> {
         format: &'static str,

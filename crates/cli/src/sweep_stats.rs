@@ -283,15 +283,8 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
     }
 
     // early warning: the landscapes in training order (episode N, step N, then final)
-    let order = |name: &str| -> (u8, u64) {
-        let reference = name.split('-').skip(1).collect::<Vec<_>>();
-        match reference.as_slice() {
-            ["episode", n, ..] | ["step", n, ..] => (0, n.parse().unwrap_or(u64::MAX)),
-            _ => (1, 0),
-        }
-    };
     let mut ordered = landscapes.clone();
-    ordered.sort_by_key(|n| order(n));
+    ordered.sort_by_key(|n| training_order(n));
     let _ =
         writeln!(
         s,
@@ -313,4 +306,152 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
         };
     }
     s
+}
+
+/// `DIR/figures/`: each index against J̃_H coloured by outcome, per landscape; the ROC curves of
+/// each index for failure, a curve per landscape; and each index over training (the
+/// landscapes in training order), median and quartiles of the failed runs beside the
+/// successful ones.
+pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> anyhow::Result<()> {
+    let dir = dir.join("figures");
+    let landscapes = plan.landscape_names();
+    let err = |e: figures::FigureError| anyhow::anyhow!("{e}");
+    for l in &landscapes {
+        for ix in INDICES {
+            let pts: Vec<[f64; 3]> = results
+                .iter()
+                .filter_map(|r| {
+                    let j = r.j_tilde_h?;
+                    Some([index(r, l, ix)?, j, if success(r) { 1.0 } else { 0.0 }])
+                })
+                .collect();
+            figures::scatter_2d(
+                &dir.join(format!("{ix}-vs-jh-{l}")),
+                &format!("{ix} at {l} against the run's J̃_H ({} runs)", pts.len()),
+                ix,
+                "J̃_H",
+                "succeeded (1) / failed (0)",
+                &pts,
+                false,
+            )
+            .map_err(err)?;
+        }
+    }
+    for ix in INDICES {
+        let series: Vec<figures::Series> = landscapes
+            .iter()
+            .filter_map(|l| {
+                let group = |want: bool| -> Vec<f64> {
+                    results
+                        .iter()
+                        .filter(|r| success(r) == want)
+                        .filter_map(|r| index(r, l, ix))
+                        .collect()
+                };
+                let (fail, succ) = (group(false), group(true));
+                (fail.len() >= MIN_GROUP && succ.len() >= MIN_GROUP).then(|| figures::Series {
+                    name: format!(
+                        "{l} (AUC {:.2})",
+                        stats::auc(&fail, &succ).unwrap_or(f64::NAN)
+                    ),
+                    points: roc(&fail, &succ),
+                })
+            })
+            .collect();
+        if series.is_empty() {
+            continue;
+        }
+        let mut all = series;
+        all.push(figures::Series {
+            name: "chance".into(),
+            points: vec![(0.0, 0.0), (1.0, 1.0)],
+        });
+        figures::panels(
+            &dir.join(format!("roc-{ix}")),
+            &format!("ROC of {ix} for failure (larger = failing)"),
+            "false-positive rate (successful runs flagged)",
+            &[figures::Panel {
+                title: String::new(),
+                y_label: "true-positive rate (failed runs flagged)".into(),
+                series: all,
+                log_y: false,
+            }],
+        )
+        .map_err(err)?;
+    }
+    // over training: the landscapes that are a training time, in order, at their position
+    let mut ordered: Vec<(usize, &String)> = landscapes.iter().enumerate().collect();
+    ordered.sort_by_key(|(_, n)| training_order(n));
+    for ix in INDICES {
+        let mut series = Vec::new();
+        for (name, want) in [("failed", false), ("succeeded", true)] {
+            let mut q = [Vec::new(), Vec::new(), Vec::new()];
+            for (x, (_, l)) in ordered.iter().enumerate() {
+                let v: Vec<f64> = results
+                    .iter()
+                    .filter(|r| success(r) == want)
+                    .filter_map(|r| index(r, l, ix))
+                    .collect();
+                if v.len() < MIN_GROUP {
+                    continue;
+                }
+                let mut s = v.clone();
+                s.sort_by(f64::total_cmp);
+                for (k, p) in [0.25, 0.5, 0.75].into_iter().enumerate() {
+                    q[k].push((x as f64, stats::quantile_sorted(&s, p)));
+                }
+            }
+            for (k, what) in ["lower quartile", "median", "upper quartile"]
+                .iter()
+                .enumerate()
+            {
+                series.push(figures::Series {
+                    name: format!("{name}: {what}"),
+                    points: q[k].clone(),
+                });
+            }
+        }
+        figures::panels(
+            &dir.join(format!("over-training-{ix}")),
+            &format!("{ix} over training: failed against successful runs"),
+            &format!(
+                "landscape in training order: {}",
+                ordered
+                    .iter()
+                    .enumerate()
+                    .map(|(x, (_, l))| format!("{x} {l}"))
+                    .collect::<Vec<_>>()
+                    .join(" · ")
+            ),
+            &[figures::Panel {
+                title: String::new(),
+                y_label: ix.into(),
+                series,
+                log_y: false,
+            }],
+        )
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The ROC of a score that should be larger for `pos`: (FPR, TPR) from (0, 0) to (1, 1), a
+/// point per distinct threshold.
+fn roc(pos: &[f64], neg: &[f64]) -> Vec<(f64, f64)> {
+    let mut t: Vec<f64> = pos.iter().chain(neg).copied().collect();
+    t.sort_by(|a, b| b.total_cmp(a));
+    t.dedup();
+    let rate = |x: &[f64], th: f64| x.iter().filter(|&&v| v >= th).count() as f64 / x.len() as f64;
+    let mut pts = vec![(0.0, 0.0)];
+    pts.extend(t.iter().map(|&th| (rate(neg, th), rate(pos, th))));
+    pts
+}
+
+/// Landscapes in training order: `episode-N` and `step-N` by N, then `final`.
+fn training_order(name: &str) -> (u8, u64) {
+    let parts: Vec<&str> = name.split('-').collect();
+    match parts.as_slice() {
+        [_, "episode" | "step", n, ..] => (0, n.parse().unwrap_or(u64::MAX)),
+        _ => (1, 0),
+    }
 }

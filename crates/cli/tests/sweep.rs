@@ -249,6 +249,14 @@ fn stats_md_counts_and_medians_match_the_table() {
         md.contains("## Between settings"),
         "two settings are compared"
     );
+    for f in [
+        "sharpness-vs-jh-critic-episode-5-pca",
+        "over-training-log_kappa",
+    ] {
+        for ext in ["png", "svg"] {
+            assert!(out.join(format!("figures/{f}.{ext}")).exists(), "{f}.{ext}");
+        }
+    }
 }
 
 #[test]
