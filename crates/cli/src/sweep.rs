@@ -308,6 +308,11 @@ impl Plan {
         })
     }
 
+    /// Whether every run gets its views.
+    pub(crate) fn views(&self) -> bool {
+        self.views
+    }
+
     /// The names of its landscapes, in the plan's order.
     pub(crate) fn landscape_names(&self) -> Vec<String> {
         self.landscapes.iter().map(LandscapeSpec::name).collect()
@@ -442,9 +447,23 @@ pub(crate) struct RunResult {
     pub(crate) steps: Option<u64>,
     pub(crate) diverged_at_step: Option<u64>,
     pub(crate) landscapes: Vec<LandscapeRow>,
+    /// the views' statistics, when the plan asks for views
+    #[serde(default)]
+    pub(crate) views: Option<ViewsRow>,
     /// what went wrong, for a run that could not be trained or analysed
     pub(crate) error: Option<String>,
     pub(crate) wall_seconds: f64,
+}
+
+/// The views' numbers chapter 4's claims are decided by.
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct ViewsRow {
+    pub(crate) td_mean_abs: f64,
+    pub(crate) td_std: f64,
+    pub(crate) td_max_abs: f64,
+    /// the run's cost divisor (eq. 4.8): × it puts TD values back in cost units
+    pub(crate) cost_divisor: f64,
+    pub(crate) final_episode_saturation: f64,
 }
 
 #[derive(Clone, Serialize, Deserialize)]
@@ -706,6 +725,7 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
         steps: None,
         diverged_at_step: None,
         landscapes: Vec::new(),
+        views: None,
         error: None,
         wall_seconds: 0.0,
     };
@@ -742,9 +762,23 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
             });
         }
         if plan.views {
-            outputs::views::views(&run_dir, &dir.join("views"), 500, 0.98)
-                .map_err(crate::cli_error)
-                .context("views")?;
+            let vdir = dir.join("views");
+            let v = if plan.figures {
+                outputs::views::views(&run_dir, &vdir, 500, 0.98)
+            } else {
+                // views.json without its figures
+                outputs::views::compute(&run_dir, 500, 0.98)
+                    .and_then(|(v, _)| outputs::views::write_json(&v, &vdir).map(|_| v))
+            }
+            .map_err(crate::cli_error)
+            .context("views")?;
+            r.views = Some(ViewsRow {
+                td_mean_abs: v.td.mean_abs,
+                td_std: v.td_std,
+                td_max_abs: v.td.max_abs,
+                cost_divisor: cfg.analysis().signal_divisor,
+                final_episode_saturation: v.saturation.final_episode,
+            });
         }
         Ok(())
     })();
@@ -922,6 +956,15 @@ fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<()> {
     Ok(())
 }
 
+/// The views' columns (`views = true`).
+const VIEW_COLUMNS: [&str; 5] = [
+    "td_mean_abs",
+    "td_std",
+    "td_max_abs",
+    "cost_divisor",
+    "final_episode_saturation",
+];
+
 /// The index columns of one landscape, in one unit.
 const INDEX_COLUMNS: [&str; 4] = [
     "sharpness",
@@ -968,6 +1011,11 @@ fn csv(plan: &Plan, results: &[RunResult]) -> String {
         head.push(format!("{n}.pc1"));
         head.push(format!("{n}.pc2"));
     }
+    if plan.views {
+        for c in VIEW_COLUMNS {
+            head.push(format!("views.{c}"));
+        }
+    }
     head.push("error".into());
     let mut s = head.iter().map(|h| field(h)).collect::<Vec<_>>().join(",");
     s.push('\n');
@@ -997,6 +1045,21 @@ fn csv(plan: &Plan, results: &[RunResult]) -> String {
                     row.push(num(x.explained_variance.get(1).copied()));
                 }
                 None => row.extend(std::iter::repeat_n(String::new(), 11)),
+            }
+        }
+        if plan.views {
+            match &r.views {
+                Some(v) => row.extend(
+                    [
+                        v.td_mean_abs,
+                        v.td_std,
+                        v.td_max_abs,
+                        v.cost_divisor,
+                        v.final_episode_saturation,
+                    ]
+                    .map(|x| num(Some(x))),
+                ),
+                None => row.extend(std::iter::repeat_n(String::new(), VIEW_COLUMNS.len())),
             }
         }
         row.push(field(r.error.as_deref().unwrap_or("")));

@@ -1,7 +1,8 @@
 //! `stats.md` of a sweep: what a reviewer asks of a seed study. Per setting (config and factor
 //! levels): outcome counts, and the median of J̃_H and of every index with a bootstrap 95 %
-//! interval. Between settings: each against the first, a Mann–Whitney test of J̃_H with the
-//! effect size (the AUC, P(J̃_H of the setting > of the first)) and its interval. Whether the
+//! interval. Between settings: every pair, on J̃_H, the views' TD statistics and saturation and
+//! each landscape's grid-relative sharpness, a Mann–Whitney test with the effect size (the
+//! AUC, P(B > A)) and the difference of medians, with intervals. Whether the
 //! geometry predicts failure: per landscape and index, Spearman's ρ with J̃_H and the AUC for
 //! the eventual outcome, with intervals, and the earliest landscape at which an index
 //! separates the runs that will fail.
@@ -49,6 +50,51 @@ impl Seeds {
     fn next(&mut self) -> u64 {
         self.0 += 1;
         self.0
+    }
+}
+
+/// A metric of a run.
+type Metric = Box<dyn Fn(&RunResult) -> Option<f64>>;
+
+/// What settings are compared on: J̃_H; with views, the TD's spread and peak in cost units and
+/// the torque saturation; each landscape's grid-relative sharpness.
+fn metrics(plan: &Plan) -> Vec<(String, Metric)> {
+    let mut m: Vec<(String, Metric)> = vec![("J̃_H".into(), Box::new(|r| r.j_tilde_h))];
+    if plan.views() {
+        m.push((
+            "std of TD (cost units)".into(),
+            Box::new(|r| r.views.as_ref().map(|v| v.td_std * v.cost_divisor)),
+        ));
+        m.push((
+            "max |TD| (cost units)".into(),
+            Box::new(|r| r.views.as_ref().map(|v| v.td_max_abs * v.cost_divisor)),
+        ));
+        m.push((
+            "final-episode saturation".into(),
+            Box::new(|r| r.views.as_ref().map(|v| v.final_episode_saturation)),
+        ));
+    }
+    for l in plan.landscape_names() {
+        let name = l.clone();
+        m.push((
+            format!("`{l}` grid-relative sharpness"),
+            Box::new(move |r| {
+                r.landscapes
+                    .iter()
+                    .find(|x| x.name == name)?
+                    .indices_grid_relative
+                    .sharpness
+            }),
+        ));
+    }
+    m
+}
+
+fn pvalue(p: f64) -> String {
+    if p >= 1e-3 {
+        format!("{p:.3}")
+    } else {
+        format!("{p:.1e}")
     }
 }
 
@@ -155,65 +201,64 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
         }
     }
 
-    // between settings: each against the first
+    // between settings: every pair, on every metric
     if sets.len() > 1 {
         let _ = writeln!(
             s,
-            "\n## Between settings (J̃_H, each against `{}`)\n\nMann–Whitney U, two-sided; \
-             effect size: the AUC, P(J̃_H of the setting > J̃_H of the first), 0.5 for no \
-             difference.\n",
-            sets[0].0
+            "\n## Between settings\n\nEvery pair of settings (A before B in the plan), on each \
+             metric: Mann–Whitney U, two-sided; effect size: the AUC, P(B > A), 0.5 for no \
+             difference; and the difference of medians B − A. TD values are in the cost's own \
+             units (× the run's cost divisor, eq. 4.8).\n"
         );
         let _ = writeln!(
             s,
-            "| setting | n | p | AUC | difference of medians |\n|---|---|---|---|---|"
+            "| metric | A | B | n A / B | p | AUC P(B > A) | median B − A |\n|---|---|---|---|---|---|---|"
         );
-        let base: Vec<f64> = sets[0]
-            .1
-            .iter()
-            .filter_map(|r| r.j_tilde_h)
-            .filter(|v| v.is_finite())
-            .collect();
-        for (k, rs) in &sets[1..] {
-            let x: Vec<f64> = rs
-                .iter()
-                .filter_map(|r| r.j_tilde_h)
-                .filter(|v| v.is_finite())
-                .collect();
-            let (s1, s2) = (seeds.next(), seeds.next());
-            let row = match (stats::mann_whitney(&x, &base), stats::auc(&x, &base)) {
-                (Some(m), Some(a)) if x.len() >= MIN_GROUP && base.len() >= MIN_GROUP => {
-                    let ba = stats::bootstrap2(x.len(), base.len(), REPS, s1, |i, j| {
-                        stats::auc(&stats::pick(&x, i), &stats::pick(&base, j))
-                    });
-                    let dm = |i: &[usize], j: &[usize]| {
-                        Some(
-                            stats::median(&stats::pick(&x, i))?
-                                - stats::median(&stats::pick(&base, j))?,
-                        )
-                    };
-                    let bd = stats::bootstrap2(x.len(), base.len(), REPS, s2, dm);
-                    format!(
-                        "{} | {} | {} {} | {} {}",
-                        x.len(),
-                        if m.p >= 1e-3 {
-                            format!("{:.3}", m.p)
-                        } else {
-                            format!("{:.1e}", m.p)
-                        },
-                        g(a),
-                        ci(stats::percentile_interval(&ba, LEVEL)),
-                        g(dm(
-                            &(0..x.len()).collect::<Vec<_>>(),
-                            &(0..base.len()).collect::<Vec<_>>()
-                        )
-                        .unwrap_or(f64::NAN)),
-                        ci(stats::percentile_interval(&bd, LEVEL))
-                    )
-                }
-                _ => format!("{} | – | – | –", x.len()),
+        for (metric, get) in metrics(plan) {
+            let values = |rs: &[&RunResult]| -> Vec<f64> {
+                rs.iter()
+                    .filter_map(|r| get(r))
+                    .filter(|v| v.is_finite())
+                    .collect()
             };
-            let _ = writeln!(s, "| {k} | {row} |");
+            for i in 0..sets.len() {
+                for j in i + 1..sets.len() {
+                    let (a, b) = (values(&sets[i].1), values(&sets[j].1));
+                    let (s1, s2) = (seeds.next(), seeds.next());
+                    let cells = match (stats::mann_whitney(&b, &a), stats::auc(&b, &a)) {
+                        (Some(m), Some(u)) if a.len() >= MIN_GROUP && b.len() >= MIN_GROUP => {
+                            let bu = stats::bootstrap2(b.len(), a.len(), REPS, s1, |i, j| {
+                                stats::auc(&stats::pick(&b, i), &stats::pick(&a, j))
+                            });
+                            let dm = |i: &[usize], j: &[usize]| {
+                                Some(
+                                    stats::median(&stats::pick(&b, i))?
+                                        - stats::median(&stats::pick(&a, j))?,
+                                )
+                            };
+                            let bd = stats::bootstrap2(b.len(), a.len(), REPS, s2, dm);
+                            let d = stats::median(&b).zip(stats::median(&a)).map(|(x, y)| x - y);
+                            format!(
+                                "{} | {} {} | {} {}",
+                                pvalue(m.p),
+                                g(u),
+                                ci(stats::percentile_interval(&bu, LEVEL)),
+                                d.map(g).unwrap_or_else(|| "–".into()),
+                                ci(stats::percentile_interval(&bd, LEVEL))
+                            )
+                        }
+                        _ => "– | – | –".into(),
+                    };
+                    let _ = writeln!(
+                        s,
+                        "| {metric} | {} | {} | {} / {} | {cells} |",
+                        sets[i].0,
+                        sets[j].0,
+                        a.len(),
+                        b.len()
+                    );
+                }
+            }
         }
     }
 

@@ -108,10 +108,15 @@ pub fn compute(
 /// Write `views.json` and the views' figures into `out`; `dt`: seconds per step, when the run
 /// has a fixed one.
 pub fn write(v: &Views, out: &Path, dt: Option<f64>) -> Result<()> {
+    write_json(v, out)?;
+    draw(v, out, dt)
+}
+
+/// `views.json` alone, without the figures (a sweep's runs).
+pub fn write_json(v: &Views, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let json = serde_json::to_string_pretty(v).expect("views serialise");
-    run::write_atomic(&out.join("views.json"), json.as_bytes()).map_err(Error::output)?;
-    draw(v, out, dt)
+    run::write_atomic(&out.join("views.json"), json.as_bytes()).map_err(Error::output)
 }
 
 /// `dt`: seconds per step, when the run has a fixed one (time axes in seconds, else in steps).
