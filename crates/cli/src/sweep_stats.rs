@@ -262,6 +262,9 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
         }
     }
 
+    if landscapes.is_empty() {
+        return s;
+    }
     // does geometry predict failure?
     let _ = writeln!(
         s,
@@ -360,6 +363,9 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
 pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> anyhow::Result<()> {
     let dir = dir.join("figures");
     let landscapes = plan.landscape_names();
+    if landscapes.is_empty() {
+        return Ok(());
+    }
     let err = |e: figures::FigureError| anyhow::anyhow!("{e}");
     for l in &landscapes {
         for ix in INDICES {
