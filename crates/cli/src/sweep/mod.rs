@@ -1,0 +1,515 @@
+//! `rlscape sweep PLAN --out DIR`: many runs from one plan (base configs × factor levels ×
+//! seeds), each trained, analysed (landscapes, views) and summarised, in parallel on one
+//! machine or as the shards of a cluster array; `rlscape sweep merge DIR` gathers the runs'
+//! results into `sweep.csv` and `sweep.json` (done by the sweep itself once every run is in).
+//!
+//! DIR holds `plan.toml` (the plan as given: a resumed sweep or another shard must bring the
+//! same), `runs/ID/run` and `runs/ID/landscape-NAME` (each run and its analyses) and
+//! `results/ID.json`, written last and atomically: a run is finished exactly when its result
+//! exists. A killed sweep resumes from the results; a run directory without one is a run cut
+//! off mid-way, and is done again. Shards take the runs k ≡ i (mod n) of the plan's order, so
+//! they never write the same file, and the merge lists runs in plan order, whoever ran them.
+
+use crate::train::{load_config, train_and_report, STOP};
+use crate::{build_landscape, progress_bar, usage};
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+
+mod plan;
+mod table;
+
+pub(crate) use plan::Plan;
+use plan::RunSpec;
+use table::merge_runs;
+
+/// A finished run's row: `results/ID.json`, and one line of `sweep.csv`.
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct RunResult {
+    pub(crate) id: String,
+    pub(crate) config: String,
+    pub(crate) levels: Vec<String>,
+    pub(crate) seed: u64,
+    /// the run's status (complete, diverged), or `error`
+    pub(crate) status: String,
+    pub(crate) outcome: Option<String>,
+    pub(crate) j_tilde_h: Option<f64>,
+    pub(crate) episodes: Option<u64>,
+    pub(crate) steps: Option<u64>,
+    pub(crate) diverged_at_step: Option<u64>,
+    pub(crate) landscapes: Vec<LandscapeRow>,
+    /// the views' statistics, when the plan asks for views
+    #[serde(default)]
+    pub(crate) views: Option<ViewsRow>,
+    /// what went wrong, for a run that could not be trained or analysed
+    pub(crate) error: Option<String>,
+    pub(crate) wall_seconds: f64,
+}
+
+/// The views' numbers chapter 4's claims are decided by.
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct ViewsRow {
+    pub(crate) td_mean_abs: f64,
+    pub(crate) td_std: f64,
+    pub(crate) td_max_abs: f64,
+    /// the run's cost divisor (eq. 4.8): × it puts TD values back in cost units
+    pub(crate) cost_divisor: f64,
+    pub(crate) final_episode_saturation: f64,
+}
+
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct LandscapeRow {
+    pub(crate) name: String,
+    pub(crate) indices: landscape::Indices,
+    pub(crate) indices_grid_relative: landscape::Indices,
+    pub(crate) nonfinite_fraction: f64,
+    pub(crate) explained_variance: Vec<f64>,
+}
+
+/// `--shard i/n` (0 ≤ i < n), else the Slurm array task's position in its array, else 0/1.
+pub fn shard(arg: Option<&str>) -> Result<(usize, usize)> {
+    let parse = |s: &str| -> Option<(usize, usize)> {
+        let (i, n) = s.split_once('/')?;
+        let (i, n) = (i.trim().parse().ok()?, n.trim().parse().ok()?);
+        (n > 0 && i < n).then_some((i, n))
+    };
+    if let Some(s) = arg {
+        return parse(s).ok_or_else(|| {
+            usage(format!(
+                "--shard {s}: write i/n with 0 ≤ i < n, e.g. --shard 0/4"
+            ))
+        });
+    }
+    let var = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<usize>().ok());
+    match (
+        var("SLURM_ARRAY_TASK_ID"),
+        var("SLURM_ARRAY_TASK_COUNT"),
+        var("SLURM_ARRAY_TASK_MIN"),
+    ) {
+        (Some(id), Some(n), min)
+            if n > 0 && id >= min.unwrap_or(0) && id - min.unwrap_or(0) < n =>
+        {
+            Ok((id - min.unwrap_or(0), n))
+        }
+        _ => Ok((0, 1)),
+    }
+}
+
+/// A plan read and checked, with every run's config loaded (nothing written yet).
+struct Prepared {
+    text: String,
+    plan: Plan,
+    runs: Vec<RunSpec>,
+    cfgs: Vec<agents::Config>,
+}
+
+fn prepare(plan_path: &Path) -> Result<Prepared> {
+    let text = std::fs::read_to_string(plan_path).map_err(|e| {
+        usage(format!(
+            "{}: cannot read the plan ({e})",
+            plan_path.display()
+        ))
+    })?;
+    let plan = Plan::parse(plan_path, &text)?;
+    // every run's config, with its overrides and seed, checked before anything is written
+    let mut texts = Vec::new();
+    for (stem, p) in &plan.configs {
+        let t = std::fs::read_to_string(p).map_err(|e| {
+            usage(format!(
+                "{}: configs: {}: cannot read ({e})",
+                plan_path.display(),
+                p.display()
+            ))
+        })?;
+        texts.push((stem.clone(), t));
+    }
+    let runs = plan.runs();
+    let mut cfgs = Vec::new();
+    for r in &runs {
+        let t = &texts
+            .iter()
+            .find(|(s, _)| *s == r.config)
+            .expect("a plan config")
+            .1;
+        let cfg = load_config(t, Some(r.seed), &r.sets)
+            .map_err(|e| usage(format!("{}: run {}: {e}", plan_path.display(), r.id)))?;
+        cfgs.push(cfg);
+    }
+    Ok(Prepared {
+        text,
+        plan,
+        runs,
+        cfgs,
+    })
+}
+
+/// DIR new or empty, or holding this plan's sweep when `same_ok`; then made, with plan.toml.
+fn claim_out(out: &Path, text: &str, same_ok: bool) -> Result<()> {
+    let plan_copy = out.join("plan.toml");
+    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
+        match std::fs::read_to_string(&plan_copy) {
+            Ok(t) if t == text => {
+                if !same_ok {
+                    return Err(usage(format!(
+                        "{}: holds this sweep already; add --resume to finish it, or choose a new --out",
+                        out.display()
+                    )));
+                }
+            }
+            Ok(_) => {
+                return Err(usage(format!(
+                    "{}: holds a sweep of another plan; choose a new --out",
+                    out.display()
+                )))
+            }
+            Err(_) => {
+                return Err(usage(format!(
+                    "{}: is not empty and holds no sweep; choose a new --out",
+                    out.display()
+                )))
+            }
+        }
+    }
+    std::fs::create_dir_all(out.join("results"))
+        .with_context(|| format!("{}: cannot create", out.display()))?;
+    write_shared(&plan_copy, text.as_bytes())
+}
+
+/// `rlscape sweep PLAN --out DIR`.
+pub fn sweep(
+    plan_path: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    shard_arg: Option<&str>,
+    resume: bool,
+) -> Result<()> {
+    let Prepared {
+        text,
+        plan,
+        runs,
+        cfgs,
+    } = prepare(plan_path)?;
+    let (i, n) = shard(shard_arg)?;
+    if jobs == Some(0) {
+        return Err(usage(
+            "--jobs 0: use at least 1 (the default is one per core)",
+        ));
+    }
+    // DIR: new, or (resuming, or one shard of several) the same plan's
+    claim_out(out, &text, resume || n > 1)?;
+
+    let mine: Vec<usize> = (0..runs.len())
+        .filter(|k| k % n == i)
+        .filter(|&k| !result_path(out, &runs[k].id).exists())
+        .collect();
+    let done_before = runs.iter().skip(i).step_by(n).count() - mine.len();
+    if done_before > 0 {
+        eprintln!(
+            "{done_before} runs of this shard already finished; {} to go",
+            mine.len()
+        );
+    }
+    let pb = progress_bar(true, mine.len() as u64, "sweep");
+    crate::train::install_ctrlc();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|p| p.get())
+                .unwrap_or(1)
+        }))
+        .build()?;
+    let failures = std::sync::atomic::AtomicUsize::new(0);
+    pool.install(|| {
+        mine.par_iter().try_for_each(|&k| -> Result<()> {
+            if STOP.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let r = run_one(&plan, &runs[k], &cfgs[k], out);
+            if STOP.load(Ordering::Relaxed) {
+                // cut off by Ctrl-C: no result, so --resume does it again
+                return Ok(());
+            }
+            let line = match &r.error {
+                Some(e) => {
+                    failures.fetch_add(1, Ordering::Relaxed);
+                    format!("{}: error: {e}", r.id)
+                }
+                None => format!(
+                    "{}: outcome {} · run {} · J̃_H {} · {:.1} s",
+                    r.id,
+                    r.outcome.as_deref().unwrap_or("?"),
+                    r.status,
+                    r.j_tilde_h
+                        .map(|j| format!("{j:.6}"))
+                        .unwrap_or_else(|| "n/a".into()),
+                    r.wall_seconds
+                ),
+            };
+            run::write_atomic(
+                &result_path(out, &r.id),
+                serde_json::to_string_pretty(&r)?.as_bytes(),
+            )?;
+            // a line per finished run, above the bar (or alone, without a terminal)
+            pb.suspend(|| eprintln!("{line}"));
+            pb.inc(1);
+            Ok(())
+        })
+    })?;
+    pb.finish_and_clear();
+    if STOP.load(Ordering::Relaxed) {
+        return Err(anyhow::anyhow!(
+            "interrupted; `rlscape sweep {} --out {} --resume` finishes the sweep",
+            plan_path.display(),
+            out.display()
+        ));
+    }
+    let failed = failures.load(Ordering::Relaxed);
+    if failed > 0 {
+        eprintln!("{failed} runs could not be trained or analysed (their errors are in sweep.csv)");
+    }
+    let missing = runs
+        .iter()
+        .filter(|r| !result_path(out, &r.id).exists())
+        .count();
+    if missing == 0 {
+        merge_runs(out, &plan, &runs)?;
+        println!(
+            "{}: {} runs; sweep.csv, sweep.json, stats.md",
+            out.display(),
+            runs.len()
+        );
+    } else {
+        println!(
+            "{}: shard {i}/{n} done; {missing} runs of other shards to go (the last one merges)",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+pub(super) fn result_path(out: &Path, id: &str) -> PathBuf {
+    out.join("results").join(format!("{id}.json"))
+}
+
+/// A file several shards may write at once, with the same bytes: each through its own
+/// temporary name, so every rename is of a whole file.
+pub(super) fn write_shared(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
+    std::fs::write(&tmp, bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+/// Trains and analyses one run into `out/runs/ID`; its errors become the result's.
+fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> RunResult {
+    let t = std::time::Instant::now();
+    let dir = out.join("runs").join(&spec.id);
+    let mut r = RunResult {
+        id: spec.id.clone(),
+        config: spec.config.clone(),
+        levels: spec.levels.clone(),
+        seed: spec.seed,
+        status: "error".into(),
+        outcome: None,
+        j_tilde_h: None,
+        episodes: None,
+        steps: None,
+        diverged_at_step: None,
+        landscapes: Vec::new(),
+        views: None,
+        error: None,
+        wall_seconds: 0.0,
+    };
+    let result = (|| -> Result<()> {
+        if dir.exists() {
+            // a run cut off before its result was written
+            std::fs::remove_dir_all(&dir)
+                .with_context(|| format!("{}: cannot clear", dir.display()))?;
+        }
+        let run_dir = dir.join("run");
+        let s = train_and_report(cfg, &run_dir, plan.figures, false)?;
+        r.status = s.status.clone();
+        r.outcome = Some(s.outcome.clone());
+        r.j_tilde_h = Some(s.j_tilde_h);
+        r.episodes = Some(s.episodes);
+        r.steps = Some(s.steps);
+        r.diverged_at_step = s.diverged_at_step;
+        for l in &plan.landscapes {
+            let land = build_landscape(&run_dir, &l.options(), l.net == "actor", false)
+                .with_context(|| format!("landscape {}", l.name()))?;
+            let ldir = dir.join(format!("landscape-{}", l.name()));
+            if plan.figures {
+                crate::write_landscape(&land, &ldir)?;
+            } else {
+                land.write(&ldir)
+                    .map_err(|e| anyhow::anyhow!("{}: {}", ldir.display(), e.0))?;
+            }
+            r.landscapes.push(LandscapeRow {
+                name: l.name(),
+                indices: land.json.indices.clone(),
+                indices_grid_relative: land.json.indices_grid_relative.clone(),
+                nonfinite_fraction: land.json.nonfinite_fraction,
+                explained_variance: land.json.explained_variance.clone(),
+            });
+        }
+        if plan.views {
+            let vdir = dir.join("views");
+            let v = if plan.figures {
+                outputs::views::views(&run_dir, &vdir, 500, 0.98)
+            } else {
+                // views.json without its figures
+                outputs::views::compute(&run_dir, 500, 0.98)
+                    .and_then(|(v, _)| outputs::views::write_json(&v, &vdir).map(|_| v))
+            }
+            .map_err(crate::cli_error)
+            .context("views")?;
+            r.views = Some(ViewsRow {
+                td_mean_abs: v.td.mean_abs,
+                td_std: v.td_std,
+                td_max_abs: v.td.max_abs,
+                cost_divisor: cfg.analysis().signal_divisor,
+                final_episode_saturation: v.saturation.final_episode,
+            });
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        r.status = "error".into();
+        r.error = Some(format!("{e:#}").replace('\n', " "));
+    }
+    r.wall_seconds = t.elapsed().as_secs_f64();
+    r
+}
+
+/// `rlscape sweep PLAN --out DIR --slurm [--submit]`: DIR/sweep.sbatch, an array of `tasks`
+/// shards of `cpus` cores each, and DIR/merge.sbatch, to run after it; submitted (the merge
+/// with `--dependency=afterok` on the array) with `submit`.
+pub fn slurm(
+    plan_path: &Path,
+    out: &Path,
+    tasks: Option<usize>,
+    cpus: Option<usize>,
+    submit: bool,
+) -> Result<()> {
+    let p = prepare(plan_path)?;
+    let tasks = tasks.unwrap_or(p.runs.len().min(16));
+    if tasks == 0 || tasks > p.runs.len() {
+        return Err(usage(format!(
+            "--tasks {tasks}: use 1 to {} (the plan's runs)",
+            p.runs.len()
+        )));
+    }
+    let cpus = cpus.unwrap_or(1);
+    if cpus == 0 {
+        return Err(usage("--jobs 0: use at least 1 core per task"));
+    }
+    claim_out(out, &p.text, true)?;
+    std::fs::create_dir_all(out.join("slurm"))
+        .with_context(|| format!("{}: cannot create", out.display()))?;
+    let abs = |q: &Path| {
+        std::fs::canonicalize(q).with_context(|| format!("{}: cannot resolve", q.display()))
+    };
+    let (exe, plan_abs, out_abs) = (
+        std::env::current_exe().context("the rlscape binary's path")?,
+        abs(plan_path)?,
+        abs(out)?,
+    );
+    let q = |x: &Path| format!("'{}'", x.display().to_string().replace('\'', "'\\''"));
+    let logs = out_abs.join("slurm");
+    let array = format!(
+        "#!/bin/bash\n#SBATCH --job-name=rlscape-sweep\n#SBATCH --array=0-{last}\n#SBATCH --cpus-per-task={cpus}\n#SBATCH --output={log}\n# one shard per array task: the shard comes from SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT\nexec {exe} sweep {plan} --out {out} --resume --jobs \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
+        last = tasks - 1,
+        log = q(&logs.join("task-%a.log")),
+        exe = q(&exe),
+        plan = q(&plan_abs),
+        out = q(&out_abs),
+    );
+    let merge = format!(
+        "#!/bin/bash\n#SBATCH --job-name=rlscape-merge\n#SBATCH --output={log}\nexec {exe} sweep merge {out}\n",
+        log = q(&logs.join("merge.log")),
+        exe = q(&exe),
+        out = q(&out_abs),
+    );
+    let (sa, sm) = (out.join("sweep.sbatch"), out.join("merge.sbatch"));
+    write_shared(&sa, array.as_bytes())?;
+    write_shared(&sm, merge.as_bytes())?;
+    if !submit {
+        println!(
+            "{}: sweep.sbatch ({tasks} tasks × {cpus} cores, {} runs) and merge.sbatch; submit with --submit, or `sbatch` them yourself (the merge after the array)",
+            out.display(),
+            p.runs.len()
+        );
+        return Ok(());
+    }
+    let sbatch = |args: &[&str]| -> Result<String> {
+        let o = std::process::Command::new("sbatch")
+            .arg("--parsable")
+            .args(args)
+            .output()
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "sbatch: cannot run ({e}); is Slurm installed here? The scripts are in {}",
+                    out.display()
+                )
+            })?;
+        if !o.status.success() {
+            return Err(anyhow::anyhow!(
+                "sbatch {}: {}",
+                args.join(" "),
+                String::from_utf8_lossy(&o.stderr).trim().replace('\n', " ")
+            ));
+        }
+        // `--parsable` prints `JOBID` or `JOBID;CLUSTER`
+        let s = String::from_utf8_lossy(&o.stdout);
+        Ok(s.trim().split(';').next().unwrap_or("").to_string())
+    };
+    let a = sbatch(&[sa.to_str().context("a UTF-8 path")?])?;
+    let m = sbatch(&[
+        &format!("--dependency=afterok:{a}"),
+        sm.to_str().context("a UTF-8 path")?,
+    ])?;
+    println!(
+        "{}: submitted the array as job {a} ({tasks} tasks) and the merge as job {m}; logs in {}",
+        out.display(),
+        logs.display()
+    );
+    Ok(())
+}
+
+/// `rlscape sweep merge DIR`.
+pub fn merge(out: &Path) -> Result<()> {
+    let plan_copy = out.join("plan.toml");
+    let text = std::fs::read_to_string(&plan_copy).map_err(|e| {
+        usage(format!(
+            "{}: cannot read ({e}); is {} a sweep directory?",
+            plan_copy.display(),
+            out.display()
+        ))
+    })?;
+    let plan = Plan::parse(&plan_copy, &text)?;
+    let runs = plan.runs();
+    let missing: Vec<&str> = runs
+        .iter()
+        .filter(|r| !result_path(out, &r.id).exists())
+        .map(|r| r.id.as_str())
+        .collect();
+    if !missing.is_empty() {
+        return Err(usage(format!(
+            "{}: {} of {} runs have no result yet (first: {}); finish them with `rlscape sweep PLAN --out {} --resume`",
+            out.display(),
+            missing.len(),
+            runs.len(),
+            missing[0],
+            out.display()
+        )));
+    }
+    merge_runs(out, &plan, &runs)?;
+    println!(
+        "{}: {} runs; sweep.csv, sweep.json, stats.md",
+        out.display(),
+        runs.len()
+    );
+    Ok(())
+}

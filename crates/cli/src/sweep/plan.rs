@@ -1,0 +1,422 @@
+//! A sweep's plan: the TOML a user writes (configs, seeds, overrides, factors, the analyses of
+//! every run), checked key by key with errors that name the key, and the runs it stands for in
+//! their fixed order.
+
+use crate::usage;
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A plan file. Unknown keys are errors (a misspelt key would otherwise silently not apply).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlanFile {
+    /// base configs, relative to the plan file
+    configs: Vec<PathBuf>,
+    /// a list, or a half-open range { start = 0, end = 8 }
+    seeds: toml::Value,
+    /// `--set` overrides applied to every run, before the factors' own
+    #[serde(default)]
+    sets: Vec<String>,
+    /// how factors combine: "cross" (every combination) or "zip" (level i of each)
+    #[serde(default = "cross")]
+    combine: String,
+    #[serde(default)]
+    factors: Vec<FactorFile>,
+    #[serde(default)]
+    landscapes: Vec<LandscapeSpec>,
+    /// the chapter-4 views of every run
+    #[serde(default)]
+    views: bool,
+    /// each run's training and landscape figures (off: a sweep is read through its tables)
+    #[serde(default)]
+    figures: bool,
+}
+
+fn cross() -> String {
+    "cross".into()
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FactorFile {
+    name: String,
+    /// each level a `--set` override or a list of them
+    levels: Vec<toml::Value>,
+}
+
+/// One landscape of every run.
+#[derive(Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct LandscapeSpec {
+    #[serde(default = "critic")]
+    pub(crate) net: String,
+    #[serde(default = "pca")]
+    directions: String,
+    #[serde(default = "final_")]
+    reference: String,
+    #[serde(default = "grid51")]
+    grid: usize,
+    #[serde(default)]
+    seed: u64,
+}
+
+fn critic() -> String {
+    "critic".into()
+}
+fn pca() -> String {
+    "pca".into()
+}
+fn final_() -> String {
+    "final".into()
+}
+fn grid51() -> usize {
+    51
+}
+
+impl LandscapeSpec {
+    /// Its name in run directories and table columns: `critic-final-pca`.
+    pub(crate) fn name(&self) -> String {
+        format!("{}-{}-{}", self.net, self.reference, self.directions)
+    }
+
+    pub(crate) fn options(&self) -> landscape::Options {
+        landscape::Options {
+            directions: match self.directions.as_str() {
+                "random" => landscape::DirectionKind::Random,
+                "filter" => landscape::DirectionKind::Filter,
+                _ => landscape::DirectionKind::Pca,
+            },
+            reference: landscape::Reference::parse(&self.reference).expect("validated"),
+            grid: self.grid,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+}
+
+/// A validated plan: what runs, named, in a fixed order.
+pub struct Plan {
+    pub(crate) text: String,
+    pub(crate) configs: Vec<(String, PathBuf)>,
+    pub(crate) sets: Vec<String>,
+    pub(crate) seeds: Vec<u64>,
+    /// (name, levels), each level its overrides
+    pub(crate) factors: Vec<(String, Vec<Vec<String>>)>,
+    pub(crate) zip: bool,
+    pub(crate) landscapes: Vec<LandscapeSpec>,
+    pub(crate) views: bool,
+    pub(crate) figures: bool,
+}
+
+/// One run of a plan.
+pub(crate) struct RunSpec {
+    pub(crate) id: String,
+    pub(crate) config: String,
+    /// per factor, its level's overrides joined by spaces
+    pub(crate) levels: Vec<String>,
+    pub(crate) sets: Vec<String>,
+    pub(crate) seed: u64,
+}
+
+/// `plan.toml: KEY: what is wrong; what to write`, as a usage error.
+fn bad(path: &Path, key: &str, msg: impl std::fmt::Display) -> anyhow::Error {
+    usage(format!("{}: {key}: {msg}", path.display()))
+}
+
+impl Plan {
+    /// Parses and checks a plan (nothing written, no config loaded yet).
+    pub fn parse(path: &Path, text: &str) -> Result<Plan> {
+        let f: PlanFile = toml::from_str(text).map_err(|e| {
+            usage(format!(
+                "{}: {}",
+                path.display(),
+                e.to_string().replace('\n', " ")
+            ))
+        })?;
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        if f.configs.is_empty() {
+            return Err(bad(
+                path,
+                "configs",
+                "is empty; name at least one config file",
+            ));
+        }
+        let mut configs = Vec::new();
+        for c in &f.configs {
+            let stem = c
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .filter(|s| id_safe(s))
+                .ok_or_else(|| {
+                    bad(
+                        path,
+                        "configs",
+                        format!(
+                            "{}: name configs with letters, digits, '-' and '_' only",
+                            c.display()
+                        ),
+                    )
+                })?;
+            if configs.iter().any(|(s, _)| s == stem) {
+                return Err(bad(
+                    path,
+                    "configs",
+                    format!("two configs are named `{stem}`; rename one"),
+                ));
+            }
+            configs.push((stem.to_string(), dir.join(c)));
+        }
+        if let Some(s) = f.sets.iter().find(|s| !s.contains('=')) {
+            return Err(bad(
+                path,
+                "sets",
+                format!("`{s}` is not an override: write section.key=value"),
+            ));
+        }
+        let seeds = parse_seeds(path, &f.seeds)?;
+        let zip = match f.combine.as_str() {
+            "cross" => false,
+            "zip" => true,
+            other => {
+                return Err(bad(
+                    path,
+                    "combine",
+                    format!("`{other}`: use \"cross\" or \"zip\""),
+                ))
+            }
+        };
+        let mut factors: Vec<(String, Vec<Vec<String>>)> = Vec::new();
+        for (k, fa) in f.factors.iter().enumerate() {
+            let key = format!("factors[{k}]");
+            if !id_safe(&fa.name) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.name"),
+                    format!("`{}`: use letters, digits, '-' and '_'", fa.name),
+                ));
+            }
+            if factors.iter().any(|(n, _)| n == &fa.name) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.name"),
+                    format!("`{}` names two factors", fa.name),
+                ));
+            }
+            if fa.levels.is_empty() {
+                return Err(bad(
+                    path,
+                    &format!("factors.{}.levels", fa.name),
+                    "is empty; give at least one level (a --set override or a list of them)",
+                ));
+            }
+            let mut levels = Vec::new();
+            for (j, l) in fa.levels.iter().enumerate() {
+                let lkey = format!("factors.{}.levels[{j}]", fa.name);
+                let sets: Vec<String> = match l {
+                    toml::Value::String(s) => vec![s.clone()],
+                    toml::Value::Array(a) => a
+                        .iter()
+                        .map(|v| v.as_str().map(str::to_string))
+                        .collect::<Option<_>>()
+                        .ok_or_else(|| bad(path, &lkey, "write each override as a string"))?,
+                    _ => {
+                        return Err(bad(
+                            path,
+                            &lkey,
+                            "write \"section.key=value\" or a list of such strings",
+                        ))
+                    }
+                };
+                if let Some(s) = sets.iter().find(|s| !s.contains('=')) {
+                    return Err(bad(
+                        path,
+                        &lkey,
+                        format!("`{s}` is not an override: write section.key=value"),
+                    ));
+                }
+                levels.push(sets);
+            }
+            factors.push((fa.name.clone(), levels));
+        }
+        if zip {
+            if let Some((n, l)) = factors.iter().find(|(_, l)| l.len() != factors[0].1.len()) {
+                return Err(bad(
+                    path,
+                    &format!("factors.{n}.levels"),
+                    format!(
+                        "has {} levels where `{}` has {}; zipped factors need as many each",
+                        l.len(),
+                        factors[0].0,
+                        factors[0].1.len()
+                    ),
+                ));
+            }
+        }
+        let mut names = Vec::new();
+        for (k, l) in f.landscapes.iter().enumerate() {
+            let key = format!("landscapes[{k}]");
+            if !["critic", "actor"].contains(&l.net.as_str()) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.net"),
+                    format!("`{}`: use \"critic\" or \"actor\"", l.net),
+                ));
+            }
+            if !["pca", "random", "filter"].contains(&l.directions.as_str()) {
+                return Err(bad(
+                    path,
+                    &format!("{key}.directions"),
+                    format!("`{}`: use \"pca\", \"random\" or \"filter\"", l.directions),
+                ));
+            }
+            landscape::Reference::parse(&l.reference)
+                .map_err(|e| bad(path, &format!("{key}.reference"), e.0))?;
+            if l.grid < 3 {
+                return Err(bad(
+                    path,
+                    &format!("{key}.grid"),
+                    format!("{}: use at least 3 points per axis", l.grid),
+                ));
+            }
+            if names.contains(&l.name()) {
+                return Err(bad(path, &key, format!("`{}` is listed twice", l.name())));
+            }
+            names.push(l.name());
+        }
+        Ok(Plan {
+            text: text.to_string(),
+            configs,
+            sets: f.sets,
+            seeds,
+            factors,
+            zip,
+            landscapes: f.landscapes,
+            views: f.views,
+            figures: f.figures,
+        })
+    }
+
+    /// Whether every run gets its views.
+    pub(crate) fn views(&self) -> bool {
+        self.views
+    }
+
+    /// The names of its landscapes, in the plan's order.
+    pub(crate) fn landscape_names(&self) -> Vec<String> {
+        self.landscapes.iter().map(LandscapeSpec::name).collect()
+    }
+
+    /// Every run, in the plan's order: config, then factor levels (the last factor fastest),
+    /// then seed.
+    pub(crate) fn runs(&self) -> Vec<RunSpec> {
+        let combos: Vec<Vec<usize>> = if self.factors.is_empty() {
+            vec![vec![]]
+        } else if self.zip {
+            (0..self.factors[0].1.len())
+                .map(|j| vec![j; self.factors.len()])
+                .collect()
+        } else {
+            let mut c = vec![vec![]];
+            for (_, levels) in &self.factors {
+                c = c
+                    .into_iter()
+                    .flat_map(|p: Vec<usize>| {
+                        (0..levels.len()).map(move |j| {
+                            let mut q = p.clone();
+                            q.push(j);
+                            q
+                        })
+                    })
+                    .collect();
+            }
+            c
+        };
+        let mut runs = Vec::new();
+        for (stem, _) in &self.configs {
+            for combo in &combos {
+                for &seed in &self.seeds {
+                    let mut id = stem.clone();
+                    let mut sets = self.sets.clone();
+                    let mut levels = Vec::new();
+                    for ((name, ls), &j) in self.factors.iter().zip(combo) {
+                        id.push_str(&format!(".{name}{j}"));
+                        sets.extend(ls[j].iter().cloned());
+                        levels.push(ls[j].join(" "));
+                    }
+                    id.push_str(&format!(".seed{seed}"));
+                    runs.push(RunSpec {
+                        id,
+                        config: stem.clone(),
+                        levels,
+                        sets,
+                        seed,
+                    });
+                }
+            }
+        }
+        runs
+    }
+}
+
+fn id_safe(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
+    let seed = |x: &toml::Value, key: &str| -> Result<u64> {
+        x.as_integer()
+            .and_then(|i| u64::try_from(i).ok())
+            .ok_or_else(|| bad(path, key, format!("{x}: a seed is a non-negative integer")))
+    };
+    let seeds = match v {
+        toml::Value::Array(a) => {
+            let s = a
+                .iter()
+                .map(|x| seed(x, "seeds"))
+                .collect::<Result<Vec<_>>>()?;
+            if let Some(d) = s.iter().enumerate().find(|(i, x)| s[..*i].contains(x)) {
+                return Err(bad(path, "seeds", format!("seed {} is listed twice", d.1)));
+            }
+            s
+        }
+        toml::Value::Table(t) => {
+            if let Some(k) = t.keys().find(|k| *k != "start" && *k != "end") {
+                return Err(bad(
+                    path,
+                    "seeds",
+                    format!("unknown key `{k}`: a range is {{ start = 0, end = 8 }}"),
+                ));
+            }
+            let get = |k: &str| {
+                t.get(k)
+                    .ok_or_else(|| bad(path, "seeds", format!("the range needs `{k}`")))
+                    .and_then(|x| seed(x, &format!("seeds.{k}")))
+            };
+            let (a, b) = (get("start")?, get("end")?);
+            if b < a {
+                return Err(bad(
+                    path,
+                    "seeds",
+                    format!(
+                        "the range {a}..{b} runs backwards; write {{ start = {b}, end = {a} }}"
+                    ),
+                ));
+            }
+            (a..b).collect()
+        }
+        _ => {
+            return Err(bad(
+                path,
+                "seeds",
+                "write a list [0, 1, 2] or a range { start = 0, end = 8 }",
+            ))
+        }
+    };
+    if seeds.is_empty() {
+        return Err(bad(path, "seeds", "names no seed"));
+    }
+    Ok(seeds)
+}
