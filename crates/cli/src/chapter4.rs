@@ -1,36 +1,45 @@
 //! `rlscape reproduce chapter4`: the four ADHDP variants of thesis §4.3 on the chapter-4
 //! spacecraft, each over N seeds, with the four views (critic and actor landscapes, time–TD–actor,
 //! state–TD) and saturation; `variants.json` / `variants.md` compare them and `claims.md` checks
-//! the thesis's qualitative claims against the numbers.
+//! the thesis's qualitative claims against the numbers. The runs are the built-in plan
+//! `plans/chapter4.toml` run by the sweep engine (so `DIR` is a sweep: `sweep.csv`, `stats.md`,
+//! `runs/ch4-adhdp-V.seedK/`); this module keeps only the chapter's own tables.
 
-use crate::train::{load_config, train_and_report, Summary};
-use crate::{build_landscape, fmt_opt, usage, write_landscape};
-use anyhow::Result;
-use landscape::{Indices, Options};
-use rayon::prelude::*;
+use crate::sweep::{self, RunResult};
+use crate::train::Summary;
+use crate::{fmt_opt, usage};
+use anyhow::{Context, Result};
+use landscape::Indices;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
-const VARIANTS: [(&str, &str, &str); 4] = [
+const PLAN: &str = include_str!("../../../plans/chapter4.toml");
+
+/// (variant, its label, its config file, the config): in the plan's order.
+const VARIANTS: [(&str, &str, &str, &str); 4] = [
     (
         "basic",
         "1. basic",
+        "ch4-adhdp-basic.toml",
         include_str!("../../../configs/ch4-adhdp-basic.toml"),
     ),
     (
         "target",
         "2. target network",
+        "ch4-adhdp-target.toml",
         include_str!("../../../configs/ch4-adhdp-target.toml"),
     ),
     (
         "stabilizers-tps",
         "3. stabilisers + TPS",
+        "ch4-adhdp-stabilizers-tps.toml",
         include_str!("../../../configs/ch4-adhdp-stabilizers-tps.toml"),
     ),
     (
         "stabilizers",
         "4. stabilisers only",
+        "ch4-adhdp-stabilizers.toml",
         include_str!("../../../configs/ch4-adhdp-stabilizers.toml"),
     ),
 ];
@@ -80,46 +89,37 @@ pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
             out.display()
         )));
     }
-    let jobs: Vec<(usize, u64)> = (0..VARIANTS.len())
-        .flat_map(|v| (0..seeds).map(move |s| (v, s)))
-        .collect();
-    let pb = crate::progress_bar(true, jobs.len() as u64, "runs");
-    let rows: Vec<Result<Row>> = jobs
-        .par_iter()
-        .map(|&(v, seed)| {
-            let (name, _, text) = VARIANTS[v];
-            let cfg = load_config(text, Some(seed), &[])
-                .map_err(|e| anyhow::anyhow!("built-in {name} config: {e}"))?;
-            let dir = out.join(name).join(format!("seed-{seed}"));
-            let run_dir = dir.join("run");
-            let summary = train_and_report(&cfg, &run_dir, true, false)?;
-            let critic = build_landscape(&run_dir, &Options::default(), false, false)?;
-            write_landscape(&critic, &dir.join("critic-landscape"))?;
-            let actor = build_landscape(&run_dir, &Options::default(), true, false)?;
-            write_landscape(&actor, &dir.join("actor-landscape"))?;
-            let views = outputs::views::views(&run_dir, &dir.join("views"), 500, 0.98)
-                .map_err(crate::cli_error)?;
-            pb.inc(1);
-            Ok(Row {
-                variant: name.into(),
-                seed,
-                summary,
-                critic: critic.json.indices,
-                critic_grid_relative: critic.json.indices_grid_relative,
-                actor: actor.json.indices,
-                actor_grid_relative: actor.json.indices_grid_relative,
-                actor_pc1_share: views.time_td_actor.map(|t| t.pc1_explained_variance),
-                td_mean_abs: views.td.mean_abs,
-                td_last_episode_mean_abs: views.td.last_episode_mean_abs,
-                td_max_abs: views.td.max_abs,
-                td_std: views.td_std,
-                cost_divisor: cfg.analysis().signal_divisor,
-                final_episode_saturation: views.saturation.final_episode,
-            })
-        })
-        .collect();
-    pb.finish_and_clear();
-    let rows: Vec<Row> = rows.into_iter().collect::<Result<_>>()?;
+    // the built-in plan with the seeds asked for, as the sweep's plan.toml will hold it
+    let mut plan: toml::Table = PLAN.parse().expect("plans/chapter4.toml parses");
+    let mut range = toml::Table::new();
+    range.insert("start".into(), 0.into());
+    range.insert("end".into(), (seeds as i64).into());
+    plan.insert("seeds".into(), range.into());
+    let text = toml::to_string(&plan).expect("a plan serialises");
+    let path = Path::new("plans/chapter4.toml");
+    let read = |p: &Path| -> Result<String> {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        VARIANTS
+            .iter()
+            .find(|v| v.2 == name)
+            .map(|v| v.3.to_string())
+            .ok_or_else(|| anyhow::anyhow!("built-in chapter-4 plan: no config {name}"))
+    };
+    let prepared = sweep::prepare_text(path, &text, &read)?;
+    let again = format!("rlscape reproduce chapter4 --out {} again", out.display());
+    let results = sweep::run_prepared(prepared, out, None, Some("0/1"), false, &again)?
+        .expect("one shard runs every run");
+    if let Some(r) = results.iter().find(|r| r.error.is_some()) {
+        return Err(anyhow::anyhow!(
+            "{}: {}",
+            r.id,
+            r.error.as_deref().unwrap_or_default()
+        ));
+    }
+    let rows = results
+        .iter()
+        .map(|r| row(out, r))
+        .collect::<Result<Vec<Row>>>()?;
     run::write_atomic(
         &out.join("variants.json"),
         serde_json::to_string_pretty(&rows)?.as_bytes(),
@@ -130,6 +130,41 @@ pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
     run::write_atomic(&out.join("claims.md"), claims.as_bytes())?;
     println!("{md}\n{claims}");
     Ok(())
+}
+
+/// The chapter's row of one finished run of the plan.
+fn row(out: &Path, r: &RunResult) -> Result<Row> {
+    let variant = r.config.trim_start_matches("ch4-adhdp-").to_string();
+    let sp = out.join("runs").join(&r.id).join("run/summary.json");
+    let summary: Summary =
+        serde_json::from_slice(&std::fs::read(&sp).with_context(|| format!("{}", sp.display()))?)?;
+    let land = |name: &str| {
+        r.landscapes
+            .iter()
+            .find(|l| l.name == name)
+            .with_context(|| format!("{}: no landscape {name}", r.id))
+    };
+    let (critic, actor) = (land("critic-final-pca")?, land("actor-final-pca")?);
+    let v = r
+        .views
+        .as_ref()
+        .with_context(|| format!("{}: no views", r.id))?;
+    Ok(Row {
+        variant,
+        seed: r.seed,
+        summary,
+        critic: critic.indices.clone(),
+        critic_grid_relative: critic.indices_grid_relative.clone(),
+        actor: actor.indices.clone(),
+        actor_grid_relative: actor.indices_grid_relative.clone(),
+        actor_pc1_share: v.actor_pc1_share,
+        td_mean_abs: v.td_mean_abs,
+        td_last_episode_mean_abs: v.td_last_episode_mean_abs,
+        td_max_abs: v.td_max_abs,
+        td_std: v.td_std,
+        cost_divisor: v.cost_divisor,
+        final_episode_saturation: v.final_episode_saturation,
+    })
 }
 
 /// Median over seeds of `f` for one variant.
@@ -149,13 +184,13 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
         seeds - 1
     );
     s.push_str("| | ");
-    for (_, label, _) in VARIANTS {
+    for (_, label, _, _) in VARIANTS {
         let _ = write!(s, "{label} | ");
     }
     s.push_str("\n|---|---|---|---|---|\n");
     let mut line = |label: &str, f: &dyn Fn(&str) -> String| {
         let _ = write!(s, "| {label} | ");
-        for (name, _, _) in VARIANTS {
+        for (name, _, _, _) in VARIANTS {
             let _ = write!(s, "{} | ", f(name));
         }
         s.push('\n');
@@ -293,7 +328,7 @@ fn claims_md(rows: &[Row], seeds: u64) -> String {
     // 4. all variants saturate the torque
     let sat: Vec<(&str, f64)> = VARIANTS
         .iter()
-        .map(|(n, _, _)| (*n, med(rows, n, |r| Some(r.final_episode_saturation))))
+        .map(|(n, _, _, _)| (*n, med(rows, n, |r| Some(r.final_episode_saturation))))
         .collect();
     let all = sat.iter().all(|(_, v)| *v >= 0.5);
     let _ = writeln!(

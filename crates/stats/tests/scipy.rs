@@ -57,7 +57,7 @@ fn ranks_spearman_mann_whitney_and_auc_equal_scipys() {
         close(
             stats::median(&x).unwrap(),
             c["median_x"].as_f64().unwrap(),
-            1e-15,
+            0.0,
             &format!("case {k}: median"),
         );
     }
@@ -82,9 +82,13 @@ fn bootstrap_interval_on_numpys_resamples_equals_numpys() {
                 stats::median(&stats::pick(&x, &idx)).unwrap()
             })
             .collect();
-        // serde_json's default float parser may land an ulp off the file's shortest digits
+        // exactly (the workspace's serde_json parses floats exactly: `float_roundtrip`); a
+        // zero's sign may differ, as numpy's partition orders −0 and +0 as it finds them
         for (r, (m, want)) in meds.iter().zip(floats(&c["bootstrap_medians"])).enumerate() {
-            close(*m, want, 1e-15, &format!("case {k}, resample {r}: median"));
+            assert!(
+                *m == want,
+                "case {k}, resample {r}: median {m} vs numpy {want}"
+            );
         }
         let (lo, hi) = stats::percentile_interval(&meds, 0.95).unwrap();
         let want = floats(&c["bootstrap_ci"]);

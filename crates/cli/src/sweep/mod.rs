@@ -57,6 +57,12 @@ pub(crate) struct ViewsRow {
     /// the run's cost divisor (eq. 4.8): × it puts TD values back in cost units
     pub(crate) cost_divisor: f64,
     pub(crate) final_episode_saturation: f64,
+    /// mean |TD| of the last episode
+    #[serde(default)]
+    pub(crate) td_last_episode_mean_abs: f64,
+    /// the actor trace's PC1 share (time–TD–actor view; none without a trace)
+    #[serde(default)]
+    pub(crate) actor_pc1_share: Option<f64>,
 }
 
 #[derive(Clone, Serialize, Deserialize)]
@@ -98,7 +104,7 @@ pub fn shard(arg: Option<&str>) -> Result<(usize, usize)> {
 }
 
 /// A plan read and checked, with every run's config loaded (nothing written yet).
-struct Prepared {
+pub(crate) struct Prepared {
     text: String,
     plan: Plan,
     runs: Vec<RunSpec>,
@@ -112,18 +118,29 @@ fn prepare(plan_path: &Path) -> Result<Prepared> {
             plan_path.display()
         ))
     })?;
-    let plan = Plan::parse(plan_path, &text)?;
-    // every run's config, with its overrides and seed, checked before anything is written
-    let mut texts = Vec::new();
-    for (stem, p) in &plan.configs {
-        let t = std::fs::read_to_string(p).map_err(|e| {
+    prepare_text(plan_path, &text, &|p: &Path| {
+        std::fs::read_to_string(p).map_err(|e| {
             usage(format!(
                 "{}: configs: {}: cannot read ({e})",
                 plan_path.display(),
                 p.display()
             ))
-        })?;
-        texts.push((stem.clone(), t));
+        })
+    })
+}
+
+/// A plan's text checked, its configs read through `read` (files, or a chapter's built-in
+/// ones) and every run's config loaded with its overrides and seed, before anything is
+/// written.
+pub(crate) fn prepare_text(
+    plan_path: &Path,
+    text: &str,
+    read: &dyn Fn(&Path) -> Result<String>,
+) -> Result<Prepared> {
+    let plan = Plan::parse(plan_path, text)?;
+    let mut texts = Vec::new();
+    for (stem, p) in &plan.configs {
+        texts.push((stem.clone(), read(p)?));
     }
     let runs = plan.runs();
     let mut cfgs = Vec::new();
@@ -138,7 +155,7 @@ fn prepare(plan_path: &Path) -> Result<Prepared> {
         cfgs.push(cfg);
     }
     Ok(Prepared {
-        text,
+        text: text.to_string(),
         plan,
         runs,
         cfgs,
@@ -185,12 +202,31 @@ pub fn sweep(
     shard_arg: Option<&str>,
     resume: bool,
 ) -> Result<()> {
+    let p = prepare(plan_path)?;
+    let again = format!(
+        "rlscape sweep {} --out {} --resume",
+        plan_path.display(),
+        out.display()
+    );
+    run_prepared(p, out, jobs, shard_arg, resume, &again).map(|_| ())
+}
+
+/// Runs this shard's unfinished runs of a prepared plan into `out`, and merges when every run
+/// of the plan is in: then its results, in plan order. `again` is the command that resumes it.
+pub(crate) fn run_prepared(
+    p: Prepared,
+    out: &Path,
+    jobs: Option<usize>,
+    shard_arg: Option<&str>,
+    resume: bool,
+    again: &str,
+) -> Result<Option<Vec<RunResult>>> {
     let Prepared {
         text,
         plan,
         runs,
         cfgs,
-    } = prepare(plan_path)?;
+    } = p;
     let (i, n) = shard(shard_arg)?;
     if jobs == Some(0) {
         return Err(usage(
@@ -259,11 +295,7 @@ pub fn sweep(
     })?;
     pb.finish_and_clear();
     if STOP.load(Ordering::Relaxed) {
-        return Err(anyhow::anyhow!(
-            "interrupted; `rlscape sweep {} --out {} --resume` finishes the sweep",
-            plan_path.display(),
-            out.display()
-        ));
+        return Err(anyhow::anyhow!("interrupted; `{again}` finishes the sweep"));
     }
     let failed = failures.load(Ordering::Relaxed);
     if failed > 0 {
@@ -274,19 +306,20 @@ pub fn sweep(
         .filter(|r| !result_path(out, &r.id).exists())
         .count();
     if missing == 0 {
-        merge_runs(out, &plan, &runs)?;
+        let results = merge_runs(out, &plan, &runs)?;
         println!(
             "{}: {} runs; sweep.csv, sweep.json, stats.md",
             out.display(),
             runs.len()
         );
+        Ok(Some(results))
     } else {
         println!(
             "{}: shard {i}/{n} done; {missing} runs of other shards to go (the last one merges)",
             out.display()
         );
+        Ok(None)
     }
-    Ok(())
 }
 
 pub(super) fn result_path(out: &Path, id: &str) -> PathBuf {
@@ -371,6 +404,8 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
                 td_max_abs: v.td.max_abs,
                 cost_divisor: cfg.analysis().signal_divisor,
                 final_episode_saturation: v.saturation.final_episode,
+                td_last_episode_mean_abs: v.td.last_episode_mean_abs,
+                actor_pc1_share: v.time_td_actor.as_ref().map(|t| t.pc1_explained_variance),
             });
         }
         Ok(())

@@ -8,7 +8,7 @@ use serde::Serialize;
 use std::path::Path;
 
 /// `sweep.csv` and `sweep.json` from every run's result, in plan order.
-pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<()> {
+pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<Vec<RunResult>> {
     let results = runs
         .iter()
         .map(|r| {
@@ -39,7 +39,7 @@ pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<()
         &out.join("sweep.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
-    Ok(())
+    Ok(results)
 }
 
 /// The views' columns (`views = true`).
