@@ -420,3 +420,32 @@ fn a_slurm_array_gives_the_local_table() {
         "the array's table differs from the local one"
     );
 }
+
+/// A resumed sweep refuses a config that changed since the sweep began (its runs would mix two
+/// versions), naming it, and goes on once the config is as it was.
+#[test]
+fn resume_refuses_a_changed_config() {
+    let t = tempfile::tempdir().unwrap();
+    let cfg = t.path().join("cp.toml");
+    let original = std::fs::read_to_string(config()).unwrap();
+    std::fs::write(&cfg, &original).unwrap();
+    let p = t.path().join("plan.toml");
+    std::fs::write(
+        &p,
+        "configs = [\"cp.toml\"]\nseeds = [1, 2]\nsets = [\"adhdp.episodes=3\", \"record.reference_episodes=[]\"]\n",
+    )
+    .unwrap();
+    let out = t.path().join("s");
+    let (p, o) = (p.to_str().unwrap(), out.to_str().unwrap());
+    ok(&["sweep", p, "--out", o]);
+    std::fs::remove_file(out.join("results/cp.seed2.json")).unwrap();
+    std::fs::write(&cfg, original.replace("gamma = 0.95", "gamma = 0.9")).unwrap();
+    let r = rlscape(&["sweep", p, "--out", o, "--resume"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("config `cp` has changed"), "{err}");
+    assert!(!out.join("results/cp.seed2.json").exists(), "nothing run");
+    std::fs::write(&cfg, &original).unwrap();
+    ok(&["sweep", p, "--out", o, "--resume"]);
+    assert!(out.join("results/cp.seed2.json").exists());
+}

@@ -106,6 +106,8 @@ pub fn shard(arg: Option<&str>) -> Result<(usize, usize)> {
 /// A plan read and checked, with every run's config loaded (nothing written yet).
 pub(crate) struct Prepared {
     text: String,
+    /// each config's stem and text, as the runs were loaded from
+    configs: Vec<(String, String)>,
     plan: Plan,
     runs: Vec<RunSpec>,
     cfgs: Vec<agents::Config>,
@@ -156,23 +158,39 @@ pub(crate) fn prepare_text(
     }
     Ok(Prepared {
         text: text.to_string(),
+        configs: texts,
         plan,
         runs,
         cfgs,
     })
 }
 
-/// DIR new or empty, or holding this plan's sweep when `same_ok`; then made, with plan.toml.
-fn claim_out(out: &Path, text: &str, same_ok: bool) -> Result<()> {
+/// DIR new or empty, or holding this plan's sweep when `same_ok` (its configs unchanged since
+/// it began: a resumed sweep must not mix runs of two versions of a config); then made, with
+/// plan.toml and a copy of each config under configs/.
+fn claim_out(out: &Path, p: &Prepared, same_ok: bool) -> Result<()> {
     let plan_copy = out.join("plan.toml");
+    let config_copy = |stem: &str| out.join("configs").join(format!("{stem}.toml"));
     if out.exists() && std::fs::read_dir(out)?.next().is_some() {
         match std::fs::read_to_string(&plan_copy) {
-            Ok(t) if t == text => {
+            Ok(t) if t == p.text => {
                 if !same_ok {
                     return Err(usage(format!(
                         "{}: holds this sweep already; add --resume to finish it, or choose a new --out",
                         out.display()
                     )));
+                }
+                for (stem, text) in &p.configs {
+                    match std::fs::read_to_string(config_copy(stem)) {
+                        Ok(t) if t != *text => {
+                            return Err(usage(format!(
+                                "{}: config `{stem}` has changed since this sweep began (its copy is {}); restore it, or start a new --out",
+                                out.display(),
+                                config_copy(stem).display()
+                            )))
+                        }
+                        _ => {}
+                    }
                 }
             }
             Ok(_) => {
@@ -191,7 +209,12 @@ fn claim_out(out: &Path, text: &str, same_ok: bool) -> Result<()> {
     }
     std::fs::create_dir_all(out.join("results"))
         .with_context(|| format!("{}: cannot create", out.display()))?;
-    write_shared(&plan_copy, text.as_bytes())
+    std::fs::create_dir_all(out.join("configs"))
+        .with_context(|| format!("{}: cannot create", out.display()))?;
+    for (stem, text) in &p.configs {
+        write_shared(&config_copy(stem), text.as_bytes())?;
+    }
+    write_shared(&plan_copy, p.text.as_bytes())
 }
 
 /// `rlscape sweep PLAN --out DIR`.
@@ -221,12 +244,6 @@ pub(crate) fn run_prepared(
     resume: bool,
     again: &str,
 ) -> Result<Option<Vec<RunResult>>> {
-    let Prepared {
-        text,
-        plan,
-        runs,
-        cfgs,
-    } = p;
     let (i, n) = shard(shard_arg)?;
     if jobs == Some(0) {
         return Err(usage(
@@ -234,7 +251,10 @@ pub(crate) fn run_prepared(
         ));
     }
     // DIR: new, or (resuming, or one shard of several) the same plan's
-    claim_out(out, &text, resume || n > 1)?;
+    claim_out(out, &p, resume || n > 1)?;
+    let Prepared {
+        plan, runs, cfgs, ..
+    } = p;
 
     let mine: Vec<usize> = (0..runs.len())
         .filter(|k| k % n == i)
@@ -440,7 +460,7 @@ pub fn slurm(
     if cpus == 0 {
         return Err(usage("--jobs 0: use at least 1 core per task"));
     }
-    claim_out(out, &p.text, true)?;
+    claim_out(out, &p, true)?;
     std::fs::create_dir_all(out.join("slurm"))
         .with_context(|| format!("{}: cannot create", out.display()))?;
     let abs = |q: &Path| {
