@@ -18,6 +18,9 @@ const LEVEL: f64 = 0.95;
 /// Fewest runs per group for a correlation, an AUC or a test: below it a bootstrap of the
 /// few resamples there are says nothing (two failed runs and one success give AUC 1 [1, 1]).
 const MIN_GROUP: usize = 5;
+/// Up to this many settings every pair is compared; beyond, each against the first (24
+/// settings would be 276 rows a metric).
+const MAX_PAIRWISE: usize = 8;
 
 /// A run that reached the goal: the cart-pole balanced, the spacecraft stabilised.
 fn success(r: &RunResult) -> bool {
@@ -205,10 +208,19 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
     if sets.len() > 1 {
         let _ = writeln!(
             s,
-            "\n## Between settings\n\nEvery pair of settings (A before B in the plan), on each \
-             metric: Mann–Whitney U, two-sided; effect size: the AUC, P(B > A), 0.5 for no \
-             difference; and the difference of medians B − A. TD values are in the cost's own \
-             units (× the run's cost divisor, eq. 4.8).\n"
+            "\n## Between settings\n\n{}. On each metric: Mann–Whitney U, two-sided; effect \
+             size: the AUC, P(B > A), 0.5 for no difference; and the difference of medians \
+             B − A. TD values are in the cost's own units (× the run's cost divisor, eq. 4.8).\n",
+            if sets.len() <= MAX_PAIRWISE {
+                "Every pair of settings, A before B in the plan".to_string()
+            } else {
+                format!(
+                    "Each setting (B) against the first (A); with {} settings every pair would be \
+                     {} comparisons a metric",
+                    sets.len(),
+                    sets.len() * (sets.len() - 1) / 2
+                )
+            }
         );
         let _ = writeln!(
             s,
@@ -221,7 +233,12 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
                     .filter(|v| v.is_finite())
                     .collect()
             };
-            for i in 0..sets.len() {
+            let firsts = if sets.len() <= MAX_PAIRWISE {
+                sets.len()
+            } else {
+                1
+            };
+            for i in 0..firsts {
                 for j in i + 1..sets.len() {
                     let (a, b) = (values(&sets[i].1), values(&sets[j].1));
                     let (s1, s2) = (seeds.next(), seeds.next());
