@@ -27,24 +27,13 @@ fn success(r: &RunResult) -> bool {
     matches!(r.outcome.as_deref(), Some("balanced" | "stabilised"))
 }
 
-/// The plane-unit indices a sweep tabulates, by name.
-const INDICES: [&str; 4] = [
-    "sharpness",
-    "basin_area_total",
-    "basin_area_component",
-    "log_kappa",
-];
+/// The plane-unit indices a sweep tabulates, by name (the table's columns).
+const INDICES: [&str; 4] = crate::sweep::INDEX_COLUMNS;
 
 fn index(r: &RunResult, landscape: &str, name: &str) -> Option<f64> {
     let l = r.landscapes.iter().find(|l| l.name == landscape)?;
-    let ix = &l.indices;
-    match name {
-        "sharpness" => ix.sharpness,
-        "basin_area_total" => ix.basin_area_total,
-        "basin_area_component" => ix.basin_area_component,
-        _ => ix.log_kappa,
-    }
-    .filter(|v| v.is_finite())
+    let k = INDICES.iter().position(|n| *n == name)?;
+    crate::sweep::index_values(&l.indices)[k].filter(|v| v.is_finite())
 }
 
 /// Seeds for the bootstraps, one per statistic, in the order the file is written.

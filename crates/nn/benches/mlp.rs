@@ -1,6 +1,8 @@
 //! Throughput of the shapes that matter: a batch-1 actor/critic step (RL hot loop), a
 //! batch-256 forward of the large critic (loss-landscape grids), a batch-256 forward+vjp
-//! (a SAC update), and a bare 256×256×256 f32 matrix product through the public API.
+//! (a SAC update), and a bare 256×256×256 f32 matrix product through the public API; the
+//! machine's f32 FMA peak, which the products' floors are measured against; and the Gram matrix
+//! of 201 SAC-sized snapshots (a landscape's PCA).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nn::{Activation, MlpSpec, Workspace};
@@ -111,5 +113,44 @@ fn adam(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench, adam);
+/// 10⁶ rounds of 24 independent zmm FMA chains (16 f32 lanes each): 768 MFLOP a call, so the
+/// machine's f32 peak per core is 0.768 / (seconds a call) GFLOP/s. Skipped without avx512f.
+fn fma_peak(c: &mut Criterion) {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx512f") {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn rounds(n: usize, a: f32) -> f32 {
+            use std::arch::x86_64::*;
+            let (x, y) = (_mm512_set1_ps(a), _mm512_set1_ps(1.0 - a));
+            let mut acc = [_mm512_setzero_ps(); 24];
+            for _ in 0..n {
+                for r in acc.iter_mut() {
+                    *r = _mm512_fmadd_ps(x, *r, y);
+                }
+            }
+            acc.iter().map(|&r| _mm512_reduce_add_ps(r)).sum()
+        }
+        c.bench_function(
+            "f32 fma peak: 1e6 rounds of 24 zmm chains (768 MFLOP)",
+            |b| {
+                // SAFETY: avx512f was detected above.
+                b.iter(|| unsafe { rounds(black_box(1_000_000), black_box(0.999_999)) })
+            },
+        );
+    }
+}
+
+/// X·Xᵀ of 201 snapshots of SB3's twin critics (2 × 67 329 f64 parameters), 2 threads.
+fn gram(c: &mut Criterion) {
+    let (rows, cols) = (201, 2 * 67_329);
+    let x: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin()).collect();
+    let mut g = c.benchmark_group("gram");
+    g.sample_size(10);
+    g.bench_function("gram f64 201 x 134658 (SB3 SAC PCA)", |b| {
+        b.iter(|| nn::gram(black_box(&x), rows, cols))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, adam, fma_peak, gram);
 criterion_main!(benches);

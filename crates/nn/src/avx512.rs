@@ -59,18 +59,10 @@ trait Simd {
         let _ = (c, cs, t, out);
         false
     }
-    /// [`pack_rhs`], or a faster way to the same panels.
-    #[inline]
-    unsafe fn pack_rhs(
-        kc: usize,
-        nc: usize,
-        nr: usize,
-        b: *const Self::E,
-        s: Strides,
-        out: *mut Self::E,
-    ) {
-        pack_rhs(kc, nc, nr, b, s, out)
-    }
+    /// Writes the LANES×LANES block of a column-major rhs at `src` (column j, depth p at
+    /// src[j·cs + p]) into a packed panel at `dst` (depth p, column j at dst[p·nr + j]) by a
+    /// register transpose.
+    unsafe fn transpose_block(src: *const Self::E, cs: usize, dst: *mut Self::E, nr: usize);
 }
 
 struct F32;
@@ -137,39 +129,12 @@ impl Simd for F32 {
         }
         true
     }
-    /// An rhs whose columns are contiguous in depth (the activations' transpose, in a layer
-    /// whose product was turned around for a thin batch) is packed by 16×16 register
-    /// transposes, where element by element it was a sixth of a SAC landscape grid.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    unsafe fn pack_rhs(kc: usize, nc: usize, nr: usize, b: *const f32, s: Strides, out: *mut f32) {
-        let (rs, cs) = s;
-        if rs != 1 || cs == 1 {
-            return pack_rhs(kc, nc, nr, b, s, out);
-        }
-        for q in 0..nc.div_ceil(nr) {
-            let panel = out.add(q * nr * kc);
-            let cols = nr.min(nc - q * nr);
-            let src = b.add(q * nr * cs);
-            if cols < nr {
-                pack_rhs(kc, cols, nr, src, s, panel);
-                continue;
-            }
-            let deep = kc / 16 * 16;
-            for j0 in (0..nr).step_by(16) {
-                for p0 in (0..deep).step_by(16) {
-                    let rows: [__m512; 16] =
-                        std::array::from_fn(|j| _mm512_loadu_ps(src.add((j0 + j) * cs + p0)));
-                    for (p, v) in transpose16(rows).into_iter().enumerate() {
-                        _mm512_storeu_ps(panel.add((p0 + p) * nr + j0), v);
-                    }
-                }
-            }
-            for p in deep..kc {
-                for j in 0..nr {
-                    *panel.add(p * nr + j) = *src.add(j * cs + p);
-                }
-            }
+    unsafe fn transpose_block(src: *const f32, cs: usize, dst: *mut f32, nr: usize) {
+        let rows: [__m512; 16] = std::array::from_fn(|j| _mm512_loadu_ps(src.add(j * cs)));
+        for (p, v) in transpose16(rows).into_iter().enumerate() {
+            _mm512_storeu_ps(dst.add(p * nr), v);
         }
     }
 }
@@ -239,38 +204,12 @@ impl Simd for F64 {
     unsafe fn fma(a: __m512d, b: __m512d, c: __m512d) -> __m512d {
         _mm512_fmadd_pd(a, b, c)
     }
-    /// As for f32, by 8×8 register transposes (a large Gram matrix's rhs is the snapshots'
-    /// transpose: element by element its packing took as long as its products).
     #[inline]
     #[target_feature(enable = "avx512f")]
-    unsafe fn pack_rhs(kc: usize, nc: usize, nr: usize, b: *const f64, s: Strides, out: *mut f64) {
-        let (rs, cs) = s;
-        if rs != 1 || cs == 1 {
-            return pack_rhs(kc, nc, nr, b, s, out);
-        }
-        for q in 0..nc.div_ceil(nr) {
-            let panel = out.add(q * nr * kc);
-            let cols = nr.min(nc - q * nr);
-            let src = b.add(q * nr * cs);
-            if cols < nr {
-                pack_rhs(kc, cols, nr, src, s, panel);
-                continue;
-            }
-            let deep = kc / 8 * 8;
-            for j0 in (0..nr).step_by(8) {
-                for p0 in (0..deep).step_by(8) {
-                    let rows: [__m512d; 8] =
-                        std::array::from_fn(|j| _mm512_loadu_pd(src.add((j0 + j) * cs + p0)));
-                    for (p, v) in transpose8(rows).into_iter().enumerate() {
-                        _mm512_storeu_pd(panel.add((p0 + p) * nr + j0), v);
-                    }
-                }
-            }
-            for p in deep..kc {
-                for j in 0..nr {
-                    *panel.add(p * nr + j) = *src.add(j * cs + p);
-                }
-            }
+    unsafe fn transpose_block(src: *const f64, cs: usize, dst: *mut f64, nr: usize) {
+        let rows: [__m512d; 8] = std::array::from_fn(|j| _mm512_loadu_pd(src.add(j * cs)));
+        for (p, v) in transpose8(rows).into_iter().enumerate() {
+            _mm512_storeu_pd(dst.add(p * nr), v);
         }
     }
 }
@@ -507,7 +446,7 @@ unsafe fn block<S: Simd>(
             let nc = S::NC.min(n - jc);
             for pc in (0..k).step_by(S::KC) {
                 let kc = S::KC.min(k - pc);
-                S::pack_rhs(kc, nc, nr, p.rhs.add(pc * rrs + jc * rcs), (rrs, rcs), bp);
+                pack_rhs_fast::<S>(kc, nc, nr, p.rhs.add(pc * rrs + jc * rcs), (rrs, rcs), bp);
                 // The first depth block of an overwrite starts from zero, the rest from dst.
                 let load = acc || pc > 0;
                 for ic in (0..m).step_by(S::MC) {
@@ -697,6 +636,46 @@ unsafe fn pack_lhs<E: Copy + Default>(
         for p in 0..kc {
             for i in rows..MR {
                 *panel.add(p * MR + i) = zero;
+            }
+        }
+    }
+}
+
+/// [`pack_rhs`], with an rhs whose columns are contiguous in depth (the activations'
+/// transpose in a product turned around for a thin batch, the snapshots' in a Gram matrix)
+/// moved by LANES×LANES register transposes: element by element that packing was a sixth of
+/// a SAC landscape grid, and as long as a large Gram matrix's products.
+#[target_feature(enable = "avx512f")]
+unsafe fn pack_rhs_fast<S: Simd>(
+    kc: usize,
+    nc: usize,
+    nr: usize,
+    b: *const S::E,
+    s: Strides,
+    out: *mut S::E,
+) {
+    let (rs, cs) = s;
+    if rs != 1 || cs == 1 {
+        return pack_rhs(kc, nc, nr, b, s, out);
+    }
+    let l = S::LANES;
+    for q in 0..nc.div_ceil(nr) {
+        let panel = out.add(q * nr * kc);
+        let cols = nr.min(nc - q * nr);
+        let src = b.add(q * nr * cs);
+        if cols < nr {
+            pack_rhs(kc, cols, nr, src, s, panel);
+            continue;
+        }
+        let deep = kc / l * l;
+        for j0 in (0..nr).step_by(l) {
+            for p0 in (0..deep).step_by(l) {
+                S::transpose_block(src.add(j0 * cs + p0), cs, panel.add(p0 * nr + j0), nr);
+            }
+        }
+        for p in deep..kc {
+            for j in 0..nr {
+                *panel.add(p * nr + j) = *src.add(j * cs + p);
             }
         }
     }

@@ -408,39 +408,25 @@ mod imp {
             return;
         }
         // Packing four samples costs as much as a row's dot products with them, so with
-        // fewer outputs than that (a critic's value head) the samples take `dot_x4` unpacked.
+        // fewer outputs than that (a critic's value head) the samples take `dot_x4` unpacked:
+        // four independent chains where one sample at a time waited on its own.
         let full = batch / BLOCK * BLOCK;
-        if n_out < BLOCK {
-            // four samples' `dot`s side by side: four independent chains where one sample
-            // at a time waited on its own
-            let quads = batch / BLOCK * BLOCK;
-            for s in (0..quads).step_by(BLOCK) {
-                let xs = rows4(x, s, n_in);
-                for (o, (wr, &bo)) in w.chunks_exact(n_in).zip(b).enumerate() {
-                    let d = dot_x4::<T, FMA>(wr, xs);
-                    for k in 0..BLOCK {
-                        z[(s + k) * n_out + o] = bo + d[k];
+        let pack = &mut pack[..BLOCK * n_in];
+        for s in (0..full).step_by(BLOCK) {
+            let xs = rows4(x, s, n_in);
+            if n_out >= BLOCK {
+                for (k, xk) in xs.into_iter().enumerate() {
+                    for (i, &v) in xk.iter().enumerate() {
+                        pack[i * BLOCK + k] = v;
                     }
                 }
             }
-            for s in quads..batch {
-                let xs = &x[s * n_in..(s + 1) * n_in];
-                let zs = &mut z[s * n_out..(s + 1) * n_out];
-                for ((zo, wr), &bo) in zs.iter_mut().zip(w.chunks_exact(n_in)).zip(b) {
-                    *zo = bo + dot::<T, FMA>(wr, xs);
-                }
-            }
-            return;
-        }
-        let pack = &mut pack[..BLOCK * n_in];
-        for s in (0..full).step_by(BLOCK) {
-            for (k, xk) in rows4(x, s, n_in).into_iter().enumerate() {
-                for (i, &v) in xk.iter().enumerate() {
-                    pack[i * BLOCK + k] = v;
-                }
-            }
             for (o, (wr, &bo)) in w.chunks_exact(n_in).zip(b).enumerate() {
-                let d = dot4::<T, FMA>(wr, pack);
+                let d = if n_out < BLOCK {
+                    dot_x4::<T, FMA>(wr, xs)
+                } else {
+                    dot4::<T, FMA>(wr, pack)
+                };
                 for k in 0..BLOCK {
                     z[(s + k) * n_out + o] = bo + d[k];
                 }

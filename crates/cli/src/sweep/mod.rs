@@ -24,6 +24,7 @@ mod table;
 pub(crate) use plan::Plan;
 use plan::RunSpec;
 use table::merge_runs;
+pub(crate) use table::{index_values, INDEX_COLUMNS};
 
 /// A finished run's row: `results/ID.json`, and one line of `sweep.csv`.
 #[derive(Clone, Serialize, Deserialize)]

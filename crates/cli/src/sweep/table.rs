@@ -52,14 +52,15 @@ const VIEW_COLUMNS: [&str; 5] = [
 ];
 
 /// The index columns of one landscape, in one unit.
-const INDEX_COLUMNS: [&str; 4] = [
+pub(crate) const INDEX_COLUMNS: [&str; 4] = [
     "sharpness",
     "basin_area_total",
     "basin_area_component",
     "log_kappa",
 ];
 
-fn index_values(ix: &landscape::Indices) -> [Option<f64>; 4] {
+/// An index set's values in the order of [`INDEX_COLUMNS`].
+pub(crate) fn index_values(ix: &landscape::Indices) -> [Option<f64>; 4] {
     [
         ix.sharpness,
         ix.basin_area_total,
