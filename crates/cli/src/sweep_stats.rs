@@ -102,6 +102,18 @@ fn ci(v: Option<(f64, f64)>) -> String {
         .unwrap_or_else(|| "–".into())
 }
 
+/// The AUC P(pos > neg) with its bootstrap interval, when each group has `MIN_GROUP` runs.
+fn auc_ci(pos: &[f64], neg: &[f64], seed: u64) -> Option<Auc> {
+    if pos.len() < MIN_GROUP || neg.len() < MIN_GROUP {
+        return None;
+    }
+    let a = stats::auc(pos, neg)?;
+    let b = stats::bootstrap2(pos.len(), neg.len(), REPS, seed, |i, j| {
+        stats::auc(&stats::pick(pos, i), &stats::pick(neg, j))
+    });
+    Some((a, stats::percentile_interval(&b, LEVEL)))
+}
+
 /// "median [lo, hi]" of finite values, or "–".
 fn median_ci(x: &[f64], seeds: &mut Seeds) -> String {
     let seed = seeds.next();
@@ -268,7 +280,9 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
         }
     }
 
+    // (last: the bootstrap seeds of the sections before stay those they always had)
     if landscapes.is_empty() {
+        critic_cases(&mut s, &sets, results, &landscapes, &mut seeds);
         return s;
     }
     // does geometry predict failure?
@@ -314,14 +328,7 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
                 .filter(|(r, _)| success(r))
                 .map(|p| p.1)
                 .collect();
-            let s2 = seeds.next();
-            let enough = fail.len() >= MIN_GROUP && succ.len() >= MIN_GROUP;
-            let auc = stats::auc(&fail, &succ).filter(|_| enough).map(|a| {
-                let b = stats::bootstrap2(fail.len(), succ.len(), REPS, s2, |i, j| {
-                    stats::auc(&stats::pick(&fail, i), &stats::pick(&succ, j))
-                });
-                (a, stats::percentile_interval(&b, LEVEL))
-            });
+            let auc = auc_ci(&fail, &succ, seeds.next());
             let _ = writeln!(
                 s,
                 "| {l} | {ix} | {} ({} / {}) | {} | {} |",
@@ -359,7 +366,125 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
             None => writeln!(s, "| {ix} | none | – |"),
         };
     }
+    critic_cases(&mut s, &sets, results, &landscapes, &mut seeds);
     s
+}
+
+/// The thesis's divergent cases (§3.4.3) the runs fall in, per setting; and, where the two
+/// divergent cases each hold `MIN_GROUP` runs, whether each landscape index tells them apart.
+fn critic_cases(
+    s: &mut String,
+    sets: &[(String, Vec<&RunResult>)],
+    results: &[RunResult],
+    landscapes: &[String],
+    seeds: &mut Seeds,
+) {
+    const DIVERGE: &str = "critic parameters diverge";
+    const FAILS: &str = "critic converges but control fails";
+    let case = |r: &RunResult| r.critic_norm.as_ref().map(|c| c.case.clone());
+    let mut cases: Vec<String> = Vec::new();
+    for c in results.iter().filter_map(case) {
+        if !cases.contains(&c) {
+            cases.push(c);
+        }
+    }
+    if cases.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n## The critic's weight norm: the thesis's cases (§3.4.3)\n\n*critic parameters \
+         diverge*: the run was marked diverged, or its critic norm ends ≥ 1.5× its mid-run norm \
+         and rises between ≥ 80 % of the second half's snapshots; otherwise the critic converged, \
+         and the outcome says whether the control failed. Median last / mid norm ratio with its \
+         interval.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| setting | {} | last / mid |\n|---|{}---|",
+        cases.join(" | "),
+        "---|".repeat(cases.len())
+    );
+    for (k, rs) in sets {
+        let counts: Vec<String> = cases
+            .iter()
+            .map(|c| {
+                rs.iter()
+                    .filter(|r| case(r).as_ref() == Some(c))
+                    .count()
+                    .to_string()
+            })
+            .collect();
+        let ratio: Vec<f64> = rs
+            .iter()
+            .filter_map(|r| r.critic_norm.as_ref())
+            .map(|c| c.last / c.mid)
+            .filter(|v| v.is_finite())
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {k} | {} | {} |",
+            counts.join(" | "),
+            median_ci(&ratio, seeds)
+        );
+    }
+    let group = |want: &str| -> Vec<&RunResult> {
+        results
+            .iter()
+            .filter(|r| case(r).as_deref() == Some(want))
+            .collect()
+    };
+    let (div, fails) = (group(DIVERGE), group(FAILS));
+    if landscapes.is_empty() || div.len() < MIN_GROUP || fails.len() < MIN_GROUP {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n### Does the geometry tell the two divergent cases apart?\n\nOver all runs in either \
+         case ({} and {}). AUC: P(index of a run whose critic diverges > index of one whose \
+         critic converges); Mann–Whitney p, two-sided; plane units, and grid-relative sharpness.\n",
+        div.len(),
+        fails.len()
+    );
+    let _ = writeln!(
+        s,
+        "| landscape | index | n (diverge / converge) | p | AUC |\n|---|---|---|---|---|"
+    );
+    for l in landscapes {
+        type Get<'a> = Box<dyn Fn(&RunResult) -> Option<f64> + 'a>;
+        let mut getters: Vec<(&str, Get)> = INDICES
+            .iter()
+            .map(|ix| (*ix, Box::new(move |r: &RunResult| index(r, l, ix)) as Get))
+            .collect();
+        getters.push((
+            "grid-relative sharpness",
+            Box::new(move |r: &RunResult| {
+                r.landscapes
+                    .iter()
+                    .find(|x| &x.name == l)?
+                    .indices_grid_relative
+                    .sharpness
+                    .filter(|v| v.is_finite())
+            }),
+        ));
+        for (ix, get) in getters {
+            let a: Vec<f64> = div.iter().filter_map(|r| get(r)).collect();
+            let b: Vec<f64> = fails.iter().filter_map(|r| get(r)).collect();
+            let auc = auc_ci(&a, &b, seeds.next());
+            let p = stats::mann_whitney(&a, &b)
+                .filter(|_| auc.is_some())
+                .map(|m| pvalue(m.p))
+                .unwrap_or_else(|| "–".into());
+            let _ = writeln!(
+                s,
+                "| {l} | {ix} | {} / {} | {p} | {} |",
+                a.len(),
+                b.len(),
+                auc.map(|(v, c)| format!("{} {}", g(v), ci(c)))
+                    .unwrap_or_else(|| "–".into())
+            );
+        }
+    }
 }
 
 /// `DIR/figures/`: each index against J̃_H coloured by outcome, per landscape; the ROC curves of
@@ -368,11 +493,12 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
 /// successful ones.
 pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> anyhow::Result<()> {
     let dir = dir.join("figures");
+    let err = |e: figures::FigureError| anyhow::anyhow!("{e}");
+    critic_norms(&dir, results).map_err(err)?;
     let landscapes = plan.landscape_names();
     if landscapes.is_empty() {
         return Ok(());
     }
-    let err = |e: figures::FigureError| anyhow::anyhow!("{e}");
     for l in &landscapes {
         for ix in INDICES {
             let pts: Vec<[f64; 3]> = results
@@ -490,6 +616,55 @@ pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> any
         .map_err(err)?;
     }
     Ok(())
+}
+
+/// `critic-norm`: each run's critic weight norm over training (log scale), a panel per case of
+/// §3.4.3, so the two divergent cases are seen rather than only counted.
+fn critic_norms(dir: &std::path::Path, results: &[RunResult]) -> Result<(), figures::FigureError> {
+    let mut cases: Vec<&str> = Vec::new();
+    for c in results.iter().filter_map(|r| r.critic_norm.as_ref()) {
+        if !cases.contains(&c.case.as_str()) {
+            cases.push(&c.case);
+        }
+    }
+    let panels: Vec<figures::Panel> = cases
+        .iter()
+        .map(|case| {
+            let runs: Vec<&RunResult> = results
+                .iter()
+                .filter(|r| r.critic_norm.as_ref().is_some_and(|c| c.case == *case))
+                .collect();
+            figures::Panel {
+                title: format!("{case} ({} runs)", runs.len()),
+                y_label: "critic ‖w‖".into(),
+                series: runs
+                    .iter()
+                    .filter_map(|r| {
+                        let c = r.critic_norm.as_ref()?;
+                        Some(figures::Series {
+                            name: r.id.clone(),
+                            points: c
+                                .steps
+                                .iter()
+                                .map(|&s| s as f64)
+                                .zip(c.norms.iter().copied())
+                                .collect(),
+                        })
+                    })
+                    .collect(),
+                log_y: true,
+            }
+        })
+        .collect();
+    if panels.is_empty() {
+        return Ok(());
+    }
+    figures::panels(
+        &dir.join("critic-norm"),
+        "critic weight norm over training, by the case of §3.4.3 it makes",
+        "env step",
+        &panels,
+    )
 }
 
 /// The ROC of a score that should be larger for `pos`: (FPR, TPR) from (0, 0) to (1, 1), a

@@ -48,6 +48,16 @@ pub struct Summary {
     pub final_episodes_at_cap: u64,
     pub wall_seconds: f64,
     pub env_steps_per_second: f64,
+    /// the evaluation rollout: steps, return Σ −cost, and (spacecraft) the attitude error
+    /// (degrees) and rate ‖ω‖ at its end
+    #[serde(default)]
+    pub rollout_steps: u64,
+    #[serde(default)]
+    pub rollout_return: f64,
+    #[serde(default)]
+    pub final_error_deg: Option<f64>,
+    #[serde(default)]
+    pub final_rate: Option<f64>,
 }
 
 pub fn train_and_report(
@@ -87,6 +97,7 @@ pub fn train_and_report(
         .rev()
         .take_while(|e| !e.failed && e.steps == cap)
         .count() as u64;
+    let attitude = roll.states.last().and_then(|x| cfg.plant.attitude_error(x));
     let summary = Summary {
         plant: cfg.plant.kind().into(),
         seed: cfg.seed,
@@ -102,6 +113,10 @@ pub fn train_and_report(
         final_episodes_at_cap: at_cap,
         wall_seconds: t.wall_seconds,
         env_steps_per_second: t.total_steps as f64 / t.wall_seconds.max(1e-9),
+        rollout_steps: roll.actions.len() as u64,
+        rollout_return: -roll.costs.iter().sum::<f64>(),
+        final_error_deg: attitude.map(|a| a.0.to_degrees()),
+        final_rate: attitude.map(|a| a.1),
     };
     run::write_atomic(
         &out.join("summary.json"),
@@ -114,7 +129,8 @@ pub fn train_and_report(
     Ok(summary)
 }
 
-/// `RUN/rollout.csv`: t, the states, the actions, the cost and the normalised cost.
+/// `RUN/rollout.csv`: t, the states, the actions, the cost and the normalised cost; the last
+/// row is the state the rollout ends in, its action and cost cells empty.
 fn write_rollout(plant: &plants::Plant, r: &landscape::perf::Rollout, path: &Path) -> Result<()> {
     let m = plant.action_dim();
     let mut s = String::from("t");
@@ -135,6 +151,16 @@ fn write_rollout(plant: &plants::Plant, r: &landscape::perf::Rollout, path: &Pat
             s.push_str(&format!(",{v}"));
         }
         s.push_str(&format!(",{},{}\n", r.costs[k], r.normalised_costs[k]));
+    }
+    // the state it ends in (after the last action, or at the failure), with no action or cost
+    let n = r.actions.len();
+    if let Some(x) = r.states.get(n) {
+        s.push_str(&format!("{}", n as f64 * r.dt));
+        for v in x {
+            s.push_str(&format!(",{v}"));
+        }
+        s.push_str(&",".repeat(m + 2));
+        s.push('\n');
     }
     run::write_atomic(path, s.as_bytes())?;
     Ok(())

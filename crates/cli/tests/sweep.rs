@@ -290,7 +290,7 @@ fn a_run_that_fails_is_recorded_and_the_sweep_goes_on() {
 fn bad_plans_are_one_line_exit_2_and_write_nothing() {
     let t = tempfile::tempdir().unwrap();
     let cfg = config();
-    let cases: [(&str, &str); 7] = [
+    let cases: [(&str, &str); 9] = [
         ("seeds = [0]\nconfigs = [\"C\"]\nsed = 3\n", "sed"),
         ("configs = [\"C\"]\nseeds = { start = 5, end = 2 }\n", "backwards"),
         (
@@ -310,6 +310,14 @@ fn bad_plans_are_one_line_exit_2_and_write_nothing() {
             "landscapes[0].grid",
         ),
         ("configs = [\"C\"]\nseeds = []\n", "seeds"),
+        (
+            "configs = [{ path = \"C\", seed = [1] }]\nseeds = [0]\n",
+            "configs[0]",
+        ),
+        (
+            "configs = [\"C\"]\nseeds = [0]\n[[landscapes]]\nonly_configs = [\"ch2-adhdp-cartpol\"]\n",
+            "landscapes[0].only_configs",
+        ),
     ];
     for (k, (text, names)) in cases.iter().enumerate() {
         let p = t.path().join(format!("bad{k}.toml"));
@@ -448,4 +456,128 @@ fn resume_refuses_a_changed_config() {
     std::fs::write(&cfg, &original).unwrap();
     ok(&["sweep", p, "--out", o, "--resume"]);
     assert!(out.join("results/cp.seed2.json").exists());
+}
+
+/// A config given as a table takes its own seeds and overrides; a landscape limited to some
+/// configs or seeds is built for exactly those runs; a run that diverges before a snapshot
+/// skips that landscape (and is put in the "critic parameters diverge" case) instead of
+/// failing; the rollout columns are those of the run's own rollout.csv, whose last row is the
+/// state it ends in.
+#[test]
+fn configs_take_their_own_seeds_and_sets_and_landscapes_their_runs() {
+    let t = tempfile::tempdir().unwrap();
+    let cfgs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let (cp, sc) = (
+        cfgs.join("ch2-adhdp-cartpole.toml"),
+        cfgs.join("ch2-adhdp-spacecraft.toml"),
+    );
+    let p = t.path().join("plan.toml");
+    std::fs::write(
+        &p,
+        format!(
+            r#"configs = [
+  {{ path = {cp:?}, sets = ["adhdp.critic_lr=1e9", "adhdp.epochs=5", "adhdp.divergence_threshold=1e3"] }},
+  {{ path = {sc:?}, seeds = [7], sets = ["adhdp.episodes=4"] }},
+]
+seeds = [1, 2]
+sets = ["adhdp.episodes=6", "record.reference_episodes=[3]"]
+[[landscapes]]
+grid = 5
+[[landscapes]]
+grid = 5
+reference = "episode-3"
+only_configs = ["ch2-adhdp-cartpole"]
+[[landscapes]]
+grid = 5
+directions = "random"
+only_seeds = [7]
+"#
+        ),
+    )
+    .unwrap();
+    let out = t.path().join("s");
+    ok(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let rows = csv(&out);
+    let ids: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "ch2-adhdp-cartpole.seed1",
+            "ch2-adhdp-cartpole.seed2",
+            "ch2-adhdp-spacecraft.seed7"
+        ]
+    );
+    let c = |n: &str| col(&rows, n);
+    let (status, eps, case) = (c("status"), c("episodes"), c("critic_case"));
+    let (fin, mid, rnd) = (
+        c("critic-final-pca.sharpness"),
+        c("critic-episode-3-pca.sharpness"),
+        c("critic-final-random.sharpness"),
+    );
+    let mut skips = 0;
+    for r in &rows[1..3] {
+        // the cart-pole's own sets: the critic blows up within its first episodes
+        assert_eq!(r[status], "diverged", "{r:?}");
+        assert_eq!(r[case], "critic parameters diverge", "{r:?}");
+        assert!(r[rnd].is_empty(), "{r:?}");
+        let res = json(&out.join(format!("results/{}.json", r[0])));
+        let skipped: Vec<&str> = res["skipped"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        let manifest = json(&out.join(format!("runs/{}/run/run.json", r[0])));
+        let recorded = |label: &str| {
+            manifest["references"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|v| v == label)
+        };
+        // a landscape is there exactly when its batch was recorded before the divergence
+        for (name, label, k) in [
+            ("critic-final-pca", "final", fin),
+            ("critic-episode-3-pca", "episode-3", mid),
+        ] {
+            assert_eq!(r[k].is_empty(), !recorded(label), "{name}: {r:?}");
+            assert_eq!(skipped.contains(&name), !recorded(label), "{name}: {r:?}");
+        }
+        skips += skipped.len();
+    }
+    assert!(
+        skips > 0,
+        "the divergence came after every batch: no skip was tested"
+    );
+    let s = &rows[3];
+    assert_eq!(s[eps], "4", "its own episodes=4 comes after the plan's 6");
+    assert!(
+        s[mid].is_empty() && !s[rnd].is_empty() && !s[fin].is_empty(),
+        "{:?}",
+        rows.iter().map(|r| r.join(",")).collect::<Vec<_>>()
+    );
+    // the attitude error and rate: from the last state of the run's own rollout
+    let roll = std::fs::read_to_string(out.join("runs/ch2-adhdp-spacecraft.seed7/run/rollout.csv"))
+        .unwrap();
+    let last: Vec<f64> = roll
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .filter(|v| !v.is_empty())
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(last.len(), 7, "the last row is the final state alone");
+    let (phi, theta, psi) = (last[1], last[2], last[3]);
+    // the rotation angle of R = Rz(ψ)·Ry(θ)·Rx(φ), from its trace: 1 + 2 cos α
+    let trace = theta.cos() * psi.cos()
+        + (phi.sin() * theta.sin() * psi.sin() + phi.cos() * psi.cos())
+        + phi.cos() * theta.cos();
+    let angle = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+    let rate = (last[4] * last[4] + last[5] * last[5] + last[6] * last[6]).sqrt();
+    let got = |n: &str| s[c(n)].parse::<f64>().unwrap();
+    assert!((got("rollout.final_error_deg") - angle).abs() < 1e-6 * angle.max(1.0));
+    assert!((got("rollout.final_rate") - rate).abs() < 1e-9 * rate.max(1.0));
+    let steps = roll.lines().count() - 2;
+    assert_eq!(s[c("rollout.steps")], steps.to_string());
 }

@@ -254,6 +254,23 @@ impl Plant {
         }
     }
 
+    /// A spacecraft state's attitude error angle (rad, the rotation to the target, 2·acos|q0|)
+    /// and its rate ‖ω‖ (rad/s); `None` for the cart-pole.
+    pub fn attitude_error(&self, x: &[f64]) -> Option<(f64, f64)> {
+        let norm = |w: &[f64]| w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        match self {
+            Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => None,
+            Plant::SpacecraftEuler(_) => Some((
+                math::quat_error_angle(&math::quat_from_euler_321(x[0], x[1], x[2])),
+                norm(&x[3..6]),
+            )),
+            Plant::SpacecraftQuat(_) => Some((
+                math::quat_error_angle(&[x[0], x[1], x[2], x[3]]),
+                norm(&x[4..7]),
+            )),
+        }
+    }
+
     /// One step of dt from `x` (overwritten) under actor output `u`.
     ///
     /// Panics when `x` or `u` is shorter than [`Plant::state_dim`] / [`Plant::action_dim`].

@@ -315,3 +315,36 @@ fn normalised_cost_stays_in_unit_interval_along_rollouts() {
         }
     }
 }
+
+/// The attitude error of a state: the angle of the one rotation that takes the body to the
+/// target, whether the state holds Euler angles or a quaternion; and ‖ω‖.
+#[test]
+fn attitude_error_is_the_rotation_angle_in_either_state() {
+    let euler = Plant::preset("spacecraft-euler").unwrap();
+    let quat = Plant::preset("spacecraft-quat-ch3").unwrap();
+    // a single roll of 0.3 rad, and rates (0.1, -0.2, 0.2): ‖ω‖ = 0.3
+    let (a, w) = euler
+        .attitude_error(&[0.3, 0.0, 0.0, 0.1, -0.2, 0.2])
+        .unwrap();
+    assert!(close(a, 0.3, 1e-12) && close(w, 0.3, 1e-12), "{a} {w}");
+    // roll and pitch of 0.2 rad each: Rx·Ry has trace cos θ + cos φ + cos φ cos θ = 1 + 2 cos α
+    let (a, _) = euler
+        .attitude_error(&[0.2, 0.2, 0.0, 0.0, 0.0, 0.0])
+        .unwrap();
+    let c = 0.2f64.cos();
+    assert!(
+        close(a, ((2.0 * c + c * c - 1.0) / 2.0).acos(), 1e-12),
+        "{a}"
+    );
+    // a quaternion of 2.5 rad about an oblique axis, and its negative (the same attitude)
+    let (h, n) = (1.25f64, 3f64.sqrt());
+    let q = [h.cos(), h.sin() / n, h.sin() / n, -h.sin() / n];
+    for s in [1.0, -1.0] {
+        let (a, w) = quat
+            .attitude_error(&[s * q[0], s * q[1], s * q[2], s * q[3], 0.0, 0.0, 2.0])
+            .unwrap();
+        assert!(close(a, 2.5, 1e-12) && close(w, 2.0, 1e-12), "{a} {w}");
+    }
+    let cart = Plant::preset("cartpole-discrete").unwrap();
+    assert!(cart.attitude_error(&[0.0; 4]).is_none());
+}

@@ -41,9 +41,19 @@ pub(crate) struct RunResult {
     pub(crate) steps: Option<u64>,
     pub(crate) diverged_at_step: Option<u64>,
     pub(crate) landscapes: Vec<LandscapeRow>,
+    /// the plan's landscapes this run has no snapshot for (it stopped before them)
+    #[serde(default)]
+    pub(crate) skipped: Vec<String>,
     /// the views' statistics, when the plan asks for views
     #[serde(default)]
     pub(crate) views: Option<ViewsRow>,
+    /// the evaluation rollout's return and length, and (spacecraft) its final attitude error
+    /// and rate
+    #[serde(default)]
+    pub(crate) rollout: Option<RolloutRow>,
+    /// the critic's weight norm over its snapshots, and the thesis's case it puts the run in
+    #[serde(default)]
+    pub(crate) critic_norm: Option<CriticNorm>,
     /// what went wrong, for a run that could not be trained or analysed
     pub(crate) error: Option<String>,
     pub(crate) wall_seconds: f64,
@@ -64,6 +74,62 @@ pub(crate) struct ViewsRow {
     /// the actor trace's PC1 share (time–TD–actor view; none without a trace)
     #[serde(default)]
     pub(crate) actor_pc1_share: Option<f64>,
+}
+
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct RolloutRow {
+    pub(crate) steps: u64,
+    /// Σ −cost over the rollout
+    #[serde(rename = "return")]
+    pub(crate) return_: f64,
+    pub(crate) final_error_deg: Option<f64>,
+    pub(crate) final_rate: Option<f64>,
+}
+
+/// The critic's weight norm ‖w‖ at its first, middle and last snapshot, the share of the
+/// second half's consecutive snapshots at which it grows, and the case of §3.4.3 that makes.
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct CriticNorm {
+    pub(crate) first: f64,
+    pub(crate) mid: f64,
+    pub(crate) last: f64,
+    pub(crate) rising_share: f64,
+    pub(crate) case: String,
+    /// the norm at every snapshot, and the env step of each
+    #[serde(default)]
+    pub(crate) norms: Vec<f64>,
+    #[serde(default)]
+    pub(crate) steps: Vec<u64>,
+}
+
+/// The thesis's two divergent cases (§3.4.3), decided from the critic's weight norm over its
+/// snapshots: it "keeps growing" when the run was marked diverged, or when the norm at the end
+/// is at least 1.5× the mid-run norm and rises between at least 80 % of the consecutive
+/// snapshots of the second half. Otherwise the critic converged, and the control outcome (the
+/// evaluation's: balanced or stabilised) says the rest.
+pub(crate) fn critic_norm(norms: &[f64], diverged: bool, success: bool) -> CriticNorm {
+    let n = norms.len();
+    let (first, mid, last) = (norms[0], norms[n / 2], norms[n - 1]);
+    let half = &norms[n / 2..];
+    let pairs = half.len().saturating_sub(1).max(1);
+    let rising_share = half.windows(2).filter(|w| w[1] > w[0]).count() as f64 / pairs as f64;
+    let growing = diverged || (last >= 1.5 * mid && rising_share >= 0.8);
+    let case = if growing {
+        "critic parameters diverge"
+    } else if !success {
+        "critic converges but control fails"
+    } else {
+        "converges and controls"
+    };
+    CriticNorm {
+        first,
+        mid,
+        last,
+        rising_share,
+        case: case.into(),
+        norms: norms.to_vec(),
+        steps: Vec::new(),
+    }
 }
 
 #[derive(Clone, Serialize, Deserialize)]
@@ -142,8 +208,8 @@ pub(crate) fn prepare_text(
 ) -> Result<Prepared> {
     let plan = Plan::parse(plan_path, text)?;
     let mut texts = Vec::new();
-    for (stem, p) in &plan.configs {
-        texts.push((stem.clone(), read(p)?));
+    for c in &plan.configs {
+        texts.push((c.stem.clone(), read(&c.path)?));
     }
     let runs = plan.runs();
     let mut cfgs = Vec::new();
@@ -372,7 +438,10 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
         steps: None,
         diverged_at_step: None,
         landscapes: Vec::new(),
+        skipped: Vec::new(),
         views: None,
+        rollout: None,
+        critic_norm: None,
         error: None,
         wall_seconds: 0.0,
     };
@@ -390,7 +459,35 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
         r.episodes = Some(s.episodes);
         r.steps = Some(s.steps);
         r.diverged_at_step = s.diverged_at_step;
-        for l in &plan.landscapes {
+        r.rollout = Some(RolloutRow {
+            steps: s.rollout_steps,
+            return_: s.rollout_return,
+            final_error_deg: s.final_error_deg,
+            final_rate: s.final_rate,
+        });
+        let run = run::Run::open(&run_dir)?;
+        if run.critic.rows > 0 {
+            let norms: Vec<f64> = (0..run.critic.rows)
+                .map(|k| run.critic.row(k).iter().map(|v| v * v).sum::<f64>().sqrt())
+                .collect();
+            let success = s.outcome == "balanced" || s.outcome == "stabilised";
+            let mut c = critic_norm(&norms, s.status == "diverged", success);
+            c.steps = run.step.clone();
+            r.critic_norm = Some(c);
+        }
+        for l in plan
+            .landscapes
+            .iter()
+            .filter(|l| l.applies(&spec.config, spec.seed))
+        {
+            let diverged = run.manifest.status == run::Status::Diverged;
+            if diverged && !run.manifest.references.iter().any(|x| x == l.reference()) {
+                // stopped by its divergence before the batch (the final one too, when it came
+                // in the first episode): nothing to look at there; a batch the config never
+                // records stays an error
+                r.skipped.push(l.name());
+                continue;
+            }
             let land = build_landscape(&run_dir, &l.options(), l.net == "actor", false)
                 .with_context(|| format!("landscape {}", l.name()))?;
             let ldir = dir.join(format!("landscape-{}", l.name()));
@@ -450,6 +547,31 @@ pub fn slurm(
     submit: bool,
 ) -> Result<()> {
     let p = prepare(plan_path)?;
+    let plan_abs = std::fs::canonicalize(plan_path)
+        .with_context(|| format!("{}: cannot resolve", plan_path.display()))?;
+    slurm_prepared(
+        p,
+        Some(&plan_abs),
+        out,
+        tasks,
+        cpus,
+        submit,
+        &["sweep", "merge"],
+    )
+}
+
+/// The Slurm scripts of a prepared plan at `plan_abs` (`None`: the copy in `out`): the array
+/// runs its shards into `out`, the merge job runs `rlscape MERGE… OUT` after it (a chapter's
+/// merge also writes its tables).
+pub(crate) fn slurm_prepared(
+    p: Prepared,
+    plan_abs: Option<&Path>,
+    out: &Path,
+    tasks: Option<usize>,
+    cpus: Option<usize>,
+    submit: bool,
+    merge_cmd: &[&str],
+) -> Result<()> {
     let tasks = tasks.unwrap_or(p.runs.len().min(16));
     if tasks == 0 || tasks > p.runs.len() {
         return Err(usage(format!(
@@ -464,14 +586,10 @@ pub fn slurm(
     claim_out(out, &p, true)?;
     std::fs::create_dir_all(out.join("slurm"))
         .with_context(|| format!("{}: cannot create", out.display()))?;
-    let abs = |q: &Path| {
-        std::fs::canonicalize(q).with_context(|| format!("{}: cannot resolve", q.display()))
-    };
-    let (exe, plan_abs, out_abs) = (
-        std::env::current_exe().context("the rlscape binary's path")?,
-        abs(plan_path)?,
-        abs(out)?,
-    );
+    let exe = std::env::current_exe().context("the rlscape binary's path")?;
+    let out_abs =
+        std::fs::canonicalize(out).with_context(|| format!("{}: cannot resolve", out.display()))?;
+    let plan_abs = plan_abs.map_or_else(|| out_abs.join("plan.toml"), Path::to_path_buf);
     let q = |x: &Path| format!("'{}'", x.display().to_string().replace('\'', "'\\''"));
     let logs = out_abs.join("slurm");
     let array = format!(
@@ -483,9 +601,10 @@ pub fn slurm(
         out = q(&out_abs),
     );
     let merge = format!(
-        "#!/bin/bash\n#SBATCH --job-name=rlscape-merge\n#SBATCH --output={log}\nexec {exe} sweep merge {out}\n",
+        "#!/bin/bash\n#SBATCH --job-name=rlscape-merge\n#SBATCH --output={log}\nexec {exe} {cmd} {out}\n",
         log = q(&logs.join("merge.log")),
         exe = q(&exe),
+        cmd = merge_cmd.join(" "),
         out = q(&out_abs),
     );
     let (sa, sm) = (out.join("sweep.sbatch"), out.join("merge.sbatch"));
@@ -536,6 +655,12 @@ pub fn slurm(
 
 /// `rlscape sweep merge DIR`.
 pub fn merge(out: &Path) -> Result<()> {
+    merge_dir(out).map(|_| ())
+}
+
+/// The results of the finished sweep in `out`, merged (sweep.csv, sweep.json, stats.md), in
+/// plan order.
+pub(crate) fn merge_dir(out: &Path) -> Result<Vec<RunResult>> {
     let plan_copy = out.join("plan.toml");
     let text = std::fs::read_to_string(&plan_copy).map_err(|e| {
         usage(format!(
@@ -561,11 +686,51 @@ pub fn merge(out: &Path) -> Result<()> {
             out.display()
         )));
     }
-    merge_runs(out, &plan, &runs)?;
+    let results = merge_runs(out, &plan, &runs)?;
     println!(
         "{}: {} runs; sweep.csv, sweep.json, stats.md",
         out.display(),
         runs.len()
     );
-    Ok(())
+    Ok(results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::critic_norm;
+
+    /// §3.4.3's two divergent cases, by the rule written on `critic_norm`.
+    #[test]
+    fn critic_norm_cases_follow_the_rule() {
+        // keeps rising and ends ≥ 1.5× mid-run: diverges, whatever the control did
+        let rising = [1.0, 2.0, 3.0, 4.0, 6.0, 9.0];
+        let c = critic_norm(&rising, false, true);
+        assert_eq!(c.case, "critic parameters diverge");
+        assert_eq!(
+            (c.first, c.mid, c.last, c.rising_share),
+            (1.0, 4.0, 9.0, 1.0)
+        );
+        // rising but by less than 1.5× over the second half: converged
+        let slowing = [1.0, 2.0, 3.0, 4.0, 4.5, 5.9];
+        assert_eq!(
+            critic_norm(&slowing, false, false).case,
+            "critic converges but control fails"
+        );
+        assert_eq!(
+            critic_norm(&slowing, false, true).case,
+            "converges and controls"
+        );
+        // ≥ 1.5× but falling across one of the second half's two pairs: 50 % < 80 %
+        let bumpy = [1.0, 2.0, 3.0, 4.0, 3.5, 9.0];
+        let c = critic_norm(&bumpy, false, false);
+        assert_eq!(c.rising_share, 0.5);
+        assert_eq!(c.case, "critic converges but control fails");
+        // a run marked diverged diverges, even with a flat norm (the blow-up came between
+        // snapshots); one snapshot alone is its own first, middle and last
+        assert_eq!(
+            critic_norm(&[2.0], true, false).case,
+            "critic parameters diverge"
+        );
+        assert_eq!(critic_norm(&[2.0], false, false).rising_share, 0.0);
+    }
 }

@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlanFile {
-    /// base configs, relative to the plan file
-    configs: Vec<PathBuf>,
+    /// base configs, relative to the plan file: each a path, or a table { path, seeds, sets }
+    /// whose seeds replace the plan's and whose sets come after the plan's
+    configs: Vec<toml::Value>,
     /// a list, or a half-open range { start = 0, end = 8 }
     seeds: toml::Value,
     /// `--set` overrides applied to every run, before the factors' own
@@ -59,6 +60,12 @@ pub(crate) struct LandscapeSpec {
     grid: usize,
     #[serde(default)]
     seed: u64,
+    /// only the runs of these configs (their stems; all when empty)
+    #[serde(default)]
+    only_configs: Vec<String>,
+    /// only the runs of these seeds (all when empty)
+    #[serde(default)]
+    only_seeds: Vec<u64>,
 }
 
 fn critic() -> String {
@@ -80,6 +87,17 @@ impl LandscapeSpec {
         format!("{}-{}-{}", self.net, self.reference, self.directions)
     }
 
+    /// Whether a run of config `stem` with seed `seed` gets this landscape.
+    pub(crate) fn applies(&self, stem: &str, seed: u64) -> bool {
+        (self.only_configs.is_empty() || self.only_configs.iter().any(|c| c == stem))
+            && (self.only_seeds.is_empty() || self.only_seeds.contains(&seed))
+    }
+
+    /// Its reference batch's label (`final`, `episode-N`, `step-N`).
+    pub(crate) fn reference(&self) -> &str {
+        &self.reference
+    }
+
     pub(crate) fn options(&self) -> landscape::Options {
         landscape::Options {
             directions: match self.directions.as_str() {
@@ -98,15 +116,22 @@ impl LandscapeSpec {
 /// A validated plan: what runs, named, in a fixed order.
 pub struct Plan {
     pub(crate) text: String,
-    pub(crate) configs: Vec<(String, PathBuf)>,
+    pub(crate) configs: Vec<ConfigPlan>,
     pub(crate) sets: Vec<String>,
-    pub(crate) seeds: Vec<u64>,
     /// (name, levels), each level its overrides
     pub(crate) factors: Vec<(String, Vec<Vec<String>>)>,
     pub(crate) zip: bool,
     pub(crate) landscapes: Vec<LandscapeSpec>,
     pub(crate) views: bool,
     pub(crate) figures: bool,
+}
+
+/// One base config of a plan, with the seeds its runs take and its own overrides.
+pub(crate) struct ConfigPlan {
+    pub(crate) stem: String,
+    pub(crate) path: PathBuf,
+    pub(crate) seeds: Vec<u64>,
+    pub(crate) sets: Vec<String>,
 }
 
 /// One run of a plan.
@@ -142,31 +167,6 @@ impl Plan {
                 "is empty; name at least one config file",
             ));
         }
-        let mut configs = Vec::new();
-        for c in &f.configs {
-            let stem = c
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .filter(|s| id_safe(s))
-                .ok_or_else(|| {
-                    bad(
-                        path,
-                        "configs",
-                        format!(
-                            "{}: name configs with letters, digits, '-' and '_' only",
-                            c.display()
-                        ),
-                    )
-                })?;
-            if configs.iter().any(|(s, _)| s == stem) {
-                return Err(bad(
-                    path,
-                    "configs",
-                    format!("two configs are named `{stem}`; rename one"),
-                ));
-            }
-            configs.push((stem.to_string(), dir.join(c)));
-        }
         if let Some(s) = f.sets.iter().find(|s| !s.contains('=')) {
             return Err(bad(
                 path,
@@ -174,7 +174,70 @@ impl Plan {
                 format!("`{s}` is not an override: write section.key=value"),
             ));
         }
-        let seeds = parse_seeds(path, &f.seeds)?;
+        let seeds = parse_seeds(path, "seeds", &f.seeds)?;
+        let mut configs: Vec<ConfigPlan> = Vec::new();
+        for (k, c) in f.configs.iter().enumerate() {
+            let key = format!("configs[{k}]");
+            let (file, own_seeds, sets) = match c {
+                toml::Value::String(s) => (PathBuf::from(s), None, vec![]),
+                toml::Value::Table(t) => {
+                    if let Some(u) = t.keys().find(|u| !["path", "seeds", "sets"].contains(&u.as_str())) {
+                        return Err(bad(
+                            path,
+                            &key,
+                            format!("unknown key `{u}`: a config is a path or {{ path = \"…\", seeds = …, sets = […] }}"),
+                        ));
+                    }
+                    let file = t
+                        .get("path")
+                        .and_then(|v| v.as_str())
+                        .ok_or_else(|| bad(path, &format!("{key}.path"), "give the config file's path as a string"))?;
+                    let own = t
+                        .get("seeds")
+                        .map(|v| parse_seeds(path, &format!("{key}.seeds"), v))
+                        .transpose()?;
+                    let sets = match t.get("sets") {
+                        None => vec![],
+                        Some(v) => overrides(path, &format!("{key}.sets"), v)?,
+                    };
+                    (PathBuf::from(file), own, sets)
+                }
+                _ => {
+                    return Err(bad(
+                        path,
+                        &key,
+                        "write a config file's path, or a table { path = \"…\", seeds = …, sets = […] }",
+                    ))
+                }
+            };
+            let stem = file
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .filter(|s| id_safe(s))
+                .ok_or_else(|| {
+                    bad(
+                        path,
+                        &key,
+                        format!(
+                            "{}: name configs with letters, digits, '-' and '_' only",
+                            file.display()
+                        ),
+                    )
+                })?;
+            if configs.iter().any(|c| c.stem == stem) {
+                return Err(bad(
+                    path,
+                    "configs",
+                    format!("two configs are named `{stem}`; rename one"),
+                ));
+            }
+            configs.push(ConfigPlan {
+                stem: stem.to_string(),
+                path: dir.join(file),
+                seeds: own_seeds.unwrap_or_else(|| seeds.clone()),
+                sets,
+            });
+        }
         let zip = match f.combine.as_str() {
             "cross" => false,
             "zip" => true,
@@ -213,29 +276,7 @@ impl Plan {
             let mut levels = Vec::new();
             for (j, l) in fa.levels.iter().enumerate() {
                 let lkey = format!("factors.{}.levels[{j}]", fa.name);
-                let sets: Vec<String> = match l {
-                    toml::Value::String(s) => vec![s.clone()],
-                    toml::Value::Array(a) => a
-                        .iter()
-                        .map(|v| v.as_str().map(str::to_string))
-                        .collect::<Option<_>>()
-                        .ok_or_else(|| bad(path, &lkey, "write each override as a string"))?,
-                    _ => {
-                        return Err(bad(
-                            path,
-                            &lkey,
-                            "write \"section.key=value\" or a list of such strings",
-                        ))
-                    }
-                };
-                if let Some(s) = sets.iter().find(|s| !s.contains('=')) {
-                    return Err(bad(
-                        path,
-                        &lkey,
-                        format!("`{s}` is not an override: write section.key=value"),
-                    ));
-                }
-                levels.push(sets);
+                levels.push(overrides(path, &lkey, l)?);
             }
             factors.push((fa.name.clone(), levels));
         }
@@ -279,6 +320,19 @@ impl Plan {
                     format!("{}: use at least 3 points per axis", l.grid),
                 ));
             }
+            if let Some(c) = l
+                .only_configs
+                .iter()
+                .find(|c| !configs.iter().any(|k| &k.stem == *c))
+            {
+                return Err(bad(
+                    path,
+                    &format!("{key}.only_configs"),
+                    format!(
+                        "`{c}` is not one of the plan's configs (name a config by its file's stem)"
+                    ),
+                ));
+            }
             if names.contains(&l.name()) {
                 return Err(bad(path, &key, format!("`{}` is listed twice", l.name())));
             }
@@ -288,7 +342,6 @@ impl Plan {
             text: text.to_string(),
             configs,
             sets: f.sets,
-            seeds,
             factors,
             zip,
             landscapes: f.landscapes,
@@ -333,11 +386,12 @@ impl Plan {
             c
         };
         let mut runs = Vec::new();
-        for (stem, _) in &self.configs {
+        for c in &self.configs {
             for combo in &combos {
-                for &seed in &self.seeds {
-                    let mut id = stem.clone();
+                for &seed in &c.seeds {
+                    let mut id = c.stem.clone();
                     let mut sets = self.sets.clone();
+                    sets.extend(c.sets.iter().cloned());
                     let mut levels = Vec::new();
                     for ((name, ls), &j) in self.factors.iter().zip(combo) {
                         id.push_str(&format!(".{name}{j}"));
@@ -347,7 +401,7 @@ impl Plan {
                     id.push_str(&format!(".seed{seed}"));
                     runs.push(RunSpec {
                         id,
-                        config: stem.clone(),
+                        config: c.stem.clone(),
                         levels,
                         sets,
                         seed,
@@ -359,13 +413,40 @@ impl Plan {
     }
 }
 
+/// A `--set` override, or a list of them, at `key`.
+fn overrides(path: &Path, key: &str, v: &toml::Value) -> Result<Vec<String>> {
+    let sets: Vec<String> = match v {
+        toml::Value::String(s) => vec![s.clone()],
+        toml::Value::Array(a) => a
+            .iter()
+            .map(|v| v.as_str().map(str::to_string))
+            .collect::<Option<_>>()
+            .ok_or_else(|| bad(path, key, "write each override as a string"))?,
+        _ => {
+            return Err(bad(
+                path,
+                key,
+                "write \"section.key=value\" or a list of such strings",
+            ))
+        }
+    };
+    if let Some(s) = sets.iter().find(|s| !s.contains('=')) {
+        return Err(bad(
+            path,
+            key,
+            format!("`{s}` is not an override: write section.key=value"),
+        ));
+    }
+    Ok(sets)
+}
+
 fn id_safe(s: &str) -> bool {
     !s.is_empty()
         && s.chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
-fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
+fn parse_seeds(path: &Path, key: &str, v: &toml::Value) -> Result<Vec<u64>> {
     let seed = |x: &toml::Value, key: &str| -> Result<u64> {
         x.as_integer()
             .and_then(|i| u64::try_from(i).ok())
@@ -373,12 +454,9 @@ fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
     };
     let seeds = match v {
         toml::Value::Array(a) => {
-            let s = a
-                .iter()
-                .map(|x| seed(x, "seeds"))
-                .collect::<Result<Vec<_>>>()?;
+            let s = a.iter().map(|x| seed(x, key)).collect::<Result<Vec<_>>>()?;
             if let Some(d) = s.iter().enumerate().find(|(i, x)| s[..*i].contains(x)) {
-                return Err(bad(path, "seeds", format!("seed {} is listed twice", d.1)));
+                return Err(bad(path, key, format!("seed {} is listed twice", d.1)));
             }
             s
         }
@@ -386,20 +464,20 @@ fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
             if let Some(k) = t.keys().find(|k| *k != "start" && *k != "end") {
                 return Err(bad(
                     path,
-                    "seeds",
+                    key,
                     format!("unknown key `{k}`: a range is {{ start = 0, end = 8 }}"),
                 ));
             }
             let get = |k: &str| {
                 t.get(k)
-                    .ok_or_else(|| bad(path, "seeds", format!("the range needs `{k}`")))
-                    .and_then(|x| seed(x, &format!("seeds.{k}")))
+                    .ok_or_else(|| bad(path, key, format!("the range needs `{k}`")))
+                    .and_then(|x| seed(x, &format!("{key}.{k}")))
             };
             let (a, b) = (get("start")?, get("end")?);
             if b < a {
                 return Err(bad(
                     path,
-                    "seeds",
+                    key,
                     format!(
                         "the range {a}..{b} runs backwards; write {{ start = {b}, end = {a} }}"
                     ),
@@ -410,13 +488,13 @@ fn parse_seeds(path: &Path, v: &toml::Value) -> Result<Vec<u64>> {
         _ => {
             return Err(bad(
                 path,
-                "seeds",
+                key,
                 "write a list [0, 1, 2] or a range { start = 0, end = 8 }",
             ))
         }
     };
     if seeds.is_empty() {
-        return Err(bad(path, "seeds", "names no seed"));
+        return Err(bad(path, key, "names no seed"));
     }
     Ok(seeds)
 }

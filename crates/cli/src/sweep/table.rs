@@ -83,6 +83,15 @@ fn csv(plan: &Plan, results: &[RunResult]) -> String {
             "episodes",
             "steps",
             "diverged_at_step",
+            "rollout.steps",
+            "rollout.return",
+            "rollout.final_error_deg",
+            "rollout.final_rate",
+            "critic_norm.first",
+            "critic_norm.mid",
+            "critic_norm.last",
+            "critic_norm.rising_share",
+            "critic_case",
         ]
         .map(String::from),
     );
@@ -122,6 +131,22 @@ fn csv(plan: &Plan, results: &[RunResult]) -> String {
                 .map(|v| v.to_string())
                 .unwrap_or_default(),
         );
+        match &r.rollout {
+            Some(o) => row.extend([
+                o.steps.to_string(),
+                num(Some(o.return_)),
+                num(o.final_error_deg),
+                num(o.final_rate),
+            ]),
+            None => row.extend(std::iter::repeat_n(String::new(), 4)),
+        }
+        match &r.critic_norm {
+            Some(c) => {
+                row.extend([c.first, c.mid, c.last, c.rising_share].map(|x| num(Some(x))));
+                row.push(field(&c.case));
+            }
+            None => row.extend(std::iter::repeat_n(String::new(), 5)),
+        }
         for l in &plan.landscapes {
             match r.landscapes.iter().find(|x| x.name == l.name()) {
                 Some(x) => {
