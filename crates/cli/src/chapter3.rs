@@ -1,23 +1,54 @@
 //! `rlscape reproduce chapter3`: the off-policy half of the thesis (§3.2–§3.4). Convergent SAC
 //! on the chapter-3 spacecraft over N seeds (the acceptance: attitude error and rate at the end
-//! of the deterministic 500-step rollout), the divergent configuration over N seeds classified
-//! into the thesis's two divergent cases, ADHDP (chapter-4 sizes) on the same plant, and SAC on
-//! the continuous cart-pole; final and temporal critic match loss landscapes (on the global PCA
-//! plane), all figures, and Table 3.1 with the thesis's values beside ours.
+//! of the deterministic 500-step rollout), the divergent configuration over N seeds put in the
+//! thesis's two divergent cases, ADHDP (chapter-4 sizes) on the same plant, and SAC on the
+//! continuous cart-pole; final and temporal critic landscapes (on the global PCA plane), all
+//! figures. The runs are the built-in plan `plans/chapter3.toml` (`--quick`:
+//! `plans/chapter3-quick.toml`) run by the sweep engine; this module keeps only the chapter's
+//! own report and Table 3.1 with the thesis's values beside ours.
 
-use crate::train::{load_config, train_and_report, Summary};
-use crate::{build_landscape, fmt_opt, usage, write_landscape};
-use anyhow::Result;
-use landscape::{Indices, Options, Reference};
-use rayon::prelude::*;
+use crate::chapter::{self, Builtin, Mode};
+use crate::fmt_opt;
+use crate::sweep::{CriticNorm, RunResult};
+use crate::train::Summary;
+use anyhow::{Context, Result};
+use landscape::Indices;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-const SAC_SPACECRAFT: &str = include_str!("../../../configs/ch3-sac-spacecraft.toml");
-const SAC_DIVERGENT: &str = include_str!("../../../configs/ch3-sac-divergent.toml");
-const SAC_CARTPOLE: &str = include_str!("../../../configs/ch3-sac-cartpole.toml");
-const ADHDP_SPACECRAFT: &str = include_str!("../../../configs/ch3-adhdp-spacecraft.toml");
+const CONFIGS: &[(&str, &str)] = &[
+    (
+        "ch3-sac-spacecraft.toml",
+        include_str!("../../../configs/ch3-sac-spacecraft.toml"),
+    ),
+    (
+        "ch3-sac-divergent.toml",
+        include_str!("../../../configs/ch3-sac-divergent.toml"),
+    ),
+    (
+        "ch3-adhdp-spacecraft.toml",
+        include_str!("../../../configs/ch3-adhdp-spacecraft.toml"),
+    ),
+    (
+        "ch3-sac-cartpole.toml",
+        include_str!("../../../configs/ch3-sac-cartpole.toml"),
+    ),
+];
+
+const FULL: Builtin = Builtin {
+    chapter: "chapter3",
+    plan: include_str!("../../../plans/chapter3.toml"),
+    flags: &[],
+    configs: CONFIGS,
+};
+
+const QUICK: Builtin = Builtin {
+    chapter: "chapter3",
+    plan: include_str!("../../../plans/chapter3-quick.toml"),
+    flags: &["--quick"],
+    configs: CONFIGS,
+};
 
 /// Acceptance thresholds at the end of the 500-step rollout (issue text): 5° and 0.01 rad/s.
 const MAX_ERROR_DEG: f64 = 5.0;
@@ -26,23 +57,6 @@ const MAX_RATE: f64 = 0.01;
 /// Thesis Table 3.1 (sharpness, basin area, log κ).
 const THESIS_SAC: (f64, Option<f64>, f64) = (0.725596, Some(1252.259644), 3.718889);
 const THESIS_ADHDP: (f64, Option<f64>, f64) = (0.108401, None, 10.390625);
-
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Convergent,
-    Divergent,
-    Adhdp,
-    Cartpole,
-}
-
-struct Job {
-    kind: Kind,
-    name: &'static str,
-    config: &'static str,
-    seed: u64,
-    /// --quick: the config's lengths divided by this
-    sets: Vec<String>,
-}
 
 /// One run's results.
 #[derive(Serialize, Clone)]
@@ -56,276 +70,81 @@ struct RunRow {
     final_rate: Option<f64>,
     /// Σ r over the deterministic rollout
     rollout_return: f64,
-    rollout_steps: usize,
+    rollout_steps: u64,
     stabilised: Option<bool>,
     explained_variance: Vec<f64>,
     indices: Indices,
     indices_grid_relative: Indices,
-    /// the temporal snapshots built (labels)
+    /// the temporal landscapes built (their names)
     temporal: Vec<String>,
-    /// divergent runs: critic weight norm at the first learning snapshot, mid-run and the end
-    critic_norms: Option<[f64; 3]>,
-    /// share of consecutive snapshot pairs in the second half whose critic norm grows
-    critic_norm_rising_share: Option<f64>,
-    classification: Option<String>,
+    /// the critic's weight norm over training, and the divergent case it makes
+    critic_norm: Option<CriticNorm>,
 }
 
-/// The thesis's two divergent cases (§3.4.3), decided from the critic's weight norm: it "keeps
-/// growing" when the run was marked diverged, or when the norm at the end is at least 1.5× the
-/// mid-run norm and rises between at least 80 % of the consecutive snapshots of the second
-/// half. Otherwise the critic converged, and the control outcome says the rest.
-fn classify(norms: &[f64], diverged: bool, stabilised: bool) -> (String, [f64; 3], f64) {
-    let n = norms.len();
-    let (first, mid, last) = (norms[0], norms[n / 2], norms[n - 1]);
-    let half = &norms[n / 2..];
-    let pairs = half.len().saturating_sub(1).max(1);
-    let rising = half.windows(2).filter(|w| w[1] > w[0]).count() as f64 / pairs as f64;
-    let growing = diverged || (last >= 1.5 * mid && rising >= 0.8);
-    let class = if growing {
-        "critic parameters diverge"
-    } else if !stabilised {
-        "critic converges but control fails"
-    } else {
-        "converges and stabilises"
+/// `seeds`: 0..N of convergent and of divergent SAC (default: the plan's 5).
+pub fn chapter3(out: &Path, seeds: Option<u64>, quick: bool, mode: &Mode) -> Result<()> {
+    let b = if quick { &QUICK } else { &FULL };
+    let Some(results) = chapter::run(b, out, seeds, mode)? else {
+        return Ok(());
     };
-    (class.into(), [first, mid, last], rising)
-}
-
-/// `resume`: keep finished runs; `analyse_only`: also train nothing, reporting what is there.
-pub fn chapter3(
-    out: &Path,
-    seeds: u64,
-    quick: bool,
-    resume: bool,
-    analyse_only: bool,
-) -> Result<()> {
-    let resume = resume || analyse_only;
-    if seeds == 0 {
-        return Err(usage(
-            "--seeds 0: chapter 3 needs at least one seed (default 5)",
-        ));
-    }
-    if !resume && out.exists() && std::fs::read_dir(out)?.next().is_some() {
-        return Err(usage(format!(
-            "{}: is not empty; choose a new --out directory, or --resume to keep its finished runs",
-            out.display()
-        )));
-    }
-    // --quick: a tenth of every run, for a first look (not the thesis's settings)
-    let q = |sets: &[&str]| -> Vec<String> {
-        if quick {
-            sets.iter().map(|s| s.to_string()).collect()
-        } else {
-            vec![]
-        }
-    };
-    let mut jobs = vec![];
-    for seed in 0..seeds {
-        jobs.push(Job {
-            kind: Kind::Convergent,
-            name: "sac-spacecraft",
-            config: SAC_SPACECRAFT,
-            seed,
-            sets: q(&[
-                "sac.total_steps=20000",
-                "sac.snapshot_every=1000",
-                "sac.reference_steps=[2000, 5000, 10000, 20000]",
-            ]),
-        });
-        jobs.push(Job {
-            kind: Kind::Divergent,
-            name: "sac-divergent",
-            config: SAC_DIVERGENT,
-            seed,
-            sets: q(&[
-                "sac.total_steps=2000",
-                "sac.snapshot_every=50",
-                "sac.reference_steps=[500, 1000]",
-            ]),
-        });
-    }
-    jobs.push(Job {
-        kind: Kind::Adhdp,
-        name: "adhdp-spacecraft",
-        config: ADHDP_SPACECRAFT,
-        seed: 0,
-        sets: q(&["adhdp.episodes=40", "record.reference_episodes=[10, 20]"]),
-    });
-    jobs.push(Job {
-        kind: Kind::Cartpole,
-        name: "sac-cartpole",
-        config: SAC_CARTPOLE,
-        seed: 0,
-        sets: q(&[
-            "sac.total_steps=5000",
-            "sac.snapshot_every=500",
-            "sac.reference_steps=[2000, 5000]",
-        ]),
-    });
-    // longest first, so the two cores stay busy to the end
-    jobs.sort_by_key(|j| match j.kind {
-        Kind::Convergent => 0,
-        Kind::Cartpole => 1,
-        Kind::Divergent => 2,
-        Kind::Adhdp => 3,
-    });
-    let grid = if quick { 25 } else { 51 };
-    let pb = crate::progress_bar(true, jobs.len() as u64, "runs");
-    let rows: Vec<Result<Option<RunRow>>> = jobs
-        .par_iter()
-        .map(|j| {
-            let r = one(out, j, grid, resume, analyse_only);
-            pb.inc(1);
-            r
-        })
-        .collect();
-    pb.finish_and_clear();
-    let rows: Vec<RunRow> = rows
-        .into_iter()
-        .collect::<Result<Vec<Option<RunRow>>>>()?
-        .into_iter()
-        .flatten()
-        .collect();
-    if rows.is_empty() {
-        return Err(usage(format!(
-            "{}: holds no finished chapter-3 run to analyse; run without --analyse-only",
-            out.display()
-        )));
-    }
+    chapter::no_errors(&results)?;
+    let rows = results
+        .iter()
+        .map(|r| row(out, r))
+        .collect::<Result<Vec<RunRow>>>()?;
+    let seeds = rows
+        .iter()
+        .filter(|r| r.experiment == "sac-spacecraft")
+        .count() as u64;
+    let md = report_md(&rows, seeds, quick);
     run::write_atomic(
         &out.join("runs.json"),
         serde_json::to_string_pretty(&rows)?.as_bytes(),
     )?;
-    let md = report_md(&rows, seeds, quick);
     run::write_atomic(&out.join("chapter3.md"), md.as_bytes())?;
     let (tj, tmd) = table_3_1(&rows);
-    run::write_atomic(
-        &out.join("table_3_1.json"),
-        serde_json::to_string_pretty(&tj)?.as_bytes(),
-    )?;
-    run::write_atomic(&out.join("table_3_1.md"), tmd.as_bytes())?;
+    chapter::write_report(out, "table_3_1", &tj, &tmd)?;
     println!("{tmd}\n{md}");
     Ok(())
 }
 
-/// Train one job, build its landscapes (final, and the temporal snapshots of the first seed),
-/// and measure the rollout.
-fn one(
-    out: &Path,
-    j: &Job,
-    grid: usize,
-    resume: bool,
-    analyse_only: bool,
-) -> Result<Option<RunRow>> {
-    let cfg = load_config(j.config, Some(j.seed), &j.sets)
-        .map_err(|e| anyhow::anyhow!("built-in {} config: {e}", j.name))?;
-    let dir = out.join(j.name).join(format!("seed-{}", j.seed));
-    let run_dir = dir.join("run");
-    let summary = match finished(&run_dir, &cfg) {
-        Some(s) if resume => s,
-        _ if analyse_only => return Ok(None),
-        _ => {
-            if resume && run_dir.exists() {
-                // an unfinished or different run: train it again from the start
-                std::fs::remove_dir_all(&run_dir)?;
-            }
-            train_and_report(&cfg, &run_dir, true, false)?
-        }
-    };
-    let run = run::Run::open(&run_dir)?;
-    let opts = Options {
-        grid,
-        ..Default::default()
-    };
-    let l = build_landscape(&run_dir, &opts, false, false)?;
-    write_landscape(&l, &dir.join("landscape-final"))?;
-    // the actor's view of the same run (SAC: α·log π − min Q frozen at the reference; ADHDP:
-    // eq. 4.4)
-    let a = build_landscape(&run_dir, &opts, true, false)?;
-    write_landscape(&a, &dir.join("actor-landscape-final"))?;
-    // temporal snapshots on the global plane (§3.4.3): the first seed of each experiment
-    let mut temporal = vec![];
-    if j.seed == 0 {
-        for label in run.manifest.references.iter().filter(|l| *l != "final") {
-            let reference = Reference::parse(label).map_err(|e| anyhow::anyhow!(e.0))?;
-            let o = Options {
-                reference,
-                ..opts.clone()
-            };
-            let t = build_landscape(&run_dir, &o, false, false)?;
-            write_landscape(&t, &dir.join(format!("landscape-{label}")))?;
-            temporal.push(label.clone());
-        }
-    }
-    // the deterministic rollout of the final (or last finite) actor
-    let plant = run
-        .manifest
-        .plant_for("the control result")
-        .map_err(anyhow::Error::msg)?;
-    let policy = landscape::perf::Policy::of(run.analysis());
-    let actor = run.actor.row(run.actor.rows - 1);
-    let roll = landscape::perf::rollout(plant, policy, actor, plant.max_steps());
-    // a kept run trained with --no-figures gets its training figures here
-    if !run_dir.join("figures").exists() {
-        outputs::plots::training(&run, plant, &roll, &run_dir.join("figures"))
-            .map_err(crate::cli_error)?;
-    }
-    let rollout_return = -roll.costs.iter().sum::<f64>();
-    let last = roll.states.last().expect("rollout has the initial state");
-    let (err, rate) = match plant {
-        plants::Plant::SpacecraftQuat(_) => {
-            let e = 2.0 * last[0].abs().min(1.0).acos();
-            let w = (last[4] * last[4] + last[5] * last[5] + last[6] * last[6]).sqrt();
-            (Some(e.to_degrees()), Some(w))
-        }
-        _ => (None, None),
-    };
-    let full = roll.failed_at.is_none() && roll.actions.len() == plant.max_steps();
-    let stabilised = match (err, rate) {
+/// The chapter's row of one finished run of the plan.
+fn row(out: &Path, r: &RunResult) -> Result<RunRow> {
+    let summary = chapter::summary(out, r)?;
+    let experiment = r.config.trim_start_matches("ch3-").to_string();
+    let land = r
+        .landscapes
+        .iter()
+        .find(|l| l.name == "critic-final-pca")
+        .with_context(|| format!("{}: no landscape critic-final-pca", r.id))?;
+    let temporal = r
+        .landscapes
+        .iter()
+        .filter(|l| l.name.starts_with("critic-") && l.name != "critic-final-pca")
+        .map(|l| l.name.clone())
+        .collect();
+    // the full rollout, with (spacecraft) the attitude and rate bounds at its end
+    let full = summary.outcome != "failed" && summary.rollout_steps as usize == summary.horizon;
+    let stabilised = match (summary.final_error_deg, summary.final_rate) {
         (Some(e), Some(w)) => Some(full && e < MAX_ERROR_DEG && w < MAX_RATE),
         _ => Some(full),
     };
-    let (mut classification, mut critic_norms, mut rising) = (None, None, None);
-    if j.kind == Kind::Divergent {
-        let norms: Vec<f64> = (0..run.critic.rows)
-            .map(|k| run.critic.row(k).iter().map(|v| v * v).sum::<f64>().sqrt())
-            .collect();
-        let diverged = run.manifest.status == run::Status::Diverged;
-        let (c, n3, r) = classify(&norms, diverged, stabilised == Some(true));
-        classification = Some(c);
-        critic_norms = Some(n3);
-        rising = Some(r);
-    }
-    Ok(Some(RunRow {
-        experiment: j.name.into(),
-        seed: j.seed,
-        dir,
-        summary,
-        final_error_deg: err,
-        final_rate: rate,
-        rollout_return,
-        rollout_steps: roll.actions.len(),
+    Ok(RunRow {
+        experiment,
+        seed: r.seed,
+        dir: out.join("runs").join(&r.id),
+        final_error_deg: summary.final_error_deg,
+        final_rate: summary.final_rate,
+        rollout_return: summary.rollout_return,
+        rollout_steps: summary.rollout_steps,
         stabilised,
-        explained_variance: l.json.explained_variance,
-        indices: l.json.indices,
-        indices_grid_relative: l.json.indices_grid_relative,
+        explained_variance: land.explained_variance.clone(),
+        indices: land.indices.clone(),
+        indices_grid_relative: land.indices_grid_relative.clone(),
         temporal,
-        critic_norms,
-        critic_norm_rising_share: rising,
-        classification,
-    }))
-}
-
-/// The summary of a finished run of exactly this config in `run_dir` (what `--resume` keeps).
-fn finished(run_dir: &Path, cfg: &agents::Config) -> Option<Summary> {
-    let run = run::Run::open(run_dir).ok()?;
-    let done = matches!(
-        run.manifest.status,
-        run::Status::Complete | run::Status::Diverged
-    );
-    let same = run.manifest.config == cfg.to_json() && run.manifest.seed == Some(cfg.seed);
-    let text = std::fs::read_to_string(run_dir.join("summary.json")).ok()?;
-    (done && same).then(|| serde_json::from_str(&text).ok())?
+        critic_norm: r.critic_norm.clone(),
+        summary,
+    })
 }
 
 fn f(v: Option<f64>) -> String {
@@ -386,7 +205,8 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
     let _ = writeln!(s, "| seed | status | critic ‖w‖ first / mid / last | rising share | error angle [°] | ‖ω‖ | class |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for r in &div {
-        let n = r.critic_norms.unwrap_or([f64::NAN; 3]);
+        let c = r.critic_norm.as_ref();
+        let n = c.map(|c| [c.first, c.mid, c.last]).unwrap_or([f64::NAN; 3]);
         let _ = writeln!(
             s,
             "| {} | {} | {:.3e} / {:.3e} / {:.3e} | {} | {} | {} | {} |",
@@ -395,10 +215,10 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
             n[0],
             n[1],
             n[2],
-            f(r.critic_norm_rising_share),
+            f(c.map(|c| c.rising_share)),
             f(r.final_error_deg),
             f(r.final_rate),
-            r.classification.as_deref().unwrap_or("-")
+            c.map(|c| c.case.as_str()).unwrap_or("-")
         );
     }
     for class in [
@@ -407,7 +227,7 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
     ] {
         match div
             .iter()
-            .find(|r| r.classification.as_deref() == Some(class))
+            .find(|r| r.critic_norm.as_ref().is_some_and(|c| c.case == class))
         {
             Some(r) => {
                 let _ = writeln!(

@@ -5,43 +5,46 @@
 //! `plans/chapter4.toml` run by the sweep engine (so `DIR` is a sweep: `sweep.csv`, `stats.md`,
 //! `runs/ch4-adhdp-V.seedK/`); this module keeps only the chapter's own tables.
 
-use crate::sweep::{self, RunResult};
+use crate::chapter::{self, Builtin, Mode};
+use crate::fmt_opt;
+use crate::sweep::RunResult;
 use crate::train::Summary;
-use crate::{fmt_opt, usage};
 use anyhow::{Context, Result};
 use landscape::Indices;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
-const PLAN: &str = include_str!("../../../plans/chapter4.toml");
+const BUILTIN: Builtin = Builtin {
+    chapter: "chapter4",
+    plan: include_str!("../../../plans/chapter4.toml"),
+    flags: &[],
+    configs: &[
+        (
+            "ch4-adhdp-basic.toml",
+            include_str!("../../../configs/ch4-adhdp-basic.toml"),
+        ),
+        (
+            "ch4-adhdp-target.toml",
+            include_str!("../../../configs/ch4-adhdp-target.toml"),
+        ),
+        (
+            "ch4-adhdp-stabilizers-tps.toml",
+            include_str!("../../../configs/ch4-adhdp-stabilizers-tps.toml"),
+        ),
+        (
+            "ch4-adhdp-stabilizers.toml",
+            include_str!("../../../configs/ch4-adhdp-stabilizers.toml"),
+        ),
+    ],
+};
 
-/// (variant, its label, its config file, the config): in the plan's order.
-const VARIANTS: [(&str, &str, &str, &str); 4] = [
-    (
-        "basic",
-        "1. basic",
-        "ch4-adhdp-basic.toml",
-        include_str!("../../../configs/ch4-adhdp-basic.toml"),
-    ),
-    (
-        "target",
-        "2. target network",
-        "ch4-adhdp-target.toml",
-        include_str!("../../../configs/ch4-adhdp-target.toml"),
-    ),
-    (
-        "stabilizers-tps",
-        "3. stabilisers + TPS",
-        "ch4-adhdp-stabilizers-tps.toml",
-        include_str!("../../../configs/ch4-adhdp-stabilizers-tps.toml"),
-    ),
-    (
-        "stabilizers",
-        "4. stabilisers only",
-        "ch4-adhdp-stabilizers.toml",
-        include_str!("../../../configs/ch4-adhdp-stabilizers.toml"),
-    ),
+/// (variant, its label): in the plan's order.
+const VARIANTS: [(&str, &str); 4] = [
+    ("basic", "1. basic"),
+    ("target", "2. target network"),
+    ("stabilizers-tps", "3. stabilisers + TPS"),
+    ("stabilizers", "4. stabilisers only"),
 ];
 
 #[derive(Serialize, Clone)]
@@ -63,69 +66,19 @@ struct Row {
     final_episode_saturation: f64,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
-    if seeds == 0 {
-        return Err(usage(
-            "--seeds 0: chapter 4 needs at least one seed per variant (default 5)",
-        ));
-    }
-    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
-        return Err(usage(format!(
-            "{}: is not empty; choose a new --out directory",
-            out.display()
-        )));
-    }
-    // the built-in plan with the seeds asked for, as the sweep's plan.toml will hold it
-    let mut plan: toml::Table = PLAN.parse().expect("plans/chapter4.toml parses");
-    let mut range = toml::Table::new();
-    range.insert("start".into(), 0.into());
-    range.insert("end".into(), (seeds as i64).into());
-    plan.insert("seeds".into(), range.into());
-    let text = toml::to_string(&plan).expect("a plan serialises");
-    let path = Path::new("plans/chapter4.toml");
-    let read = |p: &Path| -> Result<String> {
-        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        VARIANTS
-            .iter()
-            .find(|v| v.2 == name)
-            .map(|v| v.3.to_string())
-            .ok_or_else(|| anyhow::anyhow!("built-in chapter-4 plan: no config {name}"))
+/// `seeds`: 0..N per variant (default: the plan's 5).
+pub fn chapter4(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
+    let Some(results) = chapter::run(&BUILTIN, out, seeds, mode)? else {
+        return Ok(());
     };
-    let prepared = sweep::prepare_text(path, &text, &read)?;
-    let again = format!("rlscape reproduce chapter4 --out {} again", out.display());
-    let results = sweep::run_prepared(prepared, out, None, Some("0/1"), false, &again)?
-        .expect("one shard runs every run");
-    if let Some(r) = results.iter().find(|r| r.error.is_some()) {
-        return Err(anyhow::anyhow!(
-            "{}: {}",
-            r.id,
-            r.error.as_deref().unwrap_or_default()
-        ));
-    }
+    chapter::no_errors(&results)?;
     let rows = results
         .iter()
         .map(|r| row(out, r))
         .collect::<Result<Vec<Row>>>()?;
-    run::write_atomic(
-        &out.join("variants.json"),
-        serde_json::to_string_pretty(&rows)?.as_bytes(),
-    )?;
+    let seeds = rows.iter().map(|r| r.seed + 1).max().unwrap_or(0);
     let md = variants_md(&rows, seeds);
-    run::write_atomic(&out.join("variants.md"), md.as_bytes())?;
+    chapter::write_report(out, "variants", &rows, &md)?;
     let claims = claims_md(&rows, seeds);
     run::write_atomic(&out.join("claims.md"), claims.as_bytes())?;
     println!("{md}\n{claims}");
@@ -135,9 +88,7 @@ pub fn chapter4(out: &Path, seeds: u64) -> Result<()> {
 /// The chapter's row of one finished run of the plan.
 fn row(out: &Path, r: &RunResult) -> Result<Row> {
     let variant = r.config.trim_start_matches("ch4-adhdp-").to_string();
-    let sp = out.join("runs").join(&r.id).join("run/summary.json");
-    let summary: Summary =
-        serde_json::from_slice(&std::fs::read(&sp).with_context(|| format!("{}", sp.display()))?)?;
+    let summary: Summary = chapter::summary(out, r)?;
     let land = |name: &str| {
         r.landscapes
             .iter()
@@ -169,12 +120,7 @@ fn row(out: &Path, r: &RunResult) -> Result<Row> {
 
 /// Median over seeds of `f` for one variant.
 fn med(rows: &[Row], variant: &str, f: impl Fn(&Row) -> Option<f64>) -> f64 {
-    median(
-        rows.iter()
-            .filter(|r| r.variant == variant)
-            .filter_map(f)
-            .collect(),
-    )
+    chapter::median(rows.iter().filter(|r| r.variant == variant).filter_map(f)).unwrap_or(f64::NAN)
 }
 
 fn variants_md(rows: &[Row], seeds: u64) -> String {
@@ -184,13 +130,13 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
         seeds - 1
     );
     s.push_str("| | ");
-    for (_, label, _, _) in VARIANTS {
+    for (_, label) in VARIANTS {
         let _ = write!(s, "{label} | ");
     }
     s.push_str("\n|---|---|---|---|---|\n");
     let mut line = |label: &str, f: &dyn Fn(&str) -> String| {
         let _ = write!(s, "| {label} | ");
-        for (name, _, _, _) in VARIANTS {
+        for (name, _) in VARIANTS {
             let _ = write!(s, "{} | ", f(name));
         }
         s.push('\n');
@@ -328,7 +274,7 @@ fn claims_md(rows: &[Row], seeds: u64) -> String {
     // 4. all variants saturate the torque
     let sat: Vec<(&str, f64)> = VARIANTS
         .iter()
-        .map(|(n, _, _, _)| (*n, med(rows, n, |r| Some(r.final_episode_saturation))))
+        .map(|(n, _)| (*n, med(rows, n, |r| Some(r.final_episode_saturation))))
         .collect();
     let all = sat.iter().all(|(_, v)| *v >= 0.5);
     let _ = writeln!(

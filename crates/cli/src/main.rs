@@ -1,5 +1,6 @@
 //! `rlscape`: train actor–critic controllers, record them, and explain them with loss landscapes.
 
+mod chapter;
 mod chapter3;
 mod chapter4;
 mod reproduce;
@@ -133,24 +134,35 @@ enum Command {
         /// chapter2 | chapter3 | chapter4
         #[arg(value_parser = ["chapter2", "chapter3", "chapter4"])]
         chapter: String,
-        /// output directory (must be new or empty)
+        /// output directory: new or empty (with --resume or --analyse-only: the chapter's own)
         #[arg(long)]
         out: PathBuf,
-        /// chapter2: also train seeds 0..N per plant and report outcome counts and index medians;
-        /// chapter3: seeds of convergent and of divergent SAC (default 5);
-        /// chapter4: seeds per variant for claims.md (default 5)
+        /// seeds 0..N: chapter2 per plant (default 10); chapter3 of convergent and of
+        /// divergent SAC (default 5); chapter4 per variant (default 5)
         #[arg(long)]
         seeds: Option<u64>,
         /// chapter3: a tenth of every run, for a first look (not the thesis's settings)
         #[arg(long)]
         quick: bool,
-        /// chapter3: keep the finished runs already in --out (same config and seed) and train
-        /// only the rest
+        /// keep the finished runs already in --out and train only the rest
         #[arg(long)]
         resume: bool,
-        /// chapter3: train nothing; report on the finished runs in --out
+        /// train nothing; write the chapter's tables from the finished runs in --out
         #[arg(long)]
         analyse_only: bool,
+        /// runs at a time (default: one per core); with --slurm, cores per array task
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// write DIR/sweep.sbatch (the runs as an array of shards) and DIR/merge.sbatch (the
+        /// merge and the chapter's tables) instead of running
+        #[arg(long, conflicts_with_all = ["resume", "analyse_only"])]
+        slurm: bool,
+        /// with --slurm: submit both, the merge after the array
+        #[arg(long, requires = "slurm")]
+        submit: bool,
+        /// with --slurm: array tasks (default: the runs, at most 16)
+        #[arg(long, requires = "slurm")]
+        tasks: Option<usize>,
     },
 }
 
@@ -318,17 +330,26 @@ fn run(cmd: Command) -> Result<()> {
             quick,
             resume,
             analyse_only,
-        } => match chapter.as_str() {
-            "chapter3" => chapter3::chapter3(&out, seeds.unwrap_or(5), quick, resume, analyse_only),
-            _ if resume || analyse_only => Err(usage(format!(
-                "--resume and --analyse-only are for chapter3; {chapter} runs in minutes already"
-            ))),
-            _ if quick => Err(usage(format!(
-                "--quick is for chapter3; {chapter} runs in minutes already"
-            ))),
-            "chapter4" => chapter4::chapter4(&out, seeds.unwrap_or(5)),
-            _ => reproduce::chapter2(&out, seeds.unwrap_or(0)),
-        },
+            jobs,
+            slurm,
+            submit,
+            tasks,
+        } => {
+            let mode = chapter::Mode {
+                resume,
+                analyse_only,
+                jobs,
+                slurm: slurm.then_some((tasks, submit)),
+            };
+            match chapter.as_str() {
+                "chapter3" => chapter3::chapter3(&out, seeds, quick, &mode),
+                _ if quick => Err(usage(format!(
+                    "--quick is for chapter3; {chapter} runs in minutes already"
+                ))),
+                "chapter4" => chapter4::chapter4(&out, seeds, &mode),
+                _ => reproduce::chapter2(&out, seeds, &mode),
+            }
+        }
     }
 }
 

@@ -1,13 +1,16 @@
-//! `rlscape reproduce chapter2`: both chapter-2 runs, their landscapes (final policy with PCA,
-//! random and filter-normalised directions; the mid-training temporal snapshot), every figure,
-//! and Table 2.1 with the thesis's values beside ours. With `--seeds N`, also N seeds per plant
-//! with outcome counts and index medians.
+//! `rlscape reproduce chapter2`: both chapter-2 runs over seeds, their landscapes (final policy
+//! with PCA, random and filter-normalised directions; the mid-training temporal snapshot), every
+//! figure, and Table 2.1 with the thesis's values beside ours, from the first cart-pole seed
+//! that balances and the spacecraft's first seed; seeds.md gives every seed with outcome counts
+//! and index medians. The runs are the built-in plan `plans/chapter2.toml` run by the sweep
+//! engine; this module keeps only the chapter's tables.
 
-use crate::train::{load_config, train_and_report, Summary};
-use crate::{build_landscape, fmt_opt, usage, write_landscape};
-use anyhow::Result;
-use landscape::{DirectionKind, Indices, Options, Reference};
-use rayon::prelude::*;
+use crate::chapter::{self, Builtin, Mode};
+use crate::fmt_opt;
+use crate::sweep::RunResult;
+use crate::train::Summary;
+use anyhow::{Context, Result};
+use landscape::Indices;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -15,15 +18,23 @@ use std::path::Path;
 pub const CH2_CARTPOLE: &str = include_str!("../../../configs/ch2-adhdp-cartpole.toml");
 pub const CH2_SPACECRAFT: &str = include_str!("../../../configs/ch2-adhdp-spacecraft.toml");
 
+const BUILTIN: Builtin = Builtin {
+    chapter: "chapter2",
+    plan: include_str!("../../../plans/chapter2.toml"),
+    flags: &[],
+    configs: &[
+        ("ch2-adhdp-cartpole.toml", CH2_CARTPOLE),
+        ("ch2-adhdp-spacecraft.toml", CH2_SPACECRAFT),
+    ],
+};
+
 struct Experiment {
     name: &'static str,
+    /// the plan's config (its stem)
     config: &'static str,
-    /// chapter 2 is a contrast and needs the convergent case: take the first seed from the
-    /// config's that succeeds (at most 10 tries), as the thesis selects representative runs —
-    /// the tried seeds are kept and reported, and `--seeds` gives the rates
+    /// chapter 2 is a contrast and needs the convergent case: Table 2.1 takes the first seed
+    /// that succeeds, as the thesis selects representative runs (seeds.md has every seed)
     first_success: bool,
-    /// the thesis's mid-training snapshot (§2.4.5)
-    mid_episode: u64,
     thesis: ThesisRow,
 }
 
@@ -43,9 +54,8 @@ struct ThesisRow {
 const EXPERIMENTS: [Experiment; 2] = [
     Experiment {
         name: "cartpole",
-        config: CH2_CARTPOLE,
+        config: "ch2-adhdp-cartpole",
         first_success: true,
-        mid_episode: 50,
         thesis: ThesisRow {
             control: "stable",
             shape: "sloped",
@@ -58,9 +68,8 @@ const EXPERIMENTS: [Experiment; 2] = [
     },
     Experiment {
         name: "spacecraft",
-        config: CH2_SPACECRAFT,
+        config: "ch2-adhdp-spacecraft",
         first_success: false,
-        mid_episode: 150,
         thesis: ThesisRow {
             control: "unstable",
             shape: "non-convex",
@@ -75,7 +84,7 @@ const EXPERIMENTS: [Experiment; 2] = [
 
 #[derive(Serialize)]
 struct Row {
-    /// seeds trained before this one that did not succeed (kept under `tried/`)
+    /// seeds before this one that did not succeed
     unsuccessful_seeds: Vec<u64>,
     summary: Summary,
     explained_variance: Vec<f64>,
@@ -85,93 +94,43 @@ struct Row {
     thesis: ThesisRow,
 }
 
-pub fn chapter2(out: &Path, seeds: u64) -> Result<()> {
-    if out.exists() && std::fs::read_dir(out)?.next().is_some() {
-        return Err(usage(format!(
-            "{}: is not empty; choose a new --out directory",
-            out.display()
-        )));
-    }
+fn success(outcome: Option<&str>) -> bool {
+    matches!(outcome, Some("balanced") | Some("stabilised"))
+}
+
+/// `seeds`: 0..N per plant (default: the plan's 10).
+pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
+    let Some(results) = chapter::run(&BUILTIN, out, seeds, mode)? else {
+        return Ok(());
+    };
+    chapter::no_errors(&results)?;
     // Fig. 2.5: the PD reference the spacecraft runs are judged against
-    crate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
+    if !out.join("pd-baseline").exists() {
+        crate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
+    }
     let mut rows = Vec::new();
     for e in &EXPERIMENTS {
-        eprintln!("== {}: training", e.name);
-        let mut cfg = load_config(e.config, None, &[])
-            .map_err(|err| anyhow::anyhow!("built-in {} config: {err}", e.name))?;
-        let dir = out.join(e.name);
-        let run_dir = dir.join("run");
-        let mut unsuccessful = vec![];
-        let summary = loop {
-            let s = train_and_report(&cfg, &run_dir, true, true)?;
-            if !e.first_success
-                || s.outcome == "balanced"
-                || s.outcome == "stabilised"
-                || unsuccessful.len() == 9
-            {
-                break s;
-            }
-            eprintln!("   seed {}: {}, trying the next seed", cfg.seed, s.outcome);
-            std::fs::create_dir_all(dir.join("tried"))?;
-            std::fs::rename(
-                &run_dir,
-                dir.join("tried").join(format!("seed-{}", cfg.seed)),
-            )?;
-            unsuccessful.push(cfg.seed);
-            cfg.seed += 1;
-        };
-        eprintln!(
-            "   {}: {} after {} episodes, J̃_H = {:.6}",
-            e.name, summary.outcome, summary.episodes, summary.j_tilde_h
-        );
-        let mut main = None;
-        let variants = [
-            ("landscape-final-pca", DirectionKind::Pca, Reference::Final),
-            (
-                "landscape-final-random",
-                DirectionKind::Random,
-                Reference::Final,
-            ),
-            (
-                "landscape-final-filter",
-                DirectionKind::Filter,
-                Reference::Final,
-            ),
-            (
-                "landscape-mid-pca",
-                DirectionKind::Pca,
-                Reference::Episode(e.mid_episode),
-            ),
-        ];
-        for (name, directions, reference) in variants {
-            let opts = Options {
-                directions,
-                reference: reference.clone(),
-                ..Default::default()
-            };
-            match build_landscape(&run_dir, &opts, false, true) {
-                Ok(l) => {
-                    write_landscape(&l, &dir.join(name))?;
-                    if main.is_none() {
-                        main = Some(l.json);
-                    }
-                }
-                // A run that stopped before the mid point has no such snapshot: say so, go on.
-                Err(err) if matches!(reference, Reference::Episode(_)) => {
-                    eprintln!("   {name}: skipped ({err:#})");
-                }
-                Err(err) => return Err(err),
-            }
+        let runs: Vec<&RunResult> = results.iter().filter(|r| r.config == e.config).collect();
+        let pick = if e.first_success {
+            runs.iter().position(|r| success(r.outcome.as_deref()))
+        } else {
+            None
         }
-        let l = main.expect("the final PCA landscape was built or we returned");
+        .unwrap_or(0);
+        let r = runs[pick];
+        let l = r
+            .landscapes
+            .iter()
+            .find(|l| l.name == "critic-final-pca")
+            .with_context(|| format!("{}: no landscape critic-final-pca", r.id))?;
         rows.push((
             e.name,
             Row {
-                unsuccessful_seeds: unsuccessful,
-                summary,
-                explained_variance: l.explained_variance,
-                indices: l.indices,
-                indices_grid_relative: l.indices_grid_relative,
+                unsuccessful_seeds: runs[..pick].iter().map(|r| r.seed).collect(),
+                summary: chapter::summary(out, r)?,
+                explained_variance: l.explained_variance.clone(),
+                indices: l.indices.clone(),
+                indices_grid_relative: l.indices_grid_relative.clone(),
                 nonfinite_fraction: l.nonfinite_fraction,
                 thesis: e.thesis.clone(),
             },
@@ -186,16 +145,10 @@ pub fn chapter2(out: &Path, seeds: u64) -> Result<()> {
             )
         })
         .collect();
-    run::write_atomic(
-        &out.join("table_2_1.json"),
-        serde_json::to_string_pretty(&json)?.as_bytes(),
-    )?;
-    run::write_atomic(&out.join("table_2_1.md"), table_md(&rows).as_bytes())?;
-    println!("{}", table_md(&rows));
-    if seeds > 0 {
-        seed_sweep(out, seeds)?;
-    }
-    Ok(())
+    let md = table_md(&rows);
+    chapter::write_report(out, "table_2_1", &json, &md)?;
+    println!("{md}");
+    seeds_md(out, &results)
 }
 
 fn table_md(rows: &[(&str, Row)]) -> String {
@@ -224,7 +177,7 @@ fn table_md(rows: &[(&str, Row)]) -> String {
             r.thesis.control.into(),
         )
     });
-    line("Seed (unsuccessful seeds tried first)", &|r| {
+    line("Seed (seeds before it that did not succeed)", &|r| {
         (
             format!("{} ({:?})", r.summary.seed, r.unsuccessful_seeds),
             "-".into(),
@@ -321,64 +274,41 @@ struct SeedResult {
     log_kappa_grid_relative: Option<f64>,
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
-}
-
-/// N seeds per plant, two at a time (training is sequential per run; results per seed do not
-/// depend on the scheduling).
-fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
+/// seeds.md and seeds.json: every seed of each plant, with outcome counts and index medians.
+fn seeds_md(out: &Path, results: &[RunResult]) -> Result<()> {
     let mut report = serde_json::Map::new();
     let mut md = String::from("# Chapter 2 over seeds\n\n");
     for e in &EXPERIMENTS {
-        eprintln!("== {}: {seeds} seeds", e.name);
-        let pb = crate::progress_bar(true, seeds, "seeds");
-        let results: Vec<Result<SeedResult>> = (0..seeds)
-            .into_par_iter()
-            .map(|seed| {
-                let cfg = load_config(e.config, Some(seed), &[])
-                    .map_err(|err| anyhow::anyhow!("{err}"))?;
-                let run_dir = out.join("seeds").join(format!("{}-{seed}", e.name));
-                let s = train_and_report(&cfg, &run_dir, false, false)?;
-                let l = build_landscape(&run_dir, &Options::default(), false, false)?;
-                l.write(&run_dir.join("landscape-final-pca"))
-                    .map_err(|err| anyhow::anyhow!(err.0))?;
-                pb.inc(1);
-                let (ix, g) = (&l.json.indices, &l.json.indices_grid_relative);
-                Ok(SeedResult {
-                    seed,
-                    outcome: s.outcome,
-                    status: s.status,
-                    final_episode_steps: s.final_episode_steps,
-                    j_tilde_h: s.j_tilde_h,
-                    sharpness: ix.sharpness,
-                    basin_area_total: ix.basin_area_total,
-                    log_kappa: ix.log_kappa,
-                    hessian_eigenvalues: ix.hessian_eigenvalues.clone(),
-                    sharpness_grid_relative: g.sharpness,
-                    basin_fraction: g.basin_area_total,
-                    log_kappa_grid_relative: g.log_kappa,
-                })
-            })
-            .collect();
-        pb.finish_and_clear();
-        let results: Vec<SeedResult> = results.into_iter().collect::<Result<_>>()?;
-        let ok = results
+        let mut rows = Vec::new();
+        for r in results.iter().filter(|r| r.config == e.config) {
+            let s = chapter::summary(out, r)?;
+            let l = r
+                .landscapes
+                .iter()
+                .find(|l| l.name == "critic-final-pca")
+                .with_context(|| format!("{}: no landscape critic-final-pca", r.id))?;
+            let (ix, g) = (&l.indices, &l.indices_grid_relative);
+            rows.push(SeedResult {
+                seed: r.seed,
+                outcome: s.outcome,
+                status: s.status,
+                final_episode_steps: s.final_episode_steps,
+                j_tilde_h: s.j_tilde_h,
+                sharpness: ix.sharpness,
+                basin_area_total: ix.basin_area_total,
+                log_kappa: ix.log_kappa,
+                hessian_eigenvalues: ix.hessian_eigenvalues.clone(),
+                sharpness_grid_relative: g.sharpness,
+                basin_fraction: g.basin_area_total,
+                log_kappa_grid_relative: g.log_kappa,
+            });
+        }
+        let seeds = rows.len();
+        let ok = rows
             .iter()
-            .filter(|r| r.outcome == "balanced" || r.outcome == "stabilised")
+            .filter(|r| success(Some(r.outcome.as_str())))
             .count();
-        let col =
-            |f: fn(&SeedResult) -> Option<f64>| median(results.iter().filter_map(f).collect());
+        let col = |f: fn(&SeedResult) -> Option<f64>| chapter::median(rows.iter().filter_map(f));
         let medians = serde_json::json!({
             "sharpness": col(|r| r.sharpness), "basin_area_total": col(|r| r.basin_area_total),
             "log_kappa": col(|r| r.log_kappa), "j_tilde_h": col(|r| Some(r.j_tilde_h)),
@@ -391,7 +321,7 @@ fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
             e.name
         );
         md.push_str("| seed | outcome | status | final episode steps | J̃_H | sharpness | basin total | log κ (Hessian eigenvalues) | grid-relative sharpness / basin fraction / log κ |\n|---|---|---|---|---|---|---|---|---|\n");
-        for r in &results {
+        for r in &rows {
             let ev = r
                 .hessian_eigenvalues
                 .iter()
@@ -415,13 +345,7 @@ fn seed_sweep(out: &Path, seeds: u64) -> Result<()> {
             );
         }
         let _ = writeln!(md, "\nMedians: {medians}\n");
-        report.insert(e.name.into(), serde_json::json!({ "successes": ok, "seeds": seeds, "medians": medians, "runs": results }));
+        report.insert(e.name.into(), serde_json::json!({ "successes": ok, "seeds": seeds, "medians": medians, "runs": rows }));
     }
-    run::write_atomic(
-        &out.join("seeds.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
-    run::write_atomic(&out.join("seeds.md"), md.as_bytes())?;
-    println!("{md}");
-    Ok(())
+    chapter::write_report(out, "seeds", &report, &md)
 }

@@ -518,9 +518,27 @@ fn bad_sac_config_is_one_line_exit_2_and_writes_nothing() {
         "--quick",
     );
     assert_rejected(
-        &["reproduce", "chapter4", "--resume", "--out", o],
+        &["reproduce", "chapter4", "--analyse-only", "--out", o],
         &out,
-        "--resume",
+        "--analyse-only",
+    );
+    assert_rejected(
+        &["reproduce", "chapter3", "--seeds", "0", "--out", o],
+        &out,
+        "--seeds",
+    );
+    assert_rejected(
+        &[
+            "reproduce",
+            "chapter2",
+            "--slurm",
+            "--tasks",
+            "41",
+            "--out",
+            o,
+        ],
+        &out,
+        "--tasks",
     );
 }
 

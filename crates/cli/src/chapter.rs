@@ -1,0 +1,175 @@
+//! What `reproduce chapter2/3/4` share: each chapter is a built-in plan (`plans/chapterN.toml`)
+//! run by the sweep engine, and only its own tables and claims are the chapter's. The plan is
+//! stored in DIR with its configs (`DIR/plan.toml` naming `configs/NAME.toml`), so DIR is a
+//! sweep like any other: resumable, splittable into Slurm shards (`rlscape sweep DIR/plan.toml
+//! --out DIR --resume`), and analysable again with `--analyse-only`.
+
+use crate::sweep::{self, RunResult};
+use crate::train::Summary;
+use crate::usage;
+use anyhow::{Context, Result};
+use std::path::Path;
+
+/// A chapter's built-in plan and the configs it names (by file name).
+pub(crate) struct Builtin {
+    pub(crate) chapter: &'static str,
+    pub(crate) plan: &'static str,
+    /// the `reproduce` flags that choose this plan (`--quick`)
+    pub(crate) flags: &'static [&'static str],
+    pub(crate) configs: &'static [(&'static str, &'static str)],
+}
+
+/// How a chapter runs: here (fresh, or `resume` keeping finished runs), or as Slurm shards, or
+/// not at all (`analyse_only`: the chapter's tables from the runs already in DIR).
+pub(crate) struct Mode {
+    pub(crate) resume: bool,
+    pub(crate) analyse_only: bool,
+    pub(crate) jobs: Option<usize>,
+    /// `--slurm`: (tasks, submit)
+    pub(crate) slurm: Option<(Option<usize>, bool)>,
+}
+
+/// Runs the chapter's plan (with seeds `0..seeds` where given) into `out`, and returns its
+/// results in plan order; `None` when the runs were handed to Slurm (its merge job then runs
+/// `reproduce CHAPTER --analyse-only`).
+pub(crate) fn run(
+    b: &Builtin,
+    out: &Path,
+    seeds: Option<u64>,
+    mode: &Mode,
+) -> Result<Option<Vec<RunResult>>> {
+    if mode.analyse_only {
+        if !out.join("plan.toml").exists() {
+            return Err(usage(format!(
+                "{}: holds no {} runs to analyse; run without --analyse-only",
+                out.display(),
+                b.chapter
+            )));
+        }
+        // the plan DIR holds must be this one, whatever its seeds
+        let stored = std::fs::read_to_string(out.join("plan.toml"))?;
+        let without_seeds = |t: &str| {
+            t.parse::<toml::Table>().ok().map(|mut p| {
+                p.remove("seeds");
+                p
+            })
+        };
+        if without_seeds(&stored) != without_seeds(&plan_text(b, None)) {
+            return Err(usage(format!(
+                "{}: holds another plan than `reproduce {}{}`; give the flags it was run with (--quick?)",
+                out.display(),
+                b.chapter,
+                b.flags.iter().map(|f| format!(" {f}")).collect::<String>()
+            )));
+        }
+        return sweep::merge_dir(out).map(Some);
+    }
+    if seeds == Some(0) {
+        return Err(usage(format!(
+            "--seeds 0: {} needs at least one seed",
+            b.chapter
+        )));
+    }
+    let text = plan_text(b, seeds);
+    let path = out.join("plan.toml");
+    let read = |p: &Path| -> Result<String> {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        b.configs
+            .iter()
+            .find(|c| c.0 == name)
+            .map(|c| c.1.to_string())
+            .ok_or_else(|| anyhow::anyhow!("built-in {} plan: no config {name}", b.chapter))
+    };
+    let prepared = sweep::prepare_text(&path, &text, &read)?;
+    if let Some((tasks, submit)) = mode.slurm {
+        let mut merge = vec!["reproduce", b.chapter, "--analyse-only"];
+        merge.extend(b.flags);
+        merge.push("--out");
+        sweep::slurm_prepared(prepared, None, out, tasks, mode.jobs, submit, &merge)?;
+        return Ok(None);
+    }
+    let again = format!(
+        "rlscape reproduce {}{} --out {} --resume{}",
+        b.chapter,
+        b.flags.iter().map(|f| format!(" {f}")).collect::<String>(),
+        out.display(),
+        seeds.map(|s| format!(" --seeds {s}")).unwrap_or_default()
+    );
+    let results = sweep::run_prepared(prepared, out, mode.jobs, Some("0/1"), mode.resume, &again)?
+        .expect("one shard runs every run");
+    Ok(Some(results))
+}
+
+/// The built-in plan as DIR keeps it: its seeds `0..seeds` where given, and its configs named
+/// `configs/FILE` (where the engine keeps their copies), so the stored plan runs by itself.
+fn plan_text(b: &Builtin, seeds: Option<u64>) -> String {
+    let mut plan: toml::Table = b.plan.parse().expect("a built-in plan parses");
+    if let Some(n) = seeds {
+        let mut range = toml::Table::new();
+        range.insert("start".into(), 0.into());
+        range.insert("end".into(), (n as i64).into());
+        plan.insert("seeds".into(), range.into());
+    }
+    let local = |p: &str| {
+        let name = Path::new(p)
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or(p);
+        toml::Value::from(format!("configs/{name}"))
+    };
+    if let Some(toml::Value::Array(configs)) = plan.get_mut("configs") {
+        for c in configs.iter_mut() {
+            match c {
+                toml::Value::String(p) => *c = local(p),
+                toml::Value::Table(t) => {
+                    if let Some(p) = t.get("path").and_then(|v| v.as_str()).map(str::to_string) {
+                        t.insert("path".into(), local(&p));
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    toml::to_string(&plan).expect("a plan serialises")
+}
+
+/// A finished run's `summary.json`.
+pub(crate) fn summary(out: &Path, r: &RunResult) -> Result<Summary> {
+    let p = out.join("runs").join(&r.id).join("run/summary.json");
+    serde_json::from_slice(&std::fs::read(&p).with_context(|| format!("{}", p.display()))?)
+        .with_context(|| format!("{}", p.display()))
+}
+
+/// The first run that could not be trained or analysed, as an error: a chapter's tables need
+/// every run.
+pub(crate) fn no_errors(results: &[RunResult]) -> Result<()> {
+    match results.iter().find(|r| r.error.is_some()) {
+        Some(r) => Err(anyhow::anyhow!(
+            "{}: {}",
+            r.id,
+            r.error.as_deref().unwrap_or_default()
+        )),
+        None => Ok(()),
+    }
+}
+
+/// `name.json` (pretty) and `name.md` in `out`, atomically.
+pub(crate) fn write_report(
+    out: &Path,
+    name: &str,
+    json: &impl serde::Serialize,
+    md: &str,
+) -> Result<()> {
+    run::write_atomic(
+        &out.join(format!("{name}.json")),
+        serde_json::to_string_pretty(json)?.as_bytes(),
+    )?;
+    run::write_atomic(&out.join(format!("{name}.md")), md.as_bytes())?;
+    Ok(())
+}
+
+/// The median of the finite values (`None` without one).
+pub(crate) fn median(v: impl IntoIterator<Item = f64>) -> Option<f64> {
+    let v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    stats::median(&v)
+}

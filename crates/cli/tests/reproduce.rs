@@ -1,0 +1,205 @@
+//! `rlscape reproduce` as a user runs it: a chapter is a sweep of its built-in plan, so its
+//! directory resumes, runs again by `rlscape sweep DIR/plan.toml`, is re-analysed with
+//! `--analyse-only`, and runs as Slurm shards with the same tables as here. Chapter 2 stands
+//! for all three (chapter 3's runs are tens of minutes; the code path is the same).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn rlscape(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .output()
+        .expect("rlscape runs")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = rlscape(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&read(p)).unwrap()
+}
+
+#[test]
+fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_seed() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("ch2");
+    let o = out.to_str().unwrap();
+    ok(&["reproduce", "chapter2", "--seeds", "3", "--out", o]);
+    for f in [
+        "plan.toml",
+        "configs/ch2-adhdp-cartpole.toml",
+        "sweep.csv",
+        "stats.md",
+        "table_2_1.md",
+        "table_2_1.json",
+        "seeds.md",
+        "pd-baseline",
+        "runs/ch2-adhdp-cartpole.seed0/landscape-critic-episode-50-pca",
+        "runs/ch2-adhdp-spacecraft.seed0/landscape-critic-episode-150-pca",
+        "runs/ch2-adhdp-spacecraft.seed2/landscape-critic-final-filter",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // the mid-training snapshot of one plant is not the other's
+    assert!(!out
+        .join("runs/ch2-adhdp-spacecraft.seed0/landscape-critic-episode-50-pca")
+        .exists());
+    // Table 2.1's cart-pole: the first seed whose run balanced, by the sweep's own table
+    let csv = String::from_utf8(read(&out.join("sweep.csv"))).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    let c = |n: &str| rows[0].iter().position(|h| *h == n).unwrap();
+    let (outcome, sharp) = (c("outcome"), c("critic-final-pca.sharpness"));
+    let cart: Vec<&Vec<&str>> = rows[1..]
+        .iter()
+        .filter(|r| r[0].starts_with("ch2-adhdp-cartpole."))
+        .collect();
+    assert_eq!(cart.len(), 3);
+    let pick = cart
+        .iter()
+        .position(|r| r[outcome] == "balanced")
+        .unwrap_or(0);
+    let table = json(&out.join("table_2_1.json"));
+    assert_eq!(table["cartpole"]["summary"]["seed"], pick as u64);
+    assert_eq!(
+        table["cartpole"]["unsuccessful_seeds"],
+        serde_json::json!((0..pick as u64).collect::<Vec<_>>())
+    );
+    let got = table["cartpole"]["indices"]["sharpness"].as_f64().unwrap();
+    assert_eq!(got, cart[pick][sharp].parse::<f64>().unwrap());
+    assert_eq!(table["spacecraft"]["summary"]["seed"], 0);
+
+    // the same directory again: refused, naming --resume; resumed: nothing to redo
+    let again = rlscape(&["reproduce", "chapter2", "--seeds", "3", "--out", o]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    let before = (
+        read(&out.join("sweep.csv")),
+        read(&out.join("table_2_1.md")),
+    );
+    let r = ok(&[
+        "reproduce",
+        "chapter2",
+        "--seeds",
+        "3",
+        "--resume",
+        "--out",
+        o,
+    ]);
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("already finished; 0 to go"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    // the stored plan runs by itself, as a Slurm array task runs it
+    let plan = out.join("plan.toml");
+    ok(&["sweep", plan.to_str().unwrap(), "--out", o, "--resume"]);
+    assert_eq!(read(&out.join("sweep.csv")), before.0);
+    // --analyse-only writes the chapter's tables again from the runs, to the same bytes
+    std::fs::remove_file(out.join("table_2_1.md")).unwrap();
+    ok(&["reproduce", "chapter2", "--analyse-only", "--out", o]);
+    assert_eq!(read(&out.join("table_2_1.md")), before.1);
+    // another chapter's analysis of this directory is refused
+    let other = rlscape(&["reproduce", "chapter4", "--analyse-only", "--out", o]);
+    assert_eq!(other.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("another plan"));
+}
+
+/// `reproduce chapter2 --slurm --submit` on a real Slurm: the array runs the shards and the
+/// merge job writes the chapter's tables, the same bytes as the chapter run here. Skipped (and
+/// said) without a Slurm the client commands reach, unless RLSCAPE_REQUIRE_SLURM=1.
+#[test]
+fn chapter2_as_slurm_shards_gives_the_local_tables() {
+    let reachable = Command::new("sinfo")
+        .arg("-h")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !reachable {
+        assert_ne!(
+            std::env::var("RLSCAPE_REQUIRE_SLURM").as_deref(),
+            Ok("1"),
+            "RLSCAPE_REQUIRE_SLURM=1 but no Slurm answers (sinfo)"
+        );
+        eprintln!("no Slurm reachable (scripts/slurm-local.sh up starts one): Slurm test skipped");
+        return;
+    }
+    let t = tempfile::tempdir().unwrap();
+    let (local, array) = (t.path().join("local"), t.path().join("array"));
+    ok(&[
+        "reproduce",
+        "chapter2",
+        "--seeds",
+        "2",
+        "--out",
+        local.to_str().unwrap(),
+    ]);
+    let o = ok(&[
+        "reproduce",
+        "chapter2",
+        "--seeds",
+        "2",
+        "--out",
+        array.to_str().unwrap(),
+        "--slurm",
+        "--submit",
+        "--tasks",
+        "3",
+    ]);
+    let said = String::from_utf8_lossy(&o.stdout).into_owned();
+    let job = |after: &str| -> String {
+        let i = said.find(after).unwrap_or_else(|| panic!("{said}")) + after.len();
+        said[i..]
+            .chars()
+            .take_while(|c| c.is_ascii_digit())
+            .collect()
+    };
+    let (a, m) = (job("the array as job "), job("the merge as job "));
+    let merge = std::fs::read_to_string(array.join("merge.sbatch")).unwrap();
+    assert!(
+        merge.contains("reproduce chapter2 --analyse-only --out"),
+        "{merge}"
+    );
+    let t0 = std::time::Instant::now();
+    loop {
+        let q = Command::new("squeue")
+            .args(["-h", "-j", &format!("{a},{m}")])
+            .output()
+            .unwrap();
+        if q.stdout.is_empty() {
+            break;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 300,
+            "jobs {a}, {m} still queued after 5 min"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+    for k in 0..3 {
+        assert!(
+            array.join(format!("slurm/task-{k}.log")).exists(),
+            "task {k} ran"
+        );
+    }
+    for f in ["sweep.csv", "table_2_1.md", "seeds.md", "stats.md"] {
+        assert_eq!(
+            read(&array.join(f)),
+            read(&local.join(f)),
+            "{f}: the array's differs from the local one ({})",
+            std::fs::read_to_string(array.join("slurm/merge.log")).unwrap_or_default()
+        );
+    }
+}
