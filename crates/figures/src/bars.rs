@@ -4,6 +4,7 @@
 use crate::common::{
     finite, font, legend, note, padded_range, palette, tick, DrawResult, Figure, NO_DATA,
 };
+use crate::stroke::Stroke;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -85,8 +86,9 @@ impl Figure for Bars<'_> {
         if n >= 20 {
             let w = (n / 20).max(3);
             let mean = palette(1).stroke_width(3);
+            let clip = chart.plotting_area().get_pixel_range();
             chart
-                .draw_series([PathElement::new(running_mean(self.values, w), mean)])?
+                .draw_series([Stroke::new(running_mean(self.values, w), mean, clip)])?
                 .label(format!("running mean ({w} episodes)"))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], mean));
             legend(&mut chart, SeriesLabelPosition::UpperLeft)?;

@@ -83,7 +83,7 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
     (|| -> DrawResult {
         let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
         root.fill(&WHITE)?;
-        fig.draw_svg(&root)?;
+        crate::stroke::vector(|| fig.draw_svg(&root))?;
         root.present()?;
         Ok(())
     })()

@@ -6,6 +6,7 @@ use crate::common::{
     colorbar, finite, fmt_sig, font, legend, mark, note, padded_range, quiet_corner, tick, viridis,
     DrawResult, Figure, Mark, NO_DATA,
 };
+use crate::stroke::Stroke;
 use crate::{PathPoint, Surface};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -216,9 +217,10 @@ impl Figure for Contour<'_> {
         }
         // the path: white line with a dark halo, small dots for on-plane points
         let xy: Vec<(f64, f64)> = path.iter().map(|p| (p.alpha, p.beta)).collect();
-        chart.draw_series([PathElement::new(xy.clone(), BLACK.stroke_width(4))])?;
+        let clip = chart.plotting_area().get_pixel_range();
+        chart.draw_series([Stroke::new(xy.clone(), BLACK.stroke_width(4), clip.clone())])?;
         chart
-            .draw_series([PathElement::new(xy.clone(), WHITE.stroke_width(2))])?
+            .draw_series([Stroke::new(xy.clone(), WHITE.stroke_width(2), clip)])?
             .label("path")
             .legend(|(x, y)| {
                 EmptyElement::at((x, y))

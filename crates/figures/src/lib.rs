@@ -12,6 +12,7 @@ mod curve;
 mod panels;
 mod scatter;
 mod space;
+mod stroke;
 mod surface;
 mod text;
 

@@ -6,6 +6,7 @@ use crate::common::{
     finite, font, legend, log_range, loggable, note, padded_range, palette, quiet_corner, tick,
     DrawResult, Figure, NO_DATA,
 };
+use crate::stroke::Stroke;
 use crate::Panel;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
@@ -133,7 +134,10 @@ impl PanelDraw<'_> {
         let width = if longest > 1500 { 1 } else { 2 };
         for (k, (series, runs)) in self.panel.series.iter().zip(self.runs).enumerate() {
             let style = palette(k).stroke_width(width);
-            let lines = runs.iter().map(|r| PathElement::new(r.clone(), style));
+            let clip = chart.plotting_area().get_pixel_range();
+            let lines = runs
+                .iter()
+                .map(|r| Stroke::new(r.iter().copied(), style, clip.clone()));
             let anno = chart.draw_series(lines)?;
             anno.label(&series.name).legend(move |(x, y)| {
                 PathElement::new([(x, y), (x + 22, y)], palette(k).stroke_width(3))
