@@ -230,6 +230,40 @@ pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
     }
 }
 
+/// Labels for the ascending `values` of one scale (a colour bar's level bounds): in one format
+/// (exponent form for all when any needs it), with the fewest significant digits from
+/// `min_sig` up that tell every neighbour apart (a range of 223.001..223.009 needs six, where
+/// three would print "223" at every level).
+pub(crate) fn distinct_labels(values: &[f64], min_sig: usize) -> Vec<String> {
+    let exp = values
+        .iter()
+        .any(|v| *v != 0.0 && !(1e-3..1e5).contains(&v.abs()));
+    let one = |v: f64, sig: usize| -> String {
+        if !exp {
+            return fmt_sig(v, sig);
+        }
+        if v == 0.0 {
+            return "0".into();
+        }
+        let s = format!("{:.*e}", sig - 1, v);
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let m = if m.contains('.') {
+            m.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            m
+        };
+        format!("{m}e{e}")
+    };
+    let mut labels = Vec::new();
+    for sig in min_sig.max(1)..=15 {
+        labels = values.iter().map(|&v| one(v, sig)).collect();
+        if labels.windows(2).all(|w: &[String]| w[0] != w[1]) {
+            break;
+        }
+    }
+    labels
+}
+
 /// The legend of a chart's labelled series, in the one style every figure uses.
 pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
@@ -282,7 +316,8 @@ where
 {
     let mut chart = ChartBuilder::on(area)
         .caption(label, font(15))
-        .margin_top(35)
+        // room for the top label's upper half below the caption
+        .margin_top(48)
         .margin_bottom(55)
         .margin_left(15)
         .right_y_label_area_size(75)

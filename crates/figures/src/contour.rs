@@ -3,8 +3,8 @@
 //! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
 
 use crate::common::{
-    colorbar, finite, fmt_sig, font, legend, mark, note, padded_range, quiet_corner, tick, viridis,
-    DrawResult, Figure, Mark, NO_DATA,
+    colorbar, distinct_labels, finite, font, legend, mark, note, padded_range, quiet_corner, tick,
+    viridis, DrawResult, Figure, Mark, NO_DATA,
 };
 use crate::stroke::Stroke;
 use crate::{PathPoint, Surface};
@@ -193,12 +193,11 @@ impl Figure for Contour<'_> {
             let cells: Vec<_> = (0..=levels.len())
                 .map(|k| (k as f64, (k + 1) as f64, colour(k)))
                 .collect();
+            let names = distinct_labels(&bounds, 3);
             let label = |v: &f64| {
                 let k = v.round();
                 match (v - k).abs() < 1e-6 && k >= 0.0 {
-                    true => bounds
-                        .get(k as usize)
-                        .map_or(String::new(), |&x| fmt_sig(x, 3)),
+                    true => names.get(k as usize).cloned().unwrap_or_default(),
                     false => String::new(),
                 }
             };

@@ -726,3 +726,37 @@ fn scatter_3d_draws_one_disc_per_finite_point() {
     assert_eq!(count(&svg, "<circle"), 400 - 2);
     assert!(!svg.contains("no finite data"));
 }
+
+/// A landscape whose loss spans 223.000–223.008: its colour bar labels every level bound with
+/// a different number (three significant digits printed "223" at each of them).
+#[test]
+fn colour_bar_labels_of_a_narrow_range_are_distinct() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, bowl) = bowl_grid(21);
+    let loss: Vec<Vec<f64>> = bowl
+        .iter()
+        .map(|r| r.iter().map(|v| 223.0 + 0.004 * v).collect())
+        .collect();
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let s = stem(&dir, "narrow");
+    figures::contour_2d(&s, "Narrow", &surface, &[]).unwrap();
+    let (_, svg) = outputs(&s, "Narrow");
+    let labels: Vec<&str> = svg
+        .split(">\n")
+        .filter_map(|t| t.split_once("\n<").map(|p| p.0))
+        .filter(|t| t.starts_with("223"))
+        .collect();
+    assert!(labels.len() >= 10, "{labels:?}");
+    let mut unique = labels.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), labels.len(), "repeated labels: {labels:?}");
+    for l in &labels {
+        let v: f64 = l.parse().unwrap();
+        assert!((223.0..=223.0081).contains(&v), "{l}");
+    }
+}
