@@ -12,6 +12,8 @@ pub(crate) struct Bars<'a> {
     pub title: &'a str,
     pub y_label: &'a str,
     pub values: &'a [f64],
+    /// the values are fractions: the axis is [0, 1] whatever they are
+    pub fraction: bool,
 }
 
 /// Mean of the finite values in a trailing window of `w` episodes.
@@ -39,7 +41,9 @@ impl Figure for Bars<'_> {
         let area = root.titled(self.title, font(26))?;
         let n = self.values.len();
         let y = padded_range(self.values.iter().copied().chain([0.0]), 0.05).unwrap_or(0.0..1.0);
-        let y = if y.start > -0.05 * (y.end - y.start) {
+        let y = if self.fraction {
+            0.0..1.0
+        } else if y.start > -0.05 * (y.end - y.start) {
             0.0..y.end
         } else {
             y

@@ -112,6 +112,25 @@ pub fn per_episode_bars(
             title,
             y_label,
             values,
+            fraction: false,
+        },
+    )
+}
+
+/// [`per_episode_bars`] of fractions (saturation): the y axis is [0, 1].
+pub fn fraction_per_episode_bars(
+    stem: &Path,
+    title: &str,
+    y_label: &str,
+    values: &[f64],
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &bars::Bars {
+            title,
+            y_label,
+            values,
+            fraction: true,
         },
     )
 }

@@ -760,3 +760,31 @@ fn colour_bar_labels_of_a_narrow_range_are_distinct() {
         assert!((223.0..=223.0081).contains(&v), "{l}");
     }
 }
+
+/// Saturation is a fraction: its bars stand on a [0, 1] axis even when every value is small;
+/// the same values as plain bars get an axis fitted to them.
+#[test]
+fn fraction_bars_span_zero_to_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let values = [0.1, 0.3, 0.2, 0.25];
+    // the y axis's tick labels: the right-aligned numbers
+    let ticks = |svg: &str| -> Vec<f64> {
+        svg.split("<text ")
+            .filter(|t| t.contains(r#"text-anchor="end""#))
+            .filter_map(|t| t.split_once(">\n").and_then(|p| p.1.split_once("\n<")))
+            .filter_map(|p| p.0.parse::<f64>().ok())
+            .collect()
+    };
+    let s = stem(&dir, "sat");
+    figures::fraction_per_episode_bars(&s, "Saturation", "fraction of steps", &values).unwrap();
+    let top = ticks(&outputs(&s, "Saturation").1)
+        .into_iter()
+        .fold(f64::MIN, f64::max);
+    assert_eq!(top, 1.0);
+    let s = stem(&dir, "plain");
+    figures::per_episode_bars(&s, "Plain", "value", &values).unwrap();
+    let top = ticks(&outputs(&s, "Plain").1)
+        .into_iter()
+        .fold(f64::MIN, f64::max);
+    assert!(top < 1.0 && top >= 0.3, "{top}");
+}

@@ -159,10 +159,12 @@ pub fn training(
     };
     figures::panels(
         &dir.join("training"),
+        // the outcome, not only the run's status: "complete" read as success on a failed run
         &format!(
-            "Training, {} ({})",
+            "Training, {}: run {}, evaluation {}",
             plant.kind(),
-            run.manifest.status.as_str()
+            run.manifest.status.as_str(),
+            landscape::perf::outcome(plant, roll).as_str()
         ),
         "step",
         &[
@@ -319,7 +321,7 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
     figures::panels(
         &out.join("pd_baseline"),
         &format!(
-            "PD baseline: settled at {}, max |u| = {:.3} N·m",
+            "PD baseline: settled at {} (2 % band), max |u| = {:.3} N·m",
             r.settled_at
                 .map(|t| format!("{t:.1} s"))
                 .unwrap_or_else(|| "never".into()),
@@ -327,7 +329,12 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
         ),
         "t [s]",
         &[
-            panel("Attitude angles", "rad", (0..3).map(pick).collect(), false),
+            panel(
+                "Attitude angles (settled: every state stays within 2 % of its range of its final value)",
+                "rad",
+                (0..3).map(pick).collect(),
+                false,
+            ),
             panel("Angular rate", "rad/s", (3..6).map(pick).collect(), false),
             panel(
                 "Control torque (Kp = I, Kd = 10 I, disturbance 0.01 N·m per axis)",

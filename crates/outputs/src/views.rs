@@ -131,7 +131,7 @@ fn draw(v: &Views, out: &Path, dt: Option<f64>) -> Result<()> {
         "mean |TD|",
         &v.td_by_episode,
     )?;
-    figures::per_episode_bars(
+    figures::fraction_per_episode_bars(
         &out.join("saturation"),
         &format!(
             "Torque saturation: steps with any |u_i| ≥ {:.0} % of u_max (final episode {:.1} %)",
