@@ -2,7 +2,8 @@
 //! Non-finite values get no bar.
 
 use crate::common::{
-    finite, font, legend, note, padded_range, palette, tick, DrawResult, Figure, NO_DATA,
+    finite, font, legend, note, padded_range, palette, tick, DrawResult, Figure, AXIS, NO_DATA,
+    TICK,
 };
 use crate::stroke::Stroke;
 use plotters::coord::Shift;
@@ -65,8 +66,8 @@ impl Figure for Bars<'_> {
             .disable_x_mesh()
             .light_line_style(BLACK.mix(0.04))
             .bold_line_style(BLACK.mix(0.12))
-            .label_style(font(13))
-            .axis_desc_style(font(15))
+            .label_style(font(TICK))
+            .axis_desc_style(font(AXIS))
             .x_label_formatter(&x_fmt)
             .y_label_formatter(&y_fmt)
             .x_desc("episode")

@@ -97,6 +97,12 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
         })
 }
 
+/// Tick labels: plotters draws a font of size n at 0.806·n px, so 18 gives 14.5 px, legible
+/// at a paper column's width (13 gave 10.5 px, about 5 pt there).
+pub(crate) const TICK: u32 = 18;
+/// Axis names.
+pub(crate) const AXIS: u32 = 20;
+
 pub(crate) fn font(size: u32) -> TextStyle<'static> {
     ("sans-serif", size).into_font().color(&BLACK)
 }
@@ -314,13 +320,18 @@ pub(crate) fn colorbar<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    // the name at the top, well above the top label (a chart caption sat on it)
+    let (w, _) = area.dim_in_pixel();
+    area.draw(&Text::new(
+        label.to_string(),
+        (w as i32 / 2, 12),
+        font(AXIS).pos(Pos::new(HPos::Center, VPos::Top)),
+    ))?;
     let mut chart = ChartBuilder::on(area)
-        .caption(label, font(15))
-        // room for the top label's upper half below the caption
-        .margin_top(48)
+        .margin_top(50)
         .margin_bottom(55)
         .margin_left(15)
-        .right_y_label_area_size(75)
+        .right_y_label_area_size(95)
         .build_cartesian_2d(0.0..1.0, y)?;
     chart
         .configure_mesh()
@@ -328,7 +339,7 @@ where
         .disable_x_axis()
         .y_labels(n_labels)
         .y_label_formatter(fmt)
-        .label_style(font(13))
+        .label_style(font(TICK))
         // no tick marks: beside a small number a tick reads as a minus sign
         .set_all_tick_mark_size(0)
         .draw()?;

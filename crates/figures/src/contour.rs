@@ -3,8 +3,8 @@
 //! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
 
 use crate::common::{
-    colorbar, distinct_labels, finite, font, legend, mark, note, padded_range, quiet_corner, tick,
-    viridis, DrawResult, Figure, Mark, NO_DATA,
+    colorbar, distinct_labels, finite, fmt_sig, font, legend, mark, note, padded_range,
+    quiet_corner, tick, viridis, DrawResult, Figure, Mark, AXIS, NO_DATA, TICK,
 };
 use crate::stroke::Stroke;
 use crate::{PathPoint, Surface};
@@ -15,6 +15,8 @@ pub(crate) struct Contour<'a> {
     pub title: &'a str,
     pub surface: &'a Surface<'a>,
     pub path: &'a [PathPoint],
+    /// the legend's name for the off-plane points
+    pub off_plane: &'a str,
 }
 
 const LEVELS: usize = 15;
@@ -154,20 +156,29 @@ impl Figure for Contour<'_> {
         let (main, bar) = area.split_horizontally(870);
         let mut chart = ChartBuilder::on(&main)
             .margin(15)
-            .x_label_area_size(50)
-            .y_label_area_size(75)
+            .x_label_area_size(62)
+            .y_label_area_size(85)
             .build_cartesian_2d(a.clone(), b.clone())?;
         let (a_span, b_span) = (a.end - a.start, b.end - b.start);
+        // the axes are not to scale: say how long a unit of β is drawn beside a unit of α (a PC2
+        // holding 1 % of the variance otherwise looks as large as PC1)
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let stretch = (ph as f64 / b_span) / (pw as f64 / a_span);
+        let y_desc = if (stretch - 1.0).abs() > 0.05 && stretch.is_finite() {
+            format!("β (η direction; a unit drawn {}× α's)", fmt_sig(stretch, 3))
+        } else {
+            "β (η direction, to scale)".to_string()
+        };
         let (a_fmt, b_fmt) = (|v: &f64| tick(*v, a_span), |v: &f64| tick(*v, b_span));
         chart
             .configure_mesh()
             .disable_mesh()
-            .label_style(font(13))
-            .axis_desc_style(font(16))
+            .label_style(font(TICK))
+            .axis_desc_style(font(AXIS))
             .x_label_formatter(&a_fmt)
             .y_label_formatter(&b_fmt)
             .x_desc("α (δ direction)")
-            .y_desc("β (η direction)")
+            .y_desc(&y_desc)
             .draw()?;
 
         let bounds = bounds(s.nodes().map(|p| p.2).collect());
@@ -241,7 +252,7 @@ impl Figure for Contour<'_> {
         if !off.is_empty() {
             chart
                 .draw_series(off.into_iter().map(|c| mark(Mark::OffPlane, c)))?
-                .label("far from plane")
+                .label(self.off_plane)
                 .legend(|c| mark(Mark::OffPlane, c));
         }
         let n = xy.len();

@@ -89,12 +89,24 @@ pub fn contour_2d(
     surface: &Surface,
     path: &[PathPoint],
 ) -> Result<(), FigureError> {
+    contour_2d_with(stem, title, surface, path, "far from plane")
+}
+
+/// [`contour_2d`], with the legend's name for the off-plane points (say what "far" is).
+pub fn contour_2d_with(
+    stem: &Path,
+    title: &str,
+    surface: &Surface,
+    path: &[PathPoint],
+    off_plane: &str,
+) -> Result<(), FigureError> {
     common::save(
         stem,
         &contour::Contour {
             title,
             surface,
             path,
+            off_plane,
         },
     )
 }

@@ -4,7 +4,7 @@
 
 use crate::common::{
     finite, font, legend, log_range, loggable, note, padded_range, palette, quiet_corner, tick,
-    DrawResult, Figure, NO_DATA,
+    DrawResult, Figure, AXIS, NO_DATA, TICK,
 };
 use crate::stroke::Stroke;
 use crate::Panel;
@@ -98,7 +98,7 @@ impl PanelDraw<'_> {
         Y::CoordDescType: ValueFormatter<f64>,
     {
         let mut chart = ChartBuilder::on(area)
-            .caption(&self.panel.title, font(17))
+            .caption(&self.panel.title, font(AXIS))
             .margin(8)
             .margin_right(25)
             .y_label_area_size(85)
@@ -115,8 +115,8 @@ impl PanelDraw<'_> {
         let mut mesh = chart.configure_mesh();
         mesh.light_line_style(BLACK.mix(0.04))
             .bold_line_style(BLACK.mix(0.12))
-            .label_style(font(13))
-            .axis_desc_style(font(15))
+            .label_style(font(TICK))
+            .axis_desc_style(font(AXIS))
             .y_desc(&self.panel.y_label)
             .x_label_formatter(&x_fmt)
             .y_label_formatter(&y_fmt)

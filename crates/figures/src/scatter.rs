@@ -6,7 +6,7 @@
 
 use crate::common::{
     colorbar, finite, font, gradient_cells, log_range, loggable, note, padded_range, thin,
-    thinned_note, tick, uncovered, viridis, DrawResult, Figure, NO_DATA, SVG_MARKERS,
+    thinned_note, tick, uncovered, viridis, DrawResult, Figure, AXIS, NO_DATA, SVG_MARKERS, TICK,
 };
 use crate::space::{at, bounds, frame};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -151,8 +151,8 @@ impl Scatter2d<'_> {
             .configure_mesh()
             .light_line_style(BLACK.mix(0.04))
             .bold_line_style(BLACK.mix(0.12))
-            .label_style(font(13))
-            .axis_desc_style(font(16))
+            .label_style(font(TICK))
+            .axis_desc_style(font(AXIS))
             .x_label_formatter(&x_fmt)
             .y_label_formatter(&y_fmt)
             .x_desc(self.x_label)

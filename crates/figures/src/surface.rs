@@ -3,7 +3,7 @@
 
 use crate::common::{
     colorbar, finite, font, gradient_cells, note, padded_range, tick, viridis, DrawResult, Figure,
-    NO_DATA,
+    NO_DATA, TICK,
 };
 use crate::Surface;
 use plotters::coord::Shift;
@@ -67,7 +67,7 @@ impl Figure for Surface3d<'_> {
         let (fa, fl, fb) = (fmt(0), fmt(1), fmt(2));
         chart
             .configure_axes()
-            .label_style(font(12))
+            .label_style(font(TICK))
             .x_formatter(&fa)
             .y_formatter(&fl)
             .z_formatter(&fb)

@@ -788,3 +788,110 @@ fn fraction_bars_span_zero_to_one() {
         .fold(f64::MIN, f64::max);
     assert!(top < 1.0 && top >= 0.3, "{top}");
 }
+
+/// Every number on every axis and colour bar is at least 14 px (legible in a paper column):
+/// panels, contour, surface, bars and scatter, read from their SVGs.
+#[test]
+fn tick_labels_are_at_least_14_px() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, loss) = bowl_grid(21);
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let panel = Panel {
+        title: "p".into(),
+        y_label: "y".into(),
+        series: vec![series("s", curve(f64::sin))],
+        log_y: false,
+    };
+    let pts: Vec<[f64; 3]> = (0..30)
+        .map(|k| [k as f64, (k as f64).sqrt(), (k % 2) as f64])
+        .collect();
+    let drawn: Vec<(&str, Result<(), FigureError>)> = vec![
+        (
+            "panels",
+            figures::panels(&stem(&dir, "panels"), "P", "x", &[panel]),
+        ),
+        (
+            "contour",
+            figures::contour_2d(&stem(&dir, "contour"), "C", &surface, &spiral(30)),
+        ),
+        (
+            "surface",
+            figures::surface_3d(&stem(&dir, "surface"), "S", &surface),
+        ),
+        (
+            "bars",
+            figures::per_episode_bars(&stem(&dir, "bars"), "B", "v", &[1.0, 2.0, 3.0]),
+        ),
+        (
+            "scatter",
+            figures::scatter_2d(&stem(&dir, "scatter"), "D", "x", "y", "c", &pts, false),
+        ),
+    ];
+    for (name, r) in drawn {
+        r.unwrap();
+        let svg = std::fs::read_to_string(dir.path().join(format!("{name}.svg"))).unwrap();
+        let mut numbers = 0;
+        for t in svg.split("<text ").skip(1) {
+            let Some((attrs, rest)) = t.split_once(">\n") else {
+                continue;
+            };
+            let content = rest.split_once("\n<").map(|p| p.0).unwrap_or("");
+            if content.parse::<f64>().is_err() {
+                continue;
+            }
+            numbers += 1;
+            let size: f64 = attrs
+                .split("font-size=\"")
+                .nth(1)
+                .and_then(|s| s.split('"').next())
+                .and_then(|s| s.parse().ok())
+                .unwrap_or_else(|| panic!("{name}: no font size in {attrs}"));
+            assert!(size >= 14.0, "{name}: label {content:?} at {size} px");
+        }
+        assert!(numbers >= 5, "{name}: {numbers} numeric labels");
+    }
+}
+
+/// The contour says what "far from the plane" means, and that its axes are not to scale.
+#[test]
+fn contour_states_the_off_plane_threshold_and_the_aspect() {
+    let dir = tempfile::tempdir().unwrap();
+    // α over [-1, 1], β over [-0.1, 0.1]: a unit of β is drawn many times a unit of α
+    let (g, _) = bowl_grid(21);
+    let b: Vec<f64> = g.iter().map(|v| 0.1 * v).collect();
+    let loss: Vec<Vec<f64>> = g
+        .iter()
+        .map(|x| b.iter().map(|y| x * x + 100.0 * y * y).collect())
+        .collect();
+    let surface = Surface {
+        alpha: &g,
+        beta: &b,
+        loss: &loss,
+    };
+    let path: Vec<PathPoint> = spiral(30)
+        .into_iter()
+        .map(|p| PathPoint {
+            beta: 0.1 * p.beta,
+            ..p
+        })
+        .collect();
+    let s = stem(&dir, "c");
+    figures::contour_2d_with(&s, "C", &surface, &path, "far from plane (share > 0.5)").unwrap();
+    let (_, svg) = outputs(&s, "C");
+    assert!(
+        svg.contains("far from plane (share &gt; 0.5)")
+            || svg.contains("far from plane (share > 0.5)")
+    );
+    // the plot is about 770 × 600 px for 2 × 0.2 units: a unit of β is drawn ≈ 7.8× α's
+    let desc = svg
+        .split("a unit drawn ")
+        .nth(1)
+        .and_then(|t| t.split('×').next())
+        .unwrap_or_else(|| panic!("no aspect statement"));
+    let stretch: f64 = desc.parse().unwrap();
+    assert!((6.0..10.0).contains(&stretch), "{stretch}");
+}

@@ -77,7 +77,11 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
             off_plane: off,
         })
         .collect();
-    figures::contour_2d(&out.join("contour"), &title, &surface, &path)?;
+    let far = format!(
+        "far from plane (off-plane share > {})",
+        j.off_plane_threshold
+    );
+    figures::contour_2d_with(&out.join("contour"), &title, &surface, &path, &far)?;
     Ok(())
 }
 
@@ -166,7 +170,10 @@ pub fn training(
             run.manifest.status.as_str(),
             landscape::perf::outcome(plant, roll).as_str()
         ),
-        "step",
+        &match x.len().div_ceil(3000) {
+            1 => "step".to_string(),
+            w => format!("step (each point the mean of {w} steps)"),
+        },
         &[
             panel(
                 &capital(&a.labels.critic_loss),
