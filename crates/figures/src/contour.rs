@@ -23,19 +23,23 @@ const LEVELS: usize = 15;
 /// Target raster resolution of the fill along each axis.
 const RASTER: usize = 240;
 
-/// `[min, isoline levels strictly between…, max]` of the (finite) `values`.
+/// `[min, isoline levels strictly between…, max]` of the (finite) `values`: log-spaced when
+/// they are positive and span more than a decade (a landscape's walls would otherwise take
+/// every level), else at quantiles when most values sit near the minimum, else evenly.
 fn bounds(mut values: Vec<f64>) -> Vec<f64> {
     values.sort_by(f64::total_cmp);
     let (Some(&lo), Some(&hi)) = (values.first(), values.last()) else {
         return vec![];
     };
     let median = values[values.len() / 2];
+    let decades = lo > 0.0 && hi > 10.0 * lo;
     let skewed = median - lo < 0.1 * (hi - lo);
     let mut out: Vec<f64> = (1..=LEVELS)
         .map(|k| k as f64 / (LEVELS + 1) as f64)
-        .map(|q| match skewed {
-            true => values[(q * (values.len() - 1) as f64).round() as usize],
-            false => lo + q * (hi - lo),
+        .map(|q| match (decades, skewed) {
+            (true, _) => lo * (hi / lo).powf(q),
+            (false, true) => values[(q * (values.len() - 1) as f64).round() as usize],
+            (false, false) => lo + q * (hi - lo),
         })
         .filter(|&l| l > lo && l < hi)
         .collect();
@@ -315,6 +319,20 @@ mod tests {
             assert!(ends.values().all(|&n| n == 2), "{level}: ring not closed");
         }
         assert!(isoline(&s, 3.0).is_empty(), "above the maximum");
+    }
+
+    #[test]
+    fn levels_are_log_spaced_over_decades_and_even_within_one() {
+        // 1 … 1000: three decades, each level the same factor above the last
+        let b = bounds((0..=300).map(|k| 10f64.powf(k as f64 / 100.0)).collect());
+        assert_eq!(b.len(), LEVELS + 2);
+        let r: Vec<f64> = b.windows(2).map(|w| w[1] / w[0]).collect();
+        let f = 1000f64.powf(1.0 / (LEVELS + 1) as f64);
+        assert!(r.iter().all(|x| (x - f).abs() < 1e-9), "{r:?}");
+        // 5 … 9, uniform: within a decade, evenly spaced
+        let b = bounds((0..=400).map(|k| 5.0 + k as f64 / 100.0).collect());
+        let d: Vec<f64> = b.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(d.iter().all(|x| (x - 0.25).abs() < 1e-9), "{d:?}");
     }
 
     #[test]

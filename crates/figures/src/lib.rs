@@ -78,7 +78,43 @@ pub fn panels(
 
 /// 3-D surface of the landscape (log-free, raw values), title as given.
 pub fn surface_3d(stem: &Path, title: &str, surface: &Surface) -> Result<(), FigureError> {
-    common::save(stem, &surface::Surface3d { title, surface })
+    common::save(
+        stem,
+        &surface::Surface3d {
+            title,
+            surface,
+            z_name: "loss",
+            z_axis: "loss",
+        },
+    )
+}
+
+/// [`surface_3d`] of log₁₀ loss (cells with a loss ≤ 0 left blank): for a landscape whose
+/// walls are decades above its floor, where the linear surface shows only the walls.
+pub fn surface_3d_log(stem: &Path, title: &str, surface: &Surface) -> Result<(), FigureError> {
+    let log: Vec<Vec<f64>> = surface
+        .loss
+        .iter()
+        .map(|r| {
+            r.iter()
+                .map(|&v| if v > 0.0 { v.log10() } else { f64::NAN })
+                .collect()
+        })
+        .collect();
+    let s = Surface {
+        alpha: surface.alpha,
+        beta: surface.beta,
+        loss: &log,
+    };
+    common::save(
+        stem,
+        &surface::Surface3d {
+            title,
+            surface: &s,
+            z_name: "log₁₀ loss",
+            z_axis: "log₁₀",
+        },
+    )
 }
 
 /// 2-D filled contour (with isolines) of the landscape, the optimisation path overlaid with

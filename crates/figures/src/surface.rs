@@ -13,6 +13,10 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 pub(crate) struct Surface3d<'a> {
     pub title: &'a str,
     pub surface: &'a Surface<'a>,
+    /// the vertical axis's name on the colour bar ("loss", "log₁₀ loss") and beside the axis
+    /// (short: it is centred on a point near the figure's edge)
+    pub z_name: &'a str,
+    pub z_axis: &'a str,
 }
 
 impl Surface<'_> {
@@ -108,13 +112,13 @@ impl Figure for Surface3d<'_> {
         for (text, at) in [
             ("α", (mid(&a), lo, b.end + db)),
             ("β", (a.end + da, lo, mid(&b))),
-            ("loss", (a.start - da, mid(&l), b.end + db)),
+            (self.z_axis, (a.start - da, mid(&l), b.end + db)),
         ] {
             chart
                 .plotting_area()
                 .draw(&Text::new(text, at, centred.clone()))?;
         }
 
-        colorbar(&bar, lo..hi, &gradient_cells(lo, hi), &fl, 8, "loss")
+        colorbar(&bar, lo..hi, &gradient_cells(lo, hi), &fl, 8, self.z_name)
     }
 }

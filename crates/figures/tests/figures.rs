@@ -895,3 +895,40 @@ fn contour_states_the_off_plane_threshold_and_the_aspect() {
     let stretch: f64 = desc.parse().unwrap();
     assert!((6.0..10.0).contains(&stretch), "{stretch}");
 }
+
+/// The log surface draws log₁₀ of the loss: a bowl from 10⁻³ to 2 gets a vertical range of
+/// about −3 to 0.3, its labels say so, and cells at or below zero are left out.
+#[test]
+fn log_surface_draws_log10_of_the_loss() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, bowl) = bowl_grid(21);
+    let mut loss: Vec<Vec<f64>> = bowl
+        .iter()
+        .map(|r| r.iter().map(|v| v + 1e-3).collect())
+        .collect();
+    loss[0][0] = 0.0;
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let s = stem(&dir, "log");
+    figures::surface_3d_log(&s, "Log bowl", &surface).unwrap();
+    let (_, svg) = outputs(&s, "Log bowl");
+    assert!(svg.contains("log₁₀ loss"));
+    let numbers: Vec<f64> = svg
+        .split(">\n")
+        .filter_map(|t| t.split_once("\n<").and_then(|p| p.0.parse::<f64>().ok()))
+        .collect();
+    assert!(
+        numbers.contains(&-3.0) || numbers.contains(&-2.5),
+        "{numbers:?}"
+    );
+    assert!(numbers.iter().all(|v| *v > -3.5), "{numbers:?}");
+    // one quad per cell with four finite corners, as the linear surface draws: the zero corner
+    // takes its cell out
+    let linear = stem(&dir, "lin");
+    figures::surface_3d(&linear, "Lin bowl", &surface).unwrap();
+    let quads = |svg: &str| svg.matches("<polygon").count();
+    assert_eq!(quads(&svg) + 1, quads(&outputs(&linear, "Lin bowl").1));
+}

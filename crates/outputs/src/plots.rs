@@ -67,6 +67,16 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
     };
     let title = format!("{what}, {proj}, reference {}", j.reference);
     figures::surface_3d(&out.join("surface"), &title, &surface)?;
+    // a landscape spanning decades: the same surface in log₁₀ loss beside it
+    let finite = l.loss.iter().copied().filter(|v| v.is_finite());
+    let (lo, hi) = finite.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    if lo > 0.0 && hi > 10.0 * lo {
+        figures::surface_3d_log(
+            &out.join("surface_log"),
+            &format!("{title} (log₁₀)"),
+            &surface,
+        )?;
+    }
     let path: Vec<PathPoint> = j
         .trajectory
         .iter()
