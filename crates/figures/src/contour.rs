@@ -15,8 +15,7 @@ pub(crate) struct Contour<'a> {
     pub title: &'a str,
     pub surface: &'a Surface<'a>,
     pub path: &'a [PathPoint],
-    /// the legend's name for the off-plane points
-    pub off_plane: &'a str,
+    pub marks: &'a crate::ContourMarks<'a>,
 }
 
 const LEVELS: usize = 15;
@@ -226,6 +225,33 @@ impl Figure for Contour<'_> {
             )?;
         }
 
+        // the indices' own sets: the basin's boundary {L̃ = ρ} and the sharpness ring
+        let clip = chart.plotting_area().get_pixel_range();
+        if let Some((level, rho)) = self.marks.basin {
+            let edge = RGBColor(255, 64, 160);
+            let segs = isoline(s, level);
+            if !segs.is_empty() {
+                chart
+                    .draw_series(
+                        segs.into_iter()
+                            .map(|seg| Stroke::new(seg, edge.stroke_width(2), clip.clone())),
+                    )?
+                    .label(format!("basin edge: (L − L*)/IQR = ρ = {rho}"))
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x - 10, y), (x + 12, y)], edge.stroke_width(2))
+                    });
+            }
+        }
+        if let Some(eps) = self.marks.epsilon {
+            let ring = (0..=96).map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 96.0;
+                (eps * t.cos(), eps * t.sin())
+            });
+            chart
+                .draw_series([Stroke::new(ring, BLACK.stroke_width(2), clip.clone())])?
+                .label(format!("sharpness ring, ε = {eps}"))
+                .legend(|(x, y)| Circle::new((x + 1, y), 6, BLACK.stroke_width(2)));
+        }
         if path.is_empty() {
             return Ok(());
         }
@@ -256,7 +282,7 @@ impl Figure for Contour<'_> {
         if !off.is_empty() {
             chart
                 .draw_series(off.into_iter().map(|c| mark(Mark::OffPlane, c)))?
-                .label(self.off_plane)
+                .label(self.marks.off_plane)
                 .legend(|c| mark(Mark::OffPlane, c));
         }
         let n = xy.len();
@@ -264,11 +290,30 @@ impl Figure for Contour<'_> {
         let mut ends = vec![(Mark::Start, 0, "start")];
         ends.extend((n >= 3).then_some((Mark::Middle, n / 2, "middle")));
         ends.extend((n >= 2).then_some((Mark::End, n - 1, "end")));
+        // a marker drawn where an earlier one is (cart-pole: the weights stop moving, so middle
+        // and end sit on the reference) says so in the legend, or it would read as missing
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let near = |p: (f64, f64), q: (f64, f64)| {
+            let dx = (p.0 - q.0) / (a.end - a.start) * pw as f64;
+            let dy = (p.1 - q.1) / (b.end - b.start) * ph as f64;
+            dx * dx + dy * dy < 64.0
+        };
+        let mut drawn: Vec<(usize, &str)> = Vec::new();
         for (kind, i, label) in ends {
+            let under: Vec<&str> = drawn
+                .iter()
+                .filter(|(j, _)| near(xy[*j], xy[i]))
+                .map(|(_, l)| *l)
+                .collect();
+            let name = match under.is_empty() {
+                true => label.to_string(),
+                false => format!("{label} (on the {})", under.join(", ")),
+            };
             chart
                 .draw_series([mark(kind, xy[i])])?
-                .label(label)
+                .label(name)
                 .legend(move |c| mark(kind, c));
+            drawn.push((i, label));
         }
         let norm = |(x, y): (f64, f64)| {
             (

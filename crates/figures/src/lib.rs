@@ -125,16 +125,31 @@ pub fn contour_2d(
     surface: &Surface,
     path: &[PathPoint],
 ) -> Result<(), FigureError> {
-    contour_2d_with(stem, title, surface, path, "far from plane")
+    let marks = ContourMarks {
+        off_plane: "far from plane",
+        basin: None,
+        epsilon: None,
+    };
+    contour_2d_with(stem, title, surface, path, &marks)
 }
 
-/// [`contour_2d`], with the legend's name for the off-plane points (say what "far" is).
+/// What a contour can show of the indices beside the path.
+pub struct ContourMarks<'a> {
+    /// the legend's name for the off-plane points (say what "far" is)
+    pub off_plane: &'a str,
+    /// the basin's boundary: the isoline at this loss, drawn and named with its ρ (eq. 2.12)
+    pub basin: Option<(f64, f64)>,
+    /// the sharpness ring's radius ε around the reference (eq. 2.11), in plane units
+    pub epsilon: Option<f64>,
+}
+
+/// [`contour_2d`] with the basin boundary, the ε ring and a named off-plane threshold.
 pub fn contour_2d_with(
     stem: &Path,
     title: &str,
     surface: &Surface,
     path: &[PathPoint],
-    off_plane: &str,
+    marks: &ContourMarks,
 ) -> Result<(), FigureError> {
     common::save(
         stem,
@@ -142,7 +157,7 @@ pub fn contour_2d_with(
             title,
             surface,
             path,
-            off_plane,
+            marks,
         },
     )
 }

@@ -880,7 +880,18 @@ fn contour_states_the_off_plane_threshold_and_the_aspect() {
         })
         .collect();
     let s = stem(&dir, "c");
-    figures::contour_2d_with(&s, "C", &surface, &path, "far from plane (share > 0.5)").unwrap();
+    figures::contour_2d_with(
+        &s,
+        "C",
+        &surface,
+        &path,
+        &figures::ContourMarks {
+            off_plane: "far from plane (share > 0.5)",
+            basin: None,
+            epsilon: None,
+        },
+    )
+    .unwrap();
     let (_, svg) = outputs(&s, "C");
     assert!(
         svg.contains("far from plane (share &gt; 0.5)")
@@ -931,4 +942,44 @@ fn log_surface_draws_log10_of_the_loss() {
     figures::surface_3d(&linear, "Lin bowl", &surface).unwrap();
     let quads = |svg: &str| svg.matches("<polygon").count();
     assert_eq!(quads(&svg) + 1, quads(&outputs(&linear, "Lin bowl").1));
+}
+
+/// The basin's edge is the isoline at the level asked for (the bowl's circle of that radius),
+/// the ε ring is drawn around the reference, and a marker on another says so in the legend.
+#[test]
+fn contour_draws_the_basin_edge_and_the_ring_and_names_coinciding_markers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, loss) = bowl_grid(41);
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    // a path that ends where its middle is
+    let path: Vec<PathPoint> = [(-0.8, -0.6), (0.0, 0.0), (0.0, 0.0)]
+        .iter()
+        .map(|&(alpha, beta)| PathPoint {
+            alpha,
+            beta,
+            off_plane: false,
+        })
+        .collect();
+    let marks = figures::ContourMarks {
+        off_plane: "far",
+        basin: Some((0.36, 0.25)),
+        epsilon: Some(0.1),
+    };
+    let s = stem(&dir, "b");
+    figures::contour_2d_with(&s, "B", &surface, &path, &marks).unwrap();
+    let (_, svg) = outputs(&s, "B");
+    assert!(svg.contains("basin edge") && svg.contains("ρ = 0.25"));
+    assert!(svg.contains("sharpness ring, ε = 0.1"));
+    assert!(
+        svg.contains("end (on the middle)"),
+        "coinciding markers named"
+    );
+    // the edge: polylines in its colour (that isolines lie on their level is the marching
+    // squares' own test, `isolines_of_a_bowl_lie_on_their_circle`)
+    let edge = svg.matches(r##"stroke="#FF40A0""##).count();
+    assert!(edge > 30, "{edge} basin-edge pieces");
 }

@@ -91,7 +91,15 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
         "far from plane (off-plane share > {})",
         j.off_plane_threshold
     );
-    figures::contour_2d_with(&out.join("contour"), &title, &surface, &path, &far)?;
+    // the indices' sets in the loss's own units: L̃ = (L − L*) / IQR (eq. 2.12)
+    let ix = &j.indices;
+    let marks = figures::ContourMarks {
+        off_plane: &far,
+        basin: (ix.iqr.is_finite() && ix.iqr > 0.0)
+            .then(|| (j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
+        epsilon: Some(ix.epsilon),
+    };
+    figures::contour_2d_with(&out.join("contour"), &title, &surface, &path, &marks)?;
     Ok(())
 }
 
