@@ -78,41 +78,44 @@ pub fn panels(
 
 /// 3-D surface of the landscape (log-free, raw values), title as given.
 pub fn surface_3d(stem: &Path, title: &str, surface: &Surface) -> Result<(), FigureError> {
-    common::save(
-        stem,
-        &surface::Surface3d {
-            title,
-            surface,
-            z_name: "loss",
-            z_axis: "loss",
-        },
-    )
+    surface_3d_with(stem, title, surface, &[], false)
 }
 
-/// [`surface_3d`] of log₁₀ loss (cells with a loss ≤ 0 left blank): for a landscape whose
-/// walls are decades above its floor, where the linear surface shows only the walls.
-pub fn surface_3d_log(stem: &Path, title: &str, surface: &Surface) -> Result<(), FigureError> {
-    let log: Vec<Vec<f64>> = surface
+/// [`surface_3d`] with the optimisation path drawn on it (`path`: α, β and the plane's loss
+/// there, the last point the reference, marked), and with `log`, of log₁₀ loss (cells with a
+/// loss ≤ 0 left blank): for a landscape whose walls are decades above its floor, where the
+/// linear surface shows only the walls.
+pub fn surface_3d_with(
+    stem: &Path,
+    title: &str,
+    surface: &Surface,
+    path: &[(f64, f64, f64)],
+    log: bool,
+) -> Result<(), FigureError> {
+    let z = |v: f64| match (log, v > 0.0) {
+        (false, _) => v,
+        (true, true) => v.log10(),
+        (true, false) => f64::NAN,
+    };
+    let loss: Vec<Vec<f64>> = surface
         .loss
         .iter()
-        .map(|r| {
-            r.iter()
-                .map(|&v| if v > 0.0 { v.log10() } else { f64::NAN })
-                .collect()
-        })
+        .map(|r| r.iter().map(|&v| z(v)).collect())
         .collect();
+    let path: Vec<(f64, f64, f64)> = path.iter().map(|&(a, b, l)| (a, b, z(l))).collect();
     let s = Surface {
         alpha: surface.alpha,
         beta: surface.beta,
-        loss: &log,
+        loss: &loss,
     };
     common::save(
         stem,
         &surface::Surface3d {
             title,
             surface: &s,
-            z_name: "log₁₀ loss",
-            z_axis: "log₁₀",
+            path: &path,
+            z_name: if log { "log₁₀ loss" } else { "loss" },
+            z_axis: if log { "log₁₀" } else { "loss" },
         },
     )
 }

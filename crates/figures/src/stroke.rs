@@ -26,9 +26,9 @@ pub(crate) fn vector<T>(f: impl FnOnce() -> T) -> T {
 
 /// A polyline in chart coordinates, clipped to `clip` (pixel x and y ranges, the chart's
 /// plotting area: `chart.plotting_area().get_pixel_range()`).
-pub(crate) struct Stroke {
+pub(crate) struct Stroke<C = (f64, f64)> {
     /// the finite points, and where the path breaks (a non-finite point stood before them)
-    points: Vec<(f64, f64)>,
+    points: Vec<C>,
     breaks: Vec<usize>,
     style: ShapeStyle,
     clip: Rect,
@@ -40,6 +40,28 @@ struct Rect {
     x1: f64,
     y0: f64,
     y1: f64,
+}
+
+impl<C> Stroke<C> {
+    /// Points already finite (a 3-D path), in any chart's coordinates.
+    pub(crate) fn of(
+        points: Vec<C>,
+        style: ShapeStyle,
+        clip: (std::ops::Range<i32>, std::ops::Range<i32>),
+    ) -> Stroke<C> {
+        let (xr, yr) = clip;
+        Stroke {
+            points,
+            breaks: Vec::new(),
+            style,
+            clip: Rect {
+                x0: xr.start as f64,
+                x1: xr.end as f64,
+                y0: yr.start as f64,
+                y1: yr.end as f64,
+            },
+        }
+    }
 }
 
 impl Stroke {
@@ -71,15 +93,15 @@ impl Stroke {
     }
 }
 
-impl<'a> PointCollection<'a, (f64, f64)> for &'a Stroke {
-    type Point = &'a (f64, f64);
-    type IntoIter = &'a [(f64, f64)];
-    fn point_iter(self) -> &'a [(f64, f64)] {
+impl<'a, C: 'a> PointCollection<'a, C> for &'a Stroke<C> {
+    type Point = &'a C;
+    type IntoIter = &'a [C];
+    fn point_iter(self) -> &'a [C] {
         &self.points
     }
 }
 
-impl<DB: DrawingBackend> Drawable<DB> for Stroke {
+impl<C, DB: DrawingBackend> Drawable<DB> for Stroke<C> {
     fn draw<I: Iterator<Item = BackendCoord>>(
         &self,
         pos: I,

@@ -2,9 +2,10 @@
 //! finite, painted back to front, with a colour bar of the raw loss values.
 
 use crate::common::{
-    colorbar, finite, font, gradient_cells, note, padded_range, tick, viridis, DrawResult, Figure,
-    NO_DATA, TICK,
+    colorbar, finite, font, gradient_cells, legend, mark, note, padded_range, tick, viridis,
+    DrawResult, Figure, Mark, NO_DATA, TICK,
 };
+use crate::stroke::Stroke;
 use crate::Surface;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -13,6 +14,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 pub(crate) struct Surface3d<'a> {
     pub title: &'a str,
     pub surface: &'a Surface<'a>,
+    /// the path on the surface (α, β, loss), its last point the reference
+    pub path: &'a [(f64, f64, f64)],
     /// the vertical axis's name on the colour bar ("loss", "log₁₀ loss") and beside the axis
     /// (short: it is centred on a point near the figure's edge)
     pub z_name: &'a str,
@@ -119,6 +122,33 @@ impl Figure for Surface3d<'_> {
                 .draw(&Text::new(text, at, centred.clone()))?;
         }
 
+        // the path over the surface (drawn last, so a hill in front does not hide it), and the
+        // reference it ends at
+        let on: Vec<(f64, f64, f64)> = self
+            .path
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
+            .map(|&(a, b, l)| (a, l.clamp(lo, hi), b))
+            .collect();
+        if on.len() >= 2 {
+            let clip = chart.plotting_area().get_pixel_range();
+            chart.draw_series([Stroke::of(on.clone(), BLACK.stroke_width(4), clip.clone())])?;
+            chart
+                .draw_series([Stroke::of(on.clone(), WHITE.stroke_width(2), clip)])?
+                .label("path, at the plane's loss")
+                .legend(|(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new([(-10, 0), (12, 0)], BLACK.stroke_width(4))
+                        + PathElement::new([(-10, 0), (12, 0)], WHITE.stroke_width(2))
+                });
+        }
+        if let Some(&r) = on.last() {
+            chart
+                .draw_series([mark(Mark::End, r)])?
+                .label("reference")
+                .legend(|c| mark(Mark::End, c));
+            legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        }
         colorbar(&bar, lo..hi, &gradient_cells(lo, hi), &fl, 8, self.z_name)
     }
 }

@@ -924,7 +924,7 @@ fn log_surface_draws_log10_of_the_loss() {
         loss: &loss,
     };
     let s = stem(&dir, "log");
-    figures::surface_3d_log(&s, "Log bowl", &surface).unwrap();
+    figures::surface_3d_with(&s, "Log bowl", &surface, &[], true).unwrap();
     let (_, svg) = outputs(&s, "Log bowl");
     assert!(svg.contains("log₁₀ loss"));
     let numbers: Vec<f64> = svg
@@ -982,4 +982,34 @@ fn contour_draws_the_basin_edge_and_the_ring_and_names_coinciding_markers() {
     // squares' own test, `isolines_of_a_bowl_lie_on_their_circle`)
     let edge = svg.matches(r##"stroke="#FF40A0""##).count();
     assert!(edge > 30, "{edge} basin-edge pieces");
+}
+
+/// The surface draws the path on it and marks the reference, named in its legend.
+#[test]
+fn surface_draws_the_path_and_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, loss) = bowl_grid(21);
+    let surface = Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let path: Vec<(f64, f64, f64)> = spiral(30)
+        .iter()
+        .map(|p| (p.alpha, p.beta, p.alpha * p.alpha + p.beta * p.beta))
+        .collect();
+    let s = stem(&dir, "sp");
+    figures::surface_3d_with(&s, "SP", &surface, &path, false).unwrap();
+    let (_, svg) = outputs(&s, "SP");
+    assert!(svg.contains("path, at the plane") && svg.contains("reference"));
+    let plain = stem(&dir, "plain");
+    figures::surface_3d(&plain, "Plain", &surface).unwrap();
+    let (_, p) = outputs(&plain, "Plain");
+    assert!(!p.contains("reference"));
+    // the path: white polylines the plain surface does not have
+    let white = |svg: &str| {
+        svg.matches(r##"stroke="#FFFFFF" stroke-width="2""##)
+            .count()
+    };
+    assert!(white(&svg) > white(&p), "{} vs {}", white(&svg), white(&p));
 }

@@ -66,15 +66,25 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
         "Critic match loss"
     };
     let title = format!("{what}, {proj}, reference {}", j.reference);
-    figures::surface_3d(&out.join("surface"), &title, &surface)?;
+    // the path at the plane's loss under each snapshot, ending at the reference
+    let on_surface: Vec<(f64, f64, f64)> = j
+        .trajectory
+        .iter()
+        .zip(&j.plane_loss_at_trajectory)
+        .map(|(p, &l)| (p[0], p[1], l))
+        .collect();
+    figures::surface_3d_with(&out.join("surface"), &title, &surface, &on_surface, false)?;
     // a landscape spanning decades: the same surface in log₁₀ loss beside it
     let finite = l.loss.iter().copied().filter(|v| v.is_finite());
     let (lo, hi) = finite.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     if lo > 0.0 && hi > 10.0 * lo {
-        figures::surface_3d_log(
+        let log_title = format!("{title} (log₁₀)");
+        figures::surface_3d_with(
             &out.join("surface_log"),
-            &format!("{title} (log₁₀)"),
+            &log_title,
             &surface,
+            &on_surface,
+            true,
         )?;
     }
     let path: Vec<PathPoint> = j
