@@ -123,7 +123,9 @@ impl<C, DB: DrawingBackend> Drawable<DB> for Stroke<C> {
                     backend.draw_path(run, &self.style)?;
                 }
             } else {
-                let h = self.style.stroke_width as f64 / 2.0;
+                // a third of a pixel more each side: filled polygons leave their right and
+                // bottom edges out, which drew steep 2-px lines 1 px wide
+                let h = self.style.stroke_width as f64 / 2.0 + 0.35;
                 let mut shapes: Vec<Vec<(f64, f64)>> =
                     piece.windows(2).map(|w| quad(w[0], w[1], h)).collect();
                 shapes.extend(piece[1..piece.len() - 1].iter().map(|&c| disc(c, h)));

@@ -120,18 +120,30 @@ fn history_panels(
     states: &[Vec<f64>],
     actions: &[Vec<f64>],
 ) -> Vec<Panel> {
-    let names = plant.state_names();
+    let names: Vec<&str> = plant.state_names().into_iter().map(greek).collect();
+    // one unit per axis: angles apart from rates, positions apart from velocities
     let groups: Vec<(&str, &str, std::ops::Range<usize>)> = match plant {
-        Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => {
-            vec![("Pole", "rad, rad/s", 0..2), ("Cart", "m, m/s", 2..4)]
-        }
+        Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => vec![
+            ("Pole angle", "rad", 0..1),
+            ("Pole rate", "rad/s", 1..2),
+            ("Cart position", "m", 2..3),
+            ("Cart velocity", "m/s", 3..4),
+        ],
         Plant::SpacecraftEuler(_) => vec![
             ("Attitude angles", "rad", 0..3),
             ("Angular rate", "rad/s", 3..6),
         ],
         Plant::SpacecraftQuat(_) => {
-            vec![("Quaternion", "-", 0..4), ("Angular rate", "rad/s", 4..7)]
+            vec![
+                ("Attitude quaternion", "1", 0..4),
+                ("Angular rate", "rad/s", 4..7),
+            ]
         }
+    };
+    let actuator = match plant {
+        Plant::CartpoleDiscrete(_) => "its sign pushes with ±F",
+        Plant::CartpoleContinuous(_) => "force / its bound",
+        _ => "torque / u_max",
     };
     let mut out: Vec<Panel> = groups
         .into_iter()
@@ -151,13 +163,37 @@ fn history_panels(
     let acts = (0..m)
         .map(|i| {
             series(
-                &format!("u{}", i + 1),
+                &format!("u{}", ["₁", "₂", "₃"].get(i).copied().unwrap_or("")),
                 t.iter().zip(actions).map(|(t, a)| (*t, a[i])).collect(),
             )
         })
         .collect();
-    out.push(panel("Actor output", "u", acts, false));
+    out.push(panel(
+        &format!("Actor output u ({actuator})"),
+        "u",
+        acts,
+        false,
+    ));
     out
+}
+
+/// A state's name as the thesis writes it.
+fn greek(name: &str) -> &str {
+    match name {
+        "phi" => "φ",
+        "theta" => "θ",
+        "psi" => "ψ",
+        "dpsi" => "dψ/dt",
+        "dh" => "dh/dt",
+        "w1" => "ω₁",
+        "w2" => "ω₂",
+        "w3" => "ω₃",
+        "q0" => "q₀",
+        "q1" => "q₁",
+        "q2" => "q₂",
+        "q3" => "q₃",
+        other => other,
+    }
 }
 
 /// steps shown in the zoomed history of a long episode
@@ -337,7 +373,7 @@ fn rollout_figure(plant: &Plant, roll: &landscape::perf::Rollout, dir: &Path) ->
 }
 
 pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
-    let names = ["φ", "θ", "ψ", "ω1", "ω2", "ω3"];
+    let names = ["φ", "θ", "ψ", "ω₁", "ω₂", "ω₃"];
     let pick = |i: usize| {
         series(
             names[i],
@@ -346,7 +382,7 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
     };
     let torque = |i: usize| {
         series(
-            &format!("M{}", i + 1),
+            &format!("M{}", ["₁", "₂", "₃"][i]),
             r.t.iter()
                 .zip(&r.torques)
                 .map(|(t, u)| (*t, u[i]))
