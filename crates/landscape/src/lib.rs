@@ -142,6 +142,11 @@ pub struct LandscapeJson {
     pub reference_snapshot: usize,
     pub reference_episode: u64,
     pub snapshot_episodes: Vec<u64>,
+    /// the episode from whose snapshot on the weights no longer change (every later snapshot
+    /// the same bits); absent when the last two snapshots differ. A temporal reference at or
+    /// after it is the final landscape again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_settled_at_episode: Option<u64>,
     pub direction_cosine: f64,
     pub seed: u64,
     /// samples the loss averages over: the reference batch (critic) or the probe set D (actor)
@@ -155,6 +160,21 @@ pub struct LandscapeJson {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub probe_dropped: Option<usize>,
     pub run_status: String,
+}
+
+/// The first snapshot from which every later one has the same bits; `None` when the last two
+/// differ (or there is one snapshot).
+fn settled(snaps: &Matrix) -> Option<usize> {
+    let last = snaps.rows.checked_sub(1)?;
+    let same = |k: usize| snaps.row(k) == snaps.row(last);
+    if last == 0 || !same(last - 1) {
+        return None;
+    }
+    let mut k = last - 1;
+    while k > 0 && same(k - 1) {
+        k -= 1;
+    }
+    Some(k)
 }
 
 pub struct Landscape {
@@ -510,6 +530,7 @@ fn build<L: ParamLoss>(
         reference_snapshot: r_idx,
         reference_episode: run.episode[r_idx],
         snapshot_episodes: run.episode.clone(),
+        weights_settled_at_episode: settled(snaps).map(|k| run.episode[k]),
         direction_cosine: dirs.cosine,
         seed: opts.seed,
         batch_size: loss.len(),
@@ -545,5 +566,31 @@ impl Landscape {
         let json = serde_json::to_vec_pretty(&self.json).expect("landscape serialises");
         run::write_atomic(&dir.join("landscape.json"), &json)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{settled, Matrix};
+
+    fn rows(r: &[[f64; 2]]) -> Matrix {
+        Matrix {
+            rows: r.len(),
+            cols: 2,
+            data: r.iter().flatten().copied().collect(),
+        }
+    }
+
+    /// The first snapshot of the run of identical ones the trajectory ends in.
+    #[test]
+    fn settled_is_where_the_weights_stop_changing() {
+        let m = rows(&[[0.0, 1.0], [0.5, 1.0], [0.7, 0.9], [0.7, 0.9], [0.7, 0.9]]);
+        assert_eq!(settled(&m), Some(2));
+        // still moving at the end (by one ulp)
+        let m = rows(&[[0.0, 1.0], [0.7, 0.9], [0.7, 0.9f64.next_up()]]);
+        assert_eq!(settled(&m), None);
+        // never moved: settled from the first
+        assert_eq!(settled(&rows(&[[1.0, 2.0]; 3])), Some(0));
+        assert_eq!(settled(&rows(&[[1.0, 2.0]])), None);
     }
 }

@@ -65,7 +65,14 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
     } else {
         "Critic match loss"
     };
-    let title = format!("{what}, {proj}, reference {}", j.reference);
+    // a temporal reference after the weights stopped changing is the final landscape again
+    let same = match j.weights_settled_at_episode {
+        Some(e) if j.reference != "final" && j.reference_episode >= e => {
+            format!(" (= final: weights unchanged from episode {e})")
+        }
+        _ => String::new(),
+    };
+    let title = format!("{what}, {proj}, reference {}{same}", j.reference);
     // the path at the plane's loss under each snapshot, ending at the reference
     let on_surface: Vec<(f64, f64, f64)> = j
         .trajectory
