@@ -995,6 +995,10 @@ pub(crate) fn train(
     // Snapshot 0 is the initialisation: the optimisation path starts where training did, and a
     // run that diverges in its first episode still has a finite snapshot to analyse.
     snapshot(&mut writer, 0, 0, &last_snapshot)?;
+    // the actor trace starts at step 0 too, so the time–TD–actor view starts where training did
+    if cfg.record.trace_every > 0 {
+        writer.trace_actor(0, &learner.actor_f64())?;
+    }
     writer.checkpoint()?;
 
     let mut x = vec![0.0; n];

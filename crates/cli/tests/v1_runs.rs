@@ -116,6 +116,31 @@ fn format_1_runs_give_the_views_the_format_1_code_computed() {
         let m = new["saturation"]["high"].as_array().unwrap().len();
         assert_eq!(new["saturation"]["high"], serde_json::json!(vec![bound; m]));
         assert_eq!(new["saturation"]["low"], serde_json::json!(vec![-bound; m]));
+        // a trace row before any step (a SAC run's initial snapshot) had no TD window (null);
+        // it now gets the mean |TD| of the first window after it, checked here from steps.csv
+        let (nt, ot) = (&new["time_td_actor"], &mut old["time_td_actor"]);
+        if ot["step"][0] == 0 && ot["mean_abs_td"][0].is_null() {
+            let steps = std::fs::read_to_string(run_dir.join("steps.csv")).unwrap();
+            let head: Vec<&str> = steps.lines().next().unwrap().split(',').collect();
+            let (si, ti) = (
+                head.iter().position(|h| *h == "step").unwrap(),
+                head.iter().position(|h| *h == "td_error").unwrap(),
+            );
+            let first: Vec<f64> = steps
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').collect::<Vec<_>>())
+                .filter(|c| (1..=50).contains(&c[si].parse::<u64>().unwrap()))
+                .map(|c| c[ti].parse::<f64>().unwrap().abs())
+                .collect();
+            let want = first.iter().sum::<f64>() / first.len() as f64;
+            let got = nt["mean_abs_td"][0].as_f64().unwrap();
+            assert!(
+                (got - want).abs() <= 1e-12 * want.max(1.0),
+                "{run}: {got} vs {want}"
+            );
+            ot["mean_abs_td"][0] = nt["mean_abs_td"][0].clone();
+        }
         contains(&new, &old, run);
         // and the fresh rollout's J̃_H is the one `train` reported when it wrote the run
         let summary = json(&run_dir.join("summary.json"));

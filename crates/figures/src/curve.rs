@@ -5,6 +5,7 @@ use crate::common::{
     font, legend, mark, note, quiet_corner, viridis, DrawResult, Figure, Mark, NO_DATA,
 };
 use crate::space::{at, bounds, frame, usable};
+use crate::stroke::Stroke;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -99,11 +100,10 @@ impl Figure for Line3d<'_> {
             let flat: Vec<[f64; 3]> = line.iter().map(|p| [p[0], p[1], floor]).collect();
             PathElement::new(on_screen(&flat), shadow)
         }))?;
-        chart.draw_series(
-            pieces
-                .iter()
-                .map(|(k, line)| PathElement::new(on_screen(line), colour(*k).stroke_width(2))),
-        )?;
+        let clip = chart.plotting_area().get_pixel_range();
+        chart.draw_series(pieces.iter().map(|(k, line)| {
+            Stroke::of(on_screen(line), colour(*k).stroke_width(2), clip.clone())
+        }))?;
         // isolated points (both neighbours unusable) as dots
         let (first, last) = (idx[0], idx[idx.len() - 1]);
         let lone = idx.iter().filter(|&&i| {

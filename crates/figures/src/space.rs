@@ -41,7 +41,8 @@ pub(crate) fn bounds(points: &[[f64; 3]]) -> Option<[Range<f64>; 3]> {
 }
 
 const TICK: i32 = 5;
-const LABEL_PX: u32 = 12;
+/// the tick labels of every figure (14.5 px)
+const LABEL_PX: u32 = crate::common::TICK;
 const NAME_PX: u32 = 18;
 
 /// The 3-D chart over `ranges` with its axes drawn and named by `labels` (x, y, z).

@@ -786,7 +786,7 @@ fn fraction_bars_span_zero_to_one() {
     let top = ticks(&outputs(&s, "Plain").1)
         .into_iter()
         .fold(f64::MIN, f64::max);
-    assert!(top < 1.0 && top >= 0.3, "{top}");
+    assert!((0.3..1.0).contains(&top), "{top}");
 }
 
 /// Every number on every axis and colour bar is at least 14 px (legible in a paper column):

@@ -22,7 +22,8 @@ pub struct TimeTdActor {
     /// (w_k − w̄)·δ₁: the centred PC1 coordinate of the trace's actor weights (eq. 2.4–2.7),
     /// oriented so the first row's coordinate ≤ the last's
     pub actor_pc1: Vec<f64>,
-    /// mean |TD| over the steps.csv rows with step in (step_k − window, step_k]
+    /// mean |TD| over the steps.csv rows with step in (step_k − window, step_k]; for a row
+    /// before any step (the initial actor at step 0), over (step_k, step_k + window]
     pub mean_abs_td: Vec<f64>,
     pub window: usize,
     /// PC1's explained-variance share
@@ -170,7 +171,14 @@ pub fn time_td_actor_rows(
         .map(|&s| {
             let lo = log.partition_point(|r| r.0 + window as u64 <= s);
             let hi = log.partition_point(|r| r.0 <= s);
-            mean_abs(log[lo..hi].iter().map(|r| &r.1))
+            if lo < hi {
+                mean_abs(log[lo..hi].iter().map(|r| &r.1))
+            } else {
+                // before any step (the initial actor, step 0): the TD it met, over the first
+                // window after it
+                let end = log.partition_point(|r| r.0 <= s + window as u64);
+                mean_abs(log[hi..end].iter().map(|r| &r.1))
+            }
         })
         .collect();
     Ok(TimeTdActor {

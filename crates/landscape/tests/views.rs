@@ -244,3 +244,32 @@ fn saturation_counts_steps_at_the_bound_per_episode() {
     assert_eq!(low.per_episode, [1.0, 1.0, 0.4]);
     assert!(saturation(&run, 0.0).is_err());
 }
+
+/// The initial actor (a trace row at step 0, before any step) gets the mean |TD| of the first
+/// window after it, so the view starts where training did; later rows keep the window ending
+/// at their step.
+#[test]
+fn time_td_actor_starts_at_step_0_with_the_first_window() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = writer(&t);
+    for s in 1..=12u64 {
+        w.log_step(s, 1, 0.5 * s as f64, 0.0, 0.0, 0.0, &[0.0, 0.0])
+            .unwrap();
+    }
+    for (k, s) in [0u64, 4, 8, 12].iter().enumerate() {
+        let row: Vec<f64> = (0..PA).map(|i| (i * (k + 1)) as f64 * 0.01).collect();
+        w.trace_actor(*s, &row).unwrap();
+    }
+    w.trace_state(1, &[0.0, 0.0, 0.0], 0.0);
+    w.finish(false).unwrap();
+    let view = time_td_actor(&open(&t), 4).unwrap();
+    assert_eq!(view.step, [0, 4, 8, 12]);
+    // step 0: steps 1–4 (|TD| 0.5 … 2); step 8: steps 5–8
+    assert!(
+        (view.mean_abs_td[0] - 1.25).abs() < 1e-12,
+        "{}",
+        view.mean_abs_td[0]
+    );
+    assert!((view.mean_abs_td[1] - 1.25).abs() < 1e-12);
+    assert!((view.mean_abs_td[2] - 3.25).abs() < 1e-12);
+}

@@ -113,7 +113,7 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
     let marks = figures::ContourMarks {
         off_plane: &far,
         basin: (ix.iqr.is_finite() && ix.iqr > 0.0)
-            .then(|| (j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
+            .then_some((j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
         epsilon: Some(ix.epsilon),
     };
     figures::contour_2d_with(&out.join("contour"), &title, &surface, &path, &marks)?;
