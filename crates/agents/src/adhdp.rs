@@ -988,6 +988,8 @@ pub(crate) fn train(
     let mut critic_lr0 = a.critic_lr;
     let critic_lr_max = a.critic_lr * a.critic_lr_cap;
     let mut step_total: u64 = 0;
+    // the largest |TD| of the current bin of `state_every` steps: (|TD|, step, state, TD)
+    let mut peak: Option<(f64, u64, Vec<f64>, f64)> = None;
     let mut episodes_run = 0;
     let mut episode = Episode::default();
     let mut diverged = false;
@@ -1093,8 +1095,18 @@ pub(crate) fn train(
             if rec.trace_every > 0 && step_total.is_multiple_of(rec.trace_every) {
                 writer.trace_actor(step_total, &learner.actor_f64())?;
             }
-            if rec.state_every > 0 && step_total.is_multiple_of(rec.state_every) {
-                writer.trace_state(step_total, &x_prev, log.td_error);
+            if rec.state_every > 0 {
+                // the bin's peak: the finite TD of largest magnitude since the last bin ended
+                let m = log.td_error.abs();
+                if m.is_finite() && peak.as_ref().is_none_or(|p| m > p.0) {
+                    peak = Some((m, step_total, x_prev.clone(), log.td_error));
+                }
+                if step_total.is_multiple_of(rec.state_every) {
+                    writer.trace_state(step_total, &x_prev, log.td_error);
+                    if let Some((_, s, x, td)) = peak.take() {
+                        writer.trace_peak(s, &x, td);
+                    }
+                }
             }
             episode.states.extend_from_slice(&x_prev);
             episode.actions.extend_from_slice(&u_prev);
@@ -1150,6 +1162,10 @@ pub(crate) fn train(
         });
     }
     let interrupted = !diverged && episodes_run < a.episodes;
+    // the last, partial bin
+    if let Some((_, s, x, td)) = peak.take() {
+        writer.trace_peak(s, &x, td);
+    }
     let manifest = writer.finish(interrupted)?;
     // a diverged run's result is its last finite snapshot
     let (critic_w, actor_w) = if diverged {

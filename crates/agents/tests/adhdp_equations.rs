@@ -277,3 +277,39 @@ fn reference_batches_hold_the_episode_and_targets_from_its_snapshot() {
         }
     }
 }
+
+/// The trace's per-bin peaks: for every bin of `state_every` steps (the last one partial), the
+/// step of steps.csv whose finite |TD| is largest in it, with that TD; the regular samples stay
+/// every `state_every`-th step.
+#[test]
+fn trace_peaks_are_each_bins_largest_td() {
+    let (_t, r) = train(BASE, &["adhdp.episodes=6", "record.state_every=7"]);
+    let steps = r.steps().unwrap();
+    let trace = r.trace().unwrap().expect("a trace");
+    let last = steps.last().unwrap().step;
+    let bins = last.div_ceil(7) as usize;
+    assert_eq!(trace.peak_step.len(), bins);
+    assert_eq!(trace.state_step.len(), (last / 7) as usize);
+    assert!(trace.state_step.iter().all(|s| s % 7 == 0));
+    for (b, (&s, &td)) in trace.peak_step.iter().zip(&trace.peak_td).enumerate() {
+        let (lo, hi) = (7 * b as u64, 7 * (b as u64 + 1));
+        // the first of the largest, as a running maximum finds it
+        let best = steps
+            .iter()
+            .filter(|x| x.step > lo && x.step <= hi && x.td_error.is_finite())
+            .fold(None::<&run::StepRow>, |m, x| match m {
+                Some(m) if x.td_error.abs() <= m.td_error.abs() => Some(m),
+                _ => Some(x),
+            })
+            .unwrap();
+        assert_eq!((s, td), (best.step, best.td_error), "bin {b}");
+    }
+    // the peak of the whole run is in the trace (a sample every 7th step may miss it)
+    let top = steps
+        .iter()
+        .map(|x| x.td_error.abs())
+        .fold(0.0f64, f64::max);
+    let got = trace.peak_td.iter().map(|v| v.abs()).fold(0.0f64, f64::max);
+    assert_eq!(got, top);
+    assert_eq!(trace.peak_states.len(), bins * r.state_dim());
+}

@@ -42,6 +42,8 @@ pub struct StateTd {
     pub abs_td: Vec<f64>,
     /// explained-variance shares of PC1, PC2
     pub explained_variance: [f64; 2],
+    /// the points: `peaks` (each bin's largest |TD|) or `samples` (every few steps)
+    pub points: &'static str,
 }
 
 /// Per episode, the fraction of steps whose action has any component at the bound.
@@ -190,8 +192,8 @@ pub fn time_td_actor_rows(
     })
 }
 
-/// The state–TD map of `run`: PCA of the trace's sampled states (centred), their PC1 and PC2
-/// coordinates with |TD| and step.
+/// The state–TD map of `run`: PCA of the trace's per-bin peak states (its sampled states for a
+/// run that kept no peaks), centred, their PC1 and PC2 coordinates with |TD| and step.
 pub fn state_td(run: &Run) -> Result<StateTd, LandscapeError> {
     let t = need_trace(run, "state–TD map")?;
     state_td_trace(&t, run.state_dim())
@@ -199,6 +201,23 @@ pub fn state_td(run: &Run) -> Result<StateTd, LandscapeError> {
 
 /// [`state_td`] from a trace whose states have `n` components.
 pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
+    // the per-bin peaks when the run kept them (a sample every few steps misses the large TD
+    // errors the map is read for), else the regular samples
+    let points = if t.peak_step.len() >= 3 {
+        "peaks"
+    } else {
+        "samples"
+    };
+    let t = &if t.peak_step.len() >= 3 {
+        Trace {
+            state_step: t.peak_step.clone(),
+            states: t.peak_states.clone(),
+            state_td: t.peak_td.clone(),
+            ..Default::default()
+        }
+    } else {
+        t.clone()
+    };
     if t.states.len() != t.state_step.len() * n || t.state_td.len() != t.state_step.len() {
         return Err(LandscapeError(format!(
             "trace: {} state values and {} TD values for {} rows of {n}-dimensional states; \
@@ -232,6 +251,7 @@ pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
         pc2,
         abs_td: t.state_td.iter().map(|v| v.abs()).collect(),
         explained_variance: [dirs.explained_variance[0], dirs.explained_variance[1]],
+        points,
     })
 }
 

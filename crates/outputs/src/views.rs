@@ -163,8 +163,12 @@ fn draw(v: &Views, out: &Path, dt: Option<f64>) -> Result<()> {
         let pts: Vec<[f64; 3]> = (0..s.step.len())
             .map(|k| [s.pc1[k], s.abs_td[k], s.step[k] as f64 * dt])
             .collect();
+        let what = match s.points {
+            "peaks" => "each bin's largest |TD|",
+            _ => "sampled steps",
+        };
         let title = format!(
-            "State–TD map (state PC1 {:.1} % of variance)",
+            "State–TD map, {what} (state PC1 {:.1} % of variance)",
             100.0 * s.explained_variance[0]
         );
         figures::scatter_2d(

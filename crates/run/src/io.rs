@@ -235,6 +235,11 @@ pub fn decode_where(path: &Path, keep: impl Fn(&str) -> bool) -> Result<Decoded,
 
 impl Decoded {
     /// A required tensor with its shape checked against `rank` (and `rows` when given).
+    /// Whether the file holds tensor `name` (an optional one).
+    pub fn has(&self, name: &str) -> bool {
+        self.tensors.contains_key(name)
+    }
+
     pub fn take(
         &mut self,
         name: &str,

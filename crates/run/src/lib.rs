@@ -196,6 +196,12 @@ pub struct Trace {
     /// [S, n] row-major
     pub states: Vec<f64>,
     pub state_td: Vec<f64>,
+    /// per bin of `state_every` steps, the step whose |TD| was largest, its state and TD (the
+    /// state–TD map: a sample every `state_every` steps misses the peaks it is read for)
+    pub peak_step: Vec<u64>,
+    /// [B, n] row-major
+    pub peak_states: Vec<f64>,
+    pub peak_td: Vec<f64>,
 }
 
 /// Errors name the file and say what to do.

@@ -255,6 +255,15 @@ impl Run {
         let (_, state_step) = d.take("state_step", 1, None)?;
         let (_, states) = d.take("states", 2, Some(state_step.len()))?;
         let (_, state_td) = d.take("state_td", 1, Some(state_step.len()))?;
+        // the per-bin peaks are optional (runs before 2026-12-16, and recorders that keep none)
+        let (peak_step, peak_states, peak_td) = if d.has("peak_step") {
+            let (_, ps) = d.take("peak_step", 1, None)?;
+            let (_, pst) = d.take("peak_states", 2, Some(ps.len()))?;
+            let (_, ptd) = d.take("peak_td", 1, Some(ps.len()))?;
+            (ps, pst, ptd)
+        } else {
+            (vec![], vec![], vec![])
+        };
         let steps = |v: Vec<f64>| v.into_iter().map(|s| s as u64).collect();
         Ok(Some(Trace {
             actor_step: steps(actor_step),
@@ -262,6 +271,9 @@ impl Run {
             state_step: steps(state_step),
             states,
             state_td,
+            peak_step: steps(peak_step),
+            peak_states,
+            peak_td,
         }))
     }
 

@@ -335,6 +335,14 @@ impl RunWriter {
         self.trace.state_td.push(td_error);
     }
 
+    /// Record the peak of a bin of steps: the state whose TD error had the largest magnitude
+    /// in it (the state–TD map's points; `trace_state` keeps the regular samples).
+    pub fn trace_peak(&mut self, step: u64, state: &[f64], td_error: f64) {
+        self.trace.peak_step.push(step);
+        self.trace.peak_states.extend_from_slice(state);
+        self.trace.peak_td.push(td_error);
+    }
+
     /// The `final` reference batch: written right after the snapshots and the manifest at the
     /// next checkpoint that writes them, so it never refers to a snapshot not yet on disk.
     pub fn set_final(&mut self, b: ReferenceBatch) {
@@ -461,13 +469,21 @@ impl RunWriter {
             let actor = &self.manifest.analysis.networks.actor.mlp;
             let (pa, n) = (actor.n_params(), actor.n_inputs());
             let steps = |v: &[u64]| v.iter().map(|&s| s as i64).collect::<Vec<i64>>();
-            let bytes = encode(&[
+            let mut tensors = vec![
                 Tensor::i64("actor_step", vec![t.actor_step.len()], steps(&t.actor_step)),
                 Tensor::real("actor", vec![t.actor_step.len(), pa], &t.actor, self.f32()),
                 Tensor::i64("state_step", vec![t.state_step.len()], steps(&t.state_step)),
                 Tensor::f64("states", vec![t.state_step.len(), n], &t.states),
                 Tensor::f64("state_td", vec![t.state_step.len()], &t.state_td),
-            ]);
+            ];
+            if !t.peak_step.is_empty() {
+                tensors.extend([
+                    Tensor::i64("peak_step", vec![t.peak_step.len()], steps(&t.peak_step)),
+                    Tensor::f64("peak_states", vec![t.peak_step.len(), n], &t.peak_states),
+                    Tensor::f64("peak_td", vec![t.peak_step.len()], &t.peak_td),
+                ]);
+            }
+            let bytes = encode(&tensors);
             write_atomic(&self.dir.join("trace.safetensors"), &bytes)?;
         }
         self.manifest.steps_logged += std::mem::take(&mut self.pending_steps);
