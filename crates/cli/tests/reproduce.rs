@@ -48,16 +48,41 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
         "table_2_1.json",
         "seeds.md",
         "pd-baseline",
-        "runs/ch2-adhdp-cartpole.seed0/landscape-critic-episode-50-pca",
-        "runs/ch2-adhdp-spacecraft.seed0/landscape-critic-episode-150-pca",
+        "runs/ch2-adhdp-spacecraft.seed0/landscape-critic-mid-learning-pca",
+        "runs/ch2-adhdp-spacecraft.seed0/run-mid",
         "runs/ch2-adhdp-spacecraft.seed2/landscape-critic-final-filter",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
-    // the mid-training snapshot of one plant is not the other's
-    assert!(!out
-        .join("runs/ch2-adhdp-spacecraft.seed0/landscape-critic-episode-50-pca")
-        .exists());
+    // the mid-learning landscape: at the episode by which half the critic's path length is
+    // done, computed here from the run's own weight norms' snapshots in the result
+    let res = json(&out.join("results/ch2-adhdp-spacecraft.seed0.json"));
+    let mid = res["landscapes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["name"] == "critic-mid-learning-pca")
+        .unwrap()["reference_episode"]
+        .as_u64()
+        .unwrap();
+    let r = run::Run::open(&out.join("runs/ch2-adhdp-spacecraft.seed0/run")).unwrap();
+    let c = &r.critic;
+    let d: Vec<f64> = (1..c.rows)
+        .map(|k| {
+            let (a, b) = (c.row(k - 1), c.row(k));
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (y - x).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    let total: f64 = d.iter().sum();
+    let k = (0..d.len())
+        .find(|&k| d[..=k].iter().sum::<f64>() >= total / 2.0)
+        .unwrap();
+    assert_eq!(mid, r.episode[k + 1]);
+    assert!(mid > 0 && mid < 300, "inside the run: {mid}");
     // Table 2.1's cart-pole: the first seed whose run balanced, by the sweep's own table
     let csv = String::from_utf8(read(&out.join("sweep.csv"))).unwrap();
     let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();

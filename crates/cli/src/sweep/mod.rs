@@ -135,6 +135,9 @@ pub(crate) fn critic_norm(norms: &[f64], diverged: bool, success: bool) -> Criti
 #[derive(Clone, Serialize, Deserialize)]
 pub(crate) struct LandscapeRow {
     pub(crate) name: String,
+    /// the episode of its reference snapshot (a mid-learning one's is found per run)
+    #[serde(default)]
+    pub(crate) reference_episode: u64,
     pub(crate) indices: landscape::Indices,
     pub(crate) indices_grid_relative: landscape::Indices,
     pub(crate) nonfinite_fraction: f64,
@@ -475,20 +478,42 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
             c.steps = run.step.clone();
             r.critic_norm = Some(c);
         }
+        // a mid-learning landscape: the same run trained again (same seed, same bits) with the
+        // batch of the episode by which half the weight change was done
+        let mut mid: Option<(u64, PathBuf)> = None;
+        if plan
+            .landscapes
+            .iter()
+            .any(|l| l.mid_learning() && l.applies(&spec.config, spec.seed))
+        {
+            mid = mid_learning_run(cfg, &run, &dir)?;
+        }
         for l in plan
             .landscapes
             .iter()
             .filter(|l| l.applies(&spec.config, spec.seed))
         {
+            let (source, opts) = match (&mid, l.mid_learning()) {
+                (Some((e, d)), true) => (d.clone(), l.options(Some(*e))),
+                (None, true) => {
+                    // the weights never moved: no learning phase to look inside
+                    r.skipped.push(l.name());
+                    continue;
+                }
+                _ => (run_dir.clone(), l.options(None)),
+            };
             let diverged = run.manifest.status == run::Status::Diverged;
-            if diverged && !run.manifest.references.iter().any(|x| x == l.reference()) {
+            if !l.mid_learning()
+                && diverged
+                && !run.manifest.references.iter().any(|x| x == l.reference())
+            {
                 // stopped by its divergence before the batch (the final one too, when it came
                 // in the first episode): nothing to look at there; a batch the config never
                 // records stays an error
                 r.skipped.push(l.name());
                 continue;
             }
-            let land = build_landscape(&run_dir, &l.options(), l.net == "actor", false)
+            let land = build_landscape(&source, &opts, l.net == "actor", false)
                 .with_context(|| format!("landscape {}", l.name()))?;
             let ldir = dir.join(format!("landscape-{}", l.name()));
             if plan.figures {
@@ -499,6 +524,7 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
             }
             r.landscapes.push(LandscapeRow {
                 name: l.name(),
+                reference_episode: land.json.reference_episode,
                 indices: land.json.indices.clone(),
                 indices_grid_relative: land.json.indices_grid_relative.clone(),
                 nonfinite_fraction: land.json.nonfinite_fraction,
@@ -534,6 +560,63 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
     }
     r.wall_seconds = t.elapsed().as_secs_f64();
     r
+}
+
+/// The episode by which half of the critic's weight change is done: the first snapshot at which
+/// the path length Σ‖w_k − w_{k−1}‖ reaches half its total. `None` when the weights never move.
+pub(crate) fn mid_learning_episode(run: &run::Run) -> Option<u64> {
+    let c = &run.critic;
+    let steps: Vec<f64> = (1..c.rows)
+        .map(|k| {
+            let (a, b) = (c.row(k - 1), c.row(k));
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (y - x) * (y - x))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    let total: f64 = steps.iter().sum();
+    if !(total > 0.0 && total.is_finite()) {
+        return None;
+    }
+    let mut done = 0.0;
+    for (k, d) in steps.iter().enumerate() {
+        done += d;
+        if done >= 0.5 * total {
+            return Some(run.episode[k + 1]);
+        }
+    }
+    None
+}
+
+/// The run trained again into `dir/run-mid` with the mid-learning episode's reference batch;
+/// (episode, directory). The run is deterministic, so its snapshots must be the first run's.
+fn mid_learning_run(
+    cfg: &agents::Config,
+    run: &run::Run,
+    dir: &Path,
+) -> Result<Option<(u64, PathBuf)>> {
+    if !matches!(cfg.algorithm, agents::Algorithm::Adhdp(_)) {
+        return Err(anyhow::anyhow!(
+            "reference \"mid-learning\" is for ADHDP runs (episode snapshots); give a SAC run `step-N`"
+        ));
+    }
+    let Some(e) = mid_learning_episode(run) else {
+        return Ok(None);
+    };
+    let mut again = cfg.clone();
+    again.record.reference_episodes = vec![e];
+    let mid_dir = dir.join("run-mid");
+    train_and_report(&again, &mid_dir, false, false)?;
+    let second = run::Run::open(&mid_dir)?;
+    if second.critic.data != run.critic.data || second.actor.data != run.actor.data {
+        return Err(anyhow::anyhow!(
+            "{}: trained again for its mid-learning batch, the run's snapshots differ from the first training's",
+            mid_dir.display()
+        ));
+    }
+    Ok(Some((e, mid_dir)))
 }
 
 /// `rlscape sweep PLAN --out DIR --slurm [--submit]`: DIR/sweep.sbatch, an array of `tasks`

@@ -68,6 +68,10 @@ pub(crate) struct LandscapeSpec {
     only_seeds: Vec<u64>,
 }
 
+/// The reference found after training: the episode by which half the critic's weight change
+/// (its path length over the episode snapshots) is done.
+pub(crate) const MID_LEARNING: &str = "mid-learning";
+
 fn critic() -> String {
     "critic".into()
 }
@@ -98,14 +102,25 @@ impl LandscapeSpec {
         &self.reference
     }
 
-    pub(crate) fn options(&self) -> landscape::Options {
+    /// `reference = "mid-learning"`: the episode by which half of the critic's weight change
+    /// is done, found after training (the run is trained again with that episode's batch).
+    pub(crate) fn mid_learning(&self) -> bool {
+        self.reference == MID_LEARNING
+    }
+
+    /// The options, with the mid-learning reference resolved to `mid` when it is one.
+    pub(crate) fn options(&self, mid: Option<u64>) -> landscape::Options {
+        let reference = match mid {
+            Some(e) if self.mid_learning() => landscape::Reference::Episode(e),
+            _ => landscape::Reference::parse(&self.reference).expect("validated"),
+        };
         landscape::Options {
             directions: match self.directions.as_str() {
                 "random" => landscape::DirectionKind::Random,
                 "filter" => landscape::DirectionKind::Filter,
                 _ => landscape::DirectionKind::Pca,
             },
-            reference: landscape::Reference::parse(&self.reference).expect("validated"),
+            reference,
             grid: self.grid,
             seed: self.seed,
             ..Default::default()
@@ -311,8 +326,15 @@ impl Plan {
                     format!("`{}`: use \"pca\", \"random\" or \"filter\"", l.directions),
                 ));
             }
-            landscape::Reference::parse(&l.reference)
-                .map_err(|e| bad(path, &format!("{key}.reference"), e.0))?;
+            if !l.mid_learning() {
+                landscape::Reference::parse(&l.reference).map_err(|e| {
+                    bad(
+                        path,
+                        &format!("{key}.reference"),
+                        format!("{} (or \"{MID_LEARNING}\")", e.0),
+                    )
+                })?;
+            }
             if l.grid < 3 {
                 return Err(bad(
                     path,
