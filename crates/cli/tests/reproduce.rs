@@ -4,26 +4,9 @@
 //! for all three (chapter 3's runs are tens of minutes; the code path is the same).
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn rlscape(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlscape"))
-        .args(args)
-        .env_remove("SLURM_ARRAY_TASK_ID")
-        .env_remove("SLURM_ARRAY_TASK_COUNT")
-        .output()
-        .expect("rlscape runs")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = rlscape(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
+mod common;
+use common::{ok, rlscape};
 
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
@@ -148,18 +131,7 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
 /// said) without a Slurm the client commands reach, unless RLSCAPE_REQUIRE_SLURM=1.
 #[test]
 fn chapter2_as_slurm_shards_gives_the_local_tables() {
-    let reachable = Command::new("sinfo")
-        .arg("-h")
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !reachable {
-        assert_ne!(
-            std::env::var("RLSCAPE_REQUIRE_SLURM").as_deref(),
-            Ok("1"),
-            "RLSCAPE_REQUIRE_SLURM=1 but no Slurm answers (sinfo)"
-        );
-        eprintln!("no Slurm reachable (scripts/slurm-local.sh up starts one): Slurm test skipped");
+    if !common::slurm_or_skip() {
         return;
     }
     let t = tempfile::tempdir().unwrap();
@@ -185,34 +157,12 @@ fn chapter2_as_slurm_shards_gives_the_local_tables() {
         "3",
     ]);
     let said = String::from_utf8_lossy(&o.stdout).into_owned();
-    let job = |after: &str| -> String {
-        let i = said.find(after).unwrap_or_else(|| panic!("{said}")) + after.len();
-        said[i..]
-            .chars()
-            .take_while(|c| c.is_ascii_digit())
-            .collect()
-    };
-    let (a, m) = (job("the array as job "), job("the merge as job "));
     let merge = std::fs::read_to_string(array.join("merge.sbatch")).unwrap();
     assert!(
         merge.contains("reproduce chapter2 --analyse-only --out"),
         "{merge}"
     );
-    let t0 = std::time::Instant::now();
-    loop {
-        let q = Command::new("squeue")
-            .args(["-h", "-j", &format!("{a},{m}")])
-            .output()
-            .unwrap();
-        if q.stdout.is_empty() {
-            break;
-        }
-        assert!(
-            t0.elapsed().as_secs() < 300,
-            "jobs {a}, {m} still queued after 5 min"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(500));
-    }
+    common::wait_for_jobs(&said);
     for k in 0..3 {
         assert!(
             array.join(format!("slurm/task-{k}.log")).exists(),

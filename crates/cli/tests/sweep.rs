@@ -3,26 +3,9 @@
 //! recorded and the sweep goes on, and bad plans are refused before anything is written.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn rlscape(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlscape"))
-        .args(args)
-        .env_remove("SLURM_ARRAY_TASK_ID")
-        .env_remove("SLURM_ARRAY_TASK_COUNT")
-        .output()
-        .expect("rlscape runs")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = rlscape(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
+mod common;
+use common::{ok, rlscape};
 
 fn config() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/ch2-adhdp-cartpole.toml")
@@ -351,18 +334,7 @@ fn bad_plans_are_one_line_exit_2_and_write_nothing() {
 /// RLSCAPE_REQUIRE_SLURM=1 (CI sets it after bringing Slurm up).
 #[test]
 fn a_slurm_array_gives_the_local_table() {
-    let reachable = Command::new("sinfo")
-        .arg("-h")
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !reachable {
-        assert_ne!(
-            std::env::var("RLSCAPE_REQUIRE_SLURM").as_deref(),
-            Ok("1"),
-            "RLSCAPE_REQUIRE_SLURM=1 but no Slurm answers (sinfo)"
-        );
-        eprintln!("no Slurm reachable (scripts/slurm-local.sh up starts one): Slurm test skipped");
+    if !common::slurm_or_skip() {
         return;
     }
     let t = tempfile::tempdir().unwrap();
@@ -385,32 +357,9 @@ fn a_slurm_array_gives_the_local_table() {
         "4",
     ]);
     let said = String::from_utf8_lossy(&o.stdout).into_owned();
-    // "...submitted the array as job A (4 tasks) and the merge as job M; ..."
-    let job = |after: &str| -> String {
-        let i = said.find(after).unwrap_or_else(|| panic!("{said}")) + after.len();
-        said[i..]
-            .chars()
-            .take_while(|c| c.is_ascii_digit())
-            .collect()
-    };
-    let (a, m) = (job("the array as job "), job("the merge as job "));
     let script = std::fs::read_to_string(array.join("sweep.sbatch")).unwrap();
     assert!(script.contains("#SBATCH --array=0-3"), "{script}");
-    let t0 = std::time::Instant::now();
-    loop {
-        let q = Command::new("squeue")
-            .args(["-h", "-j", &format!("{a},{m}")])
-            .output()
-            .unwrap();
-        if q.stdout.is_empty() {
-            break;
-        }
-        assert!(
-            t0.elapsed().as_secs() < 300,
-            "jobs {a}, {m} still queued after 5 min"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(500));
-    }
+    common::wait_for_jobs(&said);
     let merged = std::fs::read_to_string(array.join("slurm/merge.log")).unwrap();
     assert!(
         merged.contains("4 runs; sweep.csv"),

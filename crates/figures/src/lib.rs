@@ -172,15 +172,7 @@ pub fn per_episode_bars(
     y_label: &str,
     values: &[f64],
 ) -> Result<(), FigureError> {
-    common::save(
-        stem,
-        &bars::Bars {
-            title,
-            y_label,
-            values,
-            fraction: false,
-        },
-    )
+    bars_of(stem, title, y_label, values, false)
 }
 
 /// [`per_episode_bars`] of fractions (saturation): the y axis is [0, 1].
@@ -190,13 +182,23 @@ pub fn fraction_per_episode_bars(
     y_label: &str,
     values: &[f64],
 ) -> Result<(), FigureError> {
+    bars_of(stem, title, y_label, values, true)
+}
+
+fn bars_of(
+    stem: &Path,
+    title: &str,
+    y_label: &str,
+    values: &[f64],
+    fraction: bool,
+) -> Result<(), FigureError> {
     common::save(
         stem,
         &bars::Bars {
             title,
             y_label,
             values,
-            fraction: true,
+            fraction,
         },
     )
 }

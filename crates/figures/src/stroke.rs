@@ -78,17 +78,9 @@ impl Stroke {
                 breaks.push(kept.len());
             }
         }
-        let (xr, yr) = clip;
         Stroke {
-            points: kept,
             breaks,
-            style,
-            clip: Rect {
-                x0: xr.start as f64,
-                x1: xr.end as f64,
-                y0: yr.start as f64,
-                y1: yr.end as f64,
-            },
+            ..Stroke::of(kept, style, clip)
         }
     }
 }

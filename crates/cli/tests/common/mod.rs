@@ -1,0 +1,73 @@
+//! What the sweep and reproduce tests share: running the binary, whether a Slurm answers, and
+//! waiting for the jobs a `--slurm --submit` command said it submitted.
+
+use std::process::{Command, Output};
+
+/// The binary, outside any Slurm array task (a test run inside one must not take its shard).
+pub fn rlscape(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .output()
+        .expect("rlscape runs")
+}
+
+/// [`rlscape`], which must succeed.
+pub fn ok(args: &[&str]) -> Output {
+    let o = rlscape(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// Whether the Slurm client commands reach a controller. Without one the caller skips its test
+/// (and says so), unless RLSCAPE_REQUIRE_SLURM=1 (CI sets it after bringing Slurm up): then
+/// this fails.
+pub fn slurm_or_skip() -> bool {
+    let reachable = Command::new("sinfo")
+        .arg("-h")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !reachable {
+        assert_ne!(
+            std::env::var("RLSCAPE_REQUIRE_SLURM").as_deref(),
+            Ok("1"),
+            "RLSCAPE_REQUIRE_SLURM=1 but no Slurm answers (sinfo)"
+        );
+        eprintln!("no Slurm reachable (scripts/slurm-local.sh up starts one): Slurm test skipped");
+    }
+    reachable
+}
+
+/// Waits (at most 5 min) until the array and merge jobs that `said` ("…submitted the array as
+/// job A (…) and the merge as job M; …") names have left the queue.
+pub fn wait_for_jobs(said: &str) {
+    let job = |after: &str| -> String {
+        let i = said.find(after).unwrap_or_else(|| panic!("{said}")) + after.len();
+        said[i..]
+            .chars()
+            .take_while(|c| c.is_ascii_digit())
+            .collect()
+    };
+    let (a, m) = (job("the array as job "), job("the merge as job "));
+    let t0 = std::time::Instant::now();
+    loop {
+        let q = Command::new("squeue")
+            .args(["-h", "-j", &format!("{a},{m}")])
+            .output()
+            .unwrap();
+        if q.stdout.is_empty() {
+            break;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 300,
+            "jobs {a}, {m} still queued after 5 min"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+}
