@@ -83,6 +83,9 @@ enum Command {
         /// run: evaluate the critic in the precision the run's networks computed in; f64: in f64
         #[arg(long, default_value = "run", value_parser = ["run", "f64"])]
         precision: String,
+        /// also landscape.vts (the surface) and path.vtp (the path), VTK files ParaView opens
+        #[arg(long)]
+        vtk: bool,
     },
     /// The chapter-4 views of a run: time–TD–actor, state–TD, TD by episode, saturation
     Views {
@@ -245,6 +248,7 @@ fn run(cmd: Command) -> Result<()> {
             seed,
             net,
             precision,
+            vtk,
         } => {
             let opts = landscape::Options {
                 directions: match directions.as_str() {
@@ -269,7 +273,11 @@ fn run(cmd: Command) -> Result<()> {
                 fmt_opt(ix.log_kappa),
                 100.0 * l.json.nonfinite_fraction
             );
-            write_landscape(&l, &out)
+            write_landscape(&l, &out)?;
+            if vtk {
+                outputs::vtk::write(&l, &out).map_err(cli_error)?;
+            }
+            Ok(())
         }
         Command::Views {
             run,

@@ -5,6 +5,7 @@
 
 pub mod plots;
 pub mod views;
+pub mod vtk;
 
 use std::path::Path;
 
