@@ -87,6 +87,19 @@ enum Command {
         #[arg(long)]
         vtk: bool,
     },
+    /// One offline HTML page of runs: surfaces, contours with the path, indices, training,
+    /// the landscape movie (plotly.min.js from scripts/plotly.sh, or $RLSCAPE_PLOTLY)
+    Report {
+        /// run directories
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// output directory: report.html and plotly.min.js
+        #[arg(long)]
+        out: PathBuf,
+        /// points per axis of every landscape
+        #[arg(long, default_value_t = 51)]
+        grid: usize,
+    },
     /// The chapter-4 views of a run: time–TD–actor, state–TD, TD by episode, saturation
     Views {
         /// run directory
@@ -277,6 +290,20 @@ fn run(cmd: Command) -> Result<()> {
             if vtk {
                 outputs::vtk::write(&l, &out).map_err(cli_error)?;
             }
+            Ok(())
+        }
+        Command::Report { runs, out, grid } => {
+            let plotly = std::env::var_os("RLSCAPE_PLOTLY")
+                .map(PathBuf::from)
+                .or_else(|| {
+                    std::env::var_os("HOME").map(|h| {
+                        PathBuf::from(h).join(".cache/rlscape/plotly/package/plotly.min.js")
+                    })
+                })
+                .unwrap_or_default();
+            let runs: Vec<&Path> = runs.iter().map(PathBuf::as_path).collect();
+            outputs::report::write(&runs, &out, grid, &plotly).map_err(cli_error)?;
+            println!("{}: report.html", out.display());
             Ok(())
         }
         Command::Views {

@@ -4,6 +4,7 @@
 //! computes through `landscape`, draws through `figures`; the trainer is never asked.
 
 pub mod plots;
+pub mod report;
 pub mod views;
 pub mod vtk;
 
