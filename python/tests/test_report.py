@@ -90,3 +90,23 @@ def test_a_screenshot_of_the_report_is_not_blank(report):
     data = png_bytes(shot)
     # a blank page is a handful of byte values (white, and the filters' zeros)
     assert len(set(data)) > 50, f"{len(set(data))} distinct byte values"
+
+
+def test_a_hostile_run_path_stays_text(report, tmp_path):
+    t, _ = report
+    run = tmp_path / "x</script><b>y" / "run"
+    shutil.copytree(t / "run", run)
+    plotly = subprocess.run([str(REPO / "scripts" / "plotly.sh")], check=True, capture_output=True, text=True)
+    out = tmp_path / "rep"
+    subprocess.run(
+        [rlscape_bin(), "report", str(run), "--out", str(out), "--grid", "9"],
+        check=True, capture_output=True, env={**os.environ, "RLSCAPE_PLOTLY": plotly.stdout.strip()},
+    )
+    dom = subprocess.run(
+        [chromium(), *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", f"file://{out / 'report.html'}"],
+        check=True, capture_output=True, text=True, timeout=120,
+    ).stdout
+    assert 'data-done="1"' in dom and 'data-errors="[]"' in dom
+    assert "<h2>" + str(run).replace("<", "&lt;").replace(">", "&gt;") + "</h2>" in dom
+    # the path's "</script>" did not close the page's script (it is written as "<\/script>")
+    assert "x</script><b>y" not in dom

@@ -147,7 +147,10 @@ pub fn write(runs: &[&Path], out: &Path, grid: usize, plotly: &Path) -> Result<(
             training,
         });
     }
-    let data = serde_json::to_string(&pages).map_err(Error::output)?;
+    // inside a <script>: a "</" in any string (a run path) must not close it
+    let data = serde_json::to_string(&pages)
+        .map_err(Error::output)?
+        .replace("</", "<\\/");
     let html = PAGE.replace("__DATA__", &data);
     std::fs::create_dir_all(out).map_err(|e| Error::output(format!("{}: {e}", out.display())))?;
     run::write_atomic(&out.join("plotly.min.js"), &js).map_err(Error::output)?;
@@ -171,9 +174,10 @@ for (const r of runs) for (const row of r.final_landscape.z) for (const v of row
 const root = document.getElementById('runs');
 runs.forEach((r, k) => {
   const sec = document.createElement('section');
-  sec.innerHTML = `<h2>${r.name}</h2><div id="s${k}" class="plot" style="height:500px"></div>
+  sec.innerHTML = `<h2></h2><div id="s${k}" class="plot" style="height:500px"></div>
     <div id="c${k}" class="plot" style="height:500px"></div><div id="m${k}" class="plot" style="height:500px"></div>
     <div id="t${k}" class="plot" style="height:300px"></div><table id="i${k}"><tr><th>index</th><th>value</th><th>what it is</th></tr></table>`;
+  sec.querySelector('h2').textContent = r.name; // a path is text, whatever it holds
   root.appendChild(sec);
   const f = r.final_landscape;
   Plotly.newPlot(`s${k}`, [{type: 'surface', x: f.alpha, y: f.beta, z: f.z, cmin: lo, cmax: hi, colorscale: 'Viridis'}],
