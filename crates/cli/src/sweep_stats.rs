@@ -370,6 +370,17 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
     s
 }
 
+/// The critic cases the runs fall in, in order of first appearance.
+fn cases_of(results: &[RunResult]) -> Vec<&str> {
+    let mut cases: Vec<&str> = Vec::new();
+    for c in results.iter().filter_map(|r| r.critic_norm.as_ref()) {
+        if !cases.contains(&c.case.as_str()) {
+            cases.push(&c.case);
+        }
+    }
+    cases
+}
+
 /// The thesis's divergent cases (§3.4.3) the runs fall in, per setting; and, where the two
 /// divergent cases each hold `MIN_GROUP` runs, whether each landscape index tells them apart.
 fn critic_cases(
@@ -382,12 +393,7 @@ fn critic_cases(
     const DIVERGE: &str = "critic parameters diverge";
     const FAILS: &str = "critic converges but control fails";
     let case = |r: &RunResult| r.critic_norm.as_ref().map(|c| c.case.clone());
-    let mut cases: Vec<String> = Vec::new();
-    for c in results.iter().filter_map(case) {
-        if !cases.contains(&c) {
-            cases.push(c);
-        }
-    }
+    let cases = cases_of(results);
     if cases.is_empty() {
         return;
     }
@@ -410,7 +416,7 @@ fn critic_cases(
             .iter()
             .map(|c| {
                 rs.iter()
-                    .filter(|r| case(r).as_ref() == Some(c))
+                    .filter(|r| case(r).as_deref() == Some(*c))
                     .count()
                     .to_string()
             })
@@ -621,12 +627,7 @@ pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> any
 /// `critic-norm`: each run's critic weight norm over training (log scale), a panel per case of
 /// §3.4.3, so the two divergent cases are seen rather than only counted.
 fn critic_norms(dir: &std::path::Path, results: &[RunResult]) -> Result<(), figures::FigureError> {
-    let mut cases: Vec<&str> = Vec::new();
-    for c in results.iter().filter_map(|r| r.critic_norm.as_ref()) {
-        if !cases.contains(&c.case.as_str()) {
-            cases.push(&c.case);
-        }
-    }
+    let cases = cases_of(results);
     let panels: Vec<figures::Panel> = cases
         .iter()
         .map(|case| {

@@ -117,6 +117,11 @@ pub fn write(runs: &[&Path], out: &Path, grid: usize, plotly: &Path) -> Result<(
         let mut movie = Vec::new();
         for label in &labels {
             let reference = landscape::Reference::parse(label).map_err(|e| Error::Input(e.0))?;
+            if reference == landscape::Reference::Final {
+                // the final landscape is built already
+                movie.push(frame(&fin));
+                continue;
+            }
             let o = landscape::Options {
                 reference,
                 ..opts.clone()
