@@ -1,6 +1,10 @@
 """`rlscape report` in a real browser (headless Chromium, offline): no console error, every plot
-drawn, the movie's slider changes the drawn frame, and a screenshot that is not blank."""
+drawn, the movie's slider changes the drawn frame and, in step with it, the data, targets and
+weights beside it, and a screenshot that is not blank; `--gif` writes the movie's frames as a
+GIF that a reader walks frame by frame. plotly.js comes from npm through the binary itself
+(once, into ~/.cache/rlscape/plotly)."""
 
+import json
 import os
 import re
 import shutil
@@ -30,18 +34,30 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 def report(tmp_path_factory):
     t = tmp_path_factory.mktemp("report")
     run = t / "run"
+    # a trace (actor weights every 20 steps, states every 10) for the chapter-4 views
     subprocess.run(
         [rlscape_bin(), "train", str(REPO / "configs" / "ch2-adhdp-spacecraft.toml"), "--out", str(run),
-         "--set", "adhdp.episodes=8", "--set", "record.reference_episodes=[2, 5]", "--no-figures"],
+         "--set", "adhdp.episodes=8", "--set", "record.reference_episodes=[2, 5]",
+         "--set", "record.trace_every=20", "--set", "record.state_every=10", "--no-figures"],
         check=True, capture_output=True,
     )
-    plotly = subprocess.run([str(REPO / "scripts" / "plotly.sh")], check=True, capture_output=True, text=True)
     out = t / "rep"
     subprocess.run(
-        [rlscape_bin(), "report", str(run), "--out", str(out), "--grid", "21"],
-        check=True, capture_output=True, env={**os.environ, "RLSCAPE_PLOTLY": plotly.stdout.strip()},
+        [rlscape_bin(), "report", str(run), "--out", str(out), "--grid", "21", "--gif"],
+        check=True, capture_output=True,
     )
     return t, out
+
+
+def page_state(page, profile):
+    """What the page wrote on its <body> once drawn (data-* attributes), loaded in Chromium."""
+    dom = subprocess.run(
+        [chromium(), *FLAGS, f"--user-data-dir={profile}", "--dump-dom", f"file://{page}"],
+        check=True, capture_output=True, text=True, timeout=120,
+    ).stdout
+    body = re.search(r"<body([^>]*)>", dom).group(1)
+    attr = {k: v.replace("&quot;", '"') for k, v in re.findall(r'data-(\w+)="([^"]*)"', body)}
+    return attr, dom
 
 
 def test_the_report_renders_offline_and_its_slider_moves(report):
@@ -50,19 +66,70 @@ def test_the_report_renders_offline_and_its_slider_moves(report):
     assert size <= 10e6, f"{size} bytes"
     html = (out / "report.html").read_text()
     assert "http://" not in html and "https://" not in html, "no network"
-    dom = subprocess.run(
-        [chromium(), *FLAGS, f"--user-data-dir={t / 'profile1'}", "--dump-dom",
-         f"file://{out / 'report.html'}#selftest"],
-        check=True, capture_output=True, text=True, timeout=120,
-    ).stdout
-    body = re.search(r"<body([^>]*)>", dom).group(1)
-    attr = dict(re.findall(r'data-(\w+)="([^"]*)"', body))
+    attr, _ = page_state(f"{out / 'report.html'}#selftest", t / "profile1")
+    body = str(attr)
     assert attr.get("done") == "1", body
     assert attr["errors"] == "[]", attr["errors"]
-    # the surface, the contour, the movie and the training curve
-    assert attr["plots"] == attr["rendered"] == "4", body
+    # critic and actor surfaces, contour, movie, two training curves, time–TD–actor, state–TD,
+    # TD per episode, saturation
+    assert attr["plots"] == attr["rendered"] == "10", body
     assert attr["slider"] == "changed", body
+    # the batch's states, its TD targets and the critic's weights moved with the landscape
+    assert attr["aside"] == "changed,changed,changed", body
+    assert attr["title"] == "changed", body
     assert attr["frames"] == "3", body  # episode-2, episode-5, final
+
+
+def test_runs_share_one_colour_scale_unless_asked(report, tmp_path):
+    t, _ = report
+    # a second, shorter run beside the first: its loss spans other values
+    other = tmp_path / "other"
+    subprocess.run(
+        [rlscape_bin(), "train", str(REPO / "configs" / "ch2-adhdp-spacecraft.toml"), "--out", str(other),
+         "--set", "adhdp.episodes=3", "--set", "record.reference_episodes=[2]", "--no-figures"],
+        check=True, capture_output=True,
+    )
+    out = tmp_path / "rep"
+    subprocess.run([rlscape_bin(), "report", str(t / "run"), str(other), "--out", str(out), "--grid", "15"],
+                   check=True, capture_output=True)
+    ranges = {}
+    for mode in ["", "?per-run"]:
+        attr, _ = page_state(f"{out / 'report.html'}{mode}", tmp_path / f"profile{mode}")
+        assert attr["errors"] == "[]", attr["errors"]
+        ranges[mode] = json.loads(attr["cranges"])
+    shared, own = ranges[""], ranges["?per-run"]
+    assert shared[0] == shared[1], shared
+    assert own[0] != own[1], own
+    # the shared scale spans both runs' own
+    assert shared[0][0] == min(own[0][0], own[1][0]) and shared[0][1] == max(own[0][1], own[1][1])
+
+
+def gif_frames(path):
+    """(width, height, frames) of a GIF, walking its blocks as the format (GIF89a) lays them out."""
+    b = path.read_bytes()
+    assert b[:6] == b"GIF89a", b[:6]
+    w, h, flags = struct.unpack("<HHB", b[6:11])
+    at = 13 + (3 << ((flags & 7) + 1) if flags & 0x80 else 0)
+    frames = 0
+    while b[at] != 0x3B:  # the trailer
+        if b[at] == 0x21:  # an extension: label, then sub-blocks
+            at += 2
+        elif b[at] == 0x2C:  # an image: descriptor, local palette, LZW code size, sub-blocks
+            frames += 1
+            f = b[at + 9]
+            at += 10 + (3 << ((f & 7) + 1) if f & 0x80 else 0) + 1
+        else:
+            raise AssertionError(f"byte {b[at]:#x} at {at}")
+        while b[at] != 0:
+            at += b[at] + 1
+        at += 1
+    return w, h, frames
+
+
+def test_the_gif_holds_the_movie(report):
+    _, out = report
+    # the three landscapes of the movie, each a 1000 × 750 contour
+    assert gif_frames(out / "movie-1.gif") == (1000, 750, 3)
 
 
 def png_bytes(path):
@@ -96,17 +163,10 @@ def test_a_hostile_run_path_stays_text(report, tmp_path):
     t, _ = report
     run = tmp_path / "x</script><b>y" / "run"
     shutil.copytree(t / "run", run)
-    plotly = subprocess.run([str(REPO / "scripts" / "plotly.sh")], check=True, capture_output=True, text=True)
     out = tmp_path / "rep"
-    subprocess.run(
-        [rlscape_bin(), "report", str(run), "--out", str(out), "--grid", "9"],
-        check=True, capture_output=True, env={**os.environ, "RLSCAPE_PLOTLY": plotly.stdout.strip()},
-    )
-    dom = subprocess.run(
-        [chromium(), *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", f"file://{out / 'report.html'}"],
-        check=True, capture_output=True, text=True, timeout=120,
-    ).stdout
-    assert 'data-done="1"' in dom and 'data-errors="[]"' in dom
-    assert "<h2>" + str(run).replace("<", "&lt;").replace(">", "&gt;") + "</h2>" in dom
+    subprocess.run([rlscape_bin(), "report", str(run), "--out", str(out), "--grid", "9"], check=True, capture_output=True)
+    attr, dom = page_state(out / "report.html", tmp_path / "profile")
+    assert attr["done"] == "1" and attr["errors"] == "[]", attr
+    assert "<h3>" + str(run).replace("<", "&lt;").replace(">", "&gt;") + " (complete)</h3>" in dom
     # the path's "</script>" did not close the page's script (it is written as "<\/script>")
     assert "x</script><b>y" not in dom

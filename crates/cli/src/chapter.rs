@@ -133,6 +133,35 @@ fn plan_text(b: &Builtin, seeds: Option<u64>) -> String {
     toml::to_string(&plan).expect("a plan serialises")
 }
 
+/// `DIR/report/report.html`, the chapter's interactive report (`rlscape report`) of the runs
+/// its tables rest on. A machine without plotly.js (no npm to fetch it) still gets the
+/// chapter's tables: the report is then skipped with a line saying why.
+pub(crate) fn report(out: &Path, runs: &[&RunResult]) -> Result<()> {
+    let plotly = match outputs::report::plotly() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("report skipped: {e}");
+            return Ok(());
+        }
+    };
+    // the sweep built their landscapes already: the page reads them
+    let runs: Vec<outputs::report::Entry> = runs
+        .iter()
+        .map(|r| outputs::report::Entry {
+            name: r.id.clone(),
+            run: out.join("runs").join(&r.id).join("run"),
+            built: Some(out.join("runs").join(&r.id)),
+        })
+        .collect();
+    let n = runs.len();
+    let progress = |k: usize, name: &str| eprintln!("report: {name} ({} of {n})", k + 1);
+    let dir = out.join("report");
+    outputs::report::write(&runs, &dir, 51, &plotly, true, &progress)
+        .map_err(|e| anyhow::anyhow!("report: {e}"))?;
+    println!("{}", dir.join("report.html").display());
+    Ok(())
+}
+
 /// A finished run's `summary.json`.
 pub(crate) fn summary(out: &Path, r: &RunResult) -> Result<Summary> {
     let p = out.join("runs").join(&r.id).join("run/summary.json");

@@ -105,7 +105,9 @@ pub fn chapter3(out: &Path, seeds: Option<u64>, quick: bool, mode: &Mode) -> Res
     let (tj, tmd) = table_3_1(&rows);
     chapter::write_report(out, "table_3_1", &tj, &tmd)?;
     println!("{tmd}\n{md}");
-    Ok(())
+    // seed 0 of each configuration: the runs with the temporal landscapes
+    let first: Vec<&RunResult> = results.iter().filter(|r| r.seed == 0).collect();
+    chapter::report(out, &first)
 }
 
 /// The chapter's row of one finished run of the plan.

@@ -82,7 +82,9 @@ pub fn chapter4(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     let claims = claims_md(&rows, seeds);
     run::write_atomic(&out.join("claims.md"), claims.as_bytes())?;
     println!("{md}\n{claims}");
-    Ok(())
+    // the first seed of each variant, side by side
+    let first: Vec<&RunResult> = results.iter().filter(|r| r.seed == 0).collect();
+    chapter::report(out, &first)
 }
 
 /// The chapter's row of one finished run of the plan.

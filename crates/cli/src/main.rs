@@ -87,8 +87,9 @@ enum Command {
         #[arg(long)]
         vtk: bool,
     },
-    /// One offline HTML page of runs: surfaces, contours with the path, indices, training,
-    /// the landscape movie (plotly.min.js from scripts/plotly.sh, or $RLSCAPE_PLOTLY)
+    /// One offline HTML page of runs side by side: critic and actor surfaces, contours with
+    /// the path, the landscape movie, indices, training curves and the chapter-4 views
+    /// (plotly.min.js: $RLSCAPE_PLOTLY, else fetched once from npm into ~/.cache/rlscape/plotly)
     Report {
         /// run directories
         #[arg(required = true)]
@@ -99,6 +100,9 @@ enum Command {
         /// points per axis of every landscape
         #[arg(long, default_value_t = 51)]
         grid: usize,
+        /// also each run's landscape movie as an animated GIF, movie-K.gif (K from 1)
+        #[arg(long)]
+        gif: bool,
     },
     /// The chapter-4 views of a run: time–TD–actor, state–TD, TD by episode, saturation
     Views {
@@ -292,18 +296,29 @@ fn run(cmd: Command) -> Result<()> {
             }
             Ok(())
         }
-        Command::Report { runs, out, grid } => {
-            let plotly = std::env::var_os("RLSCAPE_PLOTLY")
-                .map(PathBuf::from)
-                .or_else(|| {
-                    std::env::var_os("HOME").map(|h| {
-                        PathBuf::from(h).join(".cache/rlscape/plotly/package/plotly.min.js")
-                    })
+        Command::Report {
+            runs,
+            out,
+            grid,
+            gif,
+        } => {
+            let plotly = outputs::report::plotly().map_err(cli_error)?;
+            let runs: Vec<outputs::report::Entry> = runs
+                .into_iter()
+                .map(|r| outputs::report::Entry {
+                    name: r.display().to_string(),
+                    run: r,
+                    built: None,
                 })
-                .unwrap_or_default();
-            let runs: Vec<&Path> = runs.iter().map(PathBuf::as_path).collect();
-            outputs::report::write(&runs, &out, grid, &plotly).map_err(cli_error)?;
-            println!("{}: report.html", out.display());
+                .collect();
+            let n = runs.len();
+            let progress = |k: usize, name: &str| eprintln!("report: {name} ({} of {n})", k + 1);
+            let movies = outputs::report::write(&runs, &out, grid, &plotly, gif, &progress)
+                .map_err(cli_error)?;
+            for m in movies {
+                println!("{}", m.display());
+            }
+            println!("{}", out.join("report.html").display());
             Ok(())
         }
         Command::Views {

@@ -109,6 +109,7 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
         crate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
     }
     let mut rows = Vec::new();
+    let mut picked = Vec::new();
     for e in &EXPERIMENTS {
         let runs: Vec<&RunResult> = results.iter().filter(|r| r.config == e.config).collect();
         let pick = if e.first_success {
@@ -118,6 +119,7 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
         }
         .unwrap_or(0);
         let r = runs[pick];
+        picked.push(r);
         let l = r
             .landscapes
             .iter()
@@ -148,7 +150,9 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     let md = table_md(&rows);
     chapter::write_report(out, "table_2_1", &json, &md)?;
     println!("{md}");
-    seeds_md(out, &results)
+    seeds_md(out, &results)?;
+    // the two runs of Table 2.1
+    chapter::report(out, &picked)
 }
 
 fn table_md(rows: &[(&str, Row)]) -> String {

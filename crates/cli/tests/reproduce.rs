@@ -90,6 +90,56 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
     assert_eq!(got, cart[pick][sharp].parse::<f64>().unwrap());
     assert_eq!(table["spacecraft"]["summary"]["seed"], 0);
 
+    // the chapter's report: Table 2.1's two runs, drawn from the landscapes the chapter built
+    // (the page's critic surface is landscape-critic-final-pca's loss, bit for bit), with the
+    // run's other landscapes beside them, and each run's movie as a GIF
+    let html = String::from_utf8(read(&out.join("report/report.html"))).unwrap();
+    let data = html
+        .split("const runs = ")
+        .nth(1)
+        .and_then(|s| s.split(";\n").next())
+        .unwrap()
+        .replace("<\\/", "</");
+    let page: serde_json::Value = serde_json::from_str(&data).unwrap();
+    let cart_id = format!("ch2-adhdp-cartpole.seed{pick}");
+    assert_eq!(page[0]["name"], cart_id.as_str());
+    assert_eq!(page[1]["name"], "ch2-adhdp-spacecraft.seed0");
+    let built = landscape::Landscape::read(
+        &out.join("runs")
+            .join(&cart_id)
+            .join("landscape-critic-final-pca"),
+    )
+    .unwrap();
+    let nb = built.json.beta.len();
+    let z = page[0]["critic"]["z"].as_array().unwrap();
+    assert_eq!(z.len(), nb);
+    for (b, row) in z.iter().enumerate() {
+        for (a, v) in row.as_array().unwrap().iter().enumerate() {
+            let want = built.loss[a * nb + b];
+            match v.as_f64() {
+                Some(got) => assert_eq!(got.to_bits(), want.to_bits(), "({a}, {b})"),
+                None => assert!(!want.is_finite(), "({a}, {b})"),
+            }
+        }
+    }
+    let others: Vec<&str> = page[0]["others"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["title"].as_str().unwrap().split(' ').next().unwrap())
+        .collect();
+    assert_eq!(
+        others,
+        [
+            "critic-final-filter",
+            "critic-final-random",
+            "critic-mid-learning-pca"
+        ]
+    );
+    for k in [1, 2] {
+        assert!(out.join(format!("report/movie-{k}.gif")).exists());
+    }
+
     // the same directory again: refused, naming --resume; resumed: nothing to redo
     let again = rlscape(&["reproduce", "chapter2", "--seeds", "3", "--out", o]);
     assert_eq!(again.status.code(), Some(2));

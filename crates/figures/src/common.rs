@@ -97,6 +97,83 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
         })
 }
 
+/// Draws every figure in `figs` (all of the first one's size) as one frame of a looping GIF at
+/// `path`, `delay_ms` a frame, via a temporary file renamed into place.
+pub(crate) fn save_gif<F: Figure>(
+    path: &Path,
+    figs: &[F],
+    delay_ms: u32,
+) -> Result<(), FigureError> {
+    text::register();
+    let fail = |e: &dyn std::fmt::Display| FigureError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let Some(size) = figs.first().map(Figure::size) else {
+        return Err(fail(&"a movie needs at least one frame"));
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| fail(&e))?;
+    }
+    let tmp = temp_for(path, "gif");
+    let (w, h) = (size.0 as u16, size.1 as u16);
+    let drawn = (|| -> DrawResult {
+        let mut gif = gif::Encoder::new(std::fs::File::create(&tmp)?, w, h, &[])?;
+        gif.set_repeat(gif::Repeat::Infinite)?;
+        for f in figs {
+            let mut rgb = vec![0u8; 3 * w as usize * h as usize];
+            {
+                let root = Glyphs(BitMapBackend::with_buffer(&mut rgb, size)).into_drawing_area();
+                root.fill(&WHITE)?;
+                f.draw(&root)?;
+                root.present()?;
+            }
+            let (palette, pixels) = palette_of(&rgb);
+            let mut frame = gif::Frame::from_palette_pixels(w, h, &pixels, &palette, None);
+            frame.delay = (delay_ms / 10) as u16; // GIF counts hundredths of a second
+            gif.write_frame(&frame)?;
+        }
+        Ok(())
+    })()
+    .and_then(|()| Ok(std::fs::rename(&tmp, path)?));
+    drawn.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        fail(&e)
+    })
+}
+
+/// A GIF's 256-colour palette for an RGB image, and each pixel's index in it. A figure is mostly
+/// flat colours (bands, background, lines), so the 256 most frequent colours are kept exactly
+/// and each other one (the anti-aliased edges) takes its nearest; a general quantiser (NeuQuant)
+/// shifts the flat colours themselves, so that a movie's bands no longer match its colour bar.
+/// Ties keep the colour's value order, so the same image gives the same bytes.
+fn palette_of(rgb: &[u8]) -> (Vec<u8>, Vec<u8>) {
+    use std::collections::HashMap;
+    let mut count: HashMap<[u8; 3], usize> = HashMap::new();
+    for p in rgb.chunks_exact(3) {
+        *count.entry([p[0], p[1], p[2]]).or_default() += 1;
+    }
+    let mut by_count: Vec<([u8; 3], usize)> = count.into_iter().collect();
+    by_count.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let palette: Vec<[u8; 3]> = by_count.iter().take(256).map(|c| c.0).collect();
+    let nearest = |c: [u8; 3]| {
+        let d = |p: &[u8; 3]| {
+            (0..3)
+                .map(|i| (p[i] as i32 - c[i] as i32).pow(2))
+                .sum::<i32>()
+        };
+        (0..palette.len())
+            .min_by_key(|&k| (d(&palette[k]), k))
+            .unwrap_or(0) as u8
+    };
+    let index: HashMap<[u8; 3], u8> = by_count.iter().map(|c| (c.0, nearest(c.0))).collect();
+    let pixels = rgb
+        .chunks_exact(3)
+        .map(|p| index[&[p[0], p[1], p[2]]])
+        .collect();
+    (palette.concat(), pixels)
+}
+
 /// Tick labels: plotters draws a font of size n at 0.806·n px, so 18 gives 14.5 px, legible
 /// at a paper column's width (13 gave 10.5 px, about 5 pt there).
 pub(crate) const TICK: u32 = 18;

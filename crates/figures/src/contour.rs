@@ -25,7 +25,7 @@ const RASTER: usize = 240;
 /// `[min, isoline levels strictly between…, max]` of the (finite) `values`: log-spaced when
 /// they are positive and span more than a decade (a landscape's walls would otherwise take
 /// every level), else at quantiles when most values sit near the minimum, else evenly.
-fn bounds(mut values: Vec<f64>) -> Vec<f64> {
+pub(crate) fn bounds(mut values: Vec<f64>) -> Vec<f64> {
     values.sort_by(f64::total_cmp);
     let (Some(&lo), Some(&hi)) = (values.first(), values.last()) else {
         return vec![];
@@ -184,7 +184,10 @@ impl Figure for Contour<'_> {
             .y_desc(&y_desc)
             .draw()?;
 
-        let bounds = bounds(s.nodes().map(|p| p.2).collect());
+        let bounds = match self.marks.levels {
+            Some(b) => b.to_vec(),
+            None => bounds(s.nodes().map(|p| p.2).collect()),
+        };
         if bounds.is_empty() {
             note(&chart.plotting_area().strip_coord_spec(), NO_DATA)?;
         } else {

@@ -132,6 +132,7 @@ pub fn contour_2d(
         off_plane: "far from plane",
         basin: None,
         epsilon: None,
+        levels: None,
     };
     contour_2d_with(stem, title, surface, path, &marks)
 }
@@ -144,6 +145,39 @@ pub struct ContourMarks<'a> {
     pub basin: Option<(f64, f64)>,
     /// the sharpness ring's radius ε around the reference (eq. 2.11), in plane units
     pub epsilon: Option<f64>,
+    /// the colour bands' bounds `[min, levels…, max]`, when several contours share one scale
+    /// (a movie's frames; [`contour_levels`] of all their losses); else the surface's own
+    pub levels: Option<&'a [f64]>,
+}
+
+/// The bounds `[min, isoline levels…, max]` a contour of these losses draws (log-spaced over
+/// decades, else quantiles when most sit near the minimum, else even): pass them as
+/// [`ContourMarks::levels`] to draw several surfaces on one scale.
+pub fn contour_levels(losses: impl IntoIterator<Item = f64>) -> Vec<f64> {
+    contour::bounds(losses.into_iter().filter(|v| common::finite(*v)).collect())
+}
+
+/// One frame of a landscape movie: a contour as [`contour_2d_with`] draws it.
+pub struct ContourFrame<'a> {
+    pub title: String,
+    pub surface: Surface<'a>,
+    pub path: Vec<PathPoint>,
+    pub marks: ContourMarks<'a>,
+}
+
+/// The frames as one looping animated GIF (`path`, written to a temporary name and renamed),
+/// `delay_ms` per frame: the landscape movie for slides.
+pub fn contour_gif(path: &Path, frames: &[ContourFrame], delay_ms: u32) -> Result<(), FigureError> {
+    let figs: Vec<contour::Contour> = frames
+        .iter()
+        .map(|f| contour::Contour {
+            title: &f.title,
+            surface: &f.surface,
+            path: &f.path,
+            marks: &f.marks,
+        })
+        .collect();
+    common::save_gif(path, &figs, delay_ms)
 }
 
 /// [`contour_2d`] with the basin boundary, the ε ring and a named off-plane threshold.

@@ -889,6 +889,7 @@ fn contour_states_the_off_plane_threshold_and_the_aspect() {
             off_plane: "far from plane (share > 0.5)",
             basin: None,
             epsilon: None,
+            levels: None,
         },
     )
     .unwrap();
@@ -968,6 +969,7 @@ fn contour_draws_the_basin_edge_and_the_ring_and_names_coinciding_markers() {
         off_plane: "far",
         basin: Some((0.36, 0.25)),
         epsilon: Some(0.1),
+        levels: None,
     };
     let s = stem(&dir, "b");
     figures::contour_2d_with(&s, "B", &surface, &path, &marks).unwrap();
@@ -1012,4 +1014,112 @@ fn surface_draws_the_path_and_the_reference() {
             .count()
     };
     assert!(white(&svg) > white(&p), "{} vs {}", white(&svg), white(&p));
+}
+
+fn frame<'a>(
+    title: &str,
+    g: &'a [f64],
+    loss: &'a [Vec<f64>],
+    levels: Option<&'a [f64]>,
+) -> figures::ContourFrame<'a> {
+    figures::ContourFrame {
+        title: title.into(),
+        surface: Surface {
+            alpha: g,
+            beta: g,
+            loss,
+        },
+        path: spiral(10),
+        marks: figures::ContourMarks {
+            off_plane: "far",
+            basin: None,
+            epsilon: None,
+            levels,
+        },
+    }
+}
+
+/// The movie as a GIF: one frame per contour, looping, read back by the `gif` crate's decoder.
+/// Frames on one scale: a bowl and the same bowl raised by its own range draw the raised one in
+/// the scale's upper colours, where on its own scale it would look the same as the first.
+#[test]
+fn a_contour_gif_has_one_frame_per_contour_on_one_scale() {
+    let dir = tempfile::tempdir().unwrap();
+    let (g, low) = bowl_grid(21);
+    let high: Vec<Vec<f64>> = low
+        .iter()
+        .map(|r| r.iter().map(|v| v + 2.0).collect())
+        .collect();
+    let levels = figures::contour_levels(low.iter().chain(&high).flatten().copied());
+    let decode = |path: &Path| -> Vec<Vec<u8>> {
+        let mut opts = gif::DecodeOptions::new();
+        opts.set_color_output(gif::ColorOutput::RGBA);
+        let mut d = opts.read_info(std::fs::File::open(path).unwrap()).unwrap();
+        assert_eq!((d.width(), d.height()), (1000, 750));
+        let mut frames = vec![];
+        while let Some(f) = d.read_next_frame().unwrap() {
+            frames.push(f.buffer.to_vec());
+        }
+        frames
+    };
+    // the mean colour of the plot's interior (mostly fill), as a brightness
+    let brightness = |rgba: &[u8]| {
+        let mut sum = 0u64;
+        let mut n = 0u64;
+        for y in 200..550usize {
+            for x in 300..600usize {
+                let p = &rgba[(y * 1000 + x) * 4..][..3];
+                sum += p.iter().map(|&c| c as u64).sum::<u64>();
+                n += 3;
+            }
+        }
+        sum as f64 / n as f64
+    };
+    let path = dir.path().join("movie/m.gif");
+    let frames = [
+        frame("low", &g, &low, Some(&levels)),
+        frame("high", &g, &high, Some(&levels)),
+    ];
+    figures::contour_gif(&path, &frames, 400).unwrap();
+    let shared = decode(&path);
+    assert_eq!(shared.len(), 2);
+    // viridis runs dark to bright: on the shared scale the raised bowl is brighter
+    assert!(brightness(&shared[1]) > brightness(&shared[0]) + 20.0);
+    // the GIF keeps the figure's colours: its first frame is the PNG of the same contour, but
+    // for a few anti-aliased edge pixels
+    let stem = dir.path().join("still");
+    figures::contour_2d_with(
+        &stem,
+        "low",
+        &frames[0].surface,
+        &frames[0].path,
+        &frames[0].marks,
+    )
+    .unwrap();
+    let decoder = png::Decoder::new(std::fs::File::open(stem.with_extension("png")).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut png_rgb = vec![0; reader.output_buffer_size()];
+    reader.next_frame(&mut png_rgb).unwrap();
+    let same = png_rgb
+        .chunks_exact(3)
+        .zip(shared[0].chunks_exact(4))
+        .filter(|(p, g)| p[..] == g[..3])
+        .count();
+    assert!(
+        same as f64 > 0.98 * (1000.0 * 750.0),
+        "{same} of 750000 pixels as in the PNG"
+    );
+    let own = [frame("low", &g, &low, None), frame("low", &g, &high, None)];
+    figures::contour_gif(&path, &own, 400).unwrap();
+    let own = decode(&path);
+    assert!(
+        (brightness(&own[1]) - brightness(&own[0])).abs() < 2.0,
+        "each on its own scale"
+    );
+    // nothing but the GIF is left in the directory
+    let names: Vec<_> = std::fs::read_dir(dir.path().join("movie"))
+        .unwrap()
+        .collect();
+    assert_eq!(names.len(), 1);
+    assert!(figures::contour_gif(&dir.path().join("e.gif"), &[], 100).is_err());
 }

@@ -567,6 +567,35 @@ impl Landscape {
         run::write_atomic(&dir.join("landscape.json"), &json)?;
         Ok(())
     }
+
+    /// The landscape [`Landscape::write`] wrote into `dir` (its seconds are not stored: zero).
+    pub fn read(dir: &Path) -> Result<Landscape, LandscapeError> {
+        let jp = dir.join("landscape.json");
+        let text = std::fs::read(&jp)
+            .map_err(|e| LandscapeError(format!("{}: cannot read ({e})", jp.display())))?;
+        let json: LandscapeJson = serde_json::from_slice(&text)
+            .map_err(|e| LandscapeError(format!("{}: not a landscape.json ({e})", jp.display())))?;
+        let mut t = run::decode(&dir.join("landscape.safetensors"))?;
+        let (shape, loss) = t.take("loss", 2, Some(json.alpha.len()))?;
+        if shape[1] != json.beta.len() {
+            return Err(LandscapeError(format!(
+                "{}: loss is {shape:?}, landscape.json's grid {} × {}",
+                dir.display(),
+                json.alpha.len(),
+                json.beta.len()
+            )));
+        }
+        let mut vector = |name: &str| t.take(name, 1, None).map(|(_, v)| v);
+        let (center, delta, eta) = (vector("center")?, vector("delta")?, vector("eta")?);
+        Ok(Landscape {
+            json,
+            loss,
+            center,
+            delta,
+            eta,
+            seconds: Seconds::default(),
+        })
+    }
 }
 
 #[cfg(test)]

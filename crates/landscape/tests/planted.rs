@@ -291,3 +291,47 @@ fn random_and_filter_directions_are_reproducible_and_report_their_geometry() {
     );
     assert!(e.err().unwrap().0.contains("episode 99"));
 }
+
+/// What `Landscape::write` writes, `Landscape::read` gives back bit for bit; a file that does
+/// not match its landscape.json is refused, naming the directory.
+#[test]
+fn a_written_landscape_reads_back_the_same_bits() {
+    let p = planted();
+    let o = Options {
+        grid: 9,
+        ..Default::default()
+    };
+    let l = critic_landscape(&p.run, &o, &|| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    l.write(dir.path()).unwrap();
+    let r = landscape::Landscape::read(dir.path()).unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&r.loss), bits(&l.loss));
+    assert_eq!(bits(&r.center), bits(&l.center));
+    assert_eq!(bits(&r.delta), bits(&l.delta));
+    assert_eq!(bits(&r.eta), bits(&l.eta));
+    assert_eq!(
+        serde_json::to_string(&r.json).unwrap(),
+        serde_json::to_string(&l.json).unwrap()
+    );
+    // another grid's json beside this loss
+    let other = critic_landscape(
+        &p.run,
+        &Options {
+            grid: 7,
+            ..Default::default()
+        },
+        &|| {},
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("landscape.json"),
+        serde_json::to_vec(&other.json).unwrap(),
+    )
+    .unwrap();
+    let e = landscape::Landscape::read(dir.path()).err().unwrap().0;
+    assert!(
+        e.contains("landscape.safetensors") || e.contains(&dir.path().display().to_string()),
+        "{e}"
+    );
+}

@@ -39,40 +39,90 @@ fn panel(title: &str, y_label: &str, series: Vec<Series>, log_y: bool) -> Panel 
     }
 }
 
+/// What a landscape's figures draw: its title, its loss as rows, its path.
+struct Drawn {
+    title: String,
+    rows: Vec<Vec<f64>>,
+    path: Vec<PathPoint>,
+    far: String,
+}
+
+impl Drawn {
+    fn of(l: &landscape::Landscape) -> Drawn {
+        let j = &l.json;
+        let proj = match j.directions {
+            landscape::DirectionKind::Pca => format!(
+                "PCA (PC1 {:.1} %, PC2 {:.1} %)",
+                100.0 * j.explained_variance.first().copied().unwrap_or(0.0),
+                100.0 * j.explained_variance.get(1).copied().unwrap_or(0.0)
+            ),
+            landscape::DirectionKind::Random => "random orthonormal directions".into(),
+            landscape::DirectionKind::Filter => format!(
+                "filter-normalised directions (cos {:.3})",
+                j.direction_cosine
+            ),
+        };
+        let what = if j.net == "actor" {
+            "Actor loss (eq. 4.4)"
+        } else {
+            "Critic match loss"
+        };
+        // a temporal reference after the weights stopped changing is the final landscape again
+        let same = match j.weights_settled_at_episode {
+            Some(e) if j.reference != "final" && j.reference_episode >= e => {
+                format!(" (= final: weights unchanged from episode {e})")
+            }
+            _ => String::new(),
+        };
+        Drawn {
+            title: format!("{what}, {proj}, reference {}{same}", j.reference),
+            rows: l.loss.chunks(j.beta.len()).map(|r| r.to_vec()).collect(),
+            path: j
+                .trajectory
+                .iter()
+                .zip(&j.trajectory_off_plane)
+                .map(|(p, &off)| PathPoint {
+                    alpha: p[0],
+                    beta: p[1],
+                    off_plane: off,
+                })
+                .collect(),
+            far: format!(
+                "far from plane (off-plane share > {})",
+                j.off_plane_threshold
+            ),
+        }
+    }
+
+    fn surface<'a>(&'a self, j: &'a landscape::LandscapeJson) -> Surface<'a> {
+        Surface {
+            alpha: &j.alpha,
+            beta: &j.beta,
+            loss: &self.rows,
+        }
+    }
+
+    /// The indices' sets in the loss's own units: L̃ = (L − L*) / IQR (eq. 2.12).
+    fn marks<'a>(
+        &'a self,
+        j: &landscape::LandscapeJson,
+        levels: Option<&'a [f64]>,
+    ) -> figures::ContourMarks<'a> {
+        let ix = &j.indices;
+        figures::ContourMarks {
+            off_plane: &self.far,
+            basin: (ix.iqr.is_finite() && ix.iqr > 0.0)
+                .then_some((j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
+            epsilon: Some(ix.epsilon),
+            levels,
+        }
+    }
+}
+
 pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
     let j = &l.json;
-    let nb = j.beta.len();
-    let rows: Vec<Vec<f64>> = l.loss.chunks(nb).map(|r| r.to_vec()).collect();
-    let surface = Surface {
-        alpha: &j.alpha,
-        beta: &j.beta,
-        loss: &rows,
-    };
-    let proj = match j.directions {
-        landscape::DirectionKind::Pca => format!(
-            "PCA (PC1 {:.1} %, PC2 {:.1} %)",
-            100.0 * j.explained_variance.first().copied().unwrap_or(0.0),
-            100.0 * j.explained_variance.get(1).copied().unwrap_or(0.0)
-        ),
-        landscape::DirectionKind::Random => "random orthonormal directions".into(),
-        landscape::DirectionKind::Filter => format!(
-            "filter-normalised directions (cos {:.3})",
-            j.direction_cosine
-        ),
-    };
-    let what = if j.net == "actor" {
-        "Actor loss (eq. 4.4)"
-    } else {
-        "Critic match loss"
-    };
-    // a temporal reference after the weights stopped changing is the final landscape again
-    let same = match j.weights_settled_at_episode {
-        Some(e) if j.reference != "final" && j.reference_episode >= e => {
-            format!(" (= final: weights unchanged from episode {e})")
-        }
-        _ => String::new(),
-    };
-    let title = format!("{what}, {proj}, reference {}{same}", j.reference);
+    let d = Drawn::of(l);
+    let surface = d.surface(j);
     // the path at the plane's loss under each snapshot, ending at the reference
     let on_surface: Vec<(f64, f64, f64)> = j
         .trajectory
@@ -80,12 +130,12 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
         .zip(&j.plane_loss_at_trajectory)
         .map(|(p, &l)| (p[0], p[1], l))
         .collect();
-    figures::surface_3d_with(&out.join("surface"), &title, &surface, &on_surface, false)?;
+    figures::surface_3d_with(&out.join("surface"), &d.title, &surface, &on_surface, false)?;
     // a landscape spanning decades: the same surface in log₁₀ loss beside it
     let finite = l.loss.iter().copied().filter(|v| v.is_finite());
     let (lo, hi) = finite.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     if lo > 0.0 && hi > 10.0 * lo {
-        let log_title = format!("{title} (log₁₀)");
+        let log_title = format!("{} (log₁₀)", d.title);
         figures::surface_3d_with(
             &out.join("surface_log"),
             &log_title,
@@ -94,29 +144,34 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
             true,
         )?;
     }
-    let path: Vec<PathPoint> = j
-        .trajectory
+    figures::contour_2d_with(
+        &out.join("contour"),
+        &d.title,
+        &surface,
+        &d.path,
+        &d.marks(j, None),
+    )?;
+    Ok(())
+}
+
+/// The landscape movie as an animated GIF at `path`: one contour per landscape, in the order
+/// given, all on one colour scale (the levels of every frame's losses), `delay_ms` a frame.
+pub fn movie_gif(frames: &[&landscape::Landscape], path: &Path, delay_ms: u32) -> Result<()> {
+    let drawn: Vec<Drawn> = frames.iter().map(|l| Drawn::of(l)).collect();
+    let levels = figures::contour_levels(frames.iter().flat_map(|l| l.loss.iter().copied()));
+    let n = frames.len();
+    let frames: Vec<figures::ContourFrame> = frames
         .iter()
-        .zip(&j.trajectory_off_plane)
-        .map(|(p, &off)| PathPoint {
-            alpha: p[0],
-            beta: p[1],
-            off_plane: off,
+        .zip(&drawn)
+        .enumerate()
+        .map(|(k, (l, d))| figures::ContourFrame {
+            title: format!("{} · frame {} of {n}", d.title, k + 1),
+            surface: d.surface(&l.json),
+            path: d.path.clone(),
+            marks: d.marks(&l.json, Some(&levels)),
         })
         .collect();
-    let far = format!(
-        "far from plane (off-plane share > {})",
-        j.off_plane_threshold
-    );
-    // the indices' sets in the loss's own units: L̃ = (L − L*) / IQR (eq. 2.12)
-    let ix = &j.indices;
-    let marks = figures::ContourMarks {
-        off_plane: &far,
-        basin: (ix.iqr.is_finite() && ix.iqr > 0.0)
-            .then_some((j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
-        epsilon: Some(ix.epsilon),
-    };
-    figures::contour_2d_with(&out.join("contour"), &title, &surface, &path, &marks)?;
+    figures::contour_gif(path, &frames, delay_ms)?;
     Ok(())
 }
 
@@ -185,7 +240,7 @@ fn history_panels(
 }
 
 /// A state's name as the thesis writes it.
-fn greek(name: &str) -> &str {
+pub(crate) fn greek(name: &str) -> &str {
     match name {
         "phi" => "φ",
         "theta" => "θ",

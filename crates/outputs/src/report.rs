@@ -1,14 +1,88 @@
-//! `rlscape report RUN... --out DIR`: one HTML page that works offline (plotly.js written
-//! beside it, no CDN) with, per run, the rotatable critic surface (log-z toggle), the contour
-//! with the optimisation path (hovering a snapshot shows its episode, the plane's loss beside
-//! the true loss and the off-plane residual), the indices with their definitions, the training
-//! curves, and the landscape movie: the temporal landscapes as frames with a play button and a
-//! slider. Runs share one colour scale. (Not yet: the actor surfaces, the chapter-4 views, the
-//! movie's data and weights beside each frame, `--gif`, and a report from every `reproduce`.)
+//! `rlscape report RUN... --out DIR`: one HTML page (`report.html`, its template
+//! `report.html` beside this file) that works offline, plotly.js written beside it (no CDN).
+//! Runs stand side by side, one column each, every view on one colour scale across them:
+//! rotatable critic and actor surfaces (log-z toggle) with the path on them; the contour with
+//! the optimisation path (hovering a snapshot shows its episode, the plane's loss beside the
+//! true loss and the off-plane residual); the landscape movie, whose slider and play button move
+//! the temporal landscapes together with each snapshot's reference batch (its states and TD
+//! targets) and critic weights; the indices with their definitions; the training curves; the
+//! chapter-4 views. With `gif`, each run's movie is also `movie-K.gif`.
 
 use crate::{Error, Result};
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// A run on the page.
+pub struct Entry {
+    /// its name on the page
+    pub name: String,
+    pub run: PathBuf,
+    /// a directory holding landscapes of this run already built, laid out as a sweep lays
+    /// them out (`landscape-critic-final-pca/`, `landscape-actor-final-pca/`, …): those the
+    /// page draws are read instead of built again when they have its grid, and every other
+    /// one is drawn as well
+    pub built: Option<PathBuf>,
+}
+
+/// The landscapes of one entry: read from its `built` directory when there, else built.
+struct Source<'a> {
+    entry: &'a Entry,
+    opts: &'a landscape::Options,
+}
+
+impl Source<'_> {
+    /// The directory a sweep gives the PCA landscape of `net` at reference `label`.
+    fn dir(&self, net: &str, label: &str) -> Option<PathBuf> {
+        let d = self
+            .entry
+            .built
+            .as_ref()?
+            .join(format!("landscape-{net}-{label}-pca"));
+        d.join("landscape.json").exists().then_some(d)
+    }
+
+    fn get(&self, actor: bool, reference: landscape::Reference) -> Result<landscape::Landscape> {
+        let net = if actor { "actor" } else { "critic" };
+        if let Some(d) = self.dir(net, &reference.label()) {
+            let l = landscape::Landscape::read(&d).map_err(Error::input)?;
+            if l.json.alpha.len() == self.opts.grid {
+                return Ok(l);
+            }
+        }
+        let o = landscape::Options {
+            reference,
+            ..self.opts.clone()
+        };
+        crate::landscape(&self.entry.run, &o, actor, &|| {})
+    }
+
+    /// Every landscape in `built` but those the page draws already (`used`, directory names),
+    /// in name order.
+    fn others(&self, used: &[String]) -> Result<Vec<Frame>> {
+        let Some(b) = &self.entry.built else {
+            return Ok(vec![]);
+        };
+        let mut names: Vec<String> = std::fs::read_dir(b)
+            .map_err(|e| Error::input(format!("{}: {e}", b.display())))?
+            .filter_map(|d| d.ok()?.file_name().into_string().ok())
+            .filter(|n| n.starts_with("landscape-") && !used.contains(n))
+            .filter(|n| b.join(n).join("landscape.json").exists())
+            .collect();
+        names.sort();
+        names
+            .iter()
+            .map(|n| {
+                let l = landscape::Landscape::read(&b.join(n)).map_err(Error::input)?;
+                let mut f = frame(&l);
+                f.title = format!("{} ({})", n.trim_start_matches("landscape-"), f.title);
+                Ok(f)
+            })
+            .collect()
+    }
+}
+
+/// At most this many points a movie frame's data, targets or weights draws (every k-th beyond).
+const MAX_POINTS: usize = 2000;
 
 /// One landscape as the page draws it.
 #[derive(Serialize)]
@@ -20,16 +94,61 @@ struct Frame {
     z: Vec<Vec<Option<f64>>>,
     path_alpha: Vec<f64>,
     path_beta: Vec<f64>,
+    /// the plane's loss under each snapshot (where the path lies on the surface)
+    path_loss: Vec<Option<f64>>,
     path_hover: Vec<String>,
+    /// the loss at the reference, the plane's origin
+    reference_loss: Option<f64>,
+    title: String,
+}
+
+/// A movie frame: the landscape, and what it is made of, the reference batch the loss matches
+/// (its states, the data, and its TD targets) and the critic's weights at the snapshot.
+#[derive(Serialize)]
+struct MovieFrame {
+    landscape: Frame,
+    /// the batch's states in the movie's two state components
+    data_x: Vec<f64>,
+    data_y: Vec<f64>,
+    targets: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+#[derive(Serialize)]
+struct Movie {
+    frames: Vec<MovieFrame>,
+    /// the state components the data panel shows (the two of largest variance over all frames)
+    data_names: [String; 2],
+    /// every k-th sample / weight is drawn
+    data_every: usize,
+    weights_every: usize,
 }
 
 #[derive(Serialize)]
 struct RunPage {
     name: String,
-    final_landscape: Frame,
-    movie: Vec<Frame>,
+    status: String,
+    critic: Frame,
+    actor: Option<Frame>,
+    movie: Movie,
+    /// the other landscapes built for this run (a chapter's random and filter planes, its
+    /// mid-learning one)
+    others: Vec<Frame>,
     indices: Vec<(String, String, String)>,
-    training: Vec<(f64, f64)>,
+    /// (first step, mean |TD|) of each bin of `td_bin` steps
+    td: Vec<(f64, f64)>,
+    td_bin: usize,
+    /// (episode, return, steps)
+    episodes: Vec<(u64, f64, u64)>,
+    views: Option<crate::views::Views>,
+    /// the time axis of the views: seconds per step, when the run has a fixed one
+    dt: Option<f64>,
+    /// what the page leaves out of this run, each with why
+    skipped: Vec<String>,
+}
+
+fn finite(v: f64) -> Option<f64> {
+    Some(v).filter(|v| v.is_finite())
 }
 
 fn frame(l: &landscape::Landscape) -> Frame {
@@ -38,7 +157,7 @@ fn frame(l: &landscape::Landscape) -> Frame {
     let z = (0..nb)
         .map(|b| {
             (0..j.alpha.len())
-                .map(|a| Some(l.loss[a * nb + b]).filter(|v| v.is_finite()))
+                .map(|a| finite(l.loss[a * nb + b]))
                 .collect()
         })
         .collect();
@@ -53,6 +172,12 @@ fn frame(l: &landscape::Landscape) -> Frame {
             )
         })
         .collect();
+    let same = match j.weights_settled_at_episode {
+        Some(e) if j.reference != "final" && j.reference_episode >= e => {
+            format!(" (= final: weights unchanged from episode {e})")
+        }
+        _ => String::new(),
+    };
     Frame {
         label: j.reference.clone(),
         alpha: j.alpha.clone(),
@@ -60,7 +185,17 @@ fn frame(l: &landscape::Landscape) -> Frame {
         z,
         path_alpha: j.trajectory.iter().map(|p| p[0]).collect(),
         path_beta: j.trajectory.iter().map(|p| p[1]).collect(),
+        path_loss: j
+            .plane_loss_at_trajectory
+            .iter()
+            .map(|&v| finite(v))
+            .collect(),
         path_hover,
+        reference_loss: finite(j.loss_at_reference),
+        title: format!(
+            "reference {}, episode {}{same}",
+            j.reference, j.reference_episode
+        ),
     }
 }
 
@@ -90,67 +225,236 @@ fn indices(l: &landscape::Landscape) -> Vec<(String, String, String)> {
     ]
 }
 
-/// Writes `report.html` and `plotly.min.js` into `out` for the runs in `runs`, each with its
-/// final critic landscape and the temporal ones of its reference batches (`grid` points an
-/// axis), taking plotly from `plotly` (a path to plotly.min.js).
-pub fn write(runs: &[&Path], out: &Path, grid: usize, plotly: &Path) -> Result<()> {
-    let js = std::fs::read(plotly).map_err(|e| {
-        Error::Input(format!(
-            "{}: cannot read plotly.min.js ({e}); run scripts/plotly.sh, or set RLSCAPE_PLOTLY",
-            plotly.display()
-        ))
-    })?;
+/// Mean |TD| over bins of consecutive steps (at most 2000 bins): (first step, mean) of each,
+/// and the bin's length.
+fn td_bins(steps: &[run::StepRow]) -> (Vec<(f64, f64)>, usize) {
+    let w = steps.len().div_ceil(2000).max(1);
+    let bins = steps
+        .chunks(w)
+        .map(|c| {
+            let fin: Vec<f64> = c
+                .iter()
+                .map(|s| s.td_error.abs())
+                .filter(|v| v.is_finite())
+                .collect();
+            (
+                c[0].step as f64,
+                fin.iter().sum::<f64>() / fin.len().max(1) as f64,
+            )
+        })
+        .collect();
+    (bins, w)
+}
+
+/// Every `every`-th value, `every` the least that keeps at most [`MAX_POINTS`].
+fn thin(v: &[f64], every: usize) -> Vec<f64> {
+    v.iter().step_by(every).copied().collect()
+}
+
+fn every(n: usize) -> usize {
+    n.div_ceil(MAX_POINTS).max(1)
+}
+
+/// The two state components of largest variance over the batches (fixed for the whole movie,
+/// so its data panel's axes stay the same); one state component pairs with the first action.
+fn data_axes(batches: &[run::ReferenceBatch]) -> (usize, usize) {
+    let n = batches.first().map_or(0, |b| b.state_dim);
+    let var = |c: usize| {
+        let xs: Vec<f64> = batches
+            .iter()
+            .flat_map(|b| b.states.iter().skip(c).step_by(n).copied())
+            .filter(|v| v.is_finite())
+            .collect();
+        let m = xs.iter().sum::<f64>() / xs.len().max(1) as f64;
+        xs.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+    };
+    let mut order: Vec<usize> = (0..n).collect();
+    // largest first; ties keep the state's own order
+    order.sort_by(|&a, &b| var(b).total_cmp(&var(a)).then(a.cmp(&b)));
+    let (a, b) = (order.first().copied().unwrap_or(0), order.get(1).copied());
+    match b {
+        Some(b) => (a.min(b), a.max(b)),
+        None => (a, usize::MAX),
+    }
+}
+
+/// The movie of the run's temporal landscapes in training order (episode-N / step-N by N, the
+/// final one last), `fin` being the final one; returns the landscapes too (for the GIF).
+fn movie(
+    src: &Source,
+    run: &run::Run,
+    fin: landscape::Landscape,
+) -> Result<(Movie, Vec<landscape::Landscape>)> {
+    let mut labels = run.manifest.references.clone();
+    labels.sort_by_key(|l| match landscape::Reference::parse(l) {
+        Ok(landscape::Reference::Episode(n) | landscape::Reference::Step(n)) => (0, n),
+        _ => (1, 0),
+    });
+    let mut fin = Some(fin);
+    let mut ls = Vec::new();
+    let mut batches = Vec::new();
+    for label in &labels {
+        let reference = landscape::Reference::parse(label).map_err(|e| Error::Input(e.0))?;
+        let l = match (&reference, fin.take()) {
+            // the final landscape is built already
+            (landscape::Reference::Final, Some(f)) => f,
+            (_, f) => {
+                fin = f;
+                src.get(false, reference)?
+            }
+        };
+        batches.push(run.reference(label)?);
+        ls.push(l);
+    }
+    let (cx, cy) = data_axes(&batches);
+    let names = run
+        .manifest
+        .plant
+        .as_ref()
+        .map(|p| p.state_names())
+        .unwrap_or_default();
+    let name = |c: usize| match names.get(c) {
+        Some(n) => crate::plots::greek(n).to_string(),
+        None => format!("x{}", c + 1),
+    };
+    let m = batches.iter().map(|b| b.len()).max().unwrap_or(0);
+    let (data_every, weights_every) = (every(m), every(ls.first().map_or(0, |l| l.center.len())));
+    let frames = ls
+        .iter()
+        .zip(&batches)
+        .map(|(l, b)| {
+            let n = b.state_dim;
+            let comp = |c: usize| -> Vec<f64> {
+                match c {
+                    usize::MAX => b
+                        .actions
+                        .iter()
+                        .step_by(b.action_dim.max(1))
+                        .copied()
+                        .collect(),
+                    c => b.states.iter().skip(c).step_by(n).copied().collect(),
+                }
+            };
+            MovieFrame {
+                landscape: frame(l),
+                data_x: thin(&comp(cx), data_every),
+                data_y: thin(&comp(cy), data_every),
+                targets: thin(&b.td_targets, data_every),
+                // the reference snapshot's critic weights: the plane's centre w_r
+                weights: thin(&l.center, weights_every),
+            }
+        })
+        .collect();
+    let y_name = if cy == usize::MAX {
+        "u₁".into()
+    } else {
+        name(cy)
+    };
+    Ok((
+        Movie {
+            frames,
+            data_names: [name(cx), y_name],
+            data_every,
+            weights_every,
+        },
+        ls,
+    ))
+}
+
+/// Writes `report.html` and `plotly.min.js` into `out` for the runs (each a name for the page
+/// and its directory), each with its final critic and actor landscapes, the temporal ones of
+/// its reference batches (`grid` points an axis) and its views, taking plotly from `plotly`
+/// (see [`plotly`]); with `gif`, each run's movie also as `movie-K.gif` (K from 1). `progress`
+/// is told each run as it starts. Returns the files written besides the page.
+pub fn write(
+    runs: &[Entry],
+    out: &Path,
+    grid: usize,
+    plotly: &Path,
+    gif: bool,
+    progress: &dyn Fn(usize, &str),
+) -> Result<Vec<PathBuf>> {
+    let js = std::fs::read(plotly)
+        .map_err(|e| Error::Input(format!("{}: cannot read ({e})", plotly.display())))?;
     let mut pages = Vec::new();
-    for &run_dir in runs {
-        let run = run::Run::open(run_dir)?;
+    let mut movies = Vec::new();
+    for (k, entry) in runs.iter().enumerate() {
+        progress(k, &entry.name);
+        let run = run::Run::open(&entry.run)?;
         let opts = landscape::Options {
             grid,
             ..Default::default()
         };
-        let fin = crate::landscape(run_dir, &opts, false, &|| {})?;
-        // the frames in training order: episode-N / step-N by N, the final one last
-        let mut labels = run.manifest.references.clone();
-        labels.sort_by_key(|l| match landscape::Reference::parse(l) {
-            Ok(landscape::Reference::Episode(n) | landscape::Reference::Step(n)) => (0, n),
-            _ => (1, 0),
-        });
-        let mut movie = Vec::new();
-        for label in &labels {
-            let reference = landscape::Reference::parse(label).map_err(|e| Error::Input(e.0))?;
-            if reference == landscape::Reference::Final {
-                // the final landscape is built already
-                movie.push(frame(&fin));
-                continue;
+        let src = Source { entry, opts: &opts };
+        // the landscapes (parallel inside) beside the views and curves, which read steps.csv
+        let (lands, rest) = rayon::join(
+            || -> Result<_> {
+                let fin = src.get(false, landscape::Reference::Final)?;
+                let actor = src.get(true, landscape::Reference::Final);
+                let ix = indices(&fin);
+                let critic = frame(&fin);
+                let (movie, ls) = movie(&src, &run, fin)?;
+                // what the page draws already of a sweep's landscapes
+                let mut used = vec!["landscape-actor-final-pca".to_string()];
+                used.extend(
+                    ls.iter()
+                        .map(|l| format!("landscape-critic-{}-pca", l.json.reference)),
+                );
+                let others = src.others(&used)?;
+                Ok((critic, ix, actor, movie, ls, others))
+            },
+            || -> Result<_> {
+                let steps = run.steps()?;
+                let views = crate::views::compute_of(&run, &steps, 500, 0.98);
+                Ok((td_bins(&steps), run.episodes()?, views))
+            },
+        );
+        let (critic, ix, actor, movie, ls, others) = lands?;
+        let ((td, td_bin), episodes, views) = rest?;
+        let mut skipped = Vec::new();
+        let actor = match actor {
+            Ok(a) => Some(frame(&a)),
+            Err(e) => {
+                skipped.push(format!("actor surface: {e}"));
+                None
             }
-            let o = landscape::Options {
-                reference,
-                ..opts.clone()
-            };
-            movie.push(frame(&crate::landscape(run_dir, &o, false, &|| {})?));
-        }
-        let steps = run.steps()?;
-        let w = steps.len().div_ceil(2000).max(1);
-        let training = steps
-            .chunks(w)
-            .map(|c| {
-                let fin: Vec<f64> = c
-                    .iter()
-                    .map(|s| s.td_error.abs())
-                    .filter(|v| v.is_finite())
-                    .collect();
-                (
-                    c[0].step as f64,
-                    fin.iter().sum::<f64>() / fin.len().max(1) as f64,
-                )
-            })
+        };
+        let views = match views {
+            Ok(v) => {
+                skipped.extend(v.skipped.iter().cloned());
+                Some(v)
+            }
+            Err(e) => {
+                skipped.push(format!("views: {e}"));
+                None
+            }
+        };
+        let episodes = episodes
+            .iter()
+            .map(|e| (e.episode, e.ret, e.steps))
             .collect();
+        let status = match run.manifest.diverged_at_step {
+            Some(s) => format!("{:?}, at step {s}", run.manifest.status).to_lowercase(),
+            None => format!("{:?}", run.manifest.status).to_lowercase(),
+        };
         pages.push(RunPage {
-            name: run_dir.display().to_string(),
-            indices: indices(&fin),
-            final_landscape: frame(&fin),
+            name: entry.name.clone(),
+            status,
+            critic,
+            actor,
             movie,
-            training,
+            others,
+            indices: ix,
+            td,
+            td_bin,
+            episodes,
+            views,
+            dt: run.analysis().dt,
+            skipped,
         });
+        if gif {
+            movies.push(ls);
+        }
     }
     // inside a <script>: a "</" in any string (a run path) must not close it
     let data = serde_json::to_string(&pages)
@@ -158,80 +462,86 @@ pub fn write(runs: &[&Path], out: &Path, grid: usize, plotly: &Path) -> Result<(
         .replace("</", "<\\/");
     let html = PAGE.replace("__DATA__", &data);
     std::fs::create_dir_all(out).map_err(|e| Error::output(format!("{}: {e}", out.display())))?;
+    let mut written = Vec::new();
+    for (k, ls) in movies.iter().enumerate() {
+        let path = out.join(format!("movie-{}.gif", k + 1));
+        let frames: Vec<&landscape::Landscape> = ls.iter().collect();
+        crate::plots::movie_gif(&frames, &path, 800)?;
+        written.push(path);
+    }
     run::write_atomic(&out.join("plotly.min.js"), &js).map_err(Error::output)?;
     run::write_atomic(&out.join("report.html"), html.as_bytes()).map_err(Error::output)?;
-    Ok(())
+    Ok(written)
 }
 
-const PAGE: &str = r#"<!doctype html>
-<html><head><meta charset="utf-8"><title>rlscape report</title>
-<script src="plotly.min.js"></script>
-<style>body{font-family:sans-serif;margin:2em} table{border-collapse:collapse} td,th{border:1px solid #ccc;padding:4px 8px}</style>
-</head><body>
-<h1>rlscape report</h1>
-<div id="runs"></div>
-<script>
-const runs = __DATA__;
-const errors = [];
-window.addEventListener('error', e => errors.push(String(e.message)));
-let lo = Infinity, hi = -Infinity;
-for (const r of runs) for (const row of r.final_landscape.z) for (const v of row) if (v !== null) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
-const root = document.getElementById('runs');
-runs.forEach((r, k) => {
-  const sec = document.createElement('section');
-  sec.innerHTML = `<h2></h2><div id="s${k}" class="plot" style="height:500px"></div>
-    <div id="c${k}" class="plot" style="height:500px"></div><div id="m${k}" class="plot" style="height:500px"></div>
-    <div id="t${k}" class="plot" style="height:300px"></div><table id="i${k}"><tr><th>index</th><th>value</th><th>what it is</th></tr></table>`;
-  sec.querySelector('h2').textContent = r.name; // a path is text, whatever it holds
-  root.appendChild(sec);
-  const f = r.final_landscape;
-  Plotly.newPlot(`s${k}`, [{type: 'surface', x: f.alpha, y: f.beta, z: f.z, cmin: lo, cmax: hi, colorscale: 'Viridis'}],
-    {title: 'critic match loss (final)', updatemenus: [{buttons: [
-      {label: 'linear z', method: 'relayout', args: ['scene.zaxis.type', 'linear']},
-      {label: 'log z', method: 'relayout', args: ['scene.zaxis.type', 'log']}]}]});
-  Plotly.newPlot(`c${k}`, [
-    {type: 'contour', x: f.alpha, y: f.beta, z: f.z, zmin: lo, zmax: hi, colorscale: 'Viridis'},
-    {type: 'scatter', mode: 'lines+markers', x: f.path_alpha, y: f.path_beta, text: f.path_hover, hoverinfo: 'text', line: {color: 'white'}}],
-    {title: 'contour and path'});
-  if (r.movie.length > 0) {
-    const m = r.movie;
-    Plotly.newPlot(`m${k}`, [{type: 'contour', x: m[0].alpha, y: m[0].beta, z: m[0].z, colorscale: 'Viridis'}],
-      {title: 'landscape movie', sliders: [{steps: m.map(fr => ({label: fr.label, method: 'animate', args: [[fr.label], {mode: 'immediate'}]}))}],
-       updatemenus: [{type: 'buttons', buttons: [{label: 'play', method: 'animate', args: [null]}]}]})
-      .then(() => Plotly.addFrames(`m${k}`, m.map(fr => ({name: fr.label, data: [{z: fr.z, x: fr.alpha, y: fr.beta}]}))));
-  }
-  Plotly.newPlot(`t${k}`, [{type: 'scatter', x: r.training.map(p => p[0]), y: r.training.map(p => p[1])}],
-    {title: 'mean |TD| (bin means)', xaxis: {title: 'step'}, yaxis: {type: 'log'}});
-  const t = document.getElementById(`i${k}`);
-  for (const [n, v, d] of r.indices) t.insertAdjacentHTML('beforeend', `<tr><td>${n}</td><td>${v}</td><td>${d}</td></tr>`);
-});
-// what a test (or a curious reader) can check in the DOM once everything is drawn; with
-// #selftest the first movie also moves its slider to the last frame
-const origError = console.error;
-console.error = (...a) => { errors.push(a.map(String).join(' ')); origError(...a); };
-window.addEventListener('load', () => setTimeout(() => {
-  const plots = [...document.querySelectorAll('.plot')].filter(d => d.data);
-  document.body.dataset.plots = plots.length;
-  document.body.dataset.rendered = plots.filter(d => d.querySelector('.main-svg')).length;
-  const movie = document.getElementById('m0');
-  const finish = () => {
-    document.body.dataset.errors = JSON.stringify(errors);
-    document.body.dataset.done = '1';
-  };
-  if (location.hash === '#selftest' && movie && movie.data && runs[0].movie.length > 1) {
-    // what the slider's last step does, as plotly's slider runs it
-    const before = JSON.stringify(movie.data[0].z);
-    const steps = movie.layout.sliders[0].steps, last = steps[steps.length - 1];
-    Plotly.animate(movie, last.args[0], {mode: 'immediate', transition: {duration: 0}, frame: {duration: 0, redraw: true}})
-      .catch(e => errors.push('animate: ' + e));
-    setTimeout(() => {
-      document.body.dataset.slider = JSON.stringify(movie.data[0].z) !== before ? 'changed' : 'unchanged';
-      document.body.dataset.frames = (movie._transitionData && movie._transitionData._frames || []).length;
-      finish();
-    }, 1500);
-  } else {
-    finish();
-  }
-}, 500));
-</script></body></html>
-"#;
+/// The npm package the page draws with, pinned.
+const PLOTLY: &str = "plotly.js-dist-min@4.3.1";
+
+/// Where plotly.min.js is: `$RLSCAPE_PLOTLY` when set; else the cache
+/// (`$RLSCAPE_PLOTLY_DIR`, default `~/.cache/rlscape/plotly`), fetched into it from the npm
+/// registry on first use (`npm pack`, which checks the package's integrity).
+pub fn plotly() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os("RLSCAPE_PLOTLY") {
+        let p = PathBuf::from(p);
+        return match p.is_file() {
+            true => Ok(p),
+            false => Err(Error::Input(format!(
+                "RLSCAPE_PLOTLY={}: no such file; point it at a plotly.min.js ({PLOTLY}), or unset it to fetch one from npm",
+                p.display()
+            ))),
+        };
+    }
+    let dir = match (
+        std::env::var_os("RLSCAPE_PLOTLY_DIR"),
+        std::env::var_os("HOME"),
+    ) {
+        (Some(d), _) => PathBuf::from(d),
+        (None, Some(h)) => PathBuf::from(h).join(".cache/rlscape/plotly"),
+        (None, None) => {
+            return Err(Error::Input(
+                "no HOME for plotly's cache: set RLSCAPE_PLOTLY_DIR (or RLSCAPE_PLOTLY)".into(),
+            ))
+        }
+    };
+    let js = dir.join("package/plotly.min.js");
+    if js.exists() {
+        return Ok(js);
+    }
+    eprintln!("fetching {PLOTLY} from npm into {} (once)", dir.display());
+    // unpacked in a fresh directory and renamed into place, so a failed or concurrent fetch
+    // never leaves a half-written package behind
+    let tmp = dir.join(format!(".fetch-{}", std::process::id()));
+    let fail = |what: String| {
+        let _ = std::fs::remove_dir_all(&tmp);
+        Error::Input(format!(
+            "{what}; install npm, or set RLSCAPE_PLOTLY to a plotly.min.js ({PLOTLY})"
+        ))
+    };
+    std::fs::create_dir_all(&tmp).map_err(|e| fail(format!("{}: {e}", tmp.display())))?;
+    let run = |cmd: &str, args: &[&str]| -> Result<()> {
+        let out = std::process::Command::new(cmd)
+            .args(args)
+            .current_dir(&tmp)
+            .output()
+            .map_err(|e| fail(format!("cannot run {cmd} ({e})")))?;
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            let last = err.lines().last().unwrap_or("").to_string();
+            return Err(fail(format!("{cmd} {} failed: {last}", args.join(" "))));
+        }
+        Ok(())
+    };
+    run("npm", &["pack", PLOTLY, "--silent"])?;
+    let tgz = format!("{}.tgz", PLOTLY.replace('@', "-"));
+    run("tar", &["xzf", &tgz])?;
+    match std::fs::rename(tmp.join("package"), dir.join("package")) {
+        Ok(()) => {}
+        // another process got there first: its copy serves
+        Err(_) if js.exists() => {}
+        Err(e) => return Err(fail(format!("{}: {e}", dir.display()))),
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(js)
+}
+
+const PAGE: &str = include_str!("report.html");

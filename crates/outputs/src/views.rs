@@ -41,9 +41,20 @@ pub fn compute(
     // the views read the actor snapshots only
     let run = run::Run::open_with(run_dir, |_| false).map_err(Error::input)?;
     let steps = run.steps().map_err(Error::input)?;
+    let v = compute_of(&run, &steps, window, saturation_fraction)?;
+    Ok((v, run.analysis().dt))
+}
+
+/// [`compute`] of an open run whose steps.csv rows are read already (a report also draws them).
+pub fn compute_of(
+    run: &run::Run,
+    steps: &[run::StepRow],
+    window: usize,
+    saturation_fraction: f64,
+) -> Result<Views> {
     let trace = run.trace().map_err(Error::input)?;
     // steps.csv logs the applied action, in the plant's units (a SAC actor's output is not it)
-    let sat = views::saturation_rows(&steps, &run.analysis().action, saturation_fraction)
+    let sat = views::saturation_rows(steps, &run.analysis().action, saturation_fraction)
         .map_err(Error::input)?;
     let tds: Vec<f64> = steps
         .iter()
@@ -66,7 +77,7 @@ pub fn compute(
         _ => None,
     };
     let tta = match &actor_rows {
-        Some(t) => Some(views::time_td_actor_rows(t, pa, &steps, window).map_err(Error::input)?),
+        Some(t) => Some(views::time_td_actor_rows(t, pa, steps, window).map_err(Error::input)?),
         None => None,
     };
     let (tta, std_map) = match &trace {
@@ -93,16 +104,16 @@ pub fn compute(
         }
     };
     let v = Views {
-        td: views::td_stats_rows(&steps),
+        td: views::td_stats_rows(steps),
         td_std,
-        td_by_episode: views::td_by_episode_rows(&steps),
+        td_by_episode: views::td_by_episode_rows(steps),
         saturation: sat,
         time_td_actor: tta,
         state_td: std_map,
         performance,
         skipped,
     };
-    Ok((v, run.analysis().dt))
+    Ok(v)
 }
 
 /// Write `views.json` and the views' figures into `out`; `dt`: seconds per step, when the run
