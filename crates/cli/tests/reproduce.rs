@@ -136,6 +136,12 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
             "critic-mid-learning-pca"
         ]
     );
+    // chapter 2 builds no actor landscape, and its report builds none either, saying so
+    assert!(page[0]["actor"].is_null());
+    assert!(page[0]["skipped"][0]
+        .as_str()
+        .unwrap()
+        .starts_with("actor surface: none was built"));
     for k in [1, 2] {
         assert!(out.join(format!("report/movie-{k}.gif")).exists());
     }

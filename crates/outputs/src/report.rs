@@ -19,8 +19,8 @@ pub struct Entry {
     pub run: PathBuf,
     /// a directory holding landscapes of this run already built, laid out as a sweep lays
     /// them out (`landscape-critic-final-pca/`, `landscape-actor-final-pca/`, …): those the
-    /// page draws are read instead of built again when they have its grid, and every other
-    /// one is drawn as well
+    /// page draws are read instead of built again when they have its grid, every other one is
+    /// drawn as well, and an actor surface is drawn only when one is there
     pub built: Option<PathBuf>,
 }
 
@@ -48,6 +48,13 @@ impl Source<'_> {
             if l.json.alpha.len() == self.opts.grid {
                 return Ok(l);
             }
+        } else if actor && self.entry.built.is_some() {
+            // a chapter without actor landscapes (chapter 2's thesis has none) is drawn as it
+            // is; the command builds them
+            return Err(Error::Input(format!(
+                "none was built for this run; `rlscape report {}` builds it",
+                self.entry.run.display()
+            )));
         }
         let o = landscape::Options {
             reference,
@@ -462,13 +469,17 @@ pub fn write(
         .replace("</", "<\\/");
     let html = PAGE.replace("__DATA__", &data);
     std::fs::create_dir_all(out).map_err(|e| Error::output(format!("{}: {e}", out.display())))?;
-    let mut written = Vec::new();
-    for (k, ls) in movies.iter().enumerate() {
-        let path = out.join(format!("movie-{}.gif", k + 1));
-        let frames: Vec<&landscape::Landscape> = ls.iter().collect();
-        crate::plots::movie_gif(&frames, &path, 800)?;
-        written.push(path);
-    }
+    // the GIFs side by side (each file its own; the bytes do not depend on the order)
+    use rayon::prelude::*;
+    let written = movies
+        .par_iter()
+        .enumerate()
+        .map(|(k, ls)| {
+            let path = out.join(format!("movie-{}.gif", k + 1));
+            let frames: Vec<&landscape::Landscape> = ls.iter().collect();
+            crate::plots::movie_gif(&frames, &path, 800).map(|()| path)
+        })
+        .collect::<Result<Vec<PathBuf>>>()?;
     run::write_atomic(&out.join("plotly.min.js"), &js).map_err(Error::output)?;
     run::write_atomic(&out.join("report.html"), html.as_bytes()).map_err(Error::output)?;
     Ok(written)
