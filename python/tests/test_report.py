@@ -170,3 +170,24 @@ def test_a_hostile_run_path_stays_text(report, tmp_path):
     assert "<h3>" + str(run).replace("<", "&lt;").replace(">", "&gt;") + " (complete)</h3>" in dom
     # the path's "</script>" did not close the page's script (it is written as "<\/script>")
     assert "x</script><b>y" not in dom
+
+
+def test_a_run_with_no_landscape_still_gets_its_page(tmp_path):
+    """A SAC run that diverges at step 150, before its weights moved: no plane can be built, so
+    the page draws what there is and says why for each view it leaves out, without an error."""
+    run = tmp_path / "div"
+    subprocess.run(
+        [rlscape_bin(), "train", str(REPO / "configs" / "ch3-sac-divergent.toml"), "--out", str(run),
+         "--set", "sac.total_steps=2000", "--set", "sac.hidden=16", "--set", "sac.snapshot_every=50",
+         "--set", "sac.reference_steps=[100, 1500]", "--set", "sac.divergence_threshold=20.0", "--no-figures"],
+        check=True, capture_output=True,
+    )
+    assert json.loads((run / "run.json").read_text())["status"] == "diverged"
+    out = tmp_path / "rep"
+    subprocess.run([rlscape_bin(), "report", str(run), "--out", str(out), "--grid", "9", "--gif"],
+                   check=True, capture_output=True)
+    assert not (out / "movie-1.gif").exists(), "no frame, no GIF"
+    attr, dom = page_state(out / "report.html", tmp_path / "profile")
+    assert attr["done"] == "1" and attr["errors"] == "[]", attr
+    assert "no critic surface: the snapshots do not move" in dom
+    assert "diverged, at step 150" in dom

@@ -135,7 +135,8 @@ struct Movie {
 struct RunPage {
     name: String,
     status: String,
-    critic: Frame,
+    /// none when the final critic landscape cannot be built (said in `skipped`)
+    critic: Option<Frame>,
     actor: Option<Frame>,
     movie: Movie,
     /// the other landscapes built for this run (a chapter's random and filter planes, its
@@ -286,32 +287,41 @@ fn data_axes(batches: &[run::ReferenceBatch]) -> (usize, usize) {
 }
 
 /// The movie of the run's temporal landscapes in training order (episode-N / step-N by N, the
-/// final one last), `fin` being the final one; returns the landscapes too (for the GIF).
+/// final one last), `fin` being the final one; returns the landscapes too (for the GIF). A
+/// frame that cannot be built (a run that diverged before its batch) is left out and said in
+/// `skipped`.
 fn movie(
     src: &Source,
     run: &run::Run,
-    fin: landscape::Landscape,
+    fin: Option<landscape::Landscape>,
+    skipped: &mut Vec<String>,
 ) -> Result<(Movie, Vec<landscape::Landscape>)> {
     let mut labels = run.manifest.references.clone();
     labels.sort_by_key(|l| match landscape::Reference::parse(l) {
         Ok(landscape::Reference::Episode(n) | landscape::Reference::Step(n)) => (0, n),
         _ => (1, 0),
     });
-    let mut fin = Some(fin);
+    let mut fin = fin;
     let mut ls = Vec::new();
     let mut batches = Vec::new();
     for label in &labels {
         let reference = landscape::Reference::parse(label).map_err(|e| Error::Input(e.0))?;
         let l = match (&reference, fin.take()) {
-            // the final landscape is built already
-            (landscape::Reference::Final, Some(f)) => f,
+            // the final landscape is built already, or could not be (said once, already)
+            (landscape::Reference::Final, Some(f)) => Ok(f),
+            (landscape::Reference::Final, None) => continue,
             (_, f) => {
                 fin = f;
-                src.get(false, reference)?
+                src.get(false, reference)
             }
         };
-        batches.push(run.reference(label)?);
-        ls.push(l);
+        match l.and_then(|l| Ok((l, run.reference(label)?))) {
+            Ok((l, b)) => {
+                ls.push(l);
+                batches.push(b);
+            }
+            Err(e) => skipped.push(format!("movie frame {label}: {e}")),
+        }
     }
     let (cx, cy) = data_axes(&batches);
     let names = run
@@ -396,11 +406,15 @@ pub fn write(
         // the landscapes (parallel inside) beside the views and curves, which read steps.csv
         let (lands, rest) = rayon::join(
             || -> Result<_> {
-                let fin = src.get(false, landscape::Reference::Final)?;
+                let mut skipped = Vec::new();
+                let fin = src
+                    .get(false, landscape::Reference::Final)
+                    .map_err(|e| skipped.push(format!("critic surface: {e}")))
+                    .ok();
                 let actor = src.get(true, landscape::Reference::Final);
-                let ix = indices(&fin);
-                let critic = frame(&fin);
-                let (movie, ls) = movie(&src, &run, fin)?;
+                let ix = fin.as_ref().map(indices).unwrap_or_default();
+                let critic = fin.as_ref().map(frame);
+                let (movie, ls) = movie(&src, &run, fin, &mut skipped)?;
                 // what the page draws already of a sweep's landscapes
                 let mut used = vec!["landscape-actor-final-pca".to_string()];
                 used.extend(
@@ -408,7 +422,7 @@ pub fn write(
                         .map(|l| format!("landscape-critic-{}-pca", l.json.reference)),
                 );
                 let others = src.others(&used)?;
-                Ok((critic, ix, actor, movie, ls, others))
+                Ok((critic, ix, actor, movie, ls, others, skipped))
             },
             || -> Result<_> {
                 let steps = run.steps()?;
@@ -416,9 +430,8 @@ pub fn write(
                 Ok((td_bins(&steps), run.episodes()?, views))
             },
         );
-        let (critic, ix, actor, movie, ls, others) = lands?;
+        let (critic, ix, actor, movie, ls, others, mut skipped) = lands?;
         let ((td, td_bin), episodes, views) = rest?;
-        let mut skipped = Vec::new();
         let actor = match actor {
             Ok(a) => Some(frame(&a)),
             Err(e) => {
@@ -474,6 +487,8 @@ pub fn write(
     let written = movies
         .par_iter()
         .enumerate()
+        // a run whose movie has no frame has no GIF (its page says why)
+        .filter(|(_, ls)| !ls.is_empty())
         .map(|(k, ls)| {
             let path = out.join(format!("movie-{}.gif", k + 1));
             let frames: Vec<&landscape::Landscape> = ls.iter().collect();
