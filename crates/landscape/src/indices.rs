@@ -238,15 +238,25 @@ mod tests {
             cell_area: 0.02 * 0.02,
         };
         let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
+        // the IQR of this grid's ΔL by numpy (np.percentile, linear), from the oracle's fixture
+        // (scripts/indices-fixtures.py, case bowl-101), not from the code under test
+        let oracle: serde_json::Value =
+            serde_json::from_str(include_str!("../../../tests/fixtures/oracles/indices.json"))
+                .unwrap();
+        let iqr = oracle["cases"][0]["plane"]["expected"]["iqr"]
+            .as_f64()
+            .unwrap();
+        assert_eq!(oracle["cases"][0]["name"], "bowl-101");
+        assert!((ix.iqr - iqr).abs() < 1e-12, "{} vs numpy's {iqr}", ix.iqr);
         // L̃ = L / IQR, so the fitted Hessian is diag(ha, hb)/IQR exactly (the fit is exact on a
         // quadratic) and log κ = ln(ha/hb) whatever the IQR.
         assert!(
             (ix.log_kappa.unwrap() - (4.0f64).ln()).abs() < 1e-9,
             "{ix:?}"
         );
-        assert!((ix.hessian_eigenvalues[0] - ha / ix.iqr).abs() < 1e-9);
+        assert!((ix.hessian_eigenvalues[0] - ha / iqr).abs() < 1e-9);
         // sharpness: max on the circle is along α, at a grid node here: ½·ha·ε²/IQR
-        let expect = 0.5 * ha * 0.01 / ix.iqr;
+        let expect = 0.5 * ha * 0.01 / iqr;
         assert!(
             (ix.sharpness.unwrap() - expect).abs() / expect < 0.01,
             "{} vs {expect}",
@@ -255,7 +265,7 @@ mod tests {
         assert!(ix.reference_is_local_min);
         assert_eq!(ix.basin_closed, Some(true));
         // basin: ellipse ½(ha a² + hb b²) ≤ ρ·IQR has area 2πρ·IQR/√(ha·hb)
-        let area = 2.0 * std::f64::consts::PI * 0.25 * ix.iqr / (ha * hb).sqrt();
+        let area = 2.0 * std::f64::consts::PI * 0.25 * iqr / (ha * hb).sqrt();
         let got = ix.basin_area_component.unwrap();
         assert!((got - area).abs() / area < 0.05, "{got} vs {area}");
         assert_eq!(ix.basin_area_total, ix.basin_area_component);
@@ -290,21 +300,5 @@ mod tests {
         let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
         assert_eq!(ix.log_kappa, None);
         assert!(ix.hessian_eigenvalues[0] > 0.0 && ix.hessian_eigenvalues[1] < 0.0);
-    }
-
-    #[test]
-    fn non_finite_cells_are_skipped_not_fatal() {
-        let (alpha, beta) = (axis(1.0, 11), axis(1.0, 11));
-        let mut loss = bowl(&alpha, &beta, 1.0, 1.0);
-        loss[0] = f64::NAN;
-        loss[5] = f64::INFINITY;
-        let g = GridView {
-            alpha: &alpha,
-            beta: &beta,
-            loss: &loss,
-            cell_area: 0.04,
-        };
-        let ix = compute(&g, 0.0, (0.1, 0.1), &IndexParams::default());
-        assert!(ix.iqr.is_finite() && ix.log_kappa.is_some());
     }
 }

@@ -232,7 +232,22 @@ fn log_kappa_is_the_analytic_condition_number_of_an_exactly_quadratic_landscape(
         ix.log_kappa,
         (l1 / l2).ln()
     );
-    assert!((ix.hessian_eigenvalues[0] - l1 / ix.iqr).abs() < 1e-8 * l1 / ix.iqr);
+    // L̃ = ΔL / IQR: the IQR of ΔL over the grid by numpy's linear percentile, written out here
+    let mut dl: Vec<f64> = l
+        .loss
+        .iter()
+        .map(|v| v - l.json.loss_at_reference)
+        .filter(|v| v.is_finite())
+        .collect();
+    dl.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        let at = q * (dl.len() - 1) as f64;
+        let (k, frac) = (at.floor() as usize, at - at.floor());
+        dl[k] + frac * (dl[(k + 1).min(dl.len() - 1)] - dl[k])
+    };
+    let iqr = pct(0.75) - pct(0.25);
+    assert!((ix.iqr - iqr).abs() <= 1e-12 * iqr, "{} vs {iqr}", ix.iqr);
+    assert!((ix.hessian_eigenvalues[0] - l1 / iqr).abs() < 1e-8 * l1 / iqr);
     // in grid-relative units the axes are scaled by the half-widths: H' = S H S
     let (ha, hb) = (l.json.alpha[30], l.json.beta[30]);
     let (a2, b2, c2) = (haa * ha * ha, hab * ha * hb, hbb * hb * hb);
