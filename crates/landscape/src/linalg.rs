@@ -239,25 +239,41 @@ pub fn norm(a: &[f64]) -> f64 {
 mod tests {
     use super::*;
 
+    /// Jacobi on random symmetric matrices of the sizes PCA meets (up to N = 301 snapshots):
+    /// V Λ Vᵀ gives A back and VᵀV = I, both to 1e-12 of ‖A‖, the eigenvalues descending.
     #[test]
     fn eigen_reconstructs_and_is_orthonormal() {
-        // A = Q diag(5, 2, -1) Qᵀ with a known rotation Q.
-        let (c, s) = (0.6f64, 0.8f64);
-        let q = [c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0];
-        let d = [5.0, 2.0, -1.0];
-        let mut a = [0.0; 9];
-        for i in 0..3 {
-            for j in 0..3 {
-                a[i * 3 + j] = (0..3).map(|k| q[i * 3 + k] * d[k] * q[j * 3 + k]).sum();
+        let mut seed = 11u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in [2, 3, 10, 40, 120, 301] {
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let x = next();
+                    a[i * n + j] = x;
+                    a[j * n + i] = x;
+                }
             }
+            let (vals, v) = symmetric_eigen(&a, n);
+            let scale = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(vals.windows(2).all(|w| w[0] >= w[1]), "n = {n}: descending");
+            let (mut rec, mut orth) = (0.0f64, 0.0f64);
+            for i in 0..n {
+                for j in 0..n {
+                    let r: f64 = (0..n).map(|k| v[i * n + k] * vals[k] * v[j * n + k]).sum();
+                    rec = rec.max((r - a[i * n + j]).abs());
+                    let o: f64 = (0..n).map(|k| v[k * n + i] * v[k * n + j]).sum();
+                    orth = orth.max((o - if i == j { 1.0 } else { 0.0 }).abs());
+                }
+            }
+            assert!(rec <= 1e-12 * scale, "n = {n}: ‖A − VΛVᵀ‖ {rec:e}");
+            assert!(orth <= 1e-12 * n as f64, "n = {n}: ‖VᵀV − I‖ {orth:e}");
         }
-        let (vals, vecs) = symmetric_eigen(&a, 3);
-        for (v, e) in vals.iter().zip([5.0, 2.0, -1.0]) {
-            assert!((v - e).abs() < 1e-12, "{vals:?}");
-        }
-        // first eigenvector is ±(c, s, 0)
-        let v0 = [vecs[0], vecs[3], vecs[6]];
-        assert!((dot(&v0, &[c, s, 0.0]).abs() - 1.0).abs() < 1e-12);
     }
 
     /// ‖A v − λ v‖, ‖VᵀV − I‖ and the eigenvalues against Jacobi's, all relative to ‖A‖.
