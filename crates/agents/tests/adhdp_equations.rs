@@ -150,8 +150,9 @@ fn one_step_matches_eq_a9_a11_and_a13_a15() {
 }
 
 #[test]
-fn semi_gradient_form_moves_j_prev_toward_the_target() {
-    // One step: afterwards J(t−1) must be closer to r + γJ(t) than before.
+fn semi_gradient_step_is_the_exact_gradient_of_half_e_squared_through_j_prev() {
+    // One step: e = y − J(t−1) with y = r + γJ(x(1), u(1)) held fixed, and the critic moves by
+    // Δw = −l_c ∂(½e²)/∂w = l_c e ∂J(t−1)/∂w (eq. A.9–A.11 with J(t−1) in J(t)'s place).
     let (_t, r) = train(
         BASE,
         &[
@@ -163,20 +164,37 @@ fn semi_gradient_form_moves_j_prev_toward_the_target() {
     let plant = r.manifest.plant.as_ref().unwrap();
     let (wc0, wa0) = (r.critic.row(0).to_vec(), r.actor.row(0).to_vec());
     let wc1 = r.critic.row(1).to_vec();
+    let (gamma, lc, hc) = (0.9, 0.05, 3);
     let x0 = plant.initial_state();
     let (u0, _) = actor(&wa0, &x0, 2);
     let mut x1 = x0.clone();
     let o = plant.step(&mut x1, &[u0]);
     let (u1, _) = actor(&wa0, &x1, 2);
     let cat = |x: &[f64], u: f64| x.iter().copied().chain([u]).collect::<Vec<f64>>();
-    let target = o.cost + 0.9 * critic(&wc0, &cat(&x1, u1), 3).0;
-    let before = (critic(&wc0, &cat(&x0, u0), 3).0 - target).abs();
-    let after = (critic(&wc1, &cat(&x0, u0), 3).0 - target).abs();
-    assert!(after < before, "{after} !< {before}");
-    // and J(t) itself is not what was trained: its change is only through shared weights,
-    // smaller than J(t−1)'s
-    let dj1 = (critic(&wc1, &cat(&x1, u1), 3).0 - critic(&wc0, &cat(&x1, u1), 3).0).abs();
-    assert!(dj1 < before - after + 1e-3);
+    let y = o.cost + gamma * critic(&wc0, &cat(&x1, u1), hc).0;
+    let in0 = cat(&x0, u0);
+    let (j_prev, p) = critic(&wc0, &in0, hc);
+    let e = y - j_prev;
+    let n = in0.len();
+    let off = hc * n + hc;
+    let mut wc = wc0.clone();
+    for i in 0..hc {
+        let back = e * wc0[off + i] * 0.5 * (1.0 - p[i] * p[i]);
+        for j in 0..n {
+            wc[i * n + j] += lc * back * in0[j];
+        }
+        wc[hc * n + i] += lc * back;
+        wc[off + i] += lc * e * p[i];
+    }
+    wc[off + hc] += lc * e;
+    for (k, (a, b)) in wc.iter().zip(&wc1).enumerate() {
+        assert!(
+            (a - b).abs() < 1e-13,
+            "critic param {k}: hand {a} vs trained {b}"
+        );
+    }
+    // the logged TD error is this e
+    assert!((r.steps().unwrap()[0].td_error - e).abs() < 1e-14);
 }
 
 #[test]
@@ -200,14 +218,32 @@ fn failure_update_cost_trains_the_failed_state_toward_the_failure_cost() {
         .copied()
         .chain([b.next_actions[last]])
         .collect();
-    let j_before = critic(r.critic.row(0), &xf, 3).0;
-    let j_after = critic(r.critic.row(1), &xf, 3).0;
     let cost = b.costs[last];
     assert_eq!(cost, 1.0, "cart-pole failure cost (Si & Wang convention)");
-    assert!(
-        (j_after - cost).abs() < (j_before - cost).abs(),
-        "{j_before} → {j_after}, cost {cost}"
-    );
+    // the pole falls in the first step, so snapshot 1 holds that one update, and it is exact:
+    // e = c − J(x_f, u_f), Δw = −l_c ∂(½e²)/∂w = l_c e ∂J(x_f, u_f)/∂w
+    assert_eq!(ep.steps, 1);
+    let (wc0, wc1) = (r.critic.row(0), r.critic.row(1));
+    let (hc, lc, n) = (3, 0.5, xf.len());
+    let (j_before, p) = critic(wc0, &xf, hc);
+    let e = cost - j_before;
+    let off = hc * n + hc;
+    let mut wc = wc0.to_vec();
+    for i in 0..hc {
+        let back = e * wc0[off + i] * 0.5 * (1.0 - p[i] * p[i]);
+        for j in 0..n {
+            wc[i * n + j] += lc * back * xf[j];
+        }
+        wc[hc * n + i] += lc * back;
+        wc[off + i] += lc * e * p[i];
+    }
+    wc[off + hc] += lc * e;
+    for (k, (a, b)) in wc.iter().zip(wc1).enumerate() {
+        assert!(
+            (a - b).abs() < 1e-13,
+            "critic param {k}: hand {a} vs trained {b}"
+        );
+    }
     // the frozen target of the failure transition is the cost alone (no bootstrap)
     assert_eq!(b.td_targets[last], cost);
 }
