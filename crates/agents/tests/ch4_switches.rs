@@ -198,6 +198,43 @@ fn target_policy_smoothing_is_clipped_to_the_torque_bound() {
     );
 }
 
+/// Eq. 4.10 below the clip: ũ = clip(π(x) + σ·u_max·ξ, ±u_max), ξ the next three standard
+/// normals of the update's ChaCha stream (drawn here from a copy of it), π by hand.
+#[test]
+fn target_policy_smoothing_scales_its_noise_by_the_torque_bound() {
+    let sigma = 0.3;
+    let cfg = config(&[&format!("adhdp.tps_sigma={sigma}")]);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut l = Learner::new(cfg.adhdp().unwrap(), &cfg.plant, &mut rng);
+    let (xp, x) = (state(&mut rng), state(&mut rng));
+    let mut u = vec![0.0; 3];
+    l.act(&x, &mut u);
+    let pi = actor(&l.actor_weights(), &x);
+    let mut copy = rng.clone();
+    let xi: Vec<f64> = (0..3)
+        .map(|_| rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut copy))
+        .collect();
+    l.update(
+        &xp, &[0.0; 3], 1.0, &x, &mut u, false, 0.05, 0.02, 1, &mut rng,
+    );
+    let u_max = 0.5;
+    let got = l.bootstrap_action();
+    let mut inside = 0;
+    for k in 0..3 {
+        let want = (pi[k] + sigma * u_max * xi[k]).clamp(-u_max, u_max);
+        assert!(
+            (got[k] - want).abs() < 1e-14,
+            "ũ{k}: {} vs {want} (π {}, ξ {})",
+            got[k],
+            pi[k],
+            xi[k]
+        );
+        inside += usize::from(want.abs() < u_max);
+    }
+    // the noise's scale is seen, not only the clip: some components stay inside the bound
+    assert!(inside > 0, "{got:?}");
+}
+
 #[test]
 fn gradient_norm_clipping_bounds_each_update() {
     let cfg = config(&["adhdp.grad_clip=0.001", "adhdp.actor_freeze_steps=5"]);
