@@ -190,8 +190,61 @@ fn train_to(cfg: &Config, dir: &std::path::Path) -> agents::Outcome {
 const SPACECRAFT: &str = include_str!("../../../configs/ch3-sac-spacecraft.toml");
 const CARTPOLE: &str = include_str!("../../../configs/ch3-sac-cartpole.toml");
 
+/// A ReLU MLP written out (the run format's layout: per layer W [out, in] row-major, then b),
+/// identity output: independent of the nn crate.
+fn relu_mlp_by_hand(w: &[f64], layers: &[usize], x: &[f64]) -> Vec<f64> {
+    let (mut h, mut at) = (x.to_vec(), 0);
+    for (l, pair) in layers.windows(2).enumerate() {
+        let (n_in, n_out) = (pair[0], pair[1]);
+        let b = at + n_out * n_in;
+        let mut y: Vec<f64> = (0..n_out)
+            .map(|o| (0..n_in).map(|i| w[at + o * n_in + i] * h[i]).sum::<f64>() + w[b + o])
+            .collect();
+        if l + 2 < layers.len() {
+            y.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+        at = b + n_out;
+        h = y;
+    }
+    assert_eq!(at, w.len());
+    h
+}
+
+/// SB3's soft target of one transition, by hand: a′ = tanh(μ + σε′) from the actor's stacked
+/// mean and log-std heads (log σ clamped to [−20, 2]), log π(a′|s′) = Σ[−½ε′² − log σ − ½ln 2π]
+/// − Σ ln(1 − a′² + 10⁻⁶), y = r + γ(1 − d)(min(Q̄₁, Q̄₂)(s′, a′) − α log π). Returns (y, a′).
+#[allow(clippy::too_many_arguments)]
+fn soft_target_by_hand(
+    actor: &[f64],
+    targets: [&[f64]; 2],
+    alpha: f64,
+    hidden: usize,
+    s2: &[f64],
+    eps: &[f64],
+    r: f64,
+    done: f64,
+    gamma: f64,
+) -> (f64, Vec<f64>) {
+    let (n, m) = (s2.len(), eps.len());
+    let out = relu_mlp_by_hand(actor, &[n, hidden, hidden, 2 * m], s2);
+    let mut logp = 0.0;
+    let mut a2 = vec![0.0; m];
+    for j in 0..m {
+        let log_std = out[m + j].clamp(-20.0, 2.0);
+        let a = (out[j] + log_std.exp() * eps[j]).tanh();
+        logp += -0.5 * eps[j] * eps[j] - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
+        logp -= (1.0 - a * a + 1e-6).ln();
+        a2[j] = a;
+    }
+    let input: Vec<f64> = s2.iter().chain(&a2).copied().collect();
+    let q = |w: &[f64]| relu_mlp_by_hand(w, &[n + m, hidden, hidden, 1], &input)[0];
+    let min_q = q(targets[0]).min(q(targets[1]));
+    (r + gamma * (1.0 - done) * (min_q - alpha * logp), a2)
+}
+
 /// Reference batches: the stored soft targets recompute from the snapshot at the batch's step
-/// (its actor, target critics and α) with the stored ε′, and a′ = tanh(μ + σε′) likewise.
+/// (its actor, target critics and α) with the stored ε′, by hand, and a′ = tanh(μ + σε′)
+/// likewise.
 #[test]
 fn reference_targets_recompute_from_the_snapshot() {
     for dtype in ["f64", "f32"] {
@@ -210,41 +263,44 @@ fn reference_targets_recompute_from_the_snapshot() {
         train_to(&cfg, dir.path());
         let run = run::Run::open(dir.path()).unwrap();
         assert_eq!(run.step, vec![0, 100, 200, 300]);
-        let sac = Sac::with_hidden(N_OBS, N_ACT, 32);
         for (label, want_step) in [("step-200", 200), ("final", 300)] {
             let b = run.reference(label).unwrap();
             assert_eq!(b.step, Some(want_step), "{label}");
             assert_eq!(b.len(), 64, "{label}: reference_size transitions");
             let k = run.snapshot_of_step(want_step).unwrap();
-            let p = Params {
-                actor: run.actor.row(k),
-                critics: [
-                    run.critic.row(k),
-                    run.snapshots(run::Role::Critic2).unwrap().row(k),
-                ],
-                targets: [
-                    run.snapshots(run::Role::CriticTarget).unwrap().row(k),
-                    run.snapshots(run::Role::Critic2Target).unwrap().row(k),
-                ],
-                log_alpha: run.log_alpha().unwrap()[k],
-            };
-            let t = Transitions {
-                obs: &b.states,
-                actions: &b.actions,
-                rewards: &b.costs,
-                next_obs: &b.next_states,
-                dones: &b.dones,
-                next_noise: &b.next_noise,
-            };
-            let mut ws = Default::default();
-            let y = sac
-                .td_target(&p, &t, cfg.sac().unwrap().gamma, &mut ws)
-                .to_vec();
-            // f64 runs recompute exactly; f32 runs to f32 rounding of a 32-wide network
+            let (t1, t2) = (
+                run.snapshots(run::Role::CriticTarget).unwrap(),
+                run.snapshots(run::Role::Critic2Target).unwrap(),
+            );
+            let alpha = run.log_alpha().unwrap()[k].exp();
+            let gamma = cfg.sac().unwrap().gamma;
+            // f64 runs to rounding; f32 runs compute in float32, the hand in f64
             let tol = if dtype == "f64" { 1e-12 } else { 1e-5 };
-            let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            for (a, w) in y.iter().zip(&b.td_targets) {
-                assert!((a - w).abs() <= tol * scale, "{dtype} {label}: {a} vs {w}");
+            let scale = b.td_targets.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            for i in 0..b.len() {
+                let (y, a2) = soft_target_by_hand(
+                    run.actor.row(k),
+                    [t1.row(k), t2.row(k)],
+                    alpha,
+                    32,
+                    &b.next_states[i * N_OBS..(i + 1) * N_OBS],
+                    &b.next_noise[i * N_ACT..(i + 1) * N_ACT],
+                    b.costs[i],
+                    b.dones[i],
+                    gamma,
+                );
+                let w = b.td_targets[i];
+                assert!(
+                    (y - w).abs() <= tol * scale,
+                    "{dtype} {label} #{i}: hand {y} vs {w}"
+                );
+                for (j, a) in a2.iter().enumerate() {
+                    let stored = b.next_actions[i * N_ACT + j];
+                    assert!(
+                        (a - stored).abs() <= tol,
+                        "{dtype} {label} a′: {a} vs {stored}"
+                    );
+                }
             }
             // rewards are −cost of the rollout's transitions; no termination on this plant
             assert!(b.costs.iter().all(|&r| r < 0.0), "{label}: rewards");
