@@ -267,6 +267,9 @@ fn a_killed_run_says_interrupted_and_stays_analysable() {
             run.to_str().unwrap(),
             "--seed",
             "2",
+            // episodes of up to 10⁴ steps, 10⁵ of them: far too long to finish before the kill
+            "--set",
+            "adhdp.episodes=100000",
             "--no-figures",
         ])
         .stderr(std::process::Stdio::null())
@@ -287,10 +290,14 @@ fn a_killed_run_says_interrupted_and_stays_analysable() {
     let _ = child.kill();
     let _ = child.wait();
     let r = run::Run::open(&run).unwrap();
-    if r.manifest.finished.is_some() {
-        eprintln!("training finished before the kill; nothing to check");
-        return;
-    }
+    assert!(
+        r.manifest.finished.is_none(),
+        "the kill came after training finished"
+    );
+    assert!(
+        r.manifest.snapshots >= 5,
+        "killed mid-training, after a few checkpoints"
+    );
     assert_eq!(r.manifest.status, run::Status::Interrupted);
     assert!(r.steps().is_ok() && r.episodes().is_ok());
     let out = t.path().join("land");
@@ -346,8 +353,33 @@ fn train_then_landscape_writes_the_documented_files() {
     ] {
         assert!(!s[k].is_null(), "summary.json {k}");
     }
+    // J̃_H (eq. 2.14–2.16) again from what rollout.csv holds: Σ γᵗ c_t / Σ γᵗ over the horizon,
+    // c the normalised cost, 1 from a failure on
+    let m = json(&run.join("run.json"));
+    let (gamma, horizon) = (
+        m["analysis"]["gamma"].as_f64().unwrap(),
+        m["plant"]["max_steps"].as_u64().unwrap() as usize,
+    );
+    let mut c: Vec<f64> = roll
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.rsplit(',').next().unwrap().parse().ok())
+        .collect();
+    if s["outcome"] == "failed" {
+        *c.last_mut().unwrap() = 1.0;
+    }
+    let (mut num, mut den, mut g) = (0.0, 0.0, 1.0);
+    for t in 0..horizon {
+        num += g * c.get(t).copied().unwrap_or(1.0);
+        den += g;
+        g *= gamma;
+    }
     let j = s["j_tilde_h"].as_f64().unwrap();
-    assert!((0.0..=1.0).contains(&j));
+    assert!(
+        (j - num / den).abs() <= 1e-12,
+        "{j} vs {} from rollout.csv",
+        num / den
+    );
 
     let out = t.path().join("land");
     let l = landscape(&run, &out, "15", &[]);
@@ -413,6 +445,39 @@ fn pd_baseline_simulation_meets_the_spec() {
     assert!(csv.starts_with("t,phi,theta,psi,w1,w2,w3,u1,u2,u3\n"));
     let s: serde_json::Value = json(&out.join("summary.json"));
     assert_eq!(s["meets_spec"], true, "{s}");
+    // the spec checked from the trajectory itself: settled by 100 s (the 2 % band of the
+    // largest state excursion around the final state, entered for good) with |u| < 1 N·m
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|f| f.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let fin = &rows.last().unwrap()[1..7];
+    let span = rows[0][1..7]
+        .iter()
+        .zip(fin)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let outside = |r: &Vec<f64>| {
+        r[1..7]
+            .iter()
+            .zip(fin)
+            .any(|(v, f)| (v - f).abs() > 0.02 * span)
+    };
+    let settled = rows
+        .iter()
+        .rposition(outside)
+        .map_or(0.0, |k| rows[k + 1][0]);
+    assert!(settled <= 100.0, "settles at {settled} s");
+    let max_u = rows
+        .iter()
+        .flat_map(|r| r[7..].iter().filter(|v| v.is_finite()))
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(max_u < 1.0, "max |u| {max_u}");
+    assert_eq!(s["settled_at"].as_f64().unwrap(), settled);
     assert!(out.join("pd_baseline.png").is_file() && out.join("pd_baseline.svg").is_file());
     let o = rlscape(&[
         "simulate",
@@ -477,8 +542,24 @@ fn chapter_4_variant_trains_and_all_four_views_are_written() {
         assert!(!v[k].is_null(), "views.json {k}");
     }
     assert_eq!(v["td_by_episode"].as_array().unwrap().len(), 4);
+    // the last episode's saturation counted by hand from steps.csv against the plant's bound
+    let u_max = json(&run.join("run.json"))["plant"]["u_max"]
+        .as_f64()
+        .unwrap();
+    let steps = std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = steps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    let last_ep = rows.last().unwrap()[1];
+    let last: Vec<&Vec<f64>> = rows.iter().filter(|r| r[1] == last_ep).collect();
+    let hit = last
+        .iter()
+        .filter(|r| r[6..].iter().any(|u| u.abs() >= 0.98 * u_max))
+        .count();
     let sat = v["saturation"]["final_episode"].as_f64().unwrap();
-    assert!((0.0..=1.0).contains(&sat));
+    assert_eq!(sat, hit as f64 / last.len() as f64);
     for f in [
         "time_td_actor",
         "state_td",
