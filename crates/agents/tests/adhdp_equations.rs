@@ -349,3 +349,194 @@ fn trace_peaks_are_each_bins_largest_td() {
     assert_eq!(got, top);
     assert_eq!(trace.peak_states.len(), bins * r.state_dim());
 }
+
+/// Chapter-2 ADHDP over several episodes, iterated here by hand (eq. 2.3, A.8–A.15) without the
+/// nn crate: internal cycles that stop below their thresholds (Si & Wang), biases held at 0,
+/// the per-step learning-rate decay and the per-episode critic-rate growth with its cap. Every
+/// episode's snapshot to 1e-13 and episodes.csv's critic_lr against the hand schedule.
+#[test]
+fn chapter_2_training_iterated_by_hand() {
+    const CFG: &str = r#"
+algorithm = "adhdp"
+seed = 5
+[plant]
+preset = "spacecraft-euler"
+max_steps = 8
+initial_state = [0.3, -0.2, 0.1, 0.05, 0.0, -0.05]
+[adhdp]
+episodes = 3
+gamma = 0.95
+form = "thesis"
+critic_hidden = [4]
+actor_hidden = [3]
+hidden_activation = "tanh"
+init = "uniform"
+init_bound = 0.5
+critic_lr = 0.05
+actor_lr = 0.01
+critic_lr_growth = 1.3
+critic_lr_cap = 1.5
+lr_decay = { final_lr = 0.004, decrement = 0.002, every = 3 }
+critic_cycles = 6
+actor_cycles = 4
+critic_threshold = 1e-6
+actor_threshold = 1.3e-3
+biases = false
+noise_sigma = 0.0
+"#;
+    let (_t, r) = train(CFG, &[]);
+    let plant = r.manifest.plant.as_ref().unwrap();
+    let (n, m, hc, ha) = (6, 3, 4, 3);
+    let scale = plant.action_bound();
+    let (gamma, lr_c, lr_a) = (0.95, 0.05, 0.01);
+    let (decay_final, decay_dec, decay_every) = (0.004, 0.002, 3u64);
+
+    // one tanh hidden layer, W1 [h, in], b1 [h], W2 [out, h], b2 [out]
+    let hidden = |w: &[f64], x: &[f64], h: usize| -> Vec<f64> {
+        let k = x.len();
+        (0..h)
+            .map(|i| ((0..k).map(|j| w[i * k + j] * x[j]).sum::<f64>() + w[h * k + i]).tanh())
+            .collect()
+    };
+    let critic = |w: &[f64], x: &[f64]| -> (f64, Vec<f64>, Vec<f64>) {
+        // J, ∂J/∂w, ∂J/∂x
+        let k = x.len();
+        let p = hidden(w, x, hc);
+        let off = hc * k + hc;
+        let j = (0..hc).map(|i| w[off + i] * p[i]).sum::<f64>() + w[off + hc];
+        let mut gw = vec![0.0; w.len()];
+        let mut gx = vec![0.0; k];
+        for i in 0..hc {
+            let back = w[off + i] * (1.0 - p[i] * p[i]);
+            for jj in 0..k {
+                gw[i * k + jj] = back * x[jj];
+                gx[jj] += back * w[i * k + jj];
+            }
+            gw[hc * k + i] = back;
+            gw[off + i] = p[i];
+        }
+        gw[off + hc] = 1.0;
+        (j, gw, gx)
+    };
+    let actor = |w: &[f64], x: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        // u = scale·tanh(W2 g + b2), g = tanh(W1 x + b1); returns u, g and tanh(v)
+        let g = hidden(w, x, ha);
+        let off = ha * n + ha;
+        let t: Vec<f64> = (0..m)
+            .map(|o| {
+                ((0..ha).map(|k| w[off + o * ha + k] * g[k]).sum::<f64>() + w[off + m * ha + o])
+                    .tanh()
+            })
+            .collect();
+        (t.iter().map(|v| scale * v).collect(), g, t)
+    };
+    let is_bias_c = |k: usize| {
+        let k_in = n + m;
+        (hc * k_in..hc * k_in + hc).contains(&k) || k == hc * k_in + hc + hc
+    };
+    let is_bias_a = |k: usize| (ha * n..ha * n + ha).contains(&k) || k >= ha * n + ha + m * ha;
+    let cat = |x: &[f64], u: &[f64]| x.iter().chain(u).copied().collect::<Vec<f64>>();
+
+    let (mut wc, mut wa) = (r.critic.row(0).to_vec(), r.actor.row(0).to_vec());
+    assert!(
+        wc.iter()
+            .enumerate()
+            .all(|(k, v)| !is_bias_c(k) || *v == 0.0),
+        "biases start at 0"
+    );
+    assert!(wa
+        .iter()
+        .enumerate()
+        .all(|(k, v)| !is_bias_a(k) || *v == 0.0));
+    let (mut lc0, mut step_total) = (lr_c, 0u64);
+    let (mut critic_breaks, mut actor_breaks, mut critic_updates, mut actor_updates) = (0, 0, 0, 0);
+    let episodes = r.episodes().unwrap();
+    for ep in 1..=3usize {
+        let lc_ep = lc0;
+        assert_eq!(episodes[ep - 1].critic_lr, lc_ep, "episode {ep}: critic_lr");
+        let mut x = plant.initial_state();
+        let mut u = actor(&wa, &x).0;
+        for _t in 1..=8 {
+            step_total += 1;
+            let k = ((step_total - 1) / decay_every) as f64 * decay_dec;
+            let (lc, la) = ((lc_ep - k).max(decay_final), (lr_a - k).max(decay_final));
+            let (x_prev, u_prev) = (x.clone(), u.clone());
+            let o = plant.step(&mut x, &u_prev);
+            assert!(!o.failed);
+            u = actor(&wa, &x).0;
+            // critic: e = r + γJ(t) − J(t−1) with J(t−1) fixed, Δw = −l_c γ e ∂J(t)/∂w (A.8–A.11)
+            let j_prev = critic(&wc, &cat(&x_prev, &u_prev)).0;
+            for _ in 0..6 {
+                let (j, gw, _) = critic(&wc, &cat(&x, &u));
+                let e = o.cost + gamma * j - j_prev;
+                if 0.5 * e * e < 1e-6 {
+                    critic_breaks += 1;
+                    break;
+                }
+                critic_updates += 1;
+                for (kk, w) in wc.iter_mut().enumerate() {
+                    if !is_bias_c(kk) {
+                        *w -= lc * gamma * e * gw[kk];
+                    }
+                }
+            }
+            // actor: E_a = ½J², Δw_a = −l_a J ∂J/∂u ∂u/∂w_a (A.12–A.15)
+            for _ in 0..4 {
+                let (ua, g, th) = actor(&wa, &x);
+                u = ua;
+                let (j, _, gx) = critic(&wc, &cat(&x, &u));
+                if 0.5 * j * j < 1.3e-3 {
+                    actor_breaks += 1;
+                    break;
+                }
+                actor_updates += 1;
+                let off = ha * n + ha;
+                let mut grad = vec![0.0; wa.len()];
+                for o_ in 0..m {
+                    let dv = j * gx[n + o_] * scale * (1.0 - th[o_] * th[o_]);
+                    for kk in 0..ha {
+                        grad[off + o_ * ha + kk] += dv * g[kk];
+                        let back = dv * wa[off + o_ * ha + kk] * (1.0 - g[kk] * g[kk]);
+                        for jj in 0..n {
+                            grad[kk * n + jj] += back * x[jj];
+                        }
+                        grad[ha * n + kk] += back;
+                    }
+                    grad[off + m * ha + o_] += dv;
+                }
+                for (kk, w) in wa.iter_mut().enumerate() {
+                    if !is_bias_a(kk) {
+                        *w -= la * grad[kk];
+                    }
+                }
+            }
+            // the action applied next is the updated actor's
+            u = actor(&wa, &x).0;
+        }
+        for (kk, (a, b)) in wc.iter().zip(r.critic.row(ep)).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-13,
+                "episode {ep}, critic param {kk}: hand {a} vs trained {b}"
+            );
+        }
+        for (kk, (a, b)) in wa.iter().zip(r.actor.row(ep)).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-13,
+                "episode {ep}, actor param {kk}: hand {a} vs trained {b}"
+            );
+        }
+        lc0 = (lc0 * 1.3).min(lr_c * 1.5);
+    }
+    // the schedule reached its cap, the decay its floor, and the thresholds cut some cycles short
+    // while others ran
+    assert_eq!(episodes[2].critic_lr, lr_c * 1.5);
+    assert!(lr_a - ((step_total - 1) / decay_every) as f64 * decay_dec < decay_final);
+    assert!(
+        critic_breaks > 0 && critic_updates > 0,
+        "{critic_breaks} {critic_updates}"
+    );
+    assert!(
+        actor_breaks > 0 && actor_updates > 0,
+        "{actor_breaks} {actor_updates}"
+    );
+}
