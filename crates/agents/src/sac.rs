@@ -736,7 +736,30 @@ impl<T: Scalar> Agent<T> {
         };
         normal(&mut self.batch.eps);
         normal(&mut self.batch.next_noise);
+        self.step_on_batch(cfg)
+    }
 
+    /// [`Self::gradient_step`] on a given minibatch: the buffer's transitions `idx` and the
+    /// noise `eps` (π on s) and `next_noise` (a′ on s′), [batch, m] row-major, as drawn
+    /// elsewhere (an outside implementation's draws, to check the step against it).
+    pub fn gradient_step_with(
+        &mut self,
+        buf: &ReplayBuffer<T>,
+        cfg: &SacConfig,
+        idx: &[usize],
+        eps: &[f64],
+        next_noise: &[f64],
+    ) -> GradLog {
+        self.idx.clear();
+        self.idx.extend_from_slice(idx);
+        buf.gather(&self.idx, &mut self.batch);
+        self.batch.eps = cast(eps);
+        self.batch.next_noise = cast(next_noise);
+        rayon::scope(|_| self.step_on_batch(cfg))
+    }
+
+    /// The step on the minibatch and noise in `self.batch`.
+    fn step_on_batch(&mut self, cfg: &SacConfig) -> GradLog {
         // actions and log-probabilities of the current actor on s, kept for the actor loss,
         // and its sample a′ on s′ for the target (both before any update this step)
         let sac = &self.sac;
