@@ -1,14 +1,13 @@
-//! Issue 15's suspected bug, refuted: torque saturation on a SAC run. A SAC actor's output is
-//! a ∈ [−1, 1] (its `output_scale` is 1), while steps.csv logs the applied u = u_max·a; the
-//! saturation view takes its bound from the run's action space (the plant's u_max), so its
-//! fraction is the one counted here by hand from steps.csv against the plant's own bound.
+//! What the outputs read of a SAC run, whose actor acts in [−1, 1] (its `output_scale` is 1)
+//! while the plant takes u = u_max·a: the saturation view (issue 15's suspected bug, refuted:
+//! its bound is the run's action space, the plant's u_max, so its fraction is the one counted
+//! here by hand from steps.csv) and the evaluation rollout's deterministic action.
 
 mod common;
 use common::ok;
 
-#[test]
-fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
-    let t = tempfile::tempdir().unwrap();
+/// A short SAC run on the chapter-3 spacecraft, in `t`.
+fn sac_run(t: &tempfile::TempDir) -> std::path::PathBuf {
     let dir = t.path().join("sac");
     let cfg = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -29,6 +28,13 @@ fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
         "sac.reference_steps=[]",
         "--no-figures",
     ]);
+    dir
+}
+
+#[test]
+fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = sac_run(&t);
     let run = run::Run::open(&dir).unwrap();
     let plant = run.manifest.plant.as_ref().unwrap();
     let u_max = plant.action_bound();
@@ -78,4 +84,43 @@ fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
     assert_eq!(sat.episodes, per.iter().map(|p| p.0).collect::<Vec<_>>());
     assert_eq!(sat.per_episode, want);
     assert_eq!(sat.high, vec![u_max; 3]);
+}
+
+/// The evaluation rollout's first action: u_max·tanh(μ(x₀)), μ the first m outputs of the final
+/// actor (a ReLU MLP written out here), at the plant's initial state.
+#[test]
+fn the_sac_rollout_acts_with_u_max_times_tanh_of_the_mean() {
+    let t = tempfile::tempdir().unwrap();
+    let run = run::Run::open(&sac_run(&t)).unwrap();
+    let plant = run.manifest.plant.as_ref().unwrap();
+    let a = run.analysis();
+    let layers = &a.networks.actor.mlp.layers;
+    let w = run.actor.row(run.actor.rows - 1);
+    let x0 = plant.initial_state();
+    let (mut h, mut at) = (x0.clone(), 0);
+    for (l, pair) in layers.windows(2).enumerate() {
+        let (i, o) = (pair[0], pair[1]);
+        let b = at + o * i;
+        h = (0..o)
+            .map(|r| {
+                let v = (0..i).map(|c| w[at + r * i + c] * h[c]).sum::<f64>() + w[b + r];
+                if l + 2 < layers.len() {
+                    v.max(0.0)
+                } else {
+                    v
+                }
+            })
+            .collect();
+        at = b + o;
+    }
+    let m = plant.action_dim();
+    let want: Vec<f64> = h[..m]
+        .iter()
+        .map(|mu| plant.action_bound() * mu.tanh())
+        .collect();
+    let roll = landscape::perf::rollout(plant, landscape::perf::Policy::of(a), w, 1);
+    for (g, w) in roll.actions[0].iter().zip(&want) {
+        assert!((g - w).abs() < 1e-12, "{:?} vs {want:?}", roll.actions[0]);
+    }
+    assert!(want.iter().any(|v| v.abs() > 1e-3), "{want:?}");
 }
