@@ -58,6 +58,25 @@ fn critic(w: &[f64], x: &[f64], h: usize) -> (f64, Vec<f64>) {
     )
 }
 
+/// w + step·∂J(x; w)/∂w for the critic of [`critic`] (eq. A.9–A.11 with the bias): one
+/// gradient step on ½e² is `step` = l_c·e when J is the one the error is taken of.
+fn along_dj_dw(w: &[f64], x: &[f64], h: usize, step: f64) -> Vec<f64> {
+    let n = x.len();
+    let (_, p) = critic(w, x, h);
+    let off = h * n + h;
+    let mut out = w.to_vec();
+    for i in 0..h {
+        let back = step * w[off + i] * 0.5 * (1.0 - p[i] * p[i]);
+        for j in 0..n {
+            out[i * n + j] += back * x[j];
+        }
+        out[h * n + i] += back;
+        out[off + i] += step * p[i];
+    }
+    out[off + h] += step;
+    out
+}
+
 /// u = tanh(v) with v from a bipolar hidden layer (eq. A.5–A.7; our actor's output is tanh).
 fn actor(w: &[f64], x: &[f64], h: usize) -> (f64, Vec<f64>) {
     let n = x.len();
@@ -173,20 +192,8 @@ fn semi_gradient_step_is_the_exact_gradient_of_half_e_squared_through_j_prev() {
     let cat = |x: &[f64], u: f64| x.iter().copied().chain([u]).collect::<Vec<f64>>();
     let y = o.cost + gamma * critic(&wc0, &cat(&x1, u1), hc).0;
     let in0 = cat(&x0, u0);
-    let (j_prev, p) = critic(&wc0, &in0, hc);
-    let e = y - j_prev;
-    let n = in0.len();
-    let off = hc * n + hc;
-    let mut wc = wc0.clone();
-    for i in 0..hc {
-        let back = e * wc0[off + i] * 0.5 * (1.0 - p[i] * p[i]);
-        for j in 0..n {
-            wc[i * n + j] += lc * back * in0[j];
-        }
-        wc[hc * n + i] += lc * back;
-        wc[off + i] += lc * e * p[i];
-    }
-    wc[off + hc] += lc * e;
+    let e = y - critic(&wc0, &in0, hc).0;
+    let wc = along_dj_dw(&wc0, &in0, hc, lc * e);
     for (k, (a, b)) in wc.iter().zip(&wc1).enumerate() {
         assert!(
             (a - b).abs() < 1e-13,
@@ -224,20 +231,9 @@ fn failure_update_cost_trains_the_failed_state_toward_the_failure_cost() {
     // e = c − J(x_f, u_f), Δw = −l_c ∂(½e²)/∂w = l_c e ∂J(x_f, u_f)/∂w
     assert_eq!(ep.steps, 1);
     let (wc0, wc1) = (r.critic.row(0), r.critic.row(1));
-    let (hc, lc, n) = (3, 0.5, xf.len());
-    let (j_before, p) = critic(wc0, &xf, hc);
-    let e = cost - j_before;
-    let off = hc * n + hc;
-    let mut wc = wc0.to_vec();
-    for i in 0..hc {
-        let back = e * wc0[off + i] * 0.5 * (1.0 - p[i] * p[i]);
-        for j in 0..n {
-            wc[i * n + j] += lc * back * xf[j];
-        }
-        wc[hc * n + i] += lc * back;
-        wc[off + i] += lc * e * p[i];
-    }
-    wc[off + hc] += lc * e;
+    let (hc, lc) = (3, 0.5);
+    let e = cost - critic(wc0, &xf, hc).0;
+    let wc = along_dj_dw(wc0, &xf, hc, lc * e);
     for (k, (a, b)) in wc.iter().zip(wc1).enumerate() {
         assert!(
             (a - b).abs() < 1e-13,

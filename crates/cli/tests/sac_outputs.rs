@@ -3,6 +3,7 @@
 //! its bound is the run's action space, the plant's u_max, so its fraction is the one counted
 //! here by hand from steps.csv) and the evaluation rollout's deterministic action.
 
+#[allow(dead_code)] // the Slurm helpers serve other test files
 mod common;
 use common::ok;
 

@@ -239,26 +239,36 @@ pub fn norm(a: &[f64]) -> f64 {
 mod tests {
     use super::*;
 
-    /// Jacobi on random symmetric matrices of the sizes PCA meets (up to N = 301 snapshots):
-    /// V Λ Vᵀ gives A back and VᵀV = I, both to 1e-12 of ‖A‖, the eigenvalues descending.
-    #[test]
-    fn eigen_reconstructs_and_is_orthonormal() {
-        let mut seed = 11u64;
-        let mut next = move || {
+    /// A small LCG in [−0.5, 0.5): the matrices need only be arbitrary, not random.
+    fn lcg(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        for n in [2, 3, 10, 40, 120, 301] {
-            let mut a = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..=i {
-                    let x = next();
-                    a[i * n + j] = x;
-                    a[j * n + i] = x;
-                }
+        }
+    }
+
+    /// A dense symmetric n × n matrix of `next()` values.
+    fn symmetric(n: usize, next: &mut impl FnMut() -> f64) -> Vec<f64> {
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..=i {
+                let x = next();
+                a[i * n + j] = x;
+                a[j * n + i] = x;
             }
+        }
+        a
+    }
+
+    /// Jacobi on random symmetric matrices of the sizes PCA meets (up to N = 301 snapshots):
+    /// V Λ Vᵀ gives A back and VᵀV = I, both to 1e-12 of ‖A‖, the eigenvalues descending.
+    #[test]
+    fn eigen_reconstructs_and_is_orthonormal() {
+        let mut next = lcg(11);
+        for n in [2, 3, 10, 40, 120, 301] {
+            let a = symmetric(n, &mut next);
             let (vals, v) = symmetric_eigen(&a, n);
             let scale = a.iter().map(|x| x * x).sum::<f64>().sqrt();
             assert!(vals.windows(2).all(|w| w[0] >= w[1]), "n = {n}: descending");
@@ -306,24 +316,10 @@ mod tests {
 
     #[test]
     fn tridiagonal_qr_agrees_with_jacobi_and_reconstructs() {
-        let mut seed = 7u64;
-        let mut next = || {
-            // a small LCG: the matrices need only be arbitrary, not random
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = lcg(7);
         // a dense symmetric matrix with eigenvalues of both signs
         let n = 60;
-        let mut a = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..=i {
-                let x = next();
-                a[i * n + j] = x;
-                a[j * n + i] = x;
-            }
-        }
+        let a = symmetric(n, &mut next);
         check_against_jacobi(&a, n);
         // a Gram matrix of nearly collinear rows (the PCA case: two large eigenvalues, the rest
         // tiny and clustered)

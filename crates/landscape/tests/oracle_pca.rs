@@ -43,8 +43,7 @@ fn pca_on_the_gram_path_gives_numpys_singular_vectors() {
         assert!((dot(dir, dir) - 1.0).abs() < 1e-12, "unit length");
     }
     assert!(dot(&d.delta, &d.eta).abs() < 1e-12, "orthogonal");
-    for k in 0..2 {
-        let (got, want) = (d.explained_variance[k], explained[k]);
+    for (k, (&got, &want)) in d.explained_variance.iter().zip(&explained).enumerate() {
         assert!(
             (got - want).abs() <= 1e-12 * want,
             "PC{} explains {got}, numpy {want}",
