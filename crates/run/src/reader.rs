@@ -364,6 +364,24 @@ fn read_rows<T>(
 /// A `running` manifest is live only if its writer process still exists on this host.
 fn writer_alive(m: &Manifest) -> bool {
     let Some(w) = &m.writer else { return false };
-    let host = std::fs::read_to_string("/etc/hostname").unwrap_or_default();
-    w.host == host.trim() && Path::new(&format!("/proc/{}", w.pid)).exists()
+    w.host == this_host() && process_exists(w.pid)
+}
+
+/// This machine's name as a run's `writer.host` records it: /etc/hostname, trimmed (empty
+/// where there is none, on the writer's side and the reader's alike).
+pub(crate) fn this_host() -> String {
+    std::fs::read_to_string("/etc/hostname")
+        .unwrap_or_default()
+        .trim()
+        .to_string()
+}
+
+/// Whether process `pid` exists: /proc on Linux. Elsewhere nothing portable tells, so a run
+/// reads as its manifest says (`running`) rather than being called interrupted on a guess.
+fn process_exists(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        true
+    }
 }

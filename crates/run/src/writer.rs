@@ -115,10 +115,7 @@ impl RunWriter {
             references: vec![],
             writer: Some(Writer {
                 pid: std::process::id(),
-                host: std::fs::read_to_string("/etc/hostname")
-                    .unwrap_or_default()
-                    .trim()
-                    .to_string(),
+                host: crate::reader::this_host(),
             }),
         };
         let open =

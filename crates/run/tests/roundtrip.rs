@@ -121,6 +121,9 @@ fn written_values_read_back_bit_for_bit() {
     assert_eq!(j["plant"]["kind"], "cartpole-discrete");
 }
 
+/// Linux only: elsewhere the reader cannot tell a dead writer from a live one (no /proc), and
+/// a run reads as its manifest says.
+#[cfg(target_os = "linux")]
 #[test]
 fn a_killed_run_reads_as_interrupted_up_to_its_last_checkpoint() {
     let t = tempfile::tempdir().unwrap();
