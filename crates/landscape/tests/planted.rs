@@ -350,3 +350,69 @@ fn a_written_landscape_reads_back_the_same_bits() {
         "{e}"
     );
 }
+
+/// The indices a landscape reports are `indices::compute` (itself checked against numpy and
+/// scipy, tests/oracle_indices.rs) of its own grid, as docs/decisions.md defines the two units:
+/// in the plane, with L* the reference's loss, ε and the cell dα·dβ; grid-relative, each axis
+/// over its half-width (its last node), ε = 0.05 and a cell 1/(Nα·Nβ).
+#[test]
+fn a_landscapes_indices_are_those_of_its_grid_in_both_units() {
+    let p = planted();
+    let o = Options {
+        grid: 21,
+        ..Default::default()
+    };
+    let l = critic_landscape(&p.run, &o, &|| {}).unwrap();
+    let j = &l.json;
+    let (na, nb) = (j.alpha.len(), j.beta.len());
+    let plane = landscape::indices::GridView {
+        alpha: &j.alpha,
+        beta: &j.beta,
+        loss: &l.loss,
+        cell_area: (j.alpha[1] - j.alpha[0]) * (j.beta[1] - j.beta[0]),
+    };
+    let eps = o.index.epsilon;
+    let want = landscape::indices::compute(&plane, j.loss_at_reference, (eps, eps), &o.index);
+    assert_eq!(j.indices, want);
+    let (ha, hb) = (j.alpha[na - 1], j.beta[nb - 1]);
+    assert_eq!(
+        (j.alpha[0], j.beta[0]),
+        (-ha, -hb),
+        "a grid symmetric about the reference"
+    );
+    let (ra, rb): (Vec<f64>, Vec<f64>) = (
+        j.alpha.iter().map(|a| a / ha).collect(),
+        j.beta.iter().map(|b| b / hb).collect(),
+    );
+    let rel = landscape::indices::GridView {
+        alpha: &ra,
+        beta: &rb,
+        loss: &l.loss,
+        cell_area: 1.0 / (na * nb) as f64,
+    };
+    let want = landscape::indices::compute(&rel, j.loss_at_reference, (0.05, 0.05), &o.index);
+    // the half-width here is the axis's last node, the code's the value it spaced the axis
+    // from: the same to the last bits, so the values agree to rounding and the counts exactly
+    let (got, want) = (
+        serde_json::to_value(&j.indices_grid_relative).unwrap(),
+        serde_json::to_value(&want).unwrap(),
+    );
+    for (k, w) in want.as_object().unwrap() {
+        let g = &got[k];
+        let nums = |v: &serde_json::Value| -> Vec<f64> {
+            match v {
+                serde_json::Value::Array(a) => a.iter().map(|x| x.as_f64().unwrap()).collect(),
+                v => v.as_f64().into_iter().collect(),
+            }
+        };
+        assert_eq!(g.is_null(), w.is_null(), "{k}");
+        for (a, b) in nums(g).iter().zip(nums(w)) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{k}: {a} vs {b}");
+        }
+        if w.is_boolean() {
+            assert_eq!(g, w, "{k}");
+        }
+    }
+    // and they are defined here, not vacuous: a sharpness and a condition number
+    assert!(j.indices.log_kappa.is_some() && j.indices.sharpness.is_some());
+}
