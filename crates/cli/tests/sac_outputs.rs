@@ -125,3 +125,51 @@ fn the_sac_rollout_acts_with_u_max_times_tanh_of_the_mean() {
     }
     assert!(want.iter().any(|v| v.abs() > 1e-3), "{want:?}");
 }
+
+/// The rollout's outcome (summary.json) from rollout.csv by the documented rule: failed when
+/// a step failed (a failure ends the rollout, so only its last row can have: stepped again here
+/// from that row's state and action), else stabilised when the last tenth of its normalised
+/// costs all stay below 0.01, else not settled.
+#[test]
+fn the_sac_outcome_follows_from_its_rollout() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = sac_run(&t);
+    let run = run::Run::open(&dir).unwrap();
+    let horizon = run.manifest.plant.as_ref().unwrap().max_steps();
+    let roll = std::fs::read_to_string(dir.join("rollout.csv")).unwrap();
+    let c: Vec<f64> = roll
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.rsplit(',').next().unwrap().parse().ok())
+        .collect();
+    let plant = run.manifest.plant.as_ref().unwrap();
+    let (n, m) = (plant.state_dim(), plant.action_dim());
+    let last: Vec<f64> = roll
+        .lines()
+        .nth(c.len())
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
+    let mut x = last[1..1 + n].to_vec();
+    let failed = plant.step(&mut x, &last[1 + n..1 + n + m]).failed;
+    let want = if failed || c.len() < horizon {
+        "failed"
+    } else if c[c.len() - c.len().div_ceil(10)..]
+        .iter()
+        .all(|&v| v < 0.01)
+    {
+        "stabilised"
+    } else {
+        "not-settled"
+    };
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        s["outcome"],
+        want,
+        "{} costs over a horizon of {horizon}",
+        c.len()
+    );
+    assert_eq!(s["rollout_steps"].as_u64().unwrap() as usize, c.len());
+}
