@@ -500,3 +500,62 @@ fn ws_actions(sac: &Sac, p: &Params<f64>, b: &run::ReferenceBatch) -> Vec<f64> {
         .0
         .to_vec()
 }
+
+/// `gradient_steps > 1`: the trainer takes that many gradient steps (each checked against
+/// PyTorch in tests/sac_oracle.rs) after every environment step once learning starts, on the
+/// one stream of exploration, minibatch and noise draws. The trainer's loop written out here
+/// with the agent gives the run's weights bit for bit, and one step per env step does not.
+#[test]
+fn gradient_steps_are_that_many_agent_steps_per_env_step() {
+    let run_with = |g: u32| {
+        let cfg = run_config(
+            SPACECRAFT,
+            &[
+                "sac.total_steps=130",
+                "sac.hidden=16",
+                "sac.batch_size=8",
+                "sac.learning_starts=100",
+                &format!("sac.gradient_steps={g}"),
+                "sac.snapshot_every=130",
+                "sac.reference_steps=[]",
+                "sac.dtype=\"f64\"",
+            ],
+        );
+        let dir = tempfile::tempdir().unwrap();
+        train_to(&cfg, dir.path());
+        (cfg, run::Run::open(dir.path()).unwrap())
+    };
+    let (cfg, run) = run_with(3);
+    let s = cfg.sac().unwrap();
+    let plant = &cfg.plant;
+    let (n, m, bound) = (plant.state_dim(), plant.action_dim(), plant.action_bound());
+    let mut agent = Agent::<f64>::new(s, n, m, &mut ChaCha8Rng::seed_from_u64(cfg.seed));
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng.set_stream(1);
+    let mut buf = ReplayBuffer::<f64>::new(s.buffer_size, n, m);
+    let mut x = plant.initial_state();
+    let mut a = vec![0.0; m];
+    for step in 1..=130u64 {
+        if step <= s.learning_starts {
+            a.iter_mut().for_each(|v| *v = rng.gen_range(-1.0..=1.0));
+        } else {
+            agent.act(&x, &mut rng, &mut a);
+        }
+        let u: Vec<f64> = a.iter().map(|v| v * bound).collect();
+        let x_prev = x.clone();
+        let o = plant.step(&mut x, &u);
+        assert!(!o.failed, "no episode ends in these 130 steps");
+        buf.push(&x_prev, &a, -o.cost, &x, o.failed);
+        if step > s.learning_starts {
+            for _ in 0..3 {
+                agent.gradient_step(&buf, s, &mut rng);
+            }
+        }
+    }
+    let last = run.actor.rows - 1;
+    assert_eq!(run.step[last], 130);
+    assert_eq!(agent.actor, run.actor.row(last), "actor");
+    assert_eq!(agent.critics[0], run.critic.row(last), "critic 1");
+    let (_, once) = run_with(1);
+    assert_ne!(once.actor.row(once.actor.rows - 1), run.actor.row(last));
+}
