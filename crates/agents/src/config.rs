@@ -229,7 +229,23 @@ fn section<T: serde::de::DeserializeOwned + Default>(
         return Ok(T::default());
     };
     check_finite(v, name)?;
-    T::deserialize(v.clone()).map_err(|e| err(format!("{name}: {}", one_line(e.message()))))
+    deserialize_at(v.clone(), name)
+}
+
+/// `T` from `v`, an error naming the full key that failed (`adhdp.episodes: invalid type: …`).
+fn deserialize_at<T: serde::de::DeserializeOwned>(
+    v: toml::Value,
+    name: &str,
+) -> Result<T, ConfigError> {
+    serde_path_to_error::deserialize(v).map_err(|e| {
+        let path = e.path().to_string();
+        let at = if path == "." || path.is_empty() {
+            name.to_string()
+        } else {
+            format!("{name}.{path}")
+        };
+        err(format!("{at}: {}", one_line(e.inner().message())))
+    })
 }
 
 /// NaN and ±inf are legal TOML but never a legal setting.
@@ -277,6 +293,8 @@ fn resolve_plant(v: Option<&toml::Value>) -> Result<Plant, ConfigError> {
         ));
     }
     let mut base = toml::Table::try_from(&preset).expect("plant serialises");
+    let preset_table = base.clone();
+    let overrides: Vec<(String, toml::Value)> = t.clone().into_iter().collect();
     for (k, v) in t {
         if !base.contains_key(&k) {
             let keys: Vec<&String> = base.keys().filter(|k| *k != "kind").collect();
@@ -290,8 +308,21 @@ fn resolve_plant(v: Option<&toml::Value>) -> Result<Plant, ConfigError> {
         }
         base.insert(k, v);
     }
-    let plant = Plant::deserialize(toml::Value::Table(base))
-        .map_err(|e| err(format!("plant: {}", one_line(e.message()))))?;
+    let plant: Plant = match Plant::deserialize(toml::Value::Table(base)) {
+        Ok(p) => p,
+        // the plant is a tagged enum, whose errors lose the key: find the override that fails
+        // on the preset by itself
+        Err(e) => {
+            for (k, v) in overrides {
+                let mut one = preset_table.clone();
+                one.insert(k.clone(), v);
+                if let Err(e) = Plant::deserialize(toml::Value::Table(one)) {
+                    return Err(err(format!("plant.{k}: {}", one_line(e.message()))));
+                }
+            }
+            return Err(err(format!("plant: {}", one_line(e.message()))));
+        }
+    };
     plant.validate().map_err(|e| err(e.to_string()))?;
     Ok(plant)
 }
@@ -304,12 +335,25 @@ fn apply_set(root: &mut toml::Table, set: &str) -> Result<(), ConfigError> {
     })?;
     let key = key.trim();
     let raw = raw.trim();
-    // A TOML literal (number, bool, array, quoted string) or else a bare string.
-    let value = format!("v = {raw}")
+    // A TOML value (number, bool, array, table, quoted string), or a bare word such as
+    // semi-gradient taken as a string; anything else is an error, not a string by accident
+    let value = match format!("v = {raw}")
         .parse::<toml::Table>()
         .ok()
         .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    {
+        Some(v) => v,
+        None if !raw.is_empty()
+            && raw.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') =>
+        {
+            toml::Value::String(raw.to_string())
+        }
+        None => {
+            return Err(err(format!(
+                "--set {set}: `{raw}` is not a TOML value; write a number, true/false, an array like [1, 2], or a quoted string"
+            )))
+        }
+    };
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err(err(format!(

@@ -203,8 +203,13 @@ pub fn usage(msg: impl Into<String>) -> anyhow::Error {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Some(t) = cli.threads {
-        if t == 0 {
-            eprintln!("error: --threads must be at least 1");
+        // more threads than a few per core only cost: 5000 took 51 s to start
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let max = 4 * cores;
+        if t == 0 || t > max {
+            eprintln!(
+                "error: --threads {t}: use 1 to {max} (4 per core on this machine's {cores})"
+            );
             return ExitCode::from(2);
         }
         let _ = rayon::ThreadPoolBuilder::new()
@@ -212,6 +217,12 @@ fn main() -> ExitCode {
             .build_global();
     }
     match run(cli.command) {
+        // Ctrl-C or SIGTERM: the run is marked interrupted and analysable; the exit says it
+        // did not finish, as shells expect
+        Ok(()) if train::STOP.load(std::sync::atomic::Ordering::Relaxed) => {
+            eprintln!("interrupted: the run is marked `interrupted` and stays analysable");
+            ExitCode::from(130)
+        }
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let line = format!("{e:#}").replace('\n', " ");
@@ -238,16 +249,29 @@ fn run(cmd: Command) -> Result<()> {
                 .map_err(|e| usage(format!("{}: cannot read config ({e})", config.display())))?;
             let cfg = train::load_config(&text, seed, &sets)
                 .map_err(|e| usage(format!("{}: {e}", config.display())))?;
+            if out.is_dir()
+                && !out.join("run.json").exists()
+                && std::fs::read_dir(&out).is_ok_and(|mut d| d.next().is_some())
+            {
+                return Err(usage(format!(
+                    "--out {}: holds other files and no run; give a new or empty directory",
+                    out.display()
+                )));
+            }
+            if !out.join("run.json").exists() {
+                writable_out(&out)?;
+            }
             let s = train::train_and_report(&cfg, &out, !no_figures, true)?;
             println!(
-                "{}: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}, status {}",
+                "{}: outcome: {} · run: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}; wrote run.json, snapshots.safetensors, steps.csv, episodes.csv, rollout.csv, summary.json{}",
                 out.display(),
                 s.outcome,
+                s.status,
                 s.episodes,
                 s.steps,
                 s.env_steps_per_second,
                 s.j_tilde_h,
-                s.status
+                if no_figures { "" } else { ", figures/" }
             );
             Ok(())
         }
@@ -279,6 +303,16 @@ fn run(cmd: Command) -> Result<()> {
                 f64: precision == "f64",
                 ..Default::default()
             };
+            // the grid's losses, their file and the figures' copies: about 32 bytes a point
+            let budget = memory_budget();
+            let max_grid = ((budget / 32) as f64).sqrt() as usize;
+            if grid > max_grid {
+                return Err(usage(format!(
+                    "--grid {grid}: {grid}² points need about {} GB, more than half this machine's available memory; use at most --grid {max_grid}",
+                    (grid as u64).pow(2) * 32 / 1_000_000_000
+                )));
+            }
+            writable_out(&out)?;
             let l = build_landscape(&run, &opts, net == "actor", true)?;
             let ix = &l.json.indices;
             println!(
@@ -302,6 +336,7 @@ fn run(cmd: Command) -> Result<()> {
             grid,
             gif,
         } => {
+            writable_out(&out)?;
             let plotly = outputs::report::plotly().map_err(cli_error)?;
             let runs: Vec<outputs::report::Entry> = runs
                 .into_iter()
@@ -327,6 +362,12 @@ fn run(cmd: Command) -> Result<()> {
             window,
             saturation,
         } => {
+            if !(saturation > 0.0 && saturation <= 1.0) {
+                return Err(usage(format!(
+                    "--saturation {saturation}: a fraction of the bound in (0, 1] (0.98 by default)"
+                )));
+            }
+            writable_out(&out)?;
             let v = outputs::views::views(&run, &out, window, saturation).map_err(cli_error)?;
             for why in &v.skipped {
                 eprintln!("note: {why}");
@@ -411,8 +452,58 @@ pub fn fmt_opt(v: Option<f64>) -> String {
 pub fn cli_error(e: outputs::Error) -> anyhow::Error {
     match e {
         outputs::Error::Input(m) => usage(m),
-        outputs::Error::Output(m) => anyhow::anyhow!(m),
+        // a path that cannot be written is the caller's to change: exit 2 as well
+        outputs::Error::Output(m) => usage(m),
     }
+}
+
+/// Half the memory available now (MemAvailable in /proc/meminfo; 4 GiB where that cannot be
+/// read): what one request may plan to hold.
+fn memory_budget() -> u64 {
+    let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        m.lines()
+            .find(|l| l.starts_with("MemAvailable:"))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            .map(|kib| kib * 1024)
+    });
+    avail.unwrap_or(8 << 30) / 2
+}
+
+/// `--out DIR` checked before any work, creating nothing: refused (one line, exit 2, naming
+/// it) when it or an ancestor is a file, or when the directory that would hold it cannot be
+/// written, so nothing is computed for an output that cannot be kept.
+fn writable_out(out: &Path) -> Result<()> {
+    if out.is_file() {
+        return Err(usage(format!(
+            "--out {}: is a file; give a directory",
+            out.display()
+        )));
+    }
+    // the nearest part of the path that exists must be a directory we can write in
+    let mut dir = out;
+    while !dir.exists() {
+        dir = match dir.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+    }
+    if !dir.is_dir() {
+        return Err(usage(format!(
+            "--out {}: {} is a file, not a directory",
+            out.display(),
+            dir.display()
+        )));
+    }
+    let probe = dir.join(format!(".rlscape-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| {
+        usage(format!(
+            "--out {}: cannot write in {} ({e})",
+            out.display(),
+            dir.display()
+        ))
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// Open a run and build its landscape (nothing written yet), with a progress bar.
@@ -463,6 +554,18 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
     let Some(plants::Plant::SpacecraftEuler(p)) = plants::Plant::preset("pd-baseline") else {
         unreachable!("pd-baseline is a spacecraft-euler preset")
     };
+    // held in memory: time, 6 states and 3 torques a step, and the CSV text of them (about
+    // 400 bytes a step in all)
+    let max_duration = (memory_budget() / 400) as f64 * p.dt;
+    if duration > max_duration {
+        return Err(usage(format!(
+            "--duration {duration}: {:.3e} steps of {} s do not fit in half this machine's available memory; use at most --duration {:.0}",
+            duration / p.dt,
+            p.dt,
+            max_duration.floor()
+        )));
+    }
+    writable_out(out)?;
     // Fig. 2.5: Kp = I, Kd = 10·I
     let r = plants::pd_baseline(&p, 1.0, 10.0, duration);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;

@@ -39,13 +39,20 @@ fn panel(title: &str, y_label: &str, series: Vec<Series>, log_y: bool) -> Panel 
     }
 }
 
-/// What a landscape's figures draw: its title, its loss as rows, its path.
+/// What a landscape's figures draw: its title, its loss as rows over its axes (every k-th node
+/// of a grid finer than [`FIGURE_NODES`] an axis, so a 5000² grid draws as fast and as small as
+/// a 200² one; the files keep every node), its path.
 struct Drawn {
     title: String,
+    alpha: Vec<f64>,
+    beta: Vec<f64>,
     rows: Vec<Vec<f64>>,
     path: Vec<PathPoint>,
     far: String,
 }
+
+/// The most nodes a figure draws along an axis.
+const FIGURE_NODES: usize = 201;
 
 impl Drawn {
     fn of(l: &landscape::Landscape) -> Drawn {
@@ -74,9 +81,25 @@ impl Drawn {
             }
             _ => String::new(),
         };
+        let (ka, kb) = (
+            j.alpha.len().div_ceil(FIGURE_NODES).max(1),
+            j.beta.len().div_ceil(FIGURE_NODES).max(1),
+        );
+        let thinned = if ka > 1 || kb > 1 {
+            format!(" (drawn from 1 node in {})", ka.max(kb))
+        } else {
+            String::new()
+        };
         Drawn {
-            title: format!("{what}, {proj}, reference {}{same}", j.reference),
-            rows: l.loss.chunks(j.beta.len()).map(|r| r.to_vec()).collect(),
+            title: format!("{what}, {proj}, reference {}{same}{thinned}", j.reference),
+            alpha: j.alpha.iter().step_by(ka).copied().collect(),
+            beta: j.beta.iter().step_by(kb).copied().collect(),
+            rows: l
+                .loss
+                .chunks(j.beta.len())
+                .step_by(ka)
+                .map(|r| r.iter().step_by(kb).copied().collect())
+                .collect(),
             path: j
                 .trajectory
                 .iter()
@@ -94,10 +117,10 @@ impl Drawn {
         }
     }
 
-    fn surface<'a>(&'a self, j: &'a landscape::LandscapeJson) -> Surface<'a> {
+    fn surface(&self) -> Surface<'_> {
         Surface {
-            alpha: &j.alpha,
-            beta: &j.beta,
+            alpha: &self.alpha,
+            beta: &self.beta,
             loss: &self.rows,
         }
     }
@@ -122,7 +145,7 @@ impl Drawn {
 pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
     let j = &l.json;
     let d = Drawn::of(l);
-    let surface = d.surface(j);
+    let surface = d.surface();
     // the path at the plane's loss under each snapshot, ending at the reference
     let on_surface: Vec<(f64, f64, f64)> = j
         .trajectory
@@ -166,7 +189,7 @@ pub fn movie_gif(frames: &[&landscape::Landscape], path: &Path, delay_ms: u32) -
         .enumerate()
         .map(|(k, (l, d))| figures::ContourFrame {
             title: format!("{} · frame {} of {n}", d.title, k + 1),
-            surface: d.surface(&l.json),
+            surface: d.surface(),
             path: d.path.clone(),
             marks: d.marks(&l.json, Some(&levels)),
         })

@@ -1,0 +1,202 @@
+//! What a hostile or careless request gets (issue 17): a request that cannot fit is refused
+//! before any work, naming the option and the largest value that fits; an output that cannot
+//! be written is refused before any work; every refusal is one line, exit 2, nothing created;
+//! a run stopped by Ctrl-C or SIGTERM is marked `interrupted` and the command exits 130.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn rlscape(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args(args)
+        .output()
+        .expect("rlscape runs")
+}
+
+fn config(name: &str) -> String {
+    format!("{}/../../configs/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Exit 2, one line on stderr holding every one of `names`.
+fn refused(args: &[&str], names: &[&str]) -> String {
+    let o = rlscape(args);
+    let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+    for n in names {
+        assert!(err.contains(n), "{args:?}: `{err}` does not name {n}");
+    }
+    err
+}
+
+fn a_run(dir: &Path) {
+    let o = rlscape(&[
+        "train",
+        &config("ch2-adhdp-spacecraft.toml"),
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "adhdp.episodes=3",
+        "--set",
+        "record.reference_episodes=[]",
+        "--no-figures",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn requests_that_cannot_fit_are_refused_naming_the_largest_that_does() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    a_run(&run);
+    let (r, out) = (run.to_str().unwrap(), t.path().join("out"));
+    let o = out.to_str().unwrap();
+    // 10⁵ per axis would be 80 GB of losses
+    let e = refused(
+        &["landscape", r, "--out", o, "--grid", "100000"],
+        &["--grid 100000", "use at most --grid"],
+    );
+    let max: usize = e.rsplit(' ').next().unwrap().parse().unwrap();
+    assert!((1000..100_000).contains(&max), "{max}");
+    // 10¹² simulated seconds would be 800 TB
+    let e = refused(
+        &[
+            "simulate",
+            "--preset",
+            "pd-baseline",
+            "--out",
+            o,
+            "--duration",
+            "1e12",
+        ],
+        &["--duration", "use at most --duration"],
+    );
+    let max: f64 = e.rsplit(' ').next().unwrap().parse().unwrap();
+    assert!(max >= 100.0, "the default 100 s fits: {max}");
+    // 10⁵ threads took 51 s to start
+    refused(
+        &["--threads", "100000", "views", r, "--out", o],
+        &["--threads 100000", "use 1 to"],
+    );
+    refused(
+        &["views", r, "--out", o, "--saturation", "2"],
+        &["--saturation 2", "(0, 1]"],
+    );
+    assert!(!out.exists(), "nothing created");
+    // a grid too fine for the figures' old per-cell drawing is drawn from every k-th node
+    let o2 = t.path().join("fine");
+    let ok = rlscape(&[
+        "landscape",
+        r,
+        "--out",
+        o2.to_str().unwrap(),
+        "--grid",
+        "1201",
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let svg = std::fs::read_to_string(o2.join("surface.svg")).unwrap();
+    assert!(svg.contains("drawn from 1 node in 6"), "the title says so");
+    assert!(svg.len() < 20_000_000, "{} bytes", svg.len());
+}
+
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_any_work() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    a_run(&run);
+    let r = run.to_str().unwrap();
+    let file = t.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let f = file.to_str().unwrap();
+    let under = file.join("sub");
+    let u = under.to_str().unwrap();
+    refused(&["landscape", r, "--out", f], &["--out", f, "is a file"]);
+    refused(&["landscape", r, "--out", u], &["--out", u, "is a file"]);
+    refused(&["views", r, "--out", f], &["--out", f]);
+    refused(
+        &["simulate", "--preset", "pd-baseline", "--out", f],
+        &["--out", f],
+    );
+    refused(
+        &["train", &config("ch2-adhdp-cartpole.toml"), "--out", f],
+        &["--out", f, "is a file"],
+    );
+    // a directory holding other files and no run: refused, not written beside them
+    let busy = t.path().join("busy");
+    std::fs::create_dir(&busy).unwrap();
+    std::fs::write(busy.join("notes.txt"), "mine").unwrap();
+    let b = busy.to_str().unwrap();
+    refused(
+        &["train", &config("ch2-adhdp-cartpole.toml"), "--out", b],
+        &["--out", b, "no run"],
+    );
+    assert_eq!(std::fs::read_dir(&busy).unwrap().count(), 1);
+    // a directory that cannot be written (skipped as root, who writes anywhere)
+    let ro = t.path().join("ro");
+    std::fs::create_dir(&ro).unwrap();
+    let mut perm = std::fs::metadata(&ro).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o555);
+    std::fs::set_permissions(&ro, perm).unwrap();
+    if std::fs::write(ro.join("probe"), "x").is_err() {
+        let inside = ro.join("land");
+        refused(
+            &["landscape", r, "--out", inside.to_str().unwrap()],
+            &["--out", "cannot write"],
+        );
+    }
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM: the run stops at the next episode boundary, says
+/// `interrupted`, stays analysable, and the command exits 130 so a script can tell.
+#[test]
+fn a_stopped_run_is_marked_interrupted_and_exits_130() {
+    for signal in ["-INT", "-TERM"] {
+        let t = tempfile::tempdir().unwrap();
+        let dir = t.path().join("run");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_rlscape"))
+            .args([
+                "train",
+                &config("ch2-adhdp-cartpole.toml"),
+                "--out",
+                dir.to_str().unwrap(),
+                "--seed",
+                "2",
+                "--set",
+                "adhdp.episodes=100000",
+                "--no-figures",
+            ])
+            .stderr(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        for _ in 0..6000 {
+            let snaps = std::fs::read_to_string(dir.join("run.json"))
+                .ok()
+                .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+                .and_then(|j| j["snapshots"].as_u64())
+                .unwrap_or(0);
+            if snaps >= 3 {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        let k = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(k.success());
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(130), "{signal}");
+        let r = run::Run::open(&dir).unwrap();
+        assert_eq!(r.manifest.status, run::Status::Interrupted, "{signal}");
+        assert!(
+            r.manifest.finished.is_some(),
+            "{signal}: the writer finished the run"
+        );
+        assert!(r.steps().is_ok() && r.episodes().is_ok());
+    }
+}
