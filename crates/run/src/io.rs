@@ -15,11 +15,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
     ));
     let mut f = std::fs::File::create(&tmp).map_err(|e| RunError::io(&tmp, e))?;
-    f.write_all(bytes).map_err(|e| RunError::io(&tmp, e))?;
+    // a full disk or a failed rename leaves no temporary file behind
+    let gone = |e: RunError| {
+        let _ = std::fs::remove_file(&tmp);
+        e
+    };
+    f.write_all(bytes)
+        .map_err(|e| gone(RunError::io(&tmp, e)))?;
     // No fsync: rename is atomic against a killed process, which is what a run must survive;
     // fsync per checkpoint would dominate short episodes.
     drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| RunError::io(path, e))
+    std::fs::rename(&tmp, path).map_err(|e| gone(RunError::io(path, e)))
 }
 
 /// UTC now as `YYYY-MM-DDTHH:MM:SSZ`.

@@ -500,3 +500,23 @@ fn an_f32_run_stores_its_weights_as_f32_exactly_and_refuses_values_that_are_not(
     let r = Run::open(t.path()).unwrap();
     assert_eq!((r.critic.row(0), r.actor.row(0)), (&c[..], &a[..]));
 }
+
+/// A write that fails after its temporary file was made (here the rename: the target is a
+/// directory with a file in it) leaves neither a half file nor the temporary one.
+#[test]
+fn a_failed_atomic_write_leaves_no_temporary_file() {
+    let t = tempfile::tempdir().unwrap();
+    let target = t.path().join("snapshots.safetensors");
+    std::fs::create_dir(&target).unwrap();
+    std::fs::write(target.join("x"), "busy").unwrap();
+    let e = run::write_atomic(&target, b"bytes")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("snapshots.safetensors"), "{e}");
+    let names: Vec<String> = std::fs::read_dir(t.path())
+        .unwrap()
+        .map(|d| d.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["snapshots.safetensors"], "no .tmp left");
+}
