@@ -200,3 +200,69 @@ fn a_stopped_run_is_marked_interrupted_and_exits_130() {
         assert!(r.steps().is_ok() && r.episodes().is_ok());
     }
 }
+
+/// A run that diverged before its first reference batch is not damaged: the landscape says
+/// so. A run whose critic snapshots hold a NaN (a recorder that did not stop at the last finite
+/// one) is refused naming the rows, not as "snapshots that do not move".
+#[test]
+fn landscape_refusals_say_what_the_run_is() {
+    let t = tempfile::tempdir().unwrap();
+    let d0 = t.path().join("d0");
+    let o = rlscape(&[
+        "train",
+        &config("ch2-adhdp-spacecraft.toml"),
+        "--out",
+        d0.to_str().unwrap(),
+        "--set",
+        "adhdp.critic_lr=1000.0",
+        "--set",
+        "adhdp.divergence_threshold=2.0",
+        "--set",
+        "record.reference_episodes=[]",
+        "--no-figures",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = t.path().join("l0");
+    refused(
+        &[
+            "landscape",
+            d0.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["diverged at step", "before any reference batch"],
+    );
+    // a NaN in the last critic snapshot
+    let run = t.path().join("run");
+    a_run(&run);
+    let p = run.join("snapshots.safetensors");
+    let mut d = run::decode(&p).unwrap();
+    let (cs, mut critic) = d.tensors.remove("critic").unwrap();
+    let (as_, actor) = d.tensors.remove("actor").unwrap();
+    let (ss, step) = d.tensors.remove("step").unwrap();
+    let (es, episode) = d.tensors.remove("episode").unwrap();
+    *critic.last_mut().unwrap() = f64::NAN;
+    let ints = |v: &[f64]| v.iter().map(|&x| x as i64).collect::<Vec<i64>>();
+    let tensors = [
+        run::Tensor::f64("critic", cs, &critic),
+        run::Tensor::f64("actor", as_, &actor),
+        run::Tensor::i64("step", ss, ints(&step)),
+        run::Tensor::i64("episode", es, ints(&episode)),
+    ];
+    std::fs::write(&p, run::encode(&tensors)).unwrap();
+    let rows = run::Run::open(&run).unwrap().critic.rows;
+    refused(
+        &[
+            "landscape",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[
+            "1 of the",
+            "critic snapshots hold non-finite values",
+            &format!("rows {}..={}", rows - 1, rows - 1),
+        ],
+    );
+    assert!(!out.exists());
+}

@@ -214,6 +214,14 @@ pub fn critic_landscape(
     check_options(opts)?;
     let r_idx = reference_index(run, &opts.reference)?;
     let label = opts.reference.label();
+    if run.manifest.references.is_empty() && run.manifest.status == run::Status::Diverged {
+        // not damage: the run stopped before its first reference batch was written
+        return Err(LandscapeError(format!(
+            "{}: the run diverged at step {} before any reference batch was recorded (the first is written at the end of the first episode, or the first snapshot), so the critic has no targets to match",
+            run.dir.display(),
+            run.manifest.diverged_at_step.unwrap_or(0)
+        )));
+    }
     let batch = run.reference(&label)?;
     if batch.is_empty() {
         return Err(LandscapeError(format!(
@@ -423,6 +431,27 @@ fn build<L: ParamLoss>(
     tick: &(dyn Fn() + Sync),
 ) -> Result<Landscape, LandscapeError> {
     let snaps: &Matrix = &net.snaps;
+    // non-finite snapshots make no plane (PCA through them is undefined, and any plane's
+    // trajectory is): say which, before PCA reports them as "not moving". rlscape's trainers
+    // stop at the last finite snapshot; a recorder may not.
+    let bad: Vec<usize> = (0..snaps.rows)
+        .filter(|&k| snaps.row(k).iter().any(|v| !v.is_finite()))
+        .collect();
+    if let (Some(&first), Some(&last)) = (bad.first(), bad.last()) {
+        let offer = match (0..snaps.rows).rev().find(|k| !bad.contains(k)) {
+            Some(k) => format!(
+                "; the last finite one is snapshot {k} (step {}): record the run up to it",
+                run.step.get(k).copied().unwrap_or(0)
+            ),
+            None => String::new(),
+        };
+        return Err(LandscapeError(format!(
+            "{} of the {} {} snapshots hold non-finite values (rows {first}..={last}), so no plane is defined{offer}",
+            bad.len(),
+            snaps.rows,
+            net.name
+        )));
+    }
     let center = snaps.row(r_idx).to_vec();
     let lap = |t: &mut std::time::Instant| {
         let s = t.elapsed().as_secs_f64();
