@@ -24,6 +24,8 @@ pub(crate) struct Builtin {
 pub(crate) struct Mode {
     pub(crate) resume: bool,
     pub(crate) analyse_only: bool,
+    /// replace an earlier output of this chapter in DIR (only what a chapter writes there)
+    pub(crate) force: bool,
     pub(crate) jobs: Option<usize>,
     /// `--slurm`: (tasks, submit)
     pub(crate) slurm: Option<(Option<usize>, bool)>,
@@ -38,6 +40,22 @@ pub(crate) fn run(
     seeds: Option<u64>,
     mode: &Mode,
 ) -> Result<Option<Vec<RunResult>>> {
+    if mode.force {
+        replace_earlier(b, out)?;
+    } else if !mode.resume
+        && !mode.analyse_only
+        && mode.slurm.is_none()
+        && out.join("plan.toml").exists()
+        && holds_this_chapter(b, out)?
+    {
+        // the README's first command, run twice
+        return Err(usage(format!(
+            "{}: holds an earlier `reproduce {}{}` output; add --resume to keep its finished runs, --force to replace it, or choose a new --out",
+            out.display(),
+            b.chapter,
+            b.flags.iter().map(|f| format!(" {f}")).collect::<String>()
+        )));
+    }
     if mode.analyse_only {
         if !out.join("plan.toml").exists() {
             return Err(usage(format!(
@@ -47,14 +65,7 @@ pub(crate) fn run(
             )));
         }
         // the plan DIR holds must be this one, whatever its seeds
-        let stored = std::fs::read_to_string(out.join("plan.toml"))?;
-        let without_seeds = |t: &str| {
-            t.parse::<toml::Table>().ok().map(|mut p| {
-                p.remove("seeds");
-                p
-            })
-        };
-        if without_seeds(&stored) != without_seeds(&plan_text(b, None)) {
+        if !holds_this_chapter(b, out)? {
             return Err(usage(format!(
                 "{}: holds another plan than `reproduce {}{}`; give the flags it was run with (--quick?)",
                 out.display(),
@@ -98,6 +109,87 @@ pub(crate) fn run(
     let results = sweep::run_prepared(prepared, out, mode.jobs, Some("0/1"), mode.resume, &again)?
         .expect("one shard runs every run");
     Ok(Some(results))
+}
+
+/// Whether DIR's stored plan is this chapter's built-in one, whatever its seeds.
+fn holds_this_chapter(b: &Builtin, out: &Path) -> Result<bool> {
+    let stored = std::fs::read_to_string(out.join("plan.toml"))?;
+    let without_seeds = |t: &str| {
+        t.parse::<toml::Table>().ok().map(|mut p| {
+            p.remove("seeds");
+            p
+        })
+    };
+    Ok(without_seeds(&stored) == without_seeds(&plan_text(b, None)))
+}
+
+/// What a chapter writes into its DIR (the sweep's files, the chapters' tables, the report):
+/// `--force` removes these and nothing else.
+const WRITTEN: &[&str] = &[
+    "plan.toml",
+    "configs",
+    "runs",
+    "results",
+    "figures",
+    "report",
+    "slurm",
+    "sweep.csv",
+    "sweep.json",
+    "stats.md",
+    "sweep.sbatch",
+    "merge.sbatch",
+    "pd-baseline",
+    "table_2_1.json",
+    "table_2_1.md",
+    "seeds.json",
+    "seeds.md",
+    "chapter3.md",
+    "runs.json",
+    "table_3_1.json",
+    "table_3_1.md",
+    "variants.json",
+    "variants.md",
+    "claims.md",
+];
+
+/// `--force`: an earlier output of this chapter in DIR is removed (only what a chapter writes
+/// there); a DIR that holds another plan, or files and no plan, is refused.
+fn replace_earlier(b: &Builtin, out: &Path) -> Result<()> {
+    let flags = b.flags.iter().map(|f| format!(" {f}")).collect::<String>();
+    if !out.exists() || std::fs::read_dir(out)?.next().is_none() {
+        return Ok(());
+    }
+    if !out.join("plan.toml").exists() || !holds_this_chapter(b, out)? {
+        return Err(usage(format!(
+            "{}: holds no earlier `reproduce {}{flags}` output; --force replaces only that, so choose a new --out",
+            out.display(),
+            b.chapter
+        )));
+    }
+    // a file the chapter did not write stays, and the chapter cannot then run into DIR: say
+    // so before removing anything
+    if let Some(other) = std::fs::read_dir(out)?
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .find(|n| !WRITTEN.contains(&n.as_str()))
+    {
+        return Err(usage(format!(
+            "{}: holds {other}, which `reproduce {}` did not write; move it, or choose a new --out",
+            out.display(),
+            b.chapter
+        )));
+    }
+    for name in WRITTEN {
+        let p = out.join(name);
+        if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else if p.exists() {
+            std::fs::remove_file(&p)
+        } else {
+            Ok(())
+        }
+        .with_context(|| format!("--force: cannot remove {}", p.display()))?;
+    }
+    Ok(())
 }
 
 /// The built-in plan as DIR keeps it: its seeds `0..seeds` where given, and its configs named

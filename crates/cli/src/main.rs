@@ -170,6 +170,9 @@ enum Command {
         /// train nothing; write the chapter's tables from the finished runs in --out
         #[arg(long)]
         analyse_only: bool,
+        /// replace an earlier output of this chapter in --out (only the files it writes)
+        #[arg(long, conflicts_with_all = ["resume", "analyse_only"])]
+        force: bool,
         /// runs at a time (default: one per core); with --slurm, cores per array task
         #[arg(long)]
         jobs: Option<usize>,
@@ -315,19 +318,21 @@ fn run(cmd: Command) -> Result<()> {
             writable_out(&out)?;
             let l = build_landscape(&run, &opts, net == "actor", true)?;
             let ix = &l.json.indices;
+            write_landscape(&l, &out)?;
+            if vtk {
+                outputs::vtk::write(&l, &out).map_err(cli_error)?;
+            }
+            // said once everything is written, so a summary never precedes a failure
             println!(
-                "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %",
+                "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %; wrote landscape.json, landscape.safetensors, surface and contour .png/.svg{}",
                 out.display(),
                 fmt_opt(ix.sharpness),
                 fmt_opt(ix.basin_area_total),
                 fmt_opt(ix.basin_area_component),
                 fmt_opt(ix.log_kappa),
-                100.0 * l.json.nonfinite_fraction
+                100.0 * l.json.nonfinite_fraction,
+                if vtk { ", landscape.vts, path.vtp" } else { "" }
             );
-            write_landscape(&l, &out)?;
-            if vtk {
-                outputs::vtk::write(&l, &out).map_err(cli_error)?;
-            }
             Ok(())
         }
         Command::Report {
@@ -373,7 +378,7 @@ fn run(cmd: Command) -> Result<()> {
                 eprintln!("note: {why}");
             }
             println!(
-                "{}: mean |TD| {:.4} (last episode {:.4}, max {:.4}), final-episode saturation {:.1} %",
+                "{}: mean |TD| {:.4} (last episode {:.4}, max {:.4}), final-episode saturation {:.1} %; wrote views.json and the views' .png/.svg",
                 out.display(),
                 v.td.mean_abs,
                 v.td.last_episode_mean_abs,
@@ -421,6 +426,7 @@ fn run(cmd: Command) -> Result<()> {
             quick,
             resume,
             analyse_only,
+            force,
             jobs,
             slurm,
             submit,
@@ -429,6 +435,7 @@ fn run(cmd: Command) -> Result<()> {
             let mode = chapter::Mode {
                 resume,
                 analyse_only,
+                force,
                 jobs,
                 slurm: slurm.then_some((tasks, submit)),
             };
@@ -590,7 +597,7 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
     )?;
     outputs::plots::pd_baseline(&r, out).map_err(cli_error)?;
     println!(
-        "{}: settled at {} s, max |u| = {:.4} N·m",
+        "{}: settled at {} s, max |u| = {:.4} N·m; wrote trajectory.csv, summary.json, pd_baseline.png/.svg",
         out.display(),
         r.settled_at
             .map(|t| format!("{t:.2}"))

@@ -234,3 +234,48 @@ fn chapter2_as_slurm_shards_gives_the_local_tables() {
         );
     }
 }
+
+/// The README's first command run twice: refused with the ways out named; `--force` replaces
+/// the earlier output, removing only what a chapter writes, and refuses (removing nothing)
+/// while the directory holds a file of someone else's.
+#[test]
+fn a_chapter_run_again_names_resume_and_force() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("ch2");
+    let o = out.to_str().unwrap();
+    ok(&["reproduce", "chapter2", "--seeds", "1", "--out", o]);
+    let again = rlscape(&["reproduce", "chapter2", "--seeds", "1", "--out", o]);
+    assert_eq!(again.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("--resume") && err.contains("--force"), "{err}");
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let before = read(&out.join("table_2_1.md"));
+    let f = rlscape(&[
+        "reproduce",
+        "chapter2",
+        "--seeds",
+        "1",
+        "--force",
+        "--out",
+        o,
+    ]);
+    assert_eq!(f.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&f.stderr).contains("notes.txt"));
+    assert_eq!(read(&out.join("table_2_1.md")), before, "nothing removed");
+    std::fs::remove_file(out.join("notes.txt")).unwrap();
+    ok(&[
+        "reproduce",
+        "chapter2",
+        "--seeds",
+        "1",
+        "--force",
+        "--out",
+        o,
+    ]);
+    // the same chapter again, the same bytes
+    assert_eq!(read(&out.join("table_2_1.md")), before);
+    // --force replaces only this chapter's output
+    let other = rlscape(&["reproduce", "chapter4", "--force", "--out", o]);
+    assert_eq!(other.status.code(), Some(2));
+    assert!(out.join("table_2_1.md").exists());
+}
