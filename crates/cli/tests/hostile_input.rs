@@ -116,7 +116,7 @@ proptest! {
     fn any_set_override_is_a_config_or_an_error(key in "[a-z_.]{0,24}", value in ".{0,24}") {
         let _ = agents::Config::from_toml(CONFIG, &[format!("{key}={value}")]);
         let _ = agents::Config::from_toml(CONFIG, &[format!("adhdp.{key}={value}")]);
-        let _ = agents::Config::from_toml(CONFIG, &[value.clone()]);
+        let _ = agents::Config::from_toml(CONFIG, std::slice::from_ref(&value));
     }
 
     #[test]
