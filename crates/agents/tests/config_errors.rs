@@ -7,11 +7,6 @@ const ADHDP: &str = include_str!("../../../configs/ch2-adhdp-cartpole.toml");
 const SAC: &str = include_str!("../../../configs/ch3-sac-spacecraft.toml");
 const EULER: &str = include_str!("../../../configs/ch2-adhdp-spacecraft.toml");
 
-/// Each key a section holds in `base`'s resolved config, as TOML.
-fn keys(table: toml::Table) -> Vec<(String, toml::Value)> {
-    table.into_iter().collect()
-}
-
 fn refused_naming(base: &str, key: &str, value: &toml::Value) {
     // a value of another type than the key's: a string for a table, else a table
     let wrong = match value {
@@ -42,7 +37,7 @@ fn a_wrong_typed_value_is_refused_naming_its_full_key() {
             "sac" => toml::Table::try_from(cfg.sac().unwrap()).unwrap(),
             _ => toml::Table::try_from(&cfg.record).unwrap(),
         };
-        for (k, v) in keys(table) {
+        for (k, v) in table {
             refused_naming(base, &format!("{section}.{k}"), &v);
             n += 1;
         }
@@ -50,7 +45,7 @@ fn a_wrong_typed_value_is_refused_naming_its_full_key() {
     for base in [ADHDP, EULER] {
         let cfg = Config::from_toml(base, &[]).unwrap();
         let table = toml::Table::try_from(&cfg.plant).unwrap();
-        for (k, v) in keys(table) {
+        for (k, v) in table {
             if k == "kind" {
                 continue; // refused on its own: "plant.kind cannot be overridden"
             }

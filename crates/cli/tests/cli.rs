@@ -254,58 +254,6 @@ fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
 }
 
 #[test]
-fn a_killed_run_says_interrupted_and_stays_analysable() {
-    let t = tempfile::tempdir().unwrap();
-    let run = t.path().join("run");
-    let cp = configs().join("ch2-adhdp-cartpole.toml");
-    // seed 2 balances: long episodes, so the kill lands mid-training
-    let mut child = bin()
-        .args([
-            "train",
-            cp.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-            "--seed",
-            "2",
-            // episodes of up to 10⁴ steps, 10⁵ of them: far too long to finish before the kill
-            "--set",
-            "adhdp.episodes=100000",
-            "--no-figures",
-        ])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    // wait (bounded) until a few episodes are checkpointed, then kill -9
-    for _ in 0..6000 {
-        let snaps = std::fs::read_to_string(run.join("run.json"))
-            .ok()
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-            .and_then(|j| j["snapshots"].as_u64())
-            .unwrap_or(0);
-        if snaps >= 5 || child.try_wait().unwrap().is_some() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    let r = run::Run::open(&run).unwrap();
-    assert!(
-        r.manifest.finished.is_none(),
-        "the kill came after training finished"
-    );
-    assert!(
-        r.manifest.snapshots >= 5,
-        "killed mid-training, after a few checkpoints"
-    );
-    assert_eq!(r.manifest.status, run::Status::Interrupted);
-    assert!(r.steps().is_ok() && r.episodes().is_ok());
-    let out = t.path().join("land");
-    let l = landscape(&run, &out, "11", &[]);
-    assert_eq!(l["run_status"], "interrupted");
-}
-
-#[test]
 fn train_then_landscape_writes_the_documented_files() {
     let t = tempfile::tempdir().unwrap();
     let run = t.path().join("run");

@@ -150,6 +150,39 @@ fn an_output_that_cannot_be_written_is_refused_before_any_work() {
     }
 }
 
+/// A cart-pole training too long to finish (seed 2 balances: episodes of 10⁴ steps, 10⁵ of
+/// them), returned once `snapshots` episodes are checkpointed (bounded at 60 s).
+fn long_training(dir: &Path, snapshots: u64) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args([
+            "train",
+            &config("ch2-adhdp-cartpole.toml"),
+            "--out",
+            dir.to_str().unwrap(),
+            "--seed",
+            "2",
+            "--set",
+            "adhdp.episodes=100000",
+            "--no-figures",
+        ])
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    for _ in 0..6000 {
+        let snaps = std::fs::read_to_string(dir.join("run.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .and_then(|j| j["snapshots"].as_u64())
+            .unwrap_or(0);
+        if snaps >= snapshots {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child
+}
+
 /// Ctrl-C (SIGINT) and SIGTERM: the run stops at the next episode boundary, says
 /// `interrupted`, stays analysable, and the command exits 130 so a script can tell.
 #[test]
@@ -157,33 +190,7 @@ fn a_stopped_run_is_marked_interrupted_and_exits_130() {
     for signal in ["-INT", "-TERM"] {
         let t = tempfile::tempdir().unwrap();
         let dir = t.path().join("run");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_rlscape"))
-            .args([
-                "train",
-                &config("ch2-adhdp-cartpole.toml"),
-                "--out",
-                dir.to_str().unwrap(),
-                "--seed",
-                "2",
-                "--set",
-                "adhdp.episodes=100000",
-                "--no-figures",
-            ])
-            .stderr(std::process::Stdio::null())
-            .stdout(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        for _ in 0..6000 {
-            let snaps = std::fs::read_to_string(dir.join("run.json"))
-                .ok()
-                .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-                .and_then(|j| j["snapshots"].as_u64())
-                .unwrap_or(0);
-            if snaps >= 3 {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
+        let mut child = long_training(&dir, 3);
         let k = Command::new("kill")
             .args([signal, &child.id().to_string()])
             .status()
@@ -199,6 +206,41 @@ fn a_stopped_run_is_marked_interrupted_and_exits_130() {
         );
         assert!(r.steps().is_ok() && r.episodes().is_ok());
     }
+}
+
+/// kill -9: no handler runs, the manifest still says `running`, and readers call the run
+/// `interrupted` (its writer is gone); it stays analysable up to its last checkpoint.
+#[test]
+fn a_killed_run_says_interrupted_and_stays_analysable() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    let mut child = long_training(&run, 5);
+    let _ = child.kill();
+    let _ = child.wait();
+    let r = run::Run::open(&run).unwrap();
+    assert!(
+        r.manifest.finished.is_none(),
+        "the kill came after training finished"
+    );
+    assert!(
+        r.manifest.snapshots >= 5,
+        "killed mid-training, after a few checkpoints"
+    );
+    assert_eq!(r.manifest.status, run::Status::Interrupted);
+    assert!(r.steps().is_ok() && r.episodes().is_ok());
+    let out = t.path().join("land");
+    let o = rlscape(&[
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--grid",
+        "11",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let l: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("landscape.json")).unwrap()).unwrap();
+    assert_eq!(l["run_status"], "interrupted");
 }
 
 /// A run that diverged before its first reference batch is not damaged: the landscape says

@@ -71,14 +71,13 @@ fn mutate(bytes: &[u8], edits: &[(usize, u8)], insert: (usize, u8), cut: usize) 
 /// A copy of the seed run and landscape with `file` replaced by `bytes`, read back by every
 /// reader that touches it.
 fn read_all_with(file: &str, bytes: &[u8]) {
-    let (t, files) = seeds();
+    let (_, files) = seeds();
     let d = tempfile::tempdir().unwrap();
     for (f, b) in files {
         let p = d.path().join(f);
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(&p, if f == file { bytes } else { b }).unwrap();
     }
-    let _ = t;
     let run_dir = d.path().join("run");
     if let Ok(r) = run::Run::open(&run_dir) {
         let _ = r.steps();

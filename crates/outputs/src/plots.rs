@@ -39,6 +39,17 @@ fn panel(title: &str, y_label: &str, series: Vec<Series>, log_y: bool) -> Panel 
     }
 }
 
+/// " (= final: …)" when a temporal reference lies after the weights stopped changing, so the
+/// landscape is the final one again; else empty.
+pub(crate) fn same_as_final(j: &landscape::LandscapeJson) -> String {
+    match j.weights_settled_at_episode {
+        Some(e) if j.reference != "final" && j.reference_episode >= e => {
+            format!(" (= final: weights unchanged from episode {e})")
+        }
+        _ => String::new(),
+    }
+}
+
 /// What a landscape's figures draw: its title, its loss as rows over its axes (every k-th node
 /// of a grid finer than [`FIGURE_NODES`] an axis, so a 5000² grid draws as fast and as small as
 /// a 200² one; the files keep every node), its path.
@@ -74,13 +85,7 @@ impl Drawn {
         } else {
             "Critic match loss"
         };
-        // a temporal reference after the weights stopped changing is the final landscape again
-        let same = match j.weights_settled_at_episode {
-            Some(e) if j.reference != "final" && j.reference_episode >= e => {
-                format!(" (= final: weights unchanged from episode {e})")
-            }
-            _ => String::new(),
-        };
+        let same = same_as_final(j);
         let (ka, kb) = (
             j.alpha.len().div_ceil(FIGURE_NODES).max(1),
             j.beta.len().div_ceil(FIGURE_NODES).max(1),

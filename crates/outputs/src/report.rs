@@ -180,12 +180,7 @@ fn frame(l: &landscape::Landscape) -> Frame {
             )
         })
         .collect();
-    let same = match j.weights_settled_at_episode {
-        Some(e) if j.reference != "final" && j.reference_episode >= e => {
-            format!(" (= final: weights unchanged from episode {e})")
-        }
-        _ => String::new(),
-    };
+    let same = crate::plots::same_as_final(j);
     Frame {
         label: j.reference.clone(),
         alpha: j.alpha.clone(),
@@ -397,7 +392,9 @@ pub fn write(
     let mut movies = Vec::new();
     for (k, entry) in runs.iter().enumerate() {
         progress(k, &entry.name);
-        let run = run::Run::open(&entry.run)?;
+        // the page reads the actor's snapshots (views, J̃_H) and the logs; the landscapes open
+        // what they need themselves, so a SAC run's targets and second critic stay on disk
+        let run = run::Run::open_with(&entry.run, |_| false)?;
         let opts = landscape::Options {
             grid,
             ..Default::default()
