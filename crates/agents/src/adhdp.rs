@@ -1102,9 +1102,9 @@ pub(crate) fn train(
                     peak = Some((m, step_total, x_prev.clone(), log.td_error));
                 }
                 if step_total.is_multiple_of(rec.state_every) {
-                    writer.trace_state(step_total, &x_prev, log.td_error);
+                    writer.trace_state(step_total, &x_prev, log.td_error)?;
                     if let Some((_, s, x, td)) = peak.take() {
-                        writer.trace_peak(s, &x, td);
+                        writer.trace_peak(s, &x, td)?;
                     }
                 }
             }
@@ -1164,7 +1164,7 @@ pub(crate) fn train(
     let interrupted = !diverged && episodes_run < a.episodes;
     // the last, partial bin
     if let Some((_, s, x, td)) = peak.take() {
-        writer.trace_peak(s, &x, td);
+        writer.trace_peak(s, &x, td)?;
     }
     let manifest = writer.finish(interrupted)?;
     // a diverged run's result is its last finite snapshot

@@ -1028,7 +1028,7 @@ fn train_in<T: Scalar>(
         )?;
         let rec = &cfg.record;
         if rec.state_every > 0 && step.is_multiple_of(rec.state_every) {
-            writer.trace_state(step, &x_prev, last.td_abs);
+            writer.trace_state(step, &x_prev, last.td_abs)?;
         }
         let is_ref = s.reference_steps.contains(&step);
         let snap_now = step.is_multiple_of(s.snapshot_every) || is_ref || step == s.total_steps;

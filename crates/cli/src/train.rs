@@ -89,8 +89,9 @@ pub fn train_and_report(
     let (roll, eval) = landscape::perf::evaluate(&cfg.plant, policy, &t.actor, analysis.gamma);
     write_rollout(&cfg.plant, &roll, &out.join("rollout.csv"))?;
 
-    let run = run::Run::open(out)?;
-    let episodes = run.episodes()?;
+    // the episodes from the log alone: the snapshots are read only for the figures
+    let manifest = run::read_manifest(out)?;
+    let episodes = run::read_episodes(out, &manifest)?;
     let cap = eval.horizon as u64;
     let at_cap = episodes
         .iter()
@@ -123,6 +124,7 @@ pub fn train_and_report(
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     if figures {
+        let run = run::Run::open(out)?;
         outputs::plots::training(&run, &cfg.plant, &roll, &out.join("figures"))
             .map_err(cli_error)?;
     }

@@ -11,6 +11,22 @@ mod common;
 
 const CONFIG: &str = include_str!("../../../configs/ch4-adhdp-basic.toml");
 
+/// The files mutated: a finished run's, a landscape's, and a run still appending its snapshots.
+const FILES: [&str; 12] = [
+    "run/run.json",
+    "run/snapshots.safetensors",
+    "run/reference/final.safetensors",
+    "run/steps.csv",
+    "run/episodes.csv",
+    "land/landscape.json",
+    "land/landscape.safetensors",
+    "live/run.json",
+    "live/snapshots/critic.f64",
+    "live/snapshots/actor.f64",
+    "live/snapshots/step.i64",
+    "live/snapshots/episode.i64",
+];
+
 /// The seed files, by name, and the directory that keeps them.
 type Seeds = (tempfile::TempDir, Vec<(String, Vec<u8>)>);
 
@@ -37,18 +53,28 @@ fn seeds() -> &'static Seeds {
             "--no-figures",
         ]);
         common::ok(&["landscape", r, "--out", l.to_str().unwrap(), "--grid", "9"]);
-        let files = [
-            "run/run.json",
-            "run/snapshots.safetensors",
-            "run/reference/final.safetensors",
-            "run/steps.csv",
-            "run/episodes.csv",
-            "land/landscape.json",
-            "land/landscape.safetensors",
-        ]
-        .iter()
-        .map(|f| (f.to_string(), std::fs::read(t.path().join(f)).unwrap()))
-        .collect();
+        // the same snapshots as a run still appending them (a killed one's layout)
+        let done = run::Run::open(&run).unwrap();
+        let m = &done.manifest;
+        let h = run::Header {
+            algorithm: m.algorithm.clone(),
+            plant: m.plant.clone(),
+            environment: m.environment.clone(),
+            config: m.config.clone(),
+            seed: m.seed,
+            analysis: m.analysis.clone(),
+        };
+        let mut w = run::RunWriter::create(&t.path().join("live"), h).unwrap();
+        for i in 0..done.critic.rows {
+            let row = [("critic", done.critic.row(i)), ("actor", done.actor.row(i))];
+            w.snapshot(done.step[i], done.episode[i], &row).unwrap();
+        }
+        w.checkpoint().unwrap();
+        drop(w);
+        let files = FILES
+            .iter()
+            .map(|f| (f.to_string(), std::fs::read(t.path().join(f)).unwrap()))
+            .collect();
         (t, files)
     })
 }
@@ -79,13 +105,15 @@ fn read_all_with(file: &str, bytes: &[u8]) {
         std::fs::write(&p, if f == file { bytes } else { b }).unwrap();
     }
     let run_dir = d.path().join("run");
-    if let Ok(r) = run::Run::open(&run_dir) {
-        let _ = r.steps();
-        let _ = r.episodes();
-        let _ = r.reference("final");
-        let _ = r.trace();
+    for dir in [&run_dir, &d.path().join("live")] {
+        if let Ok(r) = run::Run::open(dir) {
+            let _ = r.steps();
+            let _ = r.episodes();
+            let _ = r.reference("final");
+            let _ = r.trace();
+        }
+        let _ = run::read_manifest(dir);
     }
-    let _ = run::read_manifest(&run_dir);
     let _ = run::decode(&run_dir.join("snapshots.safetensors"));
     let _ = landscape::Landscape::read(&d.path().join("land"));
 }
@@ -95,7 +123,7 @@ proptest! {
 
     #[test]
     fn mutated_run_and_landscape_files_are_errors_not_panics(
-        which in 0usize..7,
+        which in 0usize..FILES.len(),
         edits in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..8),
         insert in (any::<usize>(), any::<u8>()),
         cut in any::<usize>(),
@@ -106,7 +134,7 @@ proptest! {
     }
 
     #[test]
-    fn arbitrary_bytes_are_errors_not_panics(which in 0usize..7, bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+    fn arbitrary_bytes_are_errors_not_panics(which in 0usize..FILES.len(), bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
         let (_, files) = seeds();
         read_all_with(&files[which].0, &bytes);
     }

@@ -106,7 +106,7 @@ fn closed_form_run(with_trace: bool) -> ClosedForm {
         .collect();
     if with_trace {
         for (s, x) in trace.iter().enumerate() {
-            w.trace_state(s as u64 * 10, x, 0.5);
+            w.trace_state(s as u64 * 10, x, 0.5).unwrap();
         }
     }
     w.reference("final", &batch(&refs, 2)).unwrap();
@@ -287,7 +287,7 @@ fn general_run(soft: bool) -> General {
         .map(|_| (0..3).map(|_| rng.gen_range(-1.5..1.5)).collect())
         .collect();
     for (s, x) in probe.iter().enumerate() {
-        w.trace_state(s as u64, x, 0.0);
+        w.trace_state(s as u64, x, 0.0).unwrap();
     }
     w.reference("final", &batch(&probe, 2)).unwrap();
     w.finish(false).unwrap();

@@ -81,7 +81,7 @@ fn time_td_actor_recovers_a_planted_line_and_windowed_td() {
         let row: Vec<f64> = w0.iter().zip(&v).map(|(a, b)| a + tk * b).collect();
         w.trace_actor(*s, &row).unwrap();
     }
-    w.trace_state(1, &[0.0, 0.0, 0.0], 0.0);
+    w.trace_state(1, &[0.0, 0.0, 0.0], 0.0).unwrap();
     w.finish(false).unwrap();
     let run = open(&t);
     let view = time_td_actor(&run, 4).unwrap();
@@ -146,7 +146,7 @@ fn state_td_pca_of_planted_states() {
     let tds = [0.5, -1.5, 2.0, -0.25, 0.0];
     for k in 0..5 {
         let x: Vec<f64> = (0..3).map(|i| x0[i] + a[k] * u[i] + b[k] * v[i]).collect();
-        w.trace_state(100 * (k as u64 + 1), &x, tds[k]);
+        w.trace_state(100 * (k as u64 + 1), &x, tds[k]).unwrap();
     }
     w.finish(false).unwrap();
     let view = state_td(&open(&t)).unwrap();
@@ -260,7 +260,7 @@ fn time_td_actor_starts_at_step_0_with_the_first_window() {
         let row: Vec<f64> = (0..PA).map(|i| (i * (k + 1)) as f64 * 0.01).collect();
         w.trace_actor(*s, &row).unwrap();
     }
-    w.trace_state(1, &[0.0, 0.0, 0.0], 0.0);
+    w.trace_state(1, &[0.0, 0.0, 0.0], 0.0).unwrap();
     w.finish(false).unwrap();
     let view = time_td_actor(&open(&t), 4).unwrap();
     assert_eq!(view.step, [0, 4, 8, 12]);

@@ -45,13 +45,18 @@ fn array<'py, T: Element + Copy>(
     a
 }
 
-/// Every tensor of the safetensors file at `path` as numpy arrays of their stored type, each
-/// cut to its first `rows` rows when given (a snapshot file may be a checkpoint ahead of the
-/// manifest).
-fn tensors<'py>(py: Python<'py>, path: &Path, rows: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+/// Every tensor `read` visits (those of the file at `path`, or a run's appended snapshots) as
+/// numpy arrays of their stored type, each cut to its first `rows` rows when given (a snapshot
+/// file may be a checkpoint ahead of the manifest).
+fn tensors<'py>(
+    py: Python<'py>,
+    path: &Path,
+    rows: Option<usize>,
+    read: impl FnOnce(&mut run::Visit) -> Result<(), RunError>,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let mut failed = None;
-    run::read_tensors(path, |name, stored, shape, data| {
+    read(&mut |name, stored, shape, data| {
         let mut shape = shape.to_vec();
         let size = match stored {
             Stored::F32 => 4,
@@ -132,7 +137,9 @@ fn load_run<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> 
         )));
     }
     let out = PyDict::new(py);
-    let snaps = tensors(py, &dir.join("snapshots.safetensors"), Some(n))?;
+    let snaps = tensors(py, &dir.join("snapshots.safetensors"), Some(n), |v| {
+        run::visit_snapshots(&dir, &manifest, |_| true, v)
+    })?;
     for name in manifest.analysis.snapshots.keys() {
         if !snaps.contains(name)? {
             return Err(PyValueError::new_err(format!(
@@ -147,13 +154,17 @@ fn load_run<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> 
         let p = dir.join("reference").join(format!("{label}.safetensors"));
         // `final` is named before it is written (a kill in between leaves it to the next run)
         if p.exists() {
-            refs.set_item(label, tensors(py, &p, None)?)?;
+            refs.set_item(label, tensors(py, &p, None, |v| run::read_tensors(&p, v))?)?;
         }
     }
     out.set_item("references", refs)?;
-    let trace = dir.join("trace.safetensors");
-    if trace.exists() {
-        out.set_item("trace", tensors(py, &trace, None)?)?;
+    let mut found = false;
+    let trace = tensors(py, &dir.join("trace.safetensors"), None, |v| {
+        found = run::visit_trace(&dir, &manifest, v)?;
+        Ok(())
+    })?;
+    if found {
+        out.set_item("trace", trace)?;
     } else {
         out.set_item("trace", py.None())?;
     }
@@ -536,16 +547,9 @@ impl Writer {
 
     /// A state with its TD error for the state–TD map.
     fn trace_state(&mut self, step: u64, state: Vec<f64>, td_error: f64) -> PyResult<()> {
-        let w = self.writer()?;
-        let n = w.manifest().analysis.state_dim;
-        if state.len() != n {
-            return Err(PyValueError::new_err(format!(
-                "trace_state: `state` has {} components; the analysis section has {n}",
-                state.len()
-            )));
-        }
-        w.trace_state(step, &state, td_error);
-        Ok(())
+        self.writer()?
+            .trace_state(step, &state, td_error)
+            .map_err(run_err)
     }
 
     /// The actor's weights at `step` for the time–TD–actor view.

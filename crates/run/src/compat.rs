@@ -63,6 +63,9 @@ pub(crate) fn manifest_from_v1(v: serde_json::Value) -> Result<Manifest, String>
         steps_logged: m.steps_logged,
         episodes_logged: m.episodes_logged,
         snapshots: m.snapshots,
+        // a /1 writer rewrote whole files
+        appending: false,
+        trace_rows: None,
         references: m.references,
         writer: m.writer,
     })

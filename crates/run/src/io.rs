@@ -208,12 +208,28 @@ pub fn decode(path: &Path) -> Result<Decoded, RunError> {
 /// The tensors of the file at `path` whose names `keep` accepts, widened to f64 (the file is
 /// still checked whole).
 pub fn decode_where(path: &Path, keep: impl Fn(&str) -> bool) -> Result<Decoded, RunError> {
+    decode_from(path, |visit| {
+        read_tensors(path, |name, stored, shape, data| {
+            if keep(name) {
+                visit(name, stored, shape, data)
+            } else {
+                Ok(())
+            }
+        })
+    })
+}
+
+/// A tensor visitor: name, stored type, shape, little-endian bytes.
+pub type Visit<'a> = dyn FnMut(&str, Stored, &[usize], &[u8]) -> Result<(), RunError> + 'a;
+
+/// The tensors `read` hands its visitor, widened (exactly) to f64; `path` names them in errors.
+pub(crate) fn decode_from(
+    path: &Path,
+    read: impl FnOnce(&mut Visit) -> Result<(), RunError>,
+) -> Result<Decoded, RunError> {
     let mut tensors = HashMap::new();
-    read_tensors(path, |name, stored, shape, data| {
-        if !keep(name) {
-            return Ok(());
-        }
-        let width = if stored == Stored::F32 { 4 } else { 8 };
+    read(&mut |name, stored, shape, data| {
+        let width = stored.size();
         let widen = |c: &[u8]| match stored {
             Stored::F64 => f64::from_le_bytes(c.try_into().unwrap()),
             Stored::F32 => f32::from_le_bytes(c.try_into().unwrap()) as f64,

@@ -17,16 +17,19 @@
 //! RUN/trace.safetensors           optional: "actor_step" [K], "actor" [K, Pa] (actor weights
 //!                                 every k steps); "state_step" [S], "states" [S, n], "state_td" [S]
 //! ```
-//! Whole files are written to a temporary name and renamed, so a killed run never leaves a
-//! half-written one; a kill between two renames can leave a file one checkpoint ahead of the
-//! manifest, so readers take the manifest's row counts and match reference batches to their
-//! snapshot by the episode or step recorded in them. The two logs grow by appending; `run.json`
-//! records how many rows of each were complete at the last checkpoint, and readers take exactly
-//! that many — a torn last line from a kill is never read. Runs in the earlier format
-//! `rlscape-run/1` are read too ([`compat`] derives their analysis section). Analysis depends on
-//! this crate, never on the trainer.
+//! While a run is written its snapshots and trace are appended raw, tensor by tensor, under
+//! `RUN/snapshots/` and `RUN/trace/` (`append.rs`), and the two logs are appended too; `run.json`
+//! records at each checkpoint how many rows of each were complete, and readers take exactly that
+//! many — a torn last row from a kill is never read. So recording N snapshots writes O(N) bytes
+//! with flat memory. A finishing writer joins the appended files into the two `.safetensors`
+//! files above, then points the manifest at them. Every other file is written whole to a
+//! temporary name and renamed, so a killed run never leaves half of one; a reference batch may
+//! be a checkpoint behind the manifest, and is matched to its snapshot by the episode or step
+//! recorded in it. Runs in the earlier format `rlscape-run/1` are read too ([`compat`] derives
+//! their analysis section). Analysis depends on this crate, never on the trainer.
 
 pub mod analysis;
+mod append;
 mod compat;
 mod io;
 mod reader;
@@ -38,8 +41,12 @@ pub use analysis::{
 };
 pub use io::{
     decode, encode, iso8601_now, read_tensors, write_atomic, Decoded, Stored, Tensor, TensorData,
+    Visit,
 };
-pub use reader::{read_episodes, read_manifest, read_steps, EpisodeRow, Matrix, Run, StepRow};
+pub use reader::{
+    read_episodes, read_manifest, read_steps, visit_snapshots, visit_trace, EpisodeRow, Matrix,
+    Run, StepRow,
+};
 pub use writer::{Header, RunWriter};
 
 use serde::{Deserialize, Serialize};
@@ -105,9 +112,17 @@ pub struct Manifest {
     pub steps_logged: u64,
     #[serde(default)]
     pub episodes_logged: u64,
-    /// snapshot rows in snapshots.safetensors
+    /// complete snapshot rows at the last checkpoint
     #[serde(default)]
     pub snapshots: u64,
+    /// the snapshot and trace rows are still in the appended files under `snapshots/` and
+    /// `trace/` (a run being written, or killed mid-way); a finished writer joins them into
+    /// snapshots.safetensors and trace.safetensors and drops this
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub appending: bool,
+    /// complete rows of the trace's groups at the last checkpoint, while appending
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_rows: Option<TraceRows>,
     /// reference batch labels written so far
     #[serde(default)]
     pub references: Vec<String>,
@@ -183,6 +198,17 @@ impl ReferenceBatch {
     pub fn is_empty(&self) -> bool {
         self.costs.is_empty()
     }
+}
+
+/// How many rows of each group of the trace were complete at the last checkpoint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TraceRows {
+    /// "actor_step", "actor"
+    pub actor: u64,
+    /// "state_step", "states", "state_td"
+    pub states: u64,
+    /// "peak_step", "peak_states", "peak_td"
+    pub peaks: u64,
 }
 
 /// What is sampled every few steps besides the episode-end snapshots (SPEC §4): actor weights

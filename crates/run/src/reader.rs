@@ -1,6 +1,6 @@
 //! Reading a run for analysis: every file checked, errors naming the file.
 
-use crate::io::decode;
+use crate::io::{decode, Visit};
 use crate::{Analysis, Manifest, ReferenceBatch, Role, RunError, Status, Trace};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -91,8 +91,10 @@ impl Run {
         }
         let wanted = |r: Role| keep(r) || r == Role::Critic || r == Role::Actor;
         let roles = &manifest.analysis.snapshots;
-        let mut d =
-            crate::io::decode_where(&spath, |name| roles.get(name).is_none_or(|&r| wanted(r)))?;
+        let keep_name = |name: &str| roles.get(name).is_none_or(|&r| wanted(r));
+        let mut d = crate::io::decode_from(&spath, |visit| {
+            visit_snapshots(dir, &manifest, keep_name, visit)
+        })?;
         let n = manifest.snapshots as usize;
         // A kill between the snapshot file's rename and the manifest's leaves the file a
         // checkpoint ahead: the manifest's count is the one that holds.
@@ -243,13 +245,17 @@ impl Run {
         })
     }
 
-    /// `trace.safetensors`, when the run recorded one.
+    /// `trace.safetensors` (or the trace's appended rows), when the run recorded one.
     pub fn trace(&self) -> Result<Option<Trace>, RunError> {
         let path = self.dir.join("trace.safetensors");
-        if !path.exists() {
+        let mut found = false;
+        let mut d = crate::io::decode_from(&path, |visit| {
+            found = visit_trace(&self.dir, &self.manifest, visit)?;
+            Ok(())
+        })?;
+        if !found {
             return Ok(None);
         }
-        let mut d = decode(&path)?;
         let (_, actor_step) = d.take("actor_step", 1, None)?;
         let (_, actor) = d.take("actor", 2, Some(actor_step.len()))?;
         let (_, state_step) = d.take("state_step", 1, None)?;
@@ -285,6 +291,113 @@ impl Run {
     pub fn episodes(&self) -> Result<Vec<EpisodeRow>, RunError> {
         read_episodes(&self.dir, &self.manifest)
     }
+}
+
+/// Hand `visit` the snapshot tensors whose names `keep` accepts: those of snapshots.safetensors
+/// (whole, as stored: the manifest's row count is the caller's to apply), or, while the run
+/// appends, the manifest's rows of each appended file.
+pub fn visit_snapshots(
+    dir: &Path,
+    manifest: &Manifest,
+    keep: impl Fn(&str) -> bool,
+    visit: &mut Visit,
+) -> Result<(), RunError> {
+    if !manifest.appending {
+        let path = dir.join("snapshots.safetensors");
+        return crate::io::read_tensors(&path, |name, stored, shape, data| {
+            if keep(name) {
+                visit(name, stored, shape, data)
+            } else {
+                Ok(())
+            }
+        });
+    }
+    let a = &manifest.analysis;
+    let roles = a
+        .snapshots
+        .iter()
+        .map(|(name, role)| (name.as_str(), role.network().map(|k| a.net(k).n_params())));
+    for (name, width) in roles.chain([("step", None), ("episode", None)]) {
+        if keep(name) {
+            let (stored, shape, bytes) = crate::append::read_appended(
+                dir,
+                "snapshots",
+                name,
+                manifest.snapshots,
+                width.unwrap_or(1),
+                width.is_none(),
+            )?;
+            visit(name, stored, &shape, &bytes)?;
+        }
+    }
+    Ok(())
+}
+
+/// Hand `visit` the trace's tensors, from trace.safetensors or the appended files; false when
+/// the run recorded no trace.
+pub fn visit_trace(dir: &Path, manifest: &Manifest, visit: &mut Visit) -> Result<bool, RunError> {
+    if !manifest.appending {
+        let path = dir.join("trace.safetensors");
+        if !path.exists() {
+            return Ok(false);
+        }
+        crate::io::read_tensors(&path, visit)?;
+        return Ok(true);
+    }
+    let Some(rows) = manifest.trace_rows else {
+        return Ok(false);
+    };
+    let pa = manifest.analysis.networks.actor.n_params();
+    let n = manifest.analysis.state_dim;
+    let mut groups = vec![
+        (rows.actor, vec![("actor_step", None), ("actor", Some(pa))]),
+        (
+            rows.states,
+            vec![
+                ("state_step", None),
+                ("states", Some(n)),
+                ("state_td", None),
+            ],
+        ),
+    ];
+    // as the joined file: the peaks only when there are some
+    if rows.peaks > 0 {
+        groups.push((
+            rows.peaks,
+            vec![
+                ("peak_step", None),
+                ("peak_states", Some(n)),
+                ("peak_td", None),
+            ],
+        ));
+    }
+    let f32 = manifest.analysis.dtype == crate::Dtype::F32;
+    for (rows, tensors) in groups {
+        for (name, width) in tensors {
+            let (stored, shape, bytes) = if rows == 0 {
+                // a group with no row yet has no file yet; stored as the writer would join it
+                use crate::io::Stored;
+                let stored = match name {
+                    _ if name.ends_with("_step") => Stored::I64,
+                    "actor" if f32 => Stored::F32,
+                    _ => Stored::F64,
+                };
+                let shape = width.map_or(vec![0], |w| vec![0, w]);
+                (stored, shape, vec![])
+            } else {
+                crate::append::read_appended(
+                    dir,
+                    "trace",
+                    name,
+                    rows,
+                    width.unwrap_or(1),
+                    width.is_none(),
+                )?
+            };
+            visit(name, stored, &shape, &bytes)?;
+        }
+    }
+    Ok(true)
 }
 
 /// The complete rows of `dir/steps.csv` (as many as `manifest` says were checkpointed).

@@ -1,9 +1,12 @@
-//! Writing a run while it trains. Snapshots and reference batches are whole files rewritten
-//! atomically; the two CSV logs are appended and their complete-row counts checkpointed in
-//! `run.json`.
+//! Writing a run while it trains. The snapshots, the trace and the two CSV logs are appended,
+//! and their complete-row counts checkpointed in `run.json` ([`crate::append`]); reference
+//! batches and the manifest are whole files written atomically.
 
-use crate::io::{encode, write_atomic, Tensor};
-use crate::{iso8601_now, Analysis, Manifest, ReferenceBatch, RunError, Status, Writer, FORMAT};
+use crate::append::{Appender, Column};
+use crate::io::{encode, write_atomic, Stored, Tensor};
+use crate::{
+    iso8601_now, Analysis, Manifest, ReferenceBatch, RunError, Status, TraceRows, Writer, FORMAT,
+};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,26 +28,23 @@ pub struct Header {
     pub analysis: Analysis,
 }
 
-/// One snapshot tensor being collected: its name, its row width (a network's parameter count,
-/// or 1 for a scalar per snapshot, stored as [N]) and its rows so far.
-struct Column {
-    name: String,
-    width: usize,
-    scalar: bool,
-    data: Vec<f64>,
-}
+/// Where each group of the trace starts among its columns: a step column, then its values.
+const TRACE_ACTOR_STEP: usize = 0;
+const TRACE_STATE_STEP: usize = 2;
+const TRACE_PEAK_STEP: usize = 5;
 
 pub struct RunWriter {
     dir: PathBuf,
     manifest: Manifest,
     action_dim: usize,
-    /// the analysis's snapshot tensors, in its (sorted) order
-    columns: Vec<Column>,
-    snap_step: Vec<i64>,
-    snap_episode: Vec<i64>,
-    trace: crate::Trace,
-    last_tensor_write: std::time::Instant,
+    /// the analysis's snapshot tensors, in its (sorted) order, then "step" and "episode"
+    snapshots: Appender,
+    /// the trace's tensors, in the order of the `TRACE_*` indices
+    trace: Appender,
     pending_final: Option<ReferenceBatch>,
+    /// when `final` was last written: it is rewritten at most once a second (every episode
+    /// of a run of one-step episodes made it most of the recording's cost), and at the end
+    last_final: Option<std::time::Instant>,
     steps: std::io::BufWriter<std::fs::File>,
     episodes: std::io::BufWriter<std::fs::File>,
     line: String,
@@ -85,16 +85,36 @@ impl RunWriter {
         std::fs::create_dir_all(dir.join("reference")).map_err(|e| RunError::io(dir, e))?;
         let a = &h.analysis;
         let action_dim = a.action.dim();
-        let columns = a
+        // network weights as F32 when the networks computed in f32 (their values are f32 ones,
+        // held exactly in half the bytes); log-alpha as F64
+        let real = if a.dtype == crate::Dtype::F32 {
+            Stored::F32
+        } else {
+            Stored::F64
+        };
+        let mut columns: Vec<Column> = a
             .snapshots
             .iter()
-            .map(|(name, role)| Column {
-                name: name.clone(),
-                width: role.network().map_or(1, |k| a.net(k).n_params()),
-                scalar: role.network().is_none(),
-                data: vec![],
+            .map(|(name, role)| match role.network() {
+                Some(k) => Column::new(name, a.net(k).n_params(), false, real),
+                None => Column::new(name, 1, true, Stored::F64),
             })
             .collect();
+        columns.push(Column::new("step", 1, true, Stored::I64));
+        columns.push(Column::new("episode", 1, true, Stored::I64));
+        let actor = &a.networks.actor.mlp;
+        let pa = actor.n_params();
+        // in the order of the TRACE_* indices
+        let trace = vec![
+            Column::new("actor_step", 1, true, Stored::I64),
+            Column::new("actor", pa, false, real),
+            Column::new("state_step", 1, true, Stored::I64),
+            Column::new("states", a.state_dim, false, Stored::F64),
+            Column::new("state_td", 1, true, Stored::F64),
+            Column::new("peak_step", 1, true, Stored::I64),
+            Column::new("peak_states", a.state_dim, false, Stored::F64),
+            Column::new("peak_td", 1, true, Stored::F64),
+        ];
         let manifest = Manifest {
             format: FORMAT.into(),
             status: Status::Running,
@@ -112,6 +132,8 @@ impl RunWriter {
             steps_logged: 0,
             episodes_logged: 0,
             snapshots: 0,
+            appending: true,
+            trace_rows: None,
             references: vec![],
             writer: Some(Writer {
                 pid: std::process::id(),
@@ -141,12 +163,10 @@ impl RunWriter {
             dir: dir.to_path_buf(),
             manifest,
             action_dim,
-            columns,
-            snap_step: vec![],
-            snap_episode: vec![],
-            trace: crate::Trace::default(),
-            last_tensor_write: std::time::Instant::now(),
+            snapshots: Appender::new("snapshots", columns),
+            trace: Appender::new("trace", trace),
             pending_final: None,
+            last_final: None,
             steps,
             episodes,
             line: String::new(),
@@ -232,9 +252,10 @@ impl RunWriter {
     ) -> Result<(), RunError> {
         let path = self.dir.join("snapshots.safetensors");
         let bad = |m: String| Err(RunError::file(&path, m));
+        let roles = self.roles();
         for (i, (name, v)) in tensors.iter().enumerate() {
-            let Some(c) = self.columns.iter().find(|c| c.name == *name) else {
-                let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
+            let Some(c) = roles.iter().find(|c| c.name == *name) else {
+                let names: Vec<&str> = roles.iter().map(|c| c.name.as_str()).collect();
                 return bad(format!(
                     "snapshot tensor `{name}` is not in analysis.snapshots ({})",
                     names.join(", ")
@@ -263,8 +284,7 @@ impl RunWriter {
                 ));
             }
         }
-        if let Some(c) = self
-            .columns
+        if let Some(c) = roles
             .iter()
             .find(|c| !tensors.iter().any(|(n, _)| *n == c.name))
         {
@@ -273,17 +293,27 @@ impl RunWriter {
                 c.name
             ));
         }
-        for (name, v) in tensors {
-            let c = self
-                .columns
-                .iter_mut()
-                .find(|c| c.name == *name)
-                .expect("checked");
-            c.data.extend_from_slice(v);
+        let k = roles.len();
+        let order: Vec<usize> = (0..k)
+            .map(|i| {
+                let name = &self.snapshots.cols[i].name;
+                tensors
+                    .iter()
+                    .position(|(n, _)| n == name)
+                    .expect("checked")
+            })
+            .collect();
+        for (i, j) in order.into_iter().enumerate() {
+            self.snapshots.push(&self.dir, i, tensors[j].1)?;
         }
-        self.snap_step.push(step as i64);
-        self.snap_episode.push(episode as i64);
+        self.snapshots.push(&self.dir, k, &[step as f64])?;
+        self.snapshots.push(&self.dir, k + 1, &[episode as f64])?;
         Ok(())
+    }
+
+    /// The snapshot columns of the analysis's roles (the last two are "step" and "episode").
+    fn roles(&self) -> &[Column] {
+        &self.snapshots.cols[..self.snapshots.cols.len() - 2]
     }
 
     /// The index of the first value of `v` that is not an f32 when the networks are f32 (their
@@ -319,35 +349,49 @@ impl RunWriter {
                 format!("actor trace at step {step}: value {} at index {k} is not an f32, but analysis.dtype is f32", actor[k]),
             ));
         }
-        self.trace.actor_step.push(step);
-        self.trace.actor.extend_from_slice(actor);
-        Ok(())
+        self.trace
+            .push(&self.dir, TRACE_ACTOR_STEP, &[step as f64])?;
+        self.trace.push(&self.dir, TRACE_ACTOR_STEP + 1, actor)
     }
 
     /// Record a state with its TD error at `step` in `trace.safetensors` (the state–TD map and
     /// the actor landscape's probe states).
-    pub fn trace_state(&mut self, step: u64, state: &[f64], td_error: f64) {
-        self.trace.state_step.push(step);
-        self.trace.states.extend_from_slice(state);
-        self.trace.state_td.push(td_error);
+    pub fn trace_state(&mut self, step: u64, state: &[f64], td_error: f64) -> Result<(), RunError> {
+        self.trace_row(TRACE_STATE_STEP, step, state, td_error)
+    }
+
+    /// Append a (step, state, TD) row to the trace group starting at column `i`.
+    fn trace_row(&mut self, i: usize, step: u64, state: &[f64], td: f64) -> Result<(), RunError> {
+        let n = self.manifest.analysis.state_dim;
+        if state.len() != n {
+            return Err(RunError::file(
+                &self.dir.join("trace.safetensors"),
+                format!(
+                    "trace at step {step}: a state of {} components; the analysis has {n}",
+                    state.len()
+                ),
+            ));
+        }
+        self.trace.push(&self.dir, i, &[step as f64])?;
+        self.trace.push(&self.dir, i + 1, state)?;
+        self.trace.push(&self.dir, i + 2, &[td])
     }
 
     /// Record the peak of a bin of steps: the state whose TD error had the largest magnitude
     /// in it (the state–TD map's points; `trace_state` keeps the regular samples).
-    pub fn trace_peak(&mut self, step: u64, state: &[f64], td_error: f64) {
-        self.trace.peak_step.push(step);
-        self.trace.peak_states.extend_from_slice(state);
-        self.trace.peak_td.push(td_error);
+    pub fn trace_peak(&mut self, step: u64, state: &[f64], td_error: f64) -> Result<(), RunError> {
+        self.trace_row(TRACE_PEAK_STEP, step, state, td_error)
     }
 
-    /// The `final` reference batch: written right after the snapshots and the manifest at the
-    /// next checkpoint that writes them, so it never refers to a snapshot not yet on disk.
+    /// The `final` reference batch: written right after the manifest at the next checkpoint (at
+    /// most once a second, and always at the end), so it never refers to a snapshot the
+    /// manifest does not vouch for.
     pub fn set_final(&mut self, b: ReferenceBatch) {
         self.pending_final = Some(b);
     }
 
     pub fn n_snapshots(&self) -> usize {
-        self.snap_step.len()
+        self.snapshots.cols[0].rows as usize
     }
 
     /// Write `reference/LABEL.safetensors`. The batch must fit the analysis section: states of
@@ -424,83 +468,46 @@ impl RunWriter {
         Ok(())
     }
 
-    /// Flush the logs, rewrite the snapshots, then the manifest saying how far the run got.
-    /// The manifest goes last, so it never points at data that is not on disk.
+    /// Flush the logs, the snapshots and the trace, then write the manifest saying how far the
+    /// run got. The manifest goes last, so it never vouches for rows that are not on disk.
     pub fn checkpoint(&mut self) -> Result<(), RunError> {
         self.save(false)
     }
 
-    /// The whole-file tensors are rewritten on every checkpoint while they are small, and at most
-    /// once a second once they are not (rewriting 8 MB of chapter-4 snapshots after every short
-    /// episode made the I/O quadratic); `force` (the end of the run) always writes them.
     fn save(&mut self, force: bool) -> Result<(), RunError> {
-        let bytes = 8
-            * (self.columns.iter().map(|c| c.data.len()).sum::<usize>()
-                + self.trace.actor.len()
-                + self.trace.states.len());
-        let write_tensors =
-            force || bytes < (1 << 20) || self.last_tensor_write.elapsed().as_secs_f64() >= 1.0;
-        self.steps
-            .flush()
-            .map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
-        self.episodes
-            .flush()
-            .map_err(|e| RunError::io(&self.dir.join("episodes.csv"), e))?;
-        let n = self.snap_step.len();
-        if write_tensors && n > 0 {
-            let mut tensors: Vec<Tensor> = self
-                .columns
-                .iter()
-                .map(|c| {
-                    let shape = if c.scalar { vec![n] } else { vec![n, c.width] };
-                    Tensor::real(&c.name, shape, &c.data, self.f32() && !c.scalar)
-                })
-                .collect();
-            tensors.push(Tensor::i64("step", vec![n], self.snap_step.clone()));
-            tensors.push(Tensor::i64("episode", vec![n], self.snap_episode.clone()));
-            let bytes = encode(&tensors);
-            write_atomic(&self.dir.join("snapshots.safetensors"), &bytes)?;
-        }
-        let t = &self.trace;
-        if write_tensors && (!t.actor_step.is_empty() || !t.state_step.is_empty()) {
-            let actor = &self.manifest.analysis.networks.actor.mlp;
-            let (pa, n) = (actor.n_params(), actor.n_inputs());
-            let steps = |v: &[u64]| v.iter().map(|&s| s as i64).collect::<Vec<i64>>();
-            let mut tensors = vec![
-                Tensor::i64("actor_step", vec![t.actor_step.len()], steps(&t.actor_step)),
-                Tensor::real("actor", vec![t.actor_step.len(), pa], &t.actor, self.f32()),
-                Tensor::i64("state_step", vec![t.state_step.len()], steps(&t.state_step)),
-                Tensor::f64("states", vec![t.state_step.len(), n], &t.states),
-                Tensor::f64("state_td", vec![t.state_step.len()], &t.state_td),
-            ];
-            if !t.peak_step.is_empty() {
-                tensors.extend([
-                    Tensor::i64("peak_step", vec![t.peak_step.len()], steps(&t.peak_step)),
-                    Tensor::f64("peak_states", vec![t.peak_step.len(), n], &t.peak_states),
-                    Tensor::f64("peak_td", vec![t.peak_step.len()], &t.peak_td),
-                ]);
-            }
-            let bytes = encode(&tensors);
-            write_atomic(&self.dir.join("trace.safetensors"), &bytes)?;
-        }
-        self.manifest.steps_logged += std::mem::take(&mut self.pending_steps);
-        self.manifest.episodes_logged += std::mem::take(&mut self.pending_episodes);
-        if write_tensors {
-            self.manifest.snapshots = n as u64;
-            self.last_tensor_write = std::time::Instant::now();
-            if self.pending_final.is_some()
-                && !self.manifest.references.iter().any(|l| l == "final")
-            {
-                self.manifest.references.push("final".into());
-            }
+        let flush = |f: &mut std::io::BufWriter<std::fs::File>, p: PathBuf| {
+            f.flush().map_err(|e| RunError::io(&p, e))
+        };
+        flush(&mut self.steps, self.dir.join("steps.csv"))?;
+        flush(&mut self.episodes, self.dir.join("episodes.csv"))?;
+        self.snapshots.flush(&self.dir)?;
+        self.trace.flush(&self.dir)?;
+        let m = &mut self.manifest;
+        m.steps_logged += std::mem::take(&mut self.pending_steps);
+        m.episodes_logged += std::mem::take(&mut self.pending_episodes);
+        m.snapshots = self.snapshots.cols[0].rows;
+        let t = &self.trace.cols;
+        m.trace_rows = Some(TraceRows {
+            actor: t[TRACE_ACTOR_STEP].rows,
+            states: t[TRACE_STATE_STEP].rows,
+            peaks: t[TRACE_PEAK_STEP].rows,
+        })
+        .filter(|r| r.actor + r.states + r.peaks > 0);
+        let write_final = self.pending_final.is_some()
+            && (force
+                || self
+                    .last_final
+                    .is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0));
+        if write_final && !m.references.iter().any(|l| l == "final") {
+            m.references.push("final".into());
         }
         self.write_manifest()?;
         // After the manifest: a kill in between leaves `final` one episode behind, whose snapshot
         // is on disk — never ahead of the snapshots it needs.
-        if write_tensors {
-            if let Some(b) = self.pending_final.take() {
-                self.reference("final", &b)?;
-            }
+        if write_final {
+            let b = self.pending_final.take().expect("checked");
+            self.reference("final", &b)?;
+            self.last_final = Some(std::time::Instant::now());
         }
         Ok(())
     }
@@ -523,6 +530,16 @@ impl RunWriter {
         self.manifest.finished = Some(iso8601_now());
         self.manifest.writer = None;
         self.save(true)?;
+        // Join the appended rows into the two whole files, then let the manifest point at them,
+        // then remove the appended ones: a kill at any point leaves a manifest whose files exist.
+        self.snapshots.join(&self.dir, |_| false)?;
+        self.trace
+            .join(&self.dir, |name| name.starts_with("peak_"))?;
+        self.manifest.appending = false;
+        self.manifest.trace_rows = None;
+        self.write_manifest()?;
+        self.snapshots.remove(&self.dir);
+        self.trace.remove(&self.dir);
         Ok(self.manifest)
     }
 

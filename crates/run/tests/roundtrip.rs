@@ -230,8 +230,8 @@ fn the_trace_reads_back_and_is_absent_when_not_recorded() {
     for s in [10u64, 20, 30] {
         w.trace_actor(s, &vec![s as f64 * 0.5; pa]).unwrap();
     }
-    w.trace_state(5, &[0.1, 0.2, 0.3, 0.4], -0.25);
-    w.trace_state(15, &[1.0, 2.0, 3.0, 4.0], 0.75);
+    w.trace_state(5, &[0.1, 0.2, 0.3, 0.4], -0.25).unwrap();
+    w.trace_state(15, &[1.0, 2.0, 3.0, 4.0], 0.75).unwrap();
     w.finish(false).unwrap();
     let tr = Run::open(t.path()).unwrap().trace().unwrap().unwrap();
     assert_eq!(tr.actor_step, vec![10, 20, 30]);
@@ -519,4 +519,148 @@ fn a_failed_atomic_write_leaves_no_temporary_file() {
         .map(|d| d.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(names, ["snapshots.safetensors"], "no .tmp left");
+}
+
+// ---- appended rows (a run being written, or killed) ------------------------------------------
+
+/// `write_run` plus a trace with peaks, then one snapshot past the last checkpoint.
+fn write_traced(dir: &Path, episodes: u64) -> RunWriter {
+    let mut w = write_run(dir, episodes);
+    let pa = nets().actor.n_params();
+    for s in 1..=4u64 {
+        w.trace_actor(s * 10, &vec![s as f64 * 0.25; pa]).unwrap();
+        w.trace_state(s * 5, &[0.1 * s as f64, 0.2, 0.3, 0.4], -0.25 * s as f64)
+            .unwrap();
+    }
+    w.trace_peak(7, &[1.0, 2.0, 3.0, 4.0], 9.5).unwrap();
+    w.checkpoint().unwrap();
+    w
+}
+
+fn kill(dir: &Path, w: RunWriter) {
+    drop(w);
+    let p = dir.join("run.json");
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    j["writer"]["pid"] = serde_json::json!(u32::MAX - 1);
+    std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
+}
+
+#[test]
+fn a_killed_runs_appended_rows_read_as_the_finished_run_reads_them() {
+    let (killed, finished) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let mut w = write_traced(killed.path(), 5);
+    // a snapshot past the last checkpoint, and half a row torn by the kill: neither is read
+    let n = nets();
+    let c = vec![99.0; n.critic.n_params()];
+    let a = vec![99.0; n.actor.n_params()];
+    w.snapshot(99, 6, &[("critic", &c), ("actor", &a)]).unwrap();
+    kill(killed.path(), w);
+    use std::io::Write;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(killed.path().join("snapshots/critic.f64"))
+        .unwrap()
+        .write_all(&[7; 12])
+        .unwrap();
+    write_traced(finished.path(), 5).finish(false).unwrap();
+
+    let (k, f) = (
+        Run::open(killed.path()).unwrap(),
+        Run::open(finished.path()).unwrap(),
+    );
+    assert_eq!(k.manifest.status, Status::Interrupted);
+    assert!(k.manifest.appending && !f.manifest.appending);
+    assert_eq!(k.critic.rows, 5);
+    // the rows write_run wrote, by their formula
+    assert_eq!(k.critic.row(4)[2], 2.0 + 5.0);
+    assert_eq!(k.actor.row(1)[3], -1.5 - 2.0);
+    assert_eq!((&k.critic, &k.actor), (&f.critic, &f.actor));
+    assert_eq!((&k.step, &k.episode), (&f.step, &f.episode));
+    let (kt, ft) = (k.trace().unwrap().unwrap(), f.trace().unwrap().unwrap());
+    assert_eq!(kt, ft);
+    assert_eq!(kt.actor_step, [10, 20, 30, 40]);
+    assert_eq!(kt.state_td, [-0.25, -0.5, -0.75, -1.0]);
+    assert_eq!((kt.peak_step, kt.peak_td), (vec![7], vec![9.5]));
+}
+
+#[test]
+fn a_finished_run_holds_one_file_per_tensor_set_and_no_appended_rows() {
+    let t = tempfile::tempdir().unwrap();
+    write_traced(t.path(), 3).finish(false).unwrap();
+    assert!(t.path().join("snapshots.safetensors").is_file());
+    assert!(t.path().join("trace.safetensors").is_file());
+    assert!(!t.path().join("snapshots").exists() && !t.path().join("trace").exists());
+    let text = std::fs::read_to_string(t.path().join("run.json")).unwrap();
+    assert!(
+        !text.contains("appending") && !text.contains("trace_rows"),
+        "{text}"
+    );
+    // the joined file is a safetensors file any reader takes: the crate's own parser
+    let bytes = std::fs::read(t.path().join("snapshots.safetensors")).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    assert_eq!(
+        st.tensor("critic").unwrap().shape(),
+        [3, nets().critic.n_params()]
+    );
+    assert_eq!(st.tensor("step").unwrap().dtype(), safetensors::Dtype::I64);
+}
+
+#[test]
+fn an_appended_file_shorter_than_the_manifest_says_is_damage_named() {
+    let t = tempfile::tempdir().unwrap();
+    kill(t.path(), write_run(t.path(), 3));
+    let p = t.path().join("snapshots/actor.f64");
+    let len = std::fs::metadata(&p).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&p)
+        .unwrap()
+        .set_len(len - 8)
+        .unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(
+        e.contains("snapshots/actor.f64")
+            && e.contains("2 complete rows")
+            && e.contains("run.json says 3"),
+        "{e}"
+    );
+    std::fs::remove_file(&p).unwrap();
+    let e = Run::open(t.path()).err().unwrap().to_string();
+    assert!(e.contains("snapshots/actor.*: missing"), "{e}");
+}
+
+/// Recording is O(N) in bytes (issue 17): every checkpoint writes the rows that are new, the
+/// logs' new lines and the manifest — never the snapshots again. Counted by this thread's own
+/// write(2) bytes (Linux's per-thread I/O accounting), so other tests cannot disturb it.
+#[cfg(target_os = "linux")]
+#[test]
+fn recording_writes_bytes_linear_in_the_snapshots() {
+    let wchar = || -> u64 {
+        let io = std::fs::read_to_string("/proc/thread-self/io").unwrap();
+        io.lines()
+            .find_map(|l| l.strip_prefix("wchar: "))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let t = tempfile::tempdir().unwrap();
+    let episodes = 4000;
+    let before = wchar();
+    write_run(t.path(), episodes).finish(false).unwrap();
+    let written = wchar() - before;
+    let size = |f: &str| std::fs::metadata(t.path().join(f)).unwrap().len();
+    let (snaps, logs) = (
+        size("snapshots.safetensors"),
+        size("steps.csv") + size("episodes.csv"),
+    );
+    // once appended, once joined; a manifest per checkpoint (a live one names its writer and
+    // says it appends: ≤ 128 bytes more than the finished one)
+    let bound = 2 * snaps + logs + (episodes + 2) * (size("run.json") + 128);
+    assert!(
+        written <= bound,
+        "{written} bytes written for {snaps} bytes of snapshots; at most {bound} expected"
+    );
+    // the old whole-file rewrite wrote the snapshots ~N/2 times over (quadratic)
+    assert!(written > 2 * snaps, "{written} {snaps}");
 }
