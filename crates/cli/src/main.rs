@@ -4,6 +4,7 @@ mod chapter;
 mod chapter3;
 mod chapter4;
 mod reproduce;
+mod simulate;
 mod sweep;
 mod sweep_stats;
 mod train;
@@ -282,7 +283,7 @@ fn run(cmd: Command) -> Result<()> {
             preset,
             out,
             duration,
-        } => simulate(&preset, &out, duration),
+        } => simulate::simulate(&preset, &out, duration),
         Command::Landscape {
             run,
             out,
@@ -545,64 +546,4 @@ pub fn progress_bar(show: bool, len: u64, what: &str) -> indicatif::ProgressBar 
     );
     pb.set_prefix(what.to_string());
     pb
-}
-
-pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
-    if preset != "pd-baseline" {
-        return Err(usage(format!(
-            "--preset {preset}: unknown; the available preset is pd-baseline"
-        )));
-    }
-    if !(duration.is_finite() && duration > 0.0) {
-        return Err(usage(format!(
-            "--duration {duration}: give a positive number of seconds"
-        )));
-    }
-    let Some(plants::Plant::SpacecraftEuler(p)) = plants::Plant::preset("pd-baseline") else {
-        unreachable!("pd-baseline is a spacecraft-euler preset")
-    };
-    // held in memory: time, 6 states and 3 torques a step, and the CSV text of them (about
-    // 400 bytes a step in all)
-    let max_duration = (memory_budget() / 400) as f64 * p.dt;
-    if duration > max_duration {
-        return Err(usage(format!(
-            "--duration {duration}: {:.3e} steps of {} s do not fit in half this machine's available memory; use at most --duration {:.0}",
-            duration / p.dt,
-            p.dt,
-            max_duration.floor()
-        )));
-    }
-    writable_out(out)?;
-    // Fig. 2.5: Kp = I, Kd = 10·I
-    let r = plants::pd_baseline(&p, 1.0, 10.0, duration);
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut csv = String::from("t,phi,theta,psi,w1,w2,w3,u1,u2,u3\n");
-    for (k, t) in r.t.iter().enumerate() {
-        let s = &r.states[k];
-        let u = r.torques.get(k).copied().unwrap_or([f64::NAN; 3]);
-        csv.push_str(&format!(
-            "{t},{},{},{},{},{},{},{},{},{}\n",
-            s[0], s[1], s[2], s[3], s[4], s[5], u[0], u[1], u[2]
-        ));
-    }
-    run::write_atomic(&out.join("trajectory.csv"), csv.as_bytes())?;
-    let summary = serde_json::json!({
-        "preset": "pd-baseline", "kp": 1.0, "kd": 10.0, "duration": duration,
-        "settled_at": r.settled_at, "max_abs_torque": r.max_abs_torque,
-        "meets_spec": r.settled_at.is_some_and(|t| t <= 100.0) && r.max_abs_torque < 1.0,
-    });
-    run::write_atomic(
-        &out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    outputs::plots::pd_baseline(&r, out).map_err(cli_error)?;
-    println!(
-        "{}: settled at {} s, max |u| = {:.4} N·m; wrote trajectory.csv, summary.json, pd_baseline.png/.svg",
-        out.display(),
-        r.settled_at
-            .map(|t| format!("{t:.2}"))
-            .unwrap_or_else(|| "never".into()),
-        r.max_abs_torque
-    );
-    Ok(())
 }

@@ -106,7 +106,7 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     chapter::no_errors(&results)?;
     // Fig. 2.5: the PD reference the spacecraft runs are judged against
     if !out.join("pd-baseline").exists() {
-        crate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
+        crate::simulate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
     }
     let mut rows = Vec::new();
     let mut picked = Vec::new();

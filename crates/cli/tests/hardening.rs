@@ -227,7 +227,15 @@ fn a_killed_run_says_interrupted_and_stays_analysable() {
         "killed mid-training, after a few checkpoints"
     );
     assert_eq!(r.manifest.status, run::Status::Interrupted);
-    assert!(r.steps().is_ok() && r.episodes().is_ok());
+    // the rows appended since the last checkpoint are not read: what `views` reads (the
+    // episodes) and what `landscape` reads (the snapshots) are the same checkpoint's — the
+    // initialisation and one snapshot per episode end (they were 311 episodes and 226
+    // snapshots when the snapshot file was rewritten at most once a second)
+    assert!(r.manifest.appending);
+    let episodes = r.episodes().unwrap();
+    assert!(r.steps().is_ok());
+    assert_eq!(r.manifest.snapshots, episodes.len() as u64 + 1);
+    assert_eq!(*r.episode.last().unwrap(), episodes.last().unwrap().episode);
     let out = t.path().join("land");
     let o = rlscape(&[
         "landscape",
@@ -307,4 +315,72 @@ fn landscape_refusals_say_what_the_run_is() {
         ],
     );
     assert!(!out.exists());
+}
+
+/// `simulate` streams its trajectory to disk (issue 17): memory stays flat however long the run
+/// (it held ~400 bytes a step, 200 MB for this one), the CSV has every step, each number reads
+/// back, and the summary's settling time is the one the CSV itself shows.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_long_simulation_streams_to_disk_in_flat_memory() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("pd");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args(["simulate", "--preset", "pd-baseline", "--duration", "5000"])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // the high-water mark, read until the process ends (a poll can only under-read it)
+    let status = format!("/proc/{}/status", child.id());
+    let mut peak_kb = 0u64;
+    while child.try_wait().unwrap().is_none() {
+        if let Ok(s) = std::fs::read_to_string(&status) {
+            if let Some(kb) = s
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches(" kB").trim().parse().ok())
+            {
+                peak_kb = peak_kb.max(kb);
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(child.wait().unwrap().success());
+    assert!(peak_kb < 100_000, "peak RSS {peak_kb} kB");
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    // dt = 0.01 s: 5·10⁵ steps and the initial state
+    assert_eq!(rows.len(), 500_001);
+    assert!(rows.iter().all(|r| r.len() == 10));
+    assert!(rows.last().unwrap()[7..].iter().all(|u| u.is_nan()));
+    assert!(rows[..500_000]
+        .iter()
+        .all(|r| r[7..].iter().all(|u| u.is_finite())));
+    // the row at step k holds t = k·dt (printed either plainly or with an exponent)
+    assert_eq!(rows[123_456][0], 123_456.0 * 0.01);
+    let fin = &rows.last().unwrap()[1..7];
+    let span = rows[0][1..7]
+        .iter()
+        .zip(fin)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let outside = |r: &Vec<f64>| {
+        r[1..7]
+            .iter()
+            .zip(fin)
+            .any(|(v, f)| (v - f).abs() > 0.02 * span)
+    };
+    let settled = rows
+        .iter()
+        .rposition(outside)
+        .map_or(0.0, |k| rows[k + 1][0]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["settled_at"].as_f64().unwrap(), settled);
+    assert!(out.join("pd_baseline.png").is_file());
+    assert!(!out.join("trajectory.csv.tmp").exists());
 }

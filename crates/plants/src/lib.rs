@@ -350,3 +350,5 @@ pub struct PdResult {
 pub fn pd_baseline(plant: &SpacecraftEuler, kp: f64, kd: f64, duration: f64) -> PdResult {
     pd::run(plant, kp, kd, duration)
 }
+
+pub use pd::{steps as pd_steps, stream as pd_stream, PdSummary};
