@@ -1152,7 +1152,7 @@ pub(crate) fn train(
         }
         // "final" is always the last completed episode, so a killed run stays analysable
         writer.set_final(batch);
-        writer.checkpoint()?;
+        writer.checkpoint_soon()?;
         critic_lr0 = (critic_lr0 * a.critic_lr_growth).min(critic_lr_max);
         progress(Progress {
             done: ep,

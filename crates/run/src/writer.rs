@@ -45,6 +45,8 @@ pub struct RunWriter {
     /// when `final` was last written: it is rewritten at most once a second (every episode
     /// of a run of one-step episodes made it most of the recording's cost), and at the end
     last_final: Option<std::time::Instant>,
+    /// when the manifest was last written, for [`Self::checkpoint_soon`]
+    last_checkpoint: std::time::Instant,
     steps: std::io::BufWriter<std::fs::File>,
     episodes: std::io::BufWriter<std::fs::File>,
     line: String,
@@ -167,6 +169,7 @@ impl RunWriter {
             trace: Appender::new("trace", trace),
             pending_final: None,
             last_final: None,
+            last_checkpoint: std::time::Instant::now(),
             steps,
             episodes,
             line: String::new(),
@@ -474,6 +477,17 @@ impl RunWriter {
         self.save(false)
     }
 
+    /// [`Self::checkpoint`], unless the last one was less than 0.1 s ago: a trainer's checkpoint
+    /// at every episode end. A run of one-step episodes spent most of its recording rewriting
+    /// the 4 KB manifest (420 MB of 550 MB written for 10⁵ snapshots); a kill now loses at most
+    /// the last 0.1 s, and the manifest still vouches for the snapshots and logs together.
+    pub fn checkpoint_soon(&mut self) -> Result<(), RunError> {
+        if self.last_checkpoint.elapsed().as_secs_f64() < 0.1 {
+            return Ok(());
+        }
+        self.save(false)
+    }
+
     fn save(&mut self, force: bool) -> Result<(), RunError> {
         let flush = |f: &mut std::io::BufWriter<std::fs::File>, p: PathBuf| {
             f.flush().map_err(|e| RunError::io(&p, e))
@@ -502,6 +516,7 @@ impl RunWriter {
             m.references.push("final".into());
         }
         self.write_manifest()?;
+        self.last_checkpoint = std::time::Instant::now();
         // After the manifest: a kill in between leaves `final` one episode behind, whose snapshot
         // is on disk — never ahead of the snapshots it needs.
         if write_final {
