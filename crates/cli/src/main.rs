@@ -5,6 +5,7 @@ mod chapter3;
 mod chapter4;
 mod reproduce;
 mod simulate;
+mod surface;
 mod sweep;
 mod sweep_stats;
 mod train;
@@ -87,6 +88,35 @@ enum Command {
         /// also landscape.vts (the surface) and path.vtp (the path), VTK files ParaView opens
         #[arg(long)]
         vtk: bool,
+    },
+    /// The return surface of a run's policy (Sullivan et al. 2022) on its actor landscape's plane:
+    /// at each point, K evaluation episodes of the plant without exploration
+    Surface {
+        /// run directory
+        run: PathBuf,
+        /// output directory: surface.json, surface.safetensors, the figures
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
+        directions: String,
+        /// final | episode-N | step-N: the plane's centre, as for `landscape --net actor`
+        #[arg(long, default_value = "final")]
+        reference: String,
+        /// points per axis
+        #[arg(long, default_value_t = 31)]
+        grid: usize,
+        /// K: evaluation episodes at each point, the same K initial states at every point
+        #[arg(long, default_value_t = 8)]
+        episodes: usize,
+        /// steps per episode (default: the plant's episode length)
+        #[arg(long)]
+        horizon: Option<usize>,
+        /// episodes 1..K start at the plant's initial state moved by uniform draws in ±spread
+        #[arg(long, default_value_t = 0.05)]
+        spread: f64,
+        /// seed of the initial states (and of random directions)
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// One offline HTML page of runs side by side: critic and actor surfaces, contours with
     /// the path, the landscape movie, indices, training curves and the chapter-4 views
@@ -284,6 +314,27 @@ fn run(cmd: Command) -> Result<()> {
             out,
             duration,
         } => simulate::simulate(&preset, &out, duration),
+        Command::Surface {
+            run,
+            out,
+            directions,
+            reference,
+            grid,
+            episodes,
+            horizon,
+            spread,
+            seed,
+        } => surface::run(surface::Args {
+            run,
+            out,
+            directions,
+            reference,
+            grid,
+            episodes,
+            horizon,
+            spread,
+            seed,
+        }),
         Command::Landscape {
             run,
             out,
@@ -296,11 +347,7 @@ fn run(cmd: Command) -> Result<()> {
             vtk,
         } => {
             let opts = landscape::Options {
-                directions: match directions.as_str() {
-                    "random" => landscape::DirectionKind::Random,
-                    "filter" => landscape::DirectionKind::Filter,
-                    _ => landscape::DirectionKind::Pca,
-                },
+                directions: direction_kind(&directions),
                 reference: landscape::Reference::parse(&reference).map_err(|e| usage(e.0))?,
                 grid,
                 seed,
@@ -526,6 +573,15 @@ pub fn build_landscape(
     let l = outputs::landscape(run_dir, opts, actor, &|| pb.inc(1)).map_err(cli_error)?;
     pb.finish_and_clear();
     Ok(l)
+}
+
+/// `--directions` (clap has checked it is one of the three).
+fn direction_kind(name: &str) -> landscape::DirectionKind {
+    match name {
+        "random" => landscape::DirectionKind::Random,
+        "filter" => landscape::DirectionKind::Filter,
+        _ => landscape::DirectionKind::Pca,
+    }
 }
 
 pub fn write_landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {

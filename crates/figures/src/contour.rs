@@ -224,7 +224,7 @@ impl Figure for Contour<'_> {
                 &cells,
                 &label,
                 bounds.len(),
-                "loss",
+                self.marks.value,
             )?;
         }
 

@@ -129,6 +129,7 @@ pub fn contour_2d(
     path: &[PathPoint],
 ) -> Result<(), FigureError> {
     let marks = ContourMarks {
+        value: "loss",
         off_plane: "far from plane",
         basin: None,
         epsilon: None,
@@ -139,6 +140,8 @@ pub fn contour_2d(
 
 /// What a contour can show of the indices beside the path.
 pub struct ContourMarks<'a> {
+    /// the colour bar's name for the values ("loss", "return", ...)
+    pub value: &'a str,
     /// the legend's name for the off-plane points (say what "far" is)
     pub off_plane: &'a str,
     /// the basin's boundary: the isoline at this loss, drawn and named with its ρ (eq. 2.12)

@@ -886,6 +886,7 @@ fn contour_states_the_off_plane_threshold_and_the_aspect() {
         &surface,
         &path,
         &figures::ContourMarks {
+            value: "loss",
             off_plane: "far from plane (share > 0.5)",
             basin: None,
             epsilon: None,
@@ -966,6 +967,7 @@ fn contour_draws_the_basin_edge_and_the_ring_and_names_coinciding_markers() {
         })
         .collect();
     let marks = figures::ContourMarks {
+        value: "loss",
         off_plane: "far",
         basin: Some((0.36, 0.25)),
         epsilon: Some(0.1),
@@ -1031,6 +1033,7 @@ fn frame<'a>(
         },
         path: spiral(10),
         marks: figures::ContourMarks {
+            value: "loss",
             off_plane: "far",
             basin: None,
             epsilon: None,

@@ -14,6 +14,7 @@ pub mod grid;
 pub mod indices;
 pub mod linalg;
 pub mod perf;
+pub mod surface;
 pub mod views;
 
 pub use directions::{DirectionKind, Directions};
@@ -418,18 +419,31 @@ impl<'a> Net<'a> {
     }
 }
 
-/// The core shared by every landscape: directions from `net`'s snapshots, the plane centred
-/// on snapshot `r_idx` (eq. 2.8 / 4.2), the trajectory's projection and diagnostics, the loss
-/// grid, the indices in plane and grid-relative units, and the JSON.
-fn build<L: ParamLoss>(
-    run: &Run,
-    opts: &Options,
-    net: &Net,
-    r_idx: usize,
-    loss: &L,
-    probe: Option<String>,
-    tick: &(dyn Fn() + Sync),
-) -> Result<Landscape, LandscapeError> {
+/// A landscape's plane (eq. 2.8 / 4.2): directions from a network's snapshots, centred on
+/// snapshot `reference_snapshot`, each snapshot's projection on it and distance off it, and the
+/// axes (each the trajectory's extent times the margin, at least `min_half`).
+pub struct Plane {
+    pub dirs: Directions,
+    pub center: Vec<f64>,
+    pub reference_snapshot: usize,
+    pub trajectory: Vec<[f64; 2]>,
+    pub residual: Vec<f64>,
+    pub alpha: Vec<f64>,
+    pub beta: Vec<f64>,
+    /// the axes' half-widths
+    pub half: (f64, f64),
+}
+
+/// The plane of `landscape --net actor` with the same options: a return surface is drawn on
+/// it, so the two grids align point for point.
+pub fn actor_plane(run: &Run, opts: &Options) -> Result<Plane, LandscapeError> {
+    check_options(opts)?;
+    let r_idx = reference_index(run, &opts.reference)?;
+    let net = Net::of(run, "actor", &[Role::Actor])?;
+    plane(run, opts, &net, r_idx)
+}
+
+fn plane(run: &Run, opts: &Options, net: &Net, r_idx: usize) -> Result<Plane, LandscapeError> {
     let snaps: &Matrix = &net.snaps;
     // non-finite snapshots make no plane (PCA through them is undefined, and any plane's
     // trajectory is): say which, before PCA reports them as "not moving". rlscape's trainers
@@ -453,13 +467,6 @@ fn build<L: ParamLoss>(
         )));
     }
     let center = snaps.row(r_idx).to_vec();
-    let lap = |t: &mut std::time::Instant| {
-        let s = t.elapsed().as_secs_f64();
-        *t = std::time::Instant::now();
-        s
-    };
-    let mut t = std::time::Instant::now();
-    let mut seconds = Seconds::default();
     let dirs = match opts.directions {
         DirectionKind::Pca => directions::pca(snaps).map_err(LandscapeError)?,
         DirectionKind::Random => directions::random(center.len(), opts.seed, &net.frozen()),
@@ -470,22 +477,71 @@ fn build<L: ParamLoss>(
             opts.seed,
         ),
     };
+    // each snapshot's projection: independent, so in parallel, each by the same sequential
+    // code whatever the thread count
+    let gram = directions::gram(&dirs);
+    let projected: Vec<(f64, f64, f64)> = (0..snaps.rows)
+        .into_par_iter()
+        .map(|k| directions::project_with(&dirs, &gram, &center, snaps.row(k)))
+        .collect();
+    let trajectory: Vec<[f64; 2]> = projected.iter().map(|p| [p.0, p.1]).collect();
+    let residual = projected.iter().map(|p| p.2).collect();
+    let half = |c: usize| {
+        let ext = trajectory.iter().map(|p| p[c].abs()).fold(0.0, f64::max);
+        (opts.margin * ext).max(opts.min_half)
+    };
+    let (ha, hb) = (half(0), half(1));
+    Ok(Plane {
+        dirs,
+        center,
+        reference_snapshot: r_idx,
+        trajectory,
+        residual,
+        alpha: axis(ha, opts.grid),
+        beta: axis(hb, opts.grid),
+        half: (ha, hb),
+    })
+}
 
+/// The core shared by every landscape: the plane ([`plane`]), the loss at every snapshot and
+/// at its projection, the loss grid, the indices in plane and grid-relative units, and the
+/// JSON.
+fn build<L: ParamLoss>(
+    run: &Run,
+    opts: &Options,
+    net: &Net,
+    r_idx: usize,
+    loss: &L,
+    probe: Option<String>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Landscape, LandscapeError> {
+    let snaps: &Matrix = &net.snaps;
+    let lap = |t: &mut std::time::Instant| {
+        let s = t.elapsed().as_secs_f64();
+        *t = std::time::Instant::now();
+        s
+    };
+    let mut t = std::time::Instant::now();
+    let mut seconds = Seconds::default();
+    let Plane {
+        dirs,
+        center,
+        trajectory: traj,
+        residual,
+        alpha,
+        beta,
+        half: (ha, hb),
+        ..
+    } = plane(run, opts, net, r_idx)?;
     seconds.directions = lap(&mut t);
 
-    // each snapshot's projection, true loss and plane loss: independent, so in parallel, each
-    // by the same sequential code whatever the thread count
-    let gram = directions::gram(&dirs);
-    let per_snapshot: Vec<(f64, f64, f64, f64)> = (0..snaps.rows)
+    // each snapshot's true loss and plane loss: independent, so in parallel
+    let trajectory_loss: Vec<f64> = (0..snaps.rows)
         .into_par_iter()
         .map_init(L::Scratch::default, |scratch, k| {
-            let (a, b, r) = directions::project_with(&dirs, &gram, &center, snaps.row(k));
-            (a, b, r, loss.eval(snaps.row(k), scratch))
+            loss.eval(snaps.row(k), scratch)
         })
         .collect();
-    let traj: Vec<[f64; 2]> = per_snapshot.iter().map(|p| [p.0, p.1]).collect();
-    let residual: Vec<f64> = per_snapshot.iter().map(|p| p.2).collect();
-    let trajectory_loss: Vec<f64> = per_snapshot.iter().map(|p| p.3).collect();
     let plane_loss_at_trajectory: Vec<f64> = traj
         .par_iter()
         .map_init(
@@ -500,12 +556,6 @@ fn build<L: ParamLoss>(
     let l_star = trajectory_loss[r_idx];
     seconds.trajectory = lap(&mut t);
 
-    let half = |c: usize| {
-        let ext = traj.iter().map(|p| p[c].abs()).fold(0.0, f64::max);
-        (opts.margin * ext).max(opts.min_half)
-    };
-    let (ha, hb) = (half(0), half(1));
-    let (alpha, beta) = (axis(ha, opts.grid), axis(hb, opts.grid));
     let grid = eval_grid(loss, &center, &dirs.delta, &dirs.eta, &alpha, &beta, tick);
     seconds.grid = lap(&mut t);
 

@@ -52,15 +52,27 @@ impl<'a> Policy<'a> {
 /// Roll the deterministic `policy` (actor weights `w`) out from the plant's initial state for
 /// up to `horizon` steps, stopping at a failure.
 pub fn rollout(plant: &Plant, policy: Policy, w: &[f64], horizon: usize) -> Rollout {
-    let mut ws = Workspace::default();
-    let mut x = plant.initial_state();
+    let x0 = plant.initial_state();
+    rollout_from(plant, policy, w, &x0, horizon, &mut Workspace::default())
+}
+
+/// [`rollout`] from the state `x0`, with `ws` as the actor's room.
+pub fn rollout_from(
+    plant: &Plant,
+    policy: Policy,
+    w: &[f64],
+    x0: &[f64],
+    horizon: usize,
+    ws: &mut Workspace<f64>,
+) -> Rollout {
+    let mut x = x0.to_vec();
     let mut r = Rollout {
         dt: plant.dt(),
         states: vec![x.clone()],
         ..Default::default()
     };
     for t in 1..=horizon {
-        let u = policy.act(w, &x, &mut ws);
+        let u = policy.act(w, &x, ws);
         if u.iter().any(|v| !v.is_finite()) {
             // a non-finite actor cannot act: count it as a failure here
             r.failed_at = Some(t);

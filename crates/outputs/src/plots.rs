@@ -138,6 +138,7 @@ impl Drawn {
     ) -> figures::ContourMarks<'a> {
         let ix = &j.indices;
         figures::ContourMarks {
+            value: "loss",
             off_plane: &self.far,
             basin: (ix.iqr.is_finite() && ix.iqr > 0.0)
                 .then_some((j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
@@ -505,5 +506,57 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
             ),
         ],
     )?;
+    Ok(())
+}
+
+/// A return surface's figures: contours of the mean return, J̃_H and the failure rate over the
+/// plane (`return`, `j_tilde_h`, `failure_rate`), the actor snapshots' path over each.
+pub fn surface(s: &landscape::surface::Surface, out: &Path) -> Result<()> {
+    let j = &s.json;
+    let nb = j.beta.len();
+    let rows = |v: &[f64]| -> Vec<Vec<f64>> { v.chunks(nb).map(|r| r.to_vec()).collect() };
+    let path: Vec<PathPoint> = j
+        .trajectory
+        .iter()
+        .zip(&j.trajectory_off_plane)
+        .map(|(p, &off_plane)| PathPoint {
+            alpha: p[0],
+            beta: p[1],
+            off_plane,
+        })
+        .collect();
+    let what = format!(
+        "{} episodes of {} steps a point, {} plane at {}",
+        j.episodes,
+        j.horizon,
+        j.directions.as_str(),
+        j.reference
+    );
+    for (stem, name, grid) in [
+        ("return", "return", &s.mean_return),
+        ("j_tilde_h", "J̃_H", &s.j_tilde_h),
+        ("failure_rate", "failure rate", &s.failure_rate),
+    ] {
+        let g = rows(grid);
+        let surface = Surface {
+            alpha: &j.alpha,
+            beta: &j.beta,
+            loss: &g,
+        };
+        let marks = figures::ContourMarks {
+            value: name,
+            off_plane: "far from plane",
+            basin: None,
+            epsilon: None,
+            levels: None,
+        };
+        figures::contour_2d_with(
+            &out.join(stem),
+            &format!("Return surface: mean {name} ({what})"),
+            &surface,
+            &path,
+            &marks,
+        )?;
+    }
     Ok(())
 }

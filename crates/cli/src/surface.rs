@@ -1,0 +1,68 @@
+//! `rlscape surface`: the return surface of a run's policy on its actor landscape's plane.
+
+use crate::{cli_error, direction_kind, progress_bar, usage, writable_out};
+use anyhow::Result;
+use std::path::PathBuf;
+
+pub struct Args {
+    pub run: PathBuf,
+    pub out: PathBuf,
+    pub directions: String,
+    pub reference: String,
+    pub grid: usize,
+    pub episodes: usize,
+    pub horizon: Option<usize>,
+    pub spread: f64,
+    pub seed: u64,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    // refused before the run is read, and before anything is written
+    if a.grid < 3 {
+        return Err(usage(format!(
+            "--grid {}: use at least 3 points per axis (31 by default)",
+            a.grid
+        )));
+    }
+    if a.episodes == 0 {
+        return Err(usage(
+            "--episodes 0: a point needs at least one evaluation episode (8 by default)",
+        ));
+    }
+    if a.horizon == Some(0) {
+        return Err(usage("--horizon 0: give at least one step"));
+    }
+    let opts = landscape::surface::SurfaceOptions {
+        plane: landscape::Options {
+            directions: direction_kind(&a.directions),
+            reference: landscape::Reference::parse(&a.reference).map_err(|e| usage(e.0))?,
+            grid: a.grid,
+            seed: a.seed,
+            ..Default::default()
+        },
+        episodes: a.episodes,
+        spread: a.spread,
+        horizon: a.horizon,
+    };
+    writable_out(&a.out)?;
+    let run = run::Run::open(&a.run)?;
+    let pb = progress_bar(true, (a.grid * a.grid) as u64, "surface");
+    let t = std::time::Instant::now();
+    let s = landscape::surface::surface(&run, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
+    let secs = t.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    s.write(&a.out).map_err(|e| usage(e.0))?;
+    outputs::plots::surface(&s, &a.out).map_err(cli_error)?;
+    let j = &s.json;
+    println!(
+        "{}: return at the reference {:.6} (J̃_H {:.6}, failure rate {:.3}), {} cliffs along α and {} along β through it; {} plant steps in {secs:.1} s; wrote surface.json, surface.safetensors, return, j_tilde_h and failure_rate .png/.svg",
+        a.out.display(),
+        j.return_at_reference,
+        j.j_tilde_h_at_reference,
+        j.failure_rate_at_reference,
+        j.cliffs_along_alpha.len(),
+        j.cliffs_along_beta.len(),
+        j.steps_simulated,
+    );
+    Ok(())
+}
