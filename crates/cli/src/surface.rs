@@ -51,11 +51,24 @@ pub fn run(a: Args) -> Result<()> {
     let s = landscape::surface::surface(&run, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
     let secs = t.elapsed().as_secs_f64();
     pb.finish_and_clear();
+    // the critic's own landscape with the same options, for the side-by-side figure
+    let critic = landscape::critic_landscape(&run, &opts.plane, &|| {}).ok();
     s.write(&a.out).map_err(|e| usage(e.0))?;
-    outputs::plots::surface(&s, &a.out).map_err(cli_error)?;
+    outputs::plots::surface(&s, critic.as_ref(), &a.out).map_err(cli_error)?;
     let j = &s.json;
+    let rho = match j.actor_loss_rank_correlation {
+        Some(c) => format!(
+            "Spearman ρ(actor loss, return) {} over {} points ({} over the {} without failures)",
+            c.all.map_or("undefined".into(), |r| format!("{r:.3}")),
+            c.points,
+            c.no_failure
+                .map_or("undefined".into(), |r| format!("{r:.3}")),
+            c.no_failure_points
+        ),
+        None => j.actor_loss_note.clone().unwrap_or_default(),
+    };
     println!(
-        "{}: return at the reference {:.6} (J̃_H {:.6}, failure rate {:.3}), {} cliffs along α and {} along β through it; {} plant steps in {secs:.1} s; wrote surface.json, surface.safetensors, return, j_tilde_h and failure_rate .png/.svg",
+        "{}: return at the reference {:.6} (J̃_H {:.6}, failure rate {:.3}), {} cliffs along α and {} along β through it; {rho}; {} plant steps in {secs:.1} s; wrote surface.json, surface.safetensors, return, j_tilde_h, failure_rate and side_by_side .png/.svg",
         a.out.display(),
         j.return_at_reference,
         j.j_tilde_h_at_reference,

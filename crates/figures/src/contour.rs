@@ -18,6 +18,31 @@ pub(crate) struct Contour<'a> {
     pub marks: &'a crate::ContourMarks<'a>,
 }
 
+/// Contours side by side under one title.
+pub(crate) struct Row<'a> {
+    pub title: &'a str,
+    pub panels: Vec<Contour<'a>>,
+}
+
+impl Figure for Row<'_> {
+    fn size(&self) -> (u32, u32) {
+        let (w, h) = (1000, 750);
+        (w * self.panels.len().max(1) as u32, h + 50)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(30))?;
+        let cells = area.split_evenly((1, self.panels.len().max(1)));
+        for (p, cell) in self.panels.iter().zip(&cells) {
+            p.draw(cell)?;
+        }
+        Ok(())
+    }
+}
+
 const LEVELS: usize = 15;
 /// Target raster resolution of the fill along each axis.
 const RASTER: usize = 240;

@@ -168,6 +168,21 @@ pub struct ContourFrame<'a> {
     pub marks: ContourMarks<'a>,
 }
 
+/// The frames side by side in one figure under `title` (a return surface beside the losses of
+/// the same policies).
+pub fn contour_row(stem: &Path, title: &str, frames: &[ContourFrame]) -> Result<(), FigureError> {
+    let panels: Vec<contour::Contour> = frames
+        .iter()
+        .map(|f| contour::Contour {
+            title: &f.title,
+            surface: &f.surface,
+            path: &f.path,
+            marks: &f.marks,
+        })
+        .collect();
+    common::save(stem, &contour::Row { title, panels })
+}
+
 /// The frames as one looping animated GIF (`path`, written to a temporary name and renamed),
 /// `delay_ms` per frame: the landscape movie for slides.
 pub fn contour_gif(path: &Path, frames: &[ContourFrame], delay_ms: u32) -> Result<(), FigureError> {

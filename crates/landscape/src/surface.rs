@@ -195,6 +195,22 @@ pub struct SurfaceJson {
     pub nonfinite_fraction: f64,
     /// plant steps simulated over the grid
     pub steps_simulated: u64,
+    /// how faithfully the actor loss (`landscape --net actor` on this plane) orders the
+    /// policies by their return: Spearman's ρ between the two over the grid (−1: exactly as
+    /// the return does, lower loss being better for both signs of critic)
+    pub actor_loss_rank_correlation: Option<RankCorrelation>,
+    /// why there is no correlation, when there is none
+    pub actor_loss_note: Option<String>,
+}
+
+/// Spearman's ρ between the actor loss and the mean return over the grid points where both
+/// are finite, and over those where no episode failed (the region a controller must stay in).
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+pub struct RankCorrelation {
+    pub all: Option<f64>,
+    pub points: usize,
+    pub no_failure: Option<f64>,
+    pub no_failure_points: usize,
 }
 
 /// A return surface: its JSON and its three grids [α][β], with the plane's vectors.
@@ -203,6 +219,8 @@ pub struct Surface {
     pub mean_return: Vec<f64>,
     pub j_tilde_h: Vec<f64>,
     pub failure_rate: Vec<f64>,
+    /// the actor loss on the same grid, when the run's actor landscape could be built
+    pub actor_loss: Option<Vec<f64>>,
     pub center: Vec<f64>,
     pub delta: Vec<f64>,
     pub eta: Vec<f64>,
@@ -270,6 +288,27 @@ pub fn surface(
             .unwrap_or(0)
     };
     let (i0, j0) = (nearest(&plane.alpha), nearest(&plane.beta));
+    // the actor loss on the same plane (the same options make the same plane)
+    let (actor_loss, note) = match crate::actor_landscape(run, &opts.plane, &|| {}) {
+        Ok(l) => (Some(l.loss), None),
+        Err(e) => (None, Some(format!("no actor landscape: {}", e.0))),
+    };
+    let correlation = actor_loss.as_ref().map(|l| {
+        let pairs = |keep: &dyn Fn(usize) -> bool| -> (Vec<f64>, Vec<f64>) {
+            (0..ret.len())
+                .filter(|&k| l[k].is_finite() && ret[k].is_finite() && keep(k))
+                .map(|k| (l[k], ret[k]))
+                .unzip()
+        };
+        let (la, ra) = pairs(&|_| true);
+        let (ls, rs) = pairs(&|k| g[k].failure_rate == 0.0);
+        RankCorrelation {
+            all: stats::spearman(&la, &ra),
+            points: la.len(),
+            no_failure: stats::spearman(&ls, &rs),
+            no_failure_points: ls.len(),
+        }
+    });
     let row: Vec<f64> = ret[i0 * nb..(i0 + 1) * nb].to_vec();
     let col: Vec<f64> = (0..na).map(|i| ret[i * nb + j0]).collect();
     let json = SurfaceJson {
@@ -307,12 +346,15 @@ pub fn surface(
             .iter()
             .map(|s| (s.mean_steps * opts.episodes as f64).round() as u64)
             .sum(),
+        actor_loss_rank_correlation: correlation,
+        actor_loss_note: note,
     };
     Ok(Surface {
         json,
         mean_return: ret,
         j_tilde_h: g.iter().map(|s| s.j_tilde_h).collect(),
         failure_rate: g.iter().map(|s| s.failure_rate).collect(),
+        actor_loss,
         center: plane.center,
         delta: plane.dirs.delta,
         eta: plane.dirs.eta,
@@ -328,14 +370,18 @@ impl Surface {
         })?;
         let (na, nb) = (self.json.alpha.len(), self.json.beta.len());
         let p = self.center.len();
-        let bytes = run::encode(&[
+        let mut tensors = vec![
             Tensor::f64("mean_return", vec![na, nb], &self.mean_return),
             Tensor::f64("j_tilde_h", vec![na, nb], &self.j_tilde_h),
             Tensor::f64("failure_rate", vec![na, nb], &self.failure_rate),
             Tensor::f64("center", vec![p], &self.center),
             Tensor::f64("delta", vec![p], &self.delta),
             Tensor::f64("eta", vec![p], &self.eta),
-        ]);
+        ];
+        if let Some(l) = &self.actor_loss {
+            tensors.push(Tensor::f64("actor_loss", vec![na, nb], l));
+        }
+        let bytes = run::encode(&tensors);
         run::write_atomic(&dir.join("surface.safetensors"), &bytes)?;
         let json = serde_json::to_vec_pretty(&self.json).expect("surface serialises");
         run::write_atomic(&dir.join("surface.json"), &json)?;

@@ -510,8 +510,14 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
 }
 
 /// A return surface's figures: contours of the mean return, J̃_H and the failure rate over the
-/// plane (`return`, `j_tilde_h`, `failure_rate`), the actor snapshots' path over each.
-pub fn surface(s: &landscape::surface::Surface, out: &Path) -> Result<()> {
+/// plane (`return`, `j_tilde_h`, `failure_rate`), the actor snapshots' path over each; and
+/// `side_by_side`: the critic match loss on its own plane (when given), the actor loss and the
+/// return on the actor's, one figure.
+pub fn surface(
+    s: &landscape::surface::Surface,
+    critic: Option<&landscape::Landscape>,
+    out: &Path,
+) -> Result<()> {
     let j = &s.json;
     let nb = j.beta.len();
     let rows = |v: &[f64]| -> Vec<Vec<f64>> { v.chunks(nb).map(|r| r.to_vec()).collect() };
@@ -532,31 +538,77 @@ pub fn surface(s: &landscape::surface::Surface, out: &Path) -> Result<()> {
         j.directions.as_str(),
         j.reference
     );
-    for (stem, name, grid) in [
-        ("return", "return", &s.mean_return),
-        ("j_tilde_h", "J̃_H", &s.j_tilde_h),
-        ("failure_rate", "failure rate", &s.failure_rate),
-    ] {
-        let g = rows(grid);
+    let marks = |value| figures::ContourMarks {
+        value,
+        off_plane: "far from plane",
+        basin: None,
+        epsilon: None,
+        levels: None,
+    };
+    let grids: Vec<(&str, &str, Vec<Vec<f64>>)> = vec![
+        ("return", "return", rows(&s.mean_return)),
+        ("j_tilde_h", "J̃_H", rows(&s.j_tilde_h)),
+        ("failure_rate", "failure rate", rows(&s.failure_rate)),
+    ];
+    for (stem, name, g) in &grids {
         let surface = Surface {
             alpha: &j.alpha,
             beta: &j.beta,
-            loss: &g,
-        };
-        let marks = figures::ContourMarks {
-            value: name,
-            off_plane: "far from plane",
-            basin: None,
-            epsilon: None,
-            levels: None,
+            loss: g,
         };
         figures::contour_2d_with(
             &out.join(stem),
             &format!("Return surface: mean {name} ({what})"),
             &surface,
             &path,
-            &marks,
+            &marks(name),
         )?;
     }
+    let drawn = critic.map(Drawn::of);
+    let actor_rows = s.actor_loss.as_deref().map(rows);
+    let mut frames = vec![];
+    if let (Some(d), Some(l)) = (&drawn, critic) {
+        frames.push(figures::ContourFrame {
+            title: format!(
+                "Critic match loss (the critic's {} plane)",
+                l.json.directions.as_str()
+            ),
+            surface: d.surface(),
+            path: d.path.clone(),
+            marks: d.marks(&l.json, None),
+        });
+    }
+    let rho = j
+        .actor_loss_rank_correlation
+        .and_then(|c| c.all)
+        .map(|r| format!(", Spearman ρ with the return {r:.3}"))
+        .unwrap_or_default();
+    if let Some(a) = &actor_rows {
+        frames.push(figures::ContourFrame {
+            title: format!("Actor loss (eq. 4.4){rho}"),
+            surface: Surface {
+                alpha: &j.alpha,
+                beta: &j.beta,
+                loss: a,
+            },
+            path: path.clone(),
+            marks: marks("loss"),
+        });
+    }
+    frames.push(figures::ContourFrame {
+        title: format!("Mean return ({} episodes a point)", j.episodes),
+        surface: Surface {
+            alpha: &j.alpha,
+            beta: &j.beta,
+            loss: &grids[0].2,
+        },
+        path: path.clone(),
+        marks: marks("return"),
+    });
+    figures::contour_row(
+        &out.join("side_by_side"),
+        &format!("What the critic, the actor loss and the closed loop say of the same policies ({} plane at {})", j.directions.as_str(), j.reference),
+        &frames,
+    )?;
     Ok(())
 }
