@@ -117,6 +117,13 @@ enum Command {
         /// seed of the initial states (and of random directions)
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// gradient: Sullivan et al.'s scan along the policy-gradient direction at every actor
+        /// snapshot instead of the plane (--grid step sizes from 0 to --max-step)
+        #[arg(long, value_parser = ["gradient"])]
+        scan: Option<String>,
+        /// the scan's largest step, in units of the filter-normalised direction
+        #[arg(long, default_value_t = 1.0)]
+        max_step: f64,
     },
     /// One offline HTML page of runs side by side: critic and actor surfaces, contours with
     /// the path, the landscape movie, indices, training curves and the chapter-4 views
@@ -324,6 +331,8 @@ fn run(cmd: Command) -> Result<()> {
             horizon,
             spread,
             seed,
+            scan,
+            max_step,
         } => surface::run(surface::Args {
             run,
             out,
@@ -334,6 +343,8 @@ fn run(cmd: Command) -> Result<()> {
             horizon,
             spread,
             seed,
+            scan: scan.is_some(),
+            max_step,
         }),
         Command::Landscape {
             run,

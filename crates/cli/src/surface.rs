@@ -14,6 +14,9 @@ pub struct Args {
     pub horizon: Option<usize>,
     pub spread: f64,
     pub seed: u64,
+    /// the gradient scan instead of the plane
+    pub scan: bool,
+    pub max_step: f64,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -44,8 +47,40 @@ pub fn run(a: Args) -> Result<()> {
         spread: a.spread,
         horizon: a.horizon,
     };
+    if a.scan && !(a.max_step.is_finite() && a.max_step > 0.0) {
+        return Err(usage(format!(
+            "--max-step {}: give a positive step (1 by default)",
+            a.max_step
+        )));
+    }
     writable_out(&a.out)?;
     let run = run::Run::open(&a.run)?;
+    if a.scan {
+        let pb = progress_bar(true, (run.actor.rows * a.grid) as u64, "scan");
+        let t = std::time::Instant::now();
+        let s = landscape::surface::gradient_scan(&run, &opts, a.grid, a.max_step, &|| pb.inc(1))
+            .map_err(|e| usage(e.0))?;
+        let secs = t.elapsed().as_secs_f64();
+        pb.finish_and_clear();
+        s.write(&a.out).map_err(|e| usage(e.0))?;
+        outputs::plots::scan(&s, &a.out).map_err(cli_error)?;
+        let j = &s.json;
+        let rows_with = {
+            let mut r: Vec<usize> = j.cliffs.iter().map(|c| c[0]).collect();
+            r.dedup();
+            r.len()
+        };
+        println!(
+            "{}: {} snapshots × {} step sizes, {} cliffs in {} of the snapshots' rows; {} plant steps in {secs:.1} s; wrote scan.json, scan.safetensors, scan.png/.svg",
+            a.out.display(),
+            j.snapshots.len(),
+            j.steps.len(),
+            j.cliffs.len(),
+            rows_with,
+            j.steps_simulated
+        );
+        return Ok(());
+    }
     let pb = progress_bar(true, (a.grid * a.grid) as u64, "surface");
     let t = std::time::Instant::now();
     let s = landscape::surface::surface(&run, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;

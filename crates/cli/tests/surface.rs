@@ -157,3 +157,59 @@ fn bad_requests_are_refused_and_nothing_is_written() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_gradient_scan_starts_at_each_snapshots_own_return_and_keeps_its_bits() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    trained(&run);
+    let r = run.to_str().unwrap();
+    let (surf, s1, s2) = (
+        t.path().join("surf"),
+        t.path().join("s1"),
+        t.path().join("s2"),
+    );
+    let common = ["--episodes", "2", "--horizon", "120", "--grid", "5"];
+    let go = |threads: &str, out: &std::path::Path, scan: bool| {
+        let mut a = vec![
+            "--threads",
+            threads,
+            "surface",
+            r,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend(common);
+        if scan {
+            a.extend(["--scan", "gradient", "--max-step", "0.5"]);
+        }
+        ok(&a);
+    };
+    go("2", &surf, false);
+    go("1", &s1, true);
+    go("2", &s2, true);
+    let read = |d: &std::path::Path| std::fs::read(d.join("scan.safetensors")).unwrap();
+    assert_eq!(read(&s1), read(&s2), "one thread and two");
+    let (scan, plane) = (
+        json(&s1.join("scan.json")),
+        json(&surf.join("surface.json")),
+    );
+    let snaps = scan["snapshots"].as_array().unwrap().len();
+    assert_eq!(snaps, plane["trajectory_return"].as_array().unwrap().len());
+    assert_eq!(
+        scan["steps"],
+        serde_json::json!([0.0, 0.125, 0.25, 0.375, 0.5])
+    );
+    // step 0 is the snapshot itself: its return is the one the plane's surface gives it
+    let d = run::decode(&s1.join("scan.safetensors")).unwrap();
+    let (shape, v) = &d.tensors["mean_return"];
+    assert_eq!(shape, &[snaps, 5]);
+    for k in 0..snaps {
+        assert_eq!(
+            v[k * 5],
+            plane["trajectory_return"][k].as_f64().unwrap(),
+            "snapshot {k}"
+        );
+    }
+    assert!(s1.join("scan.png").is_file());
+}

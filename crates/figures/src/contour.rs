@@ -192,10 +192,12 @@ impl Figure for Contour<'_> {
         // holding 1 % of the variance otherwise looks as large as PC1)
         let (pw, ph) = chart.plotting_area().dim_in_pixel();
         let stretch = (ph as f64 / b_span) / (pw as f64 / a_span);
-        let y_desc = if (stretch - 1.0).abs() > 0.05 && stretch.is_finite() {
-            format!("β (η direction; a unit drawn {}× α's)", fmt_sig(stretch, 3))
-        } else {
-            "β (η direction, to scale)".to_string()
+        let y_desc = match self.marks.axes {
+            Some((_, y)) => y.to_string(),
+            None if (stretch - 1.0).abs() > 0.05 && stretch.is_finite() => {
+                format!("β (η direction; a unit drawn {}× α's)", fmt_sig(stretch, 3))
+            }
+            None => "β (η direction, to scale)".to_string(),
         };
         let (a_fmt, b_fmt) = (|v: &f64| tick(*v, a_span), |v: &f64| tick(*v, b_span));
         chart
@@ -205,7 +207,7 @@ impl Figure for Contour<'_> {
             .axis_desc_style(font(AXIS))
             .x_label_formatter(&a_fmt)
             .y_label_formatter(&b_fmt)
-            .x_desc("α (δ direction)")
+            .x_desc(self.marks.axes.map_or("α (δ direction)", |a| a.0))
             .y_desc(&y_desc)
             .draw()?;
 
@@ -280,7 +282,17 @@ impl Figure for Contour<'_> {
                 .label(format!("sharpness ring, ε = {eps}"))
                 .legend(|(x, y)| Circle::new((x + 1, y), 6, BLACK.stroke_width(2)));
         }
+        if let Some((name, pts)) = self.marks.points {
+            let red = RGBColor(230, 20, 20).stroke_width(3);
+            chart
+                .draw_series(pts.iter().map(|&c| Cross::new(c, 7, red)))?
+                .label(name)
+                .legend(move |c| Cross::new(c, 7, red));
+        }
         if path.is_empty() {
+            if self.marks.points.is_some() {
+                legend(&mut chart, quiet_corner(std::iter::empty()))?;
+            }
             return Ok(());
         }
         // the path: white line with a dark halo, small dots for on-plane points

@@ -134,6 +134,8 @@ pub fn contour_2d(
         basin: None,
         epsilon: None,
         levels: None,
+        points: None,
+        axes: None,
     };
     contour_2d_with(stem, title, surface, path, &marks)
 }
@@ -151,6 +153,10 @@ pub struct ContourMarks<'a> {
     /// the colour bands' bounds `[min, levels…, max]`, when several contours share one scale
     /// (a movie's frames; [`contour_levels`] of all their losses); else the surface's own
     pub levels: Option<&'a [f64]>,
+    /// named points drawn as crosses (a gradient scan's cliffs)
+    pub points: Option<(&'a str, &'a [(f64, f64)])>,
+    /// the x and y axes' names, when they are not the plane's α and β
+    pub axes: Option<(&'a str, &'a str)>,
 }
 
 /// The bounds `[min, isoline levels…, max]` a contour of these losses draws (log-spaced over

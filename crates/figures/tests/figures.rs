@@ -891,6 +891,8 @@ fn contour_states_the_off_plane_threshold_and_the_aspect() {
             basin: None,
             epsilon: None,
             levels: None,
+            points: None,
+            axes: None,
         },
     )
     .unwrap();
@@ -972,6 +974,8 @@ fn contour_draws_the_basin_edge_and_the_ring_and_names_coinciding_markers() {
         basin: Some((0.36, 0.25)),
         epsilon: Some(0.1),
         levels: None,
+        points: None,
+        axes: None,
     };
     let s = stem(&dir, "b");
     figures::contour_2d_with(&s, "B", &surface, &path, &marks).unwrap();
@@ -1038,6 +1042,8 @@ fn frame<'a>(
             basin: None,
             epsilon: None,
             levels,
+            points: None,
+            axes: None,
         },
     }
 }

@@ -71,6 +71,35 @@ impl<'a> ActorLoss<'a> {
     }
 }
 
+impl ActorLoss<'_> {
+    /// ∂L/∂w̃_a at `w`: eq. 4.4 differentiated through the frozen critic into the actor,
+    /// (sign / |D|) Σ_x (∂Q/∂u)(x, π(x)) · ∂π/∂w̃_a — the direction the run's own actor update
+    /// descends (exact, by the networks' vector–Jacobian products).
+    pub fn gradient(&self, w: &[f64]) -> Vec<f64> {
+        let (n, m) = (self.actor.n_inputs(), self.actor.n_outputs());
+        let k = self.len();
+        let (mut wa, mut wc) = (Workspace::default(), Workspace::default());
+        let u = self.actor.forward(w, &self.states, k, &mut wa).to_vec();
+        let mut input = Vec::with_capacity(k * (n + m));
+        for (x, ui) in self.states.chunks_exact(n).zip(u.chunks_exact(m)) {
+            input.extend_from_slice(x);
+            input.extend_from_slice(ui);
+        }
+        self.critic.forward(self.critic_w, &input, k, &mut wc);
+        let mut gx = vec![0.0; k * (n + m)];
+        let gout = vec![self.sign / k as f64; k];
+        self.critic
+            .vjp(self.critic_w, &mut wc, &gout, None, Some(&mut gx));
+        let gu: Vec<f64> = gx
+            .chunks_exact(n + m)
+            .flat_map(|r| r[n..].to_vec())
+            .collect();
+        let mut gw = vec![0.0; w.len()];
+        self.actor.vjp(w, &mut wa, &gu, Some(&mut gw), None);
+        gw
+    }
+}
+
 impl ParamLoss for ActorLoss<'_> {
     type Scratch = ActorScratch;
 

@@ -206,20 +206,9 @@ pub fn filter_normalized(
     seed: u64,
 ) -> Directions {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let layers = spec.layer_ranges();
     let mut make = || {
         let mut d = gaussian(center.len(), &mut rng);
-        for part in parts {
-            let (c, d) = (&center[part.clone()], &mut d[part.clone()]);
-            for l in &layers {
-                for o in 0..l.n_out {
-                    let r = l.weight.start + o * l.n_in..l.weight.start + (o + 1) * l.n_in;
-                    let scale = norm(&c[r.clone()]) / norm(&d[r.clone()]).max(f64::MIN_POSITIVE);
-                    d[r].iter_mut().for_each(|a| *a *= scale);
-                }
-                d[l.bias.clone()].iter_mut().for_each(|a| *a = 0.0);
-            }
-        }
+        filter_normalize(spec, parts, center, &mut d);
         d
     };
     let delta = make();
@@ -231,6 +220,29 @@ pub fn filter_normalized(
         eta,
         explained_variance: vec![],
         cosine,
+    }
+}
+
+/// Li et al.'s filter normalisation of a direction `d` in place: each output neuron's weight row
+/// rescaled to the norm of the same row of `center`, bias entries 0; each network of `parts`
+/// on its own.
+pub fn filter_normalize(
+    spec: &MlpSpec,
+    parts: &[std::ops::Range<usize>],
+    center: &[f64],
+    d: &mut [f64],
+) {
+    let layers = spec.layer_ranges();
+    for part in parts {
+        let (c, d) = (&center[part.clone()], &mut d[part.clone()]);
+        for l in &layers {
+            for o in 0..l.n_out {
+                let r = l.weight.start + o * l.n_in..l.weight.start + (o + 1) * l.n_in;
+                let scale = norm(&c[r.clone()]) / norm(&d[r.clone()]).max(f64::MIN_POSITIVE);
+                d[r].iter_mut().for_each(|a| *a *= scale);
+            }
+            d[l.bias.clone()].iter_mut().for_each(|a| *a = 0.0);
+        }
     }
 }
 

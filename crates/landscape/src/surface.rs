@@ -127,10 +127,20 @@ pub fn grid<S: Scored + ?Sized>(
 /// defined for costs (negative returns) too; for a profile whose minimum is 0 it is theirs
 /// exactly. Non-finite points are never cliffs, nor compared against.
 pub fn cliffs(profile: &[f64]) -> Vec<usize> {
-    let finite = profile.iter().copied().filter(|v| v.is_finite());
-    let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-        (l.min(v), h.max(v))
-    });
+    cliffs_in(profile, range(profile.iter().copied()))
+}
+
+/// The finite values' (min, max).
+fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    v.filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        })
+}
+
+/// [`cliffs`] measured against the range (min, max) of a whole map (a gradient scan's rows
+/// against the scan's global range, as Sullivan et al. measure it).
+pub fn cliffs_in(profile: &[f64], (lo, hi): (f64, f64)) -> Vec<usize> {
     if !hi.is_finite() || hi <= lo {
         return vec![];
     }
@@ -389,6 +399,188 @@ impl Surface {
     }
 }
 
+/// `scan.json`: Sullivan et al.'s scan along the policy-gradient direction at every actor
+/// snapshot — a training-time × step-size map of the return.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ScanJson {
+    pub run_status: String,
+    /// the snapshots scanned (rows), and their episodes
+    pub snapshots: Vec<usize>,
+    pub snapshot_episodes: Vec<u64>,
+    /// the step sizes (columns), in units of the filter-normalised direction
+    pub steps: Vec<f64>,
+    /// ‖∂L/∂w̃_a‖ of the actor loss at each scanned snapshot
+    pub gradient_norm: Vec<f64>,
+    /// [row, column] of every cliff (Sullivan et al.'s rule along each row, against the whole
+    /// scan's range)
+    pub cliffs: Vec<[usize; 2]>,
+    pub episodes: usize,
+    pub spread: f64,
+    pub seed: u64,
+    pub horizon: usize,
+    pub gamma: f64,
+    pub starts: Vec<Vec<f64>>,
+    pub probe: String,
+    pub steps_simulated: u64,
+}
+
+/// A gradient scan: its JSON and the score grids [snapshot][step].
+pub struct Scan {
+    pub json: ScanJson,
+    pub mean_return: Vec<f64>,
+    pub j_tilde_h: Vec<f64>,
+    pub failure_rate: Vec<f64>,
+}
+
+/// The scan of `run`: at each actor snapshot k, its own actor objective (eq. 4.4 with the critic
+/// of snapshot k, on the actor landscape's probe states) gives the gradient g_k; the direction
+/// is −g_k filter-normalised on w_k (Li et al., as the plane's filter directions are: a step of
+/// 1 moves each neuron's weights by their own norm, biases held), and the policy is scored at
+/// w_k + s·d for `steps` step sizes s from 0 to `max_step`. The rows are independent, so in
+/// parallel, each by the same sequential code: the same bits for any thread count.
+pub fn gradient_scan(
+    run: &run::Run,
+    opts: &SurfaceOptions,
+    steps: usize,
+    max_step: f64,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Scan, crate::LandscapeError> {
+    use crate::LandscapeError;
+    let Some(plant) = run.manifest.plant.as_ref() else {
+        return Err(LandscapeError(format!(
+            "a gradient scan needs a plant that rlscape can step; this run has none ({})",
+            run.manifest
+                .environment
+                .as_deref()
+                .unwrap_or("no environment named")
+        )));
+    };
+    if steps < 3 || opts.episodes == 0 || !(max_step.is_finite() && max_step > 0.0) {
+        return Err(LandscapeError(format!(
+            "a scan needs at least 3 steps (--grid {steps}), an episode a point (--episodes {}) and a positive --max-step ({max_step})",
+            opts.episodes
+        )));
+    }
+    let a = run.analysis();
+    let run::ActorLoss::CriticValue {
+        critic,
+        sign,
+        probe,
+    } = &a.actor_loss
+    else {
+        return Err(LandscapeError(
+            "the gradient scan differentiates a critic-value actor loss (eq. 4.4, TD3's −Q₁); this run's soft (SAC) actor loss is not differentiated yet".into(),
+        ));
+    };
+    let label = opts.plane.reference.label();
+    let p = crate::actor::probe_states(run, &label, *probe)?;
+    let critics = run
+        .snapshots(*critic)
+        .ok_or_else(|| LandscapeError(format!("the run has no {} snapshots", critic.as_str())))?;
+    let horizon = opts.horizon.unwrap_or(plant.max_steps());
+    let eps = Episodes {
+        plant,
+        policy: Policy::of(a),
+        starts: starts(plant, opts.episodes, opts.spread, opts.plane.seed),
+        horizon,
+        gamma: a.gamma,
+    };
+    let actor = &a.networks.actor;
+    let s_axis: Vec<f64> = (0..steps)
+        .map(|j| max_step * j as f64 / (steps - 1) as f64)
+        .collect();
+    let rows: Vec<(f64, Vec<Score>)> = (0..run.actor.rows)
+        .into_par_iter()
+        .map(|k| -> Result<(f64, Vec<Score>), LandscapeError> {
+            let w = run.actor.row(k);
+            let loss = crate::actor::ActorLoss::new(
+                &actor.mlp,
+                &a.networks.critic.mlp,
+                critics.row(k),
+                p.states.clone(),
+                *sign,
+            )?;
+            let g = loss.gradient(w);
+            let gnorm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
+            let whole = std::iter::once(0..w.len()).collect::<Vec<_>>();
+            crate::directions::filter_normalize(&actor.mlp, &whole, w, &mut d);
+            let (mut ws, mut x) = (Workspace::default(), vec![0.0; w.len()]);
+            let scores = s_axis
+                .iter()
+                .map(|&s| {
+                    for ((xi, wi), di) in x.iter_mut().zip(w).zip(&d) {
+                        *xi = wi + s * di;
+                    }
+                    let sc = eps.score(&x, &mut ws);
+                    tick();
+                    sc
+                })
+                .collect();
+            Ok((gnorm, scores))
+        })
+        .collect::<Result<_, _>>()?;
+    // each row's cliffs against the whole scan's range
+    let global = range(
+        rows.iter()
+            .flat_map(|(_, r)| r.iter().map(|s| s.mean_return)),
+    );
+    let mut cliffs_at = vec![];
+    for (k, (_, r)) in rows.iter().enumerate() {
+        let ret: Vec<f64> = r.iter().map(|s| s.mean_return).collect();
+        cliffs_at.extend(cliffs_in(&ret, global).into_iter().map(|j| [k, j]));
+    }
+    let flat = |f: fn(&Score) -> f64| -> Vec<f64> {
+        rows.iter().flat_map(|(_, r)| r.iter().map(f)).collect()
+    };
+    let json = ScanJson {
+        run_status: run.manifest.status.as_str().into(),
+        snapshots: (0..run.actor.rows).collect(),
+        snapshot_episodes: run.episode.clone(),
+        steps: s_axis,
+        gradient_norm: rows.iter().map(|(g, _)| *g).collect(),
+        cliffs: cliffs_at,
+        episodes: opts.episodes,
+        spread: opts.spread,
+        seed: opts.plane.seed,
+        horizon,
+        gamma: a.gamma,
+        starts: eps.starts.clone(),
+        probe: p.source,
+        steps_simulated: rows
+            .iter()
+            .flat_map(|(_, r)| r.iter())
+            .map(|s| (s.mean_steps * opts.episodes as f64).round() as u64)
+            .sum(),
+    };
+    Ok(Scan {
+        json,
+        mean_return: flat(|s| s.mean_return),
+        j_tilde_h: flat(|s| s.j_tilde_h),
+        failure_rate: flat(|s| s.failure_rate),
+    })
+}
+
+impl Scan {
+    /// Write `scan.json` and `scan.safetensors` into `dir` (atomically each).
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::LandscapeError> {
+        use run::Tensor;
+        std::fs::create_dir_all(dir).map_err(|e| {
+            crate::LandscapeError(format!("{}: cannot create ({e})", dir.display()))
+        })?;
+        let (nk, ns) = (self.json.snapshots.len(), self.json.steps.len());
+        let bytes = run::encode(&[
+            Tensor::f64("mean_return", vec![nk, ns], &self.mean_return),
+            Tensor::f64("j_tilde_h", vec![nk, ns], &self.j_tilde_h),
+            Tensor::f64("failure_rate", vec![nk, ns], &self.failure_rate),
+        ]);
+        run::write_atomic(&dir.join("scan.safetensors"), &bytes)?;
+        let json = serde_json::to_vec_pretty(&self.json).expect("scan serialises");
+        run::write_atomic(&dir.join("scan.json"), &json)?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -406,5 +598,9 @@ mod tests {
         // a flat profile, and NaNs, have none
         assert!(cliffs(&[3.0; 5]).is_empty());
         assert_eq!(cliffs(&[10.0, f64::NAN, 0.0, 10.0, 0.0]), [4]);
+        // against a wider (global) range, the 10 → 4 drop (6) is under a quarter of 40 and the
+        // 6 → 2 drop too; against [0, 20] only the first exceeds 5
+        assert!(cliffs_in(&p, (0.0, 40.0)).is_empty());
+        assert_eq!(cliffs_in(&p, (0.0, 20.0)), [2]);
     }
 }

@@ -186,3 +186,45 @@ fn a_surface_has_the_same_bits_for_one_thread_and_two() {
     let bits = |g: Vec<Score>| -> Vec<u64> { g.iter().map(|s| s.mean_return.to_bits()).collect() };
     assert_eq!(bits(on(1)), bits(on(2)));
 }
+
+/// The scan's direction: the actor loss's exact gradient (through the frozen critic into the
+/// actor, by vector–Jacobian products) against central finite differences of the loss itself.
+#[test]
+fn the_actor_loss_gradient_matches_central_differences() {
+    use landscape::grid::ParamLoss;
+    use nn::{Activation, MlpSpec};
+    use rand::{Rng, SeedableRng};
+    let spec = |layers: Vec<usize>, out| MlpSpec {
+        layers,
+        hidden_activation: Activation::Tanh,
+        output_activation: out,
+        output_scale: 1.5,
+    };
+    let (actor, critic) = (
+        spec(vec![3, 5, 2], Activation::Tanh),
+        spec(vec![5, 6, 1], Activation::Identity),
+    );
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut draw = |n: usize| -> Vec<f64> { (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect() };
+    let wc = draw(critic.n_params());
+    let states = draw(7 * 3);
+    let w = draw(actor.n_params());
+    for sign in [1.0, -1.0] {
+        let l =
+            landscape::actor::ActorLoss::new(&actor, &critic, &wc, states.clone(), sign).unwrap();
+        let g = l.gradient(&w);
+        let mut s = Default::default();
+        let h = 1e-6;
+        for i in 0..w.len() {
+            let (mut up, mut down) = (w.clone(), w.clone());
+            up[i] += h;
+            down[i] -= h;
+            let fd = (l.eval(&up, &mut s) - l.eval(&down, &mut s)) / (2.0 * h);
+            assert!(
+                (g[i] - fd).abs() <= 1e-8 + 1e-6 * fd.abs(),
+                "sign {sign}, w[{i}]: {} vs {fd}",
+                g[i]
+            );
+        }
+    }
+}

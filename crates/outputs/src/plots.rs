@@ -144,6 +144,8 @@ impl Drawn {
                 .then_some((j.loss_at_reference + ix.rho * ix.iqr, ix.rho)),
             epsilon: Some(ix.epsilon),
             levels,
+            points: None,
+            axes: None,
         }
     }
 }
@@ -544,6 +546,8 @@ pub fn surface(
         basin: None,
         epsilon: None,
         levels: None,
+        points: None,
+        axes: None,
     };
     let grids: Vec<(&str, &str, Vec<Vec<f64>>)> = vec![
         ("return", "return", rows(&s.mean_return)),
@@ -609,6 +613,55 @@ pub fn surface(
         &out.join("side_by_side"),
         &format!("What the critic, the actor loss and the closed loop say of the same policies ({} plane at {})", j.directions.as_str(), j.reference),
         &frames,
+    )?;
+    Ok(())
+}
+
+/// A gradient scan's figure (`scan`): the mean return over training (the snapshot's episode)
+/// × step size along the filter-normalised policy-gradient direction, every cliff a cross.
+pub fn scan(s: &landscape::surface::Scan, out: &Path) -> Result<()> {
+    let j = &s.json;
+    let ns = j.steps.len();
+    let rows: Vec<Vec<f64>> = s.mean_return.chunks(ns).map(|r| r.to_vec()).collect();
+    let episodes: Vec<f64> = j
+        .snapshots
+        .iter()
+        .map(|&k| j.snapshot_episodes[k] as f64)
+        .collect();
+    let cliffs: Vec<(f64, f64)> = j
+        .cliffs
+        .iter()
+        .map(|&[k, c]| (episodes[k], j.steps[c]))
+        .collect();
+    let name = format!(
+        "{} cliffs (≤ 50 % of the previous step's return, a drop > 25 % of the scan's range)",
+        cliffs.len()
+    );
+    let marks = figures::ContourMarks {
+        value: "return",
+        off_plane: "",
+        basin: None,
+        epsilon: None,
+        levels: None,
+        points: Some((&name, &cliffs)),
+        axes: Some((
+            "training: the snapshot's episode",
+            "step along −∇ of the actor loss (filter-normalised)",
+        )),
+    };
+    figures::contour_2d_with(
+        &out.join("scan"),
+        &format!(
+            "Return along the policy-gradient direction ({} episodes of {} steps a point)",
+            j.episodes, j.horizon
+        ),
+        &Surface {
+            alpha: &episodes,
+            beta: &j.steps,
+            loss: &rows,
+        },
+        &[],
+        &marks,
     )?;
     Ok(())
 }
