@@ -103,7 +103,7 @@ pub fn run(a: Args) -> Result<()> {
         None => j.actor_loss_note.clone().unwrap_or_default(),
     };
     println!(
-        "{}: return at the reference {:.6} (J̃_H {:.6}, failure rate {:.3}), {} cliffs along α and {} along β through it; {rho}; {} plant steps in {secs:.1} s; wrote surface.json, surface.safetensors, return, j_tilde_h, failure_rate and side_by_side .png/.svg",
+        "{}: return at the reference {:.6} (J̃_H {:.6}, failure rate {:.3}), {} cliffs along α and {} along β through it; {rho}; {} plant steps in {secs:.1} s; wrote surface.json, surface.safetensors, surface, return, j_tilde_h, failure_rate and side_by_side .png/.svg",
         a.out.display(),
         j.return_at_reference,
         j.j_tilde_h_at_reference,

@@ -173,3 +173,51 @@ fn the_sac_outcome_follows_from_its_rollout() {
     );
     assert_eq!(s["rollout_steps"].as_u64().unwrap() as usize, c.len());
 }
+
+/// A SAC run's return surface scores its policy as training's evaluation does (the
+/// squashed Gaussian's deterministic action), and its gradient scan (the soft actor loss,
+/// differentiated) starts each row at that snapshot's own return.
+#[test]
+fn a_sac_runs_surface_and_gradient_scan() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = sac_run(&t);
+    let r = dir.to_str().unwrap();
+    let (surf, scan) = (t.path().join("surf"), t.path().join("scan"));
+    let args = ["--episodes", "1", "--grid", "5"];
+    let mut a = vec!["surface", r, "--out", surf.to_str().unwrap()];
+    a.extend(args);
+    ok(&a);
+    let mut a = vec![
+        "surface",
+        r,
+        "--out",
+        scan.to_str().unwrap(),
+        "--scan",
+        "gradient",
+    ];
+    a.extend(args);
+    ok(&a);
+    let json = |p: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+    };
+    let (s, summary) = (
+        json(surf.join("surface.json")),
+        json(dir.join("summary.json")),
+    );
+    assert_eq!(s["j_tilde_h_at_reference"], summary["j_tilde_h"]);
+    let d = run::decode(&scan.join("scan.safetensors")).unwrap();
+    let (shape, v) = &d.tensors["mean_return"];
+    let own = s["trajectory_return"].as_array().unwrap();
+    assert_eq!(shape, &[own.len(), 5]);
+    for (k, r) in own.iter().enumerate() {
+        assert_eq!(v[k * 5], r.as_f64().unwrap(), "snapshot {k}");
+    }
+    let sj = json(scan.join("scan.json"));
+    assert!(
+        sj["probe"].as_str().unwrap().contains("draws"),
+        "{}",
+        sj["probe"]
+    );
+    let norms = sj["gradient_norm"].as_array().unwrap();
+    assert!(norms.iter().all(|g| g.as_f64().unwrap() > 0.0), "{norms:?}");
+}

@@ -142,8 +142,21 @@ fn bad_requests_are_refused_and_nothing_is_written() {
         );
         assert!(!out.exists(), "{a:?} wrote {out:?}");
     }
-    // a run recorded from an environment rlscape cannot step
+    // a run whose analysis names no actor
     let m = run.join("run.json");
+    let good = std::fs::read(&m).unwrap();
+    let mut j = json(&m);
+    j["analysis"]["snapshots"]
+        .as_object_mut()
+        .unwrap()
+        .remove("actor");
+    std::fs::write(&m, serde_json::to_vec(&j).unwrap()).unwrap();
+    let p = rlscape(&["surface", r, "--out", o]);
+    let err = String::from_utf8_lossy(&p.stderr);
+    assert!(!p.status.success() && err.contains("role actor"), "{err}");
+    assert!(!out.exists());
+    std::fs::write(&m, good).unwrap();
+    // a run recorded from an environment rlscape cannot step
     let mut j = json(&m);
     j["plant"] = serde_json::Value::Null;
     j["environment"] = "gymnasium:Pendulum-v1".into();

@@ -81,6 +81,27 @@ pub fn surface_3d(stem: &Path, title: &str, surface: &Surface) -> Result<(), Fig
     surface_3d_with(stem, title, surface, &[], false)
 }
 
+/// [`surface_3d_with`] of a value that is not a loss (`value` names its axis: "return", ...),
+/// linear.
+pub fn surface_3d_of(
+    stem: &Path,
+    title: &str,
+    surface: &Surface,
+    path: &[(f64, f64, f64)],
+    value: &str,
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &surface::Surface3d {
+            title,
+            surface,
+            path,
+            z_name: value,
+            z_axis: value,
+        },
+    )
+}
+
 /// [`surface_3d`] with the optimisation path drawn on it (`path`: α, β and the plane's loss
 /// there, the last point the reference, marked), and with `log`, of log₁₀ loss (cells with a
 /// loss ≤ 0 left blank): for a landscape whose walls are decades above its floor, where the

@@ -217,6 +217,53 @@ pub struct SoftActorScratch {
     q_min: Vec<f64>,
 }
 
+impl SoftActorLoss<'_> {
+    /// ∂L/∂w̃_a at `w`: through the minimum critic of each probe state into the actions, and
+    /// through the reparameterised sample (its mean, clamped log-std and tanh correction) into
+    /// the actor (exact, by the networks' vector–Jacobian products). Where the critics tie, the
+    /// one `eval`'s minimum keeps (the first) takes the gradient, as torch.min does.
+    pub fn gradient(&self, w: &[f64]) -> Vec<f64> {
+        let (k, n, m) = (self.len(), self.actor.n_obs(), self.actor.n_act());
+        let mut aw = nn::squashed::ActorWorkspace::default();
+        self.actor.sample(w, &self.states, &self.noise, &mut aw);
+        let mut wss: Vec<Workspace<f64>> =
+            self.critics.iter().map(|_| Workspace::default()).collect();
+        let mut qs = vec![];
+        for (wc, ws) in self.critics.iter().zip(wss.iter_mut()) {
+            qs.push(self.critic.forward(wc, aw.obs_act(), k, ws).to_vec());
+        }
+        // which critic the minimum takes at each state, in eval's order
+        let mut pick = vec![0usize; k];
+        for b in 0..k {
+            let mut q = qs[0][b];
+            for (i, qi) in qs.iter().enumerate().skip(1) {
+                if !(q <= qi[b] || q.is_nan()) {
+                    q = qi[b];
+                    pick[b] = i;
+                }
+            }
+        }
+        let mut grad_a = vec![0.0; k * m];
+        for (i, (wc, ws)) in self.critics.iter().zip(wss.iter_mut()).enumerate() {
+            let gout: Vec<f64> = (0..k)
+                .map(|b| if pick[b] == i { -1.0 / k as f64 } else { 0.0 })
+                .collect();
+            let mut gx = vec![0.0; k * (n + m)];
+            self.critic.vjp(wc, ws, &gout, None, Some(&mut gx));
+            for (ga, row) in grad_a.chunks_exact_mut(m).zip(gx.chunks_exact(n + m)) {
+                for (g, v) in ga.iter_mut().zip(&row[n..]) {
+                    *g += v;
+                }
+            }
+        }
+        let grad_lp = vec![self.alpha / k as f64; k];
+        let mut gw = vec![0.0; w.len()];
+        self.actor
+            .sample_vjp(w, &mut aw, &grad_a, &grad_lp, &mut gw);
+        gw
+    }
+}
+
 impl ParamLoss for SoftActorLoss<'_> {
     type Scratch = SoftActorScratch;
 

@@ -462,21 +462,44 @@ pub fn gradient_scan(
         )));
     }
     let a = run.analysis();
-    let run::ActorLoss::CriticValue {
-        critic,
-        sign,
-        probe,
-    } = &a.actor_loss
-    else {
-        return Err(LandscapeError(
-            "the gradient scan differentiates a critic-value actor loss (eq. 4.4, TD3's −Q₁); this run's soft (SAC) actor loss is not differentiated yet".into(),
-        ));
-    };
     let label = opts.plane.reference.label();
-    let p = crate::actor::probe_states(run, &label, *probe)?;
-    let critics = run
-        .snapshots(*critic)
-        .ok_or_else(|| LandscapeError(format!("the run has no {} snapshots", critic.as_str())))?;
+    // the run's own actor objective at snapshot k, differentiated
+    type Objective<'o> = Box<dyn Fn(usize) -> Result<Vec<f64>, LandscapeError> + Sync + 'o>;
+    let (objective, probe): (Objective, String) = match &a.actor_loss {
+        run::ActorLoss::CriticValue {
+            critic,
+            sign,
+            probe,
+        } => {
+            let p = crate::actor::probe_states(run, &label, *probe)?;
+            let critics = run.snapshots(*critic).ok_or_else(|| {
+                LandscapeError(format!("the run has no {} snapshots", critic.as_str()))
+            })?;
+            let (sign, source) = (*sign, p.source.clone());
+            let f: Objective = Box::new(move |k| {
+                let loss = crate::actor::ActorLoss::new(
+                    &a.networks.actor.mlp,
+                    &a.networks.critic.mlp,
+                    critics.row(k),
+                    p.states.clone(),
+                    sign,
+                )?;
+                Ok(loss.gradient(run.actor.row(k)))
+            });
+            (f, source)
+        }
+        run::ActorLoss::Soft { critics } => {
+            // fail early, naming what is missing, rather than at every row
+            crate::actor::soft_actor_loss(run, &label, 0, critics)?;
+            let source = format!("reference:{label} next states and their draws ε′");
+            let label = label.clone();
+            let f: Objective = Box::new(move |k| {
+                let (loss, _) = crate::actor::soft_actor_loss(run, &label, k, critics)?;
+                Ok(loss.gradient(run.actor.row(k)))
+            });
+            (f, source)
+        }
+    };
     let horizon = opts.horizon.unwrap_or(plant.max_steps());
     let eps = Episodes {
         plant,
@@ -493,14 +516,7 @@ pub fn gradient_scan(
         .into_par_iter()
         .map(|k| -> Result<(f64, Vec<Score>), LandscapeError> {
             let w = run.actor.row(k);
-            let loss = crate::actor::ActorLoss::new(
-                &actor.mlp,
-                &a.networks.critic.mlp,
-                critics.row(k),
-                p.states.clone(),
-                *sign,
-            )?;
-            let g = loss.gradient(w);
+            let g = objective(k)?;
             let gnorm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
             let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
             let whole = std::iter::once(0..w.len()).collect::<Vec<_>>();
@@ -546,7 +562,7 @@ pub fn gradient_scan(
         horizon,
         gamma: a.gamma,
         starts: eps.starts.clone(),
-        probe: p.source,
+        probe,
         steps_simulated: rows
             .iter()
             .flat_map(|(_, r)| r.iter())

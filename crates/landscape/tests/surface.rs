@@ -228,3 +228,52 @@ fn the_actor_loss_gradient_matches_central_differences() {
         }
     }
 }
+
+/// SAC's soft actor loss, differentiated through the minimum critic and the reparameterised
+/// squashed-Gaussian sample, against central finite differences of the loss.
+#[test]
+fn the_soft_actor_loss_gradient_matches_central_differences() {
+    use landscape::grid::ParamLoss;
+    use nn::{Activation, MlpSpec};
+    use rand::{Rng, SeedableRng};
+    let spec = |layers: Vec<usize>| MlpSpec {
+        layers,
+        hidden_activation: Activation::Relu,
+        output_activation: Activation::Identity,
+        output_scale: 1.0,
+    };
+    let (n, m, k) = (3, 2, 9);
+    let critic = spec(vec![n + m, 7, 1]);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut draw =
+        |len: usize, s: f64| -> Vec<f64> { (0..len).map(|_| rng.gen_range(-s..s)).collect() };
+    let (q1, q2) = (draw(critic.n_params(), 1.0), draw(critic.n_params(), 1.0));
+    let actor = nn::squashed::Actor {
+        net: spec(vec![n, 6, 2 * m]),
+        log_std_min: -20.0,
+        log_std_max: 2.0,
+    };
+    let w = draw(actor.n_params(), 0.5);
+    let loss = landscape::actor::SoftActorLoss {
+        actor,
+        critic: &critic,
+        critics: vec![&q1, &q2],
+        alpha: 0.3,
+        states: draw(k * n, 1.0),
+        noise: draw(k * m, 1.5),
+    };
+    let g = loss.gradient(&w);
+    let mut s = Default::default();
+    let h = 1e-6;
+    for i in 0..w.len() {
+        let (mut up, mut down) = (w.clone(), w.clone());
+        up[i] += h;
+        down[i] -= h;
+        let fd = (loss.eval(&up, &mut s) - loss.eval(&down, &mut s)) / (2.0 * h);
+        assert!(
+            (g[i] - fd).abs() <= 1e-7 + 1e-5 * fd.abs(),
+            "w[{i}]: {} vs {fd}",
+            g[i]
+        );
+    }
+}

@@ -568,6 +568,24 @@ pub fn surface(
             &marks(name),
         )?;
     }
+    // the return as a surface over the plane, each snapshot's own return on the path
+    let on_surface: Vec<(f64, f64, f64)> = j
+        .trajectory
+        .iter()
+        .zip(&j.trajectory_return)
+        .map(|(p, &r)| (p[0], p[1], r))
+        .collect();
+    figures::surface_3d_of(
+        &out.join("surface"),
+        &format!("Return surface ({what})"),
+        &Surface {
+            alpha: &j.alpha,
+            beta: &j.beta,
+            loss: &grids[0].2,
+        },
+        &on_surface,
+        "return",
+    )?;
     let drawn = critic.map(Drawn::of);
     let actor_rows = s.actor_loss.as_deref().map(rows);
     let mut frames = vec![];
