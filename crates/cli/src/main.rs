@@ -125,6 +125,29 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         max_step: f64,
     },
+    /// How the final policy fares on N sampled spacecraft at each inertia perturbation size
+    /// (principal moments scaled by up to ±x %, axes turned), and over initial attitudes
+    Robustness {
+        /// run directory (a spacecraft run)
+        run: PathBuf,
+        /// output directory: robustness.json, robustness.safetensors, the figure
+        #[arg(long)]
+        out: PathBuf,
+        /// N: plants at each size
+        #[arg(long, default_value_t = 256)]
+        plants: usize,
+        /// perturbation sizes in per cent, each below 100
+        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 5.0, 10.0, 20.0, 40.0])]
+        sizes: Vec<f64>,
+        /// the largest initial-attitude turn, in degrees (0: the plant's own attitude)
+        #[arg(long, default_value_t = 0.0)]
+        attitude: f64,
+        /// steps per episode (default: the plant's episode length)
+        #[arg(long)]
+        horizon: Option<usize>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
     /// One offline HTML page of runs side by side: critic and actor surfaces, contours with
     /// the path, the landscape movie, indices, training curves and the chapter-4 views
     /// (plotly.min.js: $RLSCAPE_PLOTLY, else fetched once from npm into ~/.cache/rlscape/plotly)
@@ -321,6 +344,56 @@ fn run(cmd: Command) -> Result<()> {
             out,
             duration,
         } => simulate::simulate(&preset, &out, duration),
+        Command::Robustness {
+            run,
+            out,
+            plants,
+            sizes,
+            attitude,
+            horizon,
+            seed,
+        } => {
+            if horizon == Some(0) {
+                return Err(usage("--horizon 0: give at least one step"));
+            }
+            let opts = landscape::robustness::RobustnessOptions {
+                plants,
+                sizes,
+                attitude_deg: attitude,
+                seed,
+                horizon,
+            };
+            writable_out(&out)?;
+            let r = run::Run::open(&run)?;
+            let pb = progress_bar(true, (plants * opts.sizes.len()) as u64, "plants");
+            let t = std::time::Instant::now();
+            let rb = landscape::robustness::robustness(&r, &opts, &|| pb.inc(1))
+                .map_err(|e| usage(e.0))?;
+            let secs = t.elapsed().as_secs_f64();
+            pb.finish_and_clear();
+            rb.write(&out).map_err(|e| usage(e.0))?;
+            outputs::plots::robustness(&rb.json, &out).map_err(cli_error)?;
+            let per: Vec<String> = rb
+                .json
+                .sizes
+                .iter()
+                .map(|s| {
+                    format!(
+                        "±{} %: J̃_H median {:.4}, {:.0} % stabilised",
+                        s.size_percent,
+                        s.j_tilde_h_median,
+                        100.0 * s.success_rate
+                    )
+                })
+                .collect();
+            println!(
+                "{}: {} plants a size in {secs:.1} s; {}; wrote robustness.json, robustness.safetensors, robustness.png/.svg",
+                out.display(),
+                plants,
+                per.join("; ")
+            );
+            Ok(())
+        }
         Command::Surface {
             run,
             out,

@@ -683,3 +683,48 @@ pub fn scan(s: &landscape::surface::Scan, out: &Path) -> Result<()> {
     )?;
     Ok(())
 }
+
+/// The robustness figure (`robustness`): J̃_H against the inertia perturbation size (median,
+/// mean and the 10–90 % band's edges over the sampled plants), and the share stabilised.
+pub fn robustness(j: &landscape::robustness::RobustnessJson, out: &Path) -> Result<()> {
+    let at = |f: fn(&landscape::robustness::SizeResult) -> f64| -> Vec<(f64, f64)> {
+        j.sizes.iter().map(|s| (s.size_percent, f(s))).collect()
+    };
+    let title = format!(
+        "Robustness of the final policy: {} plants a size (principal moments ±x %, axes turned up to x % of 90°){}",
+        j.plants,
+        if j.attitude_deg > 0.0 {
+            format!(", initial attitudes turned up to {}°", j.attitude_deg)
+        } else {
+            String::new()
+        }
+    );
+    figures::panels(
+        &out.join("robustness"),
+        &title,
+        "inertia perturbation size x [%]",
+        &[
+            panel(
+                "J̃_H over the sampled plants (eq. 2.16; lower is better)",
+                "J̃_H",
+                vec![
+                    series("median", at(|s| s.j_tilde_h_median)),
+                    series("mean", at(|s| s.j_tilde_h_mean)),
+                    series("10 % quantile", at(|s| s.j_tilde_h_q10)),
+                    series("90 % quantile", at(|s| s.j_tilde_h_q90)),
+                ],
+                false,
+            ),
+            panel(
+                "Share of the plants",
+                "fraction",
+                vec![
+                    series("stabilised", at(|s| s.success_rate)),
+                    series("failed", at(|s| s.failure_rate)),
+                ],
+                false,
+            ),
+        ],
+    )?;
+    Ok(())
+}
