@@ -125,6 +125,25 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         max_step: f64,
     },
+    /// Plasticity and representation metrics of the critic and the actor at every snapshot:
+    /// the τ-dormant ratio, the srank of the penultimate features, layer norms and the drift
+    /// from initialisation, on a reference batch
+    Geometry {
+        /// run directory
+        run: PathBuf,
+        /// output directory: geometry.csv, geometry.json, the figure
+        #[arg(long)]
+        out: PathBuf,
+        /// the reference batch the networks are evaluated on
+        #[arg(long, default_value = "final")]
+        reference: String,
+        /// a neuron is dormant when its mean |activation| is at most τ of its layer's mean
+        #[arg(long, default_value_t = 0.025)]
+        tau: f64,
+        /// srank keeps the singular values holding 1 − δ of their sum
+        #[arg(long, default_value_t = 0.01)]
+        delta: f64,
+    },
     /// How the final policy fares on N sampled spacecraft at each inertia perturbation size
     /// (principal moments scaled by up to ±x %, axes turned), and over initial attitudes
     Robustness {
@@ -344,6 +363,36 @@ fn run(cmd: Command) -> Result<()> {
             out,
             duration,
         } => simulate::simulate(&preset, &out, duration),
+        Command::Geometry {
+            run,
+            out,
+            reference,
+            tau,
+            delta,
+        } => {
+            let label = landscape::Reference::parse(&reference)
+                .map_err(|e| usage(e.0))?
+                .label();
+            writable_out(&out)?;
+            let r = run::Run::open(&run)?;
+            let g = landscape::plasticity::plasticity(&r, &label, tau, delta)
+                .map_err(|e| usage(e.0))?;
+            outputs::plots::write_geometry(&g, &out).map_err(cli_error)?;
+            let (c, a) = (g.critic.last().unwrap(), g.actor.last().unwrap());
+            println!(
+                "{}: {} snapshots on {} transitions of `{label}`; at the last, critic dormant {:.1} %, srank {}, drift {:.3}; actor dormant {:.1} %, srank {}, drift {:.3}; wrote geometry.csv, geometry.json, geometry.png/.svg",
+                out.display(),
+                g.critic.len(),
+                g.batch_size,
+                100.0 * c.dormant_ratio,
+                c.srank,
+                c.drift,
+                100.0 * a.dormant_ratio,
+                a.srank,
+                a.drift
+            );
+            Ok(())
+        }
         Command::Robustness {
             run,
             out,

@@ -14,6 +14,7 @@ pub mod grid;
 pub mod indices;
 pub mod linalg;
 pub mod perf;
+pub mod plasticity;
 pub mod robustness;
 pub mod surface;
 pub mod views;

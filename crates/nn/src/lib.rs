@@ -141,6 +141,14 @@ pub struct Workspace<T> {
     batch: usize,
 }
 
+impl<T> Workspace<T> {
+    /// The activated output of hidden or output layer `l` (0-based) of the last forward,
+    /// [batch, width] row-major: what a layer's neurons emitted, for representation metrics.
+    pub fn layer(&self, l: usize) -> &[T] {
+        &self.acts[l + 1]
+    }
+}
+
 /// Hooks for the integration tests of the matrix-product backends; not a stable API.
 #[doc(hidden)]
 pub mod testing {

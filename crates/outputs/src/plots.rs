@@ -728,3 +728,79 @@ pub fn robustness(j: &landscape::robustness::RobustnessJson, out: &Path) -> Resu
     )?;
     Ok(())
 }
+
+/// `geometry.csv` (one row a snapshot), `geometry.json` (all of it) and the figure
+/// `geometry`: the dormant ratio, the srank and the drift of both networks over training.
+pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Result<()> {
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(out)
+        .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
+    let layers =
+        |m: &[landscape::plasticity::NetMetrics]| m.first().map_or(0, |r| r.layer_norms.len());
+    let (lc, la) = (layers(&g.critic), layers(&g.actor));
+    let mut csv = String::from("snapshot,episode,step,critic_dormant,critic_srank,critic_drift");
+    (1..=lc).for_each(|l| write!(csv, ",critic_norm_{l}").unwrap());
+    csv.push_str(",actor_dormant,actor_srank,actor_drift");
+    (1..=la).for_each(|l| write!(csv, ",actor_norm_{l}").unwrap());
+    csv.push('\n');
+    for (k, (c, a)) in g.critic.iter().zip(&g.actor).enumerate() {
+        write!(
+            csv,
+            "{k},{},{}",
+            g.snapshot_episodes[k], g.snapshot_steps[k]
+        )
+        .unwrap();
+        for m in [c, a] {
+            write!(csv, ",{},{},{}", m.dormant_ratio, m.srank, m.drift).unwrap();
+            m.layer_norms
+                .iter()
+                .for_each(|v| write!(csv, ",{v}").unwrap());
+        }
+        csv.push('\n');
+    }
+    let io = |e: run::RunError| crate::Error::Output(e.to_string());
+    run::write_atomic(&out.join("geometry.csv"), csv.as_bytes()).map_err(io)?;
+    let json = serde_json::to_vec_pretty(g).expect("serialises");
+    run::write_atomic(&out.join("geometry.json"), &json).map_err(io)?;
+    let x: Vec<f64> = g.snapshot_steps.iter().map(|&s| s as f64).collect();
+    let line = |name: &str,
+                f: &dyn Fn(&landscape::plasticity::NetMetrics) -> f64,
+                m: &[landscape::plasticity::NetMetrics]| {
+        series(name, x.iter().zip(m).map(|(&t, r)| (t, f(r))).collect())
+    };
+    let pair = |f: &dyn Fn(&landscape::plasticity::NetMetrics) -> f64| {
+        vec![line("critic", f, &g.critic), line("actor", f, &g.actor)]
+    };
+    figures::panels(
+        &out.join("geometry"),
+        &format!(
+            "Plasticity over training (reference batch `{}`, {} transitions)",
+            g.reference, g.batch_size
+        ),
+        "training step",
+        &[
+            panel(
+                &format!("τ-dormant neurons (τ = {}, Sokar et al. 2023)", g.tau),
+                "share of hidden neurons",
+                pair(&|m| m.dormant_ratio),
+                false,
+            ),
+            panel(
+                &format!(
+                    "srank of the penultimate features (δ = {}, Kumar et al. 2021)",
+                    g.delta
+                ),
+                "srank",
+                pair(&|m| m.srank as f64),
+                false,
+            ),
+            panel(
+                "drift from the first snapshot, ‖w − w₀‖ / ‖w₀‖",
+                "relative drift",
+                pair(&|m| m.drift),
+                false,
+            ),
+        ],
+    )?;
+    Ok(())
+}
