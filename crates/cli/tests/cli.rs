@@ -1,6 +1,8 @@
 //! The `rlscape` binary as a user runs it: bad input, determinism across thread counts, killed
 //! runs, and the chapter-2 pieces end to end on short runs.
 
+#[allow(dead_code)] // the Slurm helpers serve other test files
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -404,21 +406,7 @@ fn pd_baseline_simulation_meets_the_spec() {
                 .collect()
         })
         .collect();
-    let fin = &rows.last().unwrap()[1..7];
-    let span = rows[0][1..7]
-        .iter()
-        .zip(fin)
-        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-    let outside = |r: &Vec<f64>| {
-        r[1..7]
-            .iter()
-            .zip(fin)
-            .any(|(v, f)| (v - f).abs() > 0.02 * span)
-    };
-    let settled = rows
-        .iter()
-        .rposition(outside)
-        .map_or(0.0, |k| rows[k + 1][0]);
+    let settled = common::settled_from(&rows);
     assert!(settled <= 100.0, "settles at {settled} s");
     let max_u = rows
         .iter()

@@ -3,6 +3,8 @@
 //! be written is refused before any work; every refusal is one line, exit 2, nothing created;
 //! a run stopped by Ctrl-C or SIGTERM is marked `interrupted` and the command exits 130.
 
+#[allow(dead_code)] // the Slurm helpers serve other test files
+mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -363,21 +365,7 @@ fn a_long_simulation_streams_to_disk_in_flat_memory() {
         .all(|r| r[7..].iter().all(|u| u.is_finite())));
     // the row at step k holds t = k·dt (printed either plainly or with an exponent)
     assert_eq!(rows[123_456][0], 123_456.0 * 0.01);
-    let fin = &rows.last().unwrap()[1..7];
-    let span = rows[0][1..7]
-        .iter()
-        .zip(fin)
-        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-    let outside = |r: &Vec<f64>| {
-        r[1..7]
-            .iter()
-            .zip(fin)
-            .any(|(v, f)| (v - f).abs() > 0.02 * span)
-    };
-    let settled = rows
-        .iter()
-        .rposition(outside)
-        .map_or(0.0, |k| rows[k + 1][0]);
+    let settled = common::settled_from(&rows);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["settled_at"].as_f64().unwrap(), settled);

@@ -335,18 +335,13 @@ impl Robustness {
     /// Write `robustness.json` and `robustness.safetensors` into `dir` (atomically each).
     pub fn write(&self, dir: &std::path::Path) -> Result<(), LandscapeError> {
         use run::Tensor;
-        std::fs::create_dir_all(dir)
-            .map_err(|e| LandscapeError(format!("{}: cannot create ({e})", dir.display())))?;
         let (s, n) = (self.json.sizes.len(), self.json.plants);
-        let bytes = run::encode(&[
+        let tensors = [
             Tensor::f64("inertia", vec![s, n, 3, 3], &self.inertia),
             Tensor::f64("j_tilde_h", vec![s, n], &self.j_tilde_h),
             Tensor::f64("success", vec![s, n], &self.success),
-        ]);
-        run::write_atomic(&dir.join("robustness.safetensors"), &bytes)?;
-        let json = serde_json::to_vec_pretty(&self.json).expect("serialises");
-        run::write_atomic(&dir.join("robustness.json"), &json)?;
-        Ok(())
+        ];
+        crate::surface::write_pair(dir, "robustness", &tensors, &self.json)
     }
 }
 

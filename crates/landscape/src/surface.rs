@@ -46,6 +46,51 @@ pub struct Episodes<'a> {
     pub gamma: f64,
 }
 
+impl<'a> Episodes<'a> {
+    /// The K episodes `opts` asks for, of `plant` under `run`'s deterministic policy.
+    pub fn of(run: &'a run::Run, plant: &'a Plant, opts: &SurfaceOptions) -> Self {
+        let a = run.analysis();
+        Episodes {
+            plant,
+            policy: Policy::of(a),
+            starts: starts(plant, opts.episodes, opts.spread, opts.plane.seed),
+            horizon: opts.horizon.unwrap_or(plant.max_steps()),
+            gamma: a.gamma,
+        }
+    }
+}
+
+/// The plant of `run`, or an error saying that `what` needs one.
+pub fn plant_of<'a>(run: &'a run::Run, what: &str) -> Result<&'a Plant, crate::LandscapeError> {
+    run.manifest.plant.as_ref().ok_or_else(|| {
+        crate::LandscapeError(format!(
+            "{what} needs a plant that rlscape can step; this run has none ({})",
+            run.manifest
+                .environment
+                .as_deref()
+                .unwrap_or("no environment named")
+        ))
+    })
+}
+
+/// `dir/STEM.safetensors` and `dir/STEM.json`, each written atomically.
+pub(crate) fn write_pair(
+    dir: &std::path::Path,
+    stem: &str,
+    tensors: &[run::Tensor],
+    json: &impl serde::Serialize,
+) -> Result<(), crate::LandscapeError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| crate::LandscapeError(format!("{}: cannot create ({e})", dir.display())))?;
+    run::write_atomic(
+        &dir.join(format!("{stem}.safetensors")),
+        &run::encode(tensors),
+    )?;
+    let text = serde_json::to_vec_pretty(json).expect("serialises");
+    run::write_atomic(&dir.join(format!("{stem}.json")), &text)?;
+    Ok(())
+}
+
 impl Scored for Episodes<'_> {
     fn score(&self, w: &[f64], ws: &mut Workspace<f64>) -> Score {
         let mut s = Score::default();
@@ -244,15 +289,7 @@ pub fn surface(
     tick: &(dyn Fn() + Sync),
 ) -> Result<Surface, crate::LandscapeError> {
     use crate::LandscapeError;
-    let Some(plant) = run.manifest.plant.as_ref() else {
-        return Err(LandscapeError(format!(
-            "a return surface needs a plant that rlscape can step; this run has none ({})",
-            run.manifest
-                .environment
-                .as_deref()
-                .unwrap_or("no environment named")
-        )));
-    };
+    let plant = plant_of(run, "a return surface")?;
     if opts.episodes == 0 {
         return Err(LandscapeError(
             "--episodes 0: a point needs at least one evaluation episode (8 by default)".into(),
@@ -266,14 +303,8 @@ pub fn surface(
     }
     let plane = crate::actor_plane(run, &opts.plane)?;
     let a = run.analysis();
-    let horizon = opts.horizon.unwrap_or(plant.max_steps());
-    let eps = Episodes {
-        plant,
-        policy: Policy::of(a),
-        starts: starts(plant, opts.episodes, opts.spread, opts.plane.seed),
-        horizon,
-        gamma: a.gamma,
-    };
+    let eps = Episodes::of(run, plant, opts);
+    let horizon = eps.horizon;
     let (center, dirs) = (&plane.center, &plane.dirs);
     let g = grid(
         &eps,
@@ -375,9 +406,6 @@ impl Surface {
     /// Write `surface.json` and `surface.safetensors` into `dir` (atomically each).
     pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::LandscapeError> {
         use run::Tensor;
-        std::fs::create_dir_all(dir).map_err(|e| {
-            crate::LandscapeError(format!("{}: cannot create ({e})", dir.display()))
-        })?;
         let (na, nb) = (self.json.alpha.len(), self.json.beta.len());
         let p = self.center.len();
         let mut tensors = vec![
@@ -391,11 +419,7 @@ impl Surface {
         if let Some(l) = &self.actor_loss {
             tensors.push(Tensor::f64("actor_loss", vec![na, nb], l));
         }
-        let bytes = run::encode(&tensors);
-        run::write_atomic(&dir.join("surface.safetensors"), &bytes)?;
-        let json = serde_json::to_vec_pretty(&self.json).expect("surface serialises");
-        run::write_atomic(&dir.join("surface.json"), &json)?;
-        Ok(())
+        write_pair(dir, "surface", &tensors, &self.json)
     }
 }
 
@@ -446,15 +470,7 @@ pub fn gradient_scan(
     tick: &(dyn Fn() + Sync),
 ) -> Result<Scan, crate::LandscapeError> {
     use crate::LandscapeError;
-    let Some(plant) = run.manifest.plant.as_ref() else {
-        return Err(LandscapeError(format!(
-            "a gradient scan needs a plant that rlscape can step; this run has none ({})",
-            run.manifest
-                .environment
-                .as_deref()
-                .unwrap_or("no environment named")
-        )));
-    };
+    let plant = plant_of(run, "a gradient scan")?;
     if steps < 3 || opts.episodes == 0 || !(max_step.is_finite() && max_step > 0.0) {
         return Err(LandscapeError(format!(
             "a scan needs at least 3 steps (--grid {steps}), an episode a point (--episodes {}) and a positive --max-step ({max_step})",
@@ -500,14 +516,8 @@ pub fn gradient_scan(
             (f, source)
         }
     };
-    let horizon = opts.horizon.unwrap_or(plant.max_steps());
-    let eps = Episodes {
-        plant,
-        policy: Policy::of(a),
-        starts: starts(plant, opts.episodes, opts.spread, opts.plane.seed),
-        horizon,
-        gamma: a.gamma,
-    };
+    let eps = Episodes::of(run, plant, opts);
+    let horizon = eps.horizon;
     let actor = &a.networks.actor;
     let s_axis: Vec<f64> = (0..steps)
         .map(|j| max_step * j as f64 / (steps - 1) as f64)
@@ -581,19 +591,13 @@ impl Scan {
     /// Write `scan.json` and `scan.safetensors` into `dir` (atomically each).
     pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::LandscapeError> {
         use run::Tensor;
-        std::fs::create_dir_all(dir).map_err(|e| {
-            crate::LandscapeError(format!("{}: cannot create ({e})", dir.display()))
-        })?;
         let (nk, ns) = (self.json.snapshots.len(), self.json.steps.len());
-        let bytes = run::encode(&[
+        let tensors = [
             Tensor::f64("mean_return", vec![nk, ns], &self.mean_return),
             Tensor::f64("j_tilde_h", vec![nk, ns], &self.j_tilde_h),
             Tensor::f64("failure_rate", vec![nk, ns], &self.failure_rate),
-        ]);
-        run::write_atomic(&dir.join("scan.safetensors"), &bytes)?;
-        let json = serde_json::to_vec_pretty(&self.json).expect("scan serialises");
-        run::write_atomic(&dir.join("scan.json"), &json)?;
-        Ok(())
+        ];
+        write_pair(dir, "scan", &tensors, &self.json)
     }
 }
 

@@ -71,3 +71,24 @@ pub fn wait_for_jobs(said: &str) {
         std::thread::sleep(std::time::Duration::from_millis(500));
     }
 }
+
+/// The 2 % settling time of a trajectory.csv's rows (t, 6 states, 3 torques), as the PD
+/// baseline's spec defines it: the first time after which every state stays within 2 % of the
+/// largest excursion from the final state, around that final state.
+#[allow(dead_code)] // two of the test files draw on it
+pub fn settled_from(rows: &[Vec<f64>]) -> f64 {
+    let fin = &rows.last().unwrap()[1..7];
+    let span = rows[0][1..7]
+        .iter()
+        .zip(fin)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let outside = |r: &Vec<f64>| {
+        r[1..7]
+            .iter()
+            .zip(fin)
+            .any(|(v, f)| (v - f).abs() > 0.02 * span)
+    };
+    rows.iter()
+        .rposition(outside)
+        .map_or(0.0, |k| rows[k + 1][0])
+}
