@@ -144,6 +144,15 @@ enum Command {
         #[arg(long, default_value_t = 0.01)]
         delta: f64,
     },
+    /// The closed loop of every actor snapshot linearised at the target state: its eigenvalues,
+    /// spectral radius and the damping of its slowest mode, beside the snapshot's J̃_H
+    Stability {
+        /// run directory
+        run: PathBuf,
+        /// output directory: stability.json, stability.csv, the figure
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// How the final policy fares on N sampled spacecraft at each inertia perturbation size
     /// (principal moments scaled by up to ±x %, axes turned), and over initial attitudes
     Robustness {
@@ -390,6 +399,27 @@ fn run(cmd: Command) -> Result<()> {
                 100.0 * a.dormant_ratio,
                 a.srank,
                 a.drift
+            );
+            Ok(())
+        }
+        Command::Stability { run, out } => {
+            writable_out(&out)?;
+            let r = run::Run::open(&run)?;
+            let s = landscape::stability::stability(&r).map_err(|e| usage(e.0))?;
+            outputs::plots::write_stability(&s, &out).map_err(cli_error)?;
+            let first = s.snapshots.iter().position(|l| l.spectral_radius < 1.0);
+            let last = s.snapshots.last().expect("a run has snapshots");
+            println!(
+                "{}: {} snapshots; spectral radius at the last {:.6} (slowest mode ζ {:.3}, τ {:.3} s); {}; wrote stability.json, stability.csv, stability.png/.svg",
+                out.display(),
+                s.snapshots.len(),
+                last.spectral_radius,
+                last.slowest_damping,
+                last.slowest_time_constant,
+                match first {
+                    Some(k) => format!("locally stabilising first at snapshot {k} (episode {})", s.snapshot_episodes[k]),
+                    None => "never locally stabilising".into(),
+                }
             );
             Ok(())
         }

@@ -80,10 +80,21 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
         anyhow::Error::new(e).context(format!("writing {}", path.display()))
     })?;
+    // the PD loop linearised at the target (issue 13, part 2): what a learned policy's
+    // `rlscape stability` is measured against
+    let plant = plants::Plant::SpacecraftEuler(p.clone());
+    let pd = |x: &[f64]| {
+        (0..3)
+            .map(|j| -x[j] - 10.0 * x[j + 3])
+            .collect::<Vec<f64>>()
+    };
+    let lin = landscape::stability::linearise(&plant, &pd, None).map_err(|e| usage(e.0))?;
     let summary = serde_json::json!({
         "preset": "pd-baseline", "kp": 1.0, "kd": 10.0, "duration": duration,
         "settled_at": summary.settled_at, "max_abs_torque": summary.max_abs_torque,
         "meets_spec": summary.settled_at.is_some_and(|t| t <= 100.0) && summary.max_abs_torque < 1.0,
+        "plant": plant,
+        "closed_loop": lin,
     });
     run::write_atomic(
         &out.join("summary.json"),

@@ -221,3 +221,21 @@ fn a_sac_runs_surface_and_gradient_scan() {
     let norms = sj["gradient_norm"].as_array().unwrap();
     assert!(norms.iter().all(|g| g.as_f64().unwrap() > 0.0), "{norms:?}");
 }
+
+/// A squashed-Gaussian actor's exact gain (through tanh of its mean) against central
+/// differences of its deterministic action.
+#[test]
+fn a_sac_actors_exact_gain_matches_central_differences() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = sac_run(&t);
+    let r = run::Run::open(&dir).unwrap();
+    let plant = r.manifest.plant.clone().unwrap();
+    let a = r.analysis().clone();
+    let w = r.actor.row(r.actor.rows - 1);
+    let exact = landscape::stability::of_actor(&r, &plant, w).unwrap();
+    let act = |x: &[f64]| landscape::perf::Policy::of(&a).act(w, x, &mut nn::Workspace::default());
+    let fd = landscape::stability::linearise(&plant, &act, None).unwrap();
+    for (e, f) in exact.jacobian.iter().zip(&fd.jacobian) {
+        assert!((e - f).abs() <= 1e-7, "{e} vs {f}");
+    }
+}

@@ -16,6 +16,7 @@ pub mod linalg;
 pub mod perf;
 pub mod plasticity;
 pub mod robustness;
+pub mod stability;
 pub mod surface;
 pub mod views;
 

@@ -804,3 +804,68 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
     )?;
     Ok(())
 }
+
+/// `stability.json`, `stability.csv` (one row a snapshot) and the figure `stability`: the
+/// closed loop's spectral radius at the target over training (1: the stability boundary), the
+/// slowest mode's damping, and J̃_H of each snapshot's policy.
+pub fn write_stability(s: &landscape::stability::Stability, out: &Path) -> Result<()> {
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(out)
+        .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
+    let mut csv = String::from(
+        "snapshot,episode,step,spectral_radius,slowest_damping,slowest_time_constant,j_tilde_h\n",
+    );
+    for (k, l) in s.snapshots.iter().enumerate() {
+        writeln!(
+            csv,
+            "{k},{},{},{},{},{},{}",
+            s.snapshot_episodes[k],
+            s.snapshot_steps[k],
+            l.spectral_radius,
+            l.slowest_damping,
+            l.slowest_time_constant,
+            s.j_tilde_h[k]
+        )
+        .unwrap();
+    }
+    let io = |e: run::RunError| crate::Error::Output(e.to_string());
+    run::write_atomic(&out.join("stability.csv"), csv.as_bytes()).map_err(io)?;
+    let json = serde_json::to_vec_pretty(s).expect("serialises");
+    run::write_atomic(&out.join("stability.json"), &json).map_err(io)?;
+    let x: Vec<f64> = s.snapshot_steps.iter().map(|&t| t as f64).collect();
+    let line = |name: &str, y: &mut dyn Iterator<Item = f64>| {
+        series(name, x.iter().copied().zip(y).collect())
+    };
+    figures::panels(
+        &out.join("stability"),
+        "Closed loop at the target state, every actor snapshot (linearised: J = A + BK)",
+        "training step",
+        &[
+            panel(
+                "spectral radius of J (< 1: locally stabilising)",
+                "ρ(J)",
+                vec![
+                    line("ρ(J)", &mut s.snapshots.iter().map(|l| l.spectral_radius)),
+                    line("1", &mut x.iter().map(|_| 1.0)),
+                ],
+                false,
+            ),
+            panel(
+                "damping ratio of the slowest mode",
+                "ζ",
+                vec![line(
+                    "ζ",
+                    &mut s.snapshots.iter().map(|l| l.slowest_damping),
+                )],
+                false,
+            ),
+            panel(
+                "J̃_H of the snapshot's policy (eq. 2.16)",
+                "J̃_H",
+                vec![line("J̃_H", &mut s.j_tilde_h.iter().copied())],
+                false,
+            ),
+        ],
+    )?;
+    Ok(())
+}
