@@ -152,6 +152,10 @@ enum Command {
         /// output directory: stability.json, stability.csv, the figure
         #[arg(long)]
         out: PathBuf,
+        /// landscape directories of the run (`landscape --reference ...`): their indices are
+        /// drawn at their reference snapshots beside the spectral radius
+        #[arg(long)]
+        landscape: Vec<PathBuf>,
     },
     /// How the final policy fares on N sampled spacecraft at each inertia perturbation size
     /// (principal moments scaled by up to ±x %, axes turned), and over initial attitudes
@@ -402,11 +406,19 @@ fn run(cmd: Command) -> Result<()> {
             );
             Ok(())
         }
-        Command::Stability { run, out } => {
+        Command::Stability {
+            run,
+            out,
+            landscape: dirs,
+        } => {
             writable_out(&out)?;
             let r = run::Run::open(&run)?;
+            let lands = dirs
+                .iter()
+                .map(|d| landscape::Landscape::read(d).map_err(|e| usage(e.0)))
+                .collect::<Result<Vec<_>>>()?;
             let s = landscape::stability::stability(&r).map_err(|e| usage(e.0))?;
-            outputs::plots::write_stability(&s, &out).map_err(cli_error)?;
+            outputs::plots::write_stability(&s, &lands, &out).map_err(cli_error)?;
             let first = s.snapshots.iter().position(|l| l.spectral_radius < 1.0);
             let last = s.snapshots.last().expect("a run has snapshots");
             println!(

@@ -807,8 +807,13 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
 
 /// `stability.json`, `stability.csv` (one row a snapshot) and the figure `stability`: the
 /// closed loop's spectral radius at the target over training (1: the stability boundary), the
-/// slowest mode's damping, and J̃_H of each snapshot's policy.
-pub fn write_stability(s: &landscape::stability::Stability, out: &Path) -> Result<()> {
+/// slowest mode's damping, J̃_H of each snapshot's policy, and the indices of the given
+/// landscapes of the run at their reference snapshots (grid-relative sharpness and basin area).
+pub fn write_stability(
+    s: &landscape::stability::Stability,
+    lands: &[landscape::Landscape],
+    out: &Path,
+) -> Result<()> {
     use std::fmt::Write as _;
     std::fs::create_dir_all(out)
         .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
@@ -865,7 +870,34 @@ pub fn write_stability(s: &landscape::stability::Stability, out: &Path) -> Resul
                 vec![line("J̃_H", &mut s.j_tilde_h.iter().copied())],
                 false,
             ),
-        ],
+        ]
+        .into_iter()
+        .chain((!lands.is_empty()).then(|| {
+            // each landscape at its reference snapshot's step, in step order
+            let mut at: Vec<(f64, &landscape::Landscape)> = lands
+                .iter()
+                .filter_map(|l| {
+                    let k = l.json.reference_snapshot;
+                    s.snapshot_steps.get(k).map(|&t| (t as f64, l))
+                })
+                .collect();
+            at.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let index = |f: fn(&landscape::indices::Indices) -> Option<f64>| -> Vec<(f64, f64)> {
+                at.iter()
+                    .filter_map(|(t, l)| f(&l.json.indices_grid_relative).map(|v| (*t, v)))
+                    .collect()
+            };
+            panel(
+                "landscape indices at their reference snapshots (grid-relative)",
+                "index",
+                vec![
+                    series("critic sharpness", index(|i| i.sharpness)),
+                    series("basin area", index(|i| i.basin_area_total)),
+                ],
+                false,
+            )
+        }))
+        .collect::<Vec<_>>(),
     )?;
     Ok(())
 }
