@@ -70,6 +70,16 @@ pub const RUN_FILES: [&str; 7] = [
     "episodes.csv",
     "trace.safetensors",
 ];
+/// The files of the live seed run (the same snapshots, still appending: a killed run's layout)
+/// a case of `live_run_reader` may replace.
+pub const LIVE_FILES: [&str; 6] = [
+    "run.json",
+    "snapshots/critic.f64",
+    "snapshots/actor.f64",
+    "snapshots/step.i64",
+    "snapshots/episode.i64",
+    "episodes.csv",
+];
 /// The files of the seed landscape.
 pub const LAND_FILES: [&str; 2] = ["landscape.json", "landscape.safetensors"];
 
@@ -77,8 +87,10 @@ pub const LAND_FILES: [&str; 2] = ["landscape.json", "landscape.safetensors"];
 pub struct Seeds {
     pub run_dir: PathBuf,
     pub land_dir: PathBuf,
+    pub live_dir: PathBuf,
     pub run: Vec<Vec<u8>>,
     pub land: Vec<Vec<u8>>,
+    pub live: Vec<Vec<u8>>,
 }
 
 const PREFIX: &str = "rlscape-cargo-fuzz-";
@@ -134,12 +146,39 @@ fn make() -> Seeds {
         .expect("seed landscape")
         .write(&seed_land)
         .expect("seed landscape written");
+    // the same snapshots as a run still appending them: a writer checkpointed, then dropped
+    let seed_live = base.join("seed/live");
+    let m = &r.manifest;
+    let h = run::Header {
+        algorithm: m.algorithm.clone(),
+        plant: m.plant.clone(),
+        environment: m.environment.clone(),
+        config: m.config.clone(),
+        seed: m.seed,
+        analysis: m.analysis.clone(),
+    };
+    let mut w = run::RunWriter::create(&seed_live, h).expect("live seed writer");
+    for (k, e) in r.episodes().expect("seed episodes").iter().enumerate() {
+        w.log_episode(e.episode, e.steps, e.ret, e.failed, e.critic_lr).unwrap();
+        let row = [("critic", r.critic.row(k)), ("actor", r.actor.row(k))];
+        w.snapshot(r.step[k], r.episode[k], &row).unwrap();
+    }
+    w.checkpoint().unwrap();
+    drop(w);
     let read = |d: &Path, f: &str| {
         std::fs::read(d.join(f)).unwrap_or_else(|e| panic!("seed file {f}: {e}"))
     };
     let run: Vec<Vec<u8>> = RUN_FILES.iter().map(|f| read(&seed_run, f)).collect();
     let land: Vec<Vec<u8>> = LAND_FILES.iter().map(|f| read(&seed_land, f)).collect();
+    let live: Vec<Vec<u8>> = LIVE_FILES.iter().map(|f| read(&seed_live, f)).collect();
     let (run_dir, land_dir) = (base.join("work/run"), base.join("work/land"));
+    let live_dir = base.join("work/live");
+    std::fs::create_dir_all(live_dir.join("snapshots")).unwrap();
+    for (f, b) in LIVE_FILES.iter().zip(&live) {
+        std::fs::write(live_dir.join(f), b).unwrap();
+    }
+    // the live run's steps.csv holds its header only
+    std::fs::copy(seed_live.join("steps.csv"), live_dir.join("steps.csv")).unwrap();
     std::fs::create_dir_all(run_dir.join("reference")).unwrap();
     std::fs::create_dir_all(&land_dir).unwrap();
     for (f, b) in RUN_FILES.iter().zip(&run) {
@@ -151,8 +190,10 @@ fn make() -> Seeds {
     Seeds {
         run_dir,
         land_dir,
+        live_dir,
         run,
         land,
+        live,
     }
 }
 
