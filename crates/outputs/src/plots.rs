@@ -729,12 +729,20 @@ pub fn robustness(j: &landscape::robustness::RobustnessJson, out: &Path) -> Resu
     Ok(())
 }
 
+/// `dir/STEM.csv` and `dir/STEM.json`, each written atomically (the directory made first).
+fn write_table(out: &Path, stem: &str, csv: &str, json: &impl serde::Serialize) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
+    let io = |e: run::RunError| crate::Error::Output(e.to_string());
+    run::write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes()).map_err(io)?;
+    let text = serde_json::to_vec_pretty(json).expect("serialises");
+    run::write_atomic(&out.join(format!("{stem}.json")), &text).map_err(io)
+}
+
 /// `geometry.csv` (one row a snapshot), `geometry.json` (all of it) and the figure
 /// `geometry`: the dormant ratio, the srank and the drift of both networks over training.
 pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Result<()> {
     use std::fmt::Write as _;
-    std::fs::create_dir_all(out)
-        .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
     let layers =
         |m: &[landscape::plasticity::NetMetrics]| m.first().map_or(0, |r| r.layer_norms.len());
     let (lc, la) = (layers(&g.critic), layers(&g.actor));
@@ -758,10 +766,7 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
         }
         csv.push('\n');
     }
-    let io = |e: run::RunError| crate::Error::Output(e.to_string());
-    run::write_atomic(&out.join("geometry.csv"), csv.as_bytes()).map_err(io)?;
-    let json = serde_json::to_vec_pretty(g).expect("serialises");
-    run::write_atomic(&out.join("geometry.json"), &json).map_err(io)?;
+    write_table(out, "geometry", &csv, g)?;
     let x: Vec<f64> = g.snapshot_steps.iter().map(|&s| s as f64).collect();
     let line = |name: &str,
                 f: &dyn Fn(&landscape::plasticity::NetMetrics) -> f64,
@@ -815,8 +820,6 @@ pub fn write_stability(
     out: &Path,
 ) -> Result<()> {
     use std::fmt::Write as _;
-    std::fs::create_dir_all(out)
-        .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
     let mut csv = String::from(
         "snapshot,episode,step,spectral_radius,slowest_damping,slowest_time_constant,j_tilde_h\n",
     );
@@ -833,10 +836,7 @@ pub fn write_stability(
         )
         .unwrap();
     }
-    let io = |e: run::RunError| crate::Error::Output(e.to_string());
-    run::write_atomic(&out.join("stability.csv"), csv.as_bytes()).map_err(io)?;
-    let json = serde_json::to_vec_pretty(s).expect("serialises");
-    run::write_atomic(&out.join("stability.json"), &json).map_err(io)?;
+    write_table(out, "stability", &csv, s)?;
     let x: Vec<f64> = s.snapshot_steps.iter().map(|&t| t as f64).collect();
     let line = |name: &str, y: &mut dyn Iterator<Item = f64>| {
         series(name, x.iter().copied().zip(y).collect())
