@@ -11,6 +11,7 @@
 pub mod actor;
 pub mod directions;
 pub mod grid;
+pub mod hessian;
 pub mod indices;
 pub mod linalg;
 pub mod perf;
