@@ -143,6 +143,10 @@ enum Command {
         /// srank keeps the singular values holding 1 − δ of their sum
         #[arg(long, default_value_t = 0.01)]
         delta: f64,
+        /// the critic match loss's curvature at every this many snapshots (0: none; default:
+        /// every one for a critic of ≤ 20 000 parameters, else 10 across the run)
+        #[arg(long)]
+        hessian_every: Option<usize>,
     },
     /// The closed loop of every actor snapshot linearised at the target state: its eigenvalues,
     /// spectral radius and the damping of its slowest mode, beside the snapshot's J̃_H
@@ -382,13 +386,14 @@ fn run(cmd: Command) -> Result<()> {
             reference,
             tau,
             delta,
+            hessian_every,
         } => {
             let label = landscape::Reference::parse(&reference)
                 .map_err(|e| usage(e.0))?
                 .label();
             writable_out(&out)?;
             let r = run::Run::open(&run)?;
-            let g = landscape::plasticity::plasticity(&r, &label, tau, delta)
+            let g = landscape::plasticity::plasticity(&r, &label, tau, delta, hessian_every)
                 .map_err(|e| usage(e.0))?;
             outputs::plots::write_geometry(&g, &out).map_err(cli_error)?;
             let (c, a) = (g.critic.last().unwrap(), g.actor.last().unwrap());

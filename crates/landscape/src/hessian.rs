@@ -259,3 +259,108 @@ pub fn lanczos(
     let bottom: Vec<f64> = ev.iter().rev().take(k).copied().collect();
     (top, bottom)
 }
+
+/// Hutchinson's estimate of tr H: the mean of zᵀHz over `samples` Rademacher vectors z (the
+/// frozen entries 0), from a seeded stream.
+pub fn hutchinson_trace(
+    hvp: &dyn Fn(&[f64]) -> Vec<f64>,
+    p: usize,
+    frozen: &[std::ops::Range<usize>],
+    samples: usize,
+    seed: u64,
+) -> f64 {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut sum = 0.0;
+    for _ in 0..samples {
+        let mut z: Vec<f64> = (0..p)
+            .map(|_| if rng.gen::<bool>() { 1.0 } else { -1.0 })
+            .collect();
+        for r in frozen {
+            z[r.clone()].iter_mut().for_each(|x| *x = 0.0);
+        }
+        sum += hvp(&z).iter().zip(&z).map(|(a, b)| a * b).sum::<f64>();
+    }
+    sum / samples.max(1) as f64
+}
+
+/// The curvature of the critic match loss at one snapshot.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Curvature {
+    pub top: f64,
+    pub bottom: f64,
+    /// λmin / λmax
+    pub ratio: f64,
+    /// Hutchinson's estimate
+    pub trace: f64,
+}
+
+/// Lanczos steps and Hutchinson samples a snapshot gets.
+pub const LANCZOS_STEPS: usize = 30;
+pub const TRACE_SAMPLES: usize = 10;
+
+/// The curvature of `run`'s critic match loss (its critics side by side: a block-diagonal
+/// Hessian) at snapshot `k`, on reference batch `label`'s frozen targets.
+pub fn match_curvature(
+    run: &run::Run,
+    label: &str,
+    k: usize,
+) -> Result<Curvature, crate::LandscapeError> {
+    let b = run.reference(label)?;
+    let (n, m) = (b.state_dim, b.action_dim);
+    let mut x = Vec::with_capacity(b.len() * (n + m));
+    for i in 0..b.len() {
+        x.extend_from_slice(&b.states[i * n..(i + 1) * n]);
+        x.extend_from_slice(&b.actions[i * m..(i + 1) * m]);
+    }
+    let a = run.analysis();
+    let net = &a.networks.critic;
+    let frozen_one: Vec<std::ops::Range<usize>> = if net.bias {
+        vec![]
+    } else {
+        net.mlp
+            .layer_ranges()
+            .iter()
+            .map(|l| l.bias.clone())
+            .collect()
+    };
+    let roles = &a.critic_loss.critics;
+    let p1 = net.mlp.n_params();
+    let ws: Vec<&[f64]> = roles
+        .iter()
+        .map(|&r| {
+            run.snapshots(r).map(|s| s.row(k)).ok_or_else(|| {
+                crate::LandscapeError(format!("the run has no {} snapshots", r.as_str()))
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let one = MatchCurvature {
+        spec: &net.mlp,
+        inputs: &x,
+        targets: &b.td_targets,
+        coefficient: a.critic_loss.coefficient,
+        frozen: frozen_one.clone(),
+    };
+    let hvp = |v: &[f64]| -> Vec<f64> {
+        let mut out = Vec::with_capacity(v.len());
+        for (i, w) in ws.iter().enumerate() {
+            out.extend(one.hvp(w, &v[i * p1..(i + 1) * p1]));
+        }
+        out
+    };
+    let p = p1 * ws.len();
+    let frozen: Vec<std::ops::Range<usize>> = (0..ws.len())
+        .flat_map(|i| {
+            frozen_one
+                .iter()
+                .map(move |r| r.start + i * p1..r.end + i * p1)
+        })
+        .collect();
+    let (top, bottom) = lanczos(&hvp, p, &frozen, 1, LANCZOS_STEPS, 0);
+    let (t, s) = (top[0], bottom[0]);
+    Ok(Curvature {
+        top: t,
+        bottom: s,
+        ratio: if t != 0.0 { s / t } else { f64::NAN },
+        trace: hutchinson_trace(&hvp, p, &frozen, TRACE_SAMPLES, 1),
+    })
+}

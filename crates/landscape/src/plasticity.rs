@@ -109,6 +109,11 @@ pub struct Plasticity {
     pub snapshot_steps: Vec<u64>,
     pub critic: Vec<NetMetrics>,
     pub actor: Vec<NetMetrics>,
+    /// the critic match loss's curvature at the snapshots it was computed for (issue 13,
+    /// part 1): the top and bottom eigenvalue by Lanczos, their ratio, Hutchinson's trace
+    pub critic_curvature: Vec<Option<crate::hessian::Curvature>>,
+    /// curvature at every this many snapshots (and the last)
+    pub curvature_every: usize,
 }
 
 fn metrics(
@@ -155,6 +160,7 @@ pub fn plasticity(
     label: &str,
     tau: f64,
     delta: f64,
+    curvature_every: Option<usize>,
 ) -> Result<Plasticity, LandscapeError> {
     if !(tau.is_finite() && (0.0..1.0).contains(&tau)) {
         return Err(LandscapeError(format!(
@@ -194,7 +200,23 @@ pub fn plasticity(
         })
         .collect();
     let (critic, actor) = both.into_iter().unzip();
+    // every snapshot for a small critic; at least 10 for a large one (SAC's 2×256)
+    let every = curvature_every.unwrap_or(if cs.n_params() <= 20_000 {
+        1
+    } else {
+        rows.div_ceil(10).max(1)
+    });
+    let critic_curvature = (0..rows)
+        .into_par_iter()
+        .map(|r| {
+            (every > 0 && (r % every == 0 || r + 1 == rows))
+                .then(|| crate::hessian::match_curvature(run, label, r))
+                .transpose()
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Plasticity {
+        critic_curvature,
+        curvature_every: every,
         reference: label.into(),
         batch_size: k,
         tau,

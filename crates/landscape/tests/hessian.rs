@@ -141,3 +141,35 @@ fn lanczos_finds_the_extremes_of_the_exact_spectrum() {
         );
     }
 }
+
+#[test]
+fn hutchinsons_trace_is_unbiased_and_exact_on_a_diagonal() {
+    // on a diagonal operator every Rademacher sample gives the trace exactly
+    let d: Vec<f64> = (0..20).map(|i| i as f64 - 4.5).collect();
+    let hvp = |v: &[f64]| v.iter().zip(&d).map(|(a, b)| a * b).collect::<Vec<f64>>();
+    let t = landscape::hessian::hutchinson_trace(&hvp, 20, &[], 3, 0);
+    assert!((t - d.iter().sum::<f64>()).abs() < 1e-12);
+    // on the network's Hessian, 4000 samples land near the exact trace
+    let (spec, w, x, y) = case(Activation::Tanh, Activation::Identity);
+    let c = MatchCurvature {
+        spec: &spec,
+        inputs: &x,
+        targets: &y,
+        coefficient: 1.0,
+        frozen: vec![],
+    };
+    let p = w.len();
+    let exact: f64 = (0..p)
+        .map(|j| {
+            let mut e = vec![0.0; p];
+            e[j] = 1.0;
+            c.hvp(&w, &e)[j]
+        })
+        .sum();
+    let est = landscape::hessian::hutchinson_trace(&|v| c.hvp(&w, v), p, &[], 4000, 3);
+    // 4000 samples: within 5 % here (the estimator's variance is 2 Σ_{i≠j} H_ij² per sample)
+    assert!(
+        (est - exact).abs() <= 0.05 * exact.abs(),
+        "{est} vs {exact}"
+    );
+}

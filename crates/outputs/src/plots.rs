@@ -750,7 +750,7 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
     (1..=lc).for_each(|l| write!(csv, ",critic_norm_{l}").unwrap());
     csv.push_str(",actor_dormant,actor_srank,actor_drift");
     (1..=la).for_each(|l| write!(csv, ",actor_norm_{l}").unwrap());
-    csv.push('\n');
+    csv.push_str(",hessian_top,hessian_bottom,hessian_ratio,hessian_trace\n");
     for (k, (c, a)) in g.critic.iter().zip(&g.actor).enumerate() {
         write!(
             csv,
@@ -763,6 +763,10 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
             m.layer_norms
                 .iter()
                 .for_each(|v| write!(csv, ",{v}").unwrap());
+        }
+        match &g.critic_curvature[k] {
+            Some(h) => write!(csv, ",{},{},{},{}", h.top, h.bottom, h.ratio, h.trace).unwrap(),
+            None => csv.push_str(",,,,"),
         }
         csv.push('\n');
     }
@@ -805,7 +809,24 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
                 pair(&|m| m.drift),
                 false,
             ),
-        ],
+        ]
+        .into_iter()
+        .chain(g.critic_curvature.iter().any(Option::is_some).then(|| {
+            let at = |f: fn(&landscape::hessian::Curvature) -> f64| -> Vec<(f64, f64)> {
+                x.iter()
+                    .zip(&g.critic_curvature)
+                    .filter_map(|(&t, c)| c.as_ref().map(|c| (t, f(c))))
+                    .filter(|p| p.1 > 0.0)
+                    .collect()
+            };
+            panel(
+                "critic match loss curvature on the batch (Lanczos top eigenvalue, Hutchinson trace)",
+                "value",
+                vec![series("λmax", at(|c| c.top)), series("trace", at(|c| c.trace))],
+                true,
+            )
+        }))
+        .collect::<Vec<_>>(),
     )?;
     Ok(())
 }
