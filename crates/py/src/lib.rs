@@ -152,7 +152,7 @@ fn load_run<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> 
     let refs = PyDict::new(py);
     for label in &manifest.references {
         let p = dir.join("reference").join(format!("{label}.safetensors"));
-        // `final` is named before it is written (a kill in between leaves it to the next run)
+        // earlier writers named `final` before writing it: a kill in between left it missing
         if p.exists() {
             refs.set_item(label, tensors(py, &p, None, |v| run::read_tensors(&p, v))?)?;
         }

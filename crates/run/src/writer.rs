@@ -482,7 +482,9 @@ impl RunWriter {
     /// the 4 KB manifest (420 MB of 550 MB written for 10⁵ snapshots); a kill now loses at most
     /// the last 0.1 s, and the manifest still vouches for the snapshots and logs together.
     pub fn checkpoint_soon(&mut self) -> Result<(), RunError> {
-        if self.last_checkpoint.elapsed().as_secs_f64() < 0.1 {
+        // the first `final` is not held back: until one is on disk a killed run has no batch
+        let first_final = self.pending_final.is_some() && self.last_final.is_none();
+        if self.last_checkpoint.elapsed().as_secs_f64() < 0.1 && !first_final {
             return Ok(());
         }
         self.save(false)
@@ -512,13 +514,11 @@ impl RunWriter {
                 || self
                     .last_final
                     .is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0));
-        if write_final && !m.references.iter().any(|l| l == "final") {
-            m.references.push("final".into());
-        }
         self.write_manifest()?;
         self.last_checkpoint = std::time::Instant::now();
-        // After the manifest: a kill in between leaves `final` one episode behind, whose snapshot
-        // is on disk — never ahead of the snapshots it needs.
+        // After the manifest, so `final` is never ahead of the snapshots it needs: a kill in
+        // between leaves it behind. `reference` lists it, so the first one is named by the next
+        // manifest, once it exists: a manifest never names a batch that is not on disk.
         if write_final {
             let b = self.pending_final.take().expect("checked");
             self.reference("final", &b)?;

@@ -664,3 +664,47 @@ fn recording_writes_bytes_linear_in_the_snapshots() {
     // the old whole-file rewrite wrote the snapshots ~N/2 times over (quadratic)
     assert!(written > 2 * snaps, "{written} {snaps}");
 }
+
+/// A manifest never names a reference batch that is not on disk: the first `final` is written
+/// after the manifest that vouches for its snapshot, so it is named by the next one (a kill in
+/// between left a manifest naming a missing `final`, and `landscape` refused the run).
+#[test]
+fn a_manifest_names_only_reference_batches_on_disk() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = write_run(t.path(), 2);
+    let b = ReferenceBatch {
+        state_dim: 4,
+        action_dim: 1,
+        states: vec![0.1; 4],
+        actions: vec![0.5],
+        costs: vec![0.0],
+        next_states: vec![0.2; 4],
+        next_actions: vec![0.5],
+        dones: vec![0.0],
+        td_targets: vec![0.3],
+        episode: Some(2),
+        ..Default::default()
+    };
+    let final_path = t.path().join("reference/final.safetensors");
+    assert!(!final_path.exists());
+    w.set_final(b);
+    w.checkpoint().unwrap();
+    let names = |p: &Path| -> Vec<String> {
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p.join("run.json")).unwrap()).unwrap();
+        j["references"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap().to_string())
+            .collect()
+    };
+    // the manifest on disk was written before the batch: it does not name it
+    assert!(final_path.exists());
+    assert!(!names(t.path()).contains(&"final".to_string()));
+    w.checkpoint().unwrap();
+    assert!(names(t.path()).contains(&"final".to_string()));
+    w.finish(false).unwrap();
+    let r = Run::open(t.path()).unwrap();
+    assert_eq!(r.reference("final").unwrap().episode, Some(2));
+}
