@@ -25,3 +25,6 @@ PY
 for i in 1 2 3; do
   /usr/bin/time -f "  %e s wall, %M kB peak" target/release/rlscape surface "$tmp/run" --out "$tmp/s$i" --horizon 500 2>&1 | tail -2
 done
+# issue 13's robustness benchmark on the same copy: 256 plants at each of the 5 default sizes,
+# initial attitudes turned up to 30°, 1280 full 5000-step flights
+/usr/bin/time -f "  %e s wall, %M kB peak" target/release/rlscape robustness "$tmp/run" --out "$tmp/rob" --attitude 30 2>&1 | tail -2

@@ -18,6 +18,11 @@ use serde::{Deserialize, Serialize};
 pub fn dormant(spec: &MlpSpec, w: &[f64], x: &[f64], batch: usize, tau: f64) -> (usize, usize) {
     let mut ws = Workspace::default();
     spec.forward(w, x, batch, &mut ws);
+    dormant_in(spec, &ws, batch, tau)
+}
+
+/// [`dormant`] of the forward pass `ws` holds.
+fn dormant_in(spec: &MlpSpec, ws: &Workspace<f64>, batch: usize, tau: f64) -> (usize, usize) {
     let hidden = spec.layers.len().saturating_sub(2);
     let (mut dormant, mut total) = (0, 0);
     for l in 0..hidden {
@@ -125,9 +130,10 @@ fn metrics(
     tau: f64,
     delta: f64,
 ) -> NetMetrics {
-    let (d, total) = dormant(spec, w, x, batch, tau);
+    // one forward pass serves the dormant count and the penultimate features
     let mut ws = Workspace::default();
     spec.forward(w, x, batch, &mut ws);
+    let (d, total) = dormant_in(spec, &ws, batch, tau);
     let pen = spec.layers.len().saturating_sub(2);
     let srank = if pen == 0 {
         0

@@ -107,29 +107,13 @@ fn random_axis(rng: &mut impl Rng) -> [f64; 3] {
     }
 }
 
-/// Whether `j` is positive definite (Cholesky succeeds) and its principal moments satisfy the
+/// Whether `j` is positive definite (its principal moments all positive) and they satisfy the
 /// triangle inequality (each at most the sum of the other two), as a rigid body's do.
 pub fn physical(j: &[[f64; 3]; 3]) -> bool {
     let flat: Vec<f64> = j.iter().flatten().copied().collect();
     let (l, _) = crate::linalg::symmetric_eigen(&flat, 3);
-    let pd = {
-        // Cholesky
-        let mut ok = true;
-        let mut c = [[0.0; 3]; 3];
-        for i in 0..3 {
-            for k in 0..=i {
-                let s: f64 = (0..k).map(|m| c[i][m] * c[k][m]).sum();
-                if i == k {
-                    let d = j[i][i] - s;
-                    ok &= d > 0.0;
-                    c[i][i] = d.max(0.0).sqrt();
-                } else {
-                    c[i][k] = (j[i][k] - s) / c[k][k].max(f64::MIN_POSITIVE);
-                }
-            }
-        }
-        ok
-    };
+    // positive definite: every principal moment positive (the eigenvalues already at hand)
+    let pd = l.iter().all(|&m| m > 0.0);
     pd && (0..3).all(|i| l[i] <= l[(i + 1) % 3] + l[(i + 2) % 3])
 }
 

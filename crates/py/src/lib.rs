@@ -58,10 +58,7 @@ fn tensors<'py>(
     let mut failed = None;
     read(&mut |name, stored, shape, data| {
         let mut shape = shape.to_vec();
-        let size = match stored {
-            Stored::F32 => 4,
-            Stored::F64 | Stored::I64 => 8,
-        };
+        let size = stored.size();
         let mut data = data;
         if let Some(n) = rows {
             if shape.first().is_none_or(|&r| r < n) {

@@ -15,7 +15,8 @@ use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
 impl Stored {
-    pub(crate) fn size(self) -> usize {
+    /// Bytes per value.
+    pub fn size(self) -> usize {
         match self {
             Stored::F32 => 4,
             Stored::F64 | Stored::I64 => 8,
