@@ -67,7 +67,7 @@ enum Command {
         /// output directory: landscape.json, landscape.safetensors, the figures
         #[arg(long)]
         out: PathBuf,
-        #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
+        #[arg(long, default_value = "pca", value_parser = landscape::DirectionKind::NAMES)]
         directions: String,
         /// final | episode-N | step-N (the run's reference batches)
         #[arg(long, default_value = "final")]
@@ -97,7 +97,7 @@ enum Command {
         /// output directory: surface.json, surface.safetensors, the figures
         #[arg(long)]
         out: PathBuf,
-        #[arg(long, default_value = "pca", value_parser = ["pca", "random", "filter"])]
+        #[arg(long, default_value = "pca", value_parser = landscape::DirectionKind::NAMES)]
         directions: String,
         /// final | episode-N | step-N: the plane's centre, as for `landscape --net actor`
         #[arg(long, default_value = "final")]
@@ -147,6 +147,49 @@ enum Command {
         /// every one for a critic of ≤ 20 000 parameters, else 10 across the run)
         #[arg(long)]
         hessian_every: Option<usize>,
+    },
+    /// The Hessian spectrum of the critic match loss or the actor loss at one snapshot: the
+    /// top and bottom eigenvalues (the whole spectrum for small networks, else Lanczos on exact
+    /// Hessian–vector products), Hutchinson's trace, and the density by stochastic Lanczos
+    /// quadrature
+    Hessian {
+        /// run directory
+        run: PathBuf,
+        /// output directory: hessian.json, hessian_density.png/.svg, hessian_top.png/.svg
+        #[arg(long)]
+        out: PathBuf,
+        /// critic: the critic match loss (eq. 2.9); actor: the actor loss, its critics frozen
+        #[arg(long, default_value = "critic", value_parser = ["critic", "actor"])]
+        net: String,
+        /// final | episode-N | step-N: the reference batch (targets, probe states)
+        #[arg(long, default_value = "final")]
+        reference: String,
+        /// the snapshot (default: the reference batch's)
+        #[arg(long)]
+        snapshot: Option<usize>,
+        /// largest eigenvalues wanted
+        #[arg(long, default_value_t = 20)]
+        top: usize,
+        /// smallest eigenvalues wanted
+        #[arg(long, default_value_t = 5)]
+        bottom: usize,
+        /// auto: the whole Hessian up to 2000 free parameters, else Lanczos
+        #[arg(long, default_value = "auto", value_parser = ["auto", "exact", "lanczos"])]
+        method: String,
+        /// Lanczos's step limit (default 10k + 100, k the larger of --top and --bottom)
+        #[arg(long)]
+        max_steps: Option<usize>,
+        /// Hutchinson's Rademacher samples for the trace
+        #[arg(long, default_value_t = 50)]
+        trace_samples: usize,
+        /// SLQ: start vectors, and Lanczos steps for each
+        #[arg(long, default_value_t = 4)]
+        density_vectors: usize,
+        #[arg(long, default_value_t = 80)]
+        density_steps: usize,
+        /// seed of the Lanczos start, the trace's and the density's draws
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// The closed loop of every actor snapshot linearised at the target state: its eigenvalues,
     /// spectral radius and the damping of its slowest mode, beside the snapshot's J̃_H
@@ -380,6 +423,73 @@ fn run(cmd: Command) -> Result<()> {
             out,
             duration,
         } => simulate::simulate(&preset, &out, duration),
+        Command::Hessian {
+            run,
+            out,
+            net,
+            reference,
+            snapshot,
+            top,
+            bottom,
+            method,
+            max_steps,
+            trace_samples,
+            density_vectors,
+            density_steps,
+            seed,
+        } => {
+            let o = landscape::hessian::Options {
+                target: if net == "actor" {
+                    landscape::hessian::Target::Actor
+                } else {
+                    landscape::hessian::Target::Critic
+                },
+                reference: landscape::Reference::parse(&reference).map_err(|e| usage(e.0))?,
+                snapshot,
+                top,
+                bottom,
+                exact: match method.as_str() {
+                    "exact" => Some(true),
+                    "lanczos" => Some(false),
+                    _ => None,
+                },
+                max_steps,
+                trace_samples,
+                density_vectors,
+                density_steps,
+                seed,
+            };
+            writable_out(&out)?;
+            let r = run::Run::open(&run)?;
+            let h = landscape::hessian::analyse(&r, &o).map_err(|e| usage(e.0))?;
+            outputs::plots::write_hessian(&h, &out).map_err(cli_error)?;
+            let [te, tt, td] = h.seconds;
+            println!(
+                "{}: {} loss at snapshot {} (step {}), {} free parameters; λmax {:.6e}, λmin {:.6e} ({}{}, {te:.2} s); trace {:.4e} ({} samples, {tt:.2} s); density from {}×{} SLQ steps ({td:.2} s); wrote hessian.json, hessian_density.png/.svg, hessian_top.png/.svg",
+                out.display(),
+                h.net.as_str(),
+                h.snapshot,
+                h.step,
+                h.free_parameters,
+                h.top[0],
+                h.bottom.first().copied().unwrap_or(f64::NAN),
+                h.method,
+                if h.method == "lanczos" {
+                    format!(
+                        ", {} steps{}",
+                        h.lanczos_steps,
+                        if h.converged { "" } else { ", NOT converged: see residual_top" }
+                    )
+                } else {
+                    String::new()
+                },
+                h.trace,
+                h.trace_samples,
+                o.density_vectors,
+                o.density_steps
+            );
+            Ok(())
+        }
         Command::Geometry {
             run,
             out,
@@ -755,13 +865,9 @@ pub fn build_landscape(
     Ok(l)
 }
 
-/// `--directions` (clap has checked it is one of the three).
+/// `--directions` (clap has checked it is one of [`landscape::DirectionKind::NAMES`]).
 fn direction_kind(name: &str) -> landscape::DirectionKind {
-    match name {
-        "random" => landscape::DirectionKind::Random,
-        "filter" => landscape::DirectionKind::Filter,
-        _ => landscape::DirectionKind::Pca,
-    }
+    landscape::DirectionKind::parse(name).expect("clap checked the name")
 }
 
 pub fn write_landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {

@@ -236,7 +236,7 @@ fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
         assert_eq!(ma[k], mb[k], "run.json {k}");
     }
     for (threads, run, out) in [("1", &a, "la"), ("2", &b, "lb")] {
-        for dirs in ["pca", "filter"] {
+        for dirs in ["pca", "filter", "hessian"] {
             let dir = t.path().join(format!("{out}-{dirs}"));
             landscape(
                 run,
@@ -246,7 +246,7 @@ fn same_seed_gives_identical_bytes_with_one_and_two_threads() {
             );
         }
     }
-    for dirs in ["pca", "filter"] {
+    for dirs in ["pca", "filter", "hessian"] {
         for f in ["landscape.safetensors", "landscape.json"] {
             let x = std::fs::read(t.path().join(format!("la-{dirs}")).join(f)).unwrap();
             let y = std::fs::read(t.path().join(format!("lb-{dirs}")).join(f)).unwrap();

@@ -255,7 +255,8 @@ fn a_killed_run_says_interrupted_and_stays_analysable() {
 
 /// A run that diverged before its first reference batch is not damaged: the landscape says
 /// so. A run whose critic snapshots hold a NaN (a recorder that did not stop at the last finite
-/// one) is refused naming the rows, not as "snapshots that do not move".
+/// one) is refused naming the rows, not as "snapshots that do not move", and its Hessian at
+/// that snapshot is refused too.
 #[test]
 fn landscape_refusals_say_what_the_run_is() {
     let t = tempfile::tempdir().unwrap();
@@ -317,6 +318,31 @@ fn landscape_refusals_say_what_the_run_is() {
         ],
     );
     assert!(!out.exists());
+    // its Hessian there is undefined; the finite snapshot before it has one
+    refused(
+        &[
+            "hessian",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--snapshot",
+            &(rows - 1).to_string(),
+        ],
+        &[
+            &format!("snapshot {} of critic holds a non-finite weight", rows - 1),
+            "--snapshot",
+        ],
+    );
+    assert!(!out.exists());
+    let o = rlscape(&[
+        "hessian",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--snapshot",
+        &(rows - 2).to_string(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// `simulate` streams its trajectory to disk (issue 17): memory stays flat however long the run

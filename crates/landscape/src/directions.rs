@@ -19,15 +19,33 @@ pub enum DirectionKind {
     Random,
     /// filter-normalised random pair (Li et al. 2018), not orthogonalised
     Filter,
+    /// the unit eigenvectors of the loss's two largest Hessian eigenvalues at the reference
+    /// (issue 13): the plane of steepest curvature
+    Hessian,
 }
 
 impl DirectionKind {
+    pub const NAMES: [&'static str; 4] = ["pca", "random", "filter", "hessian"];
+
     pub fn as_str(self) -> &'static str {
         match self {
             DirectionKind::Pca => "pca",
             DirectionKind::Random => "random",
             DirectionKind::Filter => "filter",
+            DirectionKind::Hessian => "hessian",
         }
+    }
+
+    /// The kind `name` names (one of [`DirectionKind::NAMES`]).
+    pub fn parse(name: &str) -> Option<Self> {
+        [
+            DirectionKind::Pca,
+            DirectionKind::Random,
+            DirectionKind::Filter,
+            DirectionKind::Hessian,
+        ]
+        .into_iter()
+        .find(|k| k.as_str() == name)
     }
 }
 
@@ -40,6 +58,8 @@ pub struct Directions {
     pub explained_variance: Vec<f64>,
     /// cos∠(δ, η) (0 for the orthonormal kinds)
     pub cosine: f64,
+    /// Hessian: the eigenvalues of δ and η (empty otherwise)
+    pub eigenvalues: Vec<f64>,
 }
 
 /// Multiply–adds of the snapshots' Gram matrix from which [`pca`] treats a run as large: the
@@ -163,11 +183,17 @@ pub fn pca(snaps: &Matrix) -> Result<Directions, String> {
         cosine: dot(&delta, &eta),
         delta,
         eta,
+        eigenvalues: vec![],
     })
 }
 
 fn gaussian(p: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
     (0..p).map(|_| StandardNormal.sample(rng)).collect()
+}
+
+/// cos∠(a, b).
+pub fn cosine(a: &[f64], b: &[f64]) -> f64 {
+    dot(a, b) / (norm(a) * norm(b)).max(f64::MIN_POSITIVE)
 }
 
 /// A random orthonormal pair: two Gaussian vectors, Gram–Schmidt. Entries in `frozen` (the
@@ -192,6 +218,7 @@ pub fn random(p: usize, seed: u64, frozen: &[std::ops::Range<usize>]) -> Directi
         delta,
         eta,
         explained_variance: vec![],
+        eigenvalues: vec![],
     }
 }
 
@@ -213,13 +240,14 @@ pub fn filter_normalized(
     };
     let delta = make();
     let eta = make();
-    let cosine = dot(&delta, &eta) / (norm(&delta) * norm(&eta)).max(f64::MIN_POSITIVE);
+    let cosine = cosine(&delta, &eta);
     Directions {
         kind: DirectionKind::Filter,
         delta,
         eta,
         explained_variance: vec![],
         cosine,
+        eigenvalues: vec![],
     }
 }
 

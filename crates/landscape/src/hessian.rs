@@ -1,290 +1,608 @@
-//! Curvature of the critic match loss (issue 13, part 1, in part): exact Hessian–vector products
-//! and the top of the spectrum by Lanczos.
+//! Spectra of a loss's Hessian (issue 13, part 1), on the exact products of [`crate::hvp`]:
+//! - small networks: the whole Hessian, a column per product, and its symmetric
+//!   eigendecomposition by nalgebra;
+//! - any network: Lanczos with full reorthogonalisation for the top-k and bottom-k
+//!   eigenvalues (and their Ritz vectors), stopped once every wanted Ritz pair's residual bound
+//!   is below a tolerance; Hutchinson's trace; the spectral density by stochastic Lanczos
+//!   quadrature (Ubaru, Chen & Saad 2017; PyHessian's method).
 //!
-//! L(w) = c · (1/B) Σ_b (Q(x_b; w) − y_b)² (eq. 2.9 / 4.3 for one critic, its targets frozen).
-//! Hv is Pearlmutter's R-operator (1994) on the network, in f64, sample by sample: a forward
-//! pass and its directional derivative along v, then the backward pass and its directional
-//! derivative. This is forward-over-reverse, exact up to rounding, with no step size. Entries
-//! held at zero (a network without biases) are projected out: v is zeroed there, and so is Hv.
-//! Lanczos runs on these products with full reorthogonalisation.
+//! Everything is seeded and sequential per product, and the long dot products are summed over
+//! fixed chunks in chunk order, so the thread count never changes a bit.
 
-use nn::{Activation, MlpSpec};
+use crate::hvp::{frozen_biases, ActorValueHessian, Hessian, MatchHessian, SoftActorHessian};
+use crate::LandscapeError;
 use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
 
-/// σ, σ′ and σ″ of an activation, in terms of the activated value a = σ(z) (and z for ReLU).
-fn derivs(act: Activation, z: f64, a: f64) -> (f64, f64) {
-    match act {
-        Activation::Identity => (1.0, 0.0),
-        Activation::Relu => (f64::from(u8::from(z > 0.0)), 0.0),
-        Activation::Tanh => {
-            let d = 1.0 - a * a;
-            (d, -2.0 * a * d)
+/// Entries per chunk of the basis's dot products (a chunk of each vector stays in cache).
+const CHUNK: usize = 8192;
+
+/// Σ a_i b_i in a fixed order: four interleaved partial sums, then their sum.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            s[l] += x[l] * y[l];
         }
-        // tanh(z/2)
-        Activation::Bipolar => {
-            let d = 0.5 * (1.0 - a * a);
-            (d, -a * d)
-        }
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        t += x * y;
+    }
+    t
+}
+
+/// ⟨a, b⟩ over long vectors: chunk partial sums in parallel, added in chunk order.
+fn long_dot(a: &[f64], b: &[f64]) -> f64 {
+    let parts: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(|(x, y)| dot(x, y))
+        .collect();
+    parts.iter().sum()
+}
+
+fn zero(v: &mut [f64], frozen: &[Range<usize>]) {
+    for r in frozen {
+        v[r.clone()].iter_mut().for_each(|x| *x = 0.0);
     }
 }
 
-fn activate(act: Activation, z: f64) -> f64 {
-    match act {
-        Activation::Identity => z,
-        Activation::Relu => z.max(0.0),
-        Activation::Tanh => z.tanh(),
-        Activation::Bipolar => (0.5 * z).tanh(),
-    }
+fn free_count(h: &dyn Hessian) -> usize {
+    h.dim() - h.frozen().iter().map(|r| r.len()).sum::<usize>()
 }
 
-/// The match loss of one scalar critic on a fixed batch.
-pub struct MatchCurvature<'a> {
-    pub spec: &'a MlpSpec,
-    /// inputs [B, n_in] row-major (concat(state, action))
-    pub inputs: &'a [f64],
-    /// frozen targets y [B]
-    pub targets: &'a [f64],
-    /// the loss's coefficient c
-    pub coefficient: f64,
-    /// parameter ranges held at zero (projected out)
-    pub frozen: Vec<std::ops::Range<usize>>,
-}
-
-impl MatchCurvature<'_> {
-    fn project(&self, v: &mut [f64]) {
-        for r in &self.frozen {
-            v[r.clone()].iter_mut().for_each(|x| *x = 0.0);
-        }
-    }
-
-    /// (L(w), ∇L(w), and when `v` is given, H v).
-    pub fn eval(&self, w: &[f64], v: Option<&[f64]>) -> (f64, Vec<f64>, Option<Vec<f64>>) {
-        let spec = self.spec;
-        assert_eq!(spec.n_outputs(), 1, "a scalar critic");
-        let ranges = spec.layer_ranges();
-        let nl = ranges.len();
-        let n_in = spec.n_inputs();
-        let b = self.targets.len();
-        let v = v.map(|v| {
-            let mut v = v.to_vec();
-            self.project(&mut v);
-            v
-        });
-        let (mut loss, mut grad) = (0.0, vec![0.0; w.len()]);
-        let mut hv = v.as_ref().map(|_| vec![0.0; w.len()]);
-        let act = |l: usize| {
-            if l + 1 == nl {
-                spec.output_activation
-            } else {
-                spec.hidden_activation
-            }
-        };
-        let s = spec.output_scale;
-        for k in 0..b {
-            // forward, and its derivative along v
-            let mut a: Vec<Vec<f64>> = vec![self.inputs[k * n_in..(k + 1) * n_in].to_vec()];
-            let mut ra: Vec<Vec<f64>> = vec![vec![0.0; n_in]];
-            let (mut zs, mut rzs) = (vec![], vec![]);
-            for (l, r) in ranges.iter().enumerate() {
-                let (wl, bl) = (&w[r.weight.clone()], &w[r.bias.clone()]);
-                let prev = &a[l];
-                let z: Vec<f64> = (0..r.n_out)
-                    .map(|o| {
-                        bl[o]
-                            + (0..r.n_in)
-                                .map(|i| wl[o * r.n_in + i] * prev[i])
-                                .sum::<f64>()
-                    })
-                    .collect();
-                let next: Vec<f64> = z.iter().map(|&zi| activate(act(l), zi)).collect();
-                if let Some(v) = &v {
-                    let (vl, cl) = (&v[r.weight.clone()], &v[r.bias.clone()]);
-                    let rprev = &ra[l];
-                    let rz: Vec<f64> = (0..r.n_out)
-                        .map(|o| {
-                            cl[o]
-                                + (0..r.n_in)
-                                    .map(|i| {
-                                        vl[o * r.n_in + i] * prev[i] + wl[o * r.n_in + i] * rprev[i]
-                                    })
-                                    .sum::<f64>()
-                        })
-                        .collect();
-                    let rnext = rz
-                        .iter()
-                        .zip(&z)
-                        .zip(&next)
-                        .map(|((rzi, &zi), &ai)| derivs(act(l), zi, ai).0 * rzi)
-                        .collect();
-                    ra.push(rnext);
-                    rzs.push(rz);
-                }
-                zs.push(z);
-                a.push(next);
-            }
-            let y = s * a[nl][0];
-            let r = y - self.targets[k];
-            loss += self.coefficient * r * r;
-            // backward, and its derivative along v: ∂ℓ/∂y = 2c r / B, ∂²ℓ/∂y² = 2c / B
-            let dy = 2.0 * self.coefficient * r / b as f64;
-            let mut g = vec![s * dy];
-            let mut rg = v
-                .as_ref()
-                .map(|_| vec![s * 2.0 * self.coefficient / b as f64 * s * ra[nl][0]]);
-            for l in (0..nl).rev() {
-                let rr = &ranges[l];
-                let wl = &w[rr.weight.clone()];
-                let (d1, d2): (Vec<f64>, Vec<f64>) = zs[l]
-                    .iter()
-                    .zip(&a[l + 1])
-                    .map(|(&zi, &ai)| derivs(act(l), zi, ai))
-                    .unzip();
-                let delta: Vec<f64> = g.iter().zip(&d1).map(|(gi, di)| gi * di).collect();
-                for o in 0..rr.n_out {
-                    for i in 0..rr.n_in {
-                        grad[rr.weight.start + o * rr.n_in + i] += delta[o] * a[l][i];
-                    }
-                    grad[rr.bias.start + o] += delta[o];
-                }
-                let gprev: Vec<f64> = (0..rr.n_in)
-                    .map(|i| (0..rr.n_out).map(|o| wl[o * rr.n_in + i] * delta[o]).sum())
-                    .collect();
-                if let (Some(v), Some(rgv), Some(h)) = (&v, rg.as_mut(), hv.as_mut()) {
-                    let vl = &v[rr.weight.clone()];
-                    let rdelta: Vec<f64> = (0..rr.n_out)
-                        .map(|o| d2[o] * rzs[l][o] * g[o] + d1[o] * rgv[o])
-                        .collect();
-                    for o in 0..rr.n_out {
-                        for i in 0..rr.n_in {
-                            h[rr.weight.start + o * rr.n_in + i] +=
-                                rdelta[o] * a[l][i] + delta[o] * ra[l][i];
-                        }
-                        h[rr.bias.start + o] += rdelta[o];
-                    }
-                    *rgv = (0..rr.n_in)
-                        .map(|i| {
-                            (0..rr.n_out)
-                                .map(|o| {
-                                    vl[o * rr.n_in + i] * delta[o] + wl[o * rr.n_in + i] * rdelta[o]
-                                })
-                                .sum()
-                        })
-                        .collect();
-                }
-                g = gprev;
+/// w −= Σ_i ⟨q_i, w⟩ q_i over the rows `rows` of `basis` ([·, p] row-major): the
+/// coefficients from chunk partial sums added in chunk order, the update chunk by chunk.
+fn project_out(basis: &[f64], rows: &[usize], p: usize, w: &mut [f64]) {
+    let parts: Vec<Vec<f64>> = w
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, wc)| {
+            rows.iter()
+                .map(|&i| dot(&basis[i * p + c * CHUNK..][..wc.len()], wc))
+                .collect()
+        })
+        .collect();
+    let coef: Vec<f64> = (0..rows.len())
+        .map(|r| parts.iter().map(|pc| pc[r]).sum())
+        .collect();
+    w.par_chunks_mut(CHUNK).enumerate().for_each(|(c, wc)| {
+        for (&i, ci) in rows.iter().zip(&coef) {
+            let q = &basis[i * p + c * CHUNK..][..wc.len()];
+            for (x, y) in wc.iter_mut().zip(q) {
+                *x -= ci * y;
             }
         }
-        self.project(&mut grad);
-        if let Some(h) = hv.as_mut() {
-            self.project(h);
-        }
-        (loss / b as f64, grad, hv)
-    }
+    });
+}
 
-    /// H v at `w`.
-    pub fn hvp(&self, w: &[f64], v: &[f64]) -> Vec<f64> {
-        self.eval(w, Some(v)).2.expect("asked for")
+/// A Lanczos tridiagonalisation T = Qᵀ H Q.
+struct Krylov {
+    alpha: Vec<f64>,
+    /// β_j couples q_j and q_{j+1}; the last one is the residual's norm after the last step
+    beta: Vec<f64>,
+    /// the (semi-)orthonormal basis, [steps, p] row-major
+    basis: Vec<f64>,
+    /// steps whose vector was orthogonalised against the whole basis
+    reorthogonalised: usize,
+}
+
+impl Krylov {
+    /// T's eigenvalues (descending) and components `comps` of its unit eigenvectors:
+    /// `rows[r][i]` is component `comps[r]` of eigenvector i.
+    fn ritz(&self, comps: &[usize]) -> (Vec<f64>, Vec<Vec<f64>>) {
+        crate::linalg::tridiagonal_values(&self.alpha, &self.beta, comps)
     }
 }
 
-/// The `k` largest and `k` smallest eigenvalues of the symmetric operator `hvp` on R^p (the
-/// projected-out entries `frozen` excluded), by `iters` Lanczos steps with full
-/// reorthogonalisation from a seeded start. Returns (top, bottom), each ordered from the
-/// extreme inwards.
-pub fn lanczos(
-    hvp: &dyn Fn(&[f64]) -> Vec<f64>,
-    p: usize,
-    frozen: &[std::ops::Range<usize>],
-    k: usize,
-    iters: usize,
-    seed: u64,
-) -> (Vec<f64>, Vec<f64>) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let free = p - frozen.iter().map(|r| r.len()).sum::<usize>();
-    let m = iters.min(free).max(1);
-    let zero = |v: &mut [f64]| {
-        for r in frozen {
-            v[r.clone()].iter_mut().for_each(|x| *x = 0.0);
-        }
+/// Up to `max_steps` Lanczos steps on `h` from the unit vector `q`, kept semi-orthogonal by
+/// partial reorthogonalisation (Simon 1984): the recurrence ω_{j+1,k} estimates q_{j+1}ᵀq_k
+/// from T alone, and only when some |ω| exceeds √ε is the new vector orthogonalised, against
+/// the q_k whose |ω| exceeds ε^¾ and their neighbours (a second pass when the first removed
+/// most of it: Kahan's "twice is enough"), and the next one against the same set. Semi-orthogonality keeps T's eigenvalues those of H's projection to
+/// rounding, with no ghost copies, at a fraction of full reorthogonalisation's memory traffic,
+/// which dominates the cost when products are cheap. (The basis stays in f64: an f32 copy
+/// would leave components of 10⁻⁸/√p of the vector after each reorthogonalisation, and the ω
+/// estimates, reset to ε, would no longer bound the loss.) `stop(krylov)` is asked every 10
+/// steps whether to end early.
+fn tridiagonalise(
+    h: &dyn Hessian,
+    mut q: Vec<f64>,
+    max_steps: usize,
+    stop: &mut dyn FnMut(&Krylov) -> bool,
+) -> Krylov {
+    let p = h.dim();
+    let frozen = h.frozen();
+    let eps = f64::EPSILON;
+    let mut k = Krylov {
+        alpha: vec![],
+        beta: vec![],
+        basis: Vec::with_capacity(max_steps.min(64) * p),
+        reorthogonalised: 0,
     };
-    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let mut q: Vec<f64> = (0..p).map(|_| rng.gen_range(-1.0..1.0)).collect();
-    zero(&mut q);
-    let n0 = norm(&q);
-    q.iter_mut().for_each(|x| *x /= n0);
-    let mut basis: Vec<Vec<f64>> = vec![];
-    let (mut alpha, mut beta) = (vec![], vec![]);
-    for j in 0..m {
-        let mut wv = hvp(&q);
-        let a: f64 = wv.iter().zip(&q).map(|(x, y)| x * y).sum();
-        alpha.push(a);
-        for (x, y) in wv.iter_mut().zip(&q) {
-            *x -= a * y;
-        }
-        if let (Some(prev), Some(&b)) = (basis.last(), beta.last()) {
-            let prev: &Vec<f64> = prev;
-            for (x, y) in wv.iter_mut().zip(prev) {
-                *x -= b * y;
-            }
-        }
-        basis.push(q.clone());
-        // full reorthogonalisation, twice (classical Gram–Schmidt is lossy once)
-        for _ in 0..2 {
-            for u in &basis {
-                let c: f64 = wv.iter().zip(u).map(|(x, y)| x * y).sum();
-                for (x, y) in wv.iter_mut().zip(u) {
-                    *x -= c * y;
+    // ω_{j−1,·} and ω_{j,·} (ω_{j,j} = 1); ‖T‖ as the largest row sum so far
+    let (mut om_prev, mut om): (Vec<f64>, Vec<f64>) = (vec![], vec![1.0]);
+    let mut norm_t = 0.0f64;
+    let mut forced = false;
+    let mut rows: Vec<usize> = vec![];
+    let mut q_prev: Vec<f64> = vec![];
+    for j in 0..max_steps {
+        let mut w = h.apply(&q);
+        let mut a = long_dot(&w, &q);
+        // the three-term recurrence, w = Hq_j − α_j q_j − β_{j−1} q_{j−1}
+        let prev = (j > 0).then(|| (&q_prev[..], k.beta[j - 1]));
+        let sub = |w: &mut [f64], a: f64, prev: Option<(&[f64], f64)>| {
+            w.par_chunks_mut(CHUNK).enumerate().for_each(|(c, wc)| {
+                let at = c * CHUNK;
+                for (i, x) in wc.iter_mut().enumerate() {
+                    *x -= a * q[at + i];
                 }
+                if let Some((qp, b)) = prev {
+                    for (i, x) in wc.iter_mut().enumerate() {
+                        *x -= b * qp[at + i];
+                    }
+                }
+            });
+        };
+        sub(&mut w, a, prev);
+        // local reorthogonalisation against q_j, which rounding in α_j leaves behind
+        let da = long_dot(&w, &q);
+        sub(&mut w, da, None);
+        a += da;
+        let prev_beta = prev.map_or(0.0, |(_, pb)| pb);
+        k.alpha.push(a);
+        k.basis.extend_from_slice(&q);
+        let mut b = long_dot(&w, &w).sqrt();
+        norm_t = norm_t.max(a.abs() + b + prev_beta);
+        // ω_{j+1,k}: β_j ω_{j+1,k} = β_k ω_{j,k+1} + (α_k − α_j) ω_{j,k} + β_{k−1} ω_{j,k−1}
+        // − β_{j−1} ω_{j−1,k}, plus the rounding each step adds (its worst-case sign)
+        let mut om_next = vec![0.0; j + 2];
+        for kk in 0..j {
+            let mut t =
+                k.beta[kk] * om[kk + 1] + (k.alpha[kk] - a) * om[kk] - k.beta[j - 1] * om_prev[kk];
+            if kk > 0 {
+                t += k.beta[kk - 1] * om[kk - 1];
             }
+            om_next[kk] = (t + (eps * (k.beta[kk] + b + (k.alpha[kk] - a).abs())).copysign(t))
+                / b.max(1e-300);
         }
-        zero(&mut wv);
-        let b = norm(&wv);
-        if j + 1 == m || b < 1e-12 * alpha.iter().fold(0.0f64, |s, v| s.max(v.abs())).max(1e-300) {
+        om_next[j] = eps * norm_t / b.max(1e-300);
+        om_next[j + 1] = 1.0;
+        let lost = om_next[..j].iter().any(|x| x.abs() > eps.sqrt());
+        if lost && !forced {
+            // against every q_k whose estimate exceeds ε^¾, widened to the runs of neighbours
+            // they sit in (Simon's intervals); the next vector is done against the same set
+            let near: Vec<bool> = om_next[..=j]
+                .iter()
+                .map(|x| x.abs() > eps.powf(0.75))
+                .collect();
+            rows = (0..=j)
+                .filter(|&i| near[i] || near.get(i + 1) == Some(&true) || i > 0 && near[i - 1])
+                .collect();
+        }
+        if lost || forced {
+            if forced {
+                rows.push(j);
+            }
+            let before = b;
+            project_out(&k.basis, &rows, p, &mut w);
+            b = long_dot(&w, &w).sqrt();
+            if b < std::f64::consts::FRAC_1_SQRT_2 * before {
+                project_out(&k.basis, &rows, p, &mut w);
+            }
+            for &i in &rows {
+                om_next[i] = eps;
+            }
+            k.reorthogonalised += 1;
+            // the vector after a reorthogonalised one inherits its neighbours' loss: do it too
+            forced = !forced;
+        }
+        zero(&mut w, frozen);
+        b = long_dot(&w, &w).sqrt();
+        k.beta.push(b);
+        om_prev = std::mem::replace(&mut om, om_next);
+        let scale = k
+            .alpha
+            .iter()
+            .fold(0.0f64, |s, v| s.max(v.abs()))
+            .max(1e-300);
+        // an invariant subspace: T holds its eigenvalues exactly
+        if b <= 1e-13 * scale {
             break;
         }
-        beta.push(b);
-        q = wv.iter().map(|x| x / b).collect();
+        if (j + 1) % 10 == 0 && j + 1 < max_steps && stop(&k) {
+            break;
+        }
+        q_prev = std::mem::replace(&mut q, w.iter().map(|x| x / b).collect());
     }
-    let n = alpha.len();
-    let mut t = vec![0.0; n * n];
-    for i in 0..n {
-        t[i * n + i] = alpha[i];
-        if i + 1 < n {
-            t[i * n + i + 1] = beta[i];
-            t[(i + 1) * n + i] = beta[i];
+    k
+}
+
+/// A seeded start: uniform entries, the frozen ones zero, unit length.
+fn start(h: &dyn Hessian, seed: u64) -> Vec<f64> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut q: Vec<f64> = (0..h.dim()).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    zero(&mut q, h.frozen());
+    let n = long_dot(&q, &q).sqrt();
+    q.iter_mut().for_each(|x| *x /= n);
+    q
+}
+
+#[derive(Clone, Debug)]
+pub struct LanczosOptions {
+    /// top eigenvalues wanted
+    pub top: usize,
+    /// bottom eigenvalues wanted
+    pub bottom: usize,
+    /// Ritz vectors of the top eigenvalues wanted (≤ top)
+    pub vectors: usize,
+    /// at most this many steps (capped at the free parameter count)
+    pub max_steps: usize,
+    /// stop once every wanted eigenvalue is within tol · max|θ| of its Ritz value, by the
+    /// bound min(r, r²/gap) on the residual r = ‖H y − θ y‖
+    pub tol: f64,
+    pub seed: u64,
+}
+
+impl LanczosOptions {
+    /// The top `k` and bottom `k`, at most 10k + 100 steps, each eigenvalue to 10⁻¹⁰ of the
+    /// spectral norm. (The SAC critic's top 50 sit in a dense bulk and take 480 steps.)
+    pub fn new(k: usize) -> Self {
+        LanczosOptions {
+            top: k,
+            bottom: k,
+            vectors: 0,
+            max_steps: 10 * k + 100,
+            tol: 1e-10,
+            seed: 0,
         }
     }
-    let (ev, _) = crate::linalg::symmetric_eigen(&t, n);
-    let top: Vec<f64> = ev.iter().take(k).copied().collect();
-    let bottom: Vec<f64> = ev.iter().rev().take(k).copied().collect();
-    (top, bottom)
+}
+
+/// The extremes of a spectrum by Lanczos.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Spectrum {
+    /// descending
+    pub top: Vec<f64>,
+    /// ascending
+    pub bottom: Vec<f64>,
+    /// each eigenvalue's residual bound ‖H y − θ y‖ = β_m |s_m|
+    pub residual_top: Vec<f64>,
+    pub residual_bottom: Vec<f64>,
+    pub steps: usize,
+    /// of which this many were orthogonalised against the whole basis
+    pub reorthogonalised: usize,
+    /// every wanted pair met the tolerance (or the Krylov space became invariant)
+    pub converged: bool,
+    /// unit Ritz vectors of the first `vectors` top eigenvalues, each sign-fixed so that its
+    /// largest entry is positive
+    #[serde(skip)]
+    pub vectors: Vec<Vec<f64>>,
+}
+
+/// The wanted extremes of `h` by Lanczos ([`LanczosOptions`]). Errors when more eigenvalues are
+/// asked for than `h` has free parameters.
+pub fn lanczos(h: &dyn Hessian, o: &LanczosOptions) -> Result<Spectrum, LandscapeError> {
+    let free = free_count(h);
+    let want = o.top.max(o.bottom).max(o.vectors);
+    if want > free || o.top + o.bottom == 0 && o.vectors == 0 {
+        return Err(LandscapeError(format!(
+            "{want} eigenvalues asked for, but the loss has {free} free parameters: ask for between 1 and {free}"
+        )));
+    }
+    let max_steps = o.max_steps.max(want + 1).min(free);
+    // each Ritz pair's residual bound β_m |s_m,i| from the last components of T's eigenvectors
+    let judge = |k: &Krylov, ev: &[f64], last_row: &[f64]| -> (Vec<f64>, bool) {
+        let n = ev.len();
+        let last = *k.beta.last().expect("a step");
+        let res: Vec<f64> = last_row.iter().map(|s| last * s.abs()).collect();
+        let scale = ev.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        // an eigenvalue lies within min(r, r²/gap) of its Ritz value (Kato–Temple; the gap to
+        // the nearest other Ritz value standing in for the gap of the spectrum)
+        let bound = |i: usize| {
+            let gap = [i.checked_sub(1), (i + 1 < n).then_some(i + 1)]
+                .into_iter()
+                .flatten()
+                .map(|j| (ev[i] - ev[j]).abs())
+                .fold(f64::INFINITY, f64::min);
+            res[i].min(res[i] * res[i] / gap)
+        };
+        let ok = (0..o.top.min(n))
+            .chain((0..o.bottom.min(n)).map(|i| n - 1 - i))
+            .all(|i| bound(i) <= o.tol * scale);
+        (res, ok)
+    };
+    let mut stop = |k: &Krylov| {
+        k.alpha.len() > want && {
+            let (ev, rows) = k.ritz(&[k.alpha.len() - 1]);
+            judge(k, &ev, &rows[0]).1
+        }
+    };
+    let kr = tridiagonalise(h, start(h, o.seed), max_steps, &mut stop);
+    let n = kr.alpha.len();
+    // every component when Ritz vectors are wanted, else the last only
+    let comps: Vec<usize> = if o.vectors > 0 {
+        (0..n).collect()
+    } else {
+        vec![n - 1]
+    };
+    let (ev, rows) = kr.ritz(&comps);
+    let (res, ok) = judge(&kr, &ev, rows.last().expect("a component"));
+    let last = *kr.beta.last().expect("a step");
+    let scale = ev.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    let p = h.dim();
+    let vectors = (0..o.vectors.min(n))
+        .map(|i| {
+            let mut y = vec![0.0; p];
+            for (j, row) in rows.iter().enumerate() {
+                let c = row[i];
+                for (yv, qv) in y.iter_mut().zip(&kr.basis[j * p..(j + 1) * p]) {
+                    *yv += c * qv;
+                }
+            }
+            let norm = long_dot(&y, &y).sqrt();
+            let big = y
+                .iter()
+                .copied()
+                .fold(0.0f64, |m, v| if v.abs() > m.abs() { v } else { m });
+            let sign = if big < 0.0 { -1.0 } else { 1.0 };
+            y.iter_mut().for_each(|v| *v *= sign / norm);
+            y
+        })
+        .collect();
+    Ok(Spectrum {
+        top: ev.iter().take(o.top).copied().collect(),
+        bottom: ev.iter().rev().take(o.bottom).copied().collect(),
+        residual_top: res.iter().take(o.top).copied().collect(),
+        residual_bottom: res.iter().rev().take(o.bottom).copied().collect(),
+        steps: n,
+        reorthogonalised: kr.reorthogonalised,
+        converged: ok || last <= 1e-13 * scale,
+        vectors,
+    })
+}
+
+/// Free parameters up to which the whole Hessian is formed and decomposed (the chapter-2 and
+/// chapter-4 critics are below it; SAC's 2 × 256 are far above). nalgebra's symmetric
+/// eigendecomposition of a 2000 × 2000 matrix takes a few seconds here.
+pub const EXACT_MAX: usize = 2000;
+
+/// The whole Hessian on the free parameters, a column per product, symmetrised, and its
+/// eigenvalues (descending) by nalgebra.
+pub fn exact(h: &dyn Hessian) -> Result<Vec<f64>, LandscapeError> {
+    let p = h.dim();
+    let keep: Vec<usize> = (0..p)
+        .filter(|i| !h.frozen().iter().any(|r| r.contains(i)))
+        .collect();
+    let f = keep.len();
+    if f > EXACT_MAX {
+        return Err(LandscapeError(format!(
+            "the exact Hessian is formed for at most {EXACT_MAX} free parameters; this loss has {f}: use Lanczos (--method lanczos)"
+        )));
+    }
+    let cols: Vec<Vec<f64>> = keep
+        .par_iter()
+        .map(|&j| {
+            let mut e = vec![0.0; p];
+            e[j] = 1.0;
+            let c = h.apply(&e);
+            keep.iter().map(|&i| c[i]).collect()
+        })
+        .collect();
+    let m = nalgebra::DMatrix::from_fn(f, f, |i, j| 0.5 * (cols[j][i] + cols[i][j]));
+    let mut ev: Vec<f64> = nalgebra::linalg::SymmetricEigen::new(m)
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
+    ev.sort_by(|a, b| b.total_cmp(a));
+    Ok(ev)
 }
 
 /// Hutchinson's estimate of tr H: the mean of zᵀHz over `samples` Rademacher vectors z (the
 /// frozen entries 0), from a seeded stream.
-pub fn hutchinson_trace(
-    hvp: &dyn Fn(&[f64]) -> Vec<f64>,
-    p: usize,
-    frozen: &[std::ops::Range<usize>],
-    samples: usize,
-    seed: u64,
-) -> f64 {
+pub fn hutchinson_trace(h: &dyn Hessian, samples: usize, seed: u64) -> f64 {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut sum = 0.0;
     for _ in 0..samples {
-        let mut z: Vec<f64> = (0..p)
+        let mut z: Vec<f64> = (0..h.dim())
             .map(|_| if rng.gen::<bool>() { 1.0 } else { -1.0 })
             .collect();
-        for r in frozen {
-            z[r.clone()].iter_mut().for_each(|x| *x = 0.0);
-        }
-        sum += hvp(&z).iter().zip(&z).map(|(a, b)| a * b).sum::<f64>();
+        zero(&mut z, h.frozen());
+        sum += long_dot(&h.apply(&z), &z);
     }
     sum / samples.max(1) as f64
 }
 
+/// The spectral density by stochastic Lanczos quadrature.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Density {
+    /// per start vector, the Gauss quadrature's nodes θ_i (T's eigenvalues) and weights τ_i
+    /// (the squared first components of T's eigenvectors, summing to 1)
+    pub nodes: Vec<Vec<f64>>,
+    pub weights: Vec<Vec<f64>>,
+    /// the Gaussian broadening's standard deviation: 1 % of the nodes' range
+    pub sigma: f64,
+    /// the density, on an even grid, integrating to 1
+    pub lambda: Vec<f64>,
+    pub density: Vec<f64>,
+}
+
+/// SLQ with `vectors` Rademacher starts of `steps` Lanczos steps each, the density on `bins`
+/// points. For each start v, Σ_i τ_i f(θ_i) is the m-point Gauss quadrature of vᵀ f(H) v / ‖v‖²
+/// (exact for polynomials of degree < 2m).
+pub fn slq(h: &dyn Hessian, vectors: usize, steps: usize, seed: u64, bins: usize) -> Density {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let steps = steps.min(free_count(h)).max(1);
+    let (mut nodes, mut weights) = (vec![], vec![]);
+    for _ in 0..vectors {
+        let mut z: Vec<f64> = (0..h.dim())
+            .map(|_| if rng.gen::<bool>() { 1.0 } else { -1.0 })
+            .collect();
+        zero(&mut z, h.frozen());
+        let n = long_dot(&z, &z).sqrt();
+        z.iter_mut().for_each(|x| *x /= n);
+        let kr = tridiagonalise(h, z, steps, &mut |_| false);
+        let (ev, rows) = kr.ritz(&[0]);
+        weights.push(rows[0].iter().map(|s| s * s).collect());
+        nodes.push(ev);
+    }
+    let all = nodes.iter().flatten();
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+        (a.min(v), b.max(v))
+    });
+    let sigma = if hi > lo {
+        0.01 * (hi - lo)
+    } else {
+        1e-3 * hi.abs().max(1e-12)
+    };
+    let bins = bins.max(2);
+    let (a, b) = (lo - 5.0 * sigma, hi + 5.0 * sigma);
+    let lambda: Vec<f64> = (0..bins)
+        .map(|i| a + (b - a) * i as f64 / (bins - 1) as f64)
+        .collect();
+    let norm = 1.0 / (nodes.len().max(1) as f64 * sigma * (2.0 * std::f64::consts::PI).sqrt());
+    let density = lambda
+        .iter()
+        .map(|&l| {
+            let mut d = 0.0;
+            for (th, tau) in nodes.iter().zip(&weights) {
+                for (t, w) in th.iter().zip(tau) {
+                    let u = (l - t) / sigma;
+                    d += w * (-0.5 * u * u).exp();
+                }
+            }
+            d * norm
+        })
+        .collect();
+    Density {
+        nodes,
+        weights,
+        sigma,
+        lambda,
+        density,
+    }
+}
+
+/// Which loss's Hessian.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Target {
+    /// the critic match loss (eq. 2.9 / 4.3), the analysis section's critics side by side
+    Critic,
+    /// the actor loss (eq. 4.4, TD3's −Q₁ or SAC's soft loss) in the actor's weights, the
+    /// critics frozen at the same snapshot
+    Actor,
+}
+
+impl Target {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Target::Critic => "critic",
+            Target::Actor => "actor",
+        }
+    }
+}
+
+fn finite_row(run: &run::Run, role: run::Role, k: usize) -> Result<&[f64], LandscapeError> {
+    let s = run
+        .snapshots(role)
+        .ok_or_else(|| LandscapeError(format!("the run has no {} snapshots", role.as_str())))?;
+    if k >= s.rows {
+        return Err(LandscapeError(format!(
+            "--snapshot {k}: the run has {} snapshots (0..={})",
+            s.rows,
+            s.rows.saturating_sub(1)
+        )));
+    }
+    let row = s.row(k);
+    if let Some(i) = row.iter().position(|v| !v.is_finite()) {
+        return Err(LandscapeError(format!(
+            "snapshot {k} of {} holds a non-finite weight (entry {i}, {}): its Hessian is undefined; pick a finite snapshot with --snapshot",
+            role.as_str(),
+            row[i]
+        )));
+    }
+    Ok(row)
+}
+
+/// Calls `f` with the Hessian of `target`'s loss at snapshot `k`, on reference batch `label`
+/// (its frozen targets for the critic; its probe states for the actor, as `landscape --net
+/// actor` takes them).
+pub fn with_hessian<R>(
+    run: &run::Run,
+    target: Target,
+    label: &str,
+    k: usize,
+    f: impl FnOnce(&dyn Hessian) -> R,
+) -> Result<R, LandscapeError> {
+    let a = run.analysis();
+    match target {
+        Target::Critic => {
+            let b = run.reference(label)?;
+            let (n, m) = (b.state_dim, b.action_dim);
+            let mut x = Vec::with_capacity(b.len() * (n + m));
+            for i in 0..b.len() {
+                x.extend_from_slice(&b.states[i * n..(i + 1) * n]);
+                x.extend_from_slice(&b.actions[i * m..(i + 1) * m]);
+            }
+            let net = &a.networks.critic;
+            let ws = a
+                .critic_loss
+                .critics
+                .iter()
+                .map(|&r| finite_row(run, r, k))
+                .collect::<Result<Vec<_>, _>>()?;
+            let h = MatchHessian::new(
+                &net.mlp,
+                ws,
+                &x,
+                &b.td_targets,
+                a.critic_loss.coefficient,
+                &frozen_biases(&net.mlp, net.bias),
+            );
+            Ok(f(&h))
+        }
+        Target::Actor => {
+            let w = finite_row(run, run::Role::Actor, k)?;
+            let frozen = frozen_biases(&a.networks.actor.mlp, a.networks.actor.bias);
+            match &a.actor_loss {
+                run::ActorLoss::Soft { critics } => {
+                    for &c in critics {
+                        finite_row(run, c, k)?;
+                    }
+                    let (sl, _) = crate::actor::soft_actor_loss(run, label, k, critics)?;
+                    let h = SoftActorHessian::new(&sl, w, frozen);
+                    Ok(f(&h))
+                }
+                run::ActorLoss::CriticValue {
+                    critic,
+                    sign,
+                    probe,
+                } => {
+                    let p = crate::actor::probe_states(run, label, *probe)?;
+                    let al = crate::actor::ActorLoss::new(
+                        &a.networks.actor.mlp,
+                        &a.networks.critic.mlp,
+                        finite_row(run, *critic, k)?,
+                        p.states,
+                        *sign,
+                    )?;
+                    let h = ActorValueHessian::new(&al, w, frozen);
+                    Ok(f(&h))
+                }
+            }
+        }
+    }
+}
+
 /// The curvature of the critic match loss at one snapshot.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Curvature {
     pub top: f64,
     pub bottom: f64,
@@ -294,73 +612,242 @@ pub struct Curvature {
     pub trace: f64,
 }
 
-/// Lanczos steps and Hutchinson samples a snapshot gets.
-pub const LANCZOS_STEPS: usize = 30;
+/// Hutchinson samples a snapshot gets over training.
 pub const TRACE_SAMPLES: usize = 10;
 
 /// The curvature of `run`'s critic match loss (its critics side by side: a block-diagonal
 /// Hessian) at snapshot `k`, on reference batch `label`'s frozen targets.
-pub fn match_curvature(
+pub fn match_curvature(run: &run::Run, label: &str, k: usize) -> Result<Curvature, LandscapeError> {
+    with_hessian(run, Target::Critic, label, k, |h| {
+        let s = lanczos(h, &LanczosOptions::new(1))?;
+        let (t, b) = (s.top[0], s.bottom[0]);
+        Ok(Curvature {
+            top: t,
+            bottom: b,
+            ratio: if t != 0.0 { b / t } else { f64::NAN },
+            trace: hutchinson_trace(h, TRACE_SAMPLES, 1),
+        })
+    })?
+}
+
+/// The unit eigenvectors of the two largest eigenvalues of `target`'s loss at one snapshot,
+/// and the two eigenvalues: `--directions hessian`'s plane.
+pub struct TopPair {
+    pub eigenvalues: [f64; 2],
+    pub delta: Vec<f64>,
+    pub eta: Vec<f64>,
+}
+
+/// [`TopPair`] at snapshot `k`, by Lanczos from a start seeded with `seed`.
+pub fn top_pair(
     run: &run::Run,
+    target: Target,
     label: &str,
     k: usize,
-) -> Result<Curvature, crate::LandscapeError> {
-    let b = run.reference(label)?;
-    let (n, m) = (b.state_dim, b.action_dim);
-    let mut x = Vec::with_capacity(b.len() * (n + m));
-    for i in 0..b.len() {
-        x.extend_from_slice(&b.states[i * n..(i + 1) * n]);
-        x.extend_from_slice(&b.actions[i * m..(i + 1) * m]);
-    }
-    let a = run.analysis();
-    let net = &a.networks.critic;
-    let frozen_one: Vec<std::ops::Range<usize>> = if net.bias {
-        vec![]
-    } else {
-        net.mlp
-            .layer_ranges()
-            .iter()
-            .map(|l| l.bias.clone())
-            .collect()
-    };
-    let roles = &a.critic_loss.critics;
-    let p1 = net.mlp.n_params();
-    let ws: Vec<&[f64]> = roles
-        .iter()
-        .map(|&r| {
-            run.snapshots(r).map(|s| s.row(k)).ok_or_else(|| {
-                crate::LandscapeError(format!("the run has no {} snapshots", r.as_str()))
-            })
+    seed: u64,
+) -> Result<TopPair, LandscapeError> {
+    with_hessian(run, target, label, k, |h| {
+        let o = LanczosOptions {
+            top: 2,
+            bottom: 0,
+            vectors: 2,
+            seed,
+            ..LanczosOptions::new(2)
+        };
+        let mut s = lanczos(h, &o)?;
+        let eta = s.vectors.pop().expect("two vectors");
+        let delta = s.vectors.pop().expect("two vectors");
+        Ok(TopPair {
+            eigenvalues: [s.top[0], s.top[1]],
+            delta,
+            eta,
         })
-        .collect::<Result<_, _>>()?;
-    let one = MatchCurvature {
-        spec: &net.mlp,
-        inputs: &x,
-        targets: &b.td_targets,
-        coefficient: a.critic_loss.coefficient,
-        frozen: frozen_one.clone(),
-    };
-    let hvp = |v: &[f64]| -> Vec<f64> {
-        let mut out = Vec::with_capacity(v.len());
-        for (i, w) in ws.iter().enumerate() {
-            out.extend(one.hvp(w, &v[i * p1..(i + 1) * p1]));
+    })?
+}
+
+/// `rlscape hessian`'s choices.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub target: Target,
+    pub reference: crate::Reference,
+    /// the snapshot (default: the reference's)
+    pub snapshot: Option<usize>,
+    pub top: usize,
+    pub bottom: usize,
+    /// the whole Hessian (`Some(true)`), Lanczos (`Some(false)`), or the whole Hessian up to
+    /// [`EXACT_MAX`] free parameters (`None`)
+    pub exact: Option<bool>,
+    /// Lanczos's step limit (default 10k + 100 for k = max(top, bottom))
+    pub max_steps: Option<usize>,
+    pub trace_samples: usize,
+    pub density_vectors: usize,
+    pub density_steps: usize,
+    pub seed: u64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            target: Target::Critic,
+            reference: crate::Reference::Final,
+            snapshot: None,
+            top: 20,
+            bottom: 5,
+            exact: None,
+            max_steps: None,
+            trace_samples: 50,
+            density_vectors: 4,
+            density_steps: 80,
+            seed: 0,
         }
-        out
+    }
+}
+
+/// `hessian.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Report {
+    pub net: Target,
+    /// the loss as the run's analysis section defines it
+    pub loss: serde_json::Value,
+    pub reference: String,
+    pub snapshot: usize,
+    pub step: u64,
+    pub parameters: usize,
+    pub free_parameters: usize,
+    /// "exact" (every eigenvalue of the formed Hessian) or "lanczos"
+    pub method: String,
+    /// descending
+    pub top: Vec<f64>,
+    /// ascending
+    pub bottom: Vec<f64>,
+    /// Lanczos's residual bounds (zero for the exact method)
+    pub residual_top: Vec<f64>,
+    pub residual_bottom: Vec<f64>,
+    pub lanczos_steps: usize,
+    /// of which this many were orthogonalised against the whole basis
+    pub lanczos_reorthogonalised: usize,
+    pub converged: bool,
+    /// every eigenvalue, descending (exact method only)
+    pub spectrum: Option<Vec<f64>>,
+    /// Hutchinson's estimate, and the exact trace when the spectrum is known
+    pub trace: f64,
+    pub trace_samples: usize,
+    pub trace_exact: Option<f64>,
+    pub density: Density,
+    /// wall-clock seconds: the extremes, the trace, the density (not written, so the file is
+    /// the same bits on every run)
+    #[serde(skip)]
+    pub seconds: [f64; 3],
+}
+
+/// The spectrum of `o.target`'s loss at one snapshot: its extremes (exactly, or by Lanczos),
+/// Hutchinson's trace and the SLQ density.
+pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
+    for (v, what, hint) in [
+        (o.top, "--top", "the count of largest eigenvalues"),
+        (
+            o.density_vectors,
+            "--density-vectors",
+            "SLQ's start vectors",
+        ),
+        (o.density_steps, "--density-steps", "SLQ's Lanczos steps"),
+        (o.trace_samples, "--trace-samples", "Hutchinson's samples"),
+    ] {
+        if v == 0 {
+            return Err(LandscapeError(format!(
+                "{what} 0: give at least 1 ({hint})"
+            )));
+        }
+    }
+    let label = o.reference.label();
+    let k = match o.snapshot {
+        Some(k) => k,
+        None => crate::reference_index(run, &o.reference)?,
     };
-    let p = p1 * ws.len();
-    let frozen: Vec<std::ops::Range<usize>> = (0..ws.len())
-        .flat_map(|i| {
-            frozen_one
-                .iter()
-                .map(move |r| r.start + i * p1..r.end + i * p1)
+    let step = run.step.get(k).copied().unwrap_or(0);
+    let a = run.analysis();
+    let loss = match o.target {
+        Target::Critic => serde_json::to_value(&a.critic_loss),
+        Target::Actor => serde_json::to_value(&a.actor_loss),
+    }
+    .expect("serialises");
+    with_hessian(run, o.target, &label, k, |h| {
+        let free = free_count(h);
+        for (v, what) in [(o.top, "--top"), (o.bottom, "--bottom")] {
+            if v > free {
+                return Err(LandscapeError(format!(
+                    "{what} {v}: the {} loss has {free} free parameters, so at most {free} eigenvalues; ask for at most {free}",
+                    o.target.as_str()
+                )));
+            }
+        }
+        let exact_wanted = o.exact.unwrap_or(free <= EXACT_MAX);
+        let t0 = std::time::Instant::now();
+        let (top, bottom, rt, rb, (steps, reorth), converged, spectrum, method) = if exact_wanted {
+            let ev = exact(h)?;
+            let top: Vec<f64> = ev.iter().take(o.top).copied().collect();
+            let bottom: Vec<f64> = ev.iter().rev().take(o.bottom).copied().collect();
+            let (rt, rb) = (vec![0.0; top.len()], vec![0.0; bottom.len()]);
+            (top, bottom, rt, rb, (0, 0), true, Some(ev), "exact")
+        } else {
+            let mut lo = LanczosOptions {
+                top: o.top,
+                bottom: o.bottom,
+                seed: o.seed,
+                ..LanczosOptions::new(o.top.max(o.bottom))
+            };
+            if let Some(m) = o.max_steps {
+                lo.max_steps = m;
+            }
+            let s = lanczos(h, &lo)?;
+            (
+                s.top,
+                s.bottom,
+                s.residual_top,
+                s.residual_bottom,
+                (s.steps, s.reorthogonalised),
+                s.converged,
+                None,
+                "lanczos",
+            )
+        };
+        let t1 = std::time::Instant::now();
+        let trace = hutchinson_trace(h, o.trace_samples, o.seed.wrapping_add(1));
+        let t2 = std::time::Instant::now();
+        let density = slq(
+            h,
+            o.density_vectors,
+            o.density_steps,
+            o.seed.wrapping_add(2),
+            512,
+        );
+        let t3 = std::time::Instant::now();
+        Ok(Report {
+            net: o.target,
+            loss,
+            reference: label.clone(),
+            snapshot: k,
+            step,
+            parameters: h.dim(),
+            free_parameters: free,
+            method: method.into(),
+            top,
+            bottom,
+            residual_top: rt,
+            residual_bottom: rb,
+            lanczos_steps: steps,
+            lanczos_reorthogonalised: reorth,
+            converged,
+            trace_exact: spectrum.as_ref().map(|e| e.iter().sum()),
+            spectrum,
+            trace,
+            trace_samples: o.trace_samples,
+            density,
+            seconds: [
+                (t1 - t0).as_secs_f64(),
+                (t2 - t1).as_secs_f64(),
+                (t3 - t2).as_secs_f64(),
+            ],
         })
-        .collect();
-    let (top, bottom) = lanczos(&hvp, p, &frozen, 1, LANCZOS_STEPS, 0);
-    let (t, s) = (top[0], bottom[0]);
-    Ok(Curvature {
-        top: t,
-        bottom: s,
-        ratio: if t != 0.0 { s / t } else { f64::NAN },
-        trace: hutchinson_trace(&hvp, p, &frozen, TRACE_SAMPLES, 1),
-    })
+    })?
 }

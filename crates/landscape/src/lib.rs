@@ -12,6 +12,7 @@ pub mod actor;
 pub mod directions;
 pub mod grid;
 pub mod hessian;
+pub mod hvp;
 pub mod indices;
 pub mod linalg;
 pub mod perf;
@@ -153,6 +154,9 @@ pub struct LandscapeJson {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_settled_at_episode: Option<u64>,
     pub direction_cosine: f64,
+    /// `--directions hessian`: the Hessian eigenvalues of δ and η at the reference
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hessian_eigenvalues: Vec<f64>,
     pub seed: u64,
     /// samples the loss averages over: the reference batch (critic) or the probe set D (actor)
     pub batch_size: usize,
@@ -316,7 +320,7 @@ fn check_options(opts: &Options) -> Result<(), LandscapeError> {
 
 /// Index of the snapshot the plane is centred on: the one whose episode the reference batch
 /// records (its targets came from it), else the last one (`final`) or episode N's.
-fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeError> {
+pub(crate) fn reference_index(run: &Run, reference: &Reference) -> Result<usize, LandscapeError> {
     let label = reference.label();
     // the actor landscape may use trace probes and no batch: then there is nothing to match
     let batch = run.reference(&label).ok();
@@ -480,6 +484,22 @@ fn plane(run: &Run, opts: &Options, net: &Net, r_idx: usize) -> Result<Plane, La
             &center,
             opts.seed,
         ),
+        DirectionKind::Hessian => {
+            let target = if net.name == "actor" {
+                hessian::Target::Actor
+            } else {
+                hessian::Target::Critic
+            };
+            let t = hessian::top_pair(run, target, &opts.reference.label(), r_idx, opts.seed)?;
+            Directions {
+                kind: DirectionKind::Hessian,
+                cosine: directions::cosine(&t.delta, &t.eta),
+                delta: t.delta,
+                eta: t.eta,
+                explained_variance: vec![],
+                eigenvalues: t.eigenvalues.to_vec(),
+            }
+        }
     };
     // each snapshot's projection: independent, so in parallel, each by the same sequential
     // code whatever the thread count
@@ -615,6 +635,7 @@ fn build<L: ParamLoss>(
         snapshot_episodes: run.episode.clone(),
         weights_settled_at_episode: settled(snaps).map(|k| run.episode[k]),
         direction_cosine: dirs.cosine,
+        hessian_eigenvalues: dirs.eigenvalues.clone(),
         seed: opts.seed,
         batch_size: loss.len(),
         probe,

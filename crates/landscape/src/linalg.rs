@@ -133,8 +133,52 @@ pub fn tridiagonal_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut e: Vec<f64> = (0..n.saturating_sub(1))
         .map(|i| a[(i + 1) * n + i])
         .collect();
-    // implicit QR on T: deflate negligible e[i], then sweep a shifted step over the lowest
-    // unreduced block [l, m], chasing the bulge down with Givens rotations
+    // column c of Qᵀ, rotated along
+    let mut cols: Vec<Vec<f64>> = (0..n)
+        .map(|c| (0..n).map(|k| qt[k * n + c]).collect())
+        .collect();
+    tridiagonal_qr(&mut d, &mut e, &mut cols);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| d[j].total_cmp(&d[i]));
+    let values = order.iter().map(|&i| d[i]).collect();
+    let mut vectors = vec![0.0; n * n];
+    for (col, &i) in order.iter().enumerate() {
+        for k in 0..n {
+            vectors[k * n + col] = cols[k][i];
+        }
+    }
+    (values, vectors)
+}
+
+/// The eigenvalues of the symmetric tridiagonal matrix with diagonal `d` and off-diagonal `e`
+/// (descending), and components `comps` of their unit eigenvectors: `rows[r][i]` is component
+/// `comps[r]` of eigenvector i. O(n²) per tracked component, where the whole eigenvector matrix
+/// costs O(n³): Lanczos needs only the first and last components (quadrature weights, residual
+/// bounds).
+pub fn tridiagonal_values(d: &[f64], e: &[f64], comps: &[usize]) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = d.len();
+    let (mut d, mut e) = (d.to_vec(), e[..n.saturating_sub(1)].to_vec());
+    let mut z: Vec<Vec<f64>> = comps
+        .iter()
+        .map(|&c| (0..n).map(|k| f64::from(u8::from(k == c))).collect())
+        .collect();
+    tridiagonal_qr(&mut d, &mut e, &mut z);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| d[j].total_cmp(&d[i]));
+    let rows = z
+        .iter()
+        .map(|r| order.iter().map(|&i| r[i]).collect())
+        .collect();
+    (order.iter().map(|&i| d[i]).collect(), rows)
+}
+
+/// Implicit symmetric QR with Wilkinson's shift on the tridiagonal (d, e) (Golub & Van Loan
+/// §8.3): d ends as the eigenvalues, unsorted. Each rotation R on (k, k + 1), Qᵀ ← R Qᵀ, is
+/// applied to entries k, k + 1 of every vector of `z` (each a column of Qᵀ).
+fn tridiagonal_qr(d: &mut [f64], e: &mut [f64], z: &mut [Vec<f64>]) {
+    let n = d.len();
+    // deflate negligible e[i], then sweep a shifted step over the lowest unreduced block
+    // [l, m], chasing the bulge down with Givens rotations
     let mut m = n.saturating_sub(1);
     let mut steps = 0;
     while m > 0 && steps < 64 * n {
@@ -156,11 +200,15 @@ pub fn tridiagonal_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
         let delta = (d[m - 1] - d[m]) / 2.0;
         let sgn = if delta >= 0.0 { 1.0 } else { -1.0 };
         let mu = d[m] - e[m - 1] * e[m - 1] / (delta + sgn * delta.hypot(e[m - 1]));
-        let (mut x, mut z) = (d[l] - mu, e[l]);
+        let (mut x, mut zz) = (d[l] - mu, e[l]);
         for k in l..m {
             // R = [[c, s], [−s, c]] on (k, k + 1) maps (x, z) to (r, 0); T ← R T Rᵀ
-            let r = x.hypot(z);
-            let (c, s) = if r == 0.0 { (1.0, 0.0) } else { (x / r, z / r) };
+            let r = x.hypot(zz);
+            let (c, s) = if r == 0.0 {
+                (1.0, 0.0)
+            } else {
+                (x / r, zz / r)
+            };
             if k > l {
                 e[k - 1] = r;
             }
@@ -169,30 +217,17 @@ pub fn tridiagonal_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
             d[k + 1] = s * s * dk - 2.0 * c * s * ek + c * c * dk1;
             e[k] = c * s * (dk1 - dk) + (c * c - s * s) * ek;
             if k + 1 < m {
-                z = s * e[k + 1];
+                zz = s * e[k + 1];
                 e[k + 1] *= c;
             }
             x = e[k];
-            // Q ← Q Rᵀ, i.e. Qᵀ ← R Qᵀ on rows k, k + 1
-            let (top, bottom) = qt.split_at_mut((k + 1) * n);
-            let (rk, rk1) = (&mut top[k * n..], &mut bottom[..n]);
-            for (p, q) in rk.iter_mut().zip(rk1.iter_mut()) {
-                let (vp, vq) = (*p, *q);
-                *p = c * vp + s * vq;
-                *q = -s * vp + c * vq;
+            for col in z.iter_mut() {
+                let (vp, vq) = (col[k], col[k + 1]);
+                col[k] = c * vp + s * vq;
+                col[k + 1] = -s * vp + c * vq;
             }
         }
     }
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&i, &j| d[j].total_cmp(&d[i]));
-    let values = order.iter().map(|&i| d[i]).collect();
-    let mut vectors = vec![0.0; n * n];
-    for (col, &i) in order.iter().enumerate() {
-        for k in 0..n {
-            vectors[k * n + col] = qt[i * n + k];
-        }
-    }
-    (values, vectors)
 }
 
 /// Solve the `n × n` system `a x = b` by Gaussian elimination with partial pivoting; `None` when

@@ -73,6 +73,7 @@ fn project_recovers_planted_coordinates_on_a_non_orthogonal_pair() {
         eta: eta.clone(),
         explained_variance: vec![],
         cosine: cos(&delta, &eta),
+        eigenvalues: vec![],
     };
     let centre: Vec<f64> = (0..p)
         .map(|j| ((j * 37) % 101) as f64 / 50.0 - 1.0)

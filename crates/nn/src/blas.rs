@@ -56,6 +56,44 @@ fn product<T: Scalar>(
     }
 }
 
+/// C (+)= A·B on the packed matrix kernels for row-major matrices, each operand read as it
+/// is stored or transposed: A is `a_dims` = (rows, cols) as stored, used as Aᵀ when `t_a`;
+/// likewise B. C is [op(A) rows × op(B) cols], overwritten, or added to when `acc`. The same
+/// bits for any thread count, as every product here.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul<T: Scalar>(
+    c: &mut [T],
+    acc: bool,
+    a: &[T],
+    a_dims: (usize, usize),
+    t_a: bool,
+    b: &[T],
+    b_dims: (usize, usize),
+    t_b: bool,
+) {
+    let op = |(r, c): (usize, usize), t: bool| {
+        if t {
+            ((c, r), (1, c))
+        } else {
+            ((r, c), (c, 1))
+        }
+    };
+    let ((m, k), a_s) = op(a_dims, t_a);
+    let ((k2, n), b_s) = op(b_dims, t_b);
+    assert_eq!(k, k2, "matmul: inner dimensions differ");
+    assert!(c.len() >= m * n, "matmul: c too short");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !acc {
+            c[..m * n].iter_mut().for_each(|x| *x = T::zero());
+        }
+        return;
+    }
+    product((m, n, k), c, (n, 1), acc, a, a_s, b, b_s);
+}
+
 /// The Gram matrix G = X·Xᵀ [rows × rows] of the row-major `x` [rows × cols], on the packed
 /// matrix kernels (threaded when large, bit-identical for any thread count). Each G[i][j] is
 /// one fixed-order sum over the columns, so G is exactly symmetric.

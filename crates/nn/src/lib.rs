@@ -17,7 +17,7 @@ mod optim;
 pub mod squashed;
 mod tanh;
 
-pub use blas::gram;
+pub use blas::{gram, matmul};
 pub use loss::{clip_grad_norm, clip_grad_norm_lanes, huber, mse};
 pub use optim::{Adam, Sgd};
 

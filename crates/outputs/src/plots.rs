@@ -79,6 +79,11 @@ impl Drawn {
                 "filter-normalised directions (cos {:.3})",
                 j.direction_cosine
             ),
+            landscape::DirectionKind::Hessian => format!(
+                "Hessian eigenvectors (λ1 {:.4e}, λ2 {:.4e})",
+                j.hessian_eigenvalues.first().copied().unwrap_or(f64::NAN),
+                j.hessian_eigenvalues.get(1).copied().unwrap_or(f64::NAN)
+            ),
         };
         let what = if j.net == "actor" {
             "Actor loss (eq. 4.4)"
@@ -737,6 +742,69 @@ fn write_table(out: &Path, stem: &str, csv: &str, json: &impl serde::Serialize) 
     run::write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes()).map_err(io)?;
     let text = serde_json::to_vec_pretty(json).expect("serialises");
     run::write_atomic(&out.join(format!("{stem}.json")), &text).map_err(io)
+}
+
+/// `hessian.json` and two figures: the SLQ spectral density (log scale, as PyHessian draws
+/// it) and the top eigenvalues by rank.
+pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
+    let d = &h.density;
+    let what = match h.net {
+        landscape::hessian::Target::Critic => "critic match loss",
+        landscape::hessian::Target::Actor => "actor loss",
+    };
+    figures::panels(
+        &out.join("hessian_density"),
+        &format!(
+            "Hessian spectral density of the {what}, snapshot {} (step {}), by SLQ",
+            h.snapshot, h.step
+        ),
+        "eigenvalue λ",
+        &[panel(
+            &format!(
+                "{} start vectors × {} Lanczos steps, Gaussian broadening σ = {:.3e}",
+                d.nodes.len(),
+                d.nodes.first().map_or(0, Vec::len),
+                d.sigma
+            ),
+            "density",
+            vec![series(
+                "density",
+                d.lambda
+                    .iter()
+                    .copied()
+                    .zip(d.density.iter().copied())
+                    .collect(),
+            )],
+            true,
+        )],
+    )?;
+    let ranks = |v: &[f64]| -> Vec<(f64, f64)> {
+        v.iter()
+            .enumerate()
+            .map(|(i, &e)| ((i + 1) as f64, e))
+            .collect()
+    };
+    figures::panels(
+        &out.join("hessian_top"),
+        &format!(
+            "The {} largest eigenvalues of the {what}'s Hessian ({}), snapshot {}",
+            h.top.len(),
+            h.method,
+            h.snapshot
+        ),
+        "rank",
+        &[panel(
+            "eigenvalue",
+            "λ",
+            vec![series("λ_k", ranks(&h.top))],
+            false,
+        )],
+    )?;
+    let text = serde_json::to_vec_pretty(h).expect("serialises");
+    run::write_atomic(&out.join("hessian.json"), &text)
+        .map_err(|e| crate::Error::Output(e.to_string()))
 }
 
 /// `geometry.csv` (one row a snapshot), `geometry.json` (all of it) and the figure

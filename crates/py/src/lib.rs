@@ -253,16 +253,12 @@ fn build_landscape<'py>(
             )))
         }
     };
-    let directions = match directions {
-        "pca" => landscape::DirectionKind::Pca,
-        "random" => landscape::DirectionKind::Random,
-        "filter" => landscape::DirectionKind::Filter,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "directions = {directions:?}: use \"pca\", \"random\" or \"filter\""
-            )))
-        }
-    };
+    let directions = landscape::DirectionKind::parse(directions).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "directions = {directions:?}: use one of {}",
+            landscape::DirectionKind::NAMES.join(", ")
+        ))
+    })?;
     for (name, v) in [
         ("margin", margin),
         ("min_half", min_half),

@@ -115,11 +115,7 @@ impl LandscapeSpec {
             _ => landscape::Reference::parse(&self.reference).expect("validated"),
         };
         landscape::Options {
-            directions: match self.directions.as_str() {
-                "random" => landscape::DirectionKind::Random,
-                "filter" => landscape::DirectionKind::Filter,
-                _ => landscape::DirectionKind::Pca,
-            },
+            directions: landscape::DirectionKind::parse(&self.directions).expect("validated"),
             reference,
             grid: self.grid,
             seed: self.seed,
@@ -319,11 +315,15 @@ impl Plan {
                     format!("`{}`: use \"critic\" or \"actor\"", l.net),
                 ));
             }
-            if !["pca", "random", "filter"].contains(&l.directions.as_str()) {
+            if landscape::DirectionKind::parse(&l.directions).is_none() {
                 return Err(bad(
                     path,
                     &format!("{key}.directions"),
-                    format!("`{}`: use \"pca\", \"random\" or \"filter\"", l.directions),
+                    format!(
+                        "`{}`: use one of {}",
+                        l.directions,
+                        landscape::DirectionKind::NAMES.join(", ")
+                    ),
                 ));
             }
             if !l.mid_learning() {

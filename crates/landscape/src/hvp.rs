@@ -1,0 +1,789 @@
+//! Exact Hessian–vector products of the losses a landscape draws (issue 13, part 1): the critic
+//! match loss (eq. 2.9 / 4.3), the critic-value actor loss (eq. 4.4) and SB3's soft actor loss.
+//!
+//! Hv is Pearlmutter's R-operator (1994), forward-over-reverse: the forward pass and its
+//! directional derivative along v, then the backward pass and its directional derivative, each
+//! layer a handful of packed f64 matrix products over the whole batch. It is exact up to
+//! rounding, with no step size. The point w is fixed while a spectrum is computed, so the pass
+//! that does not depend on v (activations, their derivatives, the back-propagated gradients) is
+//! taken once, in [`Tape`] and [`Back`], and each product reruns only the tangent passes.
+//! Entries held at zero (a network without biases) are projected out: v is zeroed there, and
+//! so is Hv.
+
+use nn::{matmul, Activation, MlpSpec};
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// A loss's Hessian at a fixed point, as an operator on R^dim.
+pub trait Hessian: Sync {
+    fn dim(&self) -> usize;
+    /// parameter ranges held at zero, which no eigenvector moves
+    fn frozen(&self) -> &[Range<usize>];
+    /// H v (v's frozen entries ignored, Hv's zero there)
+    fn apply(&self, v: &[f64]) -> Vec<f64>;
+}
+
+fn zero_ranges(v: &mut [f64], frozen: &[Range<usize>]) {
+    for r in frozen {
+        v[r.clone()].iter_mut().for_each(|x| *x = 0.0);
+    }
+}
+
+/// The bias ranges of `spec` when the network has none (they are held at zero).
+pub fn frozen_biases(spec: &MlpSpec, bias: bool) -> Vec<Range<usize>> {
+    if bias {
+        return vec![];
+    }
+    spec.layer_ranges().iter().map(|l| l.bias.clone()).collect()
+}
+
+/// σ′ and σ″ of an activation in terms of its value a = σ(z): the four activations' derivatives
+/// are functions of a (ReLU: z > 0 exactly when a > 0).
+fn derivs(act: Activation, a: f64) -> (f64, f64) {
+    match act {
+        Activation::Identity => (1.0, 0.0),
+        Activation::Relu => (f64::from(u8::from(a > 0.0)), 0.0),
+        Activation::Tanh => {
+            let d = 1.0 - a * a;
+            (d, -2.0 * a * d)
+        }
+        // tanh(z/2): σ′ = ½(1 − a²), σ″ = −a σ′
+        Activation::Bipolar => {
+            let d = 0.5 * (1.0 - a * a);
+            (d, -a * d)
+        }
+    }
+}
+
+fn activate(act: Activation, z: f64) -> f64 {
+    match act {
+        Activation::Identity => z,
+        Activation::Relu => z.max(0.0),
+        Activation::Tanh => z.tanh(),
+        Activation::Bipolar => (0.5 * z).tanh(),
+    }
+}
+
+fn act_of(spec: &MlpSpec, l: usize) -> Activation {
+    if l + 2 == spec.layers.len() {
+        spec.output_activation
+    } else {
+        spec.hidden_activation
+    }
+}
+
+/// The forward pass of a network at w on a batch, in f64, with what the R-operator reuses.
+pub struct Tape {
+    pub batch: usize,
+    /// acts[0] the input, acts[l + 1] layer l's activated output, each [batch, width]
+    pub acts: Vec<Vec<f64>>,
+    /// σ′ and σ″ of layer l at its pre-activation, [batch, width]
+    d1: Vec<Vec<f64>>,
+    d2: Vec<Vec<f64>>,
+}
+
+impl Tape {
+    /// y = output_scale · acts[L], [batch, n_out]
+    pub fn output(&self, spec: &MlpSpec) -> Vec<f64> {
+        let s = spec.output_scale;
+        self.acts
+            .last()
+            .expect("layers")
+            .iter()
+            .map(|a| s * a)
+            .collect()
+    }
+}
+
+pub fn forward(spec: &MlpSpec, w: &[f64], x: &[f64], batch: usize) -> Tape {
+    let ranges = spec.layer_ranges();
+    let mut tape = Tape {
+        batch,
+        acts: vec![x.to_vec()],
+        d1: vec![],
+        d2: vec![],
+    };
+    for (l, r) in ranges.iter().enumerate() {
+        let mut z = vec![0.0; batch * r.n_out];
+        for row in z.chunks_exact_mut(r.n_out) {
+            row.copy_from_slice(&w[r.bias.clone()]);
+        }
+        // z = b + a Wᵀ
+        matmul(
+            &mut z,
+            true,
+            &tape.acts[l],
+            (batch, r.n_in),
+            false,
+            &w[r.weight.clone()],
+            (r.n_out, r.n_in),
+            true,
+        );
+        let act = act_of(spec, l);
+        let a: Vec<f64> = z.iter().map(|&zi| activate(act, zi)).collect();
+        let (d1, d2) = a.iter().map(|&ai| derivs(act, ai)).unzip();
+        tape.d1.push(d1);
+        tape.d2.push(d2);
+        tape.acts.push(a);
+    }
+    tape
+}
+
+/// The backward pass from ∂L/∂y: g[l] = ∂L/∂acts[l + 1] and δ[l] = g[l] ⊙ σ′ for every layer.
+pub struct Back {
+    g: Vec<Vec<f64>>,
+    delta: Vec<Vec<f64>>,
+}
+
+pub fn backward(spec: &MlpSpec, w: &[f64], tape: &Tape, g_y: &[f64]) -> Back {
+    let ranges = spec.layer_ranges();
+    let nl = ranges.len();
+    let b = tape.batch;
+    let s = spec.output_scale;
+    let mut g = vec![vec![]; nl];
+    let mut delta = vec![vec![]; nl];
+    g[nl - 1] = g_y.iter().map(|v| s * v).collect();
+    for l in (0..nl).rev() {
+        delta[l] = g[l].iter().zip(&tape.d1[l]).map(|(a, d)| a * d).collect();
+        if l > 0 {
+            let r = &ranges[l];
+            let mut gp = vec![0.0; b * r.n_in];
+            matmul(
+                &mut gp,
+                false,
+                &delta[l],
+                (b, r.n_out),
+                false,
+                &w[r.weight.clone()],
+                (r.n_out, r.n_in),
+                false,
+            );
+            g[l - 1] = gp;
+        }
+    }
+    Back { g, delta }
+}
+
+impl Back {
+    /// ∂L/∂w: Σ_b δᵀ a for the weights, Σ_b δ for the biases.
+    pub fn gradient(&self, spec: &MlpSpec, tape: &Tape) -> Vec<f64> {
+        let mut grad = vec![0.0; spec.n_params()];
+        for (l, r) in spec.layer_ranges().iter().enumerate() {
+            weight_products(
+                &mut grad[r.weight.clone()],
+                &self.delta[l],
+                &tape.acts[l],
+                None,
+                (tape.batch, r.n_in, r.n_out),
+            );
+            column_sums(&mut grad[r.bias.clone()], &self.delta[l], r.n_out);
+        }
+        grad
+    }
+
+    /// ∂L/∂x, [batch, n_in]
+    pub fn input_gradient(&self, spec: &MlpSpec, w: &[f64]) -> Vec<f64> {
+        let r = &spec.layer_ranges()[0];
+        let b = self.delta[0].len() / r.n_out;
+        let mut gx = vec![0.0; b * r.n_in];
+        matmul(
+            &mut gx,
+            false,
+            &self.delta[0],
+            (b, r.n_out),
+            false,
+            &w[r.weight.clone()],
+            (r.n_out, r.n_in),
+            false,
+        );
+        gx
+    }
+}
+
+/// out = dᵀ a (+ d2ᵀ a2): [n_out, n_in] from [b, n_out] and [b, n_in].
+fn weight_products(
+    out: &mut [f64],
+    d: &[f64],
+    a: &[f64],
+    second: Option<(&[f64], &[f64])>,
+    (b, n_in, n_out): (usize, usize, usize),
+) {
+    matmul(out, false, d, (b, n_out), true, a, (b, n_in), false);
+    if let Some((d2, a2)) = second {
+        matmul(out, true, d2, (b, n_out), true, a2, (b, n_in), false);
+    }
+}
+
+/// out[o] = Σ_b d[b, o], summed in batch order.
+fn column_sums(out: &mut [f64], d: &[f64], n_out: usize) {
+    out.iter_mut().for_each(|x| *x = 0.0);
+    for row in d.chunks_exact(n_out) {
+        for (o, v) in out.iter_mut().zip(row) {
+            *o += v;
+        }
+    }
+}
+
+/// The forward tangent along a weight direction `v` and/or an input direction `rx`:
+/// rz[l] = R{z_l}, ra[l] = R{acts[l]}.
+pub struct Tangent {
+    rz: Vec<Vec<f64>>,
+    ra: Vec<Vec<f64>>,
+}
+
+impl Tangent {
+    /// R{y}, [batch, n_out]
+    pub fn output(&self, spec: &MlpSpec) -> Vec<f64> {
+        let s = spec.output_scale;
+        self.ra
+            .last()
+            .expect("layers")
+            .iter()
+            .map(|a| s * a)
+            .collect()
+    }
+}
+
+pub fn tangent_forward(
+    spec: &MlpSpec,
+    w: &[f64],
+    tape: &Tape,
+    v: Option<&[f64]>,
+    rx: Option<&[f64]>,
+) -> Tangent {
+    let ranges = spec.layer_ranges();
+    let b = tape.batch;
+    let mut t = Tangent {
+        rz: vec![],
+        ra: vec![rx.map_or_else(|| vec![0.0; b * spec.n_inputs()], <[f64]>::to_vec)],
+    };
+    for (l, r) in ranges.iter().enumerate() {
+        // R{z} = c + a Vᵀ + R{a} Wᵀ
+        let mut rz = vec![0.0; b * r.n_out];
+        if let Some(v) = v {
+            for row in rz.chunks_exact_mut(r.n_out) {
+                row.copy_from_slice(&v[r.bias.clone()]);
+            }
+            matmul(
+                &mut rz,
+                true,
+                &tape.acts[l],
+                (b, r.n_in),
+                false,
+                &v[r.weight.clone()],
+                (r.n_out, r.n_in),
+                true,
+            );
+        }
+        if l > 0 || rx.is_some() {
+            matmul(
+                &mut rz,
+                true,
+                &t.ra[l],
+                (b, r.n_in),
+                false,
+                &w[r.weight.clone()],
+                (r.n_out, r.n_in),
+                true,
+            );
+        }
+        let ra = rz.iter().zip(&tape.d1[l]).map(|(z, d)| z * d).collect();
+        t.rz.push(rz);
+        t.ra.push(ra);
+    }
+    t
+}
+
+/// The backward tangent from R{∂L/∂y}: H v for the weights (when `weights`) and R{∂L/∂x}
+/// (when `input`).
+#[allow(clippy::too_many_arguments)]
+pub fn tangent_backward(
+    spec: &MlpSpec,
+    w: &[f64],
+    v: Option<&[f64]>,
+    tape: &Tape,
+    back: &Back,
+    t: &Tangent,
+    rg_y: &[f64],
+    weights: bool,
+    input: bool,
+) -> (Option<Vec<f64>>, Option<Vec<f64>>) {
+    let ranges = spec.layer_ranges();
+    let nl = ranges.len();
+    let b = tape.batch;
+    let s = spec.output_scale;
+    let mut hv = weights.then(|| vec![0.0; spec.n_params()]);
+    let mut rg: Vec<f64> = rg_y.iter().map(|x| s * x).collect();
+    for l in (0..nl).rev() {
+        let r = &ranges[l];
+        // R{δ} = R{g} ⊙ σ′ + g ⊙ σ″ ⊙ R{z}
+        let rdelta: Vec<f64> = (0..rg.len())
+            .map(|i| rg[i] * tape.d1[l][i] + back.g[l][i] * tape.d2[l][i] * t.rz[l][i])
+            .collect();
+        if let Some(h) = hv.as_mut() {
+            // R{∂L/∂W} = R{δ}ᵀ a + δᵀ R{a}
+            weight_products(
+                &mut h[r.weight.clone()],
+                &rdelta,
+                &tape.acts[l],
+                Some((&back.delta[l], &t.ra[l])),
+                (b, r.n_in, r.n_out),
+            );
+            column_sums(&mut h[r.bias.clone()], &rdelta, r.n_out);
+        }
+        if l > 0 || input {
+            // R{g_prev} = R{δ} W + δ V
+            let mut rp = vec![0.0; b * r.n_in];
+            matmul(
+                &mut rp,
+                false,
+                &rdelta,
+                (b, r.n_out),
+                false,
+                &w[r.weight.clone()],
+                (r.n_out, r.n_in),
+                false,
+            );
+            if let Some(v) = v {
+                matmul(
+                    &mut rp,
+                    true,
+                    &back.delta[l],
+                    (b, r.n_out),
+                    false,
+                    &v[r.weight.clone()],
+                    (r.n_out, r.n_in),
+                    false,
+                );
+            }
+            rg = rp;
+        }
+    }
+    (hv, input.then_some(rg))
+}
+
+/// The critic match loss of one or more critics side by side (eq. 2.9 / 4.3 with the targets
+/// frozen): L = c · Σ_i (1/B) Σ_b (Q_i(x_b) − y_b)², a block-diagonal Hessian.
+pub struct MatchHessian<'a> {
+    spec: &'a MlpSpec,
+    ws: Vec<&'a [f64]>,
+    coefficient: f64,
+    tapes: Vec<(Tape, Back)>,
+    frozen: Vec<Range<usize>>,
+}
+
+impl<'a> MatchHessian<'a> {
+    /// At the critics `ws` on inputs [B, n_in] and targets [B]; `frozen_one` the ranges of one
+    /// critic held at zero.
+    pub fn new(
+        spec: &'a MlpSpec,
+        ws: Vec<&'a [f64]>,
+        inputs: &[f64],
+        targets: &[f64],
+        coefficient: f64,
+        frozen_one: &[Range<usize>],
+    ) -> Self {
+        assert_eq!(spec.n_outputs(), 1, "a scalar critic");
+        let b = targets.len();
+        let tapes = ws
+            .par_iter()
+            .map(|w| {
+                let tape = forward(spec, w, inputs, b);
+                // ∂L/∂y_b = 2c (y_b − t_b) / B
+                let g: Vec<f64> = tape
+                    .output(spec)
+                    .iter()
+                    .zip(targets)
+                    .map(|(y, t)| 2.0 * coefficient * (y - t) / b as f64)
+                    .collect();
+                let back = backward(spec, w, &tape, &g);
+                (tape, back)
+            })
+            .collect();
+        let p1 = spec.n_params();
+        let frozen = (0..ws.len())
+            .flat_map(|i| {
+                frozen_one
+                    .iter()
+                    .map(move |r| r.start + i * p1..r.end + i * p1)
+            })
+            .collect();
+        MatchHessian {
+            spec,
+            ws,
+            coefficient,
+            tapes,
+            frozen,
+        }
+    }
+
+    /// ∂L/∂w, the critics side by side.
+    pub fn gradient(&self) -> Vec<f64> {
+        let mut g: Vec<f64> = self
+            .tapes
+            .iter()
+            .flat_map(|(t, b)| b.gradient(self.spec, t))
+            .collect();
+        zero_ranges(&mut g, &self.frozen);
+        g
+    }
+}
+
+impl Hessian for MatchHessian<'_> {
+    fn dim(&self) -> usize {
+        self.spec.n_params() * self.ws.len()
+    }
+    fn frozen(&self) -> &[Range<usize>] {
+        &self.frozen
+    }
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        let mut v = v.to_vec();
+        zero_ranges(&mut v, &self.frozen);
+        let p1 = self.spec.n_params();
+        // one block per critic, in parallel; each block the same sequential code
+        let blocks: Vec<Vec<f64>> = (0..self.ws.len())
+            .into_par_iter()
+            .map(|i| {
+                let (tape, back) = &self.tapes[i];
+                let vi = &v[i * p1..(i + 1) * p1];
+                let t = tangent_forward(self.spec, self.ws[i], tape, Some(vi), None);
+                // R{∂L/∂y} = 2c R{y} / B
+                let b = tape.batch as f64;
+                let rg: Vec<f64> = t
+                    .output(self.spec)
+                    .iter()
+                    .map(|ry| 2.0 * self.coefficient * ry / b)
+                    .collect();
+                tangent_backward(
+                    self.spec,
+                    self.ws[i],
+                    Some(vi),
+                    tape,
+                    back,
+                    &t,
+                    &rg,
+                    true,
+                    false,
+                )
+                .0
+                .expect("asked for")
+            })
+            .collect();
+        let mut hv: Vec<f64> = blocks.concat();
+        zero_ranges(&mut hv, &self.frozen);
+        hv
+    }
+}
+
+/// Interleave rows: [x_b, u_b] from x [B, n] and u [B, m].
+fn concat_rows(x: &[f64], n: usize, u: &[f64], m: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(x.len() + u.len());
+    for (xi, ui) in x.chunks_exact(n).zip(u.chunks_exact(m)) {
+        out.extend_from_slice(xi);
+        out.extend_from_slice(ui);
+    }
+    out
+}
+
+/// The action columns of [B, n + m] rows.
+fn action_part(g: &[f64], n: usize, m: usize) -> Vec<f64> {
+    g.chunks_exact(n + m)
+        .flat_map(|r| r[n..].to_vec())
+        .collect()
+}
+
+/// The Hessian of the critic-value actor loss (eq. 4.4): L(w̃_a) = sign · (1/K) Σ_x
+/// Q(x, π(x; w̃_a)) with the critic frozen. The tangent runs through the actor, into the
+/// critic's action inputs, back out of the critic and back through the actor.
+pub struct ActorValueHessian<'a> {
+    loss: &'a crate::actor::ActorLoss<'a>,
+    w: &'a [f64],
+    actor_tape: Tape,
+    actor_back: Back,
+    critic_tape: Tape,
+    critic_back: Back,
+    frozen: Vec<Range<usize>>,
+}
+
+impl<'a> ActorValueHessian<'a> {
+    pub fn new(
+        loss: &'a crate::actor::ActorLoss<'a>,
+        w: &'a [f64],
+        frozen: Vec<Range<usize>>,
+    ) -> Self {
+        let (n, m) = (loss.actor.n_inputs(), loss.actor.n_outputs());
+        let k = loss.states.len() / n;
+        let actor_tape = forward(loss.actor, w, &loss.states, k);
+        let input = concat_rows(&loss.states, n, &actor_tape.output(loss.actor), m);
+        let critic_tape = forward(loss.critic, loss.critic_w, &input, k);
+        let critic_back = backward(
+            loss.critic,
+            loss.critic_w,
+            &critic_tape,
+            &vec![loss.sign / k as f64; k],
+        );
+        let gu = action_part(
+            &critic_back.input_gradient(loss.critic, loss.critic_w),
+            n,
+            m,
+        );
+        let actor_back = backward(loss.actor, w, &actor_tape, &gu);
+        ActorValueHessian {
+            loss,
+            w,
+            actor_tape,
+            actor_back,
+            critic_tape,
+            critic_back,
+            frozen,
+        }
+    }
+
+    pub fn gradient(&self) -> Vec<f64> {
+        self.actor_back.gradient(self.loss.actor, &self.actor_tape)
+    }
+}
+
+impl Hessian for ActorValueHessian<'_> {
+    fn dim(&self) -> usize {
+        self.w.len()
+    }
+    fn frozen(&self) -> &[Range<usize>] {
+        &self.frozen
+    }
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        let (actor, critic, wc) = (self.loss.actor, self.loss.critic, self.loss.critic_w);
+        let (n, m) = (actor.n_inputs(), actor.n_outputs());
+        let mut v = v.to_vec();
+        zero_ranges(&mut v, &self.frozen);
+        let ta = tangent_forward(actor, self.w, &self.actor_tape, Some(&v), None);
+        let ru = ta.output(actor);
+        let rin = concat_rows(&vec![0.0; ru.len() / m * n], n, &ru, m);
+        let tc = tangent_forward(critic, wc, &self.critic_tape, None, Some(&rin));
+        // the loss is linear in Q: R{∂L/∂Q} = 0
+        let zero = vec![0.0; self.critic_tape.batch];
+        let (_, rgx) = tangent_backward(
+            critic,
+            wc,
+            None,
+            &self.critic_tape,
+            &self.critic_back,
+            &tc,
+            &zero,
+            false,
+            true,
+        );
+        let rgu = action_part(&rgx.expect("asked for"), n, m);
+        let (hv, _) = tangent_backward(
+            actor,
+            self.w,
+            Some(&v),
+            &self.actor_tape,
+            &self.actor_back,
+            &ta,
+            &rgu,
+            true,
+            false,
+        );
+        let mut hv = hv.expect("asked for");
+        zero_ranges(&mut hv, &self.frozen);
+        hv
+    }
+}
+
+/// The Hessian of SB3's soft actor loss, L = (1/K) Σ_x [α log π(a|x) − min_i Q_i(x, a)] with
+/// a = tanh(μ + σε), log σ clamped, ε, the critics and α frozen ([`crate::actor::SoftActorLoss`]).
+/// Per action component, with u = μ + σε and D = 1 − a² + 10⁻⁶:
+/// ∂L/∂a = (α/K)·2a/D − (1/K)∂Q/∂a, ∂L/∂u = (1 − a²)∂L/∂a, ∂L/∂μ = ∂L/∂u,
+/// ∂L/∂ℓ = 1[lo ≤ ℓ ≤ hi]·(σε ∂L/∂u − α/K); their R-derivatives follow by the product rule.
+/// Where the critics tie, the first one's branch is taken, as in the gradient.
+pub struct SoftActorHessian<'a> {
+    loss: &'a crate::actor::SoftActorLoss<'a>,
+    w: &'a [f64],
+    tape: Tape,
+    back: Back,
+    critic_tapes: Vec<(Tape, Back)>,
+    /// per sample and component: a, σ, the clamp's pass-through, ∂L/∂a
+    a: Vec<f64>,
+    sigma: Vec<f64>,
+    pass: Vec<f64>,
+    ga: Vec<f64>,
+    frozen: Vec<Range<usize>>,
+}
+
+const TANH_EPS: f64 = 1e-6;
+
+impl<'a> SoftActorHessian<'a> {
+    pub fn new(
+        loss: &'a crate::actor::SoftActorLoss<'a>,
+        w: &'a [f64],
+        frozen: Vec<Range<usize>>,
+    ) -> Self {
+        let spec = &loss.actor.net;
+        let (n, m) = (loss.actor.n_obs(), loss.actor.n_act());
+        let k = loss.states.len() / n;
+        let kf = k as f64;
+        let tape = forward(spec, w, &loss.states, k);
+        let head = tape.output(spec);
+        let (mut a, mut sigma, mut pass) = (vec![0.0; k * m], vec![0.0; k * m], vec![0.0; k * m]);
+        for b in 0..k {
+            for j in 0..m {
+                let (mu, ls) = (head[b * 2 * m + j], head[b * 2 * m + m + j]);
+                let (lo, hi) = (loss.actor.log_std_min, loss.actor.log_std_max);
+                pass[b * m + j] = f64::from(u8::from(lo <= ls && ls <= hi));
+                let s = ls.clamp(lo, hi).exp();
+                sigma[b * m + j] = s;
+                a[b * m + j] = (mu + s * loss.noise[b * m + j]).tanh();
+            }
+        }
+        let input = concat_rows(&loss.states, n, &a, m);
+        let critic_tapes: Vec<Tape> = loss
+            .critics
+            .iter()
+            .map(|wc| forward(loss.critic, wc, &input, k))
+            .collect();
+        // the minimum's branch per sample, first on ties (as the gradient)
+        let qs: Vec<Vec<f64>> = critic_tapes.iter().map(|t| t.output(loss.critic)).collect();
+        let pick: Vec<usize> = (0..k)
+            .map(|b| {
+                let mut best = 0;
+                for i in 1..qs.len() {
+                    let q = qs[best][b];
+                    if !(q <= qs[i][b] || q.is_nan()) {
+                        best = i;
+                    }
+                }
+                best
+            })
+            .collect();
+        let mut ga = vec![0.0; k * m];
+        let critic_tapes: Vec<(Tape, Back)> = critic_tapes
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let g: Vec<f64> = (0..k)
+                    .map(|b| if pick[b] == i { -1.0 / kf } else { 0.0 })
+                    .collect();
+                let back = backward(loss.critic, loss.critics[i], &t, &g);
+                let gx = action_part(&back.input_gradient(loss.critic, loss.critics[i]), n, m);
+                for (s, v) in ga.iter_mut().zip(&gx) {
+                    *s += v;
+                }
+                (t, back)
+            })
+            .collect();
+        for (g, &ai) in ga.iter_mut().zip(&a) {
+            *g += loss.alpha / kf * 2.0 * ai / (1.0 - ai * ai + TANH_EPS);
+        }
+        let g_head = Self::head_gradient(loss, &a, &sigma, &pass, &ga, m);
+        let back = backward(spec, w, &tape, &g_head);
+        SoftActorHessian {
+            loss,
+            w,
+            tape,
+            back,
+            critic_tapes,
+            a,
+            sigma,
+            pass,
+            ga,
+            frozen,
+        }
+    }
+
+    /// ∂L/∂(μ, ℓ), [K, 2m], from ∂L/∂a.
+    fn head_gradient(
+        loss: &crate::actor::SoftActorLoss,
+        a: &[f64],
+        sigma: &[f64],
+        pass: &[f64],
+        ga: &[f64],
+        m: usize,
+    ) -> Vec<f64> {
+        let kf = (a.len() / m) as f64;
+        let mut g = vec![0.0; a.len() * 2];
+        for i in 0..a.len() {
+            let (b, j) = (i / m, i % m);
+            let gu = (1.0 - a[i] * a[i]) * ga[i];
+            g[b * 2 * m + j] = gu;
+            g[b * 2 * m + m + j] = pass[i] * (sigma[i] * loss.noise[i] * gu - loss.alpha / kf);
+        }
+        g
+    }
+
+    pub fn gradient(&self) -> Vec<f64> {
+        self.back.gradient(&self.loss.actor.net, &self.tape)
+    }
+}
+
+impl Hessian for SoftActorHessian<'_> {
+    fn dim(&self) -> usize {
+        self.w.len()
+    }
+    fn frozen(&self) -> &[Range<usize>] {
+        &self.frozen
+    }
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        let loss = self.loss;
+        let spec = &loss.actor.net;
+        let (n, m) = (loss.actor.n_obs(), loss.actor.n_act());
+        let kf = (self.a.len() / m) as f64;
+        let mut v = v.to_vec();
+        zero_ranges(&mut v, &self.frozen);
+        let t = tangent_forward(spec, self.w, &self.tape, Some(&v), None);
+        let rhead = t.output(spec);
+        // R{a} = (1 − a²)(R{μ} + ε σ R{ℓ_clamped})
+        let (mut ru, mut ra) = (vec![0.0; self.a.len()], vec![0.0; self.a.len()]);
+        let mut rl = vec![0.0; self.a.len()];
+        for i in 0..self.a.len() {
+            let (b, j) = (i / m, i % m);
+            rl[i] = self.pass[i] * rhead[b * 2 * m + m + j];
+            ru[i] = rhead[b * 2 * m + j] + loss.noise[i] * self.sigma[i] * rl[i];
+            ra[i] = (1.0 - self.a[i] * self.a[i]) * ru[i];
+        }
+        let rin = concat_rows(&vec![0.0; ra.len() / m * n], n, &ra, m);
+        // R{∂L/∂a}: through each critic (its branch's samples), and the tanh correction
+        let mut rga = vec![0.0; ra.len()];
+        for (i, (tape, back)) in self.critic_tapes.iter().enumerate() {
+            let wc = loss.critics[i];
+            let tc = tangent_forward(loss.critic, wc, tape, None, Some(&rin));
+            let zero = vec![0.0; tape.batch];
+            let (_, rgx) =
+                tangent_backward(loss.critic, wc, None, tape, back, &tc, &zero, false, true);
+            for (s, v) in rga
+                .iter_mut()
+                .zip(action_part(&rgx.expect("asked for"), n, m))
+            {
+                *s += v;
+            }
+        }
+        let mut rg_head = vec![0.0; rhead.len()];
+        for i in 0..self.a.len() {
+            let (b, j) = (i / m, i % m);
+            let (ai, ga) = (self.a[i], self.ga[i]);
+            let d = 1.0 - ai * ai + TANH_EPS;
+            // d/da [2a / D] = (2D + 4a²) / D²
+            let rga_i = rga[i] + loss.alpha / kf * (2.0 * d + 4.0 * ai * ai) / (d * d) * ra[i];
+            let gu = (1.0 - ai * ai) * ga;
+            let rgu = (1.0 - ai * ai) * rga_i - 2.0 * ai * ra[i] * ga;
+            rg_head[b * 2 * m + j] = rgu;
+            // ∂L/∂ℓ = pass·(σ ε g_u − α/K): R{σ} = σ R{ℓ}
+            rg_head[b * 2 * m + m + j] =
+                self.pass[i] * loss.noise[i] * (self.sigma[i] * rl[i] * gu + self.sigma[i] * rgu);
+        }
+        let (hv, _) = tangent_backward(
+            spec,
+            self.w,
+            Some(&v),
+            &self.tape,
+            &self.back,
+            &t,
+            &rg_head,
+            true,
+            false,
+        );
+        let mut hv = hv.expect("asked for");
+        zero_ranges(&mut hv, &self.frozen);
+        hv
+    }
+}
