@@ -82,6 +82,26 @@ fn a_surface_aligns_with_the_actor_landscape_and_scores_as_training_evaluates() 
     ] {
         assert!(s1.join(f).is_file(), "{f}");
     }
+    // the plane of the actor loss's two leading Hessian eigenvectors is shared the same way
+    let (sh, lh) = (t.path().join("sh"), t.path().join("lh"));
+    for (cmd, out) in [("surface", &sh), ("landscape", &lh)] {
+        let mut args = vec![cmd, r, "--out", out.to_str().unwrap(), "--grid", "5"];
+        args.extend(["--directions", "hessian"]);
+        if cmd == "surface" {
+            args.extend(["--episodes", "1"]);
+        } else {
+            args.extend(["--net", "actor"]);
+        }
+        ok(&args);
+    }
+    let (s, l) = (
+        json(&sh.join("surface.json")),
+        json(&lh.join("landscape.json")),
+    );
+    assert_eq!(l["directions"], "hessian");
+    assert_eq!(l["hessian_eigenvalues"].as_array().unwrap().len(), 2);
+    assert_eq!(s["alpha"], l["alpha"]);
+    assert_eq!(s["trajectory"], l["trajectory"]);
 
     // K seeded episodes: the first from the initial state, the rest moved within ±spread;
     // one thread or two, the same bits

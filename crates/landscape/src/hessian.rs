@@ -545,12 +545,7 @@ pub fn with_hessian<R>(
     match target {
         Target::Critic => {
             let b = run.reference(label)?;
-            let (n, m) = (b.state_dim, b.action_dim);
-            let mut x = Vec::with_capacity(b.len() * (n + m));
-            for i in 0..b.len() {
-                x.extend_from_slice(&b.states[i * n..(i + 1) * n]);
-                x.extend_from_slice(&b.actions[i * m..(i + 1) * m]);
-            }
+            let x = crate::hvp::concat_rows(&b.states, b.state_dim, &b.actions, b.action_dim);
             let net = &a.networks.critic;
             let ws = a
                 .critic_loss

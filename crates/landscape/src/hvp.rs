@@ -476,7 +476,7 @@ impl Hessian for MatchHessian<'_> {
 }
 
 /// Interleave rows: [x_b, u_b] from x [B, n] and u [B, m].
-fn concat_rows(x: &[f64], n: usize, u: &[f64], m: usize) -> Vec<f64> {
+pub(crate) fn concat_rows(x: &[f64], n: usize, u: &[f64], m: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(x.len() + u.len());
     for (xi, ui) in x.chunks_exact(n).zip(u.chunks_exact(m)) {
         out.extend_from_slice(xi);
