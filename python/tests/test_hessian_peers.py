@@ -38,3 +38,10 @@ def test_hessian_top_against_eigenthings(tmp_path):
     assert len(top) == 10 and top == sorted(top, reverse=True), top
     for i, (g, w) in enumerate(zip(top, want["top"])):
         assert abs(g - w) <= 1e-4 * abs(w), (i, g, w)
+    # the whole Hessian of 68 865 parameters is refused, naming the switch, and nothing written
+    bad = tmp_path / "exact"
+    p = subprocess.run([rlscape_bin(), "hessian", str(run), "--out", str(bad), "--method", "exact"],
+                       capture_output=True, text=True)
+    err = p.stderr.strip()
+    assert p.returncode != 0 and len(err.splitlines()) == 1 and "--method" in err, err
+    assert not bad.exists()

@@ -367,10 +367,14 @@ pub fn lanczos(h: &dyn Hessian, o: &LanczosOptions) -> Result<Spectrum, Landscap
     })
 }
 
-/// Free parameters up to which the whole Hessian is formed and decomposed (the chapter-2 and
-/// chapter-4 critics are below it; SAC's 2 × 256 are far above). nalgebra's symmetric
-/// eigendecomposition of a 2000 × 2000 matrix takes a few seconds here.
-pub const EXACT_MAX: usize = 2000;
+/// Free parameters up to which `--method auto` forms and decomposes the whole Hessian (the
+/// chapter-2 networks are far below it). Above it Lanczos gives the extremes to rounding in a
+/// fraction of the time: the chapter-4 critic's (4929) whole spectrum takes two minutes here,
+/// its top and bottom 10 by Lanczos 0.04 s, the same to 10⁻¹⁴.
+pub const EXACT_AUTO: usize = 2000;
+/// Free parameters up to which `--method exact` forms the whole Hessian (p² f64 and an O(p³)
+/// decomposition).
+pub const EXACT_MAX: usize = 6000;
 
 /// The whole Hessian on the free parameters, a column per product, symmetrised, and its
 /// eigenvalues (descending) by nalgebra.
@@ -382,7 +386,7 @@ pub fn exact(h: &dyn Hessian) -> Result<Vec<f64>, LandscapeError> {
     let f = keep.len();
     if f > EXACT_MAX {
         return Err(LandscapeError(format!(
-            "the exact Hessian is formed for at most {EXACT_MAX} free parameters; this loss has {f}: use Lanczos (--method lanczos)"
+            "--method exact: the whole Hessian is formed for at most {EXACT_MAX} free parameters; this loss has {f}: use --method lanczos"
         )));
     }
     let cols: Vec<Vec<f64>> = keep
@@ -395,11 +399,7 @@ pub fn exact(h: &dyn Hessian) -> Result<Vec<f64>, LandscapeError> {
         })
         .collect();
     let m = nalgebra::DMatrix::from_fn(f, f, |i, j| 0.5 * (cols[j][i] + cols[i][j]));
-    let mut ev: Vec<f64> = nalgebra::linalg::SymmetricEigen::new(m)
-        .eigenvalues
-        .iter()
-        .copied()
-        .collect();
+    let mut ev: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
     ev.sort_by(|a, b| b.total_cmp(a));
     Ok(ev)
 }
@@ -670,7 +670,7 @@ pub struct Options {
     pub top: usize,
     pub bottom: usize,
     /// the whole Hessian (`Some(true)`), Lanczos (`Some(false)`), or the whole Hessian up to
-    /// [`EXACT_MAX`] free parameters (`None`)
+    /// [`EXACT_AUTO`] free parameters (`None`)
     pub exact: Option<bool>,
     /// Lanczos's step limit (default 10k + 100 for k = max(top, bottom))
     pub max_steps: Option<usize>,
@@ -776,7 +776,7 @@ pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
                 )));
             }
         }
-        let exact_wanted = o.exact.unwrap_or(free <= EXACT_MAX);
+        let exact_wanted = o.exact.unwrap_or(free <= EXACT_AUTO);
         let t0 = std::time::Instant::now();
         let (top, bottom, rt, rb, (steps, reorth), converged, spectrum, method) = if exact_wanted {
             let ev = exact(h)?;
