@@ -879,21 +879,46 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
             ),
         ]
         .into_iter()
-        .chain(g.critic_curvature.iter().any(Option::is_some).then(|| {
-            let at = |f: fn(&landscape::hessian::Curvature) -> f64| -> Vec<(f64, f64)> {
-                x.iter()
-                    .zip(&g.critic_curvature)
-                    .filter_map(|(&t, c)| c.as_ref().map(|c| (t, f(c))))
-                    .filter(|p| p.1 > 0.0)
-                    .collect()
-            };
-            panel(
-                "critic match loss curvature on the batch (Lanczos top eigenvalue, Hutchinson trace)",
-                "value",
-                vec![series("λmax", at(|c| c.top)), series("trace", at(|c| c.trace))],
-                true,
-            )
-        }))
+        .chain(
+            g.critic_curvature
+                .iter()
+                .any(Option::is_some)
+                .then(|| {
+                    let at = |f: fn(&landscape::hessian::Curvature) -> f64| -> Vec<(f64, f64)> {
+                        x.iter()
+                            .zip(&g.critic_curvature)
+                            .filter_map(|(&t, c)| c.as_ref().map(|c| (t, f(c))))
+                            .collect()
+                    };
+                    // λmax on a log scale; the ratio and the trace linear, since both may be
+                    // negative (an indefinite Hessian; a Hutchinson estimate of few samples)
+                    [
+                        panel(
+                            "critic match loss: largest Hessian eigenvalue (Lanczos)",
+                            "λmax",
+                            vec![series("λmax", at(|c| c.top))],
+                            true,
+                        ),
+                        panel(
+                            "critic match loss: λmin / λmax (negative: a saddle)",
+                            "λmin / λmax",
+                            vec![series("λmin / λmax", at(|c| c.ratio))],
+                            false,
+                        ),
+                        panel(
+                            &format!(
+                                "critic match loss: Hessian trace (Hutchinson, {} samples)",
+                                landscape::hessian::TRACE_SAMPLES
+                            ),
+                            "tr H",
+                            vec![series("trace", at(|c| c.trace))],
+                            false,
+                        ),
+                    ]
+                })
+                .into_iter()
+                .flatten(),
+        )
         .collect::<Vec<_>>(),
     )?;
     Ok(())
