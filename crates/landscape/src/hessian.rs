@@ -1,10 +1,9 @@
 //! Spectra of a loss's Hessian (issue 13, part 1), on the exact products of [`crate::hvp`]:
-//! - small networks: the whole Hessian, a column per product, and its symmetric
-//!   eigendecomposition by nalgebra;
-//! - any network: Lanczos with full reorthogonalisation for the top-k and bottom-k
-//!   eigenvalues (and their Ritz vectors), stopped once every wanted Ritz pair's residual bound
-//!   is below a tolerance; Hutchinson's trace; the spectral density by stochastic Lanczos
-//!   quadrature (Ubaru, Chen & Saad 2017; PyHessian's method).
+//! - small networks: the whole Hessian, a column per product, and its eigenvalues by nalgebra;
+//! - any network: Lanczos kept semi-orthogonal by partial reorthogonalisation, for the top-k
+//!   and bottom-k eigenvalues (and their Ritz vectors), stopped once every wanted eigenvalue's
+//!   error bound is below a tolerance; Hutchinson's trace; the spectral density by stochastic
+//!   Lanczos quadrature (Ubaru, Chen & Saad 2017; PyHessian's method).
 //!
 //! Everything is seeded and sequential per product, and the long dot products are summed over
 //! fixed chunks in chunk order, so the thread count never changes a bit.
@@ -104,9 +103,10 @@ impl Krylov {
 /// partial reorthogonalisation (Simon 1984): the recurrence ω_{j+1,k} estimates q_{j+1}ᵀq_k
 /// from T alone, and only when some |ω| exceeds √ε is the new vector orthogonalised, against
 /// the q_k whose |ω| exceeds ε^¾ and their neighbours (a second pass when the first removed
-/// most of it: Kahan's "twice is enough"), and the next one against the same set. Semi-orthogonality keeps T's eigenvalues those of H's projection to
-/// rounding, with no ghost copies, at a fraction of full reorthogonalisation's memory traffic,
-/// which dominates the cost when products are cheap. (The basis stays in f64: an f32 copy
+/// most of it: Kahan's "twice is enough"), and the next one against the same set.
+/// Semi-orthogonality keeps T's eigenvalues those of H's projection to rounding, with no ghost
+/// copies, at a fraction of full reorthogonalisation's memory traffic, which dominates the cost
+/// when products are cheap. (The basis stays in f64: an f32 copy
 /// would leave components of 10⁻⁸/√p of the vector after each reorthogonalisation, and the ω
 /// estimates, reset to ε, would no longer bound the loss.) `stop(krylov)` is asked every 10
 /// steps whether to end early.
@@ -160,7 +160,8 @@ fn tridiagonalise(
         let mut b = long_dot(&w, &w).sqrt();
         norm_t = norm_t.max(a.abs() + b + prev_beta);
         // ω_{j+1,k}: β_j ω_{j+1,k} = β_k ω_{j,k+1} + (α_k − α_j) ω_{j,k} + β_{k−1} ω_{j,k−1}
-        // − β_{j−1} ω_{j−1,k}, plus the rounding each step adds (its worst-case sign)
+        // − β_{j−1} ω_{j−1,k}, plus the rounding each step adds, with its worst-case sign and
+        // local magnitudes ε(β_k + β_j + |α_k − α_j|), not ε‖T‖ (docs/decisions.md)
         let mut om_next = vec![0.0; j + 2];
         for kk in 0..j {
             let mut t =
