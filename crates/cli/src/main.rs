@@ -458,6 +458,7 @@ fn run(cmd: Command) -> Result<()> {
                 density_vectors,
                 density_steps,
                 seed,
+                memory: memory_budget(),
             };
             writable_out(&out)?;
             let r = run::Run::open(&run)?;

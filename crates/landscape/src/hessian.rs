@@ -679,6 +679,8 @@ pub struct Options {
     pub density_vectors: usize,
     pub density_steps: usize,
     pub seed: u64,
+    /// bytes the Lanczos basis may hold (the CLI gives half the available memory)
+    pub memory: u64,
 }
 
 impl Default for Options {
@@ -695,6 +697,7 @@ impl Default for Options {
             density_vectors: 4,
             density_steps: 80,
             seed: 0,
+            memory: u64::MAX,
         }
     }
 }
@@ -778,6 +781,26 @@ pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
             }
         }
         let exact_wanted = o.exact.unwrap_or(free <= EXACT_AUTO);
+        // the basis Lanczos may keep: steps × parameters in f64 (SLQ's is density_steps long)
+        let k = o.top.max(o.bottom);
+        let steps = if exact_wanted {
+            0
+        } else {
+            o.max_steps
+                .unwrap_or(LanczosOptions::new(k).max_steps)
+                .max(k + 1)
+                .min(free)
+        };
+        let bytes = steps.max(o.density_steps.min(free)) as u64 * h.dim() as u64 * 8;
+        if bytes > o.memory {
+            return Err(LandscapeError(format!(
+                "--top {} --bottom {}: Lanczos may keep {steps} vectors of {} parameters ({:.1} GB), more than half this machine's available memory; ask for fewer eigenvalues (each needs a vector), or fewer steps with --max-steps and --density-steps",
+                o.top,
+                o.bottom,
+                h.dim(),
+                bytes as f64 / 1e9
+            )));
+        }
         let t0 = std::time::Instant::now();
         let (top, bottom, rt, rb, (steps, reorth), converged, spectrum, method) = if exact_wanted {
             let ev = exact(h)?;

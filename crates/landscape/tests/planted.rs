@@ -416,3 +416,31 @@ fn a_landscapes_indices_are_those_of_its_grid_in_both_units() {
     // and they are defined here, not vacuous: a sharpness and a condition number
     assert!(j.indices.log_kappa.is_some() && j.indices.sharpness.is_some());
 }
+
+#[test]
+fn a_hessian_whose_lanczos_basis_would_not_fit_in_memory_is_refused() {
+    let p = planted();
+    let o = landscape::hessian::Options {
+        top: 3,
+        bottom: 1,
+        exact: Some(false),
+        ..Default::default()
+    };
+    let r = landscape::hessian::analyse(&p.run, &o).unwrap();
+    assert_eq!(
+        (r.top.len(), r.bottom.len(), r.method.as_str()),
+        (3, 1, "lanczos")
+    );
+    // the same request with room for fewer than its vectors: one line naming what to change
+    let free = r.free_parameters as u64;
+    let tight = landscape::hessian::Options {
+        memory: 8 * free * 3,
+        ..o
+    };
+    let err = landscape::hessian::analyse(&p.run, &tight).unwrap_err().0;
+    assert!(
+        err.starts_with("--top 3 --bottom 1: Lanczos may keep"),
+        "{err}"
+    );
+    assert!(err.contains("--max-steps") && !err.contains('\n'), "{err}");
+}
