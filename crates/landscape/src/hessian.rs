@@ -782,13 +782,13 @@ pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
         }
         let exact_wanted = o.exact.unwrap_or(free <= EXACT_AUTO);
         // the basis Lanczos may keep: steps × parameters in f64 (SLQ's is density_steps long)
-        let k = o.top.max(o.bottom);
+        let want = o.top.max(o.bottom);
         let steps = if exact_wanted {
             0
         } else {
             o.max_steps
-                .unwrap_or(LanczosOptions::new(k).max_steps)
-                .max(k + 1)
+                .unwrap_or(LanczosOptions::new(want).max_steps)
+                .max(want + 1)
                 .min(free)
         };
         let bytes = steps.max(o.density_steps.min(free)) as u64 * h.dim() as u64 * 8;
