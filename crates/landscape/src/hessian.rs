@@ -546,7 +546,7 @@ pub fn with_hessian<R>(
     match target {
         Target::Critic => {
             let b = run.reference(label)?;
-            let x = crate::hvp::concat_rows(&b.states, b.state_dim, &b.actions, b.action_dim);
+            let x = crate::hvp::joined(&b.states, &b.actions, b.states.len() / b.state_dim);
             let net = &a.networks.critic;
             let ws = a
                 .critic_loss

@@ -475,13 +475,10 @@ impl Hessian for MatchHessian<'_> {
     }
 }
 
-/// Interleave rows: [x_b, u_b] from x [B, n] and u [B, m].
-pub(crate) fn concat_rows(x: &[f64], n: usize, u: &[f64], m: usize) -> Vec<f64> {
+/// The critic's input [x_b, u_b] from `rows` rows of x and of u (`nn`'s row interleave).
+pub(crate) fn joined(x: &[f64], u: &[f64], rows: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(x.len() + u.len());
-    for (xi, ui) in x.chunks_exact(n).zip(u.chunks_exact(m)) {
-        out.extend_from_slice(xi);
-        out.extend_from_slice(ui);
-    }
+    nn::squashed::concat_rows(x, u, rows, &mut out);
     out
 }
 
@@ -514,7 +511,7 @@ impl<'a> ActorValueHessian<'a> {
         let (n, m) = (loss.actor.n_inputs(), loss.actor.n_outputs());
         let k = loss.states.len() / n;
         let actor_tape = forward(loss.actor, w, &loss.states, k);
-        let input = concat_rows(&loss.states, n, &actor_tape.output(loss.actor), m);
+        let input = joined(&loss.states, &actor_tape.output(loss.actor), k);
         let critic_tape = forward(loss.critic, loss.critic_w, &input, k);
         let critic_back = backward(
             loss.critic,
@@ -558,7 +555,7 @@ impl Hessian for ActorValueHessian<'_> {
         zero_ranges(&mut v, &self.frozen);
         let ta = tangent_forward(actor, self.w, &self.actor_tape, Some(&v), None);
         let ru = ta.output(actor);
-        let rin = concat_rows(&vec![0.0; ru.len() / m * n], n, &ru, m);
+        let rin = joined(&vec![0.0; ru.len() / m * n], &ru, ru.len() / m);
         let tc = tangent_forward(critic, wc, &self.critic_tape, None, Some(&rin));
         // the loss is linear in Q: R{∂L/∂Q} = 0
         let zero = vec![0.0; self.critic_tape.batch];
@@ -636,7 +633,7 @@ impl<'a> SoftActorHessian<'a> {
                 a[b * m + j] = (mu + s * loss.noise[b * m + j]).tanh();
             }
         }
-        let input = concat_rows(&loss.states, n, &a, m);
+        let input = joined(&loss.states, &a, k);
         let critic_tapes: Vec<Tape> = loss
             .critics
             .iter()
@@ -741,7 +738,7 @@ impl Hessian for SoftActorHessian<'_> {
             ru[i] = rhead[b * 2 * m + j] + loss.noise[i] * self.sigma[i] * rl[i];
             ra[i] = (1.0 - self.a[i] * self.a[i]) * ru[i];
         }
-        let rin = concat_rows(&vec![0.0; ra.len() / m * n], n, &ra, m);
+        let rin = joined(&vec![0.0; ra.len() / m * n], &ra, ra.len() / m);
         // R{∂L/∂a}: through each critic (its branch's samples), and the tanh correction
         let mut rga = vec![0.0; ra.len()];
         for (i, (tape, back)) in self.critic_tapes.iter().enumerate() {
