@@ -194,26 +194,36 @@ impl Sac {
     ) -> T {
         let n = batch.rewards.len();
         concat_rows(batch.obs, batch.actions, n, &mut ws.obs_act);
-        let half = c::<T>(0.5);
         let (y, x) = (&ws.y, &ws.obs_act);
-        // one critic's MSE, its gradient through ½, and mean |y − Q|
-        let one = |w: &[T], q_ws: &mut Workspace<T>, g: &mut Vec<T>, grad: &mut [T]| {
-            let q = self.critic.forward(w, x, n, q_ws);
-            g.resize(n, T::zero());
-            let loss = mse(q, y, g);
-            let td = q.iter().zip(y).map(|(&q, &y)| (y - q).abs()).sum::<T>() / c::<T>(n as f64);
-            g.iter_mut().for_each(|g| *g *= half);
-            self.critic.vjp(w, q_ws, g, Some(grad), None);
-            (loss, td)
-        };
         let ([w1, w2], [g1, g2], [d1, d2]) = (&mut ws.q, &mut ws.g_q, grads);
         // the twin critics are independent: one per core
         let ((l1, td), (l2, _)) = rayon::join(
-            || one(p.critics[0], w1, g1, d1),
-            || one(p.critics[1], w2, g2, d2),
+            || self.critic_half(p.critics[0], x, y, w1, g1, d1),
+            || self.critic_half(p.critics[1], x, y, w2, g2, d2),
         );
         ws.td_abs = td;
-        half * (l1 + l2)
+        c::<T>(0.5) * (l1 + l2)
+    }
+
+    /// One critic's share of the critic loss at inputs `x` [n, n_obs + m] and targets `y`:
+    /// its MSE, its gradient through the ½ written (overwritten) into `grad`, and mean |y − Q|.
+    fn critic_half<T: Scalar>(
+        &self,
+        w: &[T],
+        x: &[T],
+        y: &[T],
+        q_ws: &mut Workspace<T>,
+        g: &mut Vec<T>,
+        grad: &mut [T],
+    ) -> (T, T) {
+        let n = y.len();
+        let q = self.critic.forward(w, x, n, q_ws);
+        g.resize(n, T::zero());
+        let loss = mse(q, y, g);
+        let td = q.iter().zip(y).map(|(&q, &y)| (y - q).abs()).sum::<T>() / c::<T>(n as f64);
+        g.iter_mut().for_each(|g| *g *= c::<T>(0.5));
+        self.critic.vjp(w, q_ws, g, Some(grad), None);
+        (loss, td)
     }
 
     /// Actor loss mean(α·log π(a_π|s) − min(Q1, Q2)(s, a_π)) on the sample of the last
@@ -226,14 +236,27 @@ impl Sac {
         grad_actor: &mut [T],
     ) -> T {
         let n = ws.pi.log_prob().len();
-        let (m, n_obs) = (self.actor.n_act(), self.actor.n_obs());
-        let inv_n = T::one() / c::<T>(n as f64);
-        let alpha = p.log_alpha.exp();
         let ([w1, w2], obs_act) = (&mut ws.q, ws.pi.obs_act());
-        let (q1, q2) = rayon::join(
+        rayon::join(
             move || self.critic.forward(p.critics[0], obs_act, n, w1),
             move || self.critic.forward(p.critics[1], obs_act, n, w2),
         );
+        self.actor_loss_on_q(p, ws, grad_actor)
+    }
+
+    /// [`Self::actor_loss`] with each critic's Q(s, a_π) already the last forward of its
+    /// workspace in `ws`.
+    fn actor_loss_on_q<T: Scalar>(
+        &self,
+        p: &Params<T>,
+        ws: &mut SacWorkspace<T>,
+        grad_actor: &mut [T],
+    ) -> T {
+        let n = ws.pi.log_prob().len();
+        let (m, n_obs) = (self.actor.n_act(), self.actor.n_obs());
+        let inv_n = T::one() / c::<T>(n as f64);
+        let alpha = p.log_alpha.exp();
+        let (q1, q2) = (ws.q[0].output(), ws.q[1].output());
         let mut loss = T::zero();
         for g in &mut ws.g_q {
             g.clear();
@@ -785,14 +808,47 @@ impl<T: Scalar> Agent<T> {
             targets: [&self.targets[0], &self.targets[1]],
             log_alpha,
         };
-        let [g1, g2] = &mut self.g_critics;
         sac.td_target_sampled(&p, &batch, gamma, &mut self.ws);
-        let critic_loss = sac.critic_loss_on_target(&p, &batch, &mut self.ws, [g1, g2]);
-        let td_abs = self.ws.td_abs_mean();
-        // the two critics' Adams are independent (each elementwise in its own order)
-        let ([o1, o2], [c1, c2], [g1, g2]) =
-            (&mut self.opt_critics, &mut self.critics, &self.g_critics);
-        rayon::join(|| o1.step(c1, g1), || o2.step(c2, g2));
+        concat_rows(
+            batch.obs,
+            batch.actions,
+            batch.rewards.len(),
+            &mut self.ws.obs_act,
+        );
+        // Each critic's whole share of the step on its own core, one hand-off for all of it:
+        // its loss and gradient, its Adam step, the Polyak update of its target
+        // θ̄ ← θ̄·(1 − τ) + τ·θ (SB3's mul_ then add_; SB3 runs it after the actor's step,
+        // which touches neither), and its Q(s, a_π) with the updated weights for the actor
+        // loss. Each part is the computation it was when they were joined one by one.
+        let (tau, keep) = (c::<T>(cfg.tau), c::<T>(1.0 - cfg.tau));
+        let ws = &mut self.ws;
+        let (x, y, pi_x) = (&ws.obs_act, &ws.y, ws.pi.obs_act());
+        let critic_step = |w: &mut Vec<T>,
+                           opt: &mut Adam<T>,
+                           grad: &mut Vec<T>,
+                           target: &mut Vec<T>,
+                           q_ws: &mut Workspace<T>,
+                           g: &mut Vec<T>| {
+            let part = sac.critic_half(w, x, y, q_ws, g, grad);
+            opt.step(w, grad);
+            for (t, &w) in target.iter_mut().zip(w.iter()) {
+                *t = *t * keep + tau * w;
+            }
+            sac.critic.forward(w, pi_x, y.len(), q_ws);
+            part
+        };
+        let ([w1, w2], [o1, o2], [d1, d2]) = (
+            &mut self.critics,
+            &mut self.opt_critics,
+            &mut self.g_critics,
+        );
+        let ([t1, t2], [q1, q2], [g1, g2]) = (&mut self.targets, &mut ws.q, &mut ws.g_q);
+        let ((l1, td_abs), (l2, _)) = rayon::join(
+            || critic_step(w1, o1, d1, t1, q1, g1),
+            || critic_step(w2, o2, d2, t2, q2, g2),
+        );
+        let critic_loss = c::<T>(0.5) * (l1 + l2);
+        ws.td_abs = td_abs;
         // actor loss with the just-updated critics and the log-probs from the start; its step
         let p = Params {
             actor: &self.actor,
@@ -800,22 +856,8 @@ impl<T: Scalar> Agent<T> {
             targets: [&self.targets[0], &self.targets[1]],
             log_alpha,
         };
-        let actor_loss = sac.actor_loss(&p, &mut self.ws, &mut self.g_actor);
-        // the actor's step and the Polyak update of both targets, θ̄ ← θ̄·(1 − τ) + τ·θ (SB3's
-        // mul_ then add_), touch different parameters: side by side
-        let (tau, keep) = (c::<T>(cfg.tau), c::<T>(1.0 - cfg.tau));
-        let (opt_actor, actor, g_actor) = (&mut self.opt_actor, &mut self.actor, &self.g_actor);
-        let (targets, critics) = (&mut self.targets, &self.critics);
-        rayon::join(
-            || opt_actor.step(actor, g_actor),
-            || {
-                for (target, critic) in targets.iter_mut().zip(critics) {
-                    for (t, &w) in target.iter_mut().zip(critic) {
-                        *t = *t * keep + tau * w;
-                    }
-                }
-            },
-        );
+        let actor_loss = sac.actor_loss_on_q(&p, ws, &mut self.g_actor);
+        self.opt_actor.step(&mut self.actor, &self.g_actor);
         GradLog {
             critic_loss: Scalar::to_f64(critic_loss),
             actor_loss: Scalar::to_f64(actor_loss),

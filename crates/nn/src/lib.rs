@@ -147,6 +147,11 @@ impl<T> Workspace<T> {
     pub fn layer(&self, l: usize) -> &[T] {
         &self.acts[l + 1]
     }
+
+    /// What the last forward returned.
+    pub fn output(&self) -> &[T] {
+        &self.out
+    }
 }
 
 /// Hooks for the integration tests of the matrix-product backends; not a stable API.
