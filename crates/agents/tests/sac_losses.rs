@@ -89,9 +89,17 @@ fn sizes_match_the_fixture() {
     assert_eq!(sac.critic.n_params(), f["q1_params"].len());
 }
 
+/// [`losses_and_gradients_match_pytorch`] on our packed AVX2 kernels (`RLSCAPE_GEMM=packed`):
+/// its batch of 64 through 256-wide layers takes the large-product path.
+#[test]
+fn losses_and_gradients_match_pytorch_on_packed_kernels() {
+    nn::testing::rerun_on_packed_kernels("losses_and_gradients_match_pytorch");
+}
+
 /// One SB3 gradient step's losses in its order, all from the same parameters.
 #[test]
 fn losses_and_gradients_match_pytorch() {
+    nn::testing::assert_packed_kernels_when_asked();
     let f = fixture_ours();
     let (sac, p, batch) = (Sac::new(N_OBS, N_ACT), params(&f), transitions(&f));
     let mut ws = SacWorkspace::default();

@@ -359,6 +359,11 @@ fn main() -> ExitCode {
             .num_threads(t)
             .build_global();
     }
+    // the products' kernels are chosen once, on first use: a bad choice is refused up front
+    if let Err(e) = nn::gemm_packed_from_env() {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     match run(cli.command) {
         // Ctrl-C or SIGTERM: the run is marked interrupted and analysable; the exit says it
         // did not finish, as shells expect

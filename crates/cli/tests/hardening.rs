@@ -398,3 +398,24 @@ fn a_long_simulation_streams_to_disk_in_flat_memory() {
     assert!(out.join("pd_baseline.png").is_file());
     assert!(!out.join("trajectory.csv.tmp").exists());
 }
+
+/// An unknown RLSCAPE_GEMM is refused before any work, naming the variable and its values.
+#[test]
+fn an_unknown_gemm_choice_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("run");
+    let o = Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args(["train", &config("ch2-adhdp-spacecraft.toml"), "--out"])
+        .arg(&out)
+        .env("RLSCAPE_GEMM", "fast")
+        .output()
+        .expect("rlscape runs");
+    let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("RLSCAPE_GEMM=fast") && err.contains("packed") && err.contains("auto"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing is written");
+}

@@ -1,6 +1,7 @@
-//! Large batched layers as packed matrix products: our AVX-512 kernels ([`crate::avx512`])
+//! Large batched layers as packed matrix products: our AVX-512 kernels ([`crate::packed`])
 //! when the CPU has avx512f, else the `gemm` crate (the matrix kernels faer is built on:
-//! packed, cache-blocked, AVX2 on stable Rust, optionally multithreaded).
+//! packed, cache-blocked, AVX2 on stable Rust, optionally multithreaded), or our kernels
+//! compiled for AVX2 when [`GEMM_VAR`] says `packed`.
 //!
 //! The register-tiled kernels in `kernels` win for the batch-1 RL hot loop and tiny networks;
 //! a batch of hundreds through 256-wide layers (SAC, loss-landscape grids) is a true matrix
@@ -51,7 +52,9 @@ fn product<T: Scalar>(
     } else {
         1
     };
-    if !avx512_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts) {
+    let packed = chosen_kernels()
+        .is_some_and(|k| packed_product(k, shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts));
+    if !packed {
         gemm_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts > 1);
     }
 }
@@ -113,10 +116,76 @@ pub fn gram<T: Scalar>(x: &[T], rows: usize, cols: usize) -> Vec<T> {
     g
 }
 
-/// [`product`] on the AVX-512 kernels split over `parts` rayon tasks; false (nothing done)
-/// when the CPU lacks avx512f.
+/// The environment variable that chooses the large products' kernels where the CPU lacks
+/// AVX-512: unset (or `auto`) keeps the `gemm` crate, `packed` runs our packed kernels on
+/// AVX2 + FMA. With AVX-512 our kernels always run.
+pub const GEMM_VAR: &str = "RLSCAPE_GEMM";
+
+/// What [`GEMM_VAR`] asks for: `Ok(true)` for our packed kernels on AVX2, `Ok(false)` for
+/// the default, `Err` (one line, naming the variable and what to change) for a value it does
+/// not know or `packed` on a CPU without AVX2 and FMA. Front ends check it before any work;
+/// the products themselves read it once and treat a bad value as the default.
+pub fn gemm_packed_from_env() -> Result<bool, String> {
+    match std::env::var(GEMM_VAR).as_deref() {
+        Err(_) | Ok("") | Ok("auto") => Ok(false),
+        Ok("packed") => {
+            if kernels_available(Kernels::Avx2) {
+                Ok(true)
+            } else {
+                Err(format!(
+                    "{GEMM_VAR}=packed: this CPU has no AVX2 with FMA; unset {GEMM_VAR}"
+                ))
+            }
+        }
+        Ok(v) => Err(format!(
+            "{GEMM_VAR}={v}: use `packed` (our kernels on AVX2, the AVX-512 machines' bits) or `auto` (the default)"
+        )),
+    }
+}
+
+/// One compilation of our packed kernels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernels {
+    Avx512,
+    Avx2,
+}
+
+/// Whether `k` runs on this CPU.
+pub fn kernels_available(k: Kernels) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        match k {
+            Kernels::Avx512 => crate::packed::z::available(),
+            Kernels::Avx2 => crate::packed::y::available(),
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = k;
+        false
+    }
+}
+
+/// The packed kernels large products use here: AVX-512 where the CPU has it, AVX2 where it
+/// has that and [`GEMM_VAR`] asks for them, else none (the `gemm` crate). Decided once.
+pub(crate) fn chosen_kernels() -> Option<Kernels> {
+    static CHOICE: std::sync::OnceLock<Option<Kernels>> = std::sync::OnceLock::new();
+    *CHOICE.get_or_init(|| {
+        if kernels_available(Kernels::Avx512) {
+            Some(Kernels::Avx512)
+        } else if gemm_packed_from_env() == Ok(true) {
+            Some(Kernels::Avx2)
+        } else {
+            None
+        }
+    })
+}
+
+/// [`product`] on our packed kernels `k`, split over `parts` rayon tasks; false (nothing
+/// done) when the CPU cannot run them.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn avx512_product<T: Scalar>(
+pub(crate) fn packed_product<T: Scalar>(
+    k: Kernels,
     shape: (usize, usize, usize),
     dst: &mut [T],
     dst_s: (usize, usize),
@@ -128,7 +197,8 @@ pub(crate) fn avx512_product<T: Scalar>(
     parts: usize,
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
-    if crate::avx512::available() {
+    if kernels_available(k) {
+        use crate::packed::{y, z};
         // Scalar is only f32 and f64; the TypeId test picks the monomorphic kernel.
         if TypeId::of::<T>() == TypeId::of::<f32>() {
             // SAFETY: T is f32, so the slices are reinterpreted as their own type.
@@ -139,7 +209,11 @@ pub(crate) fn avx512_product<T: Scalar>(
                     &*(rhs as *const [T] as *const [f32]),
                 )
             };
-            crate::avx512::gemm_f32(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+            let f = match k {
+                Kernels::Avx512 => z::gemm_f32,
+                Kernels::Avx2 => y::gemm_f32,
+            };
+            f(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
             return true;
         }
         if TypeId::of::<T>() == TypeId::of::<f64>() {
@@ -151,11 +225,15 @@ pub(crate) fn avx512_product<T: Scalar>(
                     &*(rhs as *const [T] as *const [f64]),
                 )
             };
-            crate::avx512::gemm_f64(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+            let f = match k {
+                Kernels::Avx512 => z::gemm_f64,
+                Kernels::Avx2 => y::gemm_f64,
+            };
+            f(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
             return true;
         }
     }
-    let _ = (shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+    let _ = (k, shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
     false
 }
 

@@ -7,17 +7,17 @@
 
 use serde::{Deserialize, Serialize};
 
-#[cfg(target_arch = "x86_64")]
-mod avx512;
 mod blas;
 mod kernels;
 mod loss;
 mod mlp;
 mod optim;
+#[cfg(target_arch = "x86_64")]
+mod packed;
 pub mod squashed;
 mod tanh;
 
-pub use blas::{gram, matmul};
+pub use blas::{gemm_packed_from_env, gram, matmul, GEMM_VAR};
 pub use loss::{clip_grad_norm, clip_grad_norm_lanes, huber, mse};
 pub use optim::{Adam, Sgd};
 
@@ -157,25 +157,58 @@ impl<T> Workspace<T> {
 /// Hooks for the integration tests of the matrix-product backends; not a stable API.
 #[doc(hidden)]
 pub mod testing {
+    pub use crate::blas::{kernels_available, Kernels};
     use crate::Scalar;
 
-    /// Whether [`avx512_product`] runs on this CPU.
-    pub fn avx512_available() -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            crate::avx512::available()
+    /// The packed kernels this process's large products run on (None: the `gemm` crate).
+    pub fn kernels_in_use() -> Option<Kernels> {
+        crate::blas::chosen_kernels()
+    }
+
+    /// Runs test `name` of the current test binary again, alone, in a child process with
+    /// `RLSCAPE_GEMM=packed` (the kernels are chosen once per process), and panics unless it
+    /// passed there. False, with nothing run, when this CPU has no AVX2 with FMA or this
+    /// process already is such a child.
+    pub fn rerun_on_packed_kernels(name: &str) -> bool {
+        if std::env::var_os(crate::GEMM_VAR).is_some() {
+            return false;
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
+        if !kernels_available(Kernels::Avx2) {
+            eprintln!("{name}: no AVX2 with FMA on this CPU, the packed-kernel rerun skipped");
+            return false;
+        }
+        let exe = std::env::current_exe().expect("the test binary's path");
+        let out = std::process::Command::new(exe)
+            .args([name, "--exact", "--test-threads", "1"])
+            .env(crate::GEMM_VAR, "packed")
+            .output()
+            .expect("the test binary runs again");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && stdout.contains("1 passed"),
+            "{name} with {}=packed:\n{stdout}\n{}",
+            crate::GEMM_VAR,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        true
+    }
+
+    /// In a child of [`rerun_on_packed_kernels`]: the packed kernels are the ones running.
+    pub fn assert_packed_kernels_when_asked() {
+        if std::env::var(crate::GEMM_VAR).as_deref() == Ok("packed") {
+            assert!(
+                kernels_in_use().is_some(),
+                "RLSCAPE_GEMM=packed, yet the gemm crate runs"
+            );
         }
     }
 
-    /// dst[m×n] (= dst if `acc`) + lhs[m×k]·rhs[k×n] on the AVX-512 kernels, split over
+    /// dst[m×n] (= dst if `acc`) + lhs[m×k]·rhs[k×n] on our packed kernels `k`, split over
     /// `parts` rayon tasks of the current pool; each matrix is (slice, (row, column) stride).
-    /// Returns false (dst untouched) without avx512f.
+    /// Returns false (dst untouched) when the CPU cannot run them.
     #[allow(clippy::too_many_arguments)]
-    pub fn avx512_product<T: Scalar>(
+    pub fn packed_product<T: Scalar>(
+        k: Kernels,
         shape: (usize, usize, usize),
         dst: &mut [T],
         dst_s: (usize, usize),
@@ -186,6 +219,6 @@ pub mod testing {
         rhs_s: (usize, usize),
         parts: usize,
     ) -> bool {
-        crate::blas::avx512_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+        crate::blas::packed_product(k, shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
     }
 }

@@ -1,6 +1,8 @@
-//! The Gram matrix X·Xᵀ on the packed kernels: each entry the bits of one in-order FMA chain,
-//! against dot products summed in f128-like compensated arithmetic, exactly symmetric, and the
-//! same bits on 1 and 2 threads.
+//! The Gram matrix X·Xᵀ against dot products summed in f128-like compensated arithmetic,
+//! exactly symmetric, and the same bits on 1 and 2 threads, on whichever kernels this CPU
+//! runs by default; on our packed kernels (AVX-512, or AVX2 with `RLSCAPE_GEMM=packed`, rerun
+//! below) also each entry the bits of one in-order FMA chain. The `gemm` crate that AVX2
+//! machines run by default sums in blocks: accurate, but not that chain.
 
 use rand::{Rng, SeedableRng};
 
@@ -22,6 +24,8 @@ fn dot_exactish(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn gram_is_x_xt_symmetric_and_thread_count_free() {
+    nn::testing::assert_packed_kernels_when_asked();
+    let packed = nn::testing::kernels_in_use().is_some();
     // 64² × 70 001 multiply–adds: above the size from which the product is split over threads
     let (rows, cols) = (64, 70_001);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
@@ -41,11 +45,13 @@ fn gram_is_x_xt_symmetric_and_thread_count_free() {
             let (a, b) = (&x[i * cols..(i + 1) * cols], &x[j * cols..(j + 1) * cols]);
             // the kernels' contract, to the bit: one FMA chain over the columns in order
             let chain = a.iter().zip(b).fold(0.0f64, |s, (x, y)| x.mul_add(*y, s));
-            assert_eq!(
-                g1[i * rows + j].to_bits(),
-                chain.to_bits(),
-                "({i}, {j}) chain"
-            );
+            if packed {
+                assert_eq!(
+                    g1[i * rows + j].to_bits(),
+                    chain.to_bits(),
+                    "({i}, {j}) chain"
+                );
+            }
             let want = dot_exactish(a, b);
             // a blocked f64 sum of 70 001 products errs by ~√n·ε of Σ|a_k b_k| (≈ 3e-14 of it);
             // a wrong index or a dropped block errs by whole products
@@ -57,4 +63,10 @@ fn gram_is_x_xt_symmetric_and_thread_count_free() {
             );
         }
     }
+}
+
+/// The same on our packed AVX2 kernels, where the default is the `gemm` crate.
+#[test]
+fn gram_on_packed_kernels() {
+    nn::testing::rerun_on_packed_kernels("gram_is_x_xt_symmetric_and_thread_count_free");
 }

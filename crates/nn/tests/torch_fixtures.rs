@@ -81,10 +81,18 @@ fn tanh_10_64_64_1() {
 
 #[test]
 fn relu_10_256_256_1() {
+    nn::testing::assert_packed_kernels_when_asked();
     check_mlp(
         "mlp_relu_10_256_256_1",
         spec(&[10, 256, 256, 1], Activation::Relu, Activation::Identity),
     );
+}
+
+/// The SAC-sized net is the one whose products are large enough for the packed kernels: the
+/// same check on our AVX2 compilation (`RLSCAPE_GEMM=packed`).
+#[test]
+fn relu_10_256_256_1_on_packed_kernels() {
+    nn::testing::rerun_on_packed_kernels("relu_10_256_256_1");
 }
 
 #[test]

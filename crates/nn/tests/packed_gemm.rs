@@ -1,9 +1,11 @@
-//! The AVX-512 GEMM behind the large layers: accuracy against an f64-accumulated reference
-//! over edge shapes and the three stride layouts the layers use, and bit-identical results
-//! whatever the thread count or the output split. Skips (passes vacuously, with a note) on
-//! CPUs without avx512f, where the layers use the `gemm` crate instead.
+//! Our packed GEMM behind the large layers, both compilations (AVX-512, and AVX2 behind
+//! `RLSCAPE_GEMM=packed`): accuracy against an f64-accumulated reference over edge shapes and
+//! the three stride layouts the layers use, bit-identical results whatever the thread count or
+//! the output split, and every element the one FMA chain in increasing depth, so the two
+//! compilations give the same bits. Each test runs the compilations this CPU has and says
+//! which it skipped (an AVX2-only CPU skips AVX-512).
 
-use nn::testing::{avx512_available, avx512_product};
+use nn::testing::{kernels_available, packed_product, Kernels};
 use nn::{Activation, MlpSpec, Scalar, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -35,6 +37,7 @@ impl Layout {
 }
 
 struct Case<T> {
+    kernels: Kernels,
     shape: (usize, usize, usize),
     s: (Strides, Strides, Strides),
     dst0: Vec<T>,
@@ -42,13 +45,19 @@ struct Case<T> {
     rhs: Vec<T>,
 }
 
-fn case<T: Scalar>(rng: &mut ChaCha8Rng, m: usize, n: usize, k: usize, layout: Layout) -> Case<T> {
+fn case<T: Scalar>(
+    kernels: Kernels,
+    rng: &mut ChaCha8Rng,
+    (m, n, k): (usize, usize, usize),
+    layout: Layout,
+) -> Case<T> {
     let mut v = |len: usize| -> Vec<T> {
         (0..len)
             .map(|_| <T as Scalar>::from_f64(rng.gen_range(-1.0..1.0)))
             .collect()
     };
     Case {
+        kernels,
         shape: (m, n, k),
         s: layout.strides(m, n, k),
         dst0: v(m * n),
@@ -61,8 +70,17 @@ impl<T: Scalar> Case<T> {
     fn run(&self, acc: bool, parts: usize) -> Vec<T> {
         let mut dst = self.dst0.clone();
         let (ds, ls, rs) = self.s;
-        let ran = avx512_product(
-            self.shape, &mut dst, ds, acc, &self.lhs, ls, &self.rhs, rs, parts,
+        let ran = packed_product(
+            self.kernels,
+            self.shape,
+            &mut dst,
+            ds,
+            acc,
+            &self.lhs,
+            ls,
+            &self.rhs,
+            rs,
+            parts,
         );
         assert!(ran);
         dst
@@ -103,15 +121,21 @@ fn f<T: Scalar>(x: T) -> f64 {
     Scalar::to_f64(x)
 }
 
-fn skip() -> bool {
-    if !avx512_available() {
-        eprintln!("no avx512f on this CPU: AVX-512 GEMM tests skipped");
-        return true;
-    }
-    false
+/// The compilations this CPU runs; the others are named as skipped.
+fn kernel_sets() -> Vec<Kernels> {
+    [Kernels::Avx512, Kernels::Avx2]
+        .into_iter()
+        .filter(|&k| {
+            let here = kernels_available(k);
+            if !here {
+                eprintln!("{k:?} kernels: not on this CPU, skipped");
+            }
+            here
+        })
+        .collect()
 }
 
-fn accuracy<T: Scalar>(eps: f64, name: &str) {
+fn accuracy<T: Scalar>(kernels: Kernels, eps: f64, name: &str) {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let layouts = [
         Layout::Forward,
@@ -133,10 +157,10 @@ fn accuracy<T: Scalar>(eps: f64, name: &str) {
     shapes.extend([(130, 600, 520), (257, 33, 1000), (7, 1030, 17)]);
     for &(m, n, k) in &shapes {
         for &layout in &layouts {
-            let c = case::<T>(&mut rng, m, n, k, layout);
+            let c = case::<T>(kernels, &mut rng, (m, n, k), layout);
             for acc in [false, true] {
                 let got = c.run(acc, 1);
-                c.check(acc, &got, eps, &format!("{name} {layout:?}"));
+                c.check(acc, &got, eps, &format!("{kernels:?} {name} {layout:?}"));
             }
         }
     }
@@ -144,49 +168,31 @@ fn accuracy<T: Scalar>(eps: f64, name: &str) {
 
 #[test]
 fn f32_matches_f64_reference() {
-    if !skip() {
-        accuracy::<f32>(f32::EPSILON as f64, "f32");
+    for k in kernel_sets() {
+        accuracy::<f32>(k, f32::EPSILON as f64, "f32");
     }
 }
 
 #[test]
 fn f64_matches_reference() {
-    if !skip() {
-        accuracy::<f64>(f64::EPSILON, "f64");
+    for k in kernel_sets() {
+        accuracy::<f64>(k, f64::EPSILON, "f64");
     }
 }
 
 /// k = 0 overwrites with zeros, or leaves dst as it was when accumulating.
 #[test]
 fn empty_depth() {
-    if skip() {
-        return;
+    for k in kernel_sets() {
+        let mut dst = vec![3.0f32; 12];
+        let run = |acc: bool, dst: &mut [f32]| {
+            packed_product(k, (3, 4, 0), dst, (4, 1), acc, &[], (0, 1), &[], (4, 1), 1)
+        };
+        assert!(run(true, &mut dst));
+        assert!(dst.iter().all(|&v| v == 3.0), "{k:?}");
+        assert!(run(false, &mut dst));
+        assert!(dst.iter().all(|&v| v == 0.0), "{k:?}");
     }
-    let mut dst = vec![3.0f32; 12];
-    assert!(avx512_product(
-        (3, 4, 0),
-        &mut dst,
-        (4, 1),
-        true,
-        &[],
-        (0, 1),
-        &[],
-        (4, 1),
-        1
-    ));
-    assert!(dst.iter().all(|&v| v == 3.0));
-    assert!(avx512_product(
-        (3, 4, 0),
-        &mut dst,
-        (4, 1),
-        false,
-        &[],
-        (0, 1),
-        &[],
-        (4, 1),
-        1
-    ));
-    assert!(dst.iter().all(|&v| v == 0.0));
 }
 
 fn pool(threads: usize) -> rayon::ThreadPool {
@@ -207,9 +213,12 @@ fn same_bits<T: Scalar>(a: &[T], b: &[T]) -> bool {
 /// same bits: every element's sum runs over k in the same order whichever task owns it.
 #[test]
 fn thread_count_and_split_do_not_change_bits() {
-    if skip() {
-        return;
+    for k in kernel_sets() {
+        thread_count_and_split(k);
     }
+}
+
+fn thread_count_and_split(kernels: Kernels) {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let (one, two) = (pool(1), pool(2));
     for &(m, n, k) in &[
@@ -220,8 +229,8 @@ fn thread_count_and_split_do_not_change_bits() {
         (33, 17, 600),
     ] {
         for layout in [Layout::Forward, Layout::ParamGrad, Layout::Backprop] {
-            let c = case::<f32>(&mut rng, m, n, k, layout);
-            let c64 = case::<f64>(&mut rng, m, n, k, layout);
+            let c = case::<f32>(kernels, &mut rng, (m, n, k), layout);
+            let c64 = case::<f64>(kernels, &mut rng, (m, n, k), layout);
             for acc in [false, true] {
                 let base = one.install(|| c.run(acc, 1));
                 let base64 = one.install(|| c64.run(acc, 1));
@@ -230,12 +239,12 @@ fn thread_count_and_split_do_not_change_bits() {
                         let got = p.install(|| c.run(acc, parts));
                         assert!(
                             same_bits(&base, &got),
-                            "f32 {layout:?} ({m},{n},{k}) parts={parts}"
+                            "{kernels:?} f32 {layout:?} ({m},{n},{k}) parts={parts}"
                         );
                         let got = p.install(|| c64.run(acc, parts));
                         assert!(
                             same_bits(&base64, &got),
-                            "f64 {layout:?} ({m},{n},{k}) parts={parts}"
+                            "{kernels:?} f64 {layout:?} ({m},{n},{k}) parts={parts}"
                         );
                     }
                 }
@@ -283,7 +292,7 @@ fn mlp_forward_vjp_same_bits_on_any_thread() {
 /// The determinism contract, exactly: every dst element is the one FMA chain
 /// dst (if `acc`) + a₀b₀ + a₁b₁ + … in increasing depth, rounded after each term, whichever
 /// way its tile read the lhs (packed, or in place for row-contiguous lhs) or was stored.
-fn exact_chain<T: Scalar>(name: &str) {
+fn exact_chain<T: Scalar>(kernels: Kernels, name: &str) {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let shapes = [
         (64, 256, 256),
@@ -299,7 +308,7 @@ fn exact_chain<T: Scalar>(name: &str) {
             Layout::Backprop,
             Layout::ColMajorDst,
         ] {
-            let c = case::<T>(&mut rng, m, n, k, layout);
+            let c = case::<T>(kernels, &mut rng, (m, n, k), layout);
             let ((drs, dcs), (lrs, lcs), (rrs, rcs)) = c.s;
             for acc in [false, true] {
                 let got = c.run(acc, 1);
@@ -316,7 +325,7 @@ fn exact_chain<T: Scalar>(name: &str) {
                         let g = got[i * drs + j * dcs];
                         assert!(
                             f(g).to_bits() == f(s).to_bits(),
-                            "{name} {layout:?} ({m},{n},{k}) acc={acc} [{i},{j}]: {g:?} vs {s:?}"
+                            "{kernels:?} {name} {layout:?} ({m},{n},{k}) acc={acc} [{i},{j}]: {g:?} vs {s:?}"
                         );
                     }
                 }
@@ -327,8 +336,8 @@ fn exact_chain<T: Scalar>(name: &str) {
 
 #[test]
 fn every_element_is_one_fma_chain() {
-    if !skip() {
-        exact_chain::<f32>("f32");
-        exact_chain::<f64>("f64");
+    for k in kernel_sets() {
+        exact_chain::<f32>(k, "f32");
+        exact_chain::<f64>(k, "f64");
     }
 }
