@@ -245,7 +245,7 @@ struct F64y;
 
 /// The AVX2 types: 8 f32 or 4 f64 a ymm register.
 macro_rules! ymm_simd {
-    ($t:ident, $e:ty, $v:ty, $lanes:expr, $zero:ident, $load:ident, $store:ident, $set1:ident, $fma:ident) => {
+    ($t:ident, $e:ty, $v:ty, $lanes:expr, $zero:ident, $load:ident, $store:ident, $set1:ident, $fma:ident, $transpose:ident) => {
         impl Simd for $t {
             type E = $e;
             type V = $v;
@@ -278,14 +278,12 @@ macro_rules! ymm_simd {
             unsafe fn fma(a: $v, b: $v, c: $v) -> $v {
                 $fma(a, b, c)
             }
-            /// Element by element: a packing of a transposed rhs, not the product's inner loop.
             #[inline]
             #[target_feature(enable = "avx2,fma")]
             unsafe fn transpose_block(src: *const $e, cs: usize, dst: *mut $e, nr: usize) {
-                for p in 0..$lanes {
-                    for j in 0..$lanes {
-                        *dst.add(p * nr + j) = *src.add(j * cs + p);
-                    }
+                let rows: [$v; $lanes] = std::array::from_fn(|j| $load(src.add(j * cs)));
+                for (p, v) in $transpose(rows).into_iter().enumerate() {
+                    $store(dst.add(p * nr), v);
                 }
             }
         }
@@ -301,7 +299,8 @@ ymm_simd!(
     _mm256_loadu_ps,
     _mm256_storeu_ps,
     _mm256_set1_ps,
-    _mm256_fmadd_ps
+    _mm256_fmadd_ps,
+    transpose8_ps
 );
 ymm_simd!(
     F64y,
@@ -312,8 +311,57 @@ ymm_simd!(
     _mm256_loadu_pd,
     _mm256_storeu_pd,
     _mm256_set1_pd,
-    _mm256_fmadd_pd
+    _mm256_fmadd_pd,
+    transpose4_pd
 );
+
+/// The 8×8 transpose of the f32 rows `r`: element (i, j) of the result is r[j][i]. (Element
+/// by element, packing a transposed rhs took a fifth of a 256³ product.)
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn transpose8_ps(r: [__m256; 8]) -> [__m256; 8] {
+    // within each 128-bit half: pairs of rows interleaved, then pairs of pairs
+    let lo: [__m256; 4] = std::array::from_fn(|i| _mm256_unpacklo_ps(r[2 * i], r[2 * i + 1]));
+    let hi: [__m256; 4] = std::array::from_fn(|i| _mm256_unpackhi_ps(r[2 * i], r[2 * i + 1]));
+    // u[g][c]: in the lower half column c, in the upper column 4 + c, of rows 4g..4g+3
+    let u: [[__m256; 4]; 2] = std::array::from_fn(|g| {
+        let (l0, l1, h0, h1) = (lo[2 * g], lo[2 * g + 1], hi[2 * g], hi[2 * g + 1]);
+        [
+            _mm256_shuffle_ps::<0x44>(l0, l1),
+            _mm256_shuffle_ps::<0xEE>(l0, l1),
+            _mm256_shuffle_ps::<0x44>(h0, h1),
+            _mm256_shuffle_ps::<0xEE>(h0, h1),
+        ]
+    });
+    // then the halves across the two row groups
+    std::array::from_fn(|c| {
+        if c < 4 {
+            _mm256_permute2f128_ps::<0x20>(u[0][c], u[1][c])
+        } else {
+            _mm256_permute2f128_ps::<0x31>(u[0][c - 4], u[1][c - 4])
+        }
+    })
+}
+
+/// The 4×4 transpose of the f64 rows `r`: element (i, j) of the result is r[j][i].
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn transpose4_pd(r: [__m256d; 4]) -> [__m256d; 4] {
+    let (a, b) = (
+        _mm256_unpacklo_pd(r[0], r[1]),
+        _mm256_unpackhi_pd(r[0], r[1]),
+    );
+    let (c, d) = (
+        _mm256_unpacklo_pd(r[2], r[3]),
+        _mm256_unpackhi_pd(r[2], r[3]),
+    );
+    [
+        _mm256_permute2f128_pd::<0x20>(a, c),
+        _mm256_permute2f128_pd::<0x20>(b, d),
+        _mm256_permute2f128_pd::<0x31>(a, c),
+        _mm256_permute2f128_pd::<0x31>(b, d),
+    ]
+}
 
 /// Largest lhs row stride, in bytes, read in place: MR rows 1 KiB apart fall in 4 of the L1's
 /// 64 sets, 3 lines each beside the rhs panel's 8 in 12 ways; 2 KiB apart they would need 14.

@@ -583,6 +583,8 @@ impl Writer {
 
 #[pymodule]
 fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // the products' kernels are chosen once per process: a bad RLSCAPE_GEMM fails the import
+    nn::gemm_packed_from_env().map_err(PyValueError::new_err)?;
     m.add_function(wrap_pyfunction!(load_run, m)?)?;
     m.add_function(wrap_pyfunction!(build_landscape, m)?)?;
     m.add_function(wrap_pyfunction!(views, m)?)?;
