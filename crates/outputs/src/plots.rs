@@ -754,6 +754,9 @@ pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
         landscape::hessian::Target::Critic => "critic match loss",
         landscape::hessian::Target::Actor => "actor loss",
     };
+    // PyHessian draws density + 10⁻⁷ on its log axis; relative to the peak here, so the
+    // Gaussian tails (down to 10⁻³⁰⁰) do not stretch the axis over hundreds of decades
+    let floor = 1e-7 * d.density.iter().copied().fold(0.0, f64::max);
     figures::panels(
         &out.join("hessian_density"),
         &format!(
@@ -763,7 +766,7 @@ pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
         "eigenvalue λ",
         &[panel(
             &format!(
-                "{} start vectors × {} Lanczos steps, Gaussian broadening σ = {:.3e}",
+                "{} start vectors × {} Lanczos steps, Gaussian broadening σ = {:.3e}; drawn + 10⁻⁷ of the peak",
                 d.nodes.len(),
                 d.nodes.first().map_or(0, Vec::len),
                 d.sigma
@@ -774,7 +777,7 @@ pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
                 d.lambda
                     .iter()
                     .copied()
-                    .zip(d.density.iter().copied())
+                    .zip(d.density.iter().map(|&y| y + floor))
                     .collect(),
             )],
             true,
