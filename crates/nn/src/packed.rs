@@ -315,8 +315,8 @@ ymm_simd!(
     transpose4_pd
 );
 
-/// The 8×8 transpose of the f32 rows `r`: element (i, j) of the result is r[j][i]. (Element
-/// by element, packing a transposed rhs took a fifth of a 256³ product.)
+/// The 8×8 transpose of the f32 rows `r`: element (i, j) of the result is r[j][i] (the
+/// packing of a transposed rhs, as [`transpose16`] for zmm).
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn transpose8_ps(r: [__m256; 8]) -> [__m256; 8] {
@@ -415,9 +415,9 @@ enum Lhs<E> {
 }
 
 /// The kernels for one instruction set: `$feature` enabled on every function that runs the
-/// vector types `$f32` and `$f64`, MR rows per tile.
+/// vector types `$f32` and `$f64`, `$available` the CPU check for it, MR rows per tile.
 macro_rules! packed_kernels {
-    ($name:ident, $feature:literal, $mr:expr, $f32:ty, $f64:ty) => {
+    ($name:ident, $feature:literal, $available:expr, $mr:expr, $f32:ty, $f64:ty) => {
         pub(crate) mod $name {
             use super::*;
 
@@ -428,12 +428,7 @@ macro_rules! packed_kernels {
 
             /// Whether this CPU can run these kernels (checked once by std, then a cached load).
             pub(crate) fn available() -> bool {
-                $feature.split(',').all(|f| match f {
-                    "avx512f" => is_x86_feature_detected!("avx512f"),
-                    "avx2" => is_x86_feature_detected!("avx2"),
-                    "fma" => is_x86_feature_detected!("fma"),
-                    _ => false,
-                })
+                $available
             }
 
             /// Entry point for f32; `parts` > 1 splits the output over that many rayon tasks.
@@ -882,5 +877,19 @@ macro_rules! packed_kernels {
     };
 }
 
-packed_kernels!(z, "avx512f", 12, F32, F64);
-packed_kernels!(y, "avx2,fma", 6, F32y, F64y);
+packed_kernels!(
+    z,
+    "avx512f",
+    is_x86_feature_detected!("avx512f"),
+    12,
+    F32,
+    F64
+);
+packed_kernels!(
+    y,
+    "avx2,fma",
+    is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
+    6,
+    F32y,
+    F64y
+);
