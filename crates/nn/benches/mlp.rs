@@ -115,7 +115,36 @@ fn adam(c: &mut Criterion) {
 
 /// 10⁶ rounds of 24 independent zmm FMA chains (16 f32 lanes each): 768 MFLOP a call, so the
 /// machine's f32 peak per core is 0.768 / (seconds a call) GFLOP/s. Skipped without avx512f.
+/// On AVX2 the same with 12 ymm chains (8 lanes, enough to cover the FMA latency on two
+/// pipes): 192 MFLOP a call.
 fn fma_peak(c: &mut Criterion) {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn rounds(n: usize, a: f32) -> f32 {
+            use std::arch::x86_64::*;
+            let (x, y) = (_mm256_set1_ps(a), _mm256_set1_ps(1.0 - a));
+            let mut acc = [_mm256_setzero_ps(); 12];
+            for _ in 0..n {
+                for r in acc.iter_mut() {
+                    *r = _mm256_fmadd_ps(x, *r, y);
+                }
+            }
+            let mut lanes = [0.0f32; 8];
+            let sum = acc
+                .iter()
+                .fold(_mm256_setzero_ps(), |s, &r| _mm256_add_ps(s, r));
+            _mm256_storeu_ps(lanes.as_mut_ptr(), sum);
+            lanes.iter().sum()
+        }
+        c.bench_function(
+            "f32 fma peak: 1e6 rounds of 12 ymm chains (192 MFLOP)",
+            |b| {
+                // SAFETY: avx2 and fma were detected above.
+                b.iter(|| unsafe { rounds(black_box(1_000_000), black_box(0.999_999)) })
+            },
+        );
+    }
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx512f") {
         #[target_feature(enable = "avx512f")]
