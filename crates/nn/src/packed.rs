@@ -734,43 +734,20 @@ macro_rules! packed_kernels {
                         row[1] = S::loadu(c.add(i * rs_c + l));
                     }
                 }
-                if IN_PLACE && MR <= 8 {
-                    // One base pointer per row and the depth as their shared index: each
-                    // broadcast is then one load in its addressing mode. Computed as
-                    // a + i·a_rs inside the loop (the stride is known only at run time), the
-                    // address arithmetic was five more instructions per depth step, and the
-                    // AVX2 product 5–10 % slower (BENCHMARKS.md, machine E). Twelve rows
-                    // (AVX-512) would not leave registers for the bases.
-                    // black_box hides that the bases are one stride apart, which LLVM would
-                    // otherwise fold back into the per-iteration arithmetic.
-                    let rows: [*const S::E; MR] =
-                        std::hint::black_box(std::array::from_fn(|i| a.add(i * a_rs)));
-                    for p in 0..kc {
-                        let b0 = S::loadu(b);
-                        let b1 = S::loadu(b.add(l));
-                        for (row, base) in acc.iter_mut().zip(rows) {
-                            let ai = S::splat(*base.add(p));
-                            row[0] = S::fma(ai, b0, row[0]);
-                            row[1] = S::fma(ai, b1, row[1]);
-                        }
-                        b = b.add(2 * l);
+                for _ in 0..kc {
+                    let b0 = S::loadu(b);
+                    let b1 = S::loadu(b.add(l));
+                    for (i, row) in acc.iter_mut().enumerate() {
+                        let ai = S::splat(if IN_PLACE {
+                            *a.add(i * a_rs)
+                        } else {
+                            *a.add(i)
+                        });
+                        row[0] = S::fma(ai, b0, row[0]);
+                        row[1] = S::fma(ai, b1, row[1]);
                     }
-                } else {
-                    for _ in 0..kc {
-                        let b0 = S::loadu(b);
-                        let b1 = S::loadu(b.add(l));
-                        for (i, row) in acc.iter_mut().enumerate() {
-                            let ai = S::splat(if IN_PLACE {
-                                *a.add(i * a_rs)
-                            } else {
-                                *a.add(i)
-                            });
-                            row[0] = S::fma(ai, b0, row[0]);
-                            row[1] = S::fma(ai, b1, row[1]);
-                        }
-                        a = a.add(if IN_PLACE { 1 } else { MR });
-                        b = b.add(2 * l);
-                    }
+                    a = a.add(if IN_PLACE { 1 } else { MR });
+                    b = b.add(2 * l);
                 }
                 for (i, row) in acc.iter().enumerate() {
                     S::storeu(c.add(i * rs_c), row[0]);
