@@ -274,10 +274,13 @@ impl Sac {
             gx.resize(n * (n_obs + m), T::zero());
             self.critic.vjp(w, q_ws, g, None, Some(gx));
         };
+        let t = nn::profile::span("  actor: ∂Q/∂a through both critics", [0; 3]);
         rayon::join(
             || back(p.critics[0], w1, g1, x1),
             || back(p.critics[1], w2, g2, x2),
         );
+        drop(t);
+        let _t = nn::profile::span("  actor: its gradient", [0; 3]);
         // ∂/∂a summed critic 1 then critic 2, whichever finished first
         for g in [&ws.g_obs_act[0], &ws.g_obs_act[1]] {
             for (ga, row) in ws.g_act.chunks_exact_mut(m).zip(g.chunks_exact(n_obs + m)) {
@@ -737,6 +740,7 @@ impl<T: Scalar> Agent<T> {
     ) -> GradLog {
         // on a pool thread, where each of the step's joins costs a deque push rather than a
         // wake-up of the pool from outside (8.1 against 8.4 ms a step here)
+        let _t = nn::profile::span("gradient step", [0; 3]);
         rayon::scope(|_| self.gradient_step_here(buf, cfg, rng))
     }
 
@@ -748,10 +752,13 @@ impl<T: Scalar> Agent<T> {
     ) -> GradLog {
         let (bsz, m) = (cfg.batch_size, self.sac.actor.n_act());
         // sample the batch (with replacement, as SB3's randint) ...
+        let t = nn::profile::span("  batch: sample and gather", [0; 3]);
         self.idx.clear();
         self.idx
             .extend((0..bsz).map(|_| rng.gen_range(0..buf.len())));
         buf.gather(&self.idx, &mut self.batch);
+        drop(t);
+        let _t = nn::profile::span("  batch: noise", [0; 3]);
         // ... and the noise of the actor's sample on s, then on s′, in SB3's order
         let mut normal = |v: &mut Vec<T>| {
             v.clear();
@@ -759,6 +766,7 @@ impl<T: Scalar> Agent<T> {
         };
         normal(&mut self.batch.eps);
         normal(&mut self.batch.next_noise);
+        drop(_t);
         self.step_on_batch(cfg)
     }
 
@@ -787,7 +795,9 @@ impl<T: Scalar> Agent<T> {
         // and its sample a′ on s′ for the target (both before any update this step)
         let sac = &self.sac;
         let batch = self.batch.transitions();
+        let t = nn::profile::span("  π(s), a′(s′): two actor forwards", [0; 3]);
         sac.sample_both(&self.actor, &batch, &self.batch.eps, &mut self.ws);
+        drop(t);
         // α of this step is taken before the temperature step
         let log_alpha = self.log_alpha;
         if self.auto_alpha {
@@ -808,7 +818,9 @@ impl<T: Scalar> Agent<T> {
             targets: [&self.targets[0], &self.targets[1]],
             log_alpha,
         };
+        let t = nn::profile::span("  TD target: two target-critic forwards", [0; 3]);
         sac.td_target_sampled(&p, &batch, gamma, &mut self.ws);
+        drop(t);
         concat_rows(
             batch.obs,
             batch.actions,
@@ -843,10 +855,12 @@ impl<T: Scalar> Agent<T> {
             &mut self.g_critics,
         );
         let ([t1, t2], [q1, q2], [g1, g2]) = (&mut self.targets, &mut ws.q, &mut ws.g_q);
+        let t = nn::profile::span("  critics: loss, gradient, Adam, Polyak, Q(s, a_π)", [0; 3]);
         let ((l1, td_abs), (l2, _)) = rayon::join(
             || critic_step(w1, o1, d1, t1, q1, g1),
             || critic_step(w2, o2, d2, t2, q2, g2),
         );
+        drop(t);
         let critic_loss = c::<T>(0.5) * (l1 + l2);
         ws.td_abs = td_abs;
         // actor loss with the just-updated critics and the log-probs from the start; its step
@@ -857,6 +871,7 @@ impl<T: Scalar> Agent<T> {
             log_alpha,
         };
         let actor_loss = sac.actor_loss_on_q(&p, ws, &mut self.g_actor);
+        let _t = nn::profile::span("  actor: Adam", [0; 3]);
         self.opt_actor.step(&mut self.actor, &self.g_actor);
         GradLog {
             critic_loss: Scalar::to_f64(critic_loss),

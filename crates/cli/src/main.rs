@@ -421,6 +421,10 @@ fn run(cmd: Command) -> Result<()> {
                 s.j_tilde_h,
                 if no_figures { "" } else { ", figures/" }
             );
+            // a build with `--features profile`: where the steps' time went
+            if let Some(r) = nn::profile::report() {
+                eprint!("{r}");
+            }
             Ok(())
         }
         Command::Simulate {

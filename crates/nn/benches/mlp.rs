@@ -1,8 +1,9 @@
 //! Throughput of the shapes that matter: a batch-1 actor/critic step (RL hot loop), a
 //! batch-256 forward of the large critic (loss-landscape grids), a batch-256 forward+vjp
-//! (a SAC update), and a bare 256×256×256 f32 matrix product through the public API; the
-//! machine's f32 FMA peak, which the products' floors are measured against; and the Gram matrix
-//! of 201 SAC-sized snapshots (a landscape's PCA).
+//! (a SAC update), and a bare 256×256×256 f32 matrix product through the public API, also two
+//! at once (one per core) and on operands out of cache, which test the premise of SAC's
+//! two-core floor; the machine's f32 FMA peak, which the products' floors are measured
+//! against; and the Gram matrix of 201 SAC-sized snapshots (a landscape's PCA).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nn::{Activation, MlpSpec, Workspace};
@@ -79,6 +80,38 @@ fn bench(c: &mut Criterion) {
     c.bench_function("identity 256-256 b256 forward f32 (256^3 product)", |b| {
         b.iter(|| {
             black_box(square.forward(black_box(&p32), &x32, 256, &mut wsq));
+        })
+    });
+    // The floor's premise, measured: two such products at once, one per core, each on its
+    // own operands (as the twin critics run in a SAC step). Per call, two products' work.
+    let p32b: Vec<f32> = square.init_pytorch(&mut rng);
+    let x32b: Vec<f32> = x32.iter().map(|v| v * 0.5).collect();
+    let mut wsq2 = Workspace::default();
+    // Timed from a pool thread, as a SAC step runs (a join there is a deque push).
+    c.bench_function("two 256^3 products at once, one per core", |b| {
+        rayon::scope(|_| {
+            b.iter(|| {
+                rayon::join(
+                    || black_box(square.forward(black_box(&p32), &x32, 256, &mut wsq)).len(),
+                    || black_box(square.forward(black_box(&p32b), &x32b, 256, &mut wsq2)).len(),
+                )
+            })
+        })
+    });
+    // And with a step's working set: eight operand sets (weights, inputs, outputs: 6 MiB in
+    // all, beyond the L2) taken in turn, so each product finds its operands out of cache.
+    let mut cold: Vec<(Vec<f32>, Vec<f32>, Workspace<f32>)> = (0..8)
+        .map(|i| {
+            let x: Vec<f32> = x32.iter().map(|v| v * (1.0 + i as f32)).collect();
+            (square.init_pytorch(&mut rng), x, Workspace::default())
+        })
+        .collect();
+    let mut turn = 0;
+    c.bench_function("256^3 product, 8 operand sets in turn (6 MiB)", |b| {
+        b.iter(|| {
+            let (p, x, ws) = &mut cold[turn % 8];
+            turn += 1;
+            black_box(square.forward(black_box(p), x, 256, ws)).len()
         })
     });
     // The same inside a one-thread pool: the product stays single-threaded there, as it

@@ -306,6 +306,7 @@ pub(crate) fn linear_forward<T: Scalar>(
     z: &mut [T],
 ) {
     let n_out = b.len();
+    let _t = crate::profile::span("forward product", [batch, n_out, n_in]);
     for row in z[..batch * n_out].chunks_exact_mut(n_out) {
         row.copy_from_slice(b);
     }
@@ -332,6 +333,7 @@ pub(crate) fn accumulate_param_grad<T: Scalar>(
     gb: &mut [T],
 ) {
     let n_out = gb.len();
+    let _t = crate::profile::span("weight-gradient product", [n_out, n_in, batch]);
     // lhs = deltaᵀ: element (o, s) at delta[s · n_out + o]
     product(
         (n_out, n_in, batch),
@@ -359,6 +361,7 @@ pub(crate) fn backprop_input<T: Scalar>(
     batch: usize,
     dx: &mut [T],
 ) {
+    let _t = crate::profile::span("input-gradient product", [batch, n_in, n_out]);
     product(
         (batch, n_in, n_out),
         dx,

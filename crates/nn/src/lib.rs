@@ -14,6 +14,7 @@ mod mlp;
 mod optim;
 #[cfg(target_arch = "x86_64")]
 mod packed;
+pub mod profile;
 pub mod squashed;
 mod tanh;
 
