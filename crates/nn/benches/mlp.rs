@@ -1,9 +1,9 @@
 //! Throughput of the shapes that matter: a batch-1 actor/critic step (RL hot loop), a
 //! batch-256 forward of the large critic (loss-landscape grids), a batch-256 forward+vjp
 //! (a SAC update), and a bare 256×256×256 f32 matrix product through the public API, also two
-//! at once (one per core) and on operands out of cache, which test the premise of SAC's
-//! two-core floor; the machine's f32 FMA peak, which the products' floors are measured
-//! against; and the Gram matrix of 201 SAC-sized snapshots (a landscape's PCA).
+//! at once (one per core) and on operands out of cache, alone and two at once, which test the
+//! premise of SAC's two-core floor; the machine's f32 FMA peak, which the products' floors are
+//! measured against; and the Gram matrix of 201 SAC-sized snapshots (a landscape's PCA).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nn::{Activation, MlpSpec, Workspace};
@@ -112,6 +112,21 @@ fn bench(c: &mut Criterion) {
             let (p, x, ws) = &mut cold[turn % 8];
             turn += 1;
             black_box(square.forward(black_box(p), x, 256, ws)).len()
+        })
+    });
+    // Both at once: each core takes its own four sets in turn, so the two share the L3 and
+    // the memory bus as the twin critics do in a step. Per call, two products' work.
+    let (left, right) = cold.split_at_mut(4);
+    c.bench_function("two 256^3 products at once, 8 operand sets in turn", |b| {
+        rayon::scope(|_| {
+            b.iter(|| {
+                let i = turn % 4;
+                turn += 1;
+                let one = |(p, x, ws): &mut (Vec<f32>, Vec<f32>, Workspace<f32>)| {
+                    black_box(square.forward(black_box(p), x, 256, ws)).len()
+                };
+                rayon::join(|| one(&mut left[i]), || one(&mut right[i]))
+            })
         })
     });
     // The same inside a one-thread pool: the product stays single-threaded there, as it
