@@ -9,6 +9,9 @@ use rand::distributions::{Distribution, Uniform};
 /// Multiply–adds per product from which a layer's two backward products run in parallel
 /// (256 × 256 at batch 64 and up: SAC's actor); below, waking a second thread costs more.
 const JOIN_WORK: usize = 1 << 22;
+/// The same on a pool thread, where a join is a deque push and the other core steals it if
+/// idle: from here SAC's actor head (256 × 6 at batch 256) splits its pair too.
+const JOIN_WORK_IN_POOL: usize = 1 << 18;
 
 impl Activation {
     /// delta ← delta ⊙ f'(z), with f' written in terms of the activated value `a = f(z)`.
@@ -245,7 +248,10 @@ impl MlpSpec {
             // The two products are independent: a large pair is offered to a second core
             // (rayon runs both here when the other is busy). Each keeps its own sums, so the
             // bits do not change.
-            if grads.is_some() && dst.is_some() && batch * n_in * n_out >= JOIN_WORK {
+            let work = batch * n_in * n_out;
+            let join = work >= JOIN_WORK
+                || (work >= JOIN_WORK_IN_POOL && rayon::current_thread_index().is_some());
+            if grads.is_some() && dst.is_some() && join {
                 rayon::join(|| params_part(grads), || input_part(dst));
             } else {
                 params_part(grads);

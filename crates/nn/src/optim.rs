@@ -17,6 +17,9 @@ impl<T: Scalar> Sgd<T> {
     }
 }
 
+/// Parameters from which an Adam step is split over two cores (SAC's networks have ~70 000).
+const ADAM_SPLIT: usize = 1 << 15;
+
 /// Adam with PyTorch semantics (no weight decay, no amsgrad).
 #[derive(Clone, Debug)]
 pub struct Adam<T> {
@@ -67,13 +70,24 @@ impl<T: Scalar> Adam<T> {
         let bias2 = 1.0 - self.beta2.to_f64().powf(t);
         let step_size = cst::<T>(self.lr.to_f64() / bias1);
         let bias2_sqrt = cst::<T>(bias2.sqrt());
-        crate::kernels::adam_update(
-            params,
-            grad,
-            &mut self.m,
-            &mut self.v,
-            [self.beta1, self.beta2, step_size, bias2_sqrt, self.eps],
-            self.flush_subnormal,
-        );
+        let c = [self.beta1, self.beta2, step_size, bias2_sqrt, self.eps];
+        let flush = self.flush_subnormal;
+        let (m, v) = (&mut self.m[..], &mut self.v[..]);
+        // Each parameter's update is its own, so halves on two cores give the same bits. Only
+        // on a pool thread (SAC's step), where the join is a deque push, and for a network
+        // large enough to pay for it (SAC's, not chapter 4's).
+        if params.len() >= ADAM_SPLIT && rayon::current_thread_index().is_some() {
+            let h = params.len() / 2;
+            let (p0, p1) = params.split_at_mut(h);
+            let (g0, g1) = grad.split_at(h);
+            let (m0, m1) = m.split_at_mut(h);
+            let (v0, v1) = v.split_at_mut(h);
+            rayon::join(
+                || crate::kernels::adam_update(p0, g0, m0, v0, c, flush),
+                || crate::kernels::adam_update(p1, g1, m1, v1, c, flush),
+            );
+        } else {
+            crate::kernels::adam_update(params, grad, m, v, c, flush);
+        }
     }
 }

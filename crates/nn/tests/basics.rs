@@ -144,6 +144,34 @@ fn adam_by_hand() {
     assert!(close(p[0], want), "{} vs {want}", p[0]);
 }
 
+/// On a pool thread a large Adam step runs in two halves, one per core: the same bits as the
+/// one pass outside a pool (an odd length, so the halves differ in size).
+#[test]
+fn adam_split_over_cores_keeps_bits() {
+    let n = 40_001;
+    let g: Vec<f32> = (0..n).map(|i| (i as f32 * 0.91).cos() * 1e-2).collect();
+    let run = |opt: &mut Adam<f32>, p: &mut Vec<f32>| {
+        for s in 0..3 {
+            let gs: Vec<f32> = g.iter().map(|x| x * (1 + s) as f32).collect();
+            opt.step(p, &gs);
+        }
+    };
+    let p0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
+    let (mut one, mut p_one) = (Adam::new(n, 3e-4), p0.clone());
+    run(&mut one, &mut p_one);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (mut two, mut p_two) = (Adam::new(n, 3e-4), p0.clone());
+    pool.install(|| run(&mut two, &mut p_two));
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_ne!(bits(&p_one), bits(&p0));
+    assert_eq!(bits(&p_one), bits(&p_two));
+    assert_eq!(bits(&one.m), bits(&two.m));
+    assert_eq!(bits(&one.v), bits(&two.v));
+}
+
 #[test]
 fn workspace_reuse_does_not_reallocate() {
     let s = spec_10_64_64_1();
