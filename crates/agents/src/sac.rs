@@ -123,9 +123,15 @@ impl Sac {
         ws: &mut SacWorkspace<T>,
     ) {
         let (pi, next) = (&mut ws.pi, &mut ws.next);
+        // a `profile` build times each core's share too: the phase less its share is idle
+        let share = "    π(s), a′(s′): each core's share";
         rayon::join(
-            || self.actor.sample(actor, batch.obs, eps, pi),
             || {
+                let _s = nn::profile::span(share, [0; 3]);
+                self.actor.sample(actor, batch.obs, eps, pi)
+            },
+            || {
+                let _s = nn::profile::span(share, [0; 3]);
                 self.actor
                     .sample(actor, batch.next_obs, batch.next_noise, next)
             },
@@ -158,9 +164,16 @@ impl Sac {
         let alpha = p.log_alpha.exp();
         let (log_prob, obs_act, [w1, w2]) = (ws.next.log_prob(), ws.next.obs_act(), &mut ws.q);
         // the twin critics are independent: one per core (each sums in its own fixed order)
+        let share = "    TD target: each core's share";
         let (q1, q2) = rayon::join(
-            move || self.critic.forward(p.targets[0], obs_act, n, w1),
-            move || self.critic.forward(p.targets[1], obs_act, n, w2),
+            move || {
+                let _s = nn::profile::span(share, [0; 3]);
+                self.critic.forward(p.targets[0], obs_act, n, w1)
+            },
+            move || {
+                let _s = nn::profile::span(share, [0; 3]);
+                self.critic.forward(p.targets[1], obs_act, n, w2)
+            },
         );
         ws.y.clear();
         ws.y.extend((0..n).map(|i| {
@@ -271,6 +284,7 @@ impl Sac {
         ws.g_act.resize(n * m, T::zero());
         let ([w1, w2], [g1, g2], [x1, x2]) = (&mut ws.q, &ws.g_q, &mut ws.g_obs_act);
         let back = |w: &[T], q_ws: &mut Workspace<T>, g: &[T], gx: &mut Vec<T>| {
+            let _s = nn::profile::span("    ∂Q/∂a: each core's share", [0; 3]);
             gx.resize(n * (n_obs + m), T::zero());
             self.critic.vjp(w, q_ws, g, None, Some(gx));
         };
@@ -841,6 +855,7 @@ impl<T: Scalar> Agent<T> {
                            target: &mut Vec<T>,
                            q_ws: &mut Workspace<T>,
                            g: &mut Vec<T>| {
+            let _s = nn::profile::span("    critics: each core's share", [0; 3]);
             let part = sac.critic_half(w, x, y, q_ws, g, grad);
             opt.step(w, grad);
             for (t, &w) in target.iter_mut().zip(w.iter()) {
