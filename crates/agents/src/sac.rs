@@ -127,11 +127,11 @@ impl Sac {
         let share = "    π(s), a′(s′): each core's share";
         rayon::join(
             || {
-                let _s = nn::profile::span(share, [0; 3]);
+                let _s = nn::profile::phase(share);
                 self.actor.sample(actor, batch.obs, eps, pi)
             },
             || {
-                let _s = nn::profile::span(share, [0; 3]);
+                let _s = nn::profile::phase(share);
                 self.actor
                     .sample(actor, batch.next_obs, batch.next_noise, next)
             },
@@ -167,11 +167,11 @@ impl Sac {
         let share = "    TD target: each core's share";
         let (q1, q2) = rayon::join(
             move || {
-                let _s = nn::profile::span(share, [0; 3]);
+                let _s = nn::profile::phase(share);
                 self.critic.forward(p.targets[0], obs_act, n, w1)
             },
             move || {
-                let _s = nn::profile::span(share, [0; 3]);
+                let _s = nn::profile::phase(share);
                 self.critic.forward(p.targets[1], obs_act, n, w2)
             },
         );
@@ -284,17 +284,17 @@ impl Sac {
         ws.g_act.resize(n * m, T::zero());
         let ([w1, w2], [g1, g2], [x1, x2]) = (&mut ws.q, &ws.g_q, &mut ws.g_obs_act);
         let back = |w: &[T], q_ws: &mut Workspace<T>, g: &[T], gx: &mut Vec<T>| {
-            let _s = nn::profile::span("    ∂Q/∂a: each core's share", [0; 3]);
+            let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
             gx.resize(n * (n_obs + m), T::zero());
             self.critic.vjp(w, q_ws, g, None, Some(gx));
         };
-        let t = nn::profile::span("  actor: ∂Q/∂a through both critics", [0; 3]);
+        let t = nn::profile::phase("  actor: ∂Q/∂a through both critics");
         rayon::join(
             || back(p.critics[0], w1, g1, x1),
             || back(p.critics[1], w2, g2, x2),
         );
         drop(t);
-        let _t = nn::profile::span("  actor: its gradient", [0; 3]);
+        let _t = nn::profile::phase("  actor: its gradient");
         // ∂/∂a summed critic 1 then critic 2, whichever finished first
         for g in [&ws.g_obs_act[0], &ws.g_obs_act[1]] {
             for (ga, row) in ws.g_act.chunks_exact_mut(m).zip(g.chunks_exact(n_obs + m)) {
@@ -754,7 +754,7 @@ impl<T: Scalar> Agent<T> {
     ) -> GradLog {
         // on a pool thread, where each of the step's joins costs a deque push rather than a
         // wake-up of the pool from outside (8.1 against 8.4 ms a step here)
-        let _t = nn::profile::span("gradient step", [0; 3]);
+        let _t = nn::profile::phase("gradient step");
         rayon::scope(|_| self.gradient_step_here(buf, cfg, rng))
     }
 
@@ -766,13 +766,13 @@ impl<T: Scalar> Agent<T> {
     ) -> GradLog {
         let (bsz, m) = (cfg.batch_size, self.sac.actor.n_act());
         // sample the batch (with replacement, as SB3's randint) ...
-        let t = nn::profile::span("  batch: sample and gather", [0; 3]);
+        let t = nn::profile::phase("  batch: sample and gather");
         self.idx.clear();
         self.idx
             .extend((0..bsz).map(|_| rng.gen_range(0..buf.len())));
         buf.gather(&self.idx, &mut self.batch);
         drop(t);
-        let _t = nn::profile::span("  batch: noise", [0; 3]);
+        let _t = nn::profile::phase("  batch: noise");
         // ... and the noise of the actor's sample on s, then on s′, in SB3's order
         let mut normal = |v: &mut Vec<T>| {
             v.clear();
@@ -809,7 +809,7 @@ impl<T: Scalar> Agent<T> {
         // and its sample a′ on s′ for the target (both before any update this step)
         let sac = &self.sac;
         let batch = self.batch.transitions();
-        let t = nn::profile::span("  π(s), a′(s′): two actor forwards", [0; 3]);
+        let t = nn::profile::phase("  π(s), a′(s′): two actor forwards");
         sac.sample_both(&self.actor, &batch, &self.batch.eps, &mut self.ws);
         drop(t);
         // α of this step is taken before the temperature step
@@ -832,7 +832,7 @@ impl<T: Scalar> Agent<T> {
             targets: [&self.targets[0], &self.targets[1]],
             log_alpha,
         };
-        let t = nn::profile::span("  TD target: two target-critic forwards", [0; 3]);
+        let t = nn::profile::phase("  TD target: two target-critic forwards");
         sac.td_target_sampled(&p, &batch, gamma, &mut self.ws);
         drop(t);
         concat_rows(
@@ -855,7 +855,7 @@ impl<T: Scalar> Agent<T> {
                            target: &mut Vec<T>,
                            q_ws: &mut Workspace<T>,
                            g: &mut Vec<T>| {
-            let _s = nn::profile::span("    critics: each core's share", [0; 3]);
+            let _s = nn::profile::phase("    critics: each core's share");
             let part = sac.critic_half(w, x, y, q_ws, g, grad);
             opt.step(w, grad);
             for (t, &w) in target.iter_mut().zip(w.iter()) {
@@ -870,7 +870,7 @@ impl<T: Scalar> Agent<T> {
             &mut self.g_critics,
         );
         let ([t1, t2], [q1, q2], [g1, g2]) = (&mut self.targets, &mut ws.q, &mut ws.g_q);
-        let t = nn::profile::span("  critics: loss, gradient, Adam, Polyak, Q(s, a_π)", [0; 3]);
+        let t = nn::profile::phase("  critics: loss, gradient, Adam, Polyak, Q(s, a_π)");
         let ((l1, td_abs), (l2, _)) = rayon::join(
             || critic_step(w1, o1, d1, t1, q1, g1),
             || critic_step(w2, o2, d2, t2, q2, g2),
@@ -886,7 +886,7 @@ impl<T: Scalar> Agent<T> {
             log_alpha,
         };
         let actor_loss = sac.actor_loss_on_q(&p, ws, &mut self.g_actor);
-        let _t = nn::profile::span("  actor: Adam", [0; 3]);
+        let _t = nn::profile::phase("  actor: Adam");
         self.opt_actor.step(&mut self.actor, &self.g_actor);
         GradLog {
             critic_loss: Scalar::to_f64(critic_loss),

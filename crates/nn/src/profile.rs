@@ -9,7 +9,7 @@
 //! output, or summed into a weight gradient's bias part; the small layers' blocked kernels
 //! are timed only inside their phase.
 
-/// Times its scope under `label` and `shape` (zeros for a phase) when dropped.
+/// Times its scope under `label` and `shape` (zeros for a phase: [`phase`]) when dropped.
 #[must_use = "a span times the scope it is held in"]
 pub struct Span {
     #[cfg(feature = "profile")]
@@ -38,6 +38,12 @@ pub fn span(label: &'static str, shape: [usize; 3]) -> Span {
         let _ = (label, shape);
         Span {}
     }
+}
+
+/// [`span`] for a phase of a step, which has no shape.
+#[inline(always)]
+pub fn phase(label: &'static str) -> Span {
+    span(label, [0; 3])
 }
 
 #[cfg(feature = "profile")]
