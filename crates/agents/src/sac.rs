@@ -59,6 +59,10 @@ pub struct SacWorkspace<T> {
     obs_act: Vec<T>,
     y: Vec<T>,
     g_q: [Vec<T>; 2],
+    /// The rows each critic back-propagates the actor loss through (where it is the smaller
+    /// one), and its forward of just those rows
+    rows: [Vec<usize>; 2],
+    q_rows: [Workspace<T>; 2],
     g_obs_act: [Vec<T>; 2],
     g_act: Vec<T>,
     g_log_prob: Vec<T>,
@@ -271,33 +275,58 @@ impl Sac {
         let alpha = p.log_alpha.exp();
         let (q1, q2) = (ws.q[0].output(), ws.q[1].output());
         let mut loss = T::zero();
-        for g in &mut ws.g_q {
-            g.clear();
-            g.resize(n, T::zero());
-        }
+        ws.rows.iter_mut().for_each(Vec::clear);
         for i in 0..n {
             let k = argmin2(q1[i], q2[i]);
             loss += alpha * ws.pi.log_prob()[i] - [q1[i], q2[i]][k];
-            ws.g_q[k][i] = -inv_n;
+            ws.rows[k].push(i);
         }
+        // ∂/∂a of the min: −1/n through the critic chosen at each row, 0 through the other.
+        // Each critic back-propagates only its own rows, about half the batch: a row's input
+        // gradient has the same bits alone as in any batch (nn's tests), and the other rows
+        // would only add ±0 to ∂/∂a, which changes nothing — unless a weight is infinite or
+        // NaN, where 0·∞ in them made NaN: that critic then runs the whole batch, as before
+        // (docs/decisions.md).
         ws.g_act.clear();
         ws.g_act.resize(n * m, T::zero());
-        let ([w1, w2], [g1, g2], [x1, x2]) = (&mut ws.q, &ws.g_q, &mut ws.g_obs_act);
-        let back = |w: &[T], q_ws: &mut Workspace<T>, g: &[T], gx: &mut Vec<T>| {
-            let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
-            gx.resize(n * (n_obs + m), T::zero());
-            self.critic.vjp(w, q_ws, g, None, Some(gx));
-        };
-        let t = nn::profile::phase("  actor: ∂Q/∂a through both critics");
-        rayon::join(
-            || back(p.critics[0], w1, g1, x1),
-            || back(p.critics[1], w2, g2, x2),
+        let (q, q_rows, rows, g_q, g_x) = (
+            &ws.q,
+            &mut ws.q_rows,
+            &mut ws.rows,
+            &mut ws.g_q,
+            &mut ws.g_obs_act,
         );
+        let back = |k: usize,
+                    rows: &mut Vec<usize>,
+                    sub: &mut Workspace<T>,
+                    g: &mut Vec<T>,
+                    gx: &mut Vec<T>| {
+            let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
+            g.clear();
+            // without a short cut, so that it vectorises
+            if p.critics[k].iter().fold(true, |ok, w| ok & w.is_finite()) {
+                g.resize(rows.len(), -inv_n);
+            } else {
+                g.resize(n, T::zero());
+                rows.iter().for_each(|&i| g[i] = -inv_n);
+                rows.clear();
+                rows.extend(0..n);
+            }
+            if !rows.is_empty() {
+                q[k].select_rows(rows, sub);
+                gx.resize(rows.len() * (n_obs + m), T::zero());
+                self.critic.vjp(p.critics[k], sub, g, None, Some(gx));
+            }
+        };
+        let ([r1, r2], [s1, s2], [g1, g2], [x1, x2]) = (rows, q_rows, g_q, g_x);
+        let t = nn::profile::phase("  actor: ∂Q/∂a through both critics");
+        rayon::join(|| back(0, r1, s1, g1, x1), || back(1, r2, s2, g2, x2));
         drop(t);
         let _t = nn::profile::phase("  actor: its gradient");
-        // ∂/∂a summed critic 1 then critic 2, whichever finished first
-        for g in [&ws.g_obs_act[0], &ws.g_obs_act[1]] {
-            for (ga, row) in ws.g_act.chunks_exact_mut(m).zip(g.chunks_exact(n_obs + m)) {
+        // ∂/∂a summed critic 1 then critic 2, each into its own rows
+        for (rows, g) in ws.rows.iter().zip(&ws.g_obs_act) {
+            for (&i, row) in rows.iter().zip(g.chunks_exact(n_obs + m)) {
+                let ga = &mut ws.g_act[i * m..(i + 1) * m];
                 ga.iter_mut().zip(&row[n_obs..]).for_each(|(a, &r)| *a += r);
             }
         }

@@ -221,3 +221,45 @@ fn clamped_log_std_has_no_gradient() {
         finite_difference(&f, &actor, &[rows.start, bias.start, rows.start - 1]);
     }
 }
+
+/// A critic with an infinite weight that the min never chooses still turns the actor's
+/// gradient into NaN, as back-propagating it over the whole batch (0·∞ in its zero rows)
+/// always did: the actor loss skips a critic's unchosen rows only while its weights are
+/// finite. Critic 2 is lifted far above critic 1 by its output bias, its first hidden unit is
+/// kept active, and the weight from that unit to the second layer's first unit is −∞, which
+/// the forward only ever turns into a zero ReLU: Q₂ and the loss stay finite.
+#[test]
+fn an_unchosen_critic_with_an_infinite_weight_still_poisons_the_actor_gradient() {
+    let f = fixture_ours();
+    let sac = Sac::new(N_OBS, N_ACT);
+    let r = sac.critic.layer_ranges();
+    let mut q2 = f["q2_params"].clone();
+    q2[r[0].bias.start] = 1e3;
+    q2[r[1].weight.start] = f64::NEG_INFINITY;
+    q2[r[2].bias.start] = 1e30;
+    let p = Params {
+        critics: [&f["q1_params"], &q2],
+        ..params(&f)
+    };
+    let mut ws = SacWorkspace::default();
+    sac.sample_policy(p.actor, &f["obs"], &f["eps"], &mut ws);
+    let mut g = vec![0.0; sac.actor.n_params()];
+    let loss = sac.actor_loss(&p, &mut ws, &mut g);
+    assert!(loss.is_finite(), "the actor loss stays finite ({loss})");
+    assert!(
+        g.iter().any(|g| g.is_nan()),
+        "the actor gradient stays finite: critic 2's unchosen rows were skipped"
+    );
+    // with finite weights the same critic (still never chosen) leaves the gradient finite
+    q2[r[1].weight.start] = -1.0;
+    let p = Params {
+        critics: [&f["q1_params"], &q2],
+        ..params(&f)
+    };
+    sac.sample_policy(p.actor, &f["obs"], &f["eps"], &mut ws);
+    sac.actor_loss(&p, &mut ws, &mut g);
+    assert!(
+        g.iter().all(|g| g.is_finite()),
+        "finite critics, finite gradient"
+    );
+}

@@ -155,6 +155,37 @@ impl<T> Workspace<T> {
     }
 }
 
+impl<T: Scalar> Workspace<T> {
+    /// The last forward's rows `rows` (in that order, repeats allowed) copied into `into`, which
+    /// then holds a forward of just those rows, for [`MlpSpec::vjp`] to back-propagate through
+    /// them alone. A forward's rows are independent, so these are the values a forward of the
+    /// rows would have left.
+    pub fn select_rows(&self, rows: &[usize], into: &mut Workspace<T>) {
+        assert!(
+            rows.iter().all(|&r| r < self.batch),
+            "select_rows: a row beyond the batch"
+        );
+        let width = |v: &[T]| v.len() / self.batch.max(1);
+        let pick = |src: &[T], dst: &mut Vec<T>| {
+            let w = width(src);
+            dst.clear();
+            for &r in rows {
+                dst.extend_from_slice(&src[r * w..(r + 1) * w]);
+            }
+        };
+        into.acts.resize_with(self.acts.len(), Vec::new);
+        for (src, dst) in self.acts.iter().zip(&mut into.acts) {
+            pick(src, dst);
+        }
+        pick(&self.out, &mut into.out);
+        // the back-propagation buffers, as a forward of the rows sizes them
+        let widest = self.acts.iter().map(|a| width(a)).max().unwrap_or(0);
+        into.delta.resize(rows.len() * widest, T::zero());
+        into.delta_prev.resize(rows.len() * widest, T::zero());
+        into.batch = rows.len();
+    }
+}
+
 /// Hooks for the integration tests of the matrix-product backends; not a stable API.
 #[doc(hidden)]
 pub mod testing {

@@ -63,22 +63,50 @@ impl Drop for Span {
 }
 
 /// The spans so far, one line each in order of first use (label, m×n×k for a product, calls,
-/// mean and total wall time), or `None` in a build without the `profile` feature.
+/// mean and total wall time), or `None` in a build without the `profile` feature. Products of
+/// one role and n×k with fewer rows than its largest (SAC's ∂Q/∂a on each critic's own rows)
+/// share a line, their rows given as a range.
 pub fn report() -> Option<String> {
     #[cfg(feature = "profile")]
     {
         let t = TABLE.lock().unwrap_or_else(|e| e.into_inner());
+        let most_rows = |label: &str, n: usize, k: usize| {
+            t.iter()
+                .filter(|e| e.0 .0 == label && e.0 .1[1..] == [n, k])
+                .map(|e| e.0 .1[0])
+                .max()
+                .unwrap_or(0)
+        };
+        // (label, rows low, rows high, n, k), calls, ns
+        type Line = ((&'static str, usize, usize, usize, usize), u64, u128);
+        let mut lines: Vec<Line> = Vec::new();
+        for &((label, [m, n, k]), calls, ns) in t.iter() {
+            let most = most_rows(label, n, k);
+            let same = |l: &Line| {
+                let (l_label, _, l_hi, l_n, l_k) = l.0;
+                m > 0 && m < most && (l_label, l_n, l_k) == (label, n, k) && l_hi < most
+            };
+            match lines.iter_mut().find(|l| same(l)) {
+                Some(l) => {
+                    l.0 .1 = l.0 .1.min(m);
+                    l.0 .2 = l.0 .2.max(m);
+                    l.1 += calls;
+                    l.2 += ns;
+                }
+                None => lines.push(((label, m, m, n, k), calls, ns)),
+            }
+        }
         let mut out = String::from("profile: span, calls, mean µs, total ms\n");
-        for ((label, [m, n, k]), calls, ns) in t.iter() {
-            let shape = if *m == 0 {
-                String::new()
-            } else {
-                format!(" {m}×{n}×{k}")
+        for ((label, lo, hi, n, k), calls, ns) in lines {
+            let shape = match (lo, hi) {
+                (0, _) => String::new(),
+                (lo, hi) if lo == hi => format!(" {lo}×{n}×{k}"),
+                (lo, hi) => format!(" {lo}–{hi}×{n}×{k}"),
             };
             out += &format!(
                 "{label}{shape}\t{calls}\t{:.1}\t{:.0}\n",
-                *ns as f64 / *calls as f64 / 1e3,
-                *ns as f64 / 1e6
+                ns as f64 / calls as f64 / 1e3,
+                ns as f64 / 1e6
             );
         }
         Some(out)

@@ -259,3 +259,62 @@ fn batch_composition_does_not_change_bits_f32() {
         }
     }
 }
+
+/// The input gradient of a subset of a forward's rows, back-propagated alone
+/// ([`Workspace::select_rows`]), is bit for bit those rows of the whole batch's, as
+/// [`batch_composition_does_not_change_bits`] for one row: SAC's actor loss relies on it. For
+/// SAC's critic on the spacecraft and on the cart-pole, in f32 and f64, every subset size,
+/// whose layers fall on the large products or the blocked kernels by their row count.
+fn row_subset_backprop<T: nn::Scalar>() {
+    for n_in in [10, 5] {
+        let s = nn::squashed::relu_mlp(&[n_in, 256, 256, 1], Activation::Identity);
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let p: Vec<T> = s.init_pytorch(&mut rng);
+        let batch = 256;
+        let u = Uniform::new(-1.0, 1.0);
+        let mut draw = |n: usize| -> Vec<T> {
+            (0..n)
+                .map(|_| nn::Scalar::from_f64(u.sample(&mut rng)))
+                .collect()
+        };
+        let (x, g) = (draw(batch * n_in), draw(batch));
+        let mut ws = Workspace::default();
+        s.forward(&p, &x, batch, &mut ws);
+        let mut gx = vec![T::zero(); x.len()];
+        s.vjp(&p, &mut ws, &g, None, Some(&mut gx));
+        let mut sub = Workspace::default();
+        for r in 1..=batch {
+            // r distinct rows in increasing order, as the actor loss picks them
+            let mut rows: Vec<usize> = (0..batch).collect();
+            rand::seq::SliceRandom::shuffle(&mut rows[..], &mut rng);
+            rows.truncate(r);
+            rows.sort_unstable();
+            ws.select_rows(&rows, &mut sub);
+            let g_sub: Vec<T> = rows.iter().map(|&i| g[i]).collect();
+            let mut gx_sub = vec![T::zero(); r * n_in];
+            s.vjp(&p, &mut sub, &g_sub, None, Some(&mut gx_sub));
+            for (j, &i) in rows.iter().enumerate() {
+                let (got, want) = (&gx_sub[j * n_in..][..n_in], &gx[i * n_in..][..n_in]);
+                assert!(
+                    got.iter()
+                        .zip(want)
+                        .all(|(&a, &b)| nn::Scalar::to_f64(a).to_bits()
+                            == nn::Scalar::to_f64(b).to_bits()),
+                    "{n_in} inputs, {r} rows: row {i} differs from the whole batch's"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn row_subset_backprop_keeps_bits() {
+    row_subset_backprop::<f32>();
+    row_subset_backprop::<f64>();
+}
+
+/// The same on our packed AVX2 kernels (`RLSCAPE_GEMM=packed`).
+#[test]
+fn row_subset_backprop_keeps_bits_on_packed_kernels() {
+    nn::testing::rerun_on_packed_kernels("row_subset_backprop_keeps_bits");
+}
