@@ -296,7 +296,8 @@ fn gemm_product<T: Scalar>(
     }
 }
 
-/// z[s, o] = b[o] + Σ_i x[s, i] w[o, i].
+/// z[s, o] = b[o] + Σ_i x[s, i] w[o, i], or (returning false) only the sum, for the caller
+/// to add b where it reads z next ([`bias_after`]).
 pub(crate) fn linear_forward<T: Scalar>(
     w: &[T],
     b: &[T],
@@ -304,23 +305,38 @@ pub(crate) fn linear_forward<T: Scalar>(
     n_in: usize,
     batch: usize,
     z: &mut [T],
-) {
+) -> bool {
     let n_out = b.len();
     let _t = crate::profile::span("forward product", [batch, n_out, n_in]);
-    for row in z[..batch * n_out].chunks_exact_mut(n_out) {
-        row.copy_from_slice(b);
+    let later = bias_after(batch, n_in, n_out);
+    if !later {
+        for row in z[..batch * n_out].chunks_exact_mut(n_out) {
+            row.copy_from_slice(b);
+        }
     }
     // rhs = wᵀ: element (i, o) at w[o · n_in + i]
     product(
         (batch, n_out, n_in),
         z,
         (n_out, 1),
-        true,
+        !later,
         x,
         (n_in, 1),
         w,
         (1, n_in),
     );
+    !later
+}
+
+/// Whether b + Σ in [`linear_forward`] has the same bits when b is added after the product.
+/// The `gemm` crate sums each element from zero over the whole depth when it is at most 512
+/// (its depth block is at least min(k, 512) on any cache) and stores the sum, or adds it to
+/// dst as fma(1, Σ, dst): one rounding of Σ + b either way. Its other paths start from dst
+/// (depth ≤ 2), or are not the blocked one (one output column; at most 256 outputs in all,
+/// which `use_gemm` already keeps out). Our packed kernels start each chain from dst, so b
+/// must be there first. Adding b later saves a pass that fills every row with it.
+fn bias_after(batch: usize, n_in: usize, n_out: usize) -> bool {
+    chosen_kernels().is_none() && (3..=512).contains(&n_in) && n_out >= 2 && batch * n_out > 256
 }
 
 /// gw[o, i] += Σ_s delta[s, o] x[s, i]; gb[o] += Σ_s delta[s, o].

@@ -46,6 +46,12 @@ dispatch!(
     activate(act: Activation, z: &mut [T])
 );
 dispatch!(
+    /// z[s, o] ← act(z[s, o] + b[o]) row by row (each row added to while it is in L1, then
+    /// activated): a product's bias added after it, in the one rounding that adding the sum
+    /// to a destination holding b takes.
+    bias_activate(act: Activation, b: &[T], z: &mut [T])
+);
+dispatch!(
     /// z[s, o] = b[o] + Σ_i w[o, i] x[s, i]; `pack` is scratch of at least BLOCK · n_in, and
     /// of n_in · n_out when n_in < 8.
     linear_forward(
@@ -195,6 +201,14 @@ mod imp {
             // tanh(q/2) rather than the quotient of exponentials: same function, no overflow
             // of e^{−q} for large negative q.
             Activation::Bipolar => tanh_all(z, Some(cst(0.5))),
+        }
+    }
+
+    #[inline(always)]
+    pub(super) fn bias_activate<T: Scalar, const FMA: bool>(act: Activation, b: &[T], z: &mut [T]) {
+        for row in z.chunks_exact_mut(b.len()) {
+            row.iter_mut().zip(b).for_each(|(v, &bv)| *v += bv);
+            activate::<T, FMA>(act, row);
         }
     }
 

@@ -1,7 +1,8 @@
 //! Layout, initialisation, batched forward pass and vector–Jacobian products of [`MlpSpec`].
 
 use crate::kernels::{
-    accumulate_param_grad, activate, backprop_input, linear_forward, param_grad1, BLOCK,
+    accumulate_param_grad, activate, backprop_input, bias_activate, linear_forward, param_grad1,
+    BLOCK,
 };
 use crate::{blas, cst, Activation, LayerRange, MlpSpec, Scalar, Workspace};
 use rand::distributions::{Distribution, Uniform};
@@ -141,12 +142,16 @@ impl MlpSpec {
             off += (n_in + 1) * n_out;
             let (below, above) = ws.acts.split_at_mut(l + 1);
             let (input, z) = (&below[l][..batch * n_in], &mut above[0][..batch * n_out]);
-            if blas::use_gemm(batch, n_in, n_out) {
-                blas::linear_forward(w, &rest[..n_out], input, n_in, batch, z);
+            let (b, act) = (&rest[..n_out], self.activation(l));
+            if !blas::use_gemm(batch, n_in, n_out) {
+                linear_forward(w, b, input, n_in, batch, z, &mut ws.pack);
+                activate(act, z);
+            } else if blas::linear_forward(w, b, input, n_in, batch, z) {
+                activate(act, z);
             } else {
-                linear_forward(w, &rest[..n_out], input, n_in, batch, z, &mut ws.pack);
+                // the product left b out: it joins each row in the pass that activates it
+                bias_activate(act, b, z);
             }
-            activate(self.activation(l), z);
         }
 
         let n_y = batch * self.n_outputs();

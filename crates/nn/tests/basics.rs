@@ -260,6 +260,100 @@ fn batch_composition_does_not_change_bits_f32() {
     }
 }
 
+/// A large layer's output is the product added to rows holding its bias, as the matrix
+/// product computes it (`nn::matmul` accumulating onto b), then activated, bit for bit,
+/// whether the forward adds b before the product or after it (blas.rs, `bias_after`). The
+/// depths straddle where adding it after keeps the bits (3..=512): 2 starts its sums from
+/// the destination, 600 may sum in two depth blocks (it does with a 32 KiB L1). Every layer
+/// here is on the large products (512 rows, ≥ 2¹⁸ multiply–adds); relu and tanh hidden
+/// layers, identity and tanh outputs.
+fn bias_then_product<T: nn::Scalar>() {
+    nn::testing::assert_packed_kernels_when_asked();
+    let batch = 512;
+    for n_in in [2, 3, 10, 256, 512, 600] {
+        for (hidden, output) in [
+            (Activation::Relu, Activation::Identity),
+            (Activation::Tanh, Activation::Tanh),
+        ] {
+            let s = MlpSpec {
+                layers: vec![n_in, 256, 256, 8],
+                hidden_activation: hidden,
+                output_activation: output,
+                output_scale: 1.0,
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(n_in as u64);
+            let mut p: Vec<T> = s.init_pytorch(&mut rng);
+            // biases of the weights' size, so that rounding b + Σ once or twice differs
+            let u = Uniform::new(-1.0, 1.0);
+            for r in s.layer_ranges() {
+                for b in &mut p[r.bias] {
+                    *b = nn::Scalar::from_f64(u.sample(&mut rng));
+                }
+            }
+            let x: Vec<T> = (0..batch * n_in)
+                .map(|_| nn::Scalar::from_f64(u.sample(&mut rng)))
+                .collect();
+            let y = s.forward(&p, &x, batch, &mut Workspace::default()).to_vec();
+
+            let mut a = x;
+            let ranges = s.layer_ranges();
+            for (l, r) in ranges.iter().enumerate() {
+                let mut z: Vec<T> = (0..batch)
+                    .flat_map(|_| p[r.bias.clone()].to_vec())
+                    .collect();
+                nn::matmul(
+                    &mut z,
+                    true,
+                    &a,
+                    (batch, r.n_in),
+                    false,
+                    &p[r.weight.clone()],
+                    (r.n_out, r.n_in),
+                    true,
+                );
+                let act = if l + 1 == ranges.len() {
+                    output
+                } else {
+                    hidden
+                };
+                for v in &mut z {
+                    *v = match act {
+                        Activation::Relu if *v < T::zero() => T::zero(),
+                        Activation::Tanh => nn::Scalar::tanh_fast(*v),
+                        _ => *v,
+                    };
+                }
+                a = z;
+            }
+            let differ = y
+                .iter()
+                .zip(&a)
+                .filter(|(u, v)| {
+                    nn::Scalar::to_f64(**u).to_bits() != nn::Scalar::to_f64(**v).to_bits()
+                })
+                .count();
+            assert_eq!(
+                differ,
+                0,
+                "{n_in} inputs, {hidden:?}/{output:?}: {differ} of {} outputs differ",
+                y.len()
+            );
+        }
+    }
+}
+
+#[test]
+fn large_layers_are_their_bias_plus_the_product() {
+    bias_then_product::<f32>();
+    bias_then_product::<f64>();
+}
+
+/// The same on our packed AVX2 kernels (`RLSCAPE_GEMM=packed`), which need b before the product.
+#[test]
+fn large_layers_are_their_bias_plus_the_product_on_packed_kernels() {
+    nn::testing::rerun_on_packed_kernels("large_layers_are_their_bias_plus_the_product");
+}
+
 /// The input gradient of a subset of a forward's rows, back-propagated alone
 /// ([`Workspace::select_rows`]), is bit for bit those rows of the whole batch's, as
 /// [`batch_composition_does_not_change_bits`] for one row: SAC's actor loss relies on it. For
