@@ -96,6 +96,10 @@ def sb3_steps_per_second(n, threads=2):
     model = SAC("MlpPolicy", Spacecraft(), batch_size=256, learning_starts=100, train_freq=1,
                 gradient_steps=1, buffer_size=1_000_000, policy_kwargs=dict(net_arch=[256, 256]),
                 device="cpu", seed=0)
+    # SB3's default logger makes a /tmp/SB3-<time> folder on every learn(); this one records
+    # the same values in memory and writes nowhere
+    from stable_baselines3.common.logger import Logger
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(total_timesteps=300)  # warm-up: fills past learning_starts, first updates
     t0 = time.perf_counter()
     model.learn(total_timesteps=n, reset_num_timesteps=False)

@@ -29,8 +29,13 @@ pub(crate) fn use_gemm(batch: usize, n_in: usize, n_out: usize) -> bool {
     batch >= 16 && batch * n_in * n_out >= MIN_WORK
 }
 
-fn parallel(work: usize) -> bool {
-    work >= PAR_WORK && rayon::current_thread_index().is_none()
+/// How many rayon tasks a product of `work` multiply–adds is split into.
+fn parts(work: usize) -> usize {
+    if work >= PAR_WORK && rayon::current_thread_index().is_none() {
+        rayon::current_num_threads()
+    } else {
+        1
+    }
 }
 
 /// dst[m×n] (= dst if `acc`) + lhs[m×k]·rhs[k×n], each given as (slice, row stride, column
@@ -47,13 +52,12 @@ fn product<T: Scalar>(
     rhs_s: (usize, usize),
 ) {
     let (m, n, k) = shape;
-    let parts = if parallel(m * n * k) {
-        rayon::current_num_threads()
-    } else {
-        1
-    };
-    let packed = chosen_kernels()
-        .is_some_and(|k| packed_product(k, shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts));
+    let parts = parts(m * n * k);
+    let packed = chosen_kernels().is_some_and(|k| {
+        packed_product(
+            k, shape, dst, dst_s, acc, None, lhs, lhs_s, rhs, rhs_s, parts,
+        )
+    });
     if !packed {
         gemm_product(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts > 1);
     }
@@ -181,8 +185,9 @@ pub(crate) fn chosen_kernels() -> Option<Kernels> {
     })
 }
 
-/// [`product`] on our packed kernels `k`, split over `parts` rayon tasks; false (nothing
-/// done) when the CPU cannot run them.
+/// [`product`] on our packed kernels `k`, split over `parts` rayon tasks, with each chain of
+/// column j started from `row[j]` when given (dst unread); false (nothing done) when the CPU
+/// cannot run them.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn packed_product<T: Scalar>(
     k: Kernels,
@@ -190,6 +195,7 @@ pub(crate) fn packed_product<T: Scalar>(
     dst: &mut [T],
     dst_s: (usize, usize),
     acc: bool,
+    row: Option<&[T]>,
     lhs: &[T],
     lhs_s: (usize, usize),
     rhs: &[T],
@@ -202,9 +208,10 @@ pub(crate) fn packed_product<T: Scalar>(
         // Scalar is only f32 and f64; the TypeId test picks the monomorphic kernel.
         if TypeId::of::<T>() == TypeId::of::<f32>() {
             // SAFETY: T is f32, so the slices are reinterpreted as their own type.
-            let (dst, lhs, rhs) = unsafe {
+            let (dst, row, lhs, rhs) = unsafe {
                 (
                     &mut *(dst as *mut [T] as *mut [f32]),
+                    row.map(|r| &*(r as *const [T] as *const [f32])),
                     &*(lhs as *const [T] as *const [f32]),
                     &*(rhs as *const [T] as *const [f32]),
                 )
@@ -213,14 +220,15 @@ pub(crate) fn packed_product<T: Scalar>(
                 Kernels::Avx512 => z::gemm_f32,
                 Kernels::Avx2 => y::gemm_f32,
             };
-            f(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+            f(shape, dst, dst_s, acc, row, lhs, lhs_s, rhs, rhs_s, parts);
             return true;
         }
         if TypeId::of::<T>() == TypeId::of::<f64>() {
             // SAFETY: as above, T is f64.
-            let (dst, lhs, rhs) = unsafe {
+            let (dst, row, lhs, rhs) = unsafe {
                 (
                     &mut *(dst as *mut [T] as *mut [f64]),
+                    row.map(|r| &*(r as *const [T] as *const [f64])),
                     &*(lhs as *const [T] as *const [f64]),
                     &*(rhs as *const [T] as *const [f64]),
                 )
@@ -229,11 +237,13 @@ pub(crate) fn packed_product<T: Scalar>(
                 Kernels::Avx512 => z::gemm_f64,
                 Kernels::Avx2 => y::gemm_f64,
             };
-            f(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+            f(shape, dst, dst_s, acc, row, lhs, lhs_s, rhs, rhs_s, parts);
             return true;
         }
     }
-    let _ = (k, shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts);
+    let _ = (
+        k, shape, dst, dst_s, acc, row, lhs, lhs_s, rhs, rhs_s, parts,
+    );
     false
 }
 
@@ -308,23 +318,22 @@ pub(crate) fn linear_forward<T: Scalar>(
 ) -> bool {
     let n_out = b.len();
     let _t = crate::profile::span("forward product", [batch, n_out, n_in]);
+    // rhs = wᵀ: element (i, o) at w[o · n_in + i]
+    let (shape, z_s, x_s, w_s) = ((batch, n_out, n_in), (n_out, 1), (n_in, 1), (1, n_in));
+    // Our packed kernels start each chain from b itself, as from a z filled with it.
+    if let Some(k) = chosen_kernels() {
+        let parts = parts(batch * n_out * n_in);
+        if packed_product(k, shape, z, z_s, false, Some(b), x, x_s, w, w_s, parts) {
+            return true;
+        }
+    }
     let later = bias_after(batch, n_in, n_out);
     if !later {
         for row in z[..batch * n_out].chunks_exact_mut(n_out) {
             row.copy_from_slice(b);
         }
     }
-    // rhs = wᵀ: element (i, o) at w[o · n_in + i]
-    product(
-        (batch, n_out, n_in),
-        z,
-        (n_out, 1),
-        !later,
-        x,
-        (n_in, 1),
-        w,
-        (1, n_in),
-    );
+    product(shape, z, z_s, !later, x, x_s, w, w_s);
     !later
 }
 
@@ -333,10 +342,10 @@ pub(crate) fn linear_forward<T: Scalar>(
 /// (its depth block is at least min(k, 512) on any cache) and stores the sum, or adds it to
 /// dst as fma(1, Σ, dst): one rounding of Σ + b either way. Its other paths start from dst
 /// (depth ≤ 2), or are not the blocked one (one output column; at most 256 outputs in all,
-/// which `use_gemm` already keeps out). Our packed kernels start each chain from dst, so b
-/// must be there first. Adding b later saves a pass that fills every row with it.
+/// which `use_gemm` already keeps out). Adding b later saves a pass that fills every row with
+/// it.
 fn bias_after(batch: usize, n_in: usize, n_out: usize) -> bool {
-    chosen_kernels().is_none() && (3..=512).contains(&n_in) && n_out >= 2 && batch * n_out > 256
+    (3..=512).contains(&n_in) && n_out >= 2 && batch * n_out > 256
 }
 
 /// gw[o, i] += Σ_s delta[s, o] x[s, i]; gb[o] += Σ_s delta[s, o].

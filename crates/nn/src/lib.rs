@@ -251,6 +251,8 @@ pub mod testing {
         rhs_s: (usize, usize),
         parts: usize,
     ) -> bool {
-        crate::blas::packed_product(k, shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+        crate::blas::packed_product(
+            k, shape, dst, dst_s, acc, None, lhs, lhs_s, rhs, rhs_s, parts,
+        )
     }
 }

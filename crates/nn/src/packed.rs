@@ -23,8 +23,9 @@
 //! - Tiles that stick out of dst, or a dst whose columns are not contiguous, go through a
 //!   small scratch tile (copy in, compute, copy the valid part back).
 //!
-//! Determinism: each dst element is one FMA chain, dst (if `acc`) + a₀b₀ + a₁b₁ + … in
-//! increasing k, carried across KC blocks through dst itself. Block boundaries along k depend
+//! Determinism: each dst element is one FMA chain, dst (if `acc`; or the start row's element
+//! for its column, a layer's bias) + a₀b₀ + a₁b₁ + … in increasing k, carried across KC
+//! blocks through dst itself. Block boundaries along k depend
 //! only on k, and threads split the output only (whole tiles), so neither the thread count nor
 //! the split changes a bit. Nor does the vector width: `y` and `z` give the same bits.
 
@@ -392,6 +393,8 @@ struct Ptrs<E> {
     dst: *mut E,
     lhs: *const E,
     rhs: *const E,
+    /// The start row (null: none), element j for column j.
+    row: *const E,
 }
 // SAFETY: the threads write disjoint dst tiles (non-overlapping dst layout is asserted) and
 // only read lhs and rhs.
@@ -403,6 +406,19 @@ type Strides = (usize, usize);
 
 fn span(rows: usize, cols: usize, (rs, cs): Strides) -> usize {
     (rows.max(1) - 1) * rs + (cols.max(1) - 1) * cs + 1
+}
+
+/// What a tile's FMA chains start from in its first depth block.
+#[derive(Clone, Copy)]
+enum Start<E> {
+    /// +0: dst is overwritten.
+    Zero,
+    /// dst's own value: the product is added to it (and every later depth block carries on
+    /// from dst).
+    Dst,
+    /// Element j of the row for every element of the tile's column j (a layer's bias, which
+    /// dst then need not be filled with first).
+    Row(*const E),
 }
 
 /// Where a microkernel reads its MR×kc lhs panel.
@@ -431,20 +447,23 @@ macro_rules! packed_kernels {
                 $available
             }
 
-            /// Entry point for f32; `parts` > 1 splits the output over that many rayon tasks.
+            /// Entry point for f32: dst (+)= lhs·rhs, added to dst when `acc`; with `row`, each
+            /// element of column j starts its chain from row[j] instead (dst unread). `parts` > 1
+            /// splits the output over that many rayon tasks.
             #[allow(clippy::too_many_arguments)]
             pub(crate) fn gemm_f32(
                 shape: (usize, usize, usize),
                 dst: &mut [f32],
                 dst_s: Strides,
                 acc: bool,
+                row: Option<&[f32]>,
                 lhs: &[f32],
                 lhs_s: Strides,
                 rhs: &[f32],
                 rhs_s: Strides,
                 parts: usize,
             ) {
-                gemm::<$f32>(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+                gemm::<$f32>(shape, dst, dst_s, acc, row, lhs, lhs_s, rhs, rhs_s, parts)
             }
 
             /// Entry point for f64; see [`gemm_f32`].
@@ -454,13 +473,14 @@ macro_rules! packed_kernels {
                 dst: &mut [f64],
                 dst_s: Strides,
                 acc: bool,
+                row: Option<&[f64]>,
                 lhs: &[f64],
                 lhs_s: Strides,
                 rhs: &[f64],
                 rhs_s: Strides,
                 parts: usize,
             ) {
-                gemm::<$f64>(shape, dst, dst_s, acc, lhs, lhs_s, rhs, rhs_s, parts)
+                gemm::<$f64>(shape, dst, dst_s, acc, row, lhs, lhs_s, rhs, rhs_s, parts)
             }
 
             #[allow(clippy::too_many_arguments)]
@@ -469,6 +489,7 @@ macro_rules! packed_kernels {
                 dst: &mut [S::E],
                 dst_s: Strides,
                 acc: bool,
+                row: Option<&[S::E]>,
                 lhs: &[S::E],
                 lhs_s: Strides,
                 rhs: &[S::E],
@@ -476,6 +497,10 @@ macro_rules! packed_kernels {
                 parts: usize,
             ) {
                 assert!(available(), concat!($feature, " not available"));
+                assert!(
+                    row.is_none_or(|r| !acc && r.len() >= n),
+                    "gemm: a start row is n long, and not added to dst"
+                );
                 if m == 0 || n == 0 {
                     return;
                 }
@@ -503,12 +528,22 @@ macro_rules! packed_kernels {
                 let padded =
                     |rows: usize, cols: usize| rows.div_ceil(MR) * MR * cols.div_ceil(nr) * nr;
                 if padded(n, m) < padded(m, n) {
+                    // Turned around, the start row would run down the columns: dst takes it
+                    // first, and the product is added to it, the same chains.
+                    if let Some(r) = row {
+                        for i in 0..m {
+                            for j in 0..n {
+                                dst[i * rs + j * cs] = r[j];
+                            }
+                        }
+                    }
                     let t = |(r, c): Strides| (c, r);
                     return gemm::<S>(
                         (n, m, k),
                         dst,
                         t(dst_s),
-                        acc,
+                        acc || row.is_some(),
+                        None,
                         rhs,
                         t(rhs_s),
                         lhs,
@@ -520,6 +555,7 @@ macro_rules! packed_kernels {
                     dst: dst.as_mut_ptr(),
                     lhs: lhs.as_ptr(),
                     rhs: rhs.as_ptr(),
+                    row: row.map_or(std::ptr::null(), <[S::E]>::as_ptr),
                 };
                 let (tm, tn) = (m.div_ceil(MR), n.div_ceil(nr));
                 // Split along the dimension with more tiles, in whole tiles, one task per thread.
@@ -537,6 +573,11 @@ macro_rules! packed_kernels {
                                 dst: p.dst.add(c0 * cs),
                                 lhs: p.lhs,
                                 rhs: p.rhs.add(c0 * rhs_s.1),
+                                row: if p.row.is_null() {
+                                    p.row
+                                } else {
+                                    p.row.add(c0)
+                                },
                             };
                             block::<S>((m, c1 - c0, k), sub, dst_s, acc, lhs_s, rhs_s)
                         } else {
@@ -545,6 +586,7 @@ macro_rules! packed_kernels {
                                 dst: p.dst.add(r0 * rs),
                                 lhs: p.lhs.add(r0 * lhs_s.0),
                                 rhs: p.rhs,
+                                row: p.row,
                             };
                             block::<S>((r1 - r0, n, k), sub, dst_s, acc, lhs_s, rhs_s)
                         }
@@ -576,7 +618,8 @@ macro_rules! packed_kernels {
                     if !acc {
                         for i in 0..m {
                             for j in 0..n {
-                                *p.dst.add(i * drs + j * dcs) = zero;
+                                *p.dst.add(i * drs + j * dcs) =
+                                    if p.row.is_null() { zero } else { *p.row.add(j) };
                             }
                         }
                     }
@@ -599,8 +642,17 @@ macro_rules! packed_kernels {
                                 (rrs, rcs),
                                 bp,
                             );
-                            // The first depth block of an overwrite starts from zero, the rest from dst.
-                            let load = acc || pc > 0;
+                            // The first depth block of an overwrite starts from zero or the start
+                            // row, the rest from dst.
+                            let start = |col: usize| {
+                                if acc || pc > 0 {
+                                    Start::Dst
+                                } else if p.row.is_null() {
+                                    Start::Zero
+                                } else {
+                                    Start::Row(p.row.add(col))
+                                }
+                            };
                             for ic in (0..m).step_by(S::MC) {
                                 let mc = S::MC.min(m - ic);
                                 let lhs = p.lhs.add(ic * lrs + pc * lcs);
@@ -631,8 +683,9 @@ macro_rules! packed_kernels {
                                         } else {
                                             Lhs::Packed(ap.add((ir - in_place) * MR * kc))
                                         };
+                                        let start = start(jc + jr * nr);
                                         if rows == MR && cols == nr && dcs == 1 {
-                                            lhs_kernel::<S>(a, kc, b, c, drs, load);
+                                            lhs_kernel::<S>(a, kc, b, c, drs, start);
                                         } else {
                                             edge_tile::<S>(
                                                 kc,
@@ -642,7 +695,7 @@ macro_rules! packed_kernels {
                                                 (drs, dcs),
                                                 rows,
                                                 cols,
-                                                load,
+                                                start,
                                             );
                                         }
                                     }
@@ -664,27 +717,35 @@ macro_rules! packed_kernels {
                 (drs, dcs): Strides,
                 rows: usize,
                 cols: usize,
-                load: bool,
+                start: Start<S::E>,
             ) {
                 let nr = 2 * S::LANES;
                 #[repr(C, align(64))]
                 struct Tile([u8; 2048]);
                 debug_assert!(MR * nr * std::mem::size_of::<S::E>() <= 2048);
-                // Uninitialised unless the kernel loads it: without `load` it only writes the tile.
+                // Uninitialised unless the kernel loads it: from zero it only writes the tile.
                 let mut tile = std::mem::MaybeUninit::<Tile>::uninit();
                 let t: *mut S::E = tile.as_mut_ptr().cast();
                 // A whole column-major tile (a turned-around product's dst) may have a faster copy.
                 let whole_t = drs == 1 && rows == MR && cols == nr;
-                if load && !(whole_t && S::copy_tile_t(c, dcs, t, false)) {
+                let from = |i: usize, j: usize| match start {
+                    Start::Row(r) => *r.add(j),
+                    _ => *c.add(i * drs + j * dcs),
+                };
+                let load = !matches!(start, Start::Zero);
+                if load
+                    && !(matches!(start, Start::Dst) && whole_t && S::copy_tile_t(c, dcs, t, false))
+                {
                     // the lanes past a partial tile's edge are computed and dropped: zeros, not garbage
                     std::ptr::write_bytes(t, 0, MR * nr);
                     for i in 0..rows {
                         for j in 0..cols {
-                            *t.add(i * nr + j) = *c.add(i * drs + j * dcs);
+                            *t.add(i * nr + j) = from(i, j);
                         }
                     }
                 }
-                lhs_kernel::<S>(a, kc, b, t, nr, load);
+                let start = if load { Start::Dst } else { Start::Zero };
+                lhs_kernel::<S>(a, kc, b, t, nr, start);
                 if whole_t && S::copy_tile_t(c, dcs, t, true) {
                     return;
                 }
@@ -704,15 +765,15 @@ macro_rules! packed_kernels {
                 b: *const S::E,
                 c: *mut S::E,
                 rs_c: usize,
-                load: bool,
+                start: Start<S::E>,
             ) {
                 match a {
-                    Lhs::Packed(a) => kernel::<S, false>(kc, a, 0, b, c, rs_c, load),
-                    Lhs::InPlace(a, rs) => kernel::<S, true>(kc, a, rs, b, c, rs_c, load),
+                    Lhs::Packed(a) => kernel::<S, false>(kc, a, 0, b, c, rs_c, start),
+                    Lhs::InPlace(a, rs) => kernel::<S, true>(kc, a, rs, b, c, rs_c, start),
                 }
             }
 
-            /// c[MR×NR] (row stride `rs_c`, unit column stride) = (c if `load`) + a-panel · b-panel, the
+            /// c[MR×NR] (row stride `rs_c`, unit column stride) = `start` + a-panel · b-panel, the
             /// a-panel packed or (IN_PLACE) rows of the matrix at stride `a_rs`. Both read the same
             /// elements in the same order, so the bits do not depend on which.
             #[inline]
@@ -724,14 +785,21 @@ macro_rules! packed_kernels {
                 mut b: *const S::E,
                 c: *mut S::E,
                 rs_c: usize,
-                load: bool,
+                start: Start<S::E>,
             ) {
                 let l = S::LANES;
                 let mut acc = [[S::zero(); 2]; MR];
-                if load {
-                    for (i, row) in acc.iter_mut().enumerate() {
-                        row[0] = S::loadu(c.add(i * rs_c));
-                        row[1] = S::loadu(c.add(i * rs_c + l));
+                match start {
+                    Start::Zero => {}
+                    Start::Dst => {
+                        for (i, row) in acc.iter_mut().enumerate() {
+                            row[0] = S::loadu(c.add(i * rs_c));
+                            row[1] = S::loadu(c.add(i * rs_c + l));
+                        }
+                    }
+                    Start::Row(r) => {
+                        let v = [S::loadu(r), S::loadu(r.add(l))];
+                        acc = [v; MR];
                     }
                 }
                 for _ in 0..kc {

@@ -262,21 +262,32 @@ fn batch_composition_does_not_change_bits_f32() {
 
 /// A large layer's output is the product added to rows holding its bias, as the matrix
 /// product computes it (`nn::matmul` accumulating onto b), then activated, bit for bit,
-/// whether the forward adds b before the product or after it (blas.rs, `bias_after`). The
-/// depths straddle where adding it after keeps the bits (3..=512): 2 starts its sums from
-/// the destination, 600 may sum in two depth blocks (it does with a 32 KiB L1). Every layer
-/// here is on the large products (512 rows, ≥ 2¹⁸ multiply–adds); relu and tanh hidden
-/// layers, identity and tanh outputs.
+/// however the forward brings b in: filling z with it first, adding it after the product
+/// (the `gemm` crate, blas.rs `bias_after`), or starting each chain from it (our packed
+/// kernels). The depths straddle where adding it after keeps the bits (3..=512): 2 starts
+/// its sums from the destination, 600 may sum in two depth blocks (it does with a 32 KiB
+/// L1). Every layer here is on the large products (≥ 512 rows, ≥ 2¹⁸ multiply–adds): relu
+/// and tanh hidden layers, identity and tanh outputs, a width of 200 (partial tiles), an
+/// 8-wide output (the packed kernels turn that product around), and two 2²⁸-sized layers
+/// split over threads (4096 rows, by rows; 2048 outputs, by columns).
 fn bias_then_product<T: nn::Scalar>() {
     nn::testing::assert_packed_kernels_when_asked();
-    let batch = 512;
-    for n_in in [2, 3, 10, 256, 512, 600] {
+    for (n_in, batch, width) in [
+        (2, 512, 256),
+        (3, 512, 256),
+        (10, 512, 256),
+        (256, 512, 256),
+        (512, 512, 256),
+        (600, 512, 256),
+        (256, 4096, 256),
+        (256, 516, 2048),
+    ] {
         for (hidden, output) in [
             (Activation::Relu, Activation::Identity),
             (Activation::Tanh, Activation::Tanh),
         ] {
             let s = MlpSpec {
-                layers: vec![n_in, 256, 256, 8],
+                layers: vec![n_in, width, 200, 8],
                 hidden_activation: hidden,
                 output_activation: output,
                 output_scale: 1.0,
