@@ -25,9 +25,9 @@
 //!
 //! Determinism: each dst element is one FMA chain, dst (if `acc`; or the start row's element
 //! for its column, a layer's bias) + a₀b₀ + a₁b₁ + … in increasing k, carried across KC
-//! blocks through dst itself. Block boundaries along k depend
-//! only on k, and threads split the output only (whole tiles), so neither the thread count nor
-//! the split changes a bit. Nor does the vector width: `y` and `z` give the same bits.
+//! blocks through dst itself. Block boundaries along k depend only on k, and threads split the
+//! output only (whole tiles), so neither the thread count nor the split changes a bit. Nor
+//! does the vector width: `y` and `z` give the same bits.
 
 use rayon::prelude::*;
 use std::arch::x86_64::*;
@@ -397,7 +397,7 @@ struct Ptrs<E> {
     row: *const E,
 }
 // SAFETY: the threads write disjoint dst tiles (non-overlapping dst layout is asserted) and
-// only read lhs and rhs.
+// only read lhs, rhs and the start row.
 unsafe impl<E> Send for Ptrs<E> {}
 unsafe impl<E> Sync for Ptrs<E> {}
 
