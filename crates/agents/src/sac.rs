@@ -58,12 +58,13 @@ pub struct SacWorkspace<T> {
     q: [Workspace<T>; 2],
     obs_act: Vec<T>,
     y: Vec<T>,
-    g_q: [Vec<T>; 2],
+    g_q: [Vec<T>; 3],
     /// The rows each critic back-propagates the actor loss through (where it is the smaller
-    /// one), and its forward of just those rows
+    /// one), the part of the larger set the other core takes, and the forward of each
     rows: [Vec<usize>; 2],
-    q_rows: [Workspace<T>; 2],
-    g_obs_act: [Vec<T>; 2],
+    tail: Vec<usize>,
+    q_rows: [Workspace<T>; 3],
+    g_obs_act: [Vec<T>; 3],
     g_act: Vec<T>,
     g_log_prob: Vec<T>,
     /// mean |y − Q1(s, a)| of the last [`Sac::critic_loss`]
@@ -212,7 +213,7 @@ impl Sac {
         let n = batch.rewards.len();
         concat_rows(batch.obs, batch.actions, n, &mut ws.obs_act);
         let (y, x) = (&ws.y, &ws.obs_act);
-        let ([w1, w2], [g1, g2], [d1, d2]) = (&mut ws.q, &mut ws.g_q, grads);
+        let ([w1, w2], [g1, g2, _], [d1, d2]) = (&mut ws.q, &mut ws.g_q, grads);
         // the twin critics are independent: one per core
         let ((l1, td), (l2, _)) = rayon::join(
             || self.critic_half(p.critics[0], x, y, w1, g1, d1),
@@ -289,22 +290,42 @@ impl Sac {
         // (docs/decisions.md).
         ws.g_act.clear();
         ws.g_act.resize(n * m, T::zero());
-        let (q, q_rows, rows, g_q, g_x) = (
+        // without a short cut, so that it vectorises
+        let finite = |k: usize| p.critics[k].iter().fold(true, |ok, w| ok & w.is_finite());
+        // A critic chosen at many more rows than the other (the cart-pole's, at up to 255 of
+        // 256) would keep one core busy while the other waits: past half the batch, its rows go
+        // to the other core after that one's own. That moves no bit either, for the reason
+        // above; a critic that runs the whole batch is not split. Only from an eighth of the
+        // batch over half, since the second back-propagation has a cost of its own.
+        let heavy = usize::from(ws.rows[1].len() > ws.rows[0].len());
+        ws.tail.clear();
+        if ws.rows[heavy].len() >= n / 2 + n / 8 && n >= 16 && finite(heavy) {
+            ws.tail.extend_from_slice(&ws.rows[heavy][n / 2..]);
+            ws.rows[heavy].truncate(n / 2);
+        }
+        let (q, q_rows, rows, tail, g_q, g_x) = (
             &ws.q,
             &mut ws.q_rows,
             &mut ws.rows,
+            &ws.tail,
             &mut ws.g_q,
             &mut ws.g_obs_act,
         );
+        // critic k back-propagated through `rows` with gradient g
+        let run = |k: usize, rows: &[usize], g: &[T], sub: &mut Workspace<T>, gx: &mut Vec<T>| {
+            if !rows.is_empty() {
+                q[k].select_rows(rows, sub);
+                gx.resize(rows.len() * (n_obs + m), T::zero());
+                self.critic.vjp(p.critics[k], sub, g, None, Some(gx));
+            }
+        };
         let back = |k: usize,
                     rows: &mut Vec<usize>,
                     sub: &mut Workspace<T>,
                     g: &mut Vec<T>,
                     gx: &mut Vec<T>| {
-            let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
             g.clear();
-            // without a short cut, so that it vectorises
-            if p.critics[k].iter().fold(true, |ok, w| ok & w.is_finite()) {
+            if finite(k) {
                 g.resize(rows.len(), -inv_n);
             } else {
                 g.resize(n, T::zero());
@@ -312,19 +333,40 @@ impl Sac {
                 rows.clear();
                 rows.extend(0..n);
             }
-            if !rows.is_empty() {
-                q[k].select_rows(rows, sub);
-                gx.resize(rows.len() * (n_obs + m), T::zero());
-                self.critic.vjp(p.critics[k], sub, g, None, Some(gx));
-            }
+            run(k, rows, g, sub, gx);
         };
-        let ([r1, r2], [s1, s2], [g1, g2], [x1, x2]) = (rows, q_rows, g_q, g_x);
+        let ([r1, r2], [s1, s2, s3], [g1, g2, g3], [x1, x2, x3]) = (rows, q_rows, g_q, g_x);
+        let (heavy_rows, light_rows) = if heavy == 0 { (r1, r2) } else { (r2, r1) };
+        let (s_heavy, s_light, g_heavy, g_light, x_heavy, x_light) = if heavy == 0 {
+            (s1, s2, g1, g2, x1, x2)
+        } else {
+            (s2, s1, g2, g1, x2, x1)
+        };
         let t = nn::profile::phase("  actor: ∂Q/∂a through both critics");
-        rayon::join(|| back(0, r1, s1, g1, x1), || back(1, r2, s2, g2, x2));
+        rayon::join(
+            || {
+                let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
+                back(heavy, heavy_rows, s_heavy, g_heavy, x_heavy)
+            },
+            || {
+                let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
+                back(1 - heavy, light_rows, s_light, g_light, x_light);
+                g3.clear();
+                g3.resize(tail.len(), -inv_n);
+                run(heavy, tail, g3, s3, x3);
+            },
+        );
         drop(t);
         let _t = nn::profile::phase("  actor: its gradient");
-        // ∂/∂a summed critic 1 then critic 2, each into its own rows
-        for (rows, g) in ws.rows.iter().zip(&ws.g_obs_act) {
+        // ∂/∂a summed critic 1 then critic 2, each into its own rows (critic `heavy`'s in two
+        // parts, which hold distinct rows)
+        let [x1, x2, x3] = &ws.g_obs_act;
+        let parts: [(&[usize], &[T]); 3] = if heavy == 0 {
+            [(&ws.rows[0], x1), (&ws.tail, x3), (&ws.rows[1], x2)]
+        } else {
+            [(&ws.rows[0], x1), (&ws.rows[1], x2), (&ws.tail, x3)]
+        };
+        for (rows, g) in parts {
             for (&i, row) in rows.iter().zip(g.chunks_exact(n_obs + m)) {
                 let ga = &mut ws.g_act[i * m..(i + 1) * m];
                 ga.iter_mut().zip(&row[n_obs..]).for_each(|(a, &r)| *a += r);
@@ -898,7 +940,7 @@ impl<T: Scalar> Agent<T> {
             &mut self.opt_critics,
             &mut self.g_critics,
         );
-        let ([t1, t2], [q1, q2], [g1, g2]) = (&mut self.targets, &mut ws.q, &mut ws.g_q);
+        let ([t1, t2], [q1, q2], [g1, g2, _]) = (&mut self.targets, &mut ws.q, &mut ws.g_q);
         let t = nn::profile::phase("  critics: loss, gradient, Adam, Polyak, Q(s, a_π)");
         let ((l1, td_abs), (l2, _)) = rayon::join(
             || critic_step(w1, o1, d1, t1, q1, g1),

@@ -263,3 +263,102 @@ fn an_unchosen_critic_with_an_infinite_weight_still_poisons_the_actor_gradient()
         "finite critics, finite gradient"
     );
 }
+
+/// The actor loss and its gradient as SB3 computes them: both critics back-propagated over the
+/// whole batch, −1/n at the rows where each is the smaller and 0 elsewhere, summed critic 1
+/// then critic 2.
+fn actor_loss_over_the_whole_batch(sac: &Sac, p: &Params<'_, f64>, eps: &[f64]) -> (f64, Vec<f64>) {
+    let f = fixture_ours();
+    let (n, inv_n) = (eps.len() / N_ACT, 1.0 / (eps.len() / N_ACT) as f64);
+    let mut aws = nn::squashed::ActorWorkspace::default();
+    let log_prob = sac
+        .actor
+        .sample(p.actor, &f["obs"], eps, &mut aws)
+        .1
+        .to_vec();
+    let x = aws.obs_act().to_vec();
+    let mut ws = [nn::Workspace::default(), nn::Workspace::default()];
+    let q: Vec<Vec<f64>> = (0..2)
+        .map(|k| sac.critic.forward(p.critics[k], &x, n, &mut ws[k]).to_vec())
+        .collect();
+    let chosen: Vec<usize> = (0..n).map(|i| usize::from(q[1][i] < q[0][i])).collect();
+    let alpha = p.log_alpha.exp();
+    let mut loss = 0.0;
+    for i in 0..n {
+        loss += alpha * log_prob[i] - q[chosen[i]][i];
+    }
+    let mut g_act = vec![0.0; n * N_ACT];
+    for (k, ws) in ws.iter_mut().enumerate() {
+        let g: Vec<f64> = (0..n)
+            .map(|i| if chosen[i] == k { -inv_n } else { 0.0 })
+            .collect();
+        let mut gx = vec![0.0; x.len()];
+        sac.critic.vjp(p.critics[k], ws, &g, None, Some(&mut gx));
+        for (ga, row) in g_act
+            .chunks_exact_mut(N_ACT)
+            .zip(gx.chunks_exact(N_OBS + N_ACT))
+        {
+            ga.iter_mut().zip(&row[N_OBS..]).for_each(|(a, &r)| *a += r);
+        }
+    }
+    let mut grad = vec![0.0; sac.actor.n_params()];
+    sac.actor.sample_vjp(
+        p.actor,
+        &mut aws,
+        &g_act,
+        &vec![alpha * inv_n; n],
+        &mut grad,
+    );
+    (loss * inv_n, grad)
+}
+
+/// The actor loss back-propagates each critic through only the rows where it is the smaller,
+/// and the rows of a critic chosen at most of them partly on the other core: neither moves a
+/// bit from SB3's whole-batch back-propagations. Critic 2's output bias puts it above critic 1
+/// everywhere (critic 1 takes all 64 rows, and the other core 32 of them), below it
+/// everywhere, and nowhere (the fixture's own split).
+fn actor_loss_rows() {
+    nn::testing::assert_packed_kernels_when_asked();
+    let f = fixture_ours();
+    let sac = Sac::new(N_OBS, N_ACT);
+    let out_bias = sac.critic.layer_ranges()[2].bias.start;
+    for lift in [1e3, -1e3, 0.0] {
+        let mut q2 = f["q2_params"].clone();
+        q2[out_bias] += lift;
+        let p = Params {
+            critics: [&f["q1_params"], &q2],
+            ..params(&f)
+        };
+        let (want_loss, want) = actor_loss_over_the_whole_batch(&sac, &p, &f["eps"]);
+        let mut ws = SacWorkspace::default();
+        sac.sample_policy(p.actor, &f["obs"], &f["eps"], &mut ws);
+        let mut got = vec![f64::NAN; sac.actor.n_params()];
+        let loss = sac.actor_loss(&p, &mut ws, &mut got);
+        assert_eq!(
+            loss.to_bits(),
+            want_loss.to_bits(),
+            "lift {lift}: actor loss"
+        );
+        let differ = got
+            .iter()
+            .zip(&want)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(
+            differ,
+            0,
+            "lift {lift}: {differ} of {} gradient entries differ",
+            want.len()
+        );
+    }
+}
+
+#[test]
+fn the_actor_gradient_is_the_whole_batch_one_bit_for_bit() {
+    actor_loss_rows();
+}
+
+#[test]
+fn the_actor_gradient_is_the_whole_batch_one_bit_for_bit_on_packed_kernels() {
+    nn::testing::rerun_on_packed_kernels("the_actor_gradient_is_the_whole_batch_one_bit_for_bit");
+}
