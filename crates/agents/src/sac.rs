@@ -336,21 +336,19 @@ impl Sac {
             run(k, rows, g, sub, gx);
         };
         let ([r1, r2], [s1, s2, s3], [g1, g2, g3], [x1, x2, x3]) = (rows, q_rows, g_q, g_x);
-        let (heavy_rows, light_rows) = if heavy == 0 { (r1, r2) } else { (r2, r1) };
-        let (s_heavy, s_light, g_heavy, g_light, x_heavy, x_light) = if heavy == 0 {
-            (s1, s2, g1, g2, x1, x2)
-        } else {
-            (s2, s1, g2, g1, x2, x1)
-        };
+        let (mut hv, mut lt) = ((r1, s1, g1, x1), (r2, s2, g2, x2));
+        if heavy == 1 {
+            std::mem::swap(&mut hv, &mut lt);
+        }
         let t = nn::profile::phase("  actor: ∂Q/∂a through both critics");
         rayon::join(
             || {
                 let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
-                back(heavy, heavy_rows, s_heavy, g_heavy, x_heavy)
+                back(heavy, hv.0, hv.1, hv.2, hv.3)
             },
             || {
                 let _s = nn::profile::phase("    ∂Q/∂a: each core's share");
-                back(1 - heavy, light_rows, s_light, g_light, x_light);
+                back(1 - heavy, lt.0, lt.1, lt.2, lt.3);
                 g3.clear();
                 g3.resize(tail.len(), -inv_n);
                 run(heavy, tail, g3, s3, x3);

@@ -359,7 +359,7 @@ fn large_layers_are_their_bias_plus_the_product() {
     bias_then_product::<f64>();
 }
 
-/// The same on our packed AVX2 kernels (`RLSCAPE_GEMM=packed`), which need b before the product.
+/// The same on our packed AVX2 kernels (`RLSCAPE_GEMM=packed`), which start each sum from b.
 #[test]
 fn large_layers_are_their_bias_plus_the_product_on_packed_kernels() {
     nn::testing::rerun_on_packed_kernels("large_layers_are_their_bias_plus_the_product");
