@@ -138,6 +138,7 @@ impl Config {
             }
             Algorithm::Adhdp(adhdp)
         };
+        check_fits(&algorithm, &plant)?;
         Ok(Config {
             algorithm,
             seed,
@@ -215,6 +216,108 @@ impl Config {
             analysis: self.analysis(),
         }
     }
+}
+
+/// Bytes a network parameter costs while training: the weights, their gradients, the optimiser's
+/// moments, SAC's target copies and the scratch of a step, with room to spare (snapshots go to
+/// disk as they are taken, not to memory).
+const BYTES_PER_PARAMETER: f64 = 24.0 * 8.0;
+/// Bytes one step of an episode holds: the evaluation rollout's state, action and costs (as
+/// vectors of their own) and, for ADHDP, the episode's transitions kept for its reference batch.
+const BYTES_PER_EPISODE_STEP: f64 = 320.0;
+
+/// Parameters of an MLP with these layer widths, in f64 (a width from a config may be absurd).
+fn params(layers: &[usize]) -> f64 {
+    layers
+        .windows(2)
+        .map(|p| (p[0] as f64 + 1.0) * p[1] as f64)
+        .sum()
+}
+
+/// The networks and the episode the config asks for, against this machine's memory and one
+/// request's work (`run::limits`), before anything is allocated: a network that cannot fit is
+/// refused naming its width field and the largest width that fits, an episode naming
+/// `plant.max_steps`.
+fn check_fits(algorithm: &Algorithm, plant: &Plant) -> Result<(), ConfigError> {
+    // (hidden-layer widths' field, the nets' layer lists it sets)
+    let nets = match algorithm {
+        Algorithm::Adhdp(a) => {
+            let n = a.networks(plant);
+            vec![
+                ("adhdp.critic_hidden", vec![n.critic.mlp.layers.clone()]),
+                ("adhdp.actor_hidden", vec![n.actor.mlp.layers.clone()]),
+            ]
+        }
+        Algorithm::Sac(s) => {
+            let n = s.networks(plant);
+            // the twin critics and the actor
+            let c = n.critic.mlp.layers.clone();
+            vec![("sac.hidden", vec![c.clone(), c, n.actor.mlp.layers.clone()])]
+        }
+    };
+    // every hidden width of the field's nets capped at w
+    let capped = |ls: &[Vec<usize>], w: usize| -> f64 {
+        ls.iter()
+            .map(|l| {
+                let mut l = l.clone();
+                let last = l.len() - 1;
+                for x in &mut l[1..last] {
+                    *x = (*x).min(w);
+                }
+                params(&l)
+            })
+            .sum()
+    };
+    let total: f64 = nets.iter().map(|(_, ls)| capped(ls, usize::MAX)).sum();
+    let budget = run::limits::memory_budget() as f64;
+    if total * BYTES_PER_PARAMETER > budget {
+        let (field, ls) = nets
+            .iter()
+            .max_by(|a, b| capped(&a.1, usize::MAX).total_cmp(&capped(&b.1, usize::MAX)))
+            .expect("two nets");
+        let others = total - capped(ls, usize::MAX);
+        let fits = |w: usize| (others + capped(ls, w)) * BYTES_PER_PARAMETER <= budget;
+        // the largest width that fits, by bisection (the parameter count grows with it)
+        let widest = ls
+            .iter()
+            .flat_map(|l| l[1..l.len() - 1].iter().copied())
+            .max()
+            .unwrap_or(1);
+        let (mut lo, mut hi) = (0usize, widest);
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if fits(mid) {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        return Err(err(format!(
+            "{field}: networks of {total:.2e} parameters need about {} to train, more than half this machine's available memory ({}); use hidden layers at most {lo} wide",
+            run::limits::bytes(total * BYTES_PER_PARAMETER),
+            run::limits::bytes(budget)
+        )));
+    }
+    // the evaluation rollout walks the whole episode (eq. 2.14's horizon)
+    let h = plant.max_steps() as u64;
+    run::limits::check_memory(
+        "plant.max_steps",
+        h,
+        BYTES_PER_EPISODE_STEP,
+        "the episode's steps",
+    )
+    .map_err(err)?;
+    let actor = nets
+        .iter()
+        .map(|(_, ls)| ls.last().map_or(0.0, |l| params(l)))
+        .fold(0.0, f64::max);
+    run::limits::check_work(
+        "plant.max_steps",
+        h,
+        actor + run::limits::PLANT_STEP_COST,
+        "the evaluation rollout's steps",
+    )
+    .map_err(err)
 }
 
 fn one_line(s: &str) -> String {

@@ -411,7 +411,7 @@ fn run(cmd: Command) -> Result<()> {
             }
             let s = train::train_and_report(&cfg, &out, !no_figures, true)?;
             println!(
-                "{}: outcome: {} · run: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}; wrote run.json, snapshots.safetensors, steps.csv, episodes.csv, rollout.csv, summary.json{}",
+                "{}: outcome: {} · run: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}; wrote run.json, snapshots.safetensors, steps.zst, episodes.csv, rollout.csv, summary.json{}",
                 out.display(),
                 s.outcome,
                 s.status,
@@ -467,7 +467,7 @@ fn run(cmd: Command) -> Result<()> {
                 density_vectors,
                 density_steps,
                 seed,
-                memory: memory_budget(),
+                memory: run::limits::memory_budget(),
             };
             writable_out(&out)?;
             let r = run::Run::open(&run)?;
@@ -654,15 +654,10 @@ fn run(cmd: Command) -> Result<()> {
                 f64: precision == "f64",
                 ..Default::default()
             };
-            // the grid's losses, their file and the figures' copies: about 32 bytes a point
-            let budget = memory_budget();
-            let max_grid = ((budget / 32) as f64).sqrt() as usize;
-            if grid > max_grid {
-                return Err(usage(format!(
-                    "--grid {grid}: {grid}² points need about {} GB, more than half this machine's available memory; use at most --grid {max_grid}",
-                    (grid as u64).pow(2) * 32 / 1_000_000_000
-                )));
-            }
+            // refused before the run is read when it cannot fit whatever the run (the memory
+            // bound); the work bound needs the run's networks and is checked once they are read
+            landscape::check_grid(grid, landscape::BYTES_PER_POINT, 0.0, "points")
+                .map_err(|e| usage(e.0))?;
             writable_out(&out)?;
             let l = build_landscape(&run, &opts, net == "actor", true)?;
             let ix = &l.json.indices;
@@ -810,18 +805,6 @@ pub fn cli_error(e: outputs::Error) -> anyhow::Error {
         // a path that cannot be written is the caller's to change: exit 2 as well
         outputs::Error::Output(m) => usage(m),
     }
-}
-
-/// Half the memory available now (MemAvailable in /proc/meminfo; 4 GiB where that cannot be
-/// read): what one request may plan to hold.
-fn memory_budget() -> u64 {
-    let avail = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
-        m.lines()
-            .find(|l| l.starts_with("MemAvailable:"))
-            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
-            .map(|kib| kib * 1024)
-    });
-    avail.unwrap_or(8 << 30) / 2
 }
 
 /// `--out DIR` checked before any work, creating nothing: refused (one line, exit 2, naming

@@ -67,10 +67,14 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
 
     let tmp = temp_for(&png, "png");
     let drawn = (|| -> DrawResult {
-        let root = Glyphs(BitMapBackend::new(&tmp, size)).into_drawing_area();
-        root.fill(&WHITE)?;
-        fig.draw(&root)?;
-        root.present()?;
+        let mut rgb = vec![0u8; 3 * size.0 as usize * size.1 as usize];
+        {
+            let root = Glyphs(BitMapBackend::with_buffer(&mut rgb, size)).into_drawing_area();
+            root.fill(&WHITE)?;
+            fig.draw(&root)?;
+            root.present()?;
+        }
+        write_png(&tmp, size, &rgb)?;
         Ok(())
     })()
     .and_then(|()| Ok(std::fs::rename(&tmp, &png)?));
@@ -95,6 +99,23 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
             let _ = std::fs::remove_file(&tmp);
             fail(&svg, &e)
         })
+}
+
+/// `rgb` (8-bit RGB rows, `size` pixels) as a PNG at `path`. The pixels are the backend's own;
+/// the encoding is the smallest the `png` crate makes (best deflate, adaptive filters), which
+/// took a chapter's figures to about half the bytes of the image crate's defaults.
+fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> DrawResult {
+    let f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(f, size.0, size.1);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Best);
+    enc.set_filter(png::FilterType::Paeth);
+    enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut w = enc.write_header()?;
+    w.write_image_data(rgb)?;
+    w.finish()?;
+    Ok(())
 }
 
 /// Draws every figure in `figs` (all of the first one's size) as one frame of a looping GIF at

@@ -103,6 +103,10 @@ impl ActorLoss<'_> {
 impl ParamLoss for ActorLoss<'_> {
     type Scratch = ActorScratch;
 
+    fn work(&self) -> f64 {
+        (self.len() * (self.actor.n_params() + self.critic.n_params())) as f64
+    }
+
     fn eval(&self, w: &[f64], s: &mut ActorScratch) -> f64 {
         let (n, m) = (self.actor.n_inputs(), self.actor.n_outputs());
         let k = self.len();
@@ -266,6 +270,11 @@ impl SoftActorLoss<'_> {
 
 impl ParamLoss for SoftActorLoss<'_> {
     type Scratch = SoftActorScratch;
+
+    fn work(&self) -> f64 {
+        let critics = self.critics.len() * self.critic.n_params();
+        (self.len() * (self.actor.n_params() + critics)) as f64
+    }
 
     fn eval(&self, w: &[f64], s: &mut SoftActorScratch) -> f64 {
         let k = self.len();

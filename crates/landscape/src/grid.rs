@@ -17,6 +17,11 @@ pub trait ParamLoss: Sync {
     /// L(w). Must be a deterministic function of `w` alone (the scratch holds no state that
     /// changes the result), summing in a fixed order, so grids are reproducible bit for bit.
     fn eval(&self, w: &[f64], scratch: &mut Self::Scratch) -> f64;
+    /// Multiply-adds of one [`ParamLoss::eval`], about: what a grid's work budget counts
+    /// (`run::limits`). 0: not known, and the grid is bounded by its memory alone.
+    fn work(&self) -> f64 {
+        0.0
+    }
     /// L(line + b·η) for each b of `betas`, with `w` as room for a point, where
     /// line = center + a·δ: eq. 2.8's point, center + a·δ + b·η, summed left to right, so a
     /// grid row shares its line and the bits are those of [`plane_point`]. `tick` is called
@@ -209,6 +214,11 @@ const POINTS: usize = 2;
 /// bits on any thread, and for one critic with coefficient 1 the bits of the plain mean.
 impl ParamLoss for MatchLoss<'_> {
     type Scratch = MatchScratch;
+
+    fn work(&self) -> f64 {
+        // each critic's forward over the batch
+        (self.len() * self.spec.n_params()) as f64
+    }
 
     fn eval(&self, w: &[f64], s: &mut MatchScratch) -> f64 {
         let mut total = 0.0;

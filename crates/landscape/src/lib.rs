@@ -308,11 +308,42 @@ pub fn actor_landscape(
     Ok(l)
 }
 
+/// Bytes a grid point holds while a landscape is built and written: its loss, the file's
+/// copy and the figures' (the command line's bound since issue 17).
+pub const BYTES_PER_POINT: f64 = 32.0;
+
 fn check_options(opts: &Options) -> Result<(), LandscapeError> {
     if opts.grid < 3 {
         return Err(LandscapeError(format!(
             "--grid {}: use at least 3 points per axis (51 by default)",
             opts.grid
+        )));
+    }
+    check_grid(opts.grid, BYTES_PER_POINT, 0.0, "points")
+}
+
+/// `--grid n` (n² points of `bytes` and `work` multiply-adds each) against the memory and work
+/// budgets (`run::limits`), refused with the largest grid that fits. Shared by every grid a
+/// user sizes: landscapes, return surfaces, the report's.
+pub fn check_grid(n: usize, bytes: f64, work: f64, what: &str) -> Result<(), LandscapeError> {
+    let points = (n as f64) * (n as f64);
+    let largest = |budget: f64, per: f64| (budget / per).sqrt().floor() as u64;
+    let memory = run::limits::memory_budget() as f64;
+    if points * bytes > memory {
+        return Err(LandscapeError(format!(
+            "--grid {n}: {n}² {what} need about {}, more than half this machine's available memory ({}); use at most --grid {}",
+            run::limits::bytes(points * bytes),
+            run::limits::bytes(memory),
+            largest(memory, bytes)
+        )));
+    }
+    let budget = run::limits::work_budget();
+    if work > 0.0 && points * work > budget {
+        return Err(LandscapeError(format!(
+            "--grid {n}: {n}² {what} come to about {:.1e} multiply-adds, beyond {}; use at most --grid {}",
+            points * work,
+            run::limits::work_budget_words(),
+            largest(budget, work)
         )));
     }
     Ok(())
@@ -539,6 +570,7 @@ fn build<L: ParamLoss>(
     probe: Option<String>,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Landscape, LandscapeError> {
+    check_grid(opts.grid, BYTES_PER_POINT, loss.work(), "points")?;
     let snaps: &Matrix = &net.snaps;
     let lap = |t: &mut std::time::Instant| {
         let s = t.elapsed().as_secs_f64();

@@ -105,6 +105,35 @@ fn integrator_dt(dt: f64) -> R {
     positive("dt", dt, "number of seconds")
 }
 
+/// dt against the plant's fastest time scale `t` (named by `what`): a step longer than it is
+/// one the integrator cannot resolve (RK4's error grows as (dt/t)⁵ and it is unstable past
+/// dt/t ≈ 2.8), so the run would learn from numerical noise. Checked after the fields `t` is
+/// made of.
+fn resolved_dt(dt: f64, t: f64, what: &str) -> R {
+    if dt <= t {
+        return Ok(());
+    }
+    Err(err(
+        "dt",
+        format!(
+            "{dt} s is longer than the plant's fastest time scale, {t:.4} s ({what}), so the \
+             integrator cannot resolve a step; use at most {t:.4} s"
+        ),
+    ))
+}
+
+/// The spacecraft's fastest time scales: a rate-limit spin turning a radian, 1/ω_max, and
+/// the full torque turning the axis of least inertia a radian from rest, √(J_min/u_max) (the
+/// smallest diagonal moment, which bounds the least principal one from above).
+fn spacecraft_time_scale(j: &M3, u_max: f64, rate_limit: Option<f64>) -> (f64, &'static str) {
+    let jmin = j[0][0].min(j[1][1]).min(j[2][2]);
+    let torque = (jmin / u_max).sqrt();
+    match rate_limit {
+        Some(w) if 1.0 / w < torque => (1.0 / w, "1/rate_limit, a radian at the rate limit"),
+        _ => (torque, "√(J_min/u_max), a radian under full torque"),
+    }
+}
+
 fn cartpole(c: &Cartpole) -> R {
     integrator_dt(c.dt)?;
     positive("force", c.force, "force in N")?;
@@ -120,6 +149,19 @@ fn cartpole(c: &Cartpole) -> R {
     non_negative("mu_pole", c.mu_pole, "friction coefficient")?;
     positive("psi_max", c.psi_max, "angle in rad")?;
     positive("h_max", c.h_max, "distance in m")?;
+    // the pole's fall, √(l/|g|), and the full force moving the cart across the track from
+    // rest, √(2·h_max·(M + m)/F)
+    let fall = (c.half_length / c.gravity.abs()).sqrt();
+    let track = (2.0 * c.h_max * (c.cart_mass + c.pole_mass) / c.force).sqrt();
+    if fall < track {
+        resolved_dt(c.dt, fall, "√(half_length/|gravity|), the pole's fall")?;
+    } else {
+        resolved_dt(
+            c.dt,
+            track,
+            "√(2·h_max·(M+m)/force), the cart crossing the track",
+        )?;
+    }
     max_steps(c.max_steps)?;
     for (i, w) in c.cost_weights.iter().enumerate() {
         if !(w.is_finite() && *w >= 0.0) {
@@ -171,6 +213,8 @@ fn spacecraft_euler(s: &SpacecraftEuler) -> R {
         ));
     }
     positive("rate_limit", s.rate_limit, "angular rate in rad/s")?;
+    let (t, what) = spacecraft_time_scale(&s.inertia, s.u_max, Some(s.rate_limit));
+    resolved_dt(s.dt, t, what)?;
     max_steps(s.max_steps)?;
     non_negative("failure_penalty", s.failure_penalty, "cost")?;
     all_finite("disturbance", &s.disturbance)?;
@@ -217,6 +261,8 @@ fn spacecraft_quat(s: &SpacecraftQuat) -> R {
             ));
         }
     }
+    let (t, what) = spacecraft_time_scale(&s.inertia, s.u_max, s.rate_limit);
+    resolved_dt(s.dt, t, what)?;
     non_negative("failure_penalty", s.failure_penalty, "cost")?;
     max_steps(s.max_steps)?;
     all_finite("initial_quaternion", &s.initial_quaternion)?;

@@ -387,3 +387,34 @@ fn other_bad_values_are_named() {
     p.validate().unwrap();
     assert_eq!(&p.initial_state()[..4], &[1.0, 0.0, 0.0, 0.0]);
 }
+
+#[test]
+fn a_dt_the_integrator_cannot_resolve_is_named() {
+    // the cart-pole's pole falls in √(l/g) = √(0.5/9.8) = 0.2259 s: up to it a step is
+    // accepted, past it refused
+    let fall = (0.5f64 / 9.8).sqrt();
+    let mut c = cart();
+    c.dt = fall;
+    assert!(Plant::CartpoleDiscrete(c.clone()).validate().is_ok());
+    for dt in [fall * 1.001, 1e300] {
+        c.dt = dt;
+        let e = expect_err(&Plant::CartpoleDiscrete(c.clone()), "plant.dt");
+        assert!(e.message.contains("0.2259 s"), "{e}");
+    }
+    // chapter 2's spacecraft: 1/rate_limit = 0.2 s is faster than √(0.1/1) = 0.316 s
+    let mut s = euler();
+    s.dt = 0.2;
+    assert!(Plant::SpacecraftEuler(s.clone()).validate().is_ok());
+    s.dt = 0.2001;
+    let e = expect_err(&Plant::SpacecraftEuler(s), "plant.dt");
+    assert!(e.message.contains("rate limit"), "{e}");
+    // chapter 3's has no rate limit: the torque's √(J_min/u_max) = √(1/5)
+    let Some(Plant::SpacecraftQuat(mut q)) = Plant::preset("spacecraft-quat-ch3") else {
+        panic!()
+    };
+    q.dt = (1.0f64 / 5.0).sqrt() * 0.999;
+    assert!(Plant::SpacecraftQuat(q.clone()).validate().is_ok());
+    q.dt = (1.0f64 / 5.0).sqrt() * 1.001;
+    let e = expect_err(&Plant::SpacecraftQuat(q), "plant.dt");
+    assert!(e.message.contains("full torque"), "{e}");
+}

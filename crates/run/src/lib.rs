@@ -1,4 +1,4 @@
-//! The run directory, format `rlscape-run/2` — the public contract between whatever trains and
+//! The run directory, format `rlscape-run/3` — the public contract between whatever trains and
 //! the analysis (`docs/run-format.md` spells it out tensor by tensor).
 //!
 //! ```text
@@ -12,7 +12,9 @@
 //! RUN/reference/LABEL.safetensors "states", "actions", "costs" or "rewards", "next_states",
 //!                                 "next_actions", "dones", "td_targets", optional "episode" [1],
 //!                                 "step" [1], "next_noise"
-//! RUN/steps.csv                   step, episode, td_error, critic_loss, actor_signal, cost, u1..um
+//! RUN/steps.zst                   step, episode, td_error, critic_loss, actor_signal, cost, u1..um:
+//!                                 binary columns, zstd-compressed ([`steps_log`]; /1 and /2
+//!                                 runs: steps.csv)
 //! RUN/episodes.csv                episode, steps, return, failed, critic_lr
 //! RUN/trace.safetensors           optional: "actor_step" [K], "actor" [K, Pa] (actor weights
 //!                                 every k steps); "state_step" [S], "states" [S, n], "state_td" [S]
@@ -25,14 +27,17 @@
 //! files above, then points the manifest at them. Every other file is written whole to a
 //! temporary name and renamed, so a killed run never leaves half of one; a reference batch may
 //! be a checkpoint behind the manifest, and is matched to its snapshot by the episode or step
-//! recorded in it. Runs in the earlier format `rlscape-run/1` are read too ([`compat`] derives
-//! their analysis section). Analysis depends on this crate, never on the trainer.
+//! recorded in it. Runs in the earlier formats are read too: `rlscape-run/2` differs only in its
+//! per-step log (`steps.csv`, text), and for `rlscape-run/1` [`compat`] derives the analysis
+//! section. Analysis depends on this crate, never on the trainer.
 
 pub mod analysis;
 mod append;
 mod compat;
 mod io;
+pub mod limits;
 mod reader;
+pub mod steps_log;
 mod writer;
 
 pub use analysis::{
@@ -51,9 +56,12 @@ pub use writer::{Header, RunWriter};
 
 use serde::{Deserialize, Serialize};
 
-pub const FORMAT: &str = "rlscape-run/2";
-/// The earlier format, still read.
+pub const FORMAT: &str = "rlscape-run/3";
+/// The earlier formats, still read: /2 is /3 with its per-step log as text (`steps.csv`).
+pub const FORMAT_V2: &str = "rlscape-run/2";
 pub const FORMAT_V1: &str = "rlscape-run/1";
+/// The per-step log's file in format /3.
+pub const STEPS_LOG: &str = "steps.zst";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -139,17 +147,28 @@ impl Manifest {
         let value: serde_json::Value =
             serde_json::from_str(text).map_err(|e| invalid(e.to_string()))?;
         let m: Manifest = match value["format"].as_str() {
-            Some(FORMAT) => serde_json::from_value(value).map_err(|e| invalid(e.to_string()))?,
+            Some(FORMAT | FORMAT_V2) => {
+                serde_json::from_value(value).map_err(|e| invalid(e.to_string()))?
+            }
             Some(FORMAT_V1) => compat::manifest_from_v1(value).map_err(invalid)?,
             other => {
                 return Err(format!(
-                    "format is {}; this rlscape reads `{FORMAT}` and `{FORMAT_V1}`",
+                    "format is {}; this rlscape reads `{FORMAT}`, `{FORMAT_V2}` and `{FORMAT_V1}`",
                     other.map_or("missing".into(), |f| format!("`{f}`"))
                 ))
             }
         };
         m.analysis.validate()?;
         Ok(m)
+    }
+
+    /// The per-step log's file name: `steps.zst` in this format, `steps.csv` before it.
+    pub fn steps_file(&self) -> &'static str {
+        if self.format == FORMAT {
+            STEPS_LOG
+        } else {
+            "steps.csv"
+        }
     }
 
     /// The plant, or an error that says which analysis needs one (`what`, e.g. "J̃_H").
@@ -235,12 +254,10 @@ pub struct Trace {
 pub enum RunError {
     #[error("{path}: {message}")]
     File { path: String, message: String },
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    // the OS error is in the message and not a `source`: a caller printing the chain would
+    // say it twice
+    #[error("{path}: {error}")]
+    Io { path: String, error: std::io::Error },
 }
 
 impl RunError {
@@ -253,7 +270,7 @@ impl RunError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
         RunError::Io {
             path: path.display().to_string(),
-            source,
+            error: source,
         }
     }
 }

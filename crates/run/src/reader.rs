@@ -400,20 +400,25 @@ pub fn visit_trace(dir: &Path, manifest: &Manifest, visit: &mut Visit) -> Result
     Ok(true)
 }
 
-/// The complete rows of `dir/steps.csv` (as many as `manifest` says were checkpointed).
+/// The complete rows of the per-step log (as many as `manifest` says were checkpointed):
+/// `steps.zst` in format /3, `steps.csv` in the earlier formats.
 pub fn read_steps(dir: &Path, manifest: &Manifest) -> Result<Vec<StepRow>, RunError> {
     let m = manifest.analysis.action.dim();
-    read_rows(&dir.join("steps.csv"), manifest.steps_logged, 6 + m, |v| {
-        StepRow {
-            step: v[0] as u64,
-            episode: v[1] as u64,
-            td_error: v[2],
-            critic_loss: v[3],
-            actor_signal: v[4],
-            cost: v[5],
-            action: v[6..].to_vec(),
-        }
-    })
+    let path = dir.join(manifest.steps_file());
+    let row = |v: &[f64]| StepRow {
+        step: v[0] as u64,
+        episode: v[1] as u64,
+        td_error: v[2],
+        critic_loss: v[3],
+        actor_signal: v[4],
+        cost: v[5],
+        action: v[6..].to_vec(),
+    };
+    if manifest.format == crate::FORMAT {
+        crate::steps_log::read(&path, manifest.steps_logged, 6 + m, row)
+    } else {
+        read_rows(&path, manifest.steps_logged, 6 + m, row)
+    }
 }
 
 /// The complete rows of `dir/episodes.csv`.
@@ -439,7 +444,7 @@ fn read_rows<T>(
     f: impl Fn(&[f64]) -> T,
 ) -> Result<Vec<T>, RunError> {
     let text = std::fs::read_to_string(path).map_err(|e| RunError::io(path, e))?;
-    let mut out = Vec::with_capacity(n as usize);
+    let mut out = Vec::with_capacity(n.min(1 << 16) as usize);
     let mut vals = Vec::with_capacity(width);
     for (i, line) in text.lines().skip(1).take(n as usize).enumerate() {
         vals.clear();

@@ -4,10 +4,11 @@
 
 use crate::append::{Appender, Column};
 use crate::io::{encode, write_atomic, Stored, Tensor};
+use crate::steps_log::StepsLog;
 use crate::{
     iso8601_now, Analysis, Manifest, ReferenceBatch, RunError, Status, TraceRows, Writer, FORMAT,
+    STEPS_LOG,
 };
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -47,10 +48,8 @@ pub struct RunWriter {
     last_final: Option<std::time::Instant>,
     /// when the manifest was last written, for [`Self::checkpoint_soon`]
     last_checkpoint: std::time::Instant,
-    steps: std::io::BufWriter<std::fs::File>,
+    steps: StepsLog,
     episodes: std::io::BufWriter<std::fs::File>,
-    line: String,
-    pending_steps: u64,
     pending_episodes: u64,
 }
 
@@ -152,11 +151,19 @@ impl RunWriter {
                     .map_err(|e| RunError::io(&p, e))?;
                 Ok(f)
             };
-        let us: String = (1..=action_dim).map(|i| format!(",u{i}")).collect();
-        let steps = open(
-            "steps.csv",
-            format!("step,episode,td_error,critic_loss,actor_signal,cost{us}\n"),
-        )?;
+        let names: Vec<String> = [
+            "step",
+            "episode",
+            "td_error",
+            "critic_loss",
+            "actor_signal",
+            "cost",
+        ]
+        .into_iter()
+        .map(String::from)
+        .chain((1..=action_dim).map(|i| format!("u{i}")))
+        .collect();
+        let steps = StepsLog::create(&dir.join(STEPS_LOG), &names)?;
         let episodes = open(
             "episodes.csv",
             "episode,steps,return,failed,critic_lr\n".into(),
@@ -172,8 +179,6 @@ impl RunWriter {
             last_checkpoint: std::time::Instant::now(),
             steps,
             episodes,
-            line: String::new(),
-            pending_steps: 0,
             pending_episodes: 0,
         };
         w.write_manifest()?;
@@ -188,8 +193,7 @@ impl RunWriter {
         &self.manifest
     }
 
-    /// One row of steps.csv. Floats are written in Rust's shortest round-trip form, so the
-    /// file is byte-identical for identical values.
+    /// One row of the per-step log (`steps.zst`), every value kept to the bit.
     #[allow(clippy::too_many_arguments)]
     pub fn log_step(
         &mut self,
@@ -203,7 +207,7 @@ impl RunWriter {
     ) -> Result<(), RunError> {
         if action.len() != self.action_dim {
             return Err(RunError::file(
-                &self.dir.join("steps.csv"),
+                &self.dir.join(STEPS_LOG),
                 format!(
                     "step {step}: {} action components logged; the action space has {}",
                     action.len(),
@@ -211,19 +215,9 @@ impl RunWriter {
                 ),
             ));
         }
-        self.line.clear();
-        let _ = write!(
-            self.line,
-            "{step},{episode},{td_error},{critic_loss},{actor_signal},{cost}"
-        );
-        for u in action {
-            let _ = write!(self.line, ",{u}");
-        }
-        self.line.push('\n');
-        self.steps
-            .write_all(self.line.as_bytes())
-            .map_err(|e| RunError::io(&self.dir.join("steps.csv"), e))?;
-        self.pending_steps += 1;
+        let mut vals = [td_error, critic_loss, actor_signal, cost].to_vec();
+        vals.extend_from_slice(action);
+        self.steps.push([step, episode], &vals)?;
         Ok(())
     }
 
@@ -494,12 +488,12 @@ impl RunWriter {
         let flush = |f: &mut std::io::BufWriter<std::fs::File>, p: PathBuf| {
             f.flush().map_err(|e| RunError::io(&p, e))
         };
-        flush(&mut self.steps, self.dir.join("steps.csv"))?;
         flush(&mut self.episodes, self.dir.join("episodes.csv"))?;
         self.snapshots.flush(&self.dir)?;
         self.trace.flush(&self.dir)?;
         let m = &mut self.manifest;
-        m.steps_logged += std::mem::take(&mut self.pending_steps);
+        // only whole chunks of the step log are on disk (`steps_log`)
+        m.steps_logged = self.steps.durable_rows();
         m.episodes_logged += std::mem::take(&mut self.pending_episodes);
         m.snapshots = self.snapshots.cols[0].rows;
         let t = &self.trace.cols;
@@ -544,6 +538,7 @@ impl RunWriter {
         }
         self.manifest.finished = Some(iso8601_now());
         self.manifest.writer = None;
+        self.steps.finish()?;
         self.save(true)?;
         // Join the appended rows into the two whole files, then let the manifest point at them,
         // then remove the appended ones: a kill at any point leaves a manifest whose files exist.

@@ -616,7 +616,38 @@ fn mid_learning_run(
             mid_dir.display()
         ));
     }
+    share_identical(&run.dir, &mid_dir, &second.manifest)?;
     Ok(Some((e, mid_dir)))
+}
+
+/// The retrained run's files that hold the same bytes as the first run's (its snapshots, logs,
+/// rollout and final batch: only its mid-learning batch and summary differ) become hard links
+/// to them, so `run-mid/` costs disk only for what is its own. A file whose bytes differ, or a filesystem without hard
+/// links, keeps its copy.
+fn share_identical(first: &Path, mid: &Path, m: &run::Manifest) -> Result<()> {
+    for name in [
+        "snapshots.safetensors",
+        m.steps_file(),
+        "episodes.csv",
+        "rollout.csv",
+        "reference/final.safetensors",
+    ] {
+        let (a, b) = (first.join(name), mid.join(name));
+        let same = match (std::fs::read(&a), std::fs::read(&b)) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        };
+        if !same {
+            continue;
+        }
+        let tmp = mid.join(format!(".{}.link", name.replace('/', "-")));
+        let _ = std::fs::remove_file(&tmp);
+        if std::fs::hard_link(&a, &tmp).is_ok() {
+            std::fs::rename(&tmp, &b)
+                .with_context(|| format!("{}: cannot replace with a link", b.display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// `rlscape sweep PLAN --out DIR --slurm [--submit]`: DIR/sweep.sbatch, an array of `tasks`
