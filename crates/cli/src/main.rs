@@ -470,8 +470,17 @@ fn run(cmd: Command) -> Result<()> {
                 memory: run::limits::memory_budget(),
             };
             writable_out(&out)?;
-            let r = run::Run::open(&run)?;
-            let h = landscape::hessian::analyse(&r, &o).map_err(|e| usage(e.0))?;
+            let r = open_run(&run)?;
+            let pb = progress_bar(true, 0, "products");
+            let h = landscape::hessian::analyse_with(&r, &o, &|n| {
+                if n > 0 {
+                    pb.set_length(n)
+                } else {
+                    pb.inc(1)
+                }
+            })
+            .map_err(|e| usage(e.0))?;
+            pb.finish_and_clear();
             outputs::plots::write_hessian(&h, &out).map_err(cli_error)?;
             let [te, tt, td] = h.seconds;
             println!(
@@ -512,7 +521,7 @@ fn run(cmd: Command) -> Result<()> {
                 .map_err(|e| usage(e.0))?
                 .label();
             writable_out(&out)?;
-            let r = run::Run::open(&run)?;
+            let r = open_run(&run)?;
             let g = landscape::plasticity::plasticity(&r, &label, tau, delta, hessian_every)
                 .map_err(|e| usage(e.0))?;
             outputs::plots::write_geometry(&g, &out).map_err(cli_error)?;
@@ -537,7 +546,7 @@ fn run(cmd: Command) -> Result<()> {
             landscape: dirs,
         } => {
             writable_out(&out)?;
-            let r = run::Run::open(&run)?;
+            let r = open_run(&run)?;
             let lands = dirs
                 .iter()
                 .map(|d| landscape::Landscape::read(d).map_err(|e| usage(e.0)))
@@ -580,7 +589,7 @@ fn run(cmd: Command) -> Result<()> {
                 horizon,
             };
             writable_out(&out)?;
-            let r = run::Run::open(&run)?;
+            let r = open_run(&run)?;
             let pb = progress_bar(true, (plants * opts.sizes.len()) as u64, "plants");
             let t = std::time::Instant::now();
             let rb = landscape::robustness::robustness(&r, &opts, &|| pb.inc(1))
@@ -684,8 +693,6 @@ fn run(cmd: Command) -> Result<()> {
             grid,
             gif,
         } => {
-            writable_out(&out)?;
-            let plotly = outputs::report::plotly().map_err(cli_error)?;
             let runs: Vec<outputs::report::Entry> = runs
                 .into_iter()
                 .map(|r| outputs::report::Entry {
@@ -694,6 +701,10 @@ fn run(cmd: Command) -> Result<()> {
                     built: None,
                 })
                 .collect();
+            // the runs and the grid before plotly is fetched or anything written
+            outputs::report::check(&runs, grid).map_err(cli_error)?;
+            writable_out(&out)?;
+            let plotly = outputs::report::plotly().map_err(cli_error)?;
             let n = runs.len();
             let progress = |k: usize, name: &str| eprintln!("report: {name} ({} of {n})", k + 1);
             let movies = outputs::report::write(&runs, &out, grid, &plotly, gif, &progress)
@@ -805,6 +816,12 @@ pub fn cli_error(e: outputs::Error) -> anyhow::Error {
         // a path that cannot be written is the caller's to change: exit 2 as well
         outputs::Error::Output(m) => usage(m),
     }
+}
+
+/// The run a user named, read: whatever is wrong with it (not a run, a truncated or
+/// wrong-shaped file, a future format) is bad input, exit 2, as for `landscape`.
+pub fn open_run(dir: &Path) -> Result<run::Run> {
+    run::Run::open(dir).map_err(|e| usage(e.to_string()))
 }
 
 /// `--out DIR` checked before any work, creating nothing: refused (one line, exit 2, naming

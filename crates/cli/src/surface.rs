@@ -54,7 +54,7 @@ pub fn run(a: Args) -> Result<()> {
         )));
     }
     writable_out(&a.out)?;
-    let run = run::Run::open(&a.run)?;
+    let run = crate::open_run(&a.run)?;
     if a.scan {
         let pb = progress_bar(true, (run.actor.rows * a.grid) as u64, "scan");
         let t = std::time::Instant::now();

@@ -1,6 +1,7 @@
 //! `rlscape robustness` (issue 13, part 3): at size 0 every sampled plant is the nominal one, so
 //! each flies as training's own evaluation did; draws are the same for any thread count; bad
-//! requests are refused before anything is written.
+//! requests are refused before anything is written, the thesis's chapter-2 inertia (no rigid
+//! body's) among them.
 
 #[allow(dead_code)] // the Slurm helpers serve other test files
 mod common;
@@ -11,30 +12,38 @@ fn json(p: &std::path::Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
 }
 
-fn trained(dir: &std::path::Path, config: &str, episodes: &str) {
+/// A physical inertia for the chapter-2 spacecraft (its own breaks the triangle inequality).
+const BODY: &str = "plant.inertia=[[1.0, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.9]]";
+
+fn trained(dir: &std::path::Path, config: &str, episodes: &str, sets: &[&str]) {
     let cfg = format!("{}/../../configs/{config}", env!("CARGO_MANIFEST_DIR"));
-    ok(&[
+    let ep = format!("adhdp.episodes={episodes}");
+    let mut a = vec![
         "train",
         &cfg,
         "--out",
         dir.to_str().unwrap(),
         "--set",
-        &format!("adhdp.episodes={episodes}"),
+        &ep,
         "--set",
         "record.reference_episodes=[]",
         "--no-figures",
-    ]);
+    ];
+    for s in sets {
+        a.extend(["--set", s]);
+    }
+    ok(&a);
 }
 
 #[test]
 fn at_size_zero_every_plant_flies_as_the_evaluation_did_and_draws_keep_their_bits() {
     let t = tempfile::tempdir().unwrap();
-    for (config, episodes) in [
-        ("ch2-adhdp-spacecraft.toml", "3"),
-        ("ch4-adhdp-basic.toml", "2"),
+    for (config, episodes, sets) in [
+        ("ch2-adhdp-spacecraft.toml", "3", vec![BODY]),
+        ("ch4-adhdp-basic.toml", "2", vec![]),
     ] {
         let run = t.path().join(config);
-        trained(&run, config, episodes);
+        trained(&run, config, episodes, &sets);
         let r = run.to_str().unwrap();
         let go = |threads: &str, out: &std::path::Path| {
             ok(&[
@@ -102,9 +111,11 @@ fn at_size_zero_every_plant_flies_as_the_evaluation_did_and_draws_keep_their_bit
 fn bad_requests_are_refused_and_nothing_is_written() {
     let t = tempfile::tempdir().unwrap();
     let sc = t.path().join("sc");
-    trained(&sc, "ch2-adhdp-spacecraft.toml", "2");
+    trained(&sc, "ch2-adhdp-spacecraft.toml", "2", &[BODY]);
+    let thesis = t.path().join("thesis");
+    trained(&thesis, "ch2-adhdp-spacecraft.toml", "2", &[]);
     let cp = t.path().join("cp");
-    trained(&cp, "ch2-adhdp-cartpole.toml", "2");
+    trained(&cp, "ch2-adhdp-cartpole.toml", "2", &[]);
     let out = t.path().join("out");
     let o = out.to_str().unwrap();
     for (run, args, says) in [
@@ -112,6 +123,20 @@ fn bad_requests_are_refused_and_nothing_is_written() {
         (&sc, vec!["--plants", "0"], "--plants 0"),
         (&sc, vec!["--attitude", "200"], "--attitude 200"),
         (&cp, vec![], "needs a spacecraft plant"),
+        // the thesis's J: principal moments 0.079, 0.839, 1.081 (1.081 > 0.918), refused at
+        // any size before a flight, where the sampling at ±5 % once redrew forever
+        (
+            &thesis,
+            vec!["--plants", "16"],
+            "0.079, 0.839, 1.081 (1.081 > 0.079 + 0.839 breaks the triangle inequality)",
+        ),
+        (&thesis, vec!["--sizes", "0"], "triangle inequality"),
+        (&sc, vec!["--plants", "100000000"], "use at most --plants"),
+        (
+            &sc,
+            vec!["--horizon", "100000000000"],
+            "use at most --horizon",
+        ),
     ] {
         let mut a = vec!["robustness", run.to_str().unwrap(), "--out", o];
         a.extend(args);

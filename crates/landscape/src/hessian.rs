@@ -742,6 +742,39 @@ pub struct Report {
 /// The spectrum of `o.target`'s loss at one snapshot: its extremes (exactly, or by Lanczos),
 /// Hutchinson's trace and the SLQ density.
 pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
+    analyse_with(run, o, &|_| {})
+}
+
+/// A Hessian whose products are counted, for a progress bar.
+struct Counted<'a> {
+    h: &'a dyn Hessian,
+    tick: &'a (dyn Fn() + Sync),
+}
+
+impl Hessian for Counted<'_> {
+    fn dim(&self) -> usize {
+        self.h.dim()
+    }
+    fn frozen(&self) -> &[std::ops::Range<usize>] {
+        self.h.frozen()
+    }
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        let hv = self.h.apply(v);
+        (self.tick)();
+        hv
+    }
+    fn work(&self) -> f64 {
+        self.h.work()
+    }
+}
+
+/// [`analyse`], with `progress` called once with the Hessian–vector products planned (at
+/// most: Lanczos may converge sooner) and then once after each product, with 0.
+pub fn analyse_with(
+    run: &run::Run,
+    o: &Options,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Report, LandscapeError> {
     for (v, what, hint) in [
         (o.top, "--top", "the count of largest eigenvalues"),
         (
@@ -791,6 +824,32 @@ pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
                 .max(want + 1)
                 .min(free)
         };
+        // the work: one product a Lanczos step (or the exact method's one a parameter), one a
+        // trace sample, one an SLQ step; each count checked with the others as asked
+        let hv = h.work();
+        let extremes = if exact_wanted { free } else { steps } as f64;
+        let density = (o.density_vectors * o.density_steps.min(free)) as f64;
+        let trace = o.trace_samples as f64;
+        for (field, v, rest) in [
+            ("--trace-samples", o.trace_samples, extremes + density),
+            ("--density-vectors", o.density_vectors, extremes + trace),
+            ("--max-steps", steps, density + trace),
+        ] {
+            let per = match field {
+                "--density-vectors" => o.density_steps.min(free) as f64 * hv,
+                _ => hv,
+            };
+            let spare = run::limits::work_budget() - rest * hv;
+            if (v as f64) * per > spare.max(0.0) {
+                return Err(LandscapeError(format!(
+                    "{field} {v}: with the rest of the request, {:.1e} Hessian-vector products of about {hv:.1e} multiply-adds each come to about {:.1e}, beyond {}; use at most {field} {:.0}",
+                    v as f64 * per / hv + rest,
+                    v as f64 * per + rest * hv,
+                    run::limits::work_budget_words(),
+                    (spare.max(0.0) / per).floor()
+                )));
+            }
+        }
         let bytes = steps.max(o.density_steps.min(free)) as u64 * h.dim() as u64 * 8;
         if bytes > o.memory {
             return Err(LandscapeError(format!(
@@ -801,6 +860,10 @@ pub fn analyse(run: &run::Run, o: &Options) -> Result<Report, LandscapeError> {
                 bytes as f64 / 1e9
             )));
         }
+        progress((extremes + trace + density) as u64);
+        let tick = || progress(0);
+        let counted = Counted { h, tick: &tick };
+        let h: &dyn Hessian = &counted;
         let t0 = std::time::Instant::now();
         let (top, bottom, rt, rb, (steps, reorth), converged, spectrum, method) = if exact_wanted {
             let ev = exact(h)?;

@@ -21,6 +21,12 @@ pub trait Hessian: Sync {
     fn frozen(&self) -> &[Range<usize>];
     /// H v (v's frozen entries ignored, Hv's zero there)
     fn apply(&self, v: &[f64]) -> Vec<f64>;
+    /// Multiply-adds of one [`Hessian::apply`], about: a forward tangent and a backward pass
+    /// over the batch, four forward passes' worth; what a request's work budget counts (0: not
+    /// known, and only memory bounds the request).
+    fn work(&self) -> f64 {
+        0.0
+    }
 }
 
 fn zero_ranges(v: &mut [f64], frozen: &[Range<usize>]) {
@@ -370,6 +376,7 @@ pub struct MatchHessian<'a> {
     coefficient: f64,
     tapes: Vec<(Tape, Back)>,
     frozen: Vec<Range<usize>>,
+    rows: usize,
 }
 
 impl<'a> MatchHessian<'a> {
@@ -414,6 +421,7 @@ impl<'a> MatchHessian<'a> {
             coefficient,
             tapes,
             frozen,
+            rows: b,
         }
     }
 
@@ -432,6 +440,9 @@ impl<'a> MatchHessian<'a> {
 impl Hessian for MatchHessian<'_> {
     fn dim(&self) -> usize {
         self.spec.n_params() * self.ws.len()
+    }
+    fn work(&self) -> f64 {
+        4.0 * (self.rows * self.dim()) as f64
     }
     fn frozen(&self) -> &[Range<usize>] {
         &self.frozen
@@ -544,6 +555,9 @@ impl<'a> ActorValueHessian<'a> {
 impl Hessian for ActorValueHessian<'_> {
     fn dim(&self) -> usize {
         self.w.len()
+    }
+    fn work(&self) -> f64 {
+        4.0 * crate::grid::ParamLoss::work(self.loss)
     }
     fn frozen(&self) -> &[Range<usize>] {
         &self.frozen
@@ -716,6 +730,9 @@ impl<'a> SoftActorHessian<'a> {
 impl Hessian for SoftActorHessian<'_> {
     fn dim(&self) -> usize {
         self.w.len()
+    }
+    fn work(&self) -> f64 {
+        4.0 * crate::grid::ParamLoss::work(self.loss)
     }
     fn frozen(&self) -> &[Range<usize>] {
         &self.frozen

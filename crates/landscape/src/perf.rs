@@ -104,6 +104,10 @@ pub struct Evaluation {
     pub failed_at: Option<usize>,
 }
 
+/// Bytes a rollout holds for each step: the state and the action as vectors of their own (a
+/// dozen values and two allocations' overhead each), the cost and the normalised cost.
+pub const ROLLOUT_BYTES_PER_STEP: f64 = 256.0;
+
 /// Roll `policy` (actor weights `w`) out over one episode of `plant` without exploration, and
 /// evaluate it: J̃_H with discount `gamma` (eq. 2.14–2.16) and the outcome.
 pub fn evaluate(plant: &Plant, policy: Policy, w: &[f64], gamma: f64) -> (Rollout, Evaluation) {

@@ -10,7 +10,10 @@
 //!
 //! A drawn inertia that is not positive definite, or whose principal moments break the triangle
 //! inequality (no rigid body has them), is rejected and redrawn, never simulated; the rejections
-//! are counted. Each plant's draw comes from its own ChaCha8 stream, numbered by size and plant,
+//! are counted, and a plant whose draws are rejected [`MAX_REJECTIONS`] times in a row ends the
+//! request with an error naming `--sizes`. A nominal inertia that is itself no rigid body's (the
+//! thesis's chapter-2 J, principal moments 0.079, 0.839, 1.081: 1.081 > 0.079 + 0.839) is
+//! refused before any flight: its perturbations would be judged by a test the nominal fails. Each plant's draw comes from its own ChaCha8 stream, numbered by size and plant,
 //! so the result is the same for any thread count.
 
 use crate::perf::{evaluate, Policy};
@@ -117,6 +120,14 @@ pub fn physical(j: &[[f64; 3]; 3]) -> bool {
     pd && (0..3).all(|i| l[i] <= l[(i + 1) % 3] + l[(i + 2) % 3])
 }
 
+/// Draws rejected in a row before a plant's sampling gives up. At the largest size (99 %) a
+/// rigid body's nominal has its draws rejected about half the time, so 10 000 in a row has a
+/// chance below 2⁻¹⁰⁰⁰⁰ of ending a sampling that could succeed.
+pub const MAX_REJECTIONS: usize = 10_000;
+
+/// Bytes a sampled plant holds in the result (inertia, J̃_H, success, the flight's record).
+const BYTES_PER_PLANT: f64 = 200.0;
+
 /// One draw at size `x` (per cent) from the nominal principal moments `lambda` and axes `v`
 /// (columns): (inertia, draws rejected before it).
 fn draw_inertia(
@@ -124,9 +135,8 @@ fn draw_inertia(
     v: &[[f64; 3]; 3],
     x: f64,
     rng: &mut impl Rng,
-) -> ([[f64; 3]; 3], usize) {
-    let mut rejected = 0;
-    loop {
+) -> Result<([[f64; 3]; 3], usize), LandscapeError> {
+    for rejected in 0..MAX_REJECTIONS {
         let d: [f64; 3] =
             std::array::from_fn(|i| lambda[i] * (1.0 + x / 100.0 * rng.gen_range(-1.0..=1.0)));
         let axis = random_axis(rng);
@@ -138,10 +148,12 @@ fn draw_inertia(
         let j: [[f64; 3]; 3] =
             std::array::from_fn(|a| std::array::from_fn(|b| 0.5 * (rj[a][b] + rj[b][a])));
         if physical(&j) {
-            return (j, rejected);
+            return Ok((j, rejected));
         }
-        rejected += 1;
     }
+    Err(LandscapeError(format!(
+        "--sizes {x}: {MAX_REJECTIONS} draws in a row at ±{x} % were no rigid body's inertia; use smaller sizes"
+    )))
 }
 
 /// `plant` with inertia `j` and its initial attitude turned by `turn` (axis, angle).
@@ -231,11 +243,51 @@ pub fn robustness(
             opts.attitude_deg
         )));
     }
+    if !physical(&nominal) {
+        let flat: Vec<f64> = nominal.iter().flatten().copied().collect();
+        let (mut l, _) = crate::linalg::symmetric_eigen(&flat, 3);
+        l.sort_by(f64::total_cmp);
+        return Err(LandscapeError(format!(
+            "robustness: the run's nominal inertia has principal moments {:.3}, {:.3}, {:.3} ({:.3} > {:.3} + {:.3} breaks the triangle inequality), so it is no rigid body's and no perturbation of it can be judged physical; train on a physical inertia (e.g. --set plant.inertia=[[1,0,0],[0,0.8,0],[0,0,0.9]]) to ask how robust the policy is",
+            l[0], l[1], l[2], l[2], l[0], l[1]
+        )));
+    }
     let horizon = opts.horizon.unwrap_or(plant.max_steps());
+    let a = run.analysis();
+    // the bounds, before any flight: one plant a size must fit the horizon, then the plants
+    let sizes = opts.sizes.len() as f64;
+    let step = a.networks.actor.mlp.n_params() as f64 + run::limits::PLANT_STEP_COST;
+    run::limits::check_memory(
+        "--horizon",
+        horizon as u64,
+        crate::perf::ROLLOUT_BYTES_PER_STEP * rayon::current_num_threads() as f64,
+        "the rollouts flown at once",
+    )
+    .map_err(LandscapeError)?;
+    run::limits::check_work(
+        "--horizon",
+        horizon as u64,
+        step * sizes,
+        "the steps of one plant at each size",
+    )
+    .map_err(LandscapeError)?;
+    run::limits::check_work(
+        "--plants",
+        opts.plants as u64,
+        step * sizes * horizon as f64,
+        "the plants' steps",
+    )
+    .map_err(LandscapeError)?;
+    run::limits::check_memory(
+        "--plants",
+        opts.plants as u64,
+        BYTES_PER_PLANT * sizes,
+        "the plants' results",
+    )
+    .map_err(LandscapeError)?;
     let flat: Vec<f64> = nominal.iter().flatten().copied().collect();
     let (lambda, vecs) = crate::linalg::symmetric_eigen(&flat, 3);
     let v: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| vecs[i * 3 + j]));
-    let a = run.analysis();
     let policy = Policy::of(a);
     let w = run.actor.row(run.actor.rows - 1);
     let fly = |p: &Plant| evaluate(p, policy, w, a.gamma).1;
@@ -246,13 +298,13 @@ pub fn robustness(
     for (si, &x) in opts.sizes.iter().enumerate() {
         let flown: Vec<Flight> = (0..n)
             .into_par_iter()
-            .map(|i| {
+            .map(|i| -> Result<Flight, LandscapeError> {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
                 rng.set_stream(((si as u64) << 32) | i as u64);
                 let (j, rejected) = if x == 0.0 {
                     (nominal, 0)
                 } else {
-                    draw_inertia(&lambda, &v, x, &mut rng)
+                    draw_inertia(&lambda, &v, x, &mut rng)?
                 };
                 let turn = (opts.attitude_deg > 0.0).then(|| {
                     let axis = random_axis(&mut rng);
@@ -263,15 +315,15 @@ pub fn robustness(
                 });
                 let e = fly(&perturbed(plant, j, turn, horizon));
                 tick();
-                Flight {
+                Ok(Flight {
                     inertia: j,
                     rejected,
                     j_tilde_h: e.j_tilde_h,
                     success: e.outcome.is_success(),
                     failed: e.failed_at.is_some(),
-                }
+                })
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         let mut js: Vec<f64> = flown.iter().map(|f| f.j_tilde_h).collect();
         let k = n as f64;
         let mean = js.iter().sum::<f64>() / k;
@@ -361,7 +413,7 @@ mod tests {
         let mut rejected = 0;
         for x in [10.0, 90.0] {
             for _ in 0..200 {
-                let (j, r) = draw_inertia(&lambda, &v, x, &mut rng);
+                let (j, r) = draw_inertia(&lambda, &v, x, &mut rng).unwrap();
                 rejected += r;
                 assert!(physical(&j));
                 assert!((0..3).all(|a| (0..3).all(|b| j[a][b] == j[b][a])));
@@ -387,5 +439,20 @@ mod tests {
         }
         // at ±90 % some draws (e.g. one moment 1.9 times, another 0.1 times) are no body's
         assert!(rejected > 0);
+    }
+
+    #[test]
+    fn a_sampling_that_cannot_succeed_ends_with_an_error() {
+        // the thesis's chapter-2 J: at ±5 % no draw satisfies 1.081·(1 − 0.05) ≤ 0.918·1.05
+        let j0 = [[1.0, 0.1, 0.1], [0.1, 0.1, 0.1], [0.1, 0.1, 0.9]];
+        assert!(!physical(&j0));
+        let flat: Vec<f64> = j0.iter().flatten().copied().collect();
+        let (lambda, vecs) = crate::linalg::symmetric_eigen(&flat, 3);
+        let v: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| vecs[i * 3 + j]));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let e = draw_inertia(&lambda, &v, 5.0, &mut rng).unwrap_err();
+        assert!(e.0.starts_with("--sizes 5: 10000 draws"), "{}", e.0);
+        // at ±40 % some draws are a body's: the bound does not stop a sampling that succeeds
+        assert!(draw_inertia(&lambda, &v, 40.0, &mut rng).is_ok());
     }
 }

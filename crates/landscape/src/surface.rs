@@ -60,6 +60,64 @@ impl<'a> Episodes<'a> {
     }
 }
 
+/// The sizes of a return surface or scan against the budgets (`run::limits`), before any
+/// episode: the horizon first (one episode), then the episodes (one point of them), then the
+/// points, `--grid n`'s: n² of them on a plane (`square`), else n at each of the `rows` actor
+/// snapshots, so the refusal names the size that cannot fit and the largest that does.
+fn check_budget(
+    run: &run::Run,
+    plant: &Plant,
+    opts: &SurfaceOptions,
+    n: usize,
+    square: bool,
+) -> Result<(), crate::LandscapeError> {
+    use run::limits::{check_memory, check_work, work_budget_words};
+    let e = crate::LandscapeError;
+    let horizon = opts.horizon.unwrap_or(plant.max_steps()) as u64;
+    let step = run.analysis().networks.actor.mlp.n_params() as f64 + run::limits::PLANT_STEP_COST;
+    check_memory(
+        "--horizon",
+        horizon,
+        crate::perf::ROLLOUT_BYTES_PER_STEP * rayon::current_num_threads() as f64,
+        "the rollouts flown at once",
+    )
+    .map_err(e)?;
+    check_work("--horizon", horizon, step, "one episode's steps").map_err(e)?;
+    let episode = step * horizon as f64;
+    check_work(
+        "--episodes",
+        opts.episodes as u64,
+        episode,
+        "one point's episodes",
+    )
+    .map_err(e)?;
+    // the initial states, one vector each
+    check_memory(
+        "--episodes",
+        opts.episodes as u64,
+        64.0 + 8.0 * plant.state_dim() as f64,
+        "the initial states",
+    )
+    .map_err(e)?;
+    let rows = run.actor.rows.max(1) as f64;
+    let points = if square {
+        (n as f64).powi(2)
+    } else {
+        n as f64 * rows
+    };
+    let work = points * opts.episodes as f64 * episode;
+    if work > run::limits::work_budget() {
+        let most = run::limits::work_budget() / (opts.episodes as f64 * episode);
+        let most = if square { most.sqrt() } else { most / rows }.floor();
+        return Err(e(format!(
+            "--grid {n}: {points:.0} points of {} episodes of {horizon} steps come to about {work:.1e} multiply-adds, beyond {}; use at most --grid {most:.0} (or fewer --episodes, a shorter --horizon)",
+            opts.episodes,
+            work_budget_words(),
+        )));
+    }
+    Ok(())
+}
+
 /// The plant of `run`, or an error saying that `what` needs one.
 pub fn plant_of<'a>(run: &'a run::Run, what: &str) -> Result<&'a Plant, crate::LandscapeError> {
     run.manifest.plant.as_ref().ok_or_else(|| {
@@ -301,6 +359,7 @@ pub fn surface(
             opts.spread
         )));
     }
+    check_budget(run, plant, opts, opts.plane.grid, true)?;
     let plane = crate::actor_plane(run, &opts.plane)?;
     let a = run.analysis();
     let eps = Episodes::of(run, plant, opts);
@@ -477,6 +536,7 @@ pub fn gradient_scan(
             opts.episodes
         )));
     }
+    check_budget(run, plant, opts, steps, false)?;
     let a = run.analysis();
     let label = opts.plane.reference.label();
     // the run's own actor objective at snapshot k, differentiated

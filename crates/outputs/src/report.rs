@@ -373,6 +373,28 @@ fn movie(
     ))
 }
 
+/// Bytes a report holds for each point of each of its landscapes: the landscape's own while it
+/// is built ([`landscape::BYTES_PER_POINT`]), its grid kept for the page, and the page's text
+/// of it (a number of up to 20 characters).
+const REPORT_BYTES_PER_POINT: f64 = landscape::BYTES_PER_POINT + 8.0 + 24.0;
+
+/// `--grid` against the memory the whole page will hold (every run's critic, actor and
+/// temporal landscapes at once), from the runs' manifests alone: refused before any work.
+pub fn check(runs: &[Entry], grid: usize) -> Result<()> {
+    let mut landscapes = 0usize;
+    for e in runs {
+        let m = run::read_manifest(&e.run)?;
+        landscapes += m.references.len() + 2;
+    }
+    landscape::check_grid(
+        grid,
+        REPORT_BYTES_PER_POINT * landscapes.max(1) as f64,
+        0.0,
+        &format!("points of each of the page's {landscapes} landscapes"),
+    )
+    .map_err(Error::input)
+}
+
 /// Writes `report.html` and `plotly.min.js` into `out` for the runs (each a name for the page
 /// and its directory), each with its final critic and actor landscapes, the temporal ones of
 /// its reference batches (`grid` points an axis) and its views, taking plotly from `plotly`
@@ -386,6 +408,7 @@ pub fn write(
     gif: bool,
     progress: &dyn Fn(usize, &str),
 ) -> Result<Vec<PathBuf>> {
+    check(runs, grid)?;
     let js = std::fs::read(plotly)
         .map_err(|e| Error::Input(format!("{}: cannot read ({e})", plotly.display())))?;
     let mut pages = Vec::new();
