@@ -45,6 +45,18 @@ def _vector(x: Any, m: int, name: str) -> list:
     return [float(a) for a in v]
 
 
+def _number(v: Any, name: str, ok: Any, what: str) -> float:
+    """``v`` as a float when it is a finite one that ``ok`` accepts, else a ValueError naming
+    ``name``."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {v!r}: give {what}") from None
+    if not (math.isfinite(x) and ok(x)):
+        raise ValueError(f"{name} = {v!r}: give {what}")
+    return x
+
+
 class Recorder:
     """Records an actor–critic run into ``out`` for rlscape's analyses.
 
@@ -93,6 +105,11 @@ class Recorder:
         config: Any = None,
         seed: Optional[int] = None,
     ):
+        # the numbers a header carries, each named when it is not one (JSON has no NaN)
+        gamma = _number(gamma, "gamma", lambda g: 0.0 <= g <= 1.0, "a discount in [0, 1]")
+        signal_divisor = _number(signal_divisor, "signal_divisor", lambda d: d > 0.0, "a positive number")
+        if dt is not None:
+            dt = _number(dt, "dt", lambda d: d > 0.0, "a positive number of seconds (or None)")
         critic = critic_spec if isinstance(critic_spec, dict) else spec_from_module(critic_spec)
         actor = actor_spec if isinstance(actor_spec, dict) else spec_from_module(actor_spec)
         head = actor["head"]["kind"]
@@ -169,7 +186,14 @@ class Recorder:
         }
         self.out = os.fspath(out)
         self.analysis = analysis
-        self._w = _rlscape.Writer(self.out, json.dumps(header))
+        try:
+            text = json.dumps(header, allow_nan=False)
+        except ValueError:
+            raise ValueError(
+                "Recorder: a value of the header (action_low, action_high, action_scale, "
+                "action_offset, labels, config) is NaN or infinite; give finite numbers"
+            ) from None
+        self._w = _rlscape.Writer(self.out, text)
         self._specs = {ROLES[r]: (critic if r.startswith("critic") else actor) for r in roles if r != "log-alpha"}
         self._names = {ROLES[r] for r in roles}
         self._diverged = False

@@ -339,6 +339,16 @@ impl std::fmt::Display for UsageError {
 }
 impl std::error::Error for UsageError {}
 
+/// Stopped by Ctrl-C or SIGTERM before the work was done: exit 130, with what resumes it.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted; {}", self.0)
+    }
+}
+impl std::error::Error for Interrupted {}
+
 pub fn usage(msg: impl Into<String>) -> anyhow::Error {
     UsageError(msg.into()).into()
 }
@@ -372,6 +382,10 @@ fn main() -> ExitCode {
             ExitCode::from(130)
         }
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
+            eprintln!("{e}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             let line = format!("{e:#}").replace('\n', " ");
             eprintln!("error: {line}");
@@ -481,7 +495,9 @@ fn run(cmd: Command) -> Result<()> {
             })
             .map_err(|e| usage(e.0))?;
             pb.finish_and_clear();
-            outputs::plots::write_hessian(&h, &out).map_err(cli_error)?;
+            staged(&out, |d| {
+                outputs::plots::write_hessian(&h, d).map_err(cli_error)
+            })?;
             let [te, tt, td] = h.seconds;
             println!(
                 "{}: {} loss at snapshot {} (step {}), {} free parameters; λmax {:.6e}, λmin {:.6e} ({}{}, {te:.2} s); trace {:.4e} ({} samples, {tt:.2} s); density from {}×{} SLQ steps ({td:.2} s); wrote hessian.json, hessian_density.png/.svg, hessian_top.png/.svg",
@@ -524,7 +540,9 @@ fn run(cmd: Command) -> Result<()> {
             let r = open_run(&run)?;
             let g = landscape::plasticity::plasticity(&r, &label, tau, delta, hessian_every)
                 .map_err(|e| usage(e.0))?;
-            outputs::plots::write_geometry(&g, &out).map_err(cli_error)?;
+            staged(&out, |d| {
+                outputs::plots::write_geometry(&g, d).map_err(cli_error)
+            })?;
             let (c, a) = (g.critic.last().unwrap(), g.actor.last().unwrap());
             println!(
                 "{}: {} snapshots on {} transitions of `{label}`; at the last, critic dormant {:.1} %, srank {}, drift {:.3}; actor dormant {:.1} %, srank {}, drift {:.3}; wrote geometry.csv, geometry.json, geometry.png/.svg",
@@ -552,7 +570,9 @@ fn run(cmd: Command) -> Result<()> {
                 .map(|d| landscape::Landscape::read(d).map_err(|e| usage(e.0)))
                 .collect::<Result<Vec<_>>>()?;
             let s = landscape::stability::stability(&r).map_err(|e| usage(e.0))?;
-            outputs::plots::write_stability(&s, &lands, &out).map_err(cli_error)?;
+            staged(&out, |d| {
+                outputs::plots::write_stability(&s, &lands, d).map_err(cli_error)
+            })?;
             let first = s.snapshots.iter().position(|l| l.spectral_radius < 1.0);
             let last = s.snapshots.last().expect("a run has snapshots");
             println!(
@@ -596,8 +616,10 @@ fn run(cmd: Command) -> Result<()> {
                 .map_err(|e| usage(e.0))?;
             let secs = t.elapsed().as_secs_f64();
             pb.finish_and_clear();
-            rb.write(&out).map_err(|e| usage(e.0))?;
-            outputs::plots::robustness(&rb.json, &out).map_err(cli_error)?;
+            staged(&out, |d| {
+                rb.write(d).map_err(|e| usage(e.0))?;
+                outputs::plots::robustness(&rb.json, d).map_err(cli_error)
+            })?;
             let per: Vec<String> = rb
                 .json
                 .sizes
@@ -667,13 +689,22 @@ fn run(cmd: Command) -> Result<()> {
             // bound); the work bound needs the run's networks and is checked once they are read
             landscape::check_grid(grid, landscape::BYTES_PER_POINT, 0.0, "points")
                 .map_err(|e| usage(e.0))?;
+            if out.join("landscape.json").exists() {
+                return Err(usage(format!(
+                    "--out {}: holds a landscape already; give another directory, or delete it to build this one there",
+                    out.display()
+                )));
+            }
             writable_out(&out)?;
             let l = build_landscape(&run, &opts, net == "actor", true)?;
             let ix = &l.json.indices;
-            write_landscape(&l, &out)?;
-            if vtk {
-                outputs::vtk::write(&l, &out).map_err(cli_error)?;
-            }
+            staged(&out, |d| {
+                write_landscape(&l, d)?;
+                if vtk {
+                    outputs::vtk::write(&l, d).map_err(cli_error)?;
+                }
+                Ok(())
+            })?;
             // said once everything is written, so a summary never precedes a failure
             println!(
                 "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %; wrote landscape.json, landscape.safetensors, surface and contour .png/.svg{}",
@@ -824,10 +855,62 @@ pub fn open_run(dir: &Path) -> Result<run::Run> {
     run::Run::open(dir).map_err(|e| usage(e.to_string()))
 }
 
+/// Writes a command's outputs with `write` into a fresh hidden sibling of `out`, then moves
+/// them into `out` (created, or an existing directory) file by file: a failure on the way (a
+/// full disk, a figure that cannot be drawn) removes what was written and leaves `out` as it
+/// was, so an error never leaves half an output behind.
+pub fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = out
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
+    let stage = parent
+        .unwrap_or(Path::new("."))
+        .join(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&stage);
+    let moved = (|| -> Result<()> {
+        std::fs::create_dir_all(&stage)
+            .map_err(|e| usage(format!("--out {}: cannot write ({e})", out.display())))?;
+        write(&stage)?;
+        std::fs::create_dir_all(out)
+            .map_err(|e| usage(format!("--out {}: cannot create ({e})", out.display())))?;
+        for entry in std::fs::read_dir(&stage)? {
+            let entry = entry?;
+            let to = out.join(entry.file_name());
+            if to.is_dir() {
+                std::fs::remove_dir_all(&to)?;
+            }
+            std::fs::rename(entry.path(), &to)
+                .with_context(|| format!("moving into {}", out.display()))?;
+        }
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&stage);
+    // an error names `out`, not the hidden directory it never became
+    moved.map_err(|e| {
+        let line =
+            format!("{e:#}").replace(&stage.display().to_string(), &out.display().to_string());
+        if e.downcast_ref::<UsageError>().is_some() {
+            usage(line)
+        } else {
+            anyhow::anyhow!(line)
+        }
+    })
+}
+
 /// `--out DIR` checked before any work, creating nothing: refused (one line, exit 2, naming
-/// it) when it or an ancestor is a file, or when the directory that would hold it cannot be
-/// written, so nothing is computed for an output that cannot be kept.
+/// it) when it or an ancestor is a file, when it is a symlink that resolves to nothing (dangling,
+/// or a loop), or when the directory that would hold it cannot be written, so nothing is
+/// computed for an output that cannot be kept.
 fn writable_out(out: &Path) -> Result<()> {
+    if std::fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink())
+        && std::fs::metadata(out).is_err()
+    {
+        return Err(usage(format!(
+            "--out {}: is a symlink that resolves to nothing (dangling, or a loop); give a directory",
+            out.display()
+        )));
+    }
     if out.is_file() {
         return Err(usage(format!(
             "--out {}: is a file; give a directory",

@@ -62,8 +62,10 @@ pub fn run(a: Args) -> Result<()> {
             .map_err(|e| usage(e.0))?;
         let secs = t.elapsed().as_secs_f64();
         pb.finish_and_clear();
-        s.write(&a.out).map_err(|e| usage(e.0))?;
-        outputs::plots::scan(&s, &a.out).map_err(cli_error)?;
+        crate::staged(&a.out, |d| {
+            s.write(d).map_err(|e| usage(e.0))?;
+            outputs::plots::scan(&s, d).map_err(cli_error)
+        })?;
         let j = &s.json;
         let rows_with = {
             let mut r: Vec<usize> = j.cliffs.iter().map(|c| c[0]).collect();
@@ -88,8 +90,10 @@ pub fn run(a: Args) -> Result<()> {
     pb.finish_and_clear();
     // the critic's own landscape with the same options, for the side-by-side figure
     let critic = landscape::critic_landscape(&run, &opts.plane, &|| {}).ok();
-    s.write(&a.out).map_err(|e| usage(e.0))?;
-    outputs::plots::surface(&s, critic.as_ref(), &a.out).map_err(cli_error)?;
+    crate::staged(&a.out, |d| {
+        s.write(d).map_err(|e| usage(e.0))?;
+        outputs::plots::surface(&s, critic.as_ref(), d).map_err(cli_error)
+    })?;
     let j = &s.json;
     let rho = match j.actor_loss_rank_correlation {
         Some(c) => format!(

@@ -237,6 +237,13 @@ pub fn critic_landscape(
             "reference batch `{label}` is empty"
         )));
     }
+    if batch.td_targets.iter().all(|t| !t.is_finite()) {
+        // the loss would be non-finite at every point: nothing to look at, said up front
+        return Err(LandscapeError(format!(
+            "reference batch `{label}`: every one of its {} targets is non-finite (NaN or inf), so the critic match loss is undefined everywhere; use another --reference, or record finite targets",
+            batch.td_targets.len()
+        )));
+    }
     let a = run.analysis();
     // eq. 2.9: inputs (x_t, u_t) and the targets frozen at recording from w_r
     let (n, m) = (batch.state_dim, batch.action_dim);
@@ -491,12 +498,14 @@ fn plane(run: &Run, opts: &Options, net: &Net, r_idx: usize) -> Result<Plane, La
         .filter(|&k| snaps.row(k).iter().any(|v| !v.is_finite()))
         .collect();
     if let (Some(&first), Some(&last)) = (bad.first(), bad.last()) {
-        let offer = match (0..snaps.rows).rev().find(|k| !bad.contains(k)) {
+        // the finite run is the one before the first bad snapshot: a finite one after it
+        // (a recorder that went on) is past the divergence
+        let offer = match first.checked_sub(1) {
             Some(k) => format!(
-                "; the last finite one is snapshot {k} (step {}): record the run up to it",
+                "; the snapshots are finite up to snapshot {k} (step {}): record the run up to it",
                 run.step.get(k).copied().unwrap_or(0)
             ),
-            None => String::new(),
+            None => "; the first snapshot already is: record finite weights".into(),
         };
         return Err(LandscapeError(format!(
             "{} of the {} {} snapshots hold non-finite values (rows {first}..={last}), so no plane is defined{offer}",

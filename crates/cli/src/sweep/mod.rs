@@ -385,7 +385,7 @@ pub(crate) fn run_prepared(
     })?;
     pb.finish_and_clear();
     if STOP.load(Ordering::Relaxed) {
-        return Err(anyhow::anyhow!("interrupted; `{again}` finishes the sweep"));
+        return Err(crate::Interrupted(format!("`{again}` finishes the sweep")).into());
     }
     let failed = failures.load(Ordering::Relaxed);
     if failed > 0 {
@@ -696,6 +696,17 @@ pub(crate) fn slurm_prepared(
     let cpus = cpus.unwrap_or(1);
     if cpus == 0 {
         return Err(usage("--jobs 0: use at least 1 core per task"));
+    }
+    // a missing Slurm is a missing requirement, said before anything is written
+    if submit {
+        if let Err(e) = std::process::Command::new("sbatch")
+            .arg("--version")
+            .output()
+        {
+            return Err(usage(format!(
+                "--submit: sbatch cannot run ({e}); install Slurm's client here, or leave out --submit to only write the scripts"
+            )));
+        }
     }
     claim_out(out, &p, true)?;
     std::fs::create_dir_all(out.join("slurm"))

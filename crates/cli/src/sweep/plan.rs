@@ -305,6 +305,22 @@ impl Plan {
                 ));
             }
         }
+        // the runs the plan names, counted before any list of them is built
+        let combos: f64 = if zip {
+            factors.first().map_or(1.0, |(_, l)| l.len() as f64)
+        } else {
+            factors.iter().map(|(_, l)| l.len() as f64).product()
+        };
+        let total: f64 = configs.iter().map(|c| c.seeds.len() as f64 * combos).sum();
+        if total > MAX_RUNS as f64 {
+            return Err(bad(
+                path,
+                "factors",
+                format!(
+                    "configs × factor levels × seeds make {total:.0} runs; a plan runs at most {MAX_RUNS}: use fewer levels or seeds"
+                ),
+            ));
+        }
         let mut names = Vec::new();
         for (k, l) in f.landscapes.iter().enumerate() {
             let key = format!("landscapes[{k}]");
@@ -342,6 +358,8 @@ impl Plan {
                     format!("{}: use at least 3 points per axis", l.grid),
                 ));
             }
+            landscape::check_grid(l.grid, landscape::BYTES_PER_POINT, 0.0, "points")
+                .map_err(|e| bad(path, &format!("{key}.grid"), e.0))?;
             if let Some(c) = l
                 .only_configs
                 .iter()
@@ -468,6 +486,11 @@ fn id_safe(s: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
+/// Runs a plan may name: configs × factor levels × seeds. Each run trains and analyses for a
+/// second at the least (a chapter-2 run) and minutes to hours at the most, so a plan past this is
+/// a typo (a range's end), never a sweep; the list it would build is refused before it is.
+pub(crate) const MAX_RUNS: u64 = 100_000;
+
 fn parse_seeds(path: &Path, key: &str, v: &toml::Value) -> Result<Vec<u64>> {
     let seed = |x: &toml::Value, key: &str| -> Result<u64> {
         x.as_integer()
@@ -502,6 +525,17 @@ fn parse_seeds(path: &Path, key: &str, v: &toml::Value) -> Result<Vec<u64>> {
                     key,
                     format!(
                         "the range {a}..{b} runs backwards; write {{ start = {b}, end = {a} }}"
+                    ),
+                ));
+            }
+            if b - a > MAX_RUNS {
+                return Err(bad(
+                    path,
+                    key,
+                    format!(
+                        "the range {a}..{b} names {} seeds; a plan runs at most {MAX_RUNS} runs, so narrow it (e.g. {{ start = {a}, end = {} }})",
+                        b - a,
+                        a.saturating_add(10)
                     ),
                 ));
             }
