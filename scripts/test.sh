@@ -3,10 +3,16 @@
 # The Python tests run in a virtualenv outside the work tree ($RLSCAPE_VENV, by default
 # ~/.cache/rlscape/venv), created on first use and reused after, with the pinned packages of
 # python/requirements-test.txt (torch's first install takes minutes); the package itself is
-# rebuilt from this checkout every time.
+# rebuilt from this checkout every time. It ends by saying what was skipped and why (a test
+# that cannot reach Slurm, Chromium or a CPU's kernels passes early, and cargo hides its note),
+# then one line counting every test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo test --release --workspace
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+export RLSCAPE_SKIP_LOG="$work/skipped"
+: > "$RLSCAPE_SKIP_LOG"
+cargo test --release --workspace 2>&1 | tee "$work/cargo.log"
 venv="${RLSCAPE_VENV:-$HOME/.cache/rlscape/venv}"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
@@ -15,4 +21,23 @@ export PATH="$venv/bin:$PATH"
 "$venv/bin/pip" install -q -r python/requirements-test.txt
 # maturin comes from the requirements: no isolated build environment to download each time
 "$venv/bin/pip" install -q --no-build-isolation --force-reinstall --no-deps ./python
-RLSCAPE_BIN="$PWD/target/release/rlscape" "$venv/bin/python" -m pytest python/tests -q
+RLSCAPE_BIN="$PWD/target/release/rlscape" "$venv/bin/python" -m pytest python/tests -q -rs 2>&1 \
+  | tee "$work/pytest.log"
+# the closing summary: what was skipped and why, then the counts
+sed -n 's/^SKIPPED \[[0-9]*\] //p' "$work/pytest.log" >> "$RLSCAPE_SKIP_LOG"
+read -r rp rf ri < <(awk '/^test result:/ {
+    for (i = 1; i <= NF; i++) {
+      if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i; if ($(i+1) ~ /^ignored/) g += $i
+    } } END { print p + 0, f + 0, g + 0 }' "$work/cargo.log")
+last="$(grep -E '[0-9]+ passed' "$work/pytest.log" | tail -n 1 || true)"
+pp="$(sed -n 's/.*\b\([0-9]\+\) passed.*/\1/p' <<<"$last")"
+pf="$(sed -n 's/.*\b\([0-9]\+\) failed.*/\1/p' <<<"$last")"
+ps="$(sed -n 's/.*\b\([0-9]\+\) skipped.*/\1/p' <<<"$last")"
+skips="$(sort -u "$RLSCAPE_SKIP_LOG" | paste -sd ';' - | sed 's/;/; /g')"
+echo
+if [ -n "$skips" ]; then
+  echo "skipped: $skips"
+else
+  echo "skipped: nothing (Slurm, Chromium and this CPU's kernels were all there)"
+fi
+echo "all: $((rp + ${pp:-0})) passed, $((rf + ${pf:-0})) failed, $((ri + ${ps:-0})) skipped"

@@ -264,25 +264,21 @@ pub fn robustness(
         "the rollouts flown at once",
     )
     .map_err(LandscapeError)?;
-    run::limits::check_work(
-        "--horizon",
-        horizon as u64,
-        step * sizes,
-        "the steps of one plant at each size",
-    )
-    .map_err(LandscapeError)?;
-    run::limits::check_work(
-        "--plants",
-        opts.plants as u64,
-        step * sizes * horizon as f64,
-        "the plants' steps",
-    )
-    .map_err(LandscapeError)?;
     run::limits::check_memory(
         "--plants",
         opts.plants as u64,
         BYTES_PER_PLANT * sizes,
         "the plants' results",
+    )
+    .map_err(LandscapeError)?;
+    // the sampled plants' flights (the nominal's one more)
+    run::limits::check_product(
+        &[
+            ("--horizon", horizon as u64, false),
+            ("--plants", opts.plants as u64, false),
+        ],
+        step * sizes,
+        "the plants' steps at every size",
     )
     .map_err(LandscapeError)?;
     let flat: Vec<f64> = nominal.iter().flatten().copied().collect();

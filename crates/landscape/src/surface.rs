@@ -71,7 +71,7 @@ fn check_budget(
     n: usize,
     square: bool,
 ) -> Result<(), crate::LandscapeError> {
-    use run::limits::{check_memory, check_work, work_budget_words};
+    use run::limits::check_memory;
     let e = crate::LandscapeError;
     let horizon = opts.horizon.unwrap_or(plant.max_steps()) as u64;
     let step = run.analysis().networks.actor.mlp.n_params() as f64 + run::limits::PLANT_STEP_COST;
@@ -82,15 +82,6 @@ fn check_budget(
         "the rollouts flown at once",
     )
     .map_err(e)?;
-    check_work("--horizon", horizon, step, "one episode's steps").map_err(e)?;
-    let episode = step * horizon as f64;
-    check_work(
-        "--episodes",
-        opts.episodes as u64,
-        episode,
-        "one point's episodes",
-    )
-    .map_err(e)?;
     // the initial states, one vector each
     check_memory(
         "--episodes",
@@ -99,23 +90,22 @@ fn check_budget(
         "the initial states",
     )
     .map_err(e)?;
-    let rows = run.actor.rows.max(1) as f64;
-    let points = if square {
-        (n as f64).powi(2)
+    // a plane's n² points, or n step sizes at each snapshot
+    let per = if square {
+        step
     } else {
-        n as f64 * rows
+        step * run.actor.rows.max(1) as f64
     };
-    let work = points * opts.episodes as f64 * episode;
-    if work > run::limits::work_budget() {
-        let most = run::limits::work_budget() / (opts.episodes as f64 * episode);
-        let most = if square { most.sqrt() } else { most / rows }.floor();
-        return Err(e(format!(
-            "--grid {n}: {points:.0} points of {} episodes of {horizon} steps come to about {work:.1e} multiply-adds, beyond {}; use at most --grid {most:.0} (or fewer --episodes, a shorter --horizon)",
-            opts.episodes,
-            work_budget_words(),
-        )));
-    }
-    Ok(())
+    run::limits::check_product(
+        &[
+            ("--horizon", horizon, false),
+            ("--episodes", opts.episodes as u64, false),
+            ("--grid", n as u64, square),
+        ],
+        per,
+        "the points' episodes' steps",
+    )
+    .map_err(e)
 }
 
 /// The plant of `run`, or an error saying that `what` needs one.

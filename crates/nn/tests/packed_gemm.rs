@@ -128,7 +128,19 @@ fn kernel_sets() -> Vec<Kernels> {
         .filter(|&k| {
             let here = kernels_available(k);
             if !here {
-                eprintln!("{k:?} kernels: not on this CPU, skipped");
+                let why = format!("{k:?} kernels' tests: not on this CPU");
+                eprintln!("{why}, skipped");
+                // scripts/test.sh gathers these into its closing summary
+                if let Some(log) = std::env::var_os("RLSCAPE_SKIP_LOG") {
+                    use std::io::Write;
+                    if let Ok(mut f) = std::fs::OpenOptions::new()
+                        .append(true)
+                        .create(true)
+                        .open(log)
+                    {
+                        let _ = writeln!(f, "{why}");
+                    }
+                }
             }
             here
         })

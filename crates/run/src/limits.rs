@@ -85,6 +85,41 @@ pub fn check_work(field: &str, value: u64, per_unit: f64, what: &str) -> Result<
     ))
 }
 
+/// A request whose work is `per` multiply-adds times the product of its sizes, each
+/// `(field, value, squared)` (a squared one is a grid's points an axis, counted n²), against
+/// the work budget. When it does not fit, the first size that alone (the others 1) passes the
+/// budget is named, else the last, with the largest value that fits beside the others as
+/// asked: so that value is accepted and the next refused.
+pub fn check_product(sizes: &[(&str, u64, bool)], per: f64, what: &str) -> Result<(), String> {
+    let count = |v: u64, sq: bool| if sq { (v as f64).powi(2) } else { v as f64 };
+    let total: f64 = per
+        * sizes
+            .iter()
+            .map(|&(_, v, sq)| count(v, sq))
+            .product::<f64>();
+    let budget = work_budget();
+    if total <= budget || sizes.is_empty() {
+        return Ok(());
+    }
+    let i = sizes
+        .iter()
+        .position(|&(_, v, sq)| per * count(v, sq) > budget)
+        .unwrap_or(sizes.len() - 1);
+    let (field, value, sq) = sizes[i];
+    let others: f64 = sizes
+        .iter()
+        .enumerate()
+        .filter(|&(j, _)| j != i)
+        .map(|(_, &(_, v, sq))| count(v, sq))
+        .product();
+    let room = budget / (per * others);
+    let max = if sq { room.sqrt() } else { room }.floor();
+    Err(format!(
+        "{field} {value}: {what} come to about {total:.1e} multiply-adds, beyond {}; use at most {field} {max:.0}",
+        work_budget_words()
+    ))
+}
+
 /// `field value` holds `per_unit` bytes for each unit of `value`: refused when that passes the
 /// memory budget, naming the largest value that fits.
 pub fn check_memory(field: &str, value: u64, per_unit: f64, what: &str) -> Result<(), String> {

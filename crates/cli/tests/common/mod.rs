@@ -40,6 +40,21 @@ pub fn slurm_or_skip() -> bool {
             "RLSCAPE_REQUIRE_SLURM=1 but no Slurm answers (sinfo)"
         );
         eprintln!("no Slurm reachable (scripts/slurm-local.sh up starts one): Slurm test skipped");
+        // scripts/test.sh gathers these into its closing summary
+        if let Some(log) = std::env::var_os("RLSCAPE_SKIP_LOG") {
+            use std::io::Write;
+            if let Ok(mut f) = std::fs::OpenOptions::new()
+                .append(true)
+                .create(true)
+                .open(log)
+            {
+                let _ = writeln!(
+                    f,
+                    "{}: no Slurm reachable (scripts/slurm-local.sh up starts one)",
+                    std::thread::current().name().unwrap_or("a Slurm test")
+                );
+            }
+        }
     }
     reachable
 }
@@ -91,4 +106,16 @@ pub fn settled_from(rows: &[Vec<f64>]) -> f64 {
     rows.iter()
         .rposition(outside)
         .map_or(0.0, |k| rows[k + 1][0])
+}
+
+/// [`rlscape`] with `env` set (e.g. a small RLSCAPE_WORK_BUDGET, so a bound is reached fast).
+pub fn rlscape_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rlscape"));
+    c.args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("rlscape runs")
 }
