@@ -1,6 +1,6 @@
-"""rlscape.load_run against readers we did not write: the safetensors package and numpy's CSV
-reader, on runs of both formats; and the five-line numpy reader of docs/run-format.md, as
-written there."""
+"""rlscape.load_run against readers we did not write: the safetensors package, numpy's CSV
+reader and the zstandard package, on runs of the current format (/3) and the first (/1); and
+the numpy readers of docs/run-format.md, as written there."""
 
 import csv
 import json
@@ -39,6 +39,24 @@ def v2_run(tmp_path_factory):
     return d
 
 
+def doc_block(word):
+    """The ```python block of docs/run-format.md that mentions ``word``."""
+    doc = (REPO / "docs" / "run-format.md").read_text()
+    return next(b for b in re.findall(r"```python\n(.*?)```", doc, re.S) if word in b)
+
+
+def zst_columns(d, n):
+    """The per-step log of the run in ``d`` by the format doc's own numpy reader (zstandard)."""
+    ns = {"run": json.loads((d / "run.json").read_text())}
+    exec(doc_block("zstandard").replace("RUN/", f"{d}/"), ns)
+    cols = ns["steps"]
+    names = list(cols)
+    assert names[:6] == ["step", "episode", "td_error", "critic_loss", "actor_signal", "cost"]
+    assert all(len(v) == n for v in cols.values())
+    cols["u"] = np.stack([cols[k] for k in names[6:]], axis=1)
+    return cols
+
+
 def csv_columns(path, n, named):
     """The first ``named`` columns by their header names, the rest as one [n, k] array "u" (a
     /1 SAC run's steps.csv header names 2m action columns, its rows hold m)."""
@@ -67,7 +85,10 @@ def test_load_run_gives_what_the_files_hold(which, v2_run):
         assert set(run.references[label]) == set(ref)
         for k in ref:
             assert np.array_equal(run.references[label][k], ref[k]), (label, k)
-    cols = csv_columns(d / "steps.csv", m["steps_logged"], 6)
+    if which == "v2":
+        cols = zst_columns(d, m["steps_logged"])
+    else:
+        cols = csv_columns(d / "steps.csv", m["steps_logged"], 6)
     assert np.array_equal(run.steps["step"], cols["step"].astype(np.int64))
     for k in ("td_error", "critic_loss", "actor_signal", "cost"):
         assert np.array_equal(run.steps[k], cols[k], equal_nan=True), k
@@ -77,18 +98,17 @@ def test_load_run_gives_what_the_files_hold(which, v2_run):
     if (d / "trace.safetensors").exists():
         tr = load_file(str(d / "trace.safetensors"))
         assert all(np.array_equal(run.trace[k], tr[k]) for k in tr)
-    # the analysis section: written by the trainer (/2) or derived from the /1 algorithm
+    # the analysis section: written by the trainer (/3) or derived from the /1 algorithm
     a = run.analysis
     assert a["networks"]["critic"]["layers"][0] == a["state_dim"] + len(a["action"]["low"])
-    assert run.manifest["format"] == ("rlscape-run/2" if which == "v2" else "rlscape-run/1")
+    assert run.manifest["format"] == ("rlscape-run/3" if which == "v2" else "rlscape-run/1")
     if which == "v2":
         assert run.snapshots["critic"].dtype == np.float32 and a["dtype"] == "f32"
         assert run.role("actor") is run.snapshots["actor"]
 
 
 def test_the_numpy_reader_of_the_format_doc_runs_as_written(v2_run):
-    doc = (REPO / "docs" / "run-format.md").read_text()
-    code = re.search(r"```python\n(.*?)```", doc, re.S).group(1)
+    code = doc_block("load_file")
     assert len(code.strip().splitlines()) == 5
     ns = {}
     exec(code.replace("RUN/", f"{v2_run}/"), ns)

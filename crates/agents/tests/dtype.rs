@@ -125,7 +125,7 @@ fn an_f32_run_repeats_bit_for_bit() {
     assert_eq!(a.actor, b.actor);
     for f in [
         "snapshots.safetensors",
-        "steps.csv",
+        "steps.zst",
         "episodes.csv",
         "reference/final.safetensors",
         "reference/episode-2.safetensors",

@@ -5,7 +5,10 @@
 //! Seeds: a small finished ADHDP run and a landscape of it, and a config. Each case mutates one
 //! seed (1–8 bytes overwritten, one inserted, a tail cut, from a ChaCha stream, so a failure
 //! replays from its case number) and hands it to a reader: the manifest parser, the run reader
-//! (every file of a run), the landscape reader, and the config parser with a `--set` override.
+//! (every file of a run, the per-step log `steps.zst` among them), the landscape reader, the
+//! config parser with a `--set` override, and the sweep plan parser. The config and plan seeds
+//! include a request at each of issue 30's bounds (a network too wide to fit, an episode too
+//! long, a dt too coarse, a seed range of 2⁶³), which must be refused, never allocated.
 //! It counts panics (caught), and the largest single allocation any case asked for, by a
 //! counting allocator; a reader must answer with a value or an error.
 
@@ -38,9 +41,34 @@ const RUN_FILES: [&str; 6] = [
     "snapshots.safetensors",
     "reference/final.safetensors",
     "reference/episode-2.safetensors",
-    "steps.csv",
+    "steps.zst",
     "episodes.csv",
 ];
+/// `--set` seeds: an ordinary one, and one at each bound of the config.
+const SETS: [&str; 4] = [
+    "adhdp.critic_lr=0.05",
+    "adhdp.critic_hidden=[1000000000]",
+    "plant.max_steps=100000000000000",
+    "plant.dt=1e300",
+];
+/// Plan seeds: the chapter-2 plan, one with a seed range of 2⁶³, one whose factors make
+/// 2²⁰ runs of each seed, one with a landscape grid of 10⁵.
+const PLANS: [&str; 4] = [
+    include_str!("../../../plans/ch2-spacecraft-regime.toml"),
+    "configs = [\"a.toml\"]\nseeds = { start = 0, end = 9223372036854775807 }\n",
+    "configs = [\"a.toml\"]\nseeds = [0, 1]\n[[factors]]\nname = \"a\"\nlevels = [\"x.a=1\", \"x.a=2\", \"x.a=3\", \"x.a=4\"]\n[[factors]]\nname = \"b\"\nlevels = [\"x.b=1\", \"x.b=2\", \"x.b=3\", \"x.b=4\"]\n[[factors]]\nname = \"c\"\nlevels = [\"x.c=1\", \"x.c=2\", \"x.c=3\", \"x.c=4\"]\n[[factors]]\nname = \"d\"\nlevels = [\"x.d=1\", \"x.d=2\", \"x.d=3\", \"x.d=4\"]\n[[factors]]\nname = \"e\"\nlevels = [\"x.e=1\", \"x.e=2\", \"x.e=3\", \"x.e=4\"]\n[[factors]]\nname = \"f\"\nlevels = [\"x.f=1\", \"x.f=2\", \"x.f=3\", \"x.f=4\"]\n[[factors]]\nname = \"g\"\nlevels = [\"x.g=1\", \"x.g=2\", \"x.g=3\", \"x.g=4\"]\n[[factors]]\nname = \"h\"\nlevels = [\"x.h=1\", \"x.h=2\", \"x.h=3\", \"x.h=4\"]\n[[factors]]\nname = \"i\"\nlevels = [\"x.i=1\", \"x.i=2\", \"x.i=3\", \"x.i=4\"]\n[[factors]]\nname = \"j\"\nlevels = [\"x.j=1\", \"x.j=2\", \"x.j=3\", \"x.j=4\"]\n",
+    "configs = [\"a.toml\"]\nseeds = [0]\n[[landscapes]]\ngrid = 100000\n",
+];
+
+/// The sweep plan parser, compiled here from the binary's own source (it needs only this
+/// function of the binary besides).
+#[allow(dead_code)]
+#[path = "../src/sweep/plan.rs"]
+mod plan;
+
+pub fn usage(msg: impl Into<String>) -> anyhow::Error {
+    anyhow::anyhow!(msg.into())
+}
 const LAND_FILES: [&str; 2] = ["landscape.json", "landscape.safetensors"];
 
 fn mutate(seed: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
@@ -152,9 +180,18 @@ fn main() {
     });
     target("config and --set", n, |rng| {
         let text = String::from_utf8_lossy(&mutate(CONFIG.as_bytes(), rng)).into_owned();
-        let set = String::from_utf8_lossy(&mutate(b"adhdp.critic_lr=0.05", rng)).into_owned();
+        let seed = SETS[rng.gen_range(0..SETS.len())];
+        let set = String::from_utf8_lossy(&mutate(seed.as_bytes(), rng)).into_owned();
         let _ = agents::Config::from_toml(&text, &[]);
         let _ = agents::Config::from_toml(CONFIG, &[set]);
+    });
+    let plan_path = std::path::Path::new("plans/plan.toml");
+    target("sweep plan", n, |rng| {
+        let seed = PLANS[rng.gen_range(0..PLANS.len())];
+        let text = String::from_utf8_lossy(&mutate(seed.as_bytes(), rng)).into_owned();
+        if let Ok(p) = plan::Plan::parse(plan_path, &text) {
+            let _ = p.runs();
+        }
     });
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -263,7 +263,7 @@ fn train_then_landscape_writes_the_documented_files() {
     for f in [
         "run.json",
         "snapshots.safetensors",
-        "steps.csv",
+        "steps.zst",
         "episodes.csv",
         "rollout.csv",
         "summary.json",
@@ -478,16 +478,11 @@ fn chapter_4_variant_trains_and_all_four_views_are_written() {
         assert!(!v[k].is_null(), "views.json {k}");
     }
     assert_eq!(v["td_by_episode"].as_array().unwrap().len(), 4);
-    // the last episode's saturation counted by hand from steps.csv against the plant's bound
+    // the last episode's saturation counted by hand from the step log against the plant's bound
     let u_max = json(&run.join("run.json"))["plant"]["u_max"]
         .as_f64()
         .unwrap();
-    let steps = std::fs::read_to_string(run.join("steps.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = steps
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
-        .collect();
+    let (_, rows) = common::step_rows(&run);
     let last_ep = rows.last().unwrap()[1];
     let last: Vec<&Vec<f64>> = rows.iter().filter(|r| r[1] == last_ep).collect();
     let hit = last
@@ -664,7 +659,7 @@ fn a_run_without_a_plant_is_analysed_and_says_what_it_skips() {
     std::fs::create_dir_all(run.join("reference")).unwrap();
     for f in [
         "snapshots.safetensors",
-        "steps.csv",
+        "steps.zst",
         "episodes.csv",
         "trace.safetensors",
         "reference/final.safetensors",

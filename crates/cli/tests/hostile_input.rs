@@ -16,7 +16,7 @@ const FILES: [&str; 12] = [
     "run/run.json",
     "run/snapshots.safetensors",
     "run/reference/final.safetensors",
-    "run/steps.csv",
+    "run/steps.zst",
     "run/episodes.csv",
     "land/landscape.json",
     "land/landscape.safetensors",

@@ -1,7 +1,7 @@
 //! What the outputs read of a SAC run, whose actor acts in [−1, 1] (its `output_scale` is 1)
 //! while the plant takes u = u_max·a: the saturation view (issue 15's suspected bug, refuted:
 //! its bound is the run's action space, the plant's u_max, so its fraction is the one counted
-//! here by hand from steps.csv) and the evaluation rollout's deterministic action.
+//! here by hand from the step log) and the evaluation rollout's deterministic action.
 
 #[allow(dead_code)] // the Slurm helpers serve other test files
 mod common;
@@ -44,12 +44,10 @@ fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
         "a plant whose bound differs from the actor's output scale"
     );
     assert_eq!(run.analysis().networks.actor.mlp.output_scale, 1.0);
-    // by hand: steps.csv's last columns are u1..um, in the plant's units
-    let text = std::fs::read_to_string(dir.join("steps.csv")).unwrap();
-    let mut lines = text.lines();
-    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    // by hand: the step log's last columns are u1..um, in the plant's units
+    let (head, rows) = common::step_rows(&dir);
     let (ep_col, u_cols): (usize, Vec<usize>) = (
-        head.iter().position(|h| *h == "episode").unwrap(),
+        head.iter().position(|h| h == "episode").unwrap(),
         (0..head.len())
             .filter(|&k| head[k].starts_with('u'))
             .collect(),
@@ -57,8 +55,9 @@ fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
     assert_eq!(u_cols.len(), 3);
     let mut per: Vec<(u64, usize, usize)> = vec![];
     let mut any_near = 0;
-    for l in lines {
-        let f: Vec<&str> = l.split(',').collect();
+    for f in &rows {
+        let ep = f[ep_col] as u64;
+        let u: Vec<f64> = u_cols.iter().map(|&k| f[k]).collect();
         let ep: u64 = f[ep_col].parse().unwrap();
         let u: Vec<f64> = u_cols.iter().map(|&k| f[k].parse().unwrap()).collect();
         assert!(

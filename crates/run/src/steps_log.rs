@@ -14,17 +14,21 @@
 //!
 //! Every chunk but the last holds exactly 4096 rows, and the stream is flushed to whole zstd
 //! blocks after each, so the file's bytes depend on the rows alone, never on when checkpoints
-//! fell: the same seed writes the same file. The manifest counts only rows in flushed chunks
-//! (`steps_logged`), so a killed run's file decodes to at least those rows and whatever a kill
-//! tore after them is never read; a killed (not a stopped: Ctrl-C and SIGTERM finish the run)
-//! run so loses at most the 4095 steps since its last whole chunk from its log. A finished
-//! writer writes the last, shorter chunk and ends the zstd frame.
+//! fell: the same seed writes the same file. The rows of the chunk still being filled are kept,
+//! while the run is written, in `steps.tail`: at each checkpoint the rows since the last one are
+//! appended to it raw (a u64 header, the index of its first row, then whole rows of 8-byte
+//! values), and when the chunk completes the tail is replaced by an empty one. The manifest
+//! counts the rows in flushed chunks and in the tail (`steps_logged`), so a killed run's two
+//! files hold at least those rows, and whatever a kill tore after them is never read. A finished
+//! writer writes the last, shorter chunk, ends the zstd frame and removes the tail.
 
 use crate::RunError;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 pub const MAGIC: &[u8] = b"rlscape-steps/1\n";
+/// The file beside `steps.zst` holding the rows of the chunk not yet compressed.
+pub const TAIL: &str = "steps.tail";
 /// Rows a chunk holds: every chunk but a finished log's last. Small enough that a kill loses
 /// little of the log, and the writer's buffer stays small however long an episode runs; large
 /// enough that a chunk's columns compress as columns.
@@ -38,6 +42,9 @@ const LEVEL: i32 = 3;
 /// The writer's side: rows buffered by column, a chunk at a time.
 pub(crate) struct StepsLog {
     path: PathBuf,
+    tail: PathBuf,
+    /// rows of the current chunk already appended to the tail
+    in_tail: usize,
     enc: Option<zstd::stream::write::Encoder<'static, std::fs::File>>,
     /// per column, the buffered chunk's values as little-endian bytes
     cols: Vec<Vec<u8>>,
@@ -55,8 +62,14 @@ impl StepsLog {
         enc.write_all(MAGIC).map_err(io)?;
         enc.write_all(format!("{}\n", names.join(",")).as_bytes())
             .map_err(io)?;
+        // the two lines on disk at once: a run killed before its first chunk still has a log
+        enc.flush().map_err(io)?;
+        let tail = path.with_file_name(TAIL);
+        new_tail(&tail, 0)?;
         Ok(StepsLog {
             path: path.to_path_buf(),
+            tail,
+            in_tail: 0,
             enc: Some(enc),
             cols: vec![Vec::new(); names.len()],
             rows: 0,
@@ -80,9 +93,24 @@ impl StepsLog {
         Ok(())
     }
 
-    /// Rows on disk in whole chunks: what a checkpoint's manifest may count.
-    pub(crate) fn durable_rows(&self) -> u64 {
-        self.durable
+    /// The rows since the last checkpoint appended to the tail; then the rows on disk, in
+    /// whole chunks and the tail: what this checkpoint's manifest may count.
+    pub(crate) fn checkpoint(&mut self) -> Result<u64, RunError> {
+        if self.in_tail < self.rows {
+            let mut buf = Vec::with_capacity((self.rows - self.in_tail) * self.cols.len() * 8);
+            for i in self.in_tail..self.rows {
+                for c in &self.cols {
+                    buf.extend_from_slice(&c[8 * i..8 * i + 8]);
+                }
+            }
+            let mut f = std::fs::OpenOptions::new()
+                .append(true)
+                .open(&self.tail)
+                .map_err(|e| RunError::io(&self.tail, e))?;
+            f.write_all(&buf).map_err(|e| RunError::io(&self.tail, e))?;
+            self.in_tail = self.rows;
+        }
+        Ok(self.durable + self.in_tail as u64)
     }
 
     fn write_chunk(&mut self) -> Result<(), RunError> {
@@ -102,6 +130,10 @@ impl StepsLog {
         enc.flush().map_err(io)?;
         self.durable += self.rows as u64;
         self.rows = 0;
+        // the chunk's rows are in the stream now: a fresh tail starts after them (a kill
+        // before this leaves the old tail, whose rows the reader skips by their index)
+        new_tail(&self.tail, self.durable)?;
+        self.in_tail = 0;
         Ok(())
     }
 
@@ -113,8 +145,14 @@ impl StepsLog {
             let mut f = enc.finish().map_err(|e| RunError::io(&self.path, e))?;
             f.flush().map_err(|e| RunError::io(&self.path, e))?;
         }
+        let _ = std::fs::remove_file(&self.tail);
         Ok(())
     }
+}
+
+/// An empty tail whose first row will be row `first`, written whole and renamed into place.
+fn new_tail(path: &Path, first: u64) -> Result<(), RunError> {
+    crate::io::write_atomic(path, &first.to_le_bytes())
 }
 
 /// The first `n` rows of the log at `path`, each given to `f` as its `width` values (step and
@@ -128,6 +166,10 @@ pub(crate) fn read<T>(
 ) -> Result<Vec<T>, RunError> {
     let corrupt = |m: String| RunError::file(path, format!("{m}; the file is corrupt"));
     let file = std::fs::File::open(path).map_err(|e| RunError::io(path, e))?;
+    if n == 0 {
+        // nothing vouched for (a run killed before its first chunk): nothing to decode
+        return Ok(Vec::new());
+    }
     let mut dec = zstd::stream::read::Decoder::new(file).map_err(|e| RunError::io(path, e))?;
     let mut magic = vec![0u8; MAGIC.len()];
     dec.read_exact(&mut magic)
@@ -188,6 +230,9 @@ pub(crate) fn read<T>(
         }
     }
     if (out.len() as u64) < n {
+        read_tail(&path.with_file_name(TAIL), n, width, &f, &mut out)?;
+    }
+    if (out.len() as u64) < n {
         return Err(RunError::file(
             path,
             format!(
@@ -197,4 +242,56 @@ pub(crate) fn read<T>(
         ));
     }
     Ok(out)
+}
+
+/// The rows of a live or killed writer's tail that follow the `out.len()` rows read from the
+/// stream, up to `n` in all (whole rows only; a missing tail adds none).
+fn read_tail<T>(
+    path: &Path,
+    n: u64,
+    width: usize,
+    f: &impl Fn(&[f64]) -> T,
+    out: &mut Vec<T>,
+) -> Result<(), RunError> {
+    let Ok(mut file) = std::fs::File::open(path) else {
+        return Ok(());
+    };
+    let mut head = [0u8; 8];
+    if file.read_exact(&mut head).is_err() {
+        return Ok(());
+    }
+    let first = u64::from_le_bytes(head);
+    let have = out.len() as u64;
+    if first > have {
+        return Err(RunError::file(
+            path,
+            format!(
+                "starts at row {first}, but the stream ends at row {have}; the file is corrupt"
+            ),
+        ));
+    }
+    let row = 8 * width as u64;
+    let want = n - have;
+    // whole rows from row `have` on: skip those the stream already gave
+    let skip = (have - first).saturating_mul(row);
+    std::io::copy(&mut (&mut file).take(skip), &mut std::io::sink())
+        .map_err(|e| RunError::io(path, e))?;
+    let mut buf = Vec::new();
+    (&mut file)
+        .take(want.saturating_mul(row))
+        .read_to_end(&mut buf)
+        .map_err(|e| RunError::io(path, e))?;
+    let mut vals = vec![0.0; width];
+    for r in buf.chunks_exact(row as usize) {
+        for (c, v) in vals.iter_mut().enumerate() {
+            let b: [u8; 8] = r[8 * c..8 * c + 8].try_into().expect("8 bytes");
+            *v = if c < INTEGER_COLUMNS {
+                u64::from_le_bytes(b) as f64
+            } else {
+                f64::from_le_bytes(b)
+            };
+        }
+        out.push(f(&vals));
+    }
+    Ok(())
 }

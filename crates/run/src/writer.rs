@@ -492,8 +492,8 @@ impl RunWriter {
         self.snapshots.flush(&self.dir)?;
         self.trace.flush(&self.dir)?;
         let m = &mut self.manifest;
-        // only whole chunks of the step log are on disk (`steps_log`)
-        m.steps_logged = self.steps.durable_rows();
+        // the step log's rows on disk, in its stream and its tail (`steps_log`)
+        m.steps_logged = self.steps.checkpoint()?;
         m.episodes_logged += std::mem::take(&mut self.pending_episodes);
         m.snapshots = self.snapshots.cols[0].rows;
         let t = &self.trace.cols;

@@ -112,7 +112,7 @@ fn written_values_read_back_bit_for_bit() {
     // manifest published fields as the contract spells them
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(t.path().join("run.json")).unwrap()).unwrap();
-    assert_eq!(j["format"], "rlscape-run/2");
+    assert_eq!(j["format"], "rlscape-run/3");
     let nets = &j["analysis"]["networks"];
     assert_eq!(nets["critic"]["layers"], serde_json::json!([5, 3, 1]));
     assert_eq!(nets["actor"]["output_activation"], "tanh");
@@ -132,11 +132,12 @@ fn a_killed_run_reads_as_interrupted_up_to_its_last_checkpoint() {
     w.log_step(100, 4, 1.0, 1.0, 1.0, 1.0, &[0.0]).unwrap();
     drop(w);
     use std::io::Write;
+    // the torn half of a row after the tail's whole ones
     std::fs::OpenOptions::new()
         .append(true)
-        .open(t.path().join("steps.csv"))
+        .open(t.path().join("steps.tail"))
         .unwrap()
-        .write_all(b"101,4,0.5,0.2")
+        .write_all(&101u64.to_le_bytes()[..5])
         .unwrap();
     // the writer was another process that no longer exists
     let p = t.path().join("run.json");
@@ -199,18 +200,18 @@ fn damaged_files_give_errors_naming_the_file() {
     let e = Run::open(&t.path().join("nope")).err().unwrap().to_string();
     assert!(e.contains("run.json") && e.contains("missing"), "{e}");
 
-    // a steps.csv shorter than the manifest says
+    // a step log shorter than the manifest says
     let t2 = tempfile::tempdir().unwrap();
     write_run(t2.path(), 2).finish(false).unwrap();
-    let s = std::fs::read_to_string(t2.path().join("steps.csv")).unwrap();
-    std::fs::write(t2.path().join("steps.csv"), &s[..s.len() / 2]).unwrap();
+    let s = std::fs::read(t2.path().join("steps.zst")).unwrap();
+    std::fs::write(t2.path().join("steps.zst"), &s[..s.len() / 2]).unwrap();
     let e = Run::open(t2.path())
         .unwrap()
         .steps()
         .err()
         .unwrap()
         .to_string();
-    assert!(e.contains("steps.csv"), "{e}");
+    assert!(e.contains("steps.zst") && e.contains("truncated"), "{e}");
 }
 
 #[test]
@@ -652,7 +653,8 @@ fn recording_writes_bytes_linear_in_the_snapshots() {
     let size = |f: &str| std::fs::metadata(t.path().join(f)).unwrap().len();
     let (snaps, logs) = (
         size("snapshots.safetensors"),
-        size("steps.csv") + size("episodes.csv"),
+        // the log's stream, and its tail's raw rows (7 values), each appended once
+        size("steps.zst") + size("episodes.csv") + episodes * 3 * 7 * 8,
     );
     // once appended, once joined; a manifest per checkpoint (a live one names its writer and
     // says it appends: ≤ 128 bytes more than the finished one)
@@ -707,4 +709,149 @@ fn a_manifest_names_only_reference_batches_on_disk() {
     w.finish(false).unwrap();
     let r = Run::open(t.path()).unwrap();
     assert_eq!(r.reference("final").unwrap().episode, Some(2));
+}
+
+// ---- the per-step log (steps.zst, format /3) -----------------------------------------------
+
+/// Row `i` of a log with values no text round trip would keep as they are: ±0, subnormals,
+/// NaN payloads, infinities, and ordinary numbers.
+fn odd_row(i: u64) -> (u64, u64, [f64; 4], f64) {
+    let special = [
+        -0.0,
+        f64::MIN_POSITIVE / 3.0,
+        f64::from_bits(0x7ff8_0000_dead_beef),
+        f64::NEG_INFINITY,
+    ];
+    let x = (i as f64 * 0.618_033_988_75).sin() * 1e3;
+    let v = [x, x * x, special[(i % 4) as usize], 1.0 / (i as f64 + 1.0)];
+    (i + 1, i / 1000 + 1, v, (i % 3) as f64 - 1.0)
+}
+
+fn log_rows(w: &mut RunWriter, rows: std::ops::Range<u64>, checkpoint_every: u64) {
+    for i in rows {
+        let (step, ep, v, u) = odd_row(i);
+        w.log_step(step, ep, v[0], v[1], v[2], v[3], &[u]).unwrap();
+        if checkpoint_every > 0 && (i + 1) % checkpoint_every == 0 {
+            w.checkpoint().unwrap();
+        }
+    }
+}
+
+fn same_bits(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits()
+}
+
+fn check_rows(steps: &[run::StepRow], n: u64) {
+    assert_eq!(steps.len() as u64, n);
+    for (i, r) in steps.iter().enumerate() {
+        let (step, ep, v, u) = odd_row(i as u64);
+        assert_eq!((r.step, r.episode), (step, ep), "row {i}");
+        let got = [r.td_error, r.critic_loss, r.actor_signal, r.cost];
+        assert!(
+            got.iter().zip(v).all(|(a, b)| same_bits(*a, b)),
+            "row {i}: {got:?} {v:?}"
+        );
+        assert!(same_bits(r.action[0], u), "row {i}");
+    }
+}
+
+#[test]
+fn the_step_log_keeps_every_bit_and_its_bytes_do_not_depend_on_the_checkpoints() {
+    // 10 000 rows: two whole chunks of 4096 and a last one of 1808
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    for (t, every) in [(&a, 0), (&b, 777)] {
+        let mut w = RunWriter::create(t.path(), header()).unwrap();
+        log_rows(&mut w, 0..10_000, every);
+        w.finish(false).unwrap();
+        assert!(
+            !t.path().join("steps.tail").exists(),
+            "a finished log has no tail"
+        );
+        let m = run::read_manifest(t.path()).unwrap();
+        check_rows(&run::read_steps(t.path(), &m).unwrap(), 10_000);
+    }
+    let read = |t: &tempfile::TempDir| std::fs::read(t.path().join("steps.zst")).unwrap();
+    assert!(read(&a) == read(&b), "checkpoints changed the file's bytes");
+    // the `zstd` tool (when here) decodes it as a whole stream, with the documented lines
+    if let Ok(o) = std::process::Command::new("zstd")
+        .args(["-dc", a.path().join("steps.zst").to_str().unwrap()])
+        .output()
+    {
+        if o.status.success() {
+            assert!(o.stdout.starts_with(
+                b"rlscape-steps/1\nstep,episode,td_error,critic_loss,actor_signal,cost,u1\n"
+            ));
+            // two lines, then 3 chunks of a u32 and 7 columns of 8 bytes a row
+            let head =
+                "rlscape-steps/1\nstep,episode,td_error,critic_loss,actor_signal,cost,u1\n".len();
+            assert_eq!(o.stdout.len(), head + 3 * 4 + 10_000 * 7 * 8);
+        }
+    }
+}
+
+#[test]
+fn a_killed_step_log_reads_its_checkpointed_rows_from_the_stream_and_the_tail() {
+    // 5000 rows checkpointed (one whole chunk in the stream, 904 in the tail), 300 more
+    // logged but not, then the process dies with half a row torn onto the tail
+    let t = tempfile::tempdir().unwrap();
+    let mut w = RunWriter::create(t.path(), header()).unwrap();
+    log_rows(&mut w, 0..5000, 1000);
+    w.checkpoint().unwrap();
+    log_rows(&mut w, 5000..5300, 0);
+    drop(w);
+    use std::io::Write;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(t.path().join("steps.tail"))
+        .unwrap()
+        .write_all(&[1, 2, 3])
+        .unwrap();
+    let m = run::read_manifest(t.path()).unwrap();
+    assert_eq!(m.steps_logged, 5000);
+    check_rows(&run::read_steps(t.path(), &m).unwrap(), 5000);
+    // a tail that starts past the stream's end is damage, said as such
+    std::fs::write(t.path().join("steps.tail"), 9000u64.to_le_bytes()).unwrap();
+    let e = run::read_steps(t.path(), &m).unwrap_err().to_string();
+    assert!(e.contains("steps.tail") && e.contains("corrupt"), "{e}");
+    // killed before any checkpoint: nothing vouched for, nothing read, no error
+    let t = tempfile::tempdir().unwrap();
+    let mut w = RunWriter::create(t.path(), header()).unwrap();
+    log_rows(&mut w, 0..10, 0);
+    drop(w);
+    let m = run::read_manifest(t.path()).unwrap();
+    assert_eq!(run::read_steps(t.path(), &m).unwrap().len(), 0);
+}
+
+#[test]
+fn a_format_2_run_reads_its_text_log() {
+    // the same rows as a /2 run: steps.csv in Rust's shortest round-trip form
+    let t = tempfile::tempdir().unwrap();
+    let mut w = RunWriter::create(t.path(), header()).unwrap();
+    log_rows(&mut w, 0..50, 0);
+    w.finish(false).unwrap();
+    let mut csv = String::from("step,episode,td_error,critic_loss,actor_signal,cost,u1\n");
+    for i in 0..50 {
+        let (step, ep, v, u) = odd_row(i);
+        csv.push_str(&format!(
+            "{step},{ep},{},{},{},{},{u}\n",
+            v[0], v[1], v[2], v[3]
+        ));
+    }
+    std::fs::write(t.path().join("steps.csv"), csv).unwrap();
+    std::fs::remove_file(t.path().join("steps.zst")).unwrap();
+    let p = t.path().join("run.json");
+    let j = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(&p, j.replace("rlscape-run/3", "rlscape-run/2")).unwrap();
+    let m = run::read_manifest(t.path()).unwrap();
+    assert_eq!(m.steps_file(), "steps.csv");
+    let steps = run::read_steps(t.path(), &m).unwrap();
+    assert_eq!(steps.len(), 50);
+    for (i, r) in steps.iter().enumerate() {
+        let (_, _, v, _) = odd_row(i as u64);
+        // text keeps the value, not a NaN's payload
+        assert!(
+            r.td_error == v[0] && (r.actor_signal == v[2] || v[2].is_nan()),
+            "row {i}"
+        );
+    }
 }

@@ -108,6 +108,7 @@ pub fn settled_from(rows: &[Vec<f64>]) -> f64 {
         .map_or(0.0, |k| rows[k + 1][0])
 }
 
+#[allow(dead_code)]
 /// [`rlscape`] with `env` set (e.g. a small RLSCAPE_WORK_BUDGET, so a bound is reached fast).
 pub fn rlscape_env(args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rlscape"));
@@ -118,4 +119,44 @@ pub fn rlscape_env(args: &[&str], env: &[(&str, &str)]) -> Output {
         c.env(k, v);
     }
     c.output().expect("rlscape runs")
+}
+
+/// The per-step log of the finished run in `run`, decoded by hand from its documented layout
+/// (docs/run-format.md: a zstd stream of a magic line, the column names, then chunks of
+/// columns): the column names and the rows, step and episode as f64.
+#[allow(dead_code)]
+pub fn step_rows(run: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let f = std::fs::File::open(run.join("steps.zst")).expect("steps.zst");
+    let raw = zstd::stream::decode_all(f).expect("a whole zstd stream");
+    let mut lines = raw.splitn(3, |&b| b == b'\n');
+    assert_eq!(lines.next(), Some(&b"rlscape-steps/1"[..]));
+    let names: Vec<String> = String::from_utf8(lines.next().unwrap().to_vec())
+        .unwrap()
+        .split(',')
+        .map(String::from)
+        .collect();
+    let mut body = lines.next().unwrap_or(&[]);
+    let mut rows = vec![];
+    while body.len() >= 4 {
+        let r = u32::from_le_bytes(body[..4].try_into().unwrap()) as usize;
+        let cols = &body[4..4 + 8 * r * names.len()];
+        for i in 0..r {
+            rows.push(
+                (0..names.len())
+                    .map(|c| {
+                        let b: [u8; 8] = cols[8 * (c * r + i)..8 * (c * r + i + 1)]
+                            .try_into()
+                            .unwrap();
+                        if c < 2 {
+                            u64::from_le_bytes(b) as f64
+                        } else {
+                            f64::from_le_bytes(b)
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        body = &body[4 + 8 * r * names.len()..];
+    }
+    (names, rows)
 }
