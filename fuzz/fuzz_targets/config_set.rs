@@ -14,6 +14,10 @@ fuzz_target!(|data: &[u8]| {
             ("cartpole", include_str!("../../configs/ch2-adhdp-cartpole.toml"), "seed=3"),
             ("sac", include_str!("../../configs/ch3-sac-spacecraft.toml"), "record.reference_episodes=[2]"),
             ("ch4", include_str!("../../configs/ch4-adhdp-stabilizers.toml"), "plant.preset=\"cartpole\""),
+            // issue 30's bounds: a network too wide to fit, an episode too long, a dt too coarse
+            ("wide", CONFIG, "adhdp.critic_hidden=[1000000000]"),
+            ("long", CONFIG, "plant.max_steps=100000000000000"),
+            ("coarse", CONFIG, "plant.dt=1e300"),
         ];
         sets.iter()
             .map(|(name, text, set)| {

@@ -66,7 +66,7 @@ pub const RUN_FILES: [&str; 7] = [
     "snapshots.safetensors",
     "reference/final.safetensors",
     "reference/episode-2.safetensors",
-    "steps.csv",
+    "steps.zst",
     "episodes.csv",
     "trace.safetensors",
 ];
@@ -177,8 +177,10 @@ fn make() -> Seeds {
     for (f, b) in LIVE_FILES.iter().zip(&live) {
         std::fs::write(live_dir.join(f), b).unwrap();
     }
-    // the live run's steps.csv holds its header only
-    std::fs::copy(seed_live.join("steps.csv"), live_dir.join("steps.csv")).unwrap();
+    // the live run's step log holds its two lines only, and an empty tail
+    for f in ["steps.zst", "steps.tail"] {
+        std::fs::copy(seed_live.join(f), live_dir.join(f)).unwrap();
+    }
     std::fs::create_dir_all(run_dir.join("reference")).unwrap();
     std::fs::create_dir_all(&land_dir).unwrap();
     for (f, b) in RUN_FILES.iter().zip(&run) {

@@ -1,6 +1,6 @@
 """Recording a run from a hand-written PyTorch loop (CleanRL style) through rlscape's Rust writer.
 
-The run directory is the one ``rlscape train`` writes (format rlscape-run/2): a killed process
+The run directory is the one ``rlscape train`` writes (format rlscape-run/3): a killed process
 leaves a readable run that reads as ``interrupted``, every snapshot being checkpointed as it is
 taken.
 """
@@ -269,7 +269,7 @@ class Recorder:
         actor_loss: float = math.nan,
         episode: Optional[int] = None,
     ) -> None:
-        """One row of steps.csv: the reward (or cost) and the applied action of ``step``, and
+        """One row of the step log: the reward (or cost) and the applied action of ``step``, and
         the losses where known (NaN when not)."""
         cost = -float(reward) if self.analysis["signal"] == "reward" else float(reward)
         a = np.asarray(_to_numpy(action, "action"), dtype=np.float64).reshape(-1)

@@ -1,4 +1,4 @@
-"""Reading a run directory (format rlscape-run/2, or /1) into numpy."""
+"""Reading a run directory (format rlscape-run/3, /2 or /1) into numpy."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ class Run:
     ``[N, P]`` array (``log_alpha`` to ``[N]``), cut to the rows the manifest vouches for;
     ``step`` and ``episode`` give each snapshot's training step and episode; ``references``
     maps each reference batch label to its tensors; ``trace`` holds the optional trace;
-    ``steps`` and ``episodes`` are the columns of steps.csv and episodes.csv (``steps["action"]``
+    ``steps`` and ``episodes`` are the columns of the step log (steps.zst; a /2 run's steps.csv) and episodes.csv (``steps["action"]``
     is ``[T, m]``). Arrays keep their stored type: float32 for a run whose networks computed in
     f32, float64 otherwise.
     """

@@ -1,4 +1,4 @@
-//! Learners that train controllers and write runs (`rlscape-run/2`). The algorithm is a type
+//! Learners that train controllers and write runs (`rlscape-run/3`). The algorithm is a type
 //! here ([`Algorithm`]) and nowhere else: each one writes what its run's analysis needs into the
 //! run's analysis section, and analysis reads the runs, never this crate.
 

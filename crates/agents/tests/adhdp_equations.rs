@@ -311,7 +311,7 @@ fn reference_batches_hold_the_episode_and_targets_from_its_snapshot() {
 }
 
 /// The trace's per-bin peaks: for every bin of `state_every` steps (the last one partial), the
-/// step of steps.csv whose finite |TD| is largest in it, with that TD; the regular samples stay
+/// step of the step log whose finite |TD| is largest in it, with that TD; the regular samples stay
 /// every `state_every`-th step.
 #[test]
 fn trace_peaks_are_each_bins_largest_td() {

@@ -419,3 +419,179 @@ fn an_unknown_gemm_choice_is_refused() {
     );
     assert!(!out.exists(), "nothing is written");
 }
+
+/// A sweep stopped by Ctrl-C says so and exits 130, as `train` does; `--resume` finishes it.
+#[test]
+fn a_stopped_sweep_exits_130_saying_how_to_resume() {
+    let t = tempfile::tempdir().unwrap();
+    let plan = t.path().join("plan.toml");
+    // seed 2 balances: its episodes run to the 10 000-step cap, for minutes at 10⁵ episodes
+    std::fs::write(
+        &plan,
+        format!(
+            "configs = [\"{}\"]\nseeds = [2]\nsets = [\"adhdp.episodes=100000\"]\nfigures = false\n",
+            config("ch2-adhdp-cartpole.toml")
+        ),
+    )
+    .unwrap();
+    let out = t.path().join("sweep");
+    let child = Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .args([
+            "sweep",
+            plan.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // until the run has its first snapshots
+    let run = out.join("runs/ch2-adhdp-cartpole.seed2/run/run.json");
+    for _ in 0..6000 {
+        let snaps = std::fs::read_to_string(&run)
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .and_then(|j| j["snapshots"].as_u64())
+            .unwrap_or(0);
+        if snaps >= 3 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let last = err.trim().lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("interrupted; `") && last.contains("--resume` finishes the sweep"),
+        "{err}"
+    );
+}
+
+/// A write that fails part-way (the file-size limit stands in for a full disk: the same
+/// failed write, without root to mount a small filesystem) leaves no half of an analysis.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_analysis_that_cannot_be_written_whole_leaves_nothing() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    common::ok(&[
+        "train",
+        &config("ch2-adhdp-spacecraft.toml"),
+        "--out",
+        run.to_str().unwrap(),
+        "--set",
+        "adhdp.episodes=3",
+        "--set",
+        "record.reference_episodes=[]",
+        "--no-figures",
+    ]);
+    let out = t.path().join("land");
+    // 200 KB a file: landscape.json fits, the surface's figures do not
+    let o = Command::new("sh")
+        .args([
+            "-c",
+            "trap '' XFSZ; ulimit -f 400; exec \"$0\" landscape \"$1\" --out \"$2\"",
+            env!("CARGO_BIN_EXE_rlscape"),
+            run.to_str().unwrap(),
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains(out.to_str().unwrap()) && !err.contains(".partial"),
+        "{err}"
+    );
+    let left: Vec<_> = std::fs::read_dir(t.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["run"], "left behind: {left:?}");
+    // without the limit the same command writes it all
+    common::ok(&[
+        "landscape",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(out.join("surface.svg").is_file() && out.join("landscape.json").is_file());
+}
+
+/// A reference batch whose every target is NaN is refused naming it; a NaN in snapshot 50 of
+/// 101 is reported with the finite run before it, not the finite snapshot after it.
+#[test]
+fn non_finite_records_are_refused_with_advice_that_fits() {
+    let t = tempfile::tempdir().unwrap();
+    let run = t.path().join("run");
+    common::ok(&[
+        "train",
+        &config("ch2-adhdp-spacecraft.toml"),
+        "--out",
+        run.to_str().unwrap(),
+        "--set",
+        "adhdp.episodes=100",
+        "--set",
+        "record.reference_episodes=[]",
+        "--no-figures",
+    ]);
+    let out = t.path().join("land");
+    let o = out.to_str().unwrap();
+    let rewrite = |file: &str, name: &str, f: &dyn Fn(&mut [f64], &[usize])| {
+        let p = run.join(file);
+        let d = run::decode(&p).unwrap();
+        let mut owned: Vec<(String, Vec<usize>, Vec<f64>)> =
+            d.tensors.into_iter().map(|(k, (s, v))| (k, s, v)).collect();
+        for (k, s, v) in owned.iter_mut() {
+            if k == name {
+                f(v, s);
+            }
+        }
+        let ts: Vec<run::Tensor> = owned
+            .iter()
+            .map(|(k, s, v)| match k.as_str() {
+                "step" | "episode" => {
+                    run::Tensor::i64(k, s.clone(), v.iter().map(|&x| x as i64).collect())
+                }
+                _ => run::Tensor::f64(k, s.clone(), v),
+            })
+            .collect();
+        std::fs::write(&p, run::encode(&ts)).unwrap();
+    };
+    let final_ = std::fs::read(run.join("reference/final.safetensors")).unwrap();
+    rewrite("reference/final.safetensors", "td_targets", &|v, _| {
+        v.fill(f64::NAN)
+    });
+    let p = common::rlscape(&["landscape", run.to_str().unwrap(), "--out", o]);
+    let err = String::from_utf8_lossy(&p.stderr);
+    assert_eq!(p.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("reference batch `final`") && err.contains("non-finite"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    std::fs::write(run.join("reference/final.safetensors"), final_).unwrap();
+    // snapshot 50 of 101 (0 is the initialisation) made NaN
+    rewrite("snapshots.safetensors", "critic", &|v, s| {
+        let p = s[1];
+        v[50 * p..51 * p].fill(f64::NAN)
+    });
+    let p = common::rlscape(&["landscape", run.to_str().unwrap(), "--out", o]);
+    let err = String::from_utf8_lossy(&p.stderr);
+    assert_eq!(p.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("1 of the 101 critic snapshots") && err.contains("finite up to snapshot 49"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

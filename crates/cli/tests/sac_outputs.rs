@@ -58,8 +58,6 @@ fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
     for f in &rows {
         let ep = f[ep_col] as u64;
         let u: Vec<f64> = u_cols.iter().map(|&k| f[k]).collect();
-        let ep: u64 = f[ep_col].parse().unwrap();
-        let u: Vec<f64> = u_cols.iter().map(|&k| f[k].parse().unwrap()).collect();
         assert!(
             u.iter().all(|v| v.abs() <= u_max),
             "applied torques within the plant's bound"

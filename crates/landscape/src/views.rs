@@ -3,7 +3,7 @@
 //!
 //! Each is a pure function of a [`Run`] returning plain data that serialises to JSON (for a
 //! file the CLI writes and the figures read). The `*_rows` functions compute the same from
-//! already-read steps.csv rows, so a caller that wants several views reads the log once.
+//! already-read the step log rows, so a caller that wants several views reads the log once.
 //! |TD| statistics skip non-finite values (a diverging run logs NaN) and are NaN when nothing
 //! finite is left; NaN serialises as JSON `null`.
 
@@ -22,7 +22,7 @@ pub struct TimeTdActor {
     /// (w_k − w̄)·δ₁: the centred PC1 coordinate of the trace's actor weights (eq. 2.4–2.7),
     /// oriented so the first row's coordinate ≤ the last's
     pub actor_pc1: Vec<f64>,
-    /// mean |TD| over the steps.csv rows with step in (step_k − window, step_k]; for a row
+    /// mean |TD| over the the step log rows with step in (step_k − window, step_k]; for a row
     /// before any step (the initial actor at step 0), over (step_k, step_k + window]
     pub mean_abs_td: Vec<f64>,
     pub window: usize,
@@ -55,19 +55,19 @@ pub struct Saturation {
     /// the action space's bounds, as the run's analysis section gives them
     pub low: Vec<f64>,
     pub high: Vec<f64>,
-    /// episode numbers, ascending, as in steps.csv
+    /// episode numbers, ascending, as in the step log
     pub episodes: Vec<u64>,
     /// saturated share of each episode's steps
     pub per_episode: Vec<f64>,
-    /// the last episode's share (NaN when steps.csv is empty)
+    /// the last episode's share (NaN when the step log is empty)
     pub final_episode: f64,
 }
 
-/// |TD| over the whole of steps.csv.
+/// |TD| over the whole of the step log.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct TdStats {
     pub mean_abs: f64,
-    /// mean |TD| of the last episode in steps.csv
+    /// mean |TD| of the last episode in the step log
     pub last_episode_mean_abs: f64,
     pub max_abs: f64,
     /// TD values left out for being non-finite
@@ -132,7 +132,7 @@ pub fn time_td_actor(run: &Run, window: usize) -> Result<TimeTdActor, LandscapeE
     )
 }
 
-/// [`time_td_actor`] from a trace (actor rows of `n_params` weights) and steps.csv rows.
+/// [`time_td_actor`] from a trace (actor rows of `n_params` weights) and the step log rows.
 pub fn time_td_actor_rows(
     t: &Trace,
     n_params: usize,
@@ -164,7 +164,7 @@ pub fn time_td_actor_rows(
         ))
     })?;
     let actor_pc1 = centred_coords(&m, &dirs.delta);
-    // steps.csv sorted by step (it is, as written), so each window is a contiguous range
+    // the step log sorted by step (it is, as written), so each window is a contiguous range
     let mut log: Vec<(u64, f64)> = steps.iter().map(|r| (r.step, r.td_error)).collect();
     log.sort_by_key(|r| r.0);
     let mean_abs_td = t
@@ -255,7 +255,7 @@ pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
     })
 }
 
-/// Rows grouped by episode number, ascending (steps.csv is written in episode order; this
+/// Rows grouped by episode number, ascending (the step log is written in episode order; this
 /// does not rely on it).
 fn by_episode(steps: &[StepRow]) -> Vec<(u64, Vec<&StepRow>)> {
     let mut groups: std::collections::BTreeMap<u64, Vec<&StepRow>> = Default::default();
@@ -265,14 +265,14 @@ fn by_episode(steps: &[StepRow]) -> Vec<(u64, Vec<&StepRow>)> {
     groups.into_iter().collect()
 }
 
-/// Mean |TD| per episode from steps.csv: one value per episode present in steps.csv, in
+/// Mean |TD| per episode from the step log: one value per episode present in the step log, in
 /// ascending episode order (ADHDP episodes are 1, 2, …); non-finite TD values are skipped, NaN
 /// when an episode has none.
 pub fn td_by_episode(run: &Run) -> Result<Vec<f64>, LandscapeError> {
     Ok(td_by_episode_rows(&run.steps()?))
 }
 
-/// [`td_by_episode`] from steps.csv rows.
+/// [`td_by_episode`] from the step log rows.
 pub fn td_by_episode_rows(steps: &[StepRow]) -> Vec<f64> {
     by_episode(steps)
         .iter()
@@ -281,13 +281,13 @@ pub fn td_by_episode_rows(steps: &[StepRow]) -> Vec<f64> {
 }
 
 /// Per episode, the fraction of steps where any applied action component reaches `fraction` of
-/// the way from the middle of the action space to its bound (steps.csv logs the applied
+/// the way from the middle of the action space to its bound (the step log logs the applied
 /// action); the thesis-style default fraction is 0.98.
 pub fn saturation(run: &Run, fraction: f64) -> Result<Saturation, LandscapeError> {
     saturation_rows(&run.steps()?, &run.analysis().action, fraction)
 }
 
-/// [`saturation`] from steps.csv rows and the action space.
+/// [`saturation`] from the step log rows and the action space.
 pub fn saturation_rows(
     steps: &[StepRow],
     action: &run::ActionSpace,
@@ -335,13 +335,13 @@ pub fn saturation_rows(
     })
 }
 
-/// |TD| statistics over steps.csv: mean, the last episode's mean, the maximum (finite values
+/// |TD| statistics over the step log: mean, the last episode's mean, the maximum (finite values
 /// only).
 pub fn td_stats(run: &Run) -> Result<TdStats, LandscapeError> {
     Ok(td_stats_rows(&run.steps()?))
 }
 
-/// [`td_stats`] from steps.csv rows.
+/// [`td_stats`] from the step log rows.
 pub fn td_stats_rows(steps: &[StepRow]) -> TdStats {
     let last = steps.iter().map(|r| r.episode).max();
     let finite = steps.iter().filter(|r| r.td_error.is_finite());

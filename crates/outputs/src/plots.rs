@@ -318,7 +318,7 @@ pub fn training(
             .map(|f| f.to_uppercase().chain(c).collect::<String>())
             .unwrap_or_default()
     };
-    // a reward run maximises r = −c (steps.csv logs c); a cost run minimises c
+    // a reward run maximises r = −c (the step log logs c); a cost run minimises c
     let (stage, sign) = match a.signal {
         run::Signal::Reward => ("Reward", -1.0),
         run::Signal::Cost => ("Stage cost", 1.0),

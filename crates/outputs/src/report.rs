@@ -423,7 +423,7 @@ pub fn write(
             ..Default::default()
         };
         let src = Source { entry, opts: &opts };
-        // the landscapes (parallel inside) beside the views and curves, which read steps.csv
+        // the landscapes (parallel inside) beside the views and curves, which read the step log
         let (lands, rest) = rayon::join(
             || -> Result<_> {
                 let mut skipped = Vec::new();

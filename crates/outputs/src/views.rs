@@ -45,7 +45,7 @@ pub fn compute(
     Ok((v, run.analysis().dt))
 }
 
-/// [`compute`] of an open run whose steps.csv rows are read already (a report also draws them).
+/// [`compute`] of an open run whose the step log rows are read already (a report also draws them).
 pub fn compute_of(
     run: &run::Run,
     steps: &[run::StepRow],
@@ -53,7 +53,7 @@ pub fn compute_of(
     saturation_fraction: f64,
 ) -> Result<Views> {
     let trace = run.trace().map_err(Error::input)?;
-    // steps.csv logs the applied action, in the plant's units (a SAC actor's output is not it)
+    // the step log logs the applied action, in the plant's units (a SAC actor's output is not it)
     let sat = views::saturation_rows(steps, &run.analysis().action, saturation_fraction)
         .map_err(Error::input)?;
     let tds: Vec<f64> = steps

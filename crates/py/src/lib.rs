@@ -499,7 +499,7 @@ impl Writer {
         w.reference(label, &b).map_err(run_err)
     }
 
-    /// One row of steps.csv.
+    /// One row of the step log.
     #[allow(clippy::too_many_arguments)]
     fn log_step(
         &mut self,

@@ -1,4 +1,4 @@
-//! The `analysis` section of `run.json` (format `rlscape-run/2`): everything an analysis needs
+//! The `analysis` section of `run.json` (format `rlscape-run/3`, as /2): everything an analysis needs
 //! to rebuild a run's losses and policy from its files — the networks with their output heads,
 //! the role of every snapshot tensor, the discount, the action space, and the critic match loss
 //! and the actor loss as data. Every writer fills it (`rlscape train`, the Python `Recorder`,
@@ -32,12 +32,12 @@ pub struct Analysis {
     /// seconds per step, when the environment has a fixed one (time axes of the views)
     #[serde(default)]
     pub dt: Option<f64>,
-    /// steps.csv rows with step ≤ this carry no update (their losses are placeholders)
+    /// the step log rows with step ≤ this carry no update (their losses are placeholders)
     #[serde(default)]
     pub learning_starts: u64,
     pub critic_loss: CriticLoss,
     pub actor_loss: ActorLoss,
-    /// what steps.csv's td_error, critic_loss and actor_signal columns hold, for figure labels
+    /// what the step log's td_error, critic_loss and actor_signal columns hold, for figure labels
     #[serde(default)]
     pub labels: Labels,
 }
@@ -167,7 +167,7 @@ impl Role {
 /// The action space. The policy acts in its own units a (the tanh or squashed output, or the
 /// linear output as is); the environment receives offset + scale ⊙ a, clipped to [low, high].
 /// The critic's action input, the reference batches' `actions` and `next_actions` are in policy
-/// units; steps.csv logs the applied (environment) action.
+/// units; the step log logs the applied (environment) action.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ActionSpace {
     pub low: Vec<f64>,
@@ -201,7 +201,7 @@ impl ActionSpace {
     }
 }
 
-/// The per-step scalar of steps.csv's `cost` column, episodes.csv's `return` and the reference
+/// The per-step scalar of the step log's `cost` column, episodes.csv's `return` and the reference
 /// batches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -210,7 +210,7 @@ pub enum Signal {
     /// batches store "costs"
     Cost,
     /// a reward: the critic estimates the return Q, the actor raises it; reference batches store
-    /// "rewards" (steps.csv's `cost` column holds −reward)
+    /// "rewards" (the step log's `cost` column holds −reward)
     Reward,
 }
 
@@ -277,7 +277,7 @@ pub enum Probe {
     States,
 }
 
-/// What the three loss columns of steps.csv hold, in words for figure titles.
+/// What the three loss columns of the step log hold, in words for figure titles.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Labels {

@@ -115,7 +115,7 @@ pub struct Manifest {
     pub rlscape_version: String,
     pub started: String,
     pub finished: Option<String>,
-    /// complete data rows in steps.csv / episodes.csv at the last checkpoint
+    /// complete data rows in the step log / episodes.csv at the last checkpoint
     #[serde(default)]
     pub steps_logged: u64,
     #[serde(default)]

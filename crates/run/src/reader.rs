@@ -283,7 +283,7 @@ impl Run {
         }))
     }
 
-    /// The complete rows of steps.csv (as many as the manifest says were checkpointed).
+    /// The complete rows of the step log (as many as the manifest says were checkpointed).
     pub fn steps(&self) -> Result<Vec<StepRow>, RunError> {
         read_steps(&self.dir, &self.manifest)
     }
@@ -401,7 +401,7 @@ pub fn visit_trace(dir: &Path, manifest: &Manifest, visit: &mut Visit) -> Result
 }
 
 /// The complete rows of the per-step log (as many as `manifest` says were checkpointed):
-/// `steps.zst` in format /3, `steps.csv` in the earlier formats.
+/// `steps.zst` in format /3, `the step log` in the earlier formats.
 pub fn read_steps(dir: &Path, manifest: &Manifest) -> Result<Vec<StepRow>, RunError> {
     let m = manifest.analysis.action.dim();
     let path = dir.join(manifest.steps_file());

@@ -170,7 +170,9 @@ pub(crate) fn read<T>(
         // nothing vouched for (a run killed before its first chunk): nothing to decode
         return Ok(Vec::new());
     }
-    let mut dec = zstd::stream::read::Decoder::new(file).map_err(|e| RunError::io(path, e))?;
+    let mut dec = std::io::BufReader::new(
+        zstd::stream::read::Decoder::new(file).map_err(|e| RunError::io(path, e))?,
+    );
     let mut magic = vec![0u8; MAGIC.len()];
     dec.read_exact(&mut magic)
         .ok()
@@ -178,12 +180,11 @@ pub(crate) fn read<T>(
         .ok_or_else(|| corrupt("not an rlscape steps log (no `rlscape-steps/1` line)".into()))?;
     // the column names: one line, bounded
     let mut names = Vec::new();
-    (&mut dec)
-        .take(4096)
-        .bytes()
-        .map_while(Result::ok)
-        .take_while(|&b| b != b'\n')
-        .for_each(|b| names.push(b));
+    std::io::BufRead::read_until(&mut (&mut dec).take(4096), b'\n', &mut names)
+        .map_err(|e| RunError::io(path, e))?;
+    if names.pop() != Some(b'\n') {
+        return Err(corrupt("no line of column names".into()));
+    }
     let cols = names.split(|&b| b == b',').count();
     if cols != width {
         return Err(corrupt(format!(
