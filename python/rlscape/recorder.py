@@ -45,15 +45,14 @@ def _vector(x: Any, m: int, name: str) -> list:
     return [float(a) for a in v]
 
 
-def _number(v: Any, name: str, ok: Any, what: str) -> float:
-    """``v`` as a float when it is a finite one that ``ok`` accepts, else a ValueError naming
-    ``name``."""
+def _finite(v: Any, name: str, what: str) -> float:
+    """``v`` as a float when it is a finite number, else a ValueError naming ``name``."""
     try:
         x = float(v)
     except (TypeError, ValueError):
         raise ValueError(f"{name} = {v!r}: give {what}") from None
-    if not (math.isfinite(x) and ok(x)):
-        raise ValueError(f"{name} = {v!r}: give {what}")
+    if not math.isfinite(x):
+        raise ValueError(f"{name} = {v!r}: give a finite number ({what})")
     return x
 
 
@@ -105,11 +104,12 @@ class Recorder:
         config: Any = None,
         seed: Optional[int] = None,
     ):
-        # the numbers a header carries, each named when it is not one (JSON has no NaN)
-        gamma = _number(gamma, "gamma", lambda g: 0.0 <= g <= 1.0, "a discount in [0, 1]")
-        signal_divisor = _number(signal_divisor, "signal_divisor", lambda d: d > 0.0, "a positive number")
+        # the numbers a header carries, each named when it is not a finite one (JSON has no
+        # NaN); their ranges are the analysis section's to check, in the writer
+        gamma = _finite(gamma, "gamma", "a discount in [0, 1]")
+        signal_divisor = _finite(signal_divisor, "signal_divisor", "a positive number")
         if dt is not None:
-            dt = _number(dt, "dt", lambda d: d > 0.0, "a positive number of seconds (or None)")
+            dt = _finite(dt, "dt", "a positive number of seconds, or None")
         critic = critic_spec if isinstance(critic_spec, dict) else spec_from_module(critic_spec)
         actor = actor_spec if isinstance(actor_spec, dict) else spec_from_module(actor_spec)
         head = actor["head"]["kind"]

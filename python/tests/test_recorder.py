@@ -232,7 +232,15 @@ def test_a_bad_spec_or_action_space_is_refused_before_anything_is_written(tmp_pa
         rlscape.Recorder(tmp_path / "c", c, a, 0.9, action_low=-1, action_high=[1, 2])
     with pytest.raises(ValueError, match=r"analysis.action.low: component 0: \[2, -2\]"):
         rlscape.Recorder(tmp_path / "d", c, a, 0.9, action_low=2, action_high=-2)
-    assert not any((tmp_path / x).exists() for x in "abcd")
+    # JSON has no NaN: a non-finite number is named before the header is written
+    for name, kw in [("gamma", {}), ("signal_divisor", {"signal_divisor": float("inf")}),
+                     ("dt", {"dt": float("nan")})]:
+        g = float("nan") if name == "gamma" else 0.9
+        with pytest.raises(ValueError, match=rf"^{name} = (nan|inf): give a finite number"):
+            rlscape.Recorder(tmp_path / "e", c, a, g, action_low=-1, action_high=1, **kw)
+    with pytest.raises(ValueError, match=r"a value of the header .* is NaN or infinite"):
+        rlscape.Recorder(tmp_path / "e", c, a, 0.9, action_low=-1, action_high=1, config={"x": float("nan")})
+    assert not any((tmp_path / x).exists() for x in "abcde")
 
 
 def test_a_killed_recording_process_leaves_a_readable_interrupted_run(tmp_path):

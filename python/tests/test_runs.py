@@ -163,3 +163,14 @@ except ImportError as e:
     assert p.returncode == 0, p.stderr
     assert "(7, 169) (5, 5) not-settled" in p.stdout, p.stdout
     assert "rlscape.sb3 needs torch and stable-baselines3" in p.stdout, p.stdout
+
+
+def test_a_grid_that_cannot_fit_is_refused_up_front(v2_run, tmp_path):
+    """The command line's bound holds in Python: refused before any work, nothing written."""
+    import time
+
+    t = time.monotonic()
+    with pytest.raises(ValueError, match=r"^--grid 100000: .* use at most --grid \d+$"):
+        rlscape.landscape(v2_run, out=tmp_path / "land", grid=100000)
+    assert time.monotonic() - t < 10
+    assert not (tmp_path / "land").exists()
