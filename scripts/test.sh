@@ -23,8 +23,10 @@ export PATH="$venv/bin:$PATH"
 "$venv/bin/pip" install -q --no-build-isolation --force-reinstall --no-deps ./python
 RLSCAPE_BIN="$PWD/target/release/rlscape" "$venv/bin/python" -m pytest python/tests -q -rs 2>&1 \
   | tee "$work/pytest.log"
-# the closing summary: what was skipped and why, then the counts
-sed -n 's/^SKIPPED \[[0-9]*\] //p' "$work/pytest.log" >> "$RLSCAPE_SKIP_LOG"
+# the closing summary: what was skipped and why, then the counts (a Rust test that returned
+# early for want of Slurm (its line starts "test ") is counted as skipped, not passed)
+early="$(sort -u "$RLSCAPE_SKIP_LOG" | grep -c '^test ' || true)"
+sed -n 's/^SKIPPED //p' "$work/pytest.log" >> "$RLSCAPE_SKIP_LOG"
 read -r rp rf ri < <(awk '/^test result:/ {
     for (i = 1; i <= NF; i++) {
       if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i; if ($(i+1) ~ /^ignored/) g += $i
@@ -33,11 +35,10 @@ last="$(grep -E '[0-9]+ passed' "$work/pytest.log" | tail -n 1 || true)"
 pp="$(sed -n 's/.*\b\([0-9]\+\) passed.*/\1/p' <<<"$last")"
 pf="$(sed -n 's/.*\b\([0-9]\+\) failed.*/\1/p' <<<"$last")"
 ps="$(sed -n 's/.*\b\([0-9]\+\) skipped.*/\1/p' <<<"$last")"
-skips="$(sort -u "$RLSCAPE_SKIP_LOG" | paste -sd ';' - | sed 's/;/; /g')"
 echo
-if [ -n "$skips" ]; then
-  echo "skipped: $skips"
+if [ -s "$RLSCAPE_SKIP_LOG" ]; then
+  echo "skipped: $(sort -u "$RLSCAPE_SKIP_LOG" | awk 'BEGIN { ORS = "" } NR > 1 { print " | " } { print }')"
 else
   echo "skipped: nothing (Slurm, Chromium and this CPU's kernels were all there)"
 fi
-echo "all: $((rp + ${pp:-0})) passed, $((rf + ${pf:-0})) failed, $((ri + ${ps:-0})) skipped"
+echo "all: $((rp - early + ${pp:-0})) passed, $((rf + ${pf:-0})) failed, $((ri + early + ${ps:-0})) skipped"

@@ -185,6 +185,14 @@ fn every_size_is_bounded_and_its_largest_value_runs() {
         &work("1e7"),
         &out,
     );
+    // SLQ's start vectors, with the trace's samples beside them
+    bound(
+        &["hessian", cp, "--out", o, "--density-vectors", "{}"],
+        "--density-vectors",
+        1 << 40,
+        &work("1e7"),
+        &out,
+    );
     // a config's episode (its evaluation rollout), through train
     bound(
         &[

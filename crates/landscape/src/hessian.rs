@@ -830,25 +830,32 @@ pub fn analyse_with(
         let extremes = if exact_wanted { free } else { steps } as f64;
         let density = (o.density_vectors * o.density_steps.min(free)) as f64;
         let trace = o.trace_samples as f64;
-        for (field, v, rest) in [
-            ("--trace-samples", o.trace_samples, extremes + density),
-            ("--density-vectors", o.density_vectors, extremes + trace),
-            ("--max-steps", steps, density + trace),
-        ] {
-            let per = match field {
-                "--density-vectors" => o.density_steps.min(free) as f64 * hv,
-                _ => hv,
-            };
-            let spare = run::limits::work_budget() - rest * hv;
-            if (v as f64) * per > spare.max(0.0) {
-                return Err(LandscapeError(format!(
-                    "{field} {v}: with the rest of the request, {:.1e} Hessian-vector products of about {hv:.1e} multiply-adds each come to about {:.1e}, beyond {}; use at most {field} {:.0}",
-                    v as f64 * per / hv + rest,
-                    v as f64 * per + rest * hv,
-                    run::limits::work_budget_words(),
-                    (spare.max(0.0) / per).floor()
-                )));
-            }
+        // the field of the largest share is named, with its largest value beside the others
+        let shares = [
+            ("--trace-samples", o.trace_samples, 1.0, trace),
+            (
+                "--density-vectors",
+                o.density_vectors,
+                o.density_steps.min(free) as f64,
+                density,
+            ),
+            ("--max-steps", steps, 1.0, extremes),
+        ];
+        let products = trace + density + extremes;
+        let budget = run::limits::work_budget();
+        if products * hv > budget {
+            let (field, v, per, share) = shares
+                .iter()
+                .copied()
+                .max_by(|a, b| a.3.total_cmp(&b.3))
+                .expect("three shares");
+            let room = budget / hv - (products - share);
+            return Err(LandscapeError(format!(
+                "{field} {v}: {products:.1e} Hessian-vector products of about {hv:.1e} multiply-adds each come to about {:.1e}, beyond {}; use at most {field} {:.0}",
+                products * hv,
+                run::limits::work_budget_words(),
+                (room.max(0.0) / per).floor()
+            )));
         }
         let bytes = steps.max(o.density_steps.min(free)) as u64 * h.dim() as u64 * 8;
         if bytes > o.memory {

@@ -128,7 +128,8 @@ fn kernel_sets() -> Vec<Kernels> {
         .filter(|&k| {
             let here = kernels_available(k);
             if !here {
-                let why = format!("{k:?} kernels' tests: not on this CPU");
+                let why =
+                    format!("the {k:?} kernels' part of the packed-kernel tests: not on this CPU");
                 eprintln!("{why}, skipped");
                 // scripts/test.sh gathers these into its closing summary
                 if let Some(log) = std::env::var_os("RLSCAPE_SKIP_LOG") {

@@ -1,18 +1,18 @@
 //! `steps.zst`, the per-step log of format `rlscape-run/3`: binary, columnar, compressed
 //! (`docs/run-format.md` is the contract). As CSV it was most of a run's bytes — a balancing
 //! chapter-2 cart-pole logs 8.7 × 10⁵ steps, 82 MB of text — where its columns, stored as
-//! little-endian words and compressed together, take 1.4 MB.
+//! little-endian words in chunks and compressed together, take 1.5 MB.
 //!
 //! The file is one zstd stream. Decompressed, it is:
 //!
 //! ```text
 //! rlscape-steps/1\n                                      the magic line
 //! step,episode,td_error,critic_loss,actor_signal,cost,u1,...,um\n     the column names
-//! chunk*   u32 rows r (little-endian, 1 ≤ r ≤ 4096), then each column in turn, r values of
+//! chunk*   u32 rows r (little-endian, 1 ≤ r ≤ 1024), then each column in turn, r values of
 //!          8 bytes: step and episode as u64, every other column as f64
 //! ```
 //!
-//! Every chunk but the last holds exactly 4096 rows, and the stream is flushed to whole zstd
+//! Every chunk but the last holds exactly 1024 rows, and the stream is flushed to whole zstd
 //! blocks after each, so the file's bytes depend on the rows alone, never on when checkpoints
 //! fell: the same seed writes the same file. The rows of the chunk still being filled are kept,
 //! while the run is written, in `steps.tail`: at each checkpoint the rows since the last one are
@@ -29,10 +29,11 @@ use std::path::{Path, PathBuf};
 pub const MAGIC: &[u8] = b"rlscape-steps/1\n";
 /// The file beside `steps.zst` holding the rows of the chunk not yet compressed.
 pub const TAIL: &str = "steps.tail";
-/// Rows a chunk holds: every chunk but a finished log's last. Small enough that a kill loses
-/// little of the log, and the writer's buffer stays small however long an episode runs; large
-/// enough that a chunk's columns compress as columns.
-pub const CHUNK_ROWS: usize = 4096;
+/// Rows a chunk holds: every chunk but a finished log's last. The writer's buffer and the tail
+/// stay small however long an episode runs; of 256 to 65 536 rows, 1024 compressed the
+/// balancing cart-pole's log best (1.5 MB; 4096: 3.8 MB, 65 536: 4.9 MB) and the spacecraft's
+/// within 6 % of the best (docs/decisions.md).
+pub const CHUNK_ROWS: usize = 1024;
 /// The columns before the values: step and episode, stored as u64.
 const INTEGER_COLUMNS: usize = 2;
 /// zstd's level 3, its default: 0.1 s a balancing cart-pole; level 19 saves a further third

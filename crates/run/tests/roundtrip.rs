@@ -757,18 +757,20 @@ fn check_rows(steps: &[run::StepRow], n: u64) {
 
 #[test]
 fn the_step_log_keeps_every_bit_and_its_bytes_do_not_depend_on_the_checkpoints() {
-    // 10 000 rows: two whole chunks of 4096 and a last one of 1808
+    // two whole chunks and a last one of 1808 rows
+    const C: u64 = run::steps_log::CHUNK_ROWS as u64;
+    let n = 2 * C + 1808;
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    for (t, every) in [(&a, 0), (&b, 777)] {
+    for (t, every) in [(&a, 0), (&b, 7777)] {
         let mut w = RunWriter::create(t.path(), header()).unwrap();
-        log_rows(&mut w, 0..10_000, every);
+        log_rows(&mut w, 0..n, every);
         w.finish(false).unwrap();
         assert!(
             !t.path().join("steps.tail").exists(),
             "a finished log has no tail"
         );
         let m = run::read_manifest(t.path()).unwrap();
-        check_rows(&run::read_steps(t.path(), &m).unwrap(), 10_000);
+        check_rows(&run::read_steps(t.path(), &m).unwrap(), n);
     }
     let read = |t: &tempfile::TempDir| std::fs::read(t.path().join("steps.zst")).unwrap();
     assert!(read(&a) == read(&b), "checkpoints changed the file's bytes");
@@ -784,20 +786,22 @@ fn the_step_log_keeps_every_bit_and_its_bytes_do_not_depend_on_the_checkpoints()
             // two lines, then 3 chunks of a u32 and 7 columns of 8 bytes a row
             let head =
                 "rlscape-steps/1\nstep,episode,td_error,critic_loss,actor_signal,cost,u1\n".len();
-            assert_eq!(o.stdout.len(), head + 3 * 4 + 10_000 * 7 * 8);
+            assert_eq!(o.stdout.len() as u64, head as u64 + 3 * 4 + n * 7 * 8);
         }
     }
 }
 
 #[test]
 fn a_killed_step_log_reads_its_checkpointed_rows_from_the_stream_and_the_tail() {
-    // 5000 rows checkpointed (one whole chunk in the stream, 904 in the tail), 300 more
-    // logged but not, then the process dies with half a row torn onto the tail
+    // a whole chunk and 904 rows checkpointed (the chunk in the stream, the rows in the
+    // tail), 300 more logged but not, then the process dies with half a row torn onto the tail
+    const C: u64 = run::steps_log::CHUNK_ROWS as u64;
+    let n = C + 904;
     let t = tempfile::tempdir().unwrap();
     let mut w = RunWriter::create(t.path(), header()).unwrap();
-    log_rows(&mut w, 0..5000, 1000);
+    log_rows(&mut w, 0..n, 1000);
     w.checkpoint().unwrap();
-    log_rows(&mut w, 5000..5300, 0);
+    log_rows(&mut w, n..n + 300, 0);
     drop(w);
     use std::io::Write;
     std::fs::OpenOptions::new()
@@ -807,10 +811,10 @@ fn a_killed_step_log_reads_its_checkpointed_rows_from_the_stream_and_the_tail() 
         .write_all(&[1, 2, 3])
         .unwrap();
     let m = run::read_manifest(t.path()).unwrap();
-    assert_eq!(m.steps_logged, 5000);
-    check_rows(&run::read_steps(t.path(), &m).unwrap(), 5000);
+    assert_eq!(m.steps_logged, n);
+    check_rows(&run::read_steps(t.path(), &m).unwrap(), n);
     // a tail that starts past the stream's end is damage, said as such
-    std::fs::write(t.path().join("steps.tail"), 9000u64.to_le_bytes()).unwrap();
+    std::fs::write(t.path().join("steps.tail"), (3 * C).to_le_bytes()).unwrap();
     let e = run::read_steps(t.path(), &m).unwrap_err().to_string();
     assert!(e.contains("steps.tail") && e.contains("corrupt"), "{e}");
     // killed before any checkpoint: nothing vouched for, nothing read, no error

@@ -48,9 +48,10 @@ pub fn slurm_or_skip() -> bool {
                 .create(true)
                 .open(log)
             {
+                // "test NAME": a whole test skipped, which scripts/test.sh counts as one
                 let _ = writeln!(
                     f,
-                    "{}: no Slurm reachable (scripts/slurm-local.sh up starts one)",
+                    "test {}: no Slurm reachable (scripts/slurm-local.sh up starts one)",
                     std::thread::current().name().unwrap_or("a Slurm test")
                 );
             }
