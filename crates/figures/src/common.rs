@@ -102,14 +102,15 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
 }
 
 /// `rgb` (8-bit RGB rows, `size` pixels) as a PNG at `path`. The pixels are the backend's own;
-/// the encoding is the smallest the `png` crate makes (best deflate, adaptive filters), which
-/// took a chapter's figures to about half the bytes of the image crate's defaults.
+/// the encoding is the `png` crate's default deflate with adaptive filters, which took
+/// `reproduce chapter2`'s figures from 108 MB (the image crate's defaults) to 57 MB, the same
+/// as its best deflate in 8 s less (docs/decisions.md).
 fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> DrawResult {
     let f = std::io::BufWriter::new(std::fs::File::create(path)?);
     let mut enc = png::Encoder::new(f, size.0, size.1);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    enc.set_compression(png::Compression::Best);
+    enc.set_compression(png::Compression::Default);
     enc.set_filter(png::FilterType::Paeth);
     enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
     let mut w = enc.write_header()?;

@@ -467,6 +467,11 @@ fn read_rows<T>(
         }
         out.push(f(&vals));
     }
+    complete(path, out, n)
+}
+
+/// `out`, the rows read of a log at `path`, when they are the `n` the manifest vouches for.
+pub(crate) fn complete<T>(path: &Path, out: Vec<T>, n: u64) -> Result<Vec<T>, RunError> {
     if (out.len() as u64) < n {
         return Err(RunError::file(
             path,

@@ -222,11 +222,7 @@ pub(crate) fn read<T>(
         };
         for i in 0..rows.min((n - out.len() as u64) as usize) {
             for (c, v) in row.iter_mut().enumerate() {
-                *v = if c < INTEGER_COLUMNS {
-                    u64::from_le_bytes(word(c, i)) as f64
-                } else {
-                    f64::from_le_bytes(word(c, i))
-                };
+                *v = value(c, word(c, i));
             }
             out.push(f(&row));
         }
@@ -234,16 +230,17 @@ pub(crate) fn read<T>(
     if (out.len() as u64) < n {
         read_tail(&path.with_file_name(TAIL), n, width, &f, &mut out)?;
     }
-    if (out.len() as u64) < n {
-        return Err(RunError::file(
-            path,
-            format!(
-                "truncated: has {} complete rows, run.json says {n}",
-                out.len()
-            ),
-        ));
+    crate::reader::complete(path, out, n)
+}
+
+/// Column `c`'s 8 bytes as the value a reader gets: step and episode are u64s, read as f64
+/// as the CSV reader gives them; the rest are f64s.
+fn value(c: usize, b: [u8; 8]) -> f64 {
+    if c < INTEGER_COLUMNS {
+        u64::from_le_bytes(b) as f64
+    } else {
+        f64::from_le_bytes(b)
     }
-    Ok(out)
 }
 
 /// The rows of a live or killed writer's tail that follow the `out.len()` rows read from the
@@ -286,12 +283,7 @@ fn read_tail<T>(
     let mut vals = vec![0.0; width];
     for r in buf.chunks_exact(row as usize) {
         for (c, v) in vals.iter_mut().enumerate() {
-            let b: [u8; 8] = r[8 * c..8 * c + 8].try_into().expect("8 bytes");
-            *v = if c < INTEGER_COLUMNS {
-                u64::from_le_bytes(b) as f64
-            } else {
-                f64::from_le_bytes(b)
-            };
+            *v = value(c, r[8 * c..8 * c + 8].try_into().expect("8 bytes"));
         }
         out.push(f(&vals));
     }

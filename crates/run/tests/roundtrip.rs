@@ -757,9 +757,9 @@ fn check_rows(steps: &[run::StepRow], n: u64) {
 
 #[test]
 fn the_step_log_keeps_every_bit_and_its_bytes_do_not_depend_on_the_checkpoints() {
-    // two whole chunks and a last one of 1808 rows
+    // two whole chunks and a last one of half as many rows
     const C: u64 = run::steps_log::CHUNK_ROWS as u64;
-    let n = 2 * C + 1808;
+    let n = 2 * C + C / 2;
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     for (t, every) in [(&a, 0), (&b, 7777)] {
         let mut w = RunWriter::create(t.path(), header()).unwrap();
@@ -793,15 +793,15 @@ fn the_step_log_keeps_every_bit_and_its_bytes_do_not_depend_on_the_checkpoints()
 
 #[test]
 fn a_killed_step_log_reads_its_checkpointed_rows_from_the_stream_and_the_tail() {
-    // a whole chunk and 904 rows checkpointed (the chunk in the stream, the rows in the
-    // tail), 300 more logged but not, then the process dies with half a row torn onto the tail
+    // a whole chunk and 3/4 of one checkpointed (the chunk in the stream, the rows in the
+    // tail), 1/8 more logged but not, then the process dies with half a row torn onto the tail
     const C: u64 = run::steps_log::CHUNK_ROWS as u64;
-    let n = C + 904;
+    let n = C + 3 * C / 4;
     let t = tempfile::tempdir().unwrap();
     let mut w = RunWriter::create(t.path(), header()).unwrap();
-    log_rows(&mut w, 0..n, 1000);
+    log_rows(&mut w, 0..n, C / 3);
     w.checkpoint().unwrap();
-    log_rows(&mut w, n..n + 300, 0);
+    log_rows(&mut w, n..n + C / 8, 0);
     drop(w);
     use std::io::Write;
     std::fs::OpenOptions::new()
