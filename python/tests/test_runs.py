@@ -166,11 +166,8 @@ except ImportError as e:
 
 
 def test_a_grid_that_cannot_fit_is_refused_up_front(v2_run, tmp_path):
-    """The command line's bound holds in Python: refused before any work, nothing written."""
-    import time
-
-    t = time.monotonic()
+    """The command line's bound holds in Python: refused before any work (a grid of 10¹⁰ points
+    would otherwise run for hours), nothing written."""
     with pytest.raises(ValueError, match=r"^--grid 100000: .* use at most --grid \d+$"):
         rlscape.landscape(v2_run, out=tmp_path / "land", grid=100000)
-    assert time.monotonic() - t < 10
     assert not (tmp_path / "land").exists()

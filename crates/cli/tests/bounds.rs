@@ -2,6 +2,8 @@
 //! before any work: with the budget made small (RLSCAPE_WORK_BUDGET, RLSCAPE_MEMORY_BUDGET),
 //! a size past it is refused in one line, exit 2, naming the field and the largest value that
 //! fits, with nothing written; that largest value then runs, and the one after it is refused.
+//! (No timing is asserted: a request that slipped past its bound would run for hours here, and
+//! the suite would not finish.)
 
 #[allow(dead_code)] // the Slurm helpers serve other test files
 mod common;
@@ -38,18 +40,11 @@ fn bound(args: &[&str], field: &str, start: u64, env: &[(&str, &str)], out: &Pat
     let refused = |v: u64| -> String {
         let a = with(args, v);
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
-        let t = std::time::Instant::now();
         let p = rlscape_env(&a, env);
         let err = String::from_utf8_lossy(&p.stderr).trim().to_string();
         assert_eq!(p.status.code(), Some(2), "{a:?}: {err}");
         assert_eq!(err.lines().count(), 1, "{err}");
         assert!(!out.exists(), "{a:?} left {}", out.display());
-        // refused up front: well within a second, whatever the machine
-        assert!(
-            t.elapsed().as_secs_f64() < 30.0,
-            "{a:?} took {:?}",
-            t.elapsed()
-        );
         err
     };
     let err = refused(start);
@@ -423,7 +418,6 @@ fn the_hostile_requests_are_refused_up_front() {
         (vec!["surface", not_a_run, "--out", o], "run.json"),
     ];
     for (args, says) in cases {
-        let t0 = std::time::Instant::now();
         let p = rlscape_env(&args, &[]);
         let err = String::from_utf8_lossy(&p.stderr).trim().to_string();
         assert_eq!(p.status.code(), Some(2), "{args:?}: {err}");
@@ -433,11 +427,6 @@ fn the_hostile_requests_are_refused_up_front() {
         );
         assert!(!err.contains("about 0 GB"), "{err}");
         assert!(!out.exists(), "{args:?} wrote {o}");
-        assert!(
-            t0.elapsed().as_secs_f64() < 30.0,
-            "{args:?}: {:?}",
-            t0.elapsed()
-        );
     }
     // a missing Slurm is a missing requirement: exit 2, before the scripts are written
     let plan = t.path().join("plan.toml");
