@@ -113,10 +113,16 @@ fn resolved_dt(dt: f64, t: f64, what: &str) -> R {
     if dt <= t {
         return Ok(());
     }
+    // 1e300 in words, not three hundred digits
+    let given = if dt < 1e6 {
+        format!("{dt}")
+    } else {
+        format!("{dt:e}")
+    };
     Err(err(
         "dt",
         format!(
-            "{dt} s is longer than the plant's fastest time scale, {t:.4} s ({what}), so the \
+            "{given} s is longer than the plant's fastest time scale, {t:.4} s ({what}), so the \
              integrator cannot resolve a step; use at most {t:.4} s"
         ),
     ))
