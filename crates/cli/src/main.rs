@@ -538,8 +538,17 @@ fn run(cmd: Command) -> Result<()> {
                 .label();
             writable_out(&out)?;
             let r = open_run(&run)?;
-            let g = landscape::plasticity::plasticity(&r, &label, tau, delta, hessian_every)
-                .map_err(|e| usage(e.0))?;
+            let pb = progress_bar(true, 2 * r.critic.rows as u64, "snapshots");
+            let g = landscape::plasticity::plasticity_with(
+                &r,
+                &label,
+                tau,
+                delta,
+                hessian_every,
+                &|| pb.inc(1),
+            )
+            .map_err(|e| usage(e.0))?;
+            pb.finish_and_clear();
             staged(&out, |d| {
                 outputs::plots::write_geometry(&g, d).map_err(cli_error)
             })?;

@@ -168,6 +168,19 @@ pub fn plasticity(
     delta: f64,
     curvature_every: Option<usize>,
 ) -> Result<Plasticity, LandscapeError> {
+    plasticity_with(run, label, tau, delta, curvature_every, &|| {})
+}
+
+/// [`plasticity`], with `tick` called twice per snapshot: once its metrics are done, and once
+/// its curvature is (or is skipped), for a progress bar of 2 × the snapshots.
+pub fn plasticity_with(
+    run: &run::Run,
+    label: &str,
+    tau: f64,
+    delta: f64,
+    curvature_every: Option<usize>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Plasticity, LandscapeError> {
     if !(tau.is_finite() && (0.0..1.0).contains(&tau)) {
         return Err(LandscapeError(format!(
             "--tau {tau}: give a threshold in [0, 1) (0.025 by default)"
@@ -191,7 +204,7 @@ pub fn plasticity(
     let both: Vec<(NetMetrics, NetMetrics)> = (0..rows)
         .into_par_iter()
         .map(|r| {
-            (
+            let m = (
                 metrics(cs, run.critic.row(r), run.critic.row(0), &sa, k, tau, delta),
                 metrics(
                     as_,
@@ -202,7 +215,9 @@ pub fn plasticity(
                     tau,
                     delta,
                 ),
-            )
+            );
+            tick();
+            m
         })
         .collect();
     let (critic, actor) = both.into_iter().unzip();
@@ -215,9 +230,11 @@ pub fn plasticity(
     let critic_curvature = (0..rows)
         .into_par_iter()
         .map(|r| {
-            (every > 0 && (r % every == 0 || r + 1 == rows))
+            let c = (every > 0 && (r % every == 0 || r + 1 == rows))
                 .then(|| crate::hessian::match_curvature(run, label, r))
-                .transpose()
+                .transpose();
+            tick();
+            c
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Plasticity {
