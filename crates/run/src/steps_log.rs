@@ -36,8 +36,8 @@ pub const TAIL: &str = "steps.tail";
 pub const CHUNK_ROWS: usize = 1024;
 /// The columns before the values: step and episode, stored as u64.
 const INTEGER_COLUMNS: usize = 2;
-/// zstd's level 3, its default: 0.1 s a balancing cart-pole; level 19 saves a further third
-/// in 70 times the time.
+/// zstd's level 3, its default: 0.1 s for a balancing cart-pole's log; level 19 saved a
+/// further third of that log as CSV, in 70 times the time.
 const LEVEL: i32 = 3;
 
 /// The writer's side: rows buffered by column, a chunk at a time.
@@ -208,12 +208,10 @@ pub(crate) fn read<T>(
         }
         let bytes = (rows * width * 8) as u64;
         buf.clear();
-        // read as it arrives: a lying header costs what the file holds, not what it claims
-        (&mut dec)
-            .take(bytes)
-            .read_to_end(&mut buf)
-            .map_err(|e| RunError::io(path, e))?;
-        if buf.len() as u64 != bytes {
+        // read as it arrives: a lying header costs what the file holds, not what it claims;
+        // a stream torn by a kill ends here, and the tail has the rows after it
+        let read = (&mut dec).take(bytes).read_to_end(&mut buf);
+        if read.is_err() || buf.len() as u64 != bytes {
             break;
         }
         let word = |c: usize, i: usize| {

@@ -817,6 +817,24 @@ fn a_killed_step_log_reads_its_checkpointed_rows_from_the_stream_and_the_tail() 
     std::fs::write(t.path().join("steps.tail"), (3 * C).to_le_bytes()).unwrap();
     let e = run::read_steps(t.path(), &m).unwrap_err().to_string();
     assert!(e.contains("steps.tail") && e.contains("corrupt"), "{e}");
+    // killed while its second chunk's block was being written (the stream torn after the
+    // first chunk), the tail still the one the last checkpoint appended to
+    let t = tempfile::tempdir().unwrap();
+    let mut w = RunWriter::create(t.path(), header()).unwrap();
+    let n = C + C / 2;
+    log_rows(&mut w, 0..n, 0);
+    w.checkpoint().unwrap();
+    let tail = std::fs::read(t.path().join("steps.tail")).unwrap();
+    let stream = std::fs::metadata(t.path().join("steps.zst")).unwrap().len();
+    log_rows(&mut w, n..2 * C, 0);
+    drop(w);
+    let zst = std::fs::read(t.path().join("steps.zst")).unwrap();
+    assert!(zst.len() as u64 > stream + 8);
+    std::fs::write(t.path().join("steps.zst"), &zst[..stream as usize + 8]).unwrap();
+    std::fs::write(t.path().join("steps.tail"), tail).unwrap();
+    let m = run::read_manifest(t.path()).unwrap();
+    assert_eq!(m.steps_logged, n);
+    check_rows(&run::read_steps(t.path(), &m).unwrap(), n);
     // killed before any checkpoint: nothing vouched for, nothing read, no error
     let t = tempfile::tempdir().unwrap();
     let mut w = RunWriter::create(t.path(), header()).unwrap();
