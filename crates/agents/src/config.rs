@@ -307,14 +307,15 @@ fn check_fits(algorithm: &Algorithm, plant: &Plant) -> Result<(), ConfigError> {
         "the episode's steps",
     )
     .map_err(err)?;
-    let actor = nets
-        .iter()
-        .map(|(_, ls)| ls.last().map_or(0.0, |l| params(l)))
-        .fold(0.0, f64::max);
+    // a rollout step is the actor's forward and the plant's own step
+    let actor = match algorithm {
+        Algorithm::Adhdp(a) => a.networks(plant).actor,
+        Algorithm::Sac(s) => s.networks(plant).actor,
+    };
     run::limits::check_work(
         "plant.max_steps",
         h,
-        actor + run::limits::PLANT_STEP_COST,
+        params(&actor.mlp.layers) + run::limits::PLANT_STEP_COST,
         "the evaluation rollout's steps",
     )
     .map_err(err)
