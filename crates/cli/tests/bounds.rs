@@ -27,6 +27,13 @@ fn train(dir: &Path, cfg: &str, sets: &[&str]) {
     ok(&a);
 }
 
+/// `args` with its `i`-th argument replaced by the placeholder `{}`.
+fn placed<'a>(args: &[&'a str], i: usize) -> Vec<&'a str> {
+    let mut a = args.to_vec();
+    a[i] = "{}";
+    a
+}
+
 /// `args` with `{}` replaced by `v`.
 fn with(args: &[&str], v: u64) -> Vec<String> {
     args.iter()
@@ -144,11 +151,7 @@ fn every_size_is_bounded_and_its_largest_value_runs() {
         "--horizon",
         "50",
     ];
-    let at = |i: usize| {
-        let mut a = surface.to_vec();
-        a[i] = "{}";
-        a
-    };
+    let at = |i: usize| placed(&surface, i);
     bound(&at(9), "--horizon", 1_000_000, &work("1e6"), &out);
     bound(&at(7), "--episodes", 1_000_000, &work("1e6"), &out);
     bound(&at(5), "--grid", 1 << 20, &work("1e6"), &out);
@@ -165,11 +168,7 @@ fn every_size_is_bounded_and_its_largest_value_runs() {
         "--horizon",
         "50",
     ];
-    let at = |i: usize| {
-        let mut a = rb.to_vec();
-        a[i] = "{}";
-        a
-    };
+    let at = |i: usize| placed(&rb, i);
     bound(&at(7), "--plants", 1_000_000, &work("1e6"), &out);
     bound(&at(9), "--horizon", 1_000_000, &work("1e6"), &out);
     // Hutchinson's samples

@@ -476,6 +476,21 @@ fn a_stopped_sweep_exits_130_saying_how_to_resume() {
     );
 }
 
+/// A chapter-2 spacecraft run of `episodes` episodes, its final batch only, without figures.
+fn spacecraft_run(dir: &Path, episodes: u32) {
+    common::ok(&[
+        "train",
+        &config("ch2-adhdp-spacecraft.toml"),
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        &format!("adhdp.episodes={episodes}"),
+        "--set",
+        "record.reference_episodes=[]",
+        "--no-figures",
+    ]);
+}
+
 /// A write that fails part-way (the file-size limit stands in for a full disk: the same
 /// failed write, without root to mount a small filesystem) leaves no half of an analysis.
 #[cfg(target_os = "linux")]
@@ -483,17 +498,7 @@ fn a_stopped_sweep_exits_130_saying_how_to_resume() {
 fn an_analysis_that_cannot_be_written_whole_leaves_nothing() {
     let t = tempfile::tempdir().unwrap();
     let run = t.path().join("run");
-    common::ok(&[
-        "train",
-        &config("ch2-adhdp-spacecraft.toml"),
-        "--out",
-        run.to_str().unwrap(),
-        "--set",
-        "adhdp.episodes=3",
-        "--set",
-        "record.reference_episodes=[]",
-        "--no-figures",
-    ]);
+    spacecraft_run(&run, 3);
     let out = t.path().join("land");
     // 200 KB a file: landscape.json fits, the surface's figures do not
     let o = Command::new("sh")
@@ -534,17 +539,7 @@ fn an_analysis_that_cannot_be_written_whole_leaves_nothing() {
 fn non_finite_records_are_refused_with_advice_that_fits() {
     let t = tempfile::tempdir().unwrap();
     let run = t.path().join("run");
-    common::ok(&[
-        "train",
-        &config("ch2-adhdp-spacecraft.toml"),
-        "--out",
-        run.to_str().unwrap(),
-        "--set",
-        "adhdp.episodes=100",
-        "--set",
-        "record.reference_episodes=[]",
-        "--no-figures",
-    ]);
+    spacecraft_run(&run, 100);
     let out = t.path().join("land");
     let o = out.to_str().unwrap();
     let rewrite = |file: &str, name: &str, f: &dyn Fn(&mut [f64], &[usize])| {

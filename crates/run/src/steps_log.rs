@@ -36,8 +36,8 @@ pub const TAIL: &str = "steps.tail";
 pub const CHUNK_ROWS: usize = 1024;
 /// The columns before the values: step and episode, stored as u64.
 const INTEGER_COLUMNS: usize = 2;
-/// zstd's level 3, its default: 0.1 s for a balancing cart-pole's log; level 19 saved a
-/// further third of that log as CSV, in 70 times the time.
+/// zstd's level 3, its default (on a balancing cart-pole's log as CSV, the `zstd` tool's
+/// level 19 saved a further third in 70 times the time).
 const LEVEL: i32 = 3;
 
 /// The writer's side: rows buffered by column, a chunk at a time.
@@ -78,12 +78,19 @@ impl StepsLog {
         })
     }
 
-    /// One row: `ints` (step, episode) then the values, as many as the column names.
-    pub(crate) fn push(&mut self, ints: [u64; 2], vals: &[f64]) -> Result<(), RunError> {
-        debug_assert_eq!(INTEGER_COLUMNS + vals.len(), self.cols.len());
+    /// One row: `ints` (step, episode), then `head` (TD error, critic loss, actor signal, cost) and the
+    /// action, as many values in all as the column names (no allocation: a training step's).
+    pub(crate) fn push(
+        &mut self,
+        ints: [u64; 2],
+        head: [f64; 4],
+        action: &[f64],
+    ) -> Result<(), RunError> {
+        debug_assert_eq!(INTEGER_COLUMNS + head.len() + action.len(), self.cols.len());
         for (c, v) in self.cols.iter_mut().zip(ints) {
             c.extend_from_slice(&v.to_le_bytes());
         }
+        let vals = head.iter().chain(action);
         for (c, v) in self.cols[INTEGER_COLUMNS..].iter_mut().zip(vals) {
             c.extend_from_slice(&v.to_le_bytes());
         }

@@ -215,9 +215,11 @@ impl RunWriter {
                 ),
             ));
         }
-        let mut vals = [td_error, critic_loss, actor_signal, cost].to_vec();
-        vals.extend_from_slice(action);
-        self.steps.push([step, episode], &vals)?;
+        self.steps.push(
+            [step, episode],
+            [td_error, critic_loss, actor_signal, cost],
+            action,
+        )?;
         Ok(())
     }
 
