@@ -541,7 +541,7 @@ fn run(cmd: Command) -> Result<()> {
             writable_out(&out)?;
             let r = open_run(&run)?;
             let pb = progress_bar(true, 2 * r.critic.rows as u64, "snapshots");
-            let g = landscape::plasticity::plasticity_with(
+            let g = dynamics::plasticity::plasticity_with(
                 &r,
                 &label,
                 tau,
@@ -580,7 +580,7 @@ fn run(cmd: Command) -> Result<()> {
                 .iter()
                 .map(|d| landscape::Landscape::read(d).map_err(|e| usage(e.0)))
                 .collect::<Result<Vec<_>>>()?;
-            let s = landscape::stability::stability(&r).map_err(|e| usage(e.0))?;
+            let s = eval::stability::stability(&r).map_err(|e| usage(e.0))?;
             staged(&out, |d| {
                 outputs::plots::write_stability(&s, &lands, d).map_err(cli_error)
             })?;
@@ -612,7 +612,7 @@ fn run(cmd: Command) -> Result<()> {
             if horizon == Some(0) {
                 return Err(usage("--horizon 0: give at least one step"));
             }
-            let opts = landscape::robustness::RobustnessOptions {
+            let opts = eval::robustness::RobustnessOptions {
                 plants,
                 sizes,
                 attitude_deg: attitude,
@@ -623,8 +623,8 @@ fn run(cmd: Command) -> Result<()> {
             let r = open_run(&run)?;
             let pb = progress_bar(true, (plants * opts.sizes.len()) as u64, "plants");
             let t = std::time::Instant::now();
-            let rb = landscape::robustness::robustness(&r, &opts, &|| pb.inc(1))
-                .map_err(|e| usage(e.0))?;
+            let rb =
+                eval::robustness::robustness(&r, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
             let secs = t.elapsed().as_secs_f64();
             pb.finish_and_clear();
             staged(&out, |d| {

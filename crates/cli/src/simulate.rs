@@ -88,7 +88,7 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
             .map(|j| -x[j] - 10.0 * x[j + 3])
             .collect::<Vec<f64>>()
     };
-    let lin = landscape::stability::linearise(&plant, &pd, None).map_err(|e| usage(e.0))?;
+    let lin = eval::stability::linearise(&plant, &pd, None).map_err(|e| usage(e.0))?;
     let summary = serde_json::json!({
         "preset": "pd-baseline", "kp": 1.0, "kd": 10.0, "duration": duration,
         "settled_at": summary.settled_at, "max_abs_torque": summary.max_abs_torque,

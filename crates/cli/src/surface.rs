@@ -35,7 +35,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.horizon == Some(0) {
         return Err(usage("--horizon 0: give at least one step"));
     }
-    let opts = landscape::surface::SurfaceOptions {
+    let opts = eval::surface::SurfaceOptions {
         plane: landscape::Options {
             directions: direction_kind(&a.directions),
             reference: landscape::Reference::parse(&a.reference).map_err(|e| usage(e.0))?,
@@ -58,7 +58,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.scan {
         let pb = progress_bar(true, (run.actor.rows * a.grid) as u64, "scan");
         let t = std::time::Instant::now();
-        let s = landscape::surface::gradient_scan(&run, &opts, a.grid, a.max_step, &|| pb.inc(1))
+        let s = eval::surface::gradient_scan(&run, &opts, a.grid, a.max_step, &|| pb.inc(1))
             .map_err(|e| usage(e.0))?;
         let secs = t.elapsed().as_secs_f64();
         pb.finish_and_clear();
@@ -85,7 +85,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let pb = progress_bar(true, (a.grid * a.grid) as u64, "surface");
     let t = std::time::Instant::now();
-    let s = landscape::surface::surface(&run, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
+    let s = eval::surface::surface(&run, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
     let secs = t.elapsed().as_secs_f64();
     pb.finish_and_clear();
     // the critic's own landscape with the same options, for the side-by-side figure

@@ -85,8 +85,8 @@ pub fn train_and_report(
     let t = agents::train(cfg, writer, &STOP, &mut on_progress)?;
     pb.finish_and_clear();
 
-    let policy = landscape::perf::Policy::of(&analysis);
-    let (roll, eval) = landscape::perf::evaluate(&cfg.plant, policy, &t.actor, analysis.gamma);
+    let policy = eval::perf::Policy::of(&analysis);
+    let (roll, eval) = eval::perf::evaluate(&cfg.plant, policy, &t.actor, analysis.gamma);
     write_rollout(&cfg.plant, &roll, &out.join("rollout.csv"))?;
 
     // the episodes from the log alone: the snapshots are read only for the figures
@@ -133,7 +133,7 @@ pub fn train_and_report(
 
 /// `RUN/rollout.csv`: t, the states, the actions, the cost and the normalised cost; the last
 /// row is the state the rollout ends in, its action and cost cells empty.
-fn write_rollout(plant: &plants::Plant, r: &landscape::perf::Rollout, path: &Path) -> Result<()> {
+fn write_rollout(plant: &plants::Plant, r: &eval::perf::Rollout, path: &Path) -> Result<()> {
     let m = plant.action_dim();
     let mut s = String::from("t");
     for n in plant.state_names() {

@@ -78,7 +78,7 @@ fn saturation_of_a_sac_run_is_counted_against_the_plants_bound() {
         "a bound of 1 would count steps that this one does not"
     );
     let want: Vec<f64> = per.iter().map(|&(_, n, h)| h as f64 / n as f64).collect();
-    let sat = landscape::views::saturation(&run, 0.98).unwrap();
+    let sat = dynamics::views::saturation(&run, 0.98).unwrap();
     assert_eq!(sat.episodes, per.iter().map(|p| p.0).collect::<Vec<_>>());
     assert_eq!(sat.per_episode, want);
     assert_eq!(sat.high, vec![u_max; 3]);
@@ -116,7 +116,7 @@ fn the_sac_rollout_acts_with_u_max_times_tanh_of_the_mean() {
         .iter()
         .map(|mu| plant.action_bound() * mu.tanh())
         .collect();
-    let roll = landscape::perf::rollout(plant, landscape::perf::Policy::of(a), w, 1);
+    let roll = eval::perf::rollout(plant, eval::perf::Policy::of(a), w, 1);
     for (g, w) in roll.actions[0].iter().zip(&want) {
         assert!((g - w).abs() < 1e-12, "{:?} vs {want:?}", roll.actions[0]);
     }
@@ -229,9 +229,9 @@ fn a_sac_actors_exact_gain_matches_central_differences() {
     let plant = r.manifest.plant.clone().unwrap();
     let a = r.analysis().clone();
     let w = r.actor.row(r.actor.rows - 1);
-    let exact = landscape::stability::of_actor(&r, &plant, w).unwrap();
-    let act = |x: &[f64]| landscape::perf::Policy::of(&a).act(w, x, &mut nn::Workspace::default());
-    let fd = landscape::stability::linearise(&plant, &act, None).unwrap();
+    let exact = eval::stability::of_actor(&r, &plant, w).unwrap();
+    let act = |x: &[f64]| eval::perf::Policy::of(&a).act(w, x, &mut nn::Workspace::default());
+    let fd = eval::stability::linearise(&plant, &act, None).unwrap();
     for (e, f) in exact.jacobian.iter().zip(&fd.jacobian) {
         assert!((e - f).abs() <= 1e-7, "{e} vs {f}");
     }

@@ -30,10 +30,9 @@ fn an_actors_exact_gain_matches_central_differences_and_every_snapshot_is_tabled
     let a = r.analysis().clone();
     for k in [0, r.actor.rows - 1] {
         let w = r.actor.row(k);
-        let exact = landscape::stability::of_actor(&r, &plant, w).unwrap();
-        let act =
-            |x: &[f64]| landscape::perf::Policy::of(&a).act(w, x, &mut nn::Workspace::default());
-        let fd = landscape::stability::linearise(&plant, &act, None).unwrap();
+        let exact = eval::stability::of_actor(&r, &plant, w).unwrap();
+        let act = |x: &[f64]| eval::perf::Policy::of(&a).act(w, x, &mut nn::Workspace::default());
+        let fd = eval::stability::linearise(&plant, &act, None).unwrap();
         for (e, f) in exact.jacobian.iter().zip(&fd.jacobian) {
             assert!((e - f).abs() <= 1e-7, "snapshot {k}: {e} vs {f}");
         }

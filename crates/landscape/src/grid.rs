@@ -67,26 +67,44 @@ pub fn eval_grid<L: ParamLoss + ?Sized>(
     beta: &[f64],
     tick: &(dyn Fn() + Sync),
 ) -> Vec<f64> {
-    let rows: Vec<Vec<f64>> = alpha
+    eval_plane(center, delta, alpha, L::Scratch::default, |line, w, s| {
+        loss.eval_row(line, eta, beta, w, s, tick)
+    })
+}
+
+/// The one evaluator of a plane: `row(line, w, scratch)` for each α_i, where line = w_r + α_i δ
+/// and `w` is room for a point, in parallel over the rows, concatenated row-major. Each row is
+/// computed by the same sequential code whatever the thread count and the rows are joined in
+/// order, so any grid built on it (the loss landscapes here, `eval`'s return surfaces) is
+/// bit-identical for 1 or N threads. A row that visits line + β_j η with [`line_point`] sees
+/// the bits of [`plane_point`].
+pub fn eval_plane<T: Send, S: Send>(
+    center: &[f64],
+    delta: &[f64],
+    alpha: &[f64],
+    scratch: impl Fn() -> S + Sync + Send,
+    row: impl Fn(&[f64], &mut [f64], &mut S) -> Vec<T> + Sync + Send,
+) -> Vec<T> {
+    let rows: Vec<Vec<T>> = alpha
         .par_iter()
         .map_init(
             || {
                 let w = vec![0.0; center.len()];
-                (L::Scratch::default(), w.clone(), w)
+                (scratch(), w.clone(), w)
             },
             |(s, w, line), &a| {
                 for ((l, c), d) in line.iter_mut().zip(center).zip(delta) {
                     *l = c + a * d;
                 }
-                loss.eval_row(line, eta, beta, w, s, tick)
+                row(line, w, s)
             },
         )
         .collect();
-    rows.concat()
+    rows.into_iter().flatten().collect()
 }
 
 /// w ← line + b·η, the point of eq. 2.8 on a grid row's line (center + a·δ).
-fn line_point(line: &[f64], eta: &[f64], b: f64, w: &mut [f64]) {
+pub fn line_point(line: &[f64], eta: &[f64], b: f64, w: &mut [f64]) {
     for ((wi, l), e) in w.iter_mut().zip(line).zip(eta) {
         *wi = l + b * e;
     }

@@ -1,6 +1,7 @@
-//! Loss landscapes of a recorded run (thesis §2.2.3–2.2.5 and §4.2, SPEC §5–§6): the critic
+//! Loss geometry of a recorded run (thesis §2.2.3–2.2.5 and §4.2, SPEC §5–§6): the critic
 //! match loss (eq. 2.9 / 4.3, [`critic_landscape`]) and the actor loss (eq. 4.4,
-//! [`actor_landscape`]), plus the time–TD–actor, state–TD and TD/saturation views ([`views`]).
+//! [`actor_landscape`]) over a plane of directions, their indices, and their curvature
+//! ([`hessian`], [`hvp`]). What steps a plant is `eval`'s; the training views are `dynamics`'.
 //!
 //! Reads only the run format, never the trainer. Three separate steps, as in Li et al.'s
 //! loss-landscape tool: directions ([`directions`]), the loss over the plane ([`grid`]), and the
@@ -15,12 +16,6 @@ pub mod hessian;
 pub mod hvp;
 pub mod indices;
 pub mod linalg;
-pub mod perf;
-pub mod plasticity;
-pub mod robustness;
-pub mod stability;
-pub mod surface;
-pub mod views;
 
 pub use directions::{DirectionKind, Directions};
 pub use indices::{IndexParams, Indices};

@@ -303,7 +303,7 @@ const ZOOM_STEPS: usize = 250;
 pub fn training(
     run: &run::Run,
     plant: &Plant,
-    roll: &landscape::perf::Rollout,
+    roll: &eval::perf::Rollout,
     dir: &Path,
 ) -> Result<()> {
     let a = run.analysis();
@@ -330,7 +330,7 @@ pub fn training(
             "Training, {}: run {}, evaluation {}",
             plant.kind(),
             run.manifest.status.as_str(),
-            landscape::perf::outcome(plant, roll).as_str()
+            eval::perf::outcome(plant, roll).as_str()
         ),
         &match x.len().div_ceil(3000) {
             1 => "step".to_string(),
@@ -453,7 +453,7 @@ pub fn training(
 }
 
 /// The control result: the deterministic policy's evaluation rollout.
-fn rollout_figure(plant: &Plant, roll: &landscape::perf::Rollout, dir: &Path) -> Result<()> {
+fn rollout_figure(plant: &Plant, roll: &eval::perf::Rollout, dir: &Path) -> Result<()> {
     let t: Vec<f64> = (0..roll.actions.len())
         .map(|k| k as f64 * roll.dt)
         .collect();
@@ -521,7 +521,7 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
 /// `side_by_side`: the critic match loss on its own plane (when given), the actor loss and the
 /// return on the actor's, one figure.
 pub fn surface(
-    s: &landscape::surface::Surface,
+    s: &eval::surface::Surface,
     critic: Option<&landscape::Landscape>,
     out: &Path,
 ) -> Result<()> {
@@ -642,7 +642,7 @@ pub fn surface(
 
 /// A gradient scan's figure (`scan`): the mean return over training (the snapshot's episode)
 /// × step size along the filter-normalised policy-gradient direction, every cliff a cross.
-pub fn scan(s: &landscape::surface::Scan, out: &Path) -> Result<()> {
+pub fn scan(s: &eval::surface::Scan, out: &Path) -> Result<()> {
     let j = &s.json;
     let ns = j.steps.len();
     let rows: Vec<Vec<f64>> = s.mean_return.chunks(ns).map(|r| r.to_vec()).collect();
@@ -691,8 +691,8 @@ pub fn scan(s: &landscape::surface::Scan, out: &Path) -> Result<()> {
 
 /// The robustness figure (`robustness`): J̃_H against the inertia perturbation size (median,
 /// mean and the 10–90 % band's edges over the sampled plants), and the share stabilised.
-pub fn robustness(j: &landscape::robustness::RobustnessJson, out: &Path) -> Result<()> {
-    let at = |f: fn(&landscape::robustness::SizeResult) -> f64| -> Vec<(f64, f64)> {
+pub fn robustness(j: &eval::robustness::RobustnessJson, out: &Path) -> Result<()> {
+    let at = |f: fn(&eval::robustness::SizeResult) -> f64| -> Vec<(f64, f64)> {
         j.sizes.iter().map(|s| (s.size_percent, f(s))).collect()
     };
     let title = format!(
@@ -812,10 +812,10 @@ pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
 
 /// `geometry.csv` (one row a snapshot), `geometry.json` (all of it) and the figure
 /// `geometry`: the dormant ratio, the srank and the drift of both networks over training.
-pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Result<()> {
+pub fn write_geometry(g: &dynamics::plasticity::Plasticity, out: &Path) -> Result<()> {
     use std::fmt::Write as _;
     let layers =
-        |m: &[landscape::plasticity::NetMetrics]| m.first().map_or(0, |r| r.layer_norms.len());
+        |m: &[dynamics::plasticity::NetMetrics]| m.first().map_or(0, |r| r.layer_norms.len());
     let (lc, la) = (layers(&g.critic), layers(&g.actor));
     let mut csv = String::from("snapshot,episode,step,critic_dormant,critic_srank,critic_drift");
     (1..=lc).for_each(|l| write!(csv, ",critic_norm_{l}").unwrap());
@@ -844,11 +844,11 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
     write_table(out, "geometry", &csv, g)?;
     let x: Vec<f64> = g.snapshot_steps.iter().map(|&s| s as f64).collect();
     let line = |name: &str,
-                f: &dyn Fn(&landscape::plasticity::NetMetrics) -> f64,
-                m: &[landscape::plasticity::NetMetrics]| {
+                f: &dyn Fn(&dynamics::plasticity::NetMetrics) -> f64,
+                m: &[dynamics::plasticity::NetMetrics]| {
         series(name, x.iter().zip(m).map(|(&t, r)| (t, f(r))).collect())
     };
-    let pair = |f: &dyn Fn(&landscape::plasticity::NetMetrics) -> f64| {
+    let pair = |f: &dyn Fn(&dynamics::plasticity::NetMetrics) -> f64| {
         vec![line("critic", f, &g.critic), line("actor", f, &g.actor)]
     };
     figures::panels(
@@ -932,7 +932,7 @@ pub fn write_geometry(g: &landscape::plasticity::Plasticity, out: &Path) -> Resu
 /// slowest mode's damping, J̃_H of each snapshot's policy, and the indices of the given
 /// landscapes of the run at their reference snapshots (grid-relative sharpness and basin area).
 pub fn write_stability(
-    s: &landscape::stability::Stability,
+    s: &eval::stability::Stability,
     lands: &[landscape::Landscape],
     out: &Path,
 ) -> Result<()> {

@@ -4,7 +4,7 @@
 //! `views.json` and figures.
 
 use crate::{Error, Result};
-use landscape::views;
+use dynamics::views;
 use serde::Serialize;
 use std::path::Path;
 
@@ -19,7 +19,7 @@ pub struct Views {
     pub time_td_actor: Option<views::TimeTdActor>,
     pub state_td: Option<views::StateTd>,
     /// the last actor snapshot's evaluation rollout: J̃_H and the outcome (null without a plant)
-    pub performance: Option<landscape::perf::Evaluation>,
+    pub performance: Option<eval::perf::Evaluation>,
     /// the views left out, each with why (a run without a plant has no fresh rollout)
     pub skipped: Vec<String>,
 }
@@ -94,9 +94,9 @@ pub fn compute_of(
     let mut skipped = vec![];
     let performance = match run.manifest.plant_for("J̃_H") {
         Ok(plant) => {
-            let policy = landscape::perf::Policy::of(run.analysis());
+            let policy = eval::perf::Policy::of(run.analysis());
             let w = run.actor.row(run.actor.rows - 1);
-            Some(landscape::perf::evaluate(plant, policy, w, run.analysis().gamma).1)
+            Some(eval::perf::evaluate(plant, policy, w, run.analysis().gamma).1)
         }
         Err(why) => {
             skipped.push(why);

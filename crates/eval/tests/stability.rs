@@ -3,7 +3,7 @@
 //! with the torque held over the step is x' = Φx + Γu with Φ = Σ_{k≤4} (A dt)ᵏ/k! and
 //! Γ = dt·Σ_{k≤3} (A dt)ᵏ/(k+1)! · B. Under u = −Kx the closed loop is Φ − ΓK exactly.
 
-use landscape::stability::linearise;
+use eval::stability::linearise;
 use plants::Plant;
 
 fn mat(n: usize, f: impl Fn(usize, usize) -> f64) -> Vec<f64> {

@@ -7,9 +7,9 @@
 //! |TD| statistics skip non-finite values (a diverging run logs NaN) and are NaN when nothing
 //! finite is left; NaN serialises as JSON `null`.
 
-use crate::directions;
-use crate::linalg::dot;
-use crate::LandscapeError;
+use crate::DynamicsError;
+use landscape::directions;
+use landscape::linalg::dot;
 use run::{Matrix, Run, StepRow, Trace};
 use serde::Serialize;
 
@@ -74,9 +74,9 @@ pub struct TdStats {
     pub nonfinite: usize,
 }
 
-fn need_trace(run: &Run, what: &str) -> Result<Trace, LandscapeError> {
+fn need_trace(run: &Run, what: &str) -> Result<Trace, DynamicsError> {
     run.trace()?.ok_or_else(|| {
-        LandscapeError(format!(
+        DynamicsError(format!(
             "{}: no trace.safetensors, so no {what}; re-train with trace recording on \
              (actor weights and states sampled every k steps)",
             run.dir.display()
@@ -122,7 +122,7 @@ fn mean_abs<'a>(v: impl IntoIterator<Item = &'a f64>) -> f64 {
 
 /// The time–TD–actor trajectory of `run`: PCA of the trace's actor weights, and for each trace
 /// row the mean |TD| of the `window` steps ending at its step.
-pub fn time_td_actor(run: &Run, window: usize) -> Result<TimeTdActor, LandscapeError> {
+pub fn time_td_actor(run: &Run, window: usize) -> Result<TimeTdActor, DynamicsError> {
     let t = need_trace(run, "time–TD–actor trajectory")?;
     time_td_actor_rows(
         &t,
@@ -138,14 +138,14 @@ pub fn time_td_actor_rows(
     n_params: usize,
     steps: &[StepRow],
     window: usize,
-) -> Result<TimeTdActor, LandscapeError> {
+) -> Result<TimeTdActor, DynamicsError> {
     if window == 0 {
-        return Err(LandscapeError(
+        return Err(DynamicsError(
             "--window 0: the TD window needs at least 1 step".into(),
         ));
     }
     if t.actor.len() != t.actor_step.len() * n_params {
-        return Err(LandscapeError(format!(
+        return Err(DynamicsError(format!(
             "trace: {} actor values for {} rows of {n_params} weights; the trace does not \
              match the run's actor",
             t.actor.len(),
@@ -158,7 +158,7 @@ pub fn time_td_actor_rows(
         data: t.actor.clone(),
     };
     let dirs = directions::pca(&m).map_err(|e| {
-        LandscapeError(format!(
+        DynamicsError(format!(
             "time–TD–actor: {e} (the trace's actor rows are the snapshots here; record the \
              trace more often)"
         ))
@@ -194,13 +194,13 @@ pub fn time_td_actor_rows(
 
 /// The state–TD map of `run`: PCA of the trace's per-bin peak states (its sampled states for a
 /// run that kept no peaks), centred, their PC1 and PC2 coordinates with |TD| and step.
-pub fn state_td(run: &Run) -> Result<StateTd, LandscapeError> {
+pub fn state_td(run: &Run) -> Result<StateTd, DynamicsError> {
     let t = need_trace(run, "state–TD map")?;
     state_td_trace(&t, run.state_dim())
 }
 
 /// [`state_td`] from a trace whose states have `n` components.
-pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
+pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, DynamicsError> {
     // the per-bin peaks when the run kept them (a sample every few steps misses the large TD
     // errors the map is read for), else the regular samples
     let points = if t.peak_step.len() >= 3 {
@@ -219,7 +219,7 @@ pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
         t.clone()
     };
     if t.states.len() != t.state_step.len() * n || t.state_td.len() != t.state_step.len() {
-        return Err(LandscapeError(format!(
+        return Err(DynamicsError(format!(
             "trace: {} state values and {} TD values for {} rows of {n}-dimensional states; \
              the trace does not match the run's state dimension",
             t.states.len(),
@@ -233,7 +233,7 @@ pub fn state_td_trace(t: &Trace, n: usize) -> Result<StateTd, LandscapeError> {
         data: t.states.clone(),
     };
     let dirs = directions::pca(&m).map_err(|e| {
-        LandscapeError(format!(
+        DynamicsError(format!(
             "state–TD: {e} (the trace's sampled states are the rows here; record states more \
              often)"
         ))
@@ -268,7 +268,7 @@ fn by_episode(steps: &[StepRow]) -> Vec<(u64, Vec<&StepRow>)> {
 /// Mean |TD| per episode from the step log: one value per episode present in the step log, in
 /// ascending episode order (ADHDP episodes are 1, 2, …); non-finite TD values are skipped, NaN
 /// when an episode has none.
-pub fn td_by_episode(run: &Run) -> Result<Vec<f64>, LandscapeError> {
+pub fn td_by_episode(run: &Run) -> Result<Vec<f64>, DynamicsError> {
     Ok(td_by_episode_rows(&run.steps()?))
 }
 
@@ -283,7 +283,7 @@ pub fn td_by_episode_rows(steps: &[StepRow]) -> Vec<f64> {
 /// Per episode, the fraction of steps where any applied action component reaches `fraction` of
 /// the way from the middle of the action space to its bound (the step log logs the applied
 /// action); the thesis-style default fraction is 0.98.
-pub fn saturation(run: &Run, fraction: f64) -> Result<Saturation, LandscapeError> {
+pub fn saturation(run: &Run, fraction: f64) -> Result<Saturation, DynamicsError> {
     saturation_rows(&run.steps()?, &run.analysis().action, fraction)
 }
 
@@ -292,9 +292,9 @@ pub fn saturation_rows(
     steps: &[StepRow],
     action: &run::ActionSpace,
     fraction: f64,
-) -> Result<Saturation, LandscapeError> {
+) -> Result<Saturation, DynamicsError> {
     if !(fraction.is_finite() && fraction > 0.0) {
-        return Err(LandscapeError(format!(
+        return Err(DynamicsError(format!(
             "saturation fraction {fraction}: use a positive share of the bound (0.98 by default)"
         )));
     }
@@ -337,7 +337,7 @@ pub fn saturation_rows(
 
 /// |TD| statistics over the step log: mean, the last episode's mean, the maximum (finite values
 /// only).
-pub fn td_stats(run: &Run) -> Result<TdStats, LandscapeError> {
+pub fn td_stats(run: &Run) -> Result<TdStats, DynamicsError> {
     Ok(td_stats_rows(&run.steps()?))
 }
 

@@ -2,9 +2,11 @@
 //! synthetic runs with hand-computed answers: weights and states planted on known lines and
 //! planes, TD values and actions written by hand.
 
+// the synthetic runs' headers, shared with landscape's tests
+#[path = "../../landscape/tests/common/mod.rs"]
 mod common;
 
-use landscape::views::{saturation, state_td, td_by_episode, td_stats, time_td_actor};
+use dynamics::views::{saturation, state_td, td_by_episode, td_stats, time_td_actor};
 use nn::{Activation, MlpSpec};
 use run::RunWriter;
 

@@ -14,7 +14,7 @@
 //! A discrete eigenvalue z maps to the continuous s = ln z / dt: the slowest mode (largest
 //! |z|) is reported by its damping ratio ζ = −Re s / |s| and time constant −1 / Re s.
 
-use crate::LandscapeError;
+use crate::EvalError;
 use plants::Plant;
 use serde::{Deserialize, Serialize};
 
@@ -44,11 +44,11 @@ enum Chart {
 }
 
 impl Chart {
-    fn of(plant: &Plant) -> Result<Chart, LandscapeError> {
+    fn of(plant: &Plant) -> Result<Chart, EvalError> {
         match plant {
             Plant::SpacecraftQuat(_) => Ok(Chart::Quat),
             Plant::SpacecraftEuler(_) | Plant::CartpoleContinuous(_) => Ok(Chart::Plain(plant.state_dim())),
-            Plant::CartpoleDiscrete(_) => Err(LandscapeError(
+            Plant::CartpoleDiscrete(_) => Err(EvalError(
                 "the discrete cart-pole's force is bang-bang (±F by the action's sign): it has no linearisation; use a continuous plant".into(),
             )),
         }
@@ -103,11 +103,7 @@ pub type OfState<'a> = &'a dyn Fn(&[f64]) -> Vec<f64>;
 /// The closed loop of `plant` under the action `u(x)` (plant units, of the plant state `x`),
 /// linearised at the target. `gain(x)`, when given, is ∂u/∂x [m × state_dim] row-major, exact;
 /// else K is a central difference too.
-pub fn linearise(
-    plant: &Plant,
-    u: OfState,
-    gain: Option<OfState>,
-) -> Result<Linear, LandscapeError> {
+pub fn linearise(plant: &Plant, u: OfState, gain: Option<OfState>) -> Result<Linear, EvalError> {
     let chart = Chart::of(plant)?;
     let n = chart.dim();
     let e0 = vec![0.0; n];
@@ -176,14 +172,14 @@ pub fn linearise(
         }
     }
     if jm.iter().any(|v| !v.is_finite()) {
-        return Err(LandscapeError(
+        return Err(EvalError(
             "the linearised closed loop is not finite (a non-finite policy or plant at the target)"
                 .into(),
         ));
     }
     let mat = nalgebra::DMatrix::from_row_slice(n, n, &jm);
     let schur = nalgebra::linalg::Schur::try_new(mat, f64::EPSILON, 10_000)
-        .ok_or_else(|| LandscapeError("the closed loop's eigenvalues did not converge".into()))?;
+        .ok_or_else(|| EvalError("the closed loop's eigenvalues did not converge".into()))?;
     let mut eig: Vec<[f64; 2]> = schur
         .complex_eigenvalues()
         .iter()
@@ -218,7 +214,7 @@ pub fn linearise(
 
 /// The linearised closed loop of `run`'s deterministic actor with weights `w`: u(x) =
 /// offset + scale ⊙ head(π(x; w)), its gain exact through the network.
-pub fn of_actor(run: &run::Run, plant: &Plant, w: &[f64]) -> Result<Linear, LandscapeError> {
+pub fn of_actor(run: &run::Run, plant: &Plant, w: &[f64]) -> Result<Linear, EvalError> {
     let a = run.analysis();
     let (net, space) = (&a.networks.actor, &a.action);
     let m = space.dim();
@@ -260,7 +256,7 @@ pub struct Stability {
     pub snapshots: Vec<Linear>,
 }
 
-pub fn stability(run: &run::Run) -> Result<Stability, LandscapeError> {
+pub fn stability(run: &run::Run) -> Result<Stability, EvalError> {
     let plant = crate::surface::plant_of(run, "closed-loop stability")?;
     Chart::of(plant)?;
     use rayon::prelude::*;
@@ -272,7 +268,7 @@ pub fn stability(run: &run::Run) -> Result<Stability, LandscapeError> {
             let j = crate::perf::evaluate(plant, crate::perf::Policy::of(a), w, a.gamma).1;
             Ok((j.j_tilde_h, of_actor(run, plant, w)?))
         })
-        .collect::<Result<Vec<_>, LandscapeError>>()?;
+        .collect::<Result<Vec<_>, EvalError>>()?;
     let (j_tilde_h, snapshots) = rows.into_iter().unzip();
     Ok(Stability {
         snapshot_episodes: run.episode.clone(),

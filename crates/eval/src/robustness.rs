@@ -17,7 +17,7 @@
 //! so the result is the same for any thread count.
 
 use crate::perf::{evaluate, Policy};
-use crate::LandscapeError;
+use crate::EvalError;
 use plants::Plant;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -114,7 +114,7 @@ fn random_axis(rng: &mut impl Rng) -> [f64; 3] {
 /// triangle inequality (each at most the sum of the other two), as a rigid body's do.
 pub fn physical(j: &[[f64; 3]; 3]) -> bool {
     let flat: Vec<f64> = j.iter().flatten().copied().collect();
-    let (l, _) = crate::linalg::symmetric_eigen(&flat, 3);
+    let (l, _) = landscape::linalg::symmetric_eigen(&flat, 3);
     // positive definite: every principal moment positive (the eigenvalues already at hand)
     let pd = l.iter().all(|&m| m > 0.0);
     pd && (0..3).all(|i| l[i] <= l[(i + 1) % 3] + l[(i + 2) % 3])
@@ -135,7 +135,7 @@ fn draw_inertia(
     v: &[[f64; 3]; 3],
     x: f64,
     rng: &mut impl Rng,
-) -> Result<([[f64; 3]; 3], usize), LandscapeError> {
+) -> Result<([[f64; 3]; 3], usize), EvalError> {
     for rejected in 0..MAX_REJECTIONS {
         let d: [f64; 3] =
             std::array::from_fn(|i| lambda[i] * (1.0 + x / 100.0 * rng.gen_range(-1.0..=1.0)));
@@ -151,7 +151,7 @@ fn draw_inertia(
             return Ok((j, rejected));
         }
     }
-    Err(LandscapeError(format!(
+    Err(EvalError(format!(
         "--sizes {x}: {MAX_REJECTIONS} draws in a row at ±{x} % were no rigid body's inertia; use smaller sizes"
     )))
 }
@@ -203,9 +203,9 @@ pub fn robustness(
     run: &run::Run,
     opts: &RobustnessOptions,
     tick: &(dyn Fn() + Sync),
-) -> Result<Robustness, LandscapeError> {
+) -> Result<Robustness, EvalError> {
     let plant = run.manifest.plant.as_ref().ok_or_else(|| {
-        LandscapeError(format!(
+        EvalError(format!(
             "robustness needs a plant that rlscape can step; this run has none ({})",
             run.manifest
                 .environment
@@ -217,14 +217,14 @@ pub fn robustness(
         Plant::SpacecraftQuat(s) => s.inertia,
         Plant::SpacecraftEuler(s) => s.inertia,
         other => {
-            return Err(LandscapeError(format!(
+            return Err(EvalError(format!(
                 "robustness over inertias needs a spacecraft plant; this run's is `{}`",
                 other.kind()
             )))
         }
     };
     if opts.plants == 0 {
-        return Err(LandscapeError(
+        return Err(EvalError(
             "--plants 0: sample at least one plant (256 by default)".into(),
         ));
     }
@@ -233,21 +233,21 @@ pub fn robustness(
         .iter()
         .find(|x| !(x.is_finite() && (0.0..100.0).contains(*x)))
     {
-        return Err(LandscapeError(format!(
+        return Err(EvalError(format!(
             "--sizes {x}: a perturbation size is a per cent in [0, 100) (at 100 % a principal moment can vanish)"
         )));
     }
     if !(opts.attitude_deg.is_finite() && (0.0..=180.0).contains(&opts.attitude_deg)) {
-        return Err(LandscapeError(format!(
+        return Err(EvalError(format!(
             "--attitude {}: give the largest initial-attitude turn in degrees, 0 to 180",
             opts.attitude_deg
         )));
     }
     if !physical(&nominal) {
         let flat: Vec<f64> = nominal.iter().flatten().copied().collect();
-        let (mut l, _) = crate::linalg::symmetric_eigen(&flat, 3);
+        let (mut l, _) = landscape::linalg::symmetric_eigen(&flat, 3);
         l.sort_by(f64::total_cmp);
-        return Err(LandscapeError(format!(
+        return Err(EvalError(format!(
             "robustness: the run's nominal inertia has principal moments {:.3}, {:.3}, {:.3} ({:.3} > {:.3} + {:.3} breaks the triangle inequality), so it is no rigid body's and no perturbation of it can be judged physical; train on a physical inertia (e.g. --set plant.inertia=[[1,0,0],[0,0.8,0],[0,0,0.9]]) to ask how robust the policy is",
             l[0], l[1], l[2], l[2], l[0], l[1]
         )));
@@ -263,14 +263,14 @@ pub fn robustness(
         crate::perf::ROLLOUT_BYTES_PER_STEP * rayon::current_num_threads() as f64,
         "the rollouts flown at once",
     )
-    .map_err(LandscapeError)?;
+    .map_err(EvalError)?;
     run::limits::check_memory(
         "--plants",
         opts.plants as u64,
         BYTES_PER_PLANT * sizes,
         "the plants' results",
     )
-    .map_err(LandscapeError)?;
+    .map_err(EvalError)?;
     // the sampled plants' flights (the nominal's one more)
     run::limits::check_product(
         &[
@@ -280,9 +280,9 @@ pub fn robustness(
         step * sizes,
         "the plants' steps at every size",
     )
-    .map_err(LandscapeError)?;
+    .map_err(EvalError)?;
     let flat: Vec<f64> = nominal.iter().flatten().copied().collect();
-    let (lambda, vecs) = crate::linalg::symmetric_eigen(&flat, 3);
+    let (lambda, vecs) = landscape::linalg::symmetric_eigen(&flat, 3);
     let v: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| vecs[i * 3 + j]));
     let policy = Policy::of(a);
     let w = run.actor.row(run.actor.rows - 1);
@@ -294,7 +294,7 @@ pub fn robustness(
     for (si, &x) in opts.sizes.iter().enumerate() {
         let flown: Vec<Flight> = (0..n)
             .into_par_iter()
-            .map(|i| -> Result<Flight, LandscapeError> {
+            .map(|i| -> Result<Flight, EvalError> {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
                 rng.set_stream(((si as u64) << 32) | i as u64);
                 let (j, rejected) = if x == 0.0 {
@@ -365,7 +365,7 @@ pub fn robustness(
 
 impl Robustness {
     /// Write `robustness.json` and `robustness.safetensors` into `dir` (atomically each).
-    pub fn write(&self, dir: &std::path::Path) -> Result<(), LandscapeError> {
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), EvalError> {
         use run::Tensor;
         let (s, n) = (self.json.sizes.len(), self.json.plants);
         let tensors = [
@@ -403,7 +403,7 @@ mod tests {
         // the chapter-4 inertia
         let j0 = [[1.0, 0.02, 0.02], [0.02, 0.8, 0.03], [0.02, 0.03, 0.9]];
         let flat: Vec<f64> = j0.iter().flatten().copied().collect();
-        let (lambda, vecs) = crate::linalg::symmetric_eigen(&flat, 3);
+        let (lambda, vecs) = landscape::linalg::symmetric_eigen(&flat, 3);
         let v: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| vecs[i * 3 + j]));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let mut rejected = 0;
@@ -419,7 +419,7 @@ mod tests {
                     (t - t0).abs() <= x / 100.0 * t0 + 1e-12,
                     "x {x}: trace {t} vs {t0}"
                 );
-                let (l, _) = crate::linalg::symmetric_eigen(
+                let (l, _) = landscape::linalg::symmetric_eigen(
                     &j.iter().flatten().copied().collect::<Vec<_>>(),
                     3,
                 );
@@ -443,7 +443,7 @@ mod tests {
         let j0 = [[1.0, 0.1, 0.1], [0.1, 0.1, 0.1], [0.1, 0.1, 0.9]];
         assert!(!physical(&j0));
         let flat: Vec<f64> = j0.iter().flatten().copied().collect();
-        let (lambda, vecs) = crate::linalg::symmetric_eigen(&flat, 3);
+        let (lambda, vecs) = landscape::linalg::symmetric_eigen(&flat, 3);
         let v: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| vecs[i * 3 + j]));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let e = draw_inertia(&lambda, &v, 5.0, &mut rng).unwrap_err();

@@ -9,7 +9,7 @@
 //! - each layer's weight norm ‖W_ℓ‖_F, and the drift ‖w − w₀‖ / ‖w₀‖ from the first snapshot
 //!   (the initialisation, in rlscape's runs).
 
-use crate::LandscapeError;
+use crate::DynamicsError;
 use nn::{MlpSpec, Workspace};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -60,9 +60,9 @@ pub fn srank(phi: &[f64], rows: usize, cols: usize, delta: f64) -> usize {
         }
     }
     let (l, _) = if cols > 32 {
-        crate::linalg::tridiagonal_eigen(&g, cols)
+        landscape::linalg::tridiagonal_eigen(&g, cols)
     } else {
-        crate::linalg::symmetric_eigen(&g, cols)
+        landscape::linalg::symmetric_eigen(&g, cols)
     };
     let mut s: Vec<f64> = l.iter().map(|v| v.max(0.0).sqrt()).collect();
     s.sort_by(|a, b| b.total_cmp(a));
@@ -116,7 +116,7 @@ pub struct Plasticity {
     pub actor: Vec<NetMetrics>,
     /// the critic match loss's curvature at the snapshots it was computed for (issue 13,
     /// part 1): the top and bottom eigenvalue by Lanczos, their ratio, Hutchinson's trace
-    pub critic_curvature: Vec<Option<crate::hessian::Curvature>>,
+    pub critic_curvature: Vec<Option<landscape::hessian::Curvature>>,
     /// curvature at every this many snapshots (and the last)
     pub curvature_every: usize,
 }
@@ -167,7 +167,7 @@ pub fn plasticity(
     tau: f64,
     delta: f64,
     curvature_every: Option<usize>,
-) -> Result<Plasticity, LandscapeError> {
+) -> Result<Plasticity, DynamicsError> {
     plasticity_with(run, label, tau, delta, curvature_every, &|| {})
 }
 
@@ -180,14 +180,14 @@ pub fn plasticity_with(
     delta: f64,
     curvature_every: Option<usize>,
     tick: &(dyn Fn() + Sync),
-) -> Result<Plasticity, LandscapeError> {
+) -> Result<Plasticity, DynamicsError> {
     if !(tau.is_finite() && (0.0..1.0).contains(&tau)) {
-        return Err(LandscapeError(format!(
+        return Err(DynamicsError(format!(
             "--tau {tau}: give a threshold in [0, 1) (0.025 by default)"
         )));
     }
     if !(delta.is_finite() && delta > 0.0 && delta < 1.0) {
-        return Err(LandscapeError(format!(
+        return Err(DynamicsError(format!(
             "--delta {delta}: give a share in (0, 1) (0.01 by default)"
         )));
     }
@@ -231,7 +231,7 @@ pub fn plasticity_with(
         .into_par_iter()
         .map(|r| {
             let c = (every > 0 && (r % every == 0 || r + 1 == rows))
-                .then(|| crate::hessian::match_curvature(run, label, r))
+                .then(|| landscape::hessian::match_curvature(run, label, r))
                 .transpose();
             tick();
             c

@@ -1,7 +1,7 @@
 //! Return surfaces (issue 14): a planted case whose surface is known in closed form, and the
 //! same bits for any thread count.
 
-use landscape::surface::{grid, Score, Scored};
+use eval::surface::{grid, Score, Scored};
 use nn::Workspace;
 
 /// x' = A x + B u with u = −K x, the gain's four entries being the weights; stage cost

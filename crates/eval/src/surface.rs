@@ -6,7 +6,7 @@
 //! deterministic policy π(·; w), without exploration, each from its own seeded initial state.
 //! Every point uses the same K initial states, so the surface is smooth in the weights and not
 //! in the noise, and every point is computed by the same sequential code whatever the thread
-//! count (as [`crate::grid`]'s losses are), so the surface is bit-identical for 1 or N threads.
+//! count (as [`landscape::grid`]'s losses are), so the surface is bit-identical for 1 or N threads.
 
 use crate::perf::{performance_index, Policy};
 use nn::Workspace;
@@ -70,9 +70,9 @@ fn check_budget(
     opts: &SurfaceOptions,
     n: usize,
     square: bool,
-) -> Result<(), crate::LandscapeError> {
+) -> Result<(), crate::EvalError> {
     use run::limits::check_memory;
-    let e = crate::LandscapeError;
+    let e = crate::EvalError;
     let horizon = opts.horizon.unwrap_or(plant.max_steps()) as u64;
     let step = run.analysis().networks.actor.mlp.n_params() as f64 + run::limits::PLANT_STEP_COST;
     check_memory(
@@ -109,9 +109,9 @@ fn check_budget(
 }
 
 /// The plant of `run`, or an error saying that `what` needs one.
-pub fn plant_of<'a>(run: &'a run::Run, what: &str) -> Result<&'a Plant, crate::LandscapeError> {
+pub fn plant_of<'a>(run: &'a run::Run, what: &str) -> Result<&'a Plant, crate::EvalError> {
     run.manifest.plant.as_ref().ok_or_else(|| {
-        crate::LandscapeError(format!(
+        crate::EvalError(format!(
             "{what} needs a plant that rlscape can step; this run has none ({})",
             run.manifest
                 .environment
@@ -127,9 +127,9 @@ pub(crate) fn write_pair(
     stem: &str,
     tensors: &[run::Tensor],
     json: &impl serde::Serialize,
-) -> Result<(), crate::LandscapeError> {
+) -> Result<(), crate::EvalError> {
     std::fs::create_dir_all(dir)
-        .map_err(|e| crate::LandscapeError(format!("{}: cannot create ({e})", dir.display())))?;
+        .map_err(|e| crate::EvalError(format!("{}: cannot create ({e})", dir.display())))?;
     run::write_atomic(
         &dir.join(format!("{stem}.safetensors")),
         &run::encode(tensors),
@@ -195,23 +195,16 @@ pub fn grid<S: Scored + ?Sized>(
     beta: &[f64],
     tick: &(dyn Fn() + Sync),
 ) -> Vec<Score> {
-    let rows: Vec<Vec<Score>> = alpha
-        .par_iter()
-        .map_init(
-            || (Workspace::default(), vec![0.0; center.len()]),
-            |(ws, w), &a| {
-                beta.iter()
-                    .map(|&b| {
-                        crate::grid::plane_point(center, delta, eta, a, b, w);
-                        let s = scored.score(w, ws);
-                        tick();
-                        s
-                    })
-                    .collect()
-            },
-        )
-        .collect();
-    rows.concat()
+    landscape::grid::eval_plane(center, delta, alpha, Workspace::default, |line, w, ws| {
+        beta.iter()
+            .map(|&b| {
+                landscape::grid::line_point(line, eta, b, w);
+                let s = scored.score(w, ws);
+                tick();
+                s
+            })
+            .collect()
+    })
 }
 
 /// Sullivan et al.'s cliffs along a 1-D profile of returns: point i is one when its return
@@ -252,7 +245,7 @@ pub fn cliffs_in(profile: &[f64], (lo, hi): (f64, f64)) -> Vec<usize> {
 /// landscape's, so the two grids align.
 #[derive(Clone, Debug)]
 pub struct SurfaceOptions {
-    pub plane: crate::Options,
+    pub plane: landscape::Options,
     /// K: evaluation episodes at each point
     pub episodes: usize,
     /// the half-width of the uniform draw that moves episodes 1..K's initial states
@@ -264,7 +257,7 @@ pub struct SurfaceOptions {
 /// `surface.json`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SurfaceJson {
-    pub directions: crate::directions::DirectionKind,
+    pub directions: landscape::directions::DirectionKind,
     pub reference: String,
     pub reference_snapshot: usize,
     pub reference_episode: u64,
@@ -335,22 +328,22 @@ pub fn surface(
     run: &run::Run,
     opts: &SurfaceOptions,
     tick: &(dyn Fn() + Sync),
-) -> Result<Surface, crate::LandscapeError> {
-    use crate::LandscapeError;
+) -> Result<Surface, crate::EvalError> {
+    use crate::EvalError;
     let plant = plant_of(run, "a return surface")?;
     if opts.episodes == 0 {
-        return Err(LandscapeError(
+        return Err(EvalError(
             "--episodes 0: a point needs at least one evaluation episode (8 by default)".into(),
         ));
     }
     if !(opts.spread.is_finite() && opts.spread >= 0.0) {
-        return Err(LandscapeError(format!(
+        return Err(EvalError(format!(
             "--spread {}: give a half-width ≥ 0 for the initial states' draw",
             opts.spread
         )));
     }
     check_budget(run, plant, opts, opts.plane.grid, true)?;
-    let plane = crate::actor_plane(run, &opts.plane)?;
+    let plane = landscape::actor_plane(run, &opts.plane)?;
     let a = run.analysis();
     let eps = Episodes::of(run, plant, opts);
     let horizon = eps.horizon;
@@ -379,7 +372,7 @@ pub fn surface(
     };
     let (i0, j0) = (nearest(&plane.alpha), nearest(&plane.beta));
     // the actor loss on the same plane (the same options make the same plane)
-    let (actor_loss, note) = match crate::actor_landscape(run, &opts.plane, &|| {}) {
+    let (actor_loss, note) = match landscape::actor_landscape(run, &opts.plane, &|| {}) {
         Ok(l) => (Some(l.loss), None),
         Err(e) => (None, Some(format!("no actor landscape: {}", e.0))),
     };
@@ -453,7 +446,7 @@ pub fn surface(
 
 impl Surface {
     /// Write `surface.json` and `surface.safetensors` into `dir` (atomically each).
-    pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::LandscapeError> {
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::EvalError> {
         use run::Tensor;
         let (na, nb) = (self.json.alpha.len(), self.json.beta.len());
         let p = self.center.len();
@@ -517,11 +510,11 @@ pub fn gradient_scan(
     steps: usize,
     max_step: f64,
     tick: &(dyn Fn() + Sync),
-) -> Result<Scan, crate::LandscapeError> {
-    use crate::LandscapeError;
+) -> Result<Scan, crate::EvalError> {
+    use crate::EvalError;
     let plant = plant_of(run, "a gradient scan")?;
     if steps < 3 || opts.episodes == 0 || !(max_step.is_finite() && max_step > 0.0) {
-        return Err(LandscapeError(format!(
+        return Err(EvalError(format!(
             "a scan needs at least 3 steps (--grid {steps}), an episode a point (--episodes {}) and a positive --max-step ({max_step})",
             opts.episodes
         )));
@@ -530,20 +523,20 @@ pub fn gradient_scan(
     let a = run.analysis();
     let label = opts.plane.reference.label();
     // the run's own actor objective at snapshot k, differentiated
-    type Objective<'o> = Box<dyn Fn(usize) -> Result<Vec<f64>, LandscapeError> + Sync + 'o>;
+    type Objective<'o> = Box<dyn Fn(usize) -> Result<Vec<f64>, EvalError> + Sync + 'o>;
     let (objective, probe): (Objective, String) = match &a.actor_loss {
         run::ActorLoss::CriticValue {
             critic,
             sign,
             probe,
         } => {
-            let p = crate::actor::probe_states(run, &label, *probe)?;
+            let p = landscape::actor::probe_states(run, &label, *probe)?;
             let critics = run.snapshots(*critic).ok_or_else(|| {
-                LandscapeError(format!("the run has no {} snapshots", critic.as_str()))
+                EvalError(format!("the run has no {} snapshots", critic.as_str()))
             })?;
             let (sign, source) = (*sign, p.source.clone());
             let f: Objective = Box::new(move |k| {
-                let loss = crate::actor::ActorLoss::new(
+                let loss = landscape::actor::ActorLoss::new(
                     &a.networks.actor.mlp,
                     &a.networks.critic.mlp,
                     critics.row(k),
@@ -556,11 +549,11 @@ pub fn gradient_scan(
         }
         run::ActorLoss::Soft { critics } => {
             // fail early, naming what is missing, rather than at every row
-            crate::actor::soft_actor_loss(run, &label, 0, critics)?;
+            landscape::actor::soft_actor_loss(run, &label, 0, critics)?;
             let source = format!("reference:{label} next states and their draws ε′");
             let label = label.clone();
             let f: Objective = Box::new(move |k| {
-                let (loss, _) = crate::actor::soft_actor_loss(run, &label, k, critics)?;
+                let (loss, _) = landscape::actor::soft_actor_loss(run, &label, k, critics)?;
                 Ok(loss.gradient(run.actor.row(k)))
             });
             (f, source)
@@ -574,13 +567,13 @@ pub fn gradient_scan(
         .collect();
     let rows: Vec<(f64, Vec<Score>)> = (0..run.actor.rows)
         .into_par_iter()
-        .map(|k| -> Result<(f64, Vec<Score>), LandscapeError> {
+        .map(|k| -> Result<(f64, Vec<Score>), EvalError> {
             let w = run.actor.row(k);
             let g = objective(k)?;
             let gnorm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
             let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
             let whole = std::iter::once(0..w.len()).collect::<Vec<_>>();
-            crate::directions::filter_normalize(&actor.mlp, &whole, w, &mut d);
+            landscape::directions::filter_normalize(&actor.mlp, &whole, w, &mut d);
             let (mut ws, mut x) = (Workspace::default(), vec![0.0; w.len()]);
             let scores = s_axis
                 .iter()
@@ -639,7 +632,7 @@ pub fn gradient_scan(
 
 impl Scan {
     /// Write `scan.json` and `scan.safetensors` into `dir` (atomically each).
-    pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::LandscapeError> {
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::EvalError> {
         use run::Tensor;
         let (nk, ns) = (self.json.snapshots.len(), self.json.steps.len());
         let tensors = [
