@@ -1,4 +1,4 @@
-//! The sweep plan parser (`rlscape sweep PLAN`), compiled from the binary's own source: the input
+//! The sweep plan parser (`rlscape sweep PLAN`), compiled from the engine's own source: the input
 //! is plan TOML text, decoded as UTF-8 lossily; a plan that parses also lists its runs. Each must
 //! answer Ok or Err, and a plan past the 100 000-run bound (a seed range of 2⁶³, factors whose
 //! levels multiply past it) or with a grid past memory is refused before its runs are listed.
@@ -8,10 +8,10 @@ use libfuzzer_sys::fuzz_target;
 use rlscape_fuzz::write_corpus;
 
 #[allow(dead_code)]
-#[path = "../../crates/cli/src/sweep/plan.rs"]
+#[path = "../../crates/sweep/src/plan.rs"]
 mod plan;
 
-/// The one function of the binary the parser uses.
+/// The one function of the engine the parser uses.
 pub fn usage(msg: impl Into<String>) -> anyhow::Error {
     anyhow::anyhow!(msg.into())
 }

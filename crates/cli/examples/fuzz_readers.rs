@@ -60,10 +60,10 @@ const PLANS: [&str; 4] = [
     "configs = [\"a.toml\"]\nseeds = [0]\n[[landscapes]]\ngrid = 100000\n",
 ];
 
-/// The sweep plan parser, compiled here from the binary's own source (it needs only this
-/// function of the binary besides).
+/// The sweep plan parser, compiled here from the engine's own source (it needs only this
+/// function of the engine besides).
 #[allow(dead_code)]
-#[path = "../src/sweep/plan.rs"]
+#[path = "../../sweep/src/plan.rs"]
 mod plan;
 
 pub fn usage(msg: impl Into<String>) -> anyhow::Error {

@@ -1,21 +1,15 @@
 //! `rlscape`: train actor–critic controllers, record them, and explain them with loss landscapes.
 
-mod chapter;
-mod chapter3;
-mod chapter4;
-mod paths;
-mod reproduce;
-mod simulate;
 mod surface;
-mod sweep;
-mod sweep_stats;
-mod train;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
-pub use paths::{open_run, staged, writable_out};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
+use sweep::{
+    build_landscape, fmt_opt, open_run, outputs_error, progress_bar, staged, usage, writable_out,
+    write_landscape, Interrupted, UsageError,
+};
 
 #[derive(Parser)]
 #[command(
@@ -331,30 +325,6 @@ enum Command {
     },
 }
 
-/// Bad input: one line, exit 2.
-#[derive(Debug)]
-pub struct UsageError(pub String);
-impl std::fmt::Display for UsageError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-impl std::error::Error for UsageError {}
-
-/// Stopped by Ctrl-C or SIGTERM before the work was done: exit 130, with what resumes it.
-#[derive(Debug)]
-pub struct Interrupted(pub String);
-impl std::fmt::Display for Interrupted {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "interrupted; {}", self.0)
-    }
-}
-impl std::error::Error for Interrupted {}
-
-pub fn usage(msg: impl Into<String>) -> anyhow::Error {
-    UsageError(msg.into()).into()
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Some(t) = cli.threads {
@@ -379,7 +349,7 @@ fn main() -> ExitCode {
     match run(cli.command) {
         // Ctrl-C or SIGTERM: the run is marked interrupted and analysable; the exit says it
         // did not finish, as shells expect
-        Ok(()) if train::STOP.load(std::sync::atomic::Ordering::Relaxed) => {
+        Ok(()) if sweep::train::STOP.load(std::sync::atomic::Ordering::Relaxed) => {
             eprintln!("interrupted: the run is marked `interrupted` and stays analysable");
             ExitCode::from(130)
         }
@@ -411,7 +381,7 @@ fn run(cmd: Command) -> Result<()> {
         } => {
             let text = std::fs::read_to_string(&config)
                 .map_err(|e| usage(format!("{}: cannot read config ({e})", config.display())))?;
-            let cfg = train::load_config(&text, seed, &sets)
+            let cfg = sweep::train::load_config(&text, seed, &sets)
                 .map_err(|e| usage(format!("{}: {e}", config.display())))?;
             if out.is_dir()
                 && !out.join("run.json").exists()
@@ -425,7 +395,7 @@ fn run(cmd: Command) -> Result<()> {
             if !out.join("run.json").exists() {
                 writable_out(&out)?;
             }
-            let s = train::train_and_report(&cfg, &out, !no_figures, true)?;
+            let s = sweep::train::train_and_report(&cfg, &out, !no_figures, true)?;
             println!(
                 "{}: outcome: {} · run: {} ({} episodes, {} steps, {:.0} steps/s), J̃_H = {:.6}; wrote run.json, snapshots.safetensors, steps.zst, episodes.csv, rollout.csv, summary.json{}",
                 out.display(),
@@ -447,7 +417,7 @@ fn run(cmd: Command) -> Result<()> {
             preset,
             out,
             duration,
-        } => simulate::simulate(&preset, &out, duration),
+        } => sweep::simulate::simulate(&preset, &out, duration),
         Command::Hessian {
             run,
             out,
@@ -498,7 +468,7 @@ fn run(cmd: Command) -> Result<()> {
             .map_err(|e| usage(e.0))?;
             pb.finish_and_clear();
             staged(&out, |d| {
-                outputs::plots::write_hessian(&h, d).map_err(cli_error)
+                outputs::plots::write_hessian(&h, d).map_err(outputs_error)
             })?;
             let [te, tt, td] = h.seconds;
             println!(
@@ -552,7 +522,7 @@ fn run(cmd: Command) -> Result<()> {
             .map_err(|e| usage(e.0))?;
             pb.finish_and_clear();
             staged(&out, |d| {
-                outputs::plots::write_geometry(&g, d).map_err(cli_error)
+                outputs::plots::write_geometry(&g, d).map_err(outputs_error)
             })?;
             let (c, a) = (g.critic.last().unwrap(), g.actor.last().unwrap());
             println!(
@@ -582,7 +552,7 @@ fn run(cmd: Command) -> Result<()> {
                 .collect::<Result<Vec<_>>>()?;
             let s = eval::stability::stability(&r).map_err(|e| usage(e.0))?;
             staged(&out, |d| {
-                outputs::plots::write_stability(&s, &lands, d).map_err(cli_error)
+                outputs::plots::write_stability(&s, &lands, d).map_err(outputs_error)
             })?;
             let first = s.snapshots.iter().position(|l| l.spectral_radius < 1.0);
             let last = s.snapshots.last().expect("a run has snapshots");
@@ -629,7 +599,7 @@ fn run(cmd: Command) -> Result<()> {
             pb.finish_and_clear();
             staged(&out, |d| {
                 rb.write(d).map_err(|e| usage(e.0))?;
-                outputs::plots::robustness(&rb.json, d).map_err(cli_error)
+                outputs::plots::robustness(&rb.json, d).map_err(outputs_error)
             })?;
             let per: Vec<String> = rb
                 .json
@@ -712,7 +682,7 @@ fn run(cmd: Command) -> Result<()> {
             staged(&out, |d| {
                 write_landscape(&l, d)?;
                 if vtk {
-                    outputs::vtk::write(&l, d).map_err(cli_error)?;
+                    outputs::vtk::write(&l, d).map_err(outputs_error)?;
                 }
                 Ok(())
             })?;
@@ -744,13 +714,13 @@ fn run(cmd: Command) -> Result<()> {
                 })
                 .collect();
             // the runs and the grid before plotly is fetched or anything written
-            outputs::report::check(&runs, grid).map_err(cli_error)?;
+            outputs::report::check(&runs, grid).map_err(outputs_error)?;
             writable_out(&out)?;
-            let plotly = outputs::report::plotly().map_err(cli_error)?;
+            let plotly = outputs::report::plotly().map_err(outputs_error)?;
             let n = runs.len();
             let progress = |k: usize, name: &str| eprintln!("report: {name} ({} of {n})", k + 1);
             let movies = outputs::report::write(&runs, &out, grid, &plotly, gif, &progress)
-                .map_err(cli_error)?;
+                .map_err(outputs_error)?;
             for m in movies {
                 println!("{}", m.display());
             }
@@ -769,7 +739,7 @@ fn run(cmd: Command) -> Result<()> {
                 )));
             }
             writable_out(&out)?;
-            let v = outputs::views::views(&run, &out, window, saturation).map_err(cli_error)?;
+            let v = outputs::views::views(&run, &out, window, saturation).map_err(outputs_error)?;
             for why in &v.skipped {
                 eprintln!("note: {why}");
             }
@@ -828,7 +798,7 @@ fn run(cmd: Command) -> Result<()> {
             submit,
             tasks,
         } => {
-            let mode = chapter::Mode {
+            let mode = sweep::Mode {
                 resume,
                 analyse_only,
                 force,
@@ -836,65 +806,18 @@ fn run(cmd: Command) -> Result<()> {
                 slurm: slurm.then_some((tasks, submit)),
             };
             match chapter.as_str() {
-                "chapter3" => chapter3::chapter3(&out, seeds, quick, &mode),
+                "chapter3" => sweep::chapter3(&out, seeds, quick, &mode),
                 _ if quick => Err(usage(format!(
                     "--quick is for chapter3; {chapter} runs in minutes already"
                 ))),
-                "chapter4" => chapter4::chapter4(&out, seeds, &mode),
-                _ => reproduce::chapter2(&out, seeds, &mode),
+                "chapter4" => sweep::chapter4(&out, seeds, &mode),
+                _ => sweep::chapter2(&out, seeds, &mode),
             }
         }
     }
 }
 
-pub fn fmt_opt(v: Option<f64>) -> String {
-    v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "n/a".into())
-}
-
-/// Bad input (exit 2) for an input error of the outputs crate, else a plain error (exit 1).
-pub fn cli_error(e: outputs::Error) -> anyhow::Error {
-    match e {
-        outputs::Error::Input(m) => usage(m),
-        // a path that cannot be written is the caller's to change: exit 2 as well
-        outputs::Error::Output(m) => usage(m),
-    }
-}
-
-/// Open a run and build its landscape (nothing written yet), with a progress bar.
-/// `actor`: the actor loss landscape (eq. 4.4) instead of the critic's.
-pub fn build_landscape(
-    run_dir: &Path,
-    opts: &landscape::Options,
-    actor: bool,
-    bar: bool,
-) -> Result<landscape::Landscape> {
-    let pb = progress_bar(bar, (opts.grid * opts.grid) as u64, "grid");
-    let l = outputs::landscape(run_dir, opts, actor, &|| pb.inc(1)).map_err(cli_error)?;
-    pb.finish_and_clear();
-    Ok(l)
-}
-
 /// `--directions` (clap has checked it is one of [`landscape::DirectionKind::NAMES`]).
 fn direction_kind(name: &str) -> landscape::DirectionKind {
     landscape::DirectionKind::parse(name).expect("clap checked the name")
-}
-
-pub fn write_landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
-    outputs::write_landscape(l, out)
-        .map_err(cli_error)
-        .context("writing the landscape")
-}
-
-pub fn progress_bar(show: bool, len: u64, what: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let pb = indicatif::ProgressBar::new(len);
-    pb.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({eta})")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    pb.set_prefix(what.to_string());
-    pb
 }

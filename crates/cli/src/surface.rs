@@ -1,8 +1,9 @@
 //! `rlscape surface`: the return surface of a run's policy on its actor landscape's plane.
 
-use crate::{cli_error, direction_kind, progress_bar, usage, writable_out};
+use crate::direction_kind;
 use anyhow::Result;
 use std::path::PathBuf;
+use sweep::{outputs_error, progress_bar, usage, writable_out};
 
 pub struct Args {
     pub run: PathBuf,
@@ -54,7 +55,7 @@ pub fn run(a: Args) -> Result<()> {
         )));
     }
     writable_out(&a.out)?;
-    let run = crate::open_run(&a.run)?;
+    let run = sweep::open_run(&a.run)?;
     if a.scan {
         let pb = progress_bar(true, (run.actor.rows * a.grid) as u64, "scan");
         let t = std::time::Instant::now();
@@ -62,9 +63,9 @@ pub fn run(a: Args) -> Result<()> {
             .map_err(|e| usage(e.0))?;
         let secs = t.elapsed().as_secs_f64();
         pb.finish_and_clear();
-        crate::staged(&a.out, |d| {
+        sweep::staged(&a.out, |d| {
             s.write(d).map_err(|e| usage(e.0))?;
-            outputs::plots::scan(&s, d).map_err(cli_error)
+            outputs::plots::scan(&s, d).map_err(outputs_error)
         })?;
         let j = &s.json;
         let rows_with = {
@@ -90,9 +91,9 @@ pub fn run(a: Args) -> Result<()> {
     pb.finish_and_clear();
     // the critic's own landscape with the same options, for the side-by-side figure
     let critic = landscape::critic_landscape(&run, &opts.plane, &|| {}).ok();
-    crate::staged(&a.out, |d| {
+    sweep::staged(&a.out, |d| {
         s.write(d).map_err(|e| usage(e.0))?;
-        outputs::plots::surface(&s, critic.as_ref(), d).map_err(cli_error)
+        outputs::plots::surface(&s, critic.as_ref(), d).map_err(outputs_error)
     })?;
     let j = &s.json;
     let rho = match j.actor_loss_rank_correlation {

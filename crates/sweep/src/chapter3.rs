@@ -8,8 +8,8 @@
 //! own report and Table 3.1 with the thesis's values beside ours.
 
 use crate::chapter::{self, Builtin, Mode};
+use crate::engine::{CriticNorm, RunResult};
 use crate::fmt_opt;
-use crate::sweep::{CriticNorm, RunResult};
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;

@@ -4,7 +4,7 @@
 //! sweep like any other: resumable, splittable into Slurm shards (`rlscape sweep DIR/plan.toml
 //! --out DIR --resume`), and analysable again with `--analyse-only`.
 
-use crate::sweep::{self, RunResult};
+use crate::engine::{self, RunResult};
 use crate::train::Summary;
 use crate::usage;
 use anyhow::{Context, Result};
@@ -21,14 +21,14 @@ pub(crate) struct Builtin {
 
 /// How a chapter runs: here (fresh, or `resume` keeping finished runs), or as Slurm shards, or
 /// not at all (`analyse_only`: the chapter's tables from the runs already in DIR).
-pub(crate) struct Mode {
-    pub(crate) resume: bool,
-    pub(crate) analyse_only: bool,
+pub struct Mode {
+    pub resume: bool,
+    pub analyse_only: bool,
     /// replace an earlier output of this chapter in DIR (only what a chapter writes there)
-    pub(crate) force: bool,
-    pub(crate) jobs: Option<usize>,
+    pub force: bool,
+    pub jobs: Option<usize>,
     /// `--slurm`: (tasks, submit)
-    pub(crate) slurm: Option<(Option<usize>, bool)>,
+    pub slurm: Option<(Option<usize>, bool)>,
 }
 
 /// Runs the chapter's plan (with seeds `0..seeds` where given) into `out`, and returns its
@@ -73,7 +73,7 @@ pub(crate) fn run(
                 b.flags.iter().map(|f| format!(" {f}")).collect::<String>()
             )));
         }
-        return sweep::merge_dir(out).map(Some);
+        return engine::merge_dir(out).map(Some);
     }
     if seeds == Some(0) {
         return Err(usage(format!(
@@ -91,12 +91,12 @@ pub(crate) fn run(
             .map(|c| c.1.to_string())
             .ok_or_else(|| anyhow::anyhow!("built-in {} plan: no config {name}", b.chapter))
     };
-    let prepared = sweep::prepare_text(&path, &text, &read)?;
+    let prepared = engine::prepare_text(&path, &text, &read)?;
     if let Some((tasks, submit)) = mode.slurm {
         let mut merge = vec!["reproduce", b.chapter, "--analyse-only"];
         merge.extend(b.flags);
         merge.push("--out");
-        sweep::slurm_prepared(prepared, None, out, tasks, mode.jobs, submit, &merge)?;
+        engine::slurm_prepared(prepared, None, out, tasks, mode.jobs, submit, &merge)?;
         return Ok(None);
     }
     let again = format!(
@@ -106,7 +106,7 @@ pub(crate) fn run(
         out.display(),
         seeds.map(|s| format!(" --seeds {s}")).unwrap_or_default()
     );
-    let results = sweep::run_prepared(prepared, out, mode.jobs, Some("0/1"), mode.resume, &again)?
+    let results = engine::run_prepared(prepared, out, mode.jobs, Some("0/1"), mode.resume, &again)?
         .expect("one shard runs every run");
     Ok(Some(results))
 }

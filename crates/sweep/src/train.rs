@@ -1,7 +1,7 @@
 //! `rlscape train`: validate the config, train, and write the run with its evaluation rollout,
 //! summary and figures.
 
-use crate::{cli_error, progress_bar, usage};
+use crate::{outputs_error, progress_bar, usage};
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -126,7 +126,7 @@ pub fn train_and_report(
     if figures {
         let run = run::Run::open(out)?;
         outputs::plots::training(&run, &cfg.plant, &roll, &out.join("figures"))
-            .map_err(cli_error)?;
+            .map_err(outputs_error)?;
     }
     Ok(summary)
 }

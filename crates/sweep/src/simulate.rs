@@ -4,7 +4,7 @@
 //! drawn from a min–max envelope of at most `FIGURE_SAMPLES` samples. So the only bound is the
 //! disk, which is checked before the first step.
 
-use crate::{cli_error, progress_bar, usage, writable_out};
+use crate::{outputs_error, progress_bar, usage, writable_out};
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;
@@ -100,7 +100,7 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    outputs::plots::pd_baseline(&figure, out).map_err(cli_error)?;
+    outputs::plots::pd_baseline(&figure, out).map_err(outputs_error)?;
     println!(
         "{}: settled at {} s, max |u| = {:.4} N·m; wrote trajectory.csv, summary.json, pd_baseline.png/.svg",
         out.display(),

@@ -1,8 +1,9 @@
 //! The merged table of a sweep: `sweep.csv` (one row per run, in plan order, the same bytes
 //! however the sweep was run), `sweep.json`, and `stats.md` with the figures.
 
-use super::plan::Plan;
-use super::{result_path, write_shared, RunResult, RunSpec};
+use crate::engine::{result_path, write_shared, RunResult};
+use crate::plan::Plan;
+use crate::plan::RunSpec;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::Path;
@@ -21,9 +22,9 @@ pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<Ve
     write_shared(&out.join("sweep.csv"), csv(plan, &results).as_bytes())?;
     write_shared(
         &out.join("stats.md"),
-        crate::sweep_stats::markdown(plan, &results).as_bytes(),
+        crate::statistics::markdown(plan, &results).as_bytes(),
     )?;
-    crate::sweep_stats::figures(out, plan, &results)?;
+    crate::statistics::figures(out, plan, &results)?;
     #[derive(Serialize)]
     struct SweepJson<'a> {
         format: &'static str,

@@ -10,7 +10,7 @@
 //! Intervals are bootstrap percentile intervals of 2000 resamples, seeded in the table's order,
 //! so the file is the same bytes for the same results.
 
-use crate::sweep::{Plan, RunResult};
+use crate::engine::{Plan, RunResult};
 use std::fmt::Write as _;
 
 const REPS: usize = 2000;
@@ -28,12 +28,12 @@ fn success(r: &RunResult) -> bool {
 }
 
 /// The plane-unit indices a sweep tabulates, by name (the table's columns).
-const INDICES: [&str; 4] = crate::sweep::INDEX_COLUMNS;
+const INDICES: [&str; 4] = crate::engine::INDEX_COLUMNS;
 
 fn index(r: &RunResult, landscape: &str, name: &str) -> Option<f64> {
     let l = r.landscapes.iter().find(|l| l.name == landscape)?;
     let k = INDICES.iter().position(|n| *n == name)?;
-    crate::sweep::index_values(&l.indices)[k].filter(|v| v.is_finite())
+    crate::engine::index_values(&l.indices)[k].filter(|v| v.is_finite())
 }
 
 /// Seeds for the bootstraps, one per statistic, in the order the file is written.

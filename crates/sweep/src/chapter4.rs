@@ -6,8 +6,8 @@
 //! `runs/ch4-adhdp-V.seedK/`); this module keeps only the chapter's own tables.
 
 use crate::chapter::{self, Builtin, Mode};
+use crate::engine::RunResult;
 use crate::fmt_opt;
-use crate::sweep::RunResult;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;

@@ -18,15 +18,11 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
-mod mid;
-mod plan;
-mod table;
-
-use mid::mid_learning_run;
-pub(crate) use plan::Plan;
-use plan::RunSpec;
-use table::merge_runs;
-pub(crate) use table::{index_values, INDEX_COLUMNS};
+use crate::mid::mid_learning_run;
+pub(crate) use crate::plan::Plan;
+use crate::plan::RunSpec;
+use crate::table::merge_runs;
+pub(crate) use crate::table::{index_values, INDEX_COLUMNS};
 
 /// A finished run's row: `results/ID.json`, and one line of `sweep.csv`.
 #[derive(Clone, Serialize, Deserialize)]
@@ -542,7 +538,7 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
                 outputs::views::compute(&run_dir, 500, 0.98)
                     .and_then(|(v, _)| outputs::views::write_json(&v, &vdir).map(|_| v))
             }
-            .map_err(crate::cli_error)
+            .map_err(crate::outputs_error)
             .context("views")?;
             r.views = Some(ViewsRow {
                 td_mean_abs: v.td.mean_abs,
