@@ -1,26 +1,10 @@
 //! `rlscape surface`: the return surface of a run's policy on its actor landscape's plane.
 
-use crate::direction_kind;
+use crate::args::{Scan, SurfaceArgs};
 use anyhow::Result;
-use std::path::PathBuf;
 use sweep::{outputs_error, progress_bar, usage, writable_out};
 
-pub struct Args {
-    pub run: PathBuf,
-    pub out: PathBuf,
-    pub directions: String,
-    pub reference: String,
-    pub grid: usize,
-    pub episodes: usize,
-    pub horizon: Option<usize>,
-    pub spread: f64,
-    pub seed: u64,
-    /// the gradient scan instead of the plane
-    pub scan: bool,
-    pub max_step: f64,
-}
-
-pub fn run(a: Args) -> Result<()> {
+pub fn run(a: SurfaceArgs) -> Result<()> {
     // refused before the run is read, and before anything is written
     if a.grid < 3 {
         return Err(usage(format!(
@@ -38,8 +22,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     let opts = eval::surface::SurfaceOptions {
         plane: landscape::Options {
-            directions: direction_kind(&a.directions),
-            reference: landscape::Reference::parse(&a.reference).map_err(|e| usage(e.0))?,
+            directions: a.directions,
+            reference: a.reference.clone(),
             grid: a.grid,
             seed: a.seed,
             ..Default::default()
@@ -48,7 +32,7 @@ pub fn run(a: Args) -> Result<()> {
         spread: a.spread,
         horizon: a.horizon,
     };
-    if a.scan && !(a.max_step.is_finite() && a.max_step > 0.0) {
+    if a.scan.is_some() && !(a.max_step.is_finite() && a.max_step > 0.0) {
         return Err(usage(format!(
             "--max-step {}: give a positive step (1 by default)",
             a.max_step
@@ -56,41 +40,51 @@ pub fn run(a: Args) -> Result<()> {
     }
     writable_out(&a.out)?;
     let run = sweep::open_run(&a.run)?;
-    if a.scan {
-        let pb = progress_bar(true, (run.actor.rows * a.grid) as u64, "scan");
-        let t = std::time::Instant::now();
-        let s = eval::surface::gradient_scan(&run, &opts, a.grid, a.max_step, &|| pb.inc(1))
-            .map_err(|e| usage(e.0))?;
-        let secs = t.elapsed().as_secs_f64();
-        pb.finish_and_clear();
-        sweep::staged(&a.out, |d| {
-            s.write(d).map_err(|e| usage(e.0))?;
-            outputs::plots::scan(&s, d).map_err(outputs_error)
-        })?;
-        let j = &s.json;
-        let rows_with = {
-            let mut r: Vec<usize> = j.cliffs.iter().map(|c| c[0]).collect();
-            r.dedup();
-            r.len()
-        };
-        println!(
-            "{}: {} snapshots × {} step sizes, {} cliffs in {} of the snapshots' rows; {} plant steps in {secs:.1} s; wrote scan.json, scan.safetensors, scan.png/.svg",
-            a.out.display(),
-            j.snapshots.len(),
-            j.steps.len(),
-            j.cliffs.len(),
-            rows_with,
-            j.steps_simulated
-        );
-        return Ok(());
+    match a.scan {
+        Some(Scan::Gradient) => scan(&a, &run, &opts),
+        None => plane(&a, &run, &opts),
     }
+}
+
+/// Sullivan et al.'s scan along the policy-gradient direction at every actor snapshot.
+fn scan(a: &SurfaceArgs, run: &run::Run, opts: &eval::surface::SurfaceOptions) -> Result<()> {
+    let pb = progress_bar(true, (run.actor.rows * a.grid) as u64, "scan");
+    let t = std::time::Instant::now();
+    let s = eval::surface::gradient_scan(run, opts, a.grid, a.max_step, &|| pb.inc(1))
+        .map_err(|e| usage(e.0))?;
+    let secs = t.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    sweep::staged(&a.out, |d| {
+        s.write(d).map_err(|e| usage(e.0))?;
+        outputs::plots::scan(&s, d).map_err(outputs_error)
+    })?;
+    let j = &s.json;
+    let rows_with = {
+        let mut r: Vec<usize> = j.cliffs.iter().map(|c| c[0]).collect();
+        r.dedup();
+        r.len()
+    };
+    println!(
+        "{}: {} snapshots × {} step sizes, {} cliffs in {} of the snapshots' rows; {} plant steps in {secs:.1} s; wrote scan.json, scan.safetensors, scan.png/.svg",
+        a.out.display(),
+        j.snapshots.len(),
+        j.steps.len(),
+        j.cliffs.len(),
+        rows_with,
+        j.steps_simulated
+    );
+    Ok(())
+}
+
+/// The return surface over the actor landscape's plane, beside the critic's landscape.
+fn plane(a: &SurfaceArgs, run: &run::Run, opts: &eval::surface::SurfaceOptions) -> Result<()> {
     let pb = progress_bar(true, (a.grid * a.grid) as u64, "surface");
     let t = std::time::Instant::now();
-    let s = eval::surface::surface(&run, &opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
+    let s = eval::surface::surface(run, opts, &|| pb.inc(1)).map_err(|e| usage(e.0))?;
     let secs = t.elapsed().as_secs_f64();
     pb.finish_and_clear();
     // the critic's own landscape with the same options, for the side-by-side figure
-    let critic = landscape::critic_landscape(&run, &opts.plane, &|| {}).ok();
+    let critic = landscape::critic_landscape(run, &opts.plane, &|| {}).ok();
     sweep::staged(&a.out, |d| {
         s.write(d).map_err(|e| usage(e.0))?;
         outputs::plots::surface(&s, critic.as_ref(), d).map_err(outputs_error)

@@ -168,6 +168,12 @@ impl Outcome {
     }
 }
 
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 pub fn outcome(plant: &Plant, r: &Rollout) -> Outcome {
     if r.failed_at.is_some() {
         return Outcome::Failed;

@@ -113,7 +113,7 @@ impl Default for Options {
 /// `landscape.json` (ARCHITECTURE.md), plus provenance fields.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LandscapeJson {
-    pub net: String,
+    pub net: run::NetKind,
     /// the snapshot roles whose parameters, side by side in this order, the plane perturbs
     /// (`center`, `delta` and `eta` of landscape.safetensors are laid out so)
     #[serde(default)]
@@ -256,7 +256,7 @@ pub fn critic_landscape(
         critics: cl.critics.len(),
         coefficient: cl.coefficient,
     };
-    let net = Net::of(run, "critic", &cl.critics)?;
+    let net = Net::of(run, &cl.critics)?;
     let mut l = build(run, opts, &net, r_idx, &ml, None, tick)?;
     l.json.loss = serde_json::to_value(cl).expect("serialises");
     Ok(l)
@@ -276,7 +276,7 @@ pub fn actor_landscape(
     check_options(opts)?;
     let r_idx = reference_index(run, &opts.reference)?;
     let a = run.analysis();
-    let net = Net::of(run, "actor", &[Role::Actor])?;
+    let net = Net::of(run, &[Role::Actor])?;
     let label = opts.reference.label();
     let mut l = match &a.actor_loss {
         ActorLossDef::Soft { critics } => {
@@ -394,14 +394,14 @@ pub(crate) fn reference_index(run: &Run, reference: &Reference) -> Result<usize,
 /// What a landscape perturbs: the snapshots of one or more roles of one network, side by side
 /// (a copy only when there are several), and each part's network.
 struct Net<'a> {
-    name: &'static str,
+    kind: run::NetKind,
     roles: Vec<Role>,
     snaps: Cow<'a, Matrix>,
     part: &'a run::Net,
 }
 
 impl<'a> Net<'a> {
-    fn of(run: &'a Run, name: &'static str, roles: &[Role]) -> Result<Self, LandscapeError> {
+    fn of(run: &'a Run, roles: &[Role]) -> Result<Self, LandscapeError> {
         let mats = roles
             .iter()
             .map(|&r| {
@@ -431,7 +431,7 @@ impl<'a> Net<'a> {
         };
         let kind = roles[0].network().expect("a network role");
         Ok(Net {
-            name,
+            kind,
             roles: roles.to_vec(),
             snaps,
             part: run.analysis().net(kind),
@@ -480,7 +480,7 @@ pub struct Plane {
 pub fn actor_plane(run: &Run, opts: &Options) -> Result<Plane, LandscapeError> {
     check_options(opts)?;
     let r_idx = reference_index(run, &opts.reference)?;
-    let net = Net::of(run, "actor", &[Role::Actor])?;
+    let net = Net::of(run, &[Role::Actor])?;
     plane(run, opts, &net, r_idx)
 }
 
@@ -506,7 +506,7 @@ fn plane(run: &Run, opts: &Options, net: &Net, r_idx: usize) -> Result<Plane, La
             "{} of the {} {} snapshots hold non-finite values (rows {first}..={last}), so no plane is defined{offer}",
             bad.len(),
             snaps.rows,
-            net.name
+            net.kind.as_str()
         )));
     }
     let center = snaps.row(r_idx).to_vec();
@@ -520,12 +520,7 @@ fn plane(run: &Run, opts: &Options, net: &Net, r_idx: usize) -> Result<Plane, La
             opts.seed,
         ),
         DirectionKind::Hessian => {
-            let target = if net.name == "actor" {
-                hessian::Target::Actor
-            } else {
-                hessian::Target::Critic
-            };
-            let t = hessian::top_pair(run, target, &opts.reference.label(), r_idx, opts.seed)?;
+            let t = hessian::top_pair(run, net.kind, &opts.reference.label(), r_idx, opts.seed)?;
             Directions {
                 kind: DirectionKind::Hessian,
                 cosine: directions::cosine(&t.delta, &t.eta),
@@ -648,7 +643,7 @@ fn build<L: ParamLoss>(
 
     let nonfinite = grid.iter().filter(|v| !v.is_finite()).count();
     let json = LandscapeJson {
-        net: net.name.into(),
+        net: net.kind,
         perturbed: net.roles.clone(),
         loss: serde_json::Value::Null,
         directions: dirs.kind,

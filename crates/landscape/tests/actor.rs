@@ -151,7 +151,7 @@ fn actor_loss_on_an_output_bias_plane_is_the_closed_form_eq_4_4() {
     )
     .unwrap();
     let js = &l.json;
-    assert_eq!(js.net, "actor");
+    assert_eq!(js.net, run::NetKind::Actor);
     assert_eq!(js.probe.as_deref(), Some("trace"));
     assert_eq!(js.probe_dropped, Some(0));
     assert_eq!(js.batch_size, 30);
@@ -202,7 +202,7 @@ fn actor_loss_on_an_output_bias_plane_is_the_closed_form_eq_4_4() {
     assert_eq!(js.alpha[10], 0.0);
     // the critic landscape of the same run is unaffected and says it is the critic's
     let c = critic_landscape(&p.run, &Options::default(), &|| {}).unwrap();
-    assert_eq!(c.json.net, "critic");
+    assert_eq!(c.json.net, run::NetKind::Critic);
     assert_eq!(c.json.probe, None);
     let text = serde_json::to_string(&c.json).unwrap();
     assert!(

@@ -51,12 +51,12 @@ impl From<std::io::Error> for Error {
     }
 }
 
-/// Open the run in `run_dir` and build its critic (or, with `actor`, its actor) loss landscape
+/// Open the run in `run_dir` and build the loss landscape of its `net` (critic or actor)
 /// as its analysis section defines it. Nothing is written. `tick` is called once per grid point.
 pub fn landscape(
     run_dir: &Path,
     opts: &landscape::Options,
-    actor: bool,
+    net: run::NetKind,
     tick: &(dyn Fn() + Sync),
 ) -> Result<landscape::Landscape> {
     // no landscape reads a target network's snapshots
@@ -67,10 +67,9 @@ pub fn landscape(
         )
     })
     .map_err(Error::input)?;
-    if actor {
-        landscape::actor_landscape(&run, opts, tick)
-    } else {
-        landscape::critic_landscape(&run, opts, tick)
+    match net {
+        run::NetKind::Actor => landscape::actor_landscape(&run, opts, tick),
+        run::NetKind::Critic => landscape::critic_landscape(&run, opts, tick),
     }
     .map_err(Error::input)
 }

@@ -85,7 +85,7 @@ impl Drawn {
                 j.hessian_eigenvalues.get(1).copied().unwrap_or(f64::NAN)
             ),
         };
-        let what = if j.net == "actor" {
+        let what = if j.net == run::NetKind::Actor {
             "Actor loss (eq. 4.4)"
         } else {
             "Critic match loss"
@@ -751,8 +751,8 @@ pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
         .map_err(|e| crate::Error::Output(format!("{}: {e}", out.display())))?;
     let d = &h.density;
     let what = match h.net {
-        landscape::hessian::Target::Critic => "critic match loss",
-        landscape::hessian::Target::Actor => "actor loss",
+        run::NetKind::Critic => "critic match loss",
+        run::NetKind::Actor => "actor loss",
     };
     // PyHessian draws density + 10⁻⁷ on its log axis; relative to the peak here, so the
     // Gaussian tails (down to 10⁻³⁰⁰) do not stretch the axis over hundreds of decades

@@ -9,6 +9,7 @@
 //! chapter-4 views. With `gif`, each run's movie is also `movie-K.gif`.
 
 use crate::{Error, Result};
+use run::NetKind;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -41,14 +42,13 @@ impl Source<'_> {
         d.join("landscape.json").exists().then_some(d)
     }
 
-    fn get(&self, actor: bool, reference: landscape::Reference) -> Result<landscape::Landscape> {
-        let net = if actor { "actor" } else { "critic" };
-        if let Some(d) = self.dir(net, &reference.label()) {
+    fn get(&self, net: NetKind, reference: landscape::Reference) -> Result<landscape::Landscape> {
+        if let Some(d) = self.dir(net.as_str(), &reference.label()) {
             let l = landscape::Landscape::read(&d).map_err(Error::input)?;
             if l.json.alpha.len() == self.opts.grid {
                 return Ok(l);
             }
-        } else if actor && self.entry.built.is_some() {
+        } else if net == NetKind::Actor && self.entry.built.is_some() {
             // a chapter without actor landscapes (chapter 2's thesis has none) is drawn as it
             // is; the command builds them
             return Err(Error::Input(format!(
@@ -60,7 +60,7 @@ impl Source<'_> {
             reference,
             ..self.opts.clone()
         };
-        crate::landscape(&self.entry.run, &o, actor, &|| {})
+        crate::landscape(&self.entry.run, &o, net, &|| {})
     }
 
     /// Every landscape in `built` but those the page draws already (`used`, directory names),
@@ -307,7 +307,7 @@ fn movie(
             (landscape::Reference::Final, None) => continue,
             (_, f) => {
                 fin = f;
-                src.get(false, reference)
+                src.get(NetKind::Critic, reference)
             }
         };
         match l.and_then(|l| Ok((l, run.reference(label)?))) {
@@ -428,10 +428,10 @@ pub fn write(
             || -> Result<_> {
                 let mut skipped = Vec::new();
                 let fin = src
-                    .get(false, landscape::Reference::Final)
+                    .get(NetKind::Critic, landscape::Reference::Final)
                     .map_err(|e| skipped.push(format!("critic surface: {e}")))
                     .ok();
-                let actor = src.get(true, landscape::Reference::Final);
+                let actor = src.get(NetKind::Actor, landscape::Reference::Final);
                 let ix = fin.as_ref().map(indices).unwrap_or_default();
                 let critic = fin.as_ref().map(frame);
                 let (movie, ls) = movie(&src, &run, fin, &mut skipped)?;

@@ -244,15 +244,9 @@ fn build_landscape<'py>(
             )))
         }
     };
-    let actor = match net {
-        "critic" => false,
-        "actor" => true,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "net = {net:?}: use \"critic\" or \"actor\""
-            )))
-        }
-    };
+    let net = run::NetKind::parse(net).ok_or_else(|| {
+        PyValueError::new_err(format!("net = {net:?}: use \"critic\" or \"actor\""))
+    })?;
     let directions = landscape::DirectionKind::parse(directions).ok_or_else(|| {
         PyValueError::new_err(format!(
             "directions = {directions:?}: use one of {}",
@@ -290,7 +284,7 @@ fn build_landscape<'py>(
     };
     let l = py
         .detach(|| {
-            let l = outputs::landscape(&run_dir, &opts, actor, &|| {})?;
+            let l = outputs::landscape(&run_dir, &opts, net, &|| {})?;
             if let Some(out) = &out {
                 outputs::write_landscape(&l, out)?;
             }

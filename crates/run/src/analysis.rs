@@ -100,11 +100,32 @@ pub enum Role {
     LogAlpha,
 }
 
-/// Which network a role's parameters belong to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which network a role's parameters belong to, and which network an analysis asks about: the
+/// critic (the critic match loss, eq. 2.9 / 4.3) or the actor (the actor loss, eq. 4.4). The one
+/// name for "which network" from the command line to the files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum NetKind {
     Critic,
     Actor,
+}
+
+impl NetKind {
+    pub const NAMES: [&'static str; 2] = ["critic", "actor"];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            NetKind::Critic => "critic",
+            NetKind::Actor => "actor",
+        }
+    }
+
+    /// The kind `name` names (one of [`NetKind::NAMES`]).
+    pub fn parse(name: &str) -> Option<Self> {
+        [NetKind::Critic, NetKind::Actor]
+            .into_iter()
+            .find(|k| k.as_str() == name)
+    }
 }
 
 impl Role {

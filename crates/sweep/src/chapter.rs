@@ -4,9 +4,10 @@
 //! sweep like any other: resumable, splittable into Slurm shards (`rlscape sweep DIR/plan.toml
 //! --out DIR --resume`), and analysable again with `--analyse-only`.
 
-use crate::engine::{self, RunResult};
+use crate::engine;
+use crate::error::usage;
+use crate::results::RunResult;
 use crate::train::Summary;
-use crate::usage;
 use anyhow::{Context, Result};
 use std::path::Path;
 

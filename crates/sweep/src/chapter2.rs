@@ -6,8 +6,8 @@
 //! engine; this module keeps only the chapter's tables.
 
 use crate::chapter::{self, Builtin, Mode};
-use crate::engine::RunResult;
-use crate::fmt_opt;
+use crate::results::RunResult;
+use crate::say::fmt_opt;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;
@@ -94,10 +94,6 @@ struct Row {
     thesis: ThesisRow,
 }
 
-fn success(outcome: Option<&str>) -> bool {
-    matches!(outcome, Some("balanced") | Some("stabilised"))
-}
-
 /// `seeds`: 0..N per plant (default: the plan's 10).
 pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     let Some(results) = chapter::run(&BUILTIN, out, seeds, mode)? else {
@@ -113,7 +109,8 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     for e in &EXPERIMENTS {
         let runs: Vec<&RunResult> = results.iter().filter(|r| r.config == e.config).collect();
         let pick = if e.first_success {
-            runs.iter().position(|r| success(r.outcome.as_deref()))
+            runs.iter()
+                .position(|r| r.outcome.is_some_and(|o| o.is_success()))
         } else {
             None
         }
@@ -265,7 +262,7 @@ fn table_md(rows: &[(&str, Row)]) -> String {
 #[derive(Serialize)]
 struct SeedResult {
     seed: u64,
-    outcome: String,
+    outcome: eval::perf::Outcome,
     status: String,
     final_episode_steps: u64,
     j_tilde_h: f64,
@@ -308,10 +305,7 @@ fn seeds_md(out: &Path, results: &[RunResult]) -> Result<()> {
             });
         }
         let seeds = rows.len();
-        let ok = rows
-            .iter()
-            .filter(|r| success(Some(r.outcome.as_str())))
-            .count();
+        let ok = rows.iter().filter(|r| r.outcome.is_success()).count();
         let col = |f: fn(&SeedResult) -> Option<f64>| chapter::median(rows.iter().filter_map(f));
         let medians = serde_json::json!({
             "sharpness": col(|r| r.sharpness), "basin_area_total": col(|r| r.basin_area_total),

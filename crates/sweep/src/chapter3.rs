@@ -8,8 +8,8 @@
 //! own report and Table 3.1 with the thesis's values beside ours.
 
 use crate::chapter::{self, Builtin, Mode};
-use crate::engine::{CriticNorm, RunResult};
-use crate::fmt_opt;
+use crate::results::{CriticNorm, RunResult};
+use crate::say::fmt_opt;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;
@@ -126,7 +126,8 @@ fn row(out: &Path, r: &RunResult) -> Result<RunRow> {
         .map(|l| l.name.clone())
         .collect();
     // the full rollout, with (spacecraft) the attitude and rate bounds at its end
-    let full = summary.outcome != "failed" && summary.rollout_steps as usize == summary.horizon;
+    let full = summary.outcome != eval::perf::Outcome::Failed
+        && summary.rollout_steps as usize == summary.horizon;
     let stabilised = match (summary.final_error_deg, summary.final_rate) {
         (Some(e), Some(w)) => Some(full && e < MAX_ERROR_DEG && w < MAX_RATE),
         _ => Some(full),

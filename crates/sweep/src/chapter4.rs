@@ -6,8 +6,8 @@
 //! `runs/ch4-adhdp-V.seedK/`); this module keeps only the chapter's own tables.
 
 use crate::chapter::{self, Builtin, Mode};
-use crate::engine::RunResult;
-use crate::fmt_opt;
+use crate::results::RunResult;
+use crate::say::fmt_opt;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;
@@ -148,7 +148,7 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
         let mut outs: Vec<String> = rows
             .iter()
             .filter(|r| r.variant == v)
-            .map(|r| r.summary.outcome.clone())
+            .map(|r| r.summary.outcome.to_string())
             .collect();
         outs.sort();
         outs.dedup_by(|a, b| a == b);

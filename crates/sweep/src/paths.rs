@@ -1,7 +1,7 @@
 //! The paths a command is given: the run it reads (bad input when it is not one) and the
 //! `--out` it writes, checked before any work and written all at once or not at all.
 
-use crate::{usage, UsageError};
+use crate::error::{usage, UsageError};
 use anyhow::{Context, Result};
 use std::path::Path;
 

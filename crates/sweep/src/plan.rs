@@ -86,6 +86,11 @@ fn grid51() -> usize {
 }
 
 impl LandscapeSpec {
+    /// The network it perturbs (`None` for a name the plan's check refuses).
+    pub(crate) fn net(&self) -> Option<run::NetKind> {
+        run::NetKind::parse(&self.net)
+    }
+
     /// Its name in run directories and table columns: `critic-final-pca`.
     pub(crate) fn name(&self) -> String {
         format!("{}-{}-{}", self.net, self.reference, self.directions)
@@ -324,7 +329,7 @@ impl Plan {
         let mut names = Vec::new();
         for (k, l) in f.landscapes.iter().enumerate() {
             let key = format!("landscapes[{k}]");
-            if !["critic", "actor"].contains(&l.net.as_str()) {
+            if l.net().is_none() {
                 return Err(bad(
                     path,
                     &format!("{key}.net"),

@@ -4,7 +4,9 @@
 //! drawn from a min–max envelope of at most `FIGURE_SAMPLES` samples. So the only bound is the
 //! disk, which is checked before the first step.
 
-use crate::{outputs_error, progress_bar, usage, writable_out};
+use crate::error::{outputs_error, usage};
+use crate::paths::writable_out;
+use crate::say::progress_bar;
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;

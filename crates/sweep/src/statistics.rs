@@ -10,7 +10,9 @@
 //! Intervals are bootstrap percentile intervals of 2000 resamples, seeded in the table's order,
 //! so the file is the same bytes for the same results.
 
-use crate::engine::{Plan, RunResult};
+use crate::plan::Plan;
+use crate::results::RunResult;
+use eval::perf::Outcome;
 use std::fmt::Write as _;
 
 const REPS: usize = 2000;
@@ -24,16 +26,16 @@ const MAX_PAIRWISE: usize = 8;
 
 /// A run that reached the goal: the cart-pole balanced, the spacecraft stabilised.
 fn success(r: &RunResult) -> bool {
-    matches!(r.outcome.as_deref(), Some("balanced" | "stabilised"))
+    r.outcome.is_some_and(|o| o.is_success())
 }
 
 /// The plane-unit indices a sweep tabulates, by name (the table's columns).
-const INDICES: [&str; 4] = crate::engine::INDEX_COLUMNS;
+const INDICES: [&str; 4] = crate::results::INDEX_COLUMNS;
 
 fn index(r: &RunResult, landscape: &str, name: &str) -> Option<f64> {
     let l = r.landscapes.iter().find(|l| l.name == landscape)?;
     let k = INDICES.iter().position(|n| *n == name)?;
-    crate::engine::index_values(&l.indices)[k].filter(|v| v.is_finite())
+    crate::results::index_values(&l.indices)[k].filter(|v| v.is_finite())
 }
 
 /// Seeds for the bootstraps, one per statistic, in the order the file is written.
@@ -179,8 +181,8 @@ pub fn markdown(plan: &Plan, results: &[RunResult]) -> String {
             "| {k} | {} | {} | {} | {} | {} | {} |",
             rs.len(),
             count(&|r| success(r)),
-            count(&|r| r.outcome.as_deref() == Some("failed")),
-            count(&|r| r.outcome.as_deref() == Some("not-settled")),
+            count(&|r| r.outcome == Some(Outcome::Failed)),
+            count(&|r| r.outcome == Some(Outcome::NotSettled)),
             count(&|r| r.error.is_some()),
             median_ci(&j, &mut seeds)
         );

@@ -1,9 +1,9 @@
 //! The merged table of a sweep: `sweep.csv` (one row per run, in plan order, the same bytes
 //! however the sweep was run), `sweep.json`, and `stats.md` with the figures.
 
-use crate::engine::{result_path, write_shared, RunResult};
 use crate::plan::Plan;
 use crate::plan::RunSpec;
+use crate::results::{index_values, result_path, write_shared, RunResult, INDEX_COLUMNS};
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::Path;
@@ -51,24 +51,6 @@ const VIEW_COLUMNS: [&str; 5] = [
     "cost_divisor",
     "final_episode_saturation",
 ];
-
-/// The index columns of one landscape, in one unit.
-pub(crate) const INDEX_COLUMNS: [&str; 4] = [
-    "sharpness",
-    "basin_area_total",
-    "basin_area_component",
-    "log_kappa",
-];
-
-/// An index set's values in the order of [`INDEX_COLUMNS`].
-pub(crate) fn index_values(ix: &landscape::Indices) -> [Option<f64>; 4] {
-    [
-        ix.sharpness,
-        ix.basin_area_total,
-        ix.basin_area_component,
-        ix.log_kappa,
-    ]
-}
 
 /// One row per run. Wall time is left out (it is in sweep.json): the table is then the same,
 /// byte for byte, however the sweep was split or scheduled.
@@ -123,7 +105,7 @@ fn csv(plan: &Plan, results: &[RunResult]) -> String {
         row.extend(r.levels.iter().map(|l| field(l)));
         row.push(r.seed.to_string());
         row.push(field(&r.status));
-        row.push(field(r.outcome.as_deref().unwrap_or("")));
+        row.push(field(r.outcome.map_or("", |o| o.as_str())));
         row.push(num(r.j_tilde_h));
         row.push(r.episodes.map(|v| v.to_string()).unwrap_or_default());
         row.push(r.steps.map(|v| v.to_string()).unwrap_or_default());

@@ -1,7 +1,8 @@
 //! `rlscape train`: validate the config, train, and write the run with its evaluation rollout,
 //! summary and figures.
 
-use crate::{outputs_error, progress_bar, usage};
+use crate::error::{outputs_error, usage};
+use crate::say::progress_bar;
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -37,7 +38,7 @@ pub struct Summary {
     pub status: String,
     pub diverged_at_step: Option<u64>,
     /// the evaluation rollout's outcome (balanced / stabilised / not-settled / failed)
-    pub outcome: String,
+    pub outcome: eval::perf::Outcome,
     pub j_tilde_h: f64,
     pub horizon: usize,
     pub gamma: f64,
@@ -104,7 +105,7 @@ pub fn train_and_report(
         seed: cfg.seed,
         status: t.manifest.status.as_str().into(),
         diverged_at_step: t.manifest.diverged_at_step,
-        outcome: eval.outcome.as_str().into(),
+        outcome: eval.outcome,
         j_tilde_h: eval.j_tilde_h,
         horizon: eval.horizon,
         gamma: eval.gamma,

@@ -4,25 +4,10 @@
 
 use super::*;
 
-/// Which loss's Hessian.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Target {
-    /// the critic match loss (eq. 2.9 / 4.3), the analysis section's critics side by side
-    Critic,
-    /// the actor loss (eq. 4.4, TD3's −Q₁ or SAC's soft loss) in the actor's weights, the
-    /// critics frozen at the same snapshot
-    Actor,
-}
-
-impl Target {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Target::Critic => "critic",
-            Target::Actor => "actor",
-        }
-    }
-}
+// which loss's Hessian (`NetKind`): the critic match loss (eq. 2.9 / 4.3, the analysis section's critics
+// side by side) or the actor loss (eq. 4.4, TD3's −Q₁ or SAC's soft loss, in the actor's
+// weights with the critics frozen at the same snapshot)
+use run::NetKind;
 
 fn finite_row(run: &run::Run, role: run::Role, k: usize) -> Result<&[f64], LandscapeError> {
     let s = run
@@ -51,14 +36,14 @@ fn finite_row(run: &run::Run, role: run::Role, k: usize) -> Result<&[f64], Lands
 /// actor` takes them).
 pub fn with_hessian<R>(
     run: &run::Run,
-    target: Target,
+    target: NetKind,
     label: &str,
     k: usize,
     f: impl FnOnce(&dyn Hessian) -> R,
 ) -> Result<R, LandscapeError> {
     let a = run.analysis();
     match target {
-        Target::Critic => {
+        NetKind::Critic => {
             let b = run.reference(label)?;
             let x = crate::hvp::joined(&b.states, &b.actions, b.states.len() / b.state_dim);
             let net = &a.networks.critic;
@@ -78,7 +63,7 @@ pub fn with_hessian<R>(
             );
             Ok(f(&h))
         }
-        Target::Actor => {
+        NetKind::Actor => {
             let w = finite_row(run, run::Role::Actor, k)?;
             let frozen = frozen_biases(&a.networks.actor.mlp, a.networks.actor.bias);
             match &a.actor_loss {
@@ -128,7 +113,7 @@ pub const TRACE_SAMPLES: usize = 10;
 /// The curvature of `run`'s critic match loss (its critics side by side: a block-diagonal
 /// Hessian) at snapshot `k`, on reference batch `label`'s frozen targets.
 pub fn match_curvature(run: &run::Run, label: &str, k: usize) -> Result<Curvature, LandscapeError> {
-    with_hessian(run, Target::Critic, label, k, |h| {
+    with_hessian(run, NetKind::Critic, label, k, |h| {
         let s = lanczos(h, &LanczosOptions::new(1))?;
         let (t, b) = (s.top[0], s.bottom[0]);
         Ok(Curvature {
@@ -151,7 +136,7 @@ pub struct TopPair {
 /// [`TopPair`] at snapshot `k`, by Lanczos from a start seeded with `seed`.
 pub fn top_pair(
     run: &run::Run,
-    target: Target,
+    target: NetKind,
     label: &str,
     k: usize,
     seed: u64,
@@ -178,7 +163,7 @@ pub fn top_pair(
 /// `rlscape hessian`'s choices.
 #[derive(Clone, Debug)]
 pub struct Options {
-    pub target: Target,
+    pub target: NetKind,
     pub reference: crate::Reference,
     /// the snapshot (default: the reference's)
     pub snapshot: Option<usize>,
@@ -200,7 +185,7 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            target: Target::Critic,
+            target: NetKind::Critic,
             reference: crate::Reference::Final,
             snapshot: None,
             top: 20,
@@ -219,7 +204,7 @@ impl Default for Options {
 /// `hessian.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
-    pub net: Target,
+    pub net: NetKind,
     /// the loss as the run's analysis section defines it
     pub loss: serde_json::Value,
     pub reference: String,
@@ -313,8 +298,8 @@ pub fn analyse_with(
     let step = run.step.get(k).copied().unwrap_or(0);
     let a = run.analysis();
     let loss = match o.target {
-        Target::Critic => serde_json::to_value(&a.critic_loss),
-        Target::Actor => serde_json::to_value(&a.actor_loss),
+        NetKind::Critic => serde_json::to_value(&a.critic_loss),
+        NetKind::Actor => serde_json::to_value(&a.actor_loss),
     }
     .expect("serialises");
     with_hessian(run, o.target, &label, k, |h| {
