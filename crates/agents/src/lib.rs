@@ -4,6 +4,7 @@
 
 pub mod adhdp;
 pub mod config;
+pub mod replay;
 pub mod sac;
 
 pub use adhdp::AdhdpConfig;
