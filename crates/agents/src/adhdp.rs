@@ -394,6 +394,67 @@ impl AdhdpConfig {
     }
 }
 
+impl crate::algorithm::Section for AdhdpConfig {
+    const NAME: &'static str = "adhdp";
+    fn check(&self) -> Result<(), String> {
+        self.validate()
+    }
+}
+
+impl crate::algorithm::AlgorithmSpec for AdhdpConfig {
+    fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    fn networks(&self, plant: &Plant) -> run::Networks {
+        AdhdpConfig::networks(self, plant)
+    }
+
+    fn analysis(&self, plant: &Plant) -> run::Analysis {
+        AdhdpConfig::analysis(self, plant)
+    }
+
+    fn sized_nets(&self, plant: &Plant) -> Vec<crate::algorithm::SizedNets> {
+        let n = AdhdpConfig::networks(self, plant);
+        vec![
+            ("adhdp.critic_hidden", vec![n.critic.mlp.layers.clone()]),
+            ("adhdp.actor_hidden", vec![n.actor.mlp.layers.clone()]),
+        ]
+    }
+
+    fn check_with(
+        &self,
+        _plant: &Plant,
+        record: &crate::config::RecordConfig,
+    ) -> Result<(), crate::config::ConfigError> {
+        if let Some(&e) = record
+            .reference_episodes
+            .iter()
+            .find(|&&e| e == 0 || e > self.episodes)
+        {
+            return Err(crate::config::err(format!(
+                "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
+                self.episodes
+            )));
+        }
+        Ok(())
+    }
+
+    fn episodic_references(&self) -> bool {
+        true
+    }
+
+    fn train(
+        &self,
+        cfg: &Config,
+        writer: RunWriter,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Outcome, RunError> {
+        train(cfg, self, writer, stop, progress)
+    }
+}
+
 /// A floating-point type the learner's networks run in. f64 is the reference arithmetic
 /// (every chapter-2 result depends on its bits); f32 sums the clipping norm in vectorised lanes,
 /// since no earlier result pins its order.

@@ -2,7 +2,10 @@
 //! validation. Every error is one line naming the key and what to change.
 
 use crate::adhdp::AdhdpConfig;
+pub use crate::algorithm::Algorithm;
+use crate::algorithm::{choices, AlgorithmSpec};
 use crate::sac::SacConfig;
+use crate::ALGORITHMS;
 use plants::Plant;
 use serde::{Deserialize, Serialize};
 
@@ -10,7 +13,7 @@ use serde::{Deserialize, Serialize};
 #[error("{0}")]
 pub struct ConfigError(pub String);
 
-fn err(msg: impl Into<String>) -> ConfigError {
+pub(crate) fn err(msg: impl Into<String>) -> ConfigError {
     ConfigError(msg.into())
 }
 
@@ -26,27 +29,6 @@ pub struct RecordConfig {
     pub state_every: u64,
 }
 
-/// The learning algorithm, with its settings: the one place that knows which trainer a config
-/// (and so a run) belongs to. Everything a run's analysis needs to know of it goes into the
-/// run's analysis section ([`Config::analysis`]), so nothing downstream asks.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Algorithm {
-    /// online ADHDP (chapter 2, chapter-4 variants)
-    Adhdp(AdhdpConfig),
-    /// Soft Actor-Critic with SB3 semantics (chapter 3)
-    Sac(SacConfig),
-}
-
-impl Algorithm {
-    /// The config's `algorithm` value and its section's name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Algorithm::Adhdp(_) => "adhdp",
-            Algorithm::Sac(_) => "sac",
-        }
-    }
-}
-
 /// A whole training configuration, resolved.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
@@ -56,7 +38,13 @@ pub struct Config {
     pub record: RecordConfig,
 }
 
-const TOP_KEYS: &[&str] = &["algorithm", "seed", "plant", "adhdp", "sac", "record"];
+/// The config's top-level keys: every algorithm's section between the plant and the record.
+fn top_keys() -> Vec<&'static str> {
+    let mut keys = vec!["algorithm", "seed", "plant"];
+    keys.extend(ALGORITHMS.iter().map(|e| e.name));
+    keys.push("record");
+    keys
+}
 
 impl Config {
     /// Parse `text` (TOML), apply `sets` ("key.path=value", value parsed as a TOML literal or
@@ -71,27 +59,37 @@ impl Config {
         for s in sets {
             apply_set(&mut root, s)?;
         }
+        let top = top_keys();
         for k in root.keys() {
-            if !TOP_KEYS.contains(&k.as_str()) {
+            if !top.contains(&k.as_str()) {
                 return Err(err(format!(
                     "config: `{k}` is not a known key (expected one of {})",
-                    TOP_KEYS.join(", ")
+                    top.join(", ")
                 )));
             }
         }
-        let name = match root.get("algorithm") {
+        let names: Vec<&str> = ALGORITHMS.iter().map(|e| e.name).collect();
+        let entry = match root.get("algorithm") {
             None => {
-                return Err(err(
-                    "config: `algorithm` is missing; set algorithm = \"adhdp\"",
-                ))
-            }
-            Some(toml::Value::String(s)) if s == "adhdp" || s == "sac" => s.clone(),
-            Some(v) => {
                 return Err(err(format!(
-                    "config: algorithm = {v} is not supported; use \"adhdp\" or \"sac\""
+                    "config: `algorithm` is missing; set algorithm = \"{}\"",
+                    names[0]
                 )))
             }
+            Some(v) => match v
+                .as_str()
+                .and_then(|s| ALGORITHMS.iter().find(|e| e.name == s))
+            {
+                Some(e) => e,
+                None => {
+                    return Err(err(format!(
+                        "config: algorithm = {v} is not supported; use {}",
+                        choices(&names)
+                    )))
+                }
+            },
         };
+        let name = entry.name;
         let seed = match root.get("seed") {
             None => 0,
             Some(toml::Value::Integer(i)) if *i >= 0 => *i as u64,
@@ -102,43 +100,15 @@ impl Config {
             }
         };
         let plant = resolve_plant(root.get("plant"))?;
-        let other = if name == "sac" { "adhdp" } else { "sac" };
-        if root.contains_key(other) {
+        if let Some(other) = names.iter().find(|&&o| o != name && root.contains_key(o)) {
             return Err(err(format!(
                 "config: [{other}] is set but algorithm = \"{name}\"; remove [{other}] or change algorithm"
             )));
         }
         let record: RecordConfig = section(&root, "record")?;
-        let algorithm = if name == "sac" {
-            let sac: SacConfig = section(&root, "sac")?;
-            sac.validate().map_err(|m| err(format!("sac.{m}")))?;
-            if plant.kind() == "cartpole-discrete" {
-                return Err(err(
-                    "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
-                ));
-            }
-            if !record.reference_episodes.is_empty() {
-                return Err(err(
-                    "record.reference_episodes: SAC records its reference batches at sac.reference_steps; remove it",
-                ));
-            }
-            Algorithm::Sac(sac)
-        } else {
-            let adhdp: AdhdpConfig = section(&root, "adhdp")?;
-            adhdp.validate().map_err(|m| err(format!("adhdp.{m}")))?;
-            if let Some(&e) = record
-                .reference_episodes
-                .iter()
-                .find(|&&e| e == 0 || e > adhdp.episodes)
-            {
-                return Err(err(format!(
-                    "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
-                    adhdp.episodes
-                )));
-            }
-            Algorithm::Adhdp(adhdp)
-        };
-        check_fits(&algorithm, &plant)?;
+        let algorithm = entry.parse(&root)?;
+        algorithm.spec().check_with(&plant, &record)?;
+        check_fits(algorithm.spec(), &plant)?;
         Ok(Config {
             algorithm,
             seed,
@@ -150,11 +120,7 @@ impl Config {
     /// The resolved config as recorded in the manifest: `algorithm`, `seed`, `plant`, the
     /// algorithm's own section and `record`.
     pub fn to_json(&self) -> serde_json::Value {
-        let section = match &self.algorithm {
-            Algorithm::Adhdp(a) => serde_json::to_value(a),
-            Algorithm::Sac(s) => serde_json::to_value(s),
-        }
-        .expect("config serialises");
+        let section = self.algorithm.spec().to_json();
         let name = self.algorithm.name();
         serde_json::json!({
             "algorithm": name,
@@ -167,42 +133,34 @@ impl Config {
 
     /// The ADHDP settings, when the algorithm is ADHDP.
     pub fn adhdp(&self) -> Option<&AdhdpConfig> {
-        match &self.algorithm {
-            Algorithm::Adhdp(a) => Some(a),
-            Algorithm::Sac(_) => None,
-        }
+        self.algorithm.settings()
     }
 
     /// The SAC settings, when the algorithm is SAC.
     pub fn sac(&self) -> Option<&SacConfig> {
-        match &self.algorithm {
-            Algorithm::Sac(s) => Some(s),
-            Algorithm::Adhdp(_) => None,
-        }
+        self.algorithm.settings()
+    }
+
+    /// Whether a reference batch can be asked for at any episode by training the config again
+    /// with `record.reference_episodes` (ADHDP's episode snapshots); the step-based learners
+    /// take theirs at their own `reference_steps`.
+    pub fn episodic_references(&self) -> bool {
+        self.algorithm.spec().episodic_references()
     }
 
     /// The networks the run's analysis section describes.
     pub fn networks(&self) -> run::Networks {
-        match &self.algorithm {
-            Algorithm::Adhdp(a) => a.networks(&self.plant),
-            Algorithm::Sac(s) => s.networks(&self.plant),
-        }
+        self.algorithm.spec().networks(&self.plant)
     }
 
     /// Discount factor of the configured algorithm.
     pub fn gamma(&self) -> f64 {
-        match &self.algorithm {
-            Algorithm::Adhdp(a) => a.gamma,
-            Algorithm::Sac(s) => s.gamma,
-        }
+        self.algorithm.spec().gamma()
     }
 
     /// The run's analysis section: what its losses are, written as data.
     pub fn analysis(&self) -> run::Analysis {
-        match &self.algorithm {
-            Algorithm::Adhdp(a) => a.analysis(&self.plant),
-            Algorithm::Sac(s) => s.analysis(&self.plant),
-        }
+        self.algorithm.spec().analysis(&self.plant)
     }
 
     /// What the run's manifest records of this config.
@@ -238,23 +196,9 @@ fn params(layers: &[usize]) -> f64 {
 /// request's work (`run::limits`), before anything is allocated: a network that cannot fit is
 /// refused naming its width field and the largest width that fits, an episode naming
 /// `plant.max_steps`.
-fn check_fits(algorithm: &Algorithm, plant: &Plant) -> Result<(), ConfigError> {
+fn check_fits(algorithm: &dyn AlgorithmSpec, plant: &Plant) -> Result<(), ConfigError> {
     // (hidden-layer widths' field, the nets' layer lists it sets)
-    let nets = match algorithm {
-        Algorithm::Adhdp(a) => {
-            let n = a.networks(plant);
-            vec![
-                ("adhdp.critic_hidden", vec![n.critic.mlp.layers.clone()]),
-                ("adhdp.actor_hidden", vec![n.actor.mlp.layers.clone()]),
-            ]
-        }
-        Algorithm::Sac(s) => {
-            let n = s.networks(plant);
-            // the twin critics and the actor
-            let c = n.critic.mlp.layers.clone();
-            vec![("sac.hidden", vec![c.clone(), c, n.actor.mlp.layers.clone()])]
-        }
-    };
+    let nets = algorithm.sized_nets(plant);
     // every hidden width of the field's nets capped at w
     let capped = |ls: &[Vec<usize>], w: usize| -> f64 {
         ls.iter()
@@ -308,10 +252,7 @@ fn check_fits(algorithm: &Algorithm, plant: &Plant) -> Result<(), ConfigError> {
     )
     .map_err(err)?;
     // a rollout step is the actor's forward and the plant's own step
-    let actor = match algorithm {
-        Algorithm::Adhdp(a) => a.networks(plant).actor,
-        Algorithm::Sac(s) => s.networks(plant).actor,
-    };
+    let actor = algorithm.networks(plant).actor;
     run::limits::check_work(
         "plant.max_steps",
         h,
@@ -325,7 +266,8 @@ fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-fn section<T: serde::de::DeserializeOwned + Default>(
+/// Section `name` of `root` (absent: the defaults), an error naming the key that fails.
+pub(crate) fn section<T: serde::de::DeserializeOwned + Default>(
     root: &toml::Table,
     name: &str,
 ) -> Result<T, ConfigError> {

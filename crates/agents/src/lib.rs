@@ -1,15 +1,24 @@
 //! Learners that train controllers and write runs (`rlscape-run/3`). The algorithm is a type
-//! here ([`Algorithm`]) and nowhere else: each one writes what its run's analysis needs into the
-//! run's analysis section, and analysis reads the runs, never this crate.
+//! here ([`Algorithm`], one of [`ALGORITHMS`]) and nowhere else: each one writes what its run's
+//! analysis needs into the run's analysis section, and analysis reads the runs, never this crate.
 
 pub mod adhdp;
+pub mod algorithm;
 pub mod config;
 pub mod replay;
 pub mod sac;
 
 pub use adhdp::AdhdpConfig;
+pub use algorithm::{AlgorithmSpec, Entry, Section};
 pub use config::{Algorithm, Config, ConfigError};
 pub use sac::SacConfig;
+
+/// Every algorithm `rlscape train` knows, one line each: the only list of them. The config's
+/// `algorithm` values, its sections and their errors all come from here.
+pub static ALGORITHMS: &[Entry] = &[
+    Entry::of::<AdhdpConfig>(),
+    Entry::of::<SacConfig>(),
+];
 
 use run::{RunError, RunWriter};
 use std::sync::atomic::AtomicBool;
@@ -47,8 +56,5 @@ pub fn train(
     stop: &AtomicBool,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Outcome, RunError> {
-    match &cfg.algorithm {
-        Algorithm::Adhdp(a) => adhdp::train(cfg, a, writer, stop, progress),
-        Algorithm::Sac(s) => sac::train(cfg, s, writer, stop, progress),
-    }
+    cfg.algorithm.spec().train(cfg, writer, stop, progress)
 }

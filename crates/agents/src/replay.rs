@@ -2,6 +2,7 @@
 //! the networks' dtype and where reference batches come from.
 
 use nn::Scalar;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 fn c<T: Scalar>(v: f64) -> T {
@@ -155,5 +156,48 @@ impl<T: Scalar> ReplayBuffer<T> {
         rows(&self.rewards, 1, &mut b.rewards);
         rows(&self.next_obs, n, &mut b.next_obs);
         rows(&self.dones, 1, &mut b.dones);
+    }
+}
+
+/// The rows of a reference batch (SPEC §4) into `b`: `size` transitions drawn by `pick` from
+/// the replay buffer, or from a deterministic rollout of the policy `act` (state → action in
+/// [−1, 1]) from the plant's initial state, in the rollout's order. Returns how many.
+pub fn reference_rows<T: Scalar>(
+    source: ReferenceSource,
+    size: usize,
+    plant: &plants::Plant,
+    buf: &ReplayBuffer<T>,
+    pick: &mut ChaCha8Rng,
+    mut act: impl FnMut(&[f64], &mut [f64]),
+    b: &mut Batch<T>,
+) -> usize {
+    let (n, m) = (plant.state_dim(), plant.action_dim());
+    match source {
+        ReferenceSource::Replay => {
+            let k = size.min(buf.len());
+            let idx = rand::seq::index::sample(pick, buf.len(), k).into_vec();
+            buf.gather(&idx, b);
+            k
+        }
+        ReferenceSource::Rollout => {
+            let mut roll = ReplayBuffer::<T>::new(plant.max_steps(), n, m);
+            let (mut x, mut a) = (plant.initial_state(), vec![0.0; m]);
+            let bound = plant.action_bound();
+            for _ in 0..plant.max_steps() {
+                act(&x, &mut a);
+                let s = x.clone();
+                let u: Vec<f64> = a.iter().map(|v| v * bound).collect();
+                let o = plant.step(&mut x, &u);
+                roll.push(&s, &a, -o.cost, &x, o.failed);
+                if o.failed || !x.iter().all(|v| v.is_finite()) {
+                    break;
+                }
+            }
+            let k = size.min(roll.len());
+            let mut idx = rand::seq::index::sample(pick, roll.len(), k).into_vec();
+            idx.sort_unstable();
+            roll.gather(&idx, b);
+            k
+        }
     }
 }

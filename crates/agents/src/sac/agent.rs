@@ -3,7 +3,7 @@
 
 use super::config::SacConfig;
 use super::losses::{temperature_loss, Params, Sac, SacWorkspace};
-use crate::replay::{Batch, ReferenceSource, ReplayBuffer};
+use crate::replay::{reference_rows, Batch, ReplayBuffer};
 use nn::squashed::{concat_rows, ActorWorkspace};
 use nn::{Adam, Scalar, Workspace};
 use rand::{Rng, SeedableRng};
@@ -338,34 +338,15 @@ impl<T: Scalar> Agent<T> {
         let mut pick = ChaCha8Rng::seed_from_u64(seed);
         pick.set_stream(7);
         let mut b = Batch::<T>::default();
-        let count = match cfg.reference_source {
-            ReferenceSource::Replay => {
-                let k = cfg.reference_size.min(buf.len());
-                let idx = rand::seq::index::sample(&mut pick, buf.len(), k).into_vec();
-                buf.gather(&idx, &mut b);
-                k
-            }
-            ReferenceSource::Rollout => {
-                let mut roll = ReplayBuffer::<T>::new(plant.max_steps(), n, m);
-                let (mut x, mut a) = (plant.initial_state(), vec![0.0; m]);
-                let bound = plant.action_bound();
-                for _ in 0..plant.max_steps() {
-                    self.act_deterministic(&x, &mut a);
-                    let s = x.clone();
-                    let u: Vec<f64> = a.iter().map(|v| v * bound).collect();
-                    let o = plant.step(&mut x, &u);
-                    roll.push(&s, &a, -o.cost, &x, o.failed);
-                    if o.failed || !x.iter().all(|v| v.is_finite()) {
-                        break;
-                    }
-                }
-                let k = cfg.reference_size.min(roll.len());
-                let mut idx = rand::seq::index::sample(&mut pick, roll.len(), k).into_vec();
-                idx.sort_unstable();
-                roll.gather(&idx, &mut b);
-                k
-            }
-        };
+        let count = reference_rows(
+            cfg.reference_source,
+            cfg.reference_size,
+            plant,
+            buf,
+            &mut pick,
+            |x, a| self.act_deterministic(x, a),
+            &mut b,
+        );
         b.next_noise = (0..count * m)
             .map(|_| c::<T>(pick.sample::<f64, _>(StandardNormal)))
             .collect();

@@ -41,7 +41,7 @@ pub(super) fn mid_learning_run(
     run: &run::Run,
     dir: &Path,
 ) -> Result<Option<(u64, PathBuf)>> {
-    if !matches!(cfg.algorithm, agents::Algorithm::Adhdp(_)) {
+    if !cfg.episodic_references() {
         return Err(anyhow::anyhow!(
             "reference \"mid-learning\" is for ADHDP runs (episode snapshots); give a SAC run `step-N`"
         ));
