@@ -141,6 +141,11 @@ impl Config {
         self.algorithm.settings()
     }
 
+    /// The TD3 settings, when the algorithm is TD3.
+    pub fn td3(&self) -> Option<&crate::td3::Td3Config> {
+        self.algorithm.settings()
+    }
+
     /// Whether a reference batch can be asked for at any episode by training the config again
     /// with `record.reference_episodes` (ADHDP's episode snapshots); the step-based learners
     /// take theirs at their own `reference_steps`.

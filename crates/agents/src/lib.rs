@@ -7,17 +7,20 @@ pub mod algorithm;
 pub mod config;
 pub mod replay;
 pub mod sac;
+pub mod td3;
 
 pub use adhdp::AdhdpConfig;
 pub use algorithm::{AlgorithmSpec, Entry, Section};
 pub use config::{Algorithm, Config, ConfigError};
 pub use sac::SacConfig;
+pub use td3::Td3Config;
 
 /// Every algorithm `rlscape train` knows, one line each: the only list of them. The config's
 /// `algorithm` values, its sections and their errors all come from here.
 pub static ALGORITHMS: &[Entry] = &[
     Entry::of::<AdhdpConfig>(),
     Entry::of::<SacConfig>(),
+    Entry::of::<Td3Config>(),
 ];
 
 use run::{RunError, RunWriter};

@@ -1,10 +1,12 @@
 //! Every key of every config section, given a value of the wrong type through `--set`, is
-//! refused with an error naming the full key (issue 17: serde's messages lost it).
+//! refused with an error naming the full key (issue 17: serde's messages lost it); the errors
+//! about the algorithm come from the registry, whatever the number of algorithms.
 
 use agents::Config;
 
 const ADHDP: &str = include_str!("../../../configs/ch2-adhdp-cartpole.toml");
 const SAC: &str = include_str!("../../../configs/ch3-sac-spacecraft.toml");
+const TD3: &str = include_str!("../../../configs/ch3-td3-spacecraft.toml");
 const EULER: &str = include_str!("../../../configs/ch2-adhdp-spacecraft.toml");
 
 fn refused_naming(base: &str, key: &str, value: &toml::Value) {
@@ -30,11 +32,17 @@ fn refused_naming(base: &str, key: &str, value: &toml::Value) {
 #[test]
 fn a_wrong_typed_value_is_refused_naming_its_full_key() {
     let mut n = 0;
-    for (base, section) in [(ADHDP, "adhdp"), (SAC, "sac"), (ADHDP, "record")] {
+    for (base, section) in [
+        (ADHDP, "adhdp"),
+        (SAC, "sac"),
+        (TD3, "td3"),
+        (ADHDP, "record"),
+    ] {
         let cfg = Config::from_toml(base, &[]).unwrap();
         let table = match section {
             "adhdp" => toml::Table::try_from(cfg.adhdp().unwrap()).unwrap(),
             "sac" => toml::Table::try_from(cfg.sac().unwrap()).unwrap(),
+            "td3" => toml::Table::try_from(cfg.td3().unwrap()).unwrap(),
             _ => toml::Table::try_from(&cfg.record).unwrap(),
         };
         for (k, v) in table {
@@ -79,4 +87,95 @@ fn a_set_value_that_is_not_toml_is_an_error_not_a_string() {
         .unwrap()
         .to_string();
     assert!(e.contains("adhdp.episodes"), "{e}");
+}
+
+fn error(base: &str, sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let e = Config::from_toml(base, &sets).err().unwrap().to_string();
+    assert!(!e.contains('\n'), "{e}");
+    e
+}
+
+#[test]
+fn the_algorithm_errors_name_every_registered_algorithm() {
+    let names: Vec<&str> = agents::ALGORITHMS.iter().map(|e| e.name).collect();
+    assert_eq!(names, ["adhdp", "sac", "td3"]);
+    assert_eq!(
+        error(SAC, &["algorithm=ppo"]),
+        r#"config: algorithm = "ppo" is not supported; use "adhdp", "sac" or "td3""#
+    );
+    assert_eq!(
+        error(SAC, &["algorithm=3"]),
+        r#"config: algorithm = 3 is not supported; use "adhdp", "sac" or "td3""#
+    );
+    assert_eq!(
+        error(&SAC.replace("algorithm = \"sac\"", ""), &[]),
+        r#"config: `algorithm` is missing; set algorithm = "adhdp""#
+    );
+    assert_eq!(
+        error(SAC, &["oops.x=1"]),
+        "config: `oops` is not a known key (expected one of algorithm, seed, plant, adhdp, sac, td3, record)"
+    );
+    // every section but the chosen one's is refused, naming it
+    for (base, name) in [(ADHDP, "adhdp"), (SAC, "sac"), (TD3, "td3")] {
+        for other in names.iter().filter(|&&o| o != name) {
+            assert_eq!(
+                error(base, &[&format!("{other}.gamma=0.9")]),
+                format!(
+                    "config: [{other}] is set but algorithm = \"{name}\"; remove [{other}] or change algorithm"
+                )
+            );
+        }
+    }
+}
+
+#[test]
+fn td3s_settings_are_checked_one_line_each() {
+    assert_eq!(error(TD3, &["td3.lr=-1.0"]), "td3.lr = -1 must be > 0");
+    assert_eq!(
+        error(TD3, &["td3.policy_delay=0"]),
+        "td3.policy_delay must be at least 1"
+    );
+    assert_eq!(
+        error(TD3, &["td3.net_arch=[400, 0]"]),
+        "td3.net_arch = [400, 0]: every hidden width must be at least 1, e.g. [400, 300]"
+    );
+    assert_eq!(
+        error(TD3, &["td3.target_noise_clip=-0.1"]),
+        "td3.target_noise_clip = -0.1 must be ≥ 0"
+    );
+    assert_eq!(
+        error(TD3, &["plant.preset=cartpole-discrete"]),
+        "plant.preset: TD3 needs a continuous action; use cartpole-continuous or a spacecraft"
+    );
+    assert_eq!(
+        error(TD3, &["record.reference_episodes=[1]"]),
+        "record.reference_episodes: TD3 records its reference batches at td3.reference_steps; remove it"
+    );
+    let e = error(TD3, &["td3.net_arch=[4000000, 4000000]"]);
+    assert!(e.starts_with("td3.net_arch: networks of "), "{e}");
+    // SB3's defaults where the file says nothing
+    let cfg = Config::from_toml(
+        "algorithm = \"td3\"\n[plant]\npreset = \"spacecraft-quat-ch3\"",
+        &[],
+    )
+    .unwrap();
+    assert_eq!(cfg.td3().unwrap(), &agents::Td3Config::default());
+    assert_eq!(cfg.gamma(), 0.99);
+    assert!(!cfg.episodic_references());
+    assert_eq!(
+        cfg.to_json()["td3"]["net_arch"],
+        serde_json::json!([400, 300])
+    );
+}
+
+#[test]
+fn configs_compare_by_their_settings() {
+    let a = Config::from_toml(TD3, &[]).unwrap();
+    assert_eq!(a, Config::from_toml(TD3, &[]).unwrap());
+    assert_eq!(a, a.clone());
+    assert_ne!(a, Config::from_toml(TD3, &["td3.tau=0.01".into()]).unwrap());
+    assert_ne!(a, Config::from_toml(SAC, &[]).unwrap());
+    assert!(Config::from_toml(ADHDP, &[]).unwrap().episodic_references());
+    assert!(!Config::from_toml(SAC, &[]).unwrap().episodic_references());
 }

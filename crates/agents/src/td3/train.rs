@@ -1,0 +1,165 @@
+//! The trainer: SB3's `TD3.learn` with one environment, read top to bottom.
+
+use super::agent::{to_f64, Agent};
+use super::config::Td3Config;
+use crate::config::Config;
+use crate::replay::{Dtype, ReplayBuffer};
+use crate::{Outcome, Progress};
+use nn::Scalar;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use run::{RunError, RunWriter};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Train TD3 with the settings `s` of `cfg`, writing the run. Stops early (status
+/// `interrupted`) when `stop` is set, and at the first non-finite or exploded weight or loss
+/// (status `diverged`, the snapshots ending at the last finite one).
+pub(crate) fn train(
+    cfg: &Config,
+    s: &Td3Config,
+    writer: RunWriter,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Outcome, RunError> {
+    match s.dtype {
+        Dtype::F32 => train_in::<f32>(cfg, s, writer, stop, progress),
+        Dtype::F64 => train_in::<f64>(cfg, s, writer, stop, progress),
+    }
+}
+
+fn train_in<T: Scalar>(
+    cfg: &Config,
+    s: &Td3Config,
+    mut writer: RunWriter,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Outcome, RunError> {
+    let started = std::time::Instant::now();
+    let plant = &cfg.plant;
+    let (n, m) = (plant.state_dim(), plant.action_dim());
+    let bound = plant.action_bound();
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut agent = Agent::<T>::new(s, n, m, &mut rng);
+    // exploration, minibatches and noise on their own stream, so they never shift the inits
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng.set_stream(1);
+    let mut buf = ReplayBuffer::<T>::new(s.buffer_size, n, m);
+
+    let mut x = plant.initial_state();
+    let (mut a, mut u) = (vec![0.0; m], vec![0.0; m]);
+    let (mut episode, mut t, mut ep_return) = (1u64, 0u64, 0.0);
+    // the step log's losses: the last gradient step's critic loss and TD error, the last
+    // delayed step's actor loss (SB3 logs an actor loss only from a round with a delayed
+    // step); placeholders 0 until there is one
+    let (mut critic_loss, mut actor_loss, mut td_abs) = (0.0, 0.0, 0.0);
+    let mut last_return = f64::NAN;
+    let mut step = 0;
+    let mut diverged = false;
+    // the parameters of the last snapshot: a diverged run's result and `final` batch
+    let mut saved = agent.params();
+    let mut saved_step = 0;
+    agent.snapshot(&mut writer, 0, 0)?;
+    writer.checkpoint()?;
+    while step < s.total_steps {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        step += 1;
+        t += 1;
+        // uniform random actions until learning starts, then the deterministic policy; SB3
+        // adds the action noise to both and clips to the bound (`_sample_action`)
+        if step <= s.learning_starts {
+            a.iter_mut().for_each(|v| *v = rng.gen_range(-1.0..=1.0));
+        } else {
+            agent.act_deterministic(&x, &mut a);
+        }
+        if s.action_noise > 0.0 {
+            for v in a.iter_mut() {
+                let e: f64 = rng.sample(StandardNormal);
+                *v = (*v + s.action_noise * e).clamp(-1.0, 1.0);
+            }
+        }
+        u.iter_mut().zip(&a).for_each(|(u, &a)| *u = a * bound);
+        let x_prev = x.clone();
+        let o = plant.step(&mut x, &u);
+        let r = -o.cost;
+        ep_return += r;
+        // termination is done; the time limit truncates without done (SB3)
+        buf.push(&x_prev, &a, r, &x, o.failed);
+        // SB3 trains after every `train_freq` env steps once past learning_starts
+        if step > s.learning_starts && step.is_multiple_of(s.train_freq) {
+            for _ in 0..s.gradient_steps {
+                let g = agent.gradient_step(&buf, s, &mut rng);
+                (critic_loss, td_abs) = (g.critic_loss, g.td_abs);
+                actor_loss = g.actor_loss.unwrap_or(actor_loss);
+            }
+        }
+        writer.log_step(step, episode, td_abs, critic_loss, actor_loss, o.cost, &u)?;
+        let rec = &cfg.record;
+        if rec.state_every > 0 && step.is_multiple_of(rec.state_every) {
+            writer.trace_state(step, &x_prev, td_abs)?;
+        }
+        let is_ref = s.reference_steps.contains(&step);
+        let snap_now = step.is_multiple_of(s.snapshot_every) || is_ref || step == s.total_steps;
+        // losses every step; the weights every 64 steps and before every snapshot, so
+        // snapshots stay finite
+        let bad = if !(critic_loss.is_finite() && actor_loss.is_finite()) {
+            Some("critic or actor loss is not finite")
+        } else if step.is_multiple_of(64) || snap_now {
+            agent.finite_below(s.divergence_threshold)
+        } else {
+            None
+        };
+        if let Some(reason) = bad {
+            writer.mark_diverged(step, reason);
+            diverged = true;
+            break;
+        }
+        if o.failed || t == plant.max_steps() as u64 || !x.iter().all(|v| v.is_finite()) {
+            writer.log_episode(episode, t, ep_return, o.failed, s.lr)?;
+            last_return = ep_return;
+            episode += 1;
+            t = 0;
+            ep_return = 0.0;
+            x = plant.initial_state();
+        }
+        if snap_now {
+            agent.snapshot(&mut writer, step, episode)?;
+            (saved, saved_step) = (agent.params(), step);
+            if is_ref {
+                let b = agent.reference(s, plant, &buf, cfg.seed, step);
+                writer.reference(&format!("step-{step}"), &b)?;
+            }
+            writer.checkpoint()?;
+        }
+        if step.is_multiple_of(1000) {
+            progress(Progress {
+                done: step,
+                total: s.total_steps,
+                unit: "steps",
+                message: format!("{} episodes, last return {last_return:.1}", episode - 1),
+            });
+        }
+    }
+    // `final` sits at the last snapshot: an interrupted run gets one where it stopped; a
+    // diverged run goes back to its last finite one, so no batch comes from broken weights
+    if diverged {
+        agent.restore(&saved);
+    } else if saved_step != step {
+        agent.snapshot(&mut writer, step, episode)?;
+        saved_step = step;
+    }
+    let b = agent.reference(s, plant, &buf, cfg.seed, saved_step);
+    writer.set_final(b);
+    let interrupted = !diverged && step < s.total_steps;
+    let manifest = writer.finish(interrupted)?;
+    Ok(Outcome {
+        manifest,
+        critic: to_f64(&agent.critics[0]),
+        actor: to_f64(&agent.actor),
+        total_steps: step,
+        episodes_run: episode - 1,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    })
+}
