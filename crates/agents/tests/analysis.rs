@@ -51,9 +51,14 @@ fn every_preset_reads_from_format_1_with_the_analysis_its_trainer_writes() {
         for cfg in [base, Config::from_toml(&text, &[other]).unwrap()] {
             let written = cfg.analysis();
             written.validate().unwrap();
-            let read = run::Manifest::from_json(&v1_manifest(&cfg))
-                .unwrap()
-                .analysis;
+            let v1 = run::Manifest::from_json(&v1_manifest(&cfg));
+            // format /1 knew ADHDP and SAC; an algorithm added since has no /1 runs to read
+            if !["adhdp", "sac"].contains(&cfg.algorithm.name()) {
+                let e = v1.err().unwrap().to_string();
+                assert!(e.contains("is not one rlscape-run/1 knew"), "{e}");
+                continue;
+            }
+            let read = v1.unwrap().analysis;
             assert_eq!(read, written, "{}", p.display());
             seen.insert((
                 serde_json::to_string(&written.actor_loss).unwrap(),
