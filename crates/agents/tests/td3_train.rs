@@ -167,11 +167,8 @@ fn a_short_run_is_written_reads_back_and_recomputes() {
                 (y - b.td_targets[i]).abs() <= 1e-12 * y.abs().max(1.0),
                 "{label} y[{i}]"
             );
-            for j in 0..m {
-                assert!(
-                    (a2[j] - b.next_actions[i * m + j]).abs() <= 1e-12,
-                    "{label} a′[{i}]"
-                );
+            for (a, w) in a2.iter().zip(&b.next_actions[i * m..(i + 1) * m]) {
+                assert!((a - w).abs() <= 1e-12, "{label} a′[{i}]");
             }
         }
     }
