@@ -141,11 +141,6 @@ impl Config {
         self.algorithm.settings()
     }
 
-    /// The TD3 settings, when the algorithm is TD3.
-    pub fn td3(&self) -> Option<&crate::td3::Td3Config> {
-        self.algorithm.settings()
-    }
-
     /// Whether a reference batch can be asked for at any episode by training the config again
     /// with `record.reference_episodes` (ADHDP's episode snapshots); the step-based learners
     /// take theirs at their own `reference_steps`.
@@ -182,7 +177,7 @@ impl Config {
 }
 
 /// Bytes a network parameter costs while training: the weights, their gradients, the optimiser's
-/// moments, SAC's target copies and the scratch of a step, with room to spare (snapshots go to
+/// moments, the off-policy learners' target copies and the scratch of a step, with room to spare (snapshots go to
 /// disk as they are taken, not to memory).
 const BYTES_PER_PARAMETER: f64 = 24.0 * 8.0;
 /// Bytes one step of an episode holds: the evaluation rollout's state, action and costs (as

@@ -13,20 +13,20 @@ pub use adhdp::AdhdpConfig;
 pub use algorithm::{AlgorithmSpec, Entry, Section};
 pub use config::{Algorithm, Config, ConfigError};
 pub use sac::SacConfig;
-pub use td3::Td3Config;
 
 /// Every algorithm `rlscape train` knows, one line each: the only list of them. The config's
 /// `algorithm` values, its sections and their errors all come from here.
 pub static ALGORITHMS: &[Entry] = &[
     Entry::of::<AdhdpConfig>(),
     Entry::of::<SacConfig>(),
-    Entry::of::<Td3Config>(),
+    Entry::of::<td3::Td3Config>(),
 ];
 
 use run::{RunError, RunWriter};
 use std::sync::atomic::AtomicBool;
 
-/// How far a training has got, reported once per episode (ADHDP) or every 1000 env steps (SAC).
+/// How far a training has got, reported once per episode (ADHDP) or every 1000 env steps (the
+/// step-based learners).
 #[derive(Clone, Debug)]
 pub struct Progress {
     /// episodes or env steps done, of `total`

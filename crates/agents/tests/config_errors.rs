@@ -2,7 +2,13 @@
 //! refused with an error naming the full key (issue 17: serde's messages lost it); the errors
 //! about the algorithm come from the registry, whatever the number of algorithms.
 
+use agents::td3::Td3Config;
 use agents::Config;
+
+/// A config's TD3 settings (the registry's generic accessor: TD3 adds nothing to `Config`).
+fn td3(cfg: &Config) -> &Td3Config {
+    cfg.algorithm.settings::<Td3Config>().unwrap()
+}
 
 const ADHDP: &str = include_str!("../../../configs/ch2-adhdp-cartpole.toml");
 const SAC: &str = include_str!("../../../configs/ch3-sac-spacecraft.toml");
@@ -42,7 +48,7 @@ fn a_wrong_typed_value_is_refused_naming_its_full_key() {
         let table = match section {
             "adhdp" => toml::Table::try_from(cfg.adhdp().unwrap()).unwrap(),
             "sac" => toml::Table::try_from(cfg.sac().unwrap()).unwrap(),
-            "td3" => toml::Table::try_from(cfg.td3().unwrap()).unwrap(),
+            "td3" => toml::Table::try_from(td3(&cfg)).unwrap(),
             _ => toml::Table::try_from(&cfg.record).unwrap(),
         };
         for (k, v) in table {
@@ -160,7 +166,7 @@ fn td3s_settings_are_checked_one_line_each() {
         &[],
     )
     .unwrap();
-    assert_eq!(cfg.td3().unwrap(), &agents::Td3Config::default());
+    assert_eq!(td3(&cfg), &Td3Config::default());
     assert_eq!(cfg.gamma(), 0.99);
     assert!(!cfg.episodic_references());
     assert_eq!(
