@@ -177,8 +177,8 @@ impl Config {
 }
 
 /// Bytes a network parameter costs while training: the weights, their gradients, the optimiser's
-/// moments, the off-policy learners' target copies and the scratch of a step, with room to spare (snapshots go to
-/// disk as they are taken, not to memory).
+/// moments, the off-policy learners' target copies and the scratch of a step, with room to
+/// spare (snapshots go to disk as they are taken, not to memory).
 const BYTES_PER_PARAMETER: f64 = 24.0 * 8.0;
 /// Bytes one step of an episode holds: the evaluation rollout's state, action and costs (as
 /// vectors of their own) and, for ADHDP, the episode's transitions kept for its reference batch.
