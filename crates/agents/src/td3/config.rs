@@ -209,7 +209,7 @@ impl Td3Config {
             labels: run::Labels {
                 td_error: "mean |y − Q₁|".into(),
                 critic_loss: "critic loss MSE₁ + MSE₂".into(),
-                actor_signal: "actor loss −mean Q₁(s, π(s)) (at the last delayed step)".into(),
+                actor_signal: "actor loss −mean Q₁(s, π(s))".into(),
             },
         }
     }
