@@ -178,9 +178,9 @@ pub fn outcome(plant: &Plant, r: &Rollout) -> Outcome {
     if r.failed_at.is_some() {
         return Outcome::Failed;
     }
-    match plant {
-        Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => Outcome::Balanced,
-        _ => {
+    match plant.goal() {
+        plants::Goal::Balance => Outcome::Balanced,
+        plants::Goal::Settle => {
             let n = r.normalised_costs.len();
             let tail = &r.normalised_costs[n - n.div_ceil(10)..];
             if tail.iter().all(|c| *c < 0.01) {

@@ -156,39 +156,6 @@ fn draw_inertia(
     )))
 }
 
-/// `plant` with inertia `j` and its initial attitude turned by `turn` (axis, angle).
-fn perturbed(
-    plant: &Plant,
-    j: [[f64; 3]; 3],
-    turn: Option<([f64; 3], f64)>,
-    horizon: usize,
-) -> Plant {
-    let mut p = plant.clone();
-    match &mut p {
-        Plant::SpacecraftQuat(s) => {
-            s.inertia = j;
-            s.max_steps = horizon;
-            if let Some((axis, angle)) = turn {
-                let dq = plants::math::quat_from_axis_angle(&axis, angle);
-                let q0 = plants::math::quat_normalised(&s.initial_quaternion);
-                s.initial_quaternion = plants::math::quat_mul(&dq, &q0);
-            }
-        }
-        Plant::SpacecraftEuler(s) => {
-            s.inertia = j;
-            s.max_steps = horizon;
-            if let Some((axis, angle)) = turn {
-                // the Euler plant's angles moved along the axis by the angle (small turns)
-                for (k, a) in axis.iter().enumerate() {
-                    s.initial_state[k] += a * angle;
-                }
-            }
-        }
-        _ => unreachable!("checked: a spacecraft"),
-    }
-    p
-}
-
 /// One sampled plant's flight.
 struct Flight {
     inertia: [[f64; 3]; 3],
@@ -213,16 +180,12 @@ pub fn robustness(
                 .unwrap_or("no environment named")
         ))
     })?;
-    let nominal = match plant {
-        Plant::SpacecraftQuat(s) => s.inertia,
-        Plant::SpacecraftEuler(s) => s.inertia,
-        other => {
-            return Err(EvalError(format!(
-                "robustness over inertias needs a spacecraft plant; this run's is `{}`",
-                other.kind()
-            )))
-        }
-    };
+    let nominal = plant.inertia().ok_or_else(|| {
+        EvalError(format!(
+            "robustness over inertias needs a spacecraft plant; this run's is `{}`",
+            plant.kind()
+        ))
+    })?;
     if opts.plants == 0 {
         return Err(EvalError(
             "--plants 0: sample at least one plant (256 by default)".into(),
@@ -287,7 +250,7 @@ pub fn robustness(
     let policy = Policy::of(a);
     let w = run.actor.row(run.actor.rows - 1);
     let fly = |p: &Plant| evaluate(p, policy, w, a.gamma).1;
-    let nominal_j = fly(&perturbed(plant, nominal, None, horizon)).j_tilde_h;
+    let nominal_j = fly(&plant.with_inertia(nominal, None, horizon).expect("a spacecraft")).j_tilde_h;
     let n = opts.plants;
     let mut sizes = vec![];
     let (mut inertia, mut jh, mut success) = (vec![], vec![], vec![]);
@@ -309,7 +272,7 @@ pub fn robustness(
                         opts.attitude_deg.to_radians() * rng.gen_range(0.0..=1.0),
                     )
                 });
-                let e = fly(&perturbed(plant, j, turn, horizon));
+                let e = fly(&plant.with_inertia(j, turn, horizon).expect("a spacecraft"));
                 tick();
                 Ok(Flight {
                     inertia: j,

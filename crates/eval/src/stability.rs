@@ -35,66 +35,6 @@ pub struct Linear {
     pub action_at_target: Vec<f64>,
 }
 
-/// The state ↔ linearisation coordinates of a plant.
-#[derive(Clone, Copy)]
-enum Chart {
-    Plain(usize),
-    /// 7 states (q₀..q₃, ω), 6 coordinates (q₁..q₃, ω)
-    Quat,
-}
-
-impl Chart {
-    fn of(plant: &Plant) -> Result<Chart, EvalError> {
-        match plant {
-            Plant::SpacecraftQuat(_) => Ok(Chart::Quat),
-            Plant::SpacecraftEuler(_) | Plant::CartpoleContinuous(_) => Ok(Chart::Plain(plant.state_dim())),
-            Plant::CartpoleDiscrete(_) => Err(EvalError(
-                "the discrete cart-pole's force is bang-bang (±F by the action's sign): it has no linearisation; use a continuous plant".into(),
-            )),
-        }
-    }
-    fn dim(self) -> usize {
-        match self {
-            Chart::Plain(n) => n,
-            Chart::Quat => 6,
-        }
-    }
-    fn state(self, e: &[f64]) -> Vec<f64> {
-        match self {
-            Chart::Plain(_) => e.to_vec(),
-            Chart::Quat => {
-                let q0 = (1.0 - e[..3].iter().map(|v| v * v).sum::<f64>())
-                    .max(0.0)
-                    .sqrt();
-                let mut x = vec![q0];
-                x.extend_from_slice(e);
-                x
-            }
-        }
-    }
-    fn coords(self, x: &[f64]) -> Vec<f64> {
-        match self {
-            Chart::Plain(_) => x.to_vec(),
-            Chart::Quat => {
-                // q and −q are one attitude: the hemisphere q₀ ≥ 0
-                let s = if x[0] < 0.0 { -1.0 } else { 1.0 };
-                let n = x[..4].iter().map(|v| v * v).sum::<f64>().sqrt();
-                let mut e: Vec<f64> = x[1..4].iter().map(|v| s * v / n).collect();
-                e.extend_from_slice(&x[4..7]);
-                e
-            }
-        }
-    }
-    fn names(self, plant: &Plant) -> Vec<String> {
-        match self {
-            Chart::Plain(_) => plant.state_names().iter().map(|s| s.to_string()).collect(),
-            Chart::Quat => ["q1", "q2", "q3", "w1", "w2", "w3"]
-                .map(String::from)
-                .to_vec(),
-        }
-    }
-}
-
 const H: f64 = 1e-6;
 
 /// A map of the plant state: the action u(x), or its gain ∂u/∂x [m × state_dim] row-major.
@@ -104,7 +44,7 @@ pub type OfState<'a> = &'a dyn Fn(&[f64]) -> Vec<f64>;
 /// linearised at the target. `gain(x)`, when given, is ∂u/∂x [m × state_dim] row-major, exact;
 /// else K is a central difference too.
 pub fn linearise(plant: &Plant, u: OfState, gain: Option<OfState>) -> Result<Linear, EvalError> {
-    let chart = Chart::of(plant)?;
+    let chart = plant.chart().map_err(|e| EvalError(e.message))?;
     let n = chart.dim();
     let e0 = vec![0.0; n];
     let x0 = chart.state(&e0);
@@ -146,11 +86,7 @@ pub fn linearise(plant: &Plant, u: OfState, gain: Option<OfState>) -> Result<Lin
             let sd = x0.len();
             for r in 0..m {
                 for j in 0..n {
-                    let xi = match chart {
-                        Chart::Plain(_) => j,
-                        Chart::Quat => j + 1,
-                    };
-                    k[r * n + j] = gx[r * sd + xi];
+                    k[r * n + j] = gx[r * sd + chart.state_index(j)];
                 }
             }
         }
@@ -258,7 +194,7 @@ pub struct Stability {
 
 pub fn stability(run: &run::Run) -> Result<Stability, EvalError> {
     let plant = crate::surface::plant_of(run, "closed-loop stability")?;
-    Chart::of(plant)?;
+    plant.chart().map_err(|e| EvalError(e.message))?;
     use rayon::prelude::*;
     let a = run.analysis();
     let rows = (0..run.actor.rows)

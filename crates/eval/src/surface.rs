@@ -175,10 +175,7 @@ pub fn starts(plant: &Plant, k: usize, spread: f64, seed: u64) -> Vec<Vec<f64>> 
                 .iter()
                 .map(|v| v + rng.gen_range(-spread..=spread))
                 .collect();
-            if let Plant::SpacecraftQuat(_) = plant {
-                let n = x[..4].iter().map(|q| q * q).sum::<f64>().sqrt();
-                x[..4].iter_mut().for_each(|q| *q /= n);
-            }
+            plant.project(&mut x);
             x
         })
         .collect()

@@ -219,34 +219,13 @@ fn history_panels(
     actions: &[Vec<f64>],
 ) -> Vec<Panel> {
     let names: Vec<&str> = plant.state_names().into_iter().map(greek).collect();
-    // one unit per axis: angles apart from rates, positions apart from velocities
-    let groups: Vec<(&str, &str, std::ops::Range<usize>)> = match plant {
-        Plant::CartpoleDiscrete(_) | Plant::CartpoleContinuous(_) => vec![
-            ("Pole angle", "rad", 0..1),
-            ("Pole rate", "rad/s", 1..2),
-            ("Cart position", "m", 2..3),
-            ("Cart velocity", "m/s", 3..4),
-        ],
-        Plant::SpacecraftEuler(_) => vec![
-            ("Attitude angles", "rad", 0..3),
-            ("Angular rate", "rad/s", 3..6),
-        ],
-        Plant::SpacecraftQuat(_) => {
-            vec![
-                ("Attitude quaternion", "1", 0..4),
-                ("Angular rate", "rad/s", 4..7),
-            ]
-        }
-    };
-    let actuator = match plant {
-        Plant::CartpoleDiscrete(_) => "its sign pushes with ±F",
-        Plant::CartpoleContinuous(_) => "force / its bound",
-        _ => "torque / u_max",
-    };
+    let groups = plant.state_groups();
+    let actuator = plant.action_label();
     let mut out: Vec<Panel> = groups
         .into_iter()
-        .map(|(title, unit, r)| {
-            let s = r
+        .map(|g| {
+            let s = g
+                .states
                 .map(|i| {
                     series(
                         names[i],
@@ -254,7 +233,7 @@ fn history_panels(
                     )
                 })
                 .collect();
-            panel(title, unit, s, false)
+            panel(g.title, g.unit, s, false)
         })
         .collect();
     let m = actions.first().map(|a| a.len()).unwrap_or(0);

@@ -12,7 +12,8 @@
 //! Modules: `cartpole` (eq. 2.17–2.18, B.8–B.9), `spacecraft_euler` (eq. 2.19–2.21),
 //! `spacecraft_quat` (eq. A.3–A.4, 3.11, 4.12–4.14), `integrate` (RK4, Euler), [`math`]
 //! (3-vectors, 3×3, quaternions), `cost` (normalised cost and its `c_boundary` constants),
-//! `presets`, `validate`, `pd` (Fig. 2.5 baseline).
+//! `presets`, `validate`, `pd` (Fig. 2.5 baseline), `describe` (what the rest of rlscape asks of a
+//! plant: figure panels, the action's unit, the goal, the linearisation chart, the inertia).
 //!
 //! Settled here (the thesis is silent or inconsistent):
 //! - the input is held constant over a step; RK4 (or Euler) is fixed-step, the quaternion is
@@ -26,8 +27,11 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use describe::{Chart, Goal, StateGroup};
+
 mod cartpole;
 mod cost;
+mod describe;
 mod integrate;
 pub mod math;
 mod pd;
@@ -344,6 +348,11 @@ pub struct PdResult {
     /// Kp⁻¹·disturbance, so settling is to that offset, not to zero)
     pub settled_at: Option<f64>,
     pub max_abs_torque: f64,
+}
+
+/// The `pd-baseline` preset's spacecraft (Fig. 2.5: the disturbance and initial angles).
+pub fn pd_preset() -> SpacecraftEuler {
+    presets::pd_baseline()
 }
 
 /// u = −Kp·angles − Kd·ω on the given plant (use `Plant::preset("pd-baseline")`), for `duration` s.

@@ -69,7 +69,7 @@ fn spacecraft_euler() -> SpacecraftEuler {
 /// dt = 0.01 s, not spacecraft-euler's 0.05 s: with Kd = 10·I the closed loop has a fast pole
 /// at −Kd/λ_min(J) ≈ −126 rad/s (λ_min(J) = 0.0793), and RK4 is only stable for
 /// |pole·dt| < 2.785, i.e. dt < 0.022 s; at 0.05 s the PD run diverges numerically.
-fn pd_baseline() -> SpacecraftEuler {
+pub(crate) fn pd_baseline() -> SpacecraftEuler {
     SpacecraftEuler {
         dt: 0.01,
         max_steps: 10_000, // 100 s

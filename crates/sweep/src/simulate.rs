@@ -46,9 +46,7 @@ pub fn simulate(preset: &str, out: &Path, duration: f64) -> Result<()> {
             "--duration {duration}: give a positive number of seconds"
         )));
     }
-    let Some(plants::Plant::SpacecraftEuler(p)) = plants::Plant::preset("pd-baseline") else {
-        unreachable!("pd-baseline is a spacecraft-euler preset")
-    };
+    let p = plants::pd_preset();
     let steps = plants::pd_steps(&p, duration);
     writable_out(out)?;
     if let Some((free, on)) = free_bytes(out) {

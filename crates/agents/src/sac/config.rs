@@ -215,7 +215,7 @@ impl AlgorithmSpec for SacConfig {
     }
 
     fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
-        if plant.kind() == "cartpole-discrete" {
+        if !plant.continuous_action() {
             return Err(err(
                 "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
             ));

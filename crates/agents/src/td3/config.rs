@@ -246,7 +246,7 @@ impl AlgorithmSpec for Td3Config {
     }
 
     fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
-        if plant.kind() == "cartpole-discrete" {
+        if !plant.continuous_action() {
             return Err(err(
                 "plant.preset: TD3 needs a continuous action; use cartpole-continuous or a spacecraft",
             ));
