@@ -5,14 +5,47 @@
 //! [`crate::Config`] holds the chosen one as an [`Algorithm`], so nothing in the crate matches
 //! on which algorithm it is.
 
-use crate::config::{Config, ConfigError, RecordConfig};
-use crate::{Outcome, Progress};
+use crate::section::{ConfigError, RecordConfig};
 use plants::Plant;
 use run::{RunError, RunWriter};
 use std::any::Any;
 use std::fmt::Debug;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+
+/// A whole training configuration, resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    pub algorithm: Algorithm,
+    pub seed: u64,
+    pub plant: Plant,
+    pub record: RecordConfig,
+}
+
+/// How far a training has got, reported once per episode (ADHDP) or every 1000 env steps (the
+/// step-based learners).
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// episodes or env steps done, of `total`
+    pub done: u64,
+    pub total: u64,
+    /// what `done` counts: "episodes" or "steps"
+    pub unit: &'static str,
+    /// a short note for a progress bar (the last episode's length, the last return)
+    pub message: String,
+}
+
+/// What a finished training returns, whichever the algorithm.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub manifest: run::Manifest,
+    /// the final (after a divergence: the last finite) primary critic and actor, in f64
+    pub critic: Vec<f64>,
+    pub actor: Vec<f64>,
+    pub total_steps: u64,
+    pub episodes_run: u64,
+    pub wall_seconds: f64,
+}
 
 /// The layer lists of the networks one hidden-width field sets, for the memory check of
 /// [`Config::from_toml`]: (`sac.hidden`, [critic 1, critic 2, actor]).
@@ -107,7 +140,7 @@ impl Entry {
 }
 
 fn parse<T: Section>(root: &toml::Table) -> Result<Algorithm, ConfigError> {
-    let s: T = crate::config::section(root, T::NAME)?;
+    let s: T = crate::section::section(root, T::NAME)?;
     s.check()
         .map_err(|m| ConfigError(format!("{}.{m}", T::NAME)))?;
     Ok(Algorithm::new(s))

@@ -1,42 +1,13 @@
 //! Training configuration: a TOML file, `--set key=value` overrides, plant presets, and
 //! validation. Every error is one line naming the key and what to change.
 
-use crate::adhdp::AdhdpConfig;
-pub use crate::algorithm::Algorithm;
 use crate::algorithm::{choices, AlgorithmSpec};
-use crate::sac::SacConfig;
+pub use crate::algorithm::{Algorithm, Config};
+use crate::section::{check_finite, err, one_line, section};
+pub use crate::section::{ConfigError, RecordConfig};
 use crate::ALGORITHMS;
 use plants::Plant;
-use serde::{Deserialize, Serialize};
-
-#[derive(Debug, thiserror::Error, PartialEq)]
-#[error("{0}")]
-pub struct ConfigError(pub String);
-
-pub(crate) fn err(msg: impl Into<String>) -> ConfigError {
-    ConfigError(msg.into())
-}
-
-/// What to record besides the per-episode snapshots (SPEC §4).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RecordConfig {
-    /// episodes whose reference batch is kept as `episode-N` (the final one is always kept)
-    pub reference_episodes: Vec<u64>,
-    /// record the actor's weights every this many steps in trace.safetensors (0: off)
-    pub trace_every: u64,
-    /// record the state and its TD error every this many steps (0: off)
-    pub state_every: u64,
-}
-
-/// A whole training configuration, resolved.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Config {
-    pub algorithm: Algorithm,
-    pub seed: u64,
-    pub plant: Plant,
-    pub record: RecordConfig,
-}
+use serde::Deserialize;
 
 /// The config's top-level keys: every algorithm's section between the plant and the record.
 fn top_keys() -> Vec<&'static str> {
@@ -129,16 +100,6 @@ impl Config {
             name: section,
             "record": self.record,
         })
-    }
-
-    /// The ADHDP settings, when the algorithm is ADHDP.
-    pub fn adhdp(&self) -> Option<&AdhdpConfig> {
-        self.algorithm.settings()
-    }
-
-    /// The SAC settings, when the algorithm is SAC.
-    pub fn sac(&self) -> Option<&SacConfig> {
-        self.algorithm.settings()
     }
 
     /// Whether a reference batch can be asked for at any episode by training the config again
@@ -260,52 +221,6 @@ fn check_fits(algorithm: &dyn AlgorithmSpec, plant: &Plant) -> Result<(), Config
         "the evaluation rollout's steps",
     )
     .map_err(err)
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
-
-/// Section `name` of `root` (absent: the defaults), an error naming the key that fails.
-pub(crate) fn section<T: serde::de::DeserializeOwned + Default>(
-    root: &toml::Table,
-    name: &str,
-) -> Result<T, ConfigError> {
-    let Some(v) = root.get(name) else {
-        return Ok(T::default());
-    };
-    check_finite(v, name)?;
-    deserialize_at(v.clone(), name)
-}
-
-/// `T` from `v`, an error naming the full key that failed (`adhdp.episodes: invalid type: …`).
-fn deserialize_at<T: serde::de::DeserializeOwned>(
-    v: toml::Value,
-    name: &str,
-) -> Result<T, ConfigError> {
-    serde_path_to_error::deserialize(v).map_err(|e| {
-        let path = e.path().to_string();
-        let at = if path == "." || path.is_empty() {
-            name.to_string()
-        } else {
-            format!("{name}.{path}")
-        };
-        err(format!("{at}: {}", one_line(e.inner().message())))
-    })
-}
-
-/// NaN and ±inf are legal TOML but never a legal setting.
-fn check_finite(v: &toml::Value, path: &str) -> Result<(), ConfigError> {
-    match v {
-        toml::Value::Float(f) if !f.is_finite() => Err(err(format!(
-            "{path} = {f} is not a finite number; give a finite value"
-        ))),
-        toml::Value::Table(t) => t
-            .iter()
-            .try_for_each(|(k, v)| check_finite(v, &format!("{path}.{k}"))),
-        toml::Value::Array(a) => a.iter().try_for_each(|v| check_finite(v, path)),
-        _ => Ok(()),
-    }
 }
 
 /// `[plant] preset = "NAME"` plus any of that plant's fields as overrides.

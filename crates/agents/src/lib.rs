@@ -7,10 +7,11 @@ pub mod algorithm;
 pub mod config;
 pub mod replay;
 pub mod sac;
+mod section;
 pub mod td3;
 
 pub use adhdp::AdhdpConfig;
-pub use algorithm::{AlgorithmSpec, Entry, Section};
+pub use algorithm::{AlgorithmSpec, Entry, Outcome, Progress, Section};
 pub use config::{Algorithm, Config, ConfigError};
 pub use sac::SacConfig;
 
@@ -24,31 +25,6 @@ pub static ALGORITHMS: &[Entry] = &[
 
 use run::{RunError, RunWriter};
 use std::sync::atomic::AtomicBool;
-
-/// How far a training has got, reported once per episode (ADHDP) or every 1000 env steps (the
-/// step-based learners).
-#[derive(Clone, Debug)]
-pub struct Progress {
-    /// episodes or env steps done, of `total`
-    pub done: u64,
-    pub total: u64,
-    /// what `done` counts: "episodes" or "steps"
-    pub unit: &'static str,
-    /// a short note for a progress bar (the last episode's length, the last return)
-    pub message: String,
-}
-
-/// What a finished training returns, whichever the algorithm.
-#[derive(Clone, Debug)]
-pub struct Outcome {
-    pub manifest: run::Manifest,
-    /// the final (after a divergence: the last finite) primary critic and actor, in f64
-    pub critic: Vec<f64>,
-    pub actor: Vec<f64>,
-    pub total_steps: u64,
-    pub episodes_run: u64,
-    pub wall_seconds: f64,
-}
 
 /// Train `cfg`'s algorithm, writing the run into `writer` (created with [`Config::header`]).
 /// Stops early (status `interrupted`) when `stop` is set; a diverging run is marked `diverged`

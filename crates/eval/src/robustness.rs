@@ -250,7 +250,10 @@ pub fn robustness(
     let policy = Policy::of(a);
     let w = run.actor.row(run.actor.rows - 1);
     let fly = |p: &Plant| evaluate(p, policy, w, a.gamma).1;
-    let nominal_j = fly(&plant.with_inertia(nominal, None, horizon).expect("a spacecraft")).j_tilde_h;
+    let nominal_j = fly(&plant
+        .with_inertia(nominal, None, horizon)
+        .expect("a spacecraft"))
+    .j_tilde_h;
     let n = opts.plants;
     let mut sizes = vec![];
     let (mut inertia, mut jh, mut success) = (vec![], vec![], vec![]);

@@ -99,7 +99,8 @@ dispatch!(
 /// compiled with the features of the dispatching function.
 mod imp {
     use super::{BLOCK, LANES};
-    use crate::{cst, Activation, Scalar, TANH_BLOCK};
+    use crate::scalar::TANH_BLOCK;
+    use crate::{cst, Activation, Scalar};
 
     /// `c` = [β1, β2, step size, √bias2, ε]; one pass, vectorised over the four slices. The
     /// four variants (flush or not, √bias2 = 1 or not) are separate loops.

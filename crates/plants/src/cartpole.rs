@@ -77,7 +77,7 @@ impl Cartpole {
                 f64::NAN
             }
         } else {
-            clamp_unit(u) * self.force
+            crate::clamp_unit(u) * self.force
         }
     }
 
@@ -93,7 +93,7 @@ impl Cartpole {
             .expect("cart-pole state must have 4 components [psi, dpsi, h, dh]");
         let f = self.force_from_action(u, discrete);
         self.step_force(s, f);
-        let a = clamp_unit(u);
+        let a = crate::clamp_unit(u);
         let failed = self.failed(s);
         // evaluation cost: eq. 3.12 for both cart-poles (SPEC §6)
         let c_eval = self.quadratic_cost(s, a);
@@ -103,10 +103,4 @@ impl Cartpole {
         };
         crate::cost::outcome(stage, c_eval, c_boundary, failed, self.failure_penalty)
     }
-}
-
-/// clamp to [−1, 1] (NaN stays NaN).
-#[inline(always)]
-pub(crate) fn clamp_unit(u: f64) -> f64 {
-    u.clamp(-1.0, 1.0)
 }

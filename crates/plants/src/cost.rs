@@ -46,7 +46,7 @@ impl Plant {
             // Bang-bang: |force| is always F, so eq. 3.12's effort term would be a constant floor
             // that says nothing of the control; it is left out (a = 0).
             Plant::CartpoleDiscrete(c) => c.quadratic_cost(x, 0.0),
-            Plant::CartpoleContinuous(c) => c.quadratic_cost(x, crate::cartpole::clamp_unit(u[0])),
+            Plant::CartpoleContinuous(c) => c.quadratic_cost(x, crate::clamp_unit(u[0])),
             Plant::SpacecraftEuler(s) => s.stage_cost(x),
             Plant::SpacecraftQuat(s) => {
                 let m = crate::clip3(u, s.u_max);

@@ -329,6 +329,12 @@ pub(crate) fn clip3(u: &[f64], u_max: f64) -> [f64; 3] {
     ]
 }
 
+/// clamp to [−1, 1] (NaN stays NaN).
+#[inline(always)]
+pub(crate) fn clamp_unit(u: f64) -> f64 {
+    u.clamp(-1.0, 1.0)
+}
+
 pub(crate) fn quat_initial_state(s: &SpacecraftQuat) -> [f64; 7] {
     let q = math::quat_normalised(&s.initial_quaternion);
     let w = s.initial_rate;

@@ -286,3 +286,17 @@ impl Decoded {
         Ok((shape, v))
     }
 }
+
+/// `out`, the rows read of a log at `path`, when they are the `n` the manifest vouches for.
+pub(crate) fn complete<T>(path: &Path, out: Vec<T>, n: u64) -> Result<Vec<T>, RunError> {
+    if (out.len() as u64) < n {
+        return Err(RunError::file(
+            path,
+            format!(
+                "truncated: has {} complete rows, run.json says {n}",
+                out.len()
+            ),
+        ));
+    }
+    Ok(out)
+}

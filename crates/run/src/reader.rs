@@ -467,21 +467,7 @@ fn read_rows<T>(
         }
         out.push(f(&vals));
     }
-    complete(path, out, n)
-}
-
-/// `out`, the rows read of a log at `path`, when they are the `n` the manifest vouches for.
-pub(crate) fn complete<T>(path: &Path, out: Vec<T>, n: u64) -> Result<Vec<T>, RunError> {
-    if (out.len() as u64) < n {
-        return Err(RunError::file(
-            path,
-            format!(
-                "truncated: has {} complete rows, run.json says {n}",
-                out.len()
-            ),
-        ));
-    }
-    Ok(out)
+    crate::io::complete(path, out, n)
 }
 
 /// A `running` manifest is live only if its writer process still exists on this host.

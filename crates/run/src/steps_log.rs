@@ -235,7 +235,7 @@ pub(crate) fn read<T>(
     if (out.len() as u64) < n {
         read_tail(&path.with_file_name(TAIL), n, width, &f, &mut out)?;
     }
-    crate::reader::complete(path, out, n)
+    crate::io::complete(path, out, n)
 }
 
 /// Column `c`'s 8 bytes as the value a reader gets: step and episode are u64s, read as f64

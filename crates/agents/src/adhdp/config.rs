@@ -1,13 +1,9 @@
 //! ADHDP's settings (the thesis's chapter-2 and chapter-4 switches), their validation, and what
 //! an ADHDP run's analysis section says of its networks and losses.
 
-use crate::config::Config;
-use crate::{Outcome, Progress};
 use nn::{Activation, MlpSpec};
 use plants::Plant;
-use run::{RunError, RunWriter};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::AtomicBool;
 
 /// Which side of the TD error carries the gradient.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -390,59 +386,5 @@ impl crate::algorithm::Section for AdhdpConfig {
     const NAME: &'static str = "adhdp";
     fn check(&self) -> Result<(), String> {
         self.validate()
-    }
-}
-
-impl crate::algorithm::AlgorithmSpec for AdhdpConfig {
-    fn gamma(&self) -> f64 {
-        self.gamma
-    }
-
-    fn networks(&self, plant: &Plant) -> run::Networks {
-        AdhdpConfig::networks(self, plant)
-    }
-
-    fn analysis(&self, plant: &Plant) -> run::Analysis {
-        AdhdpConfig::analysis(self, plant)
-    }
-
-    fn sized_nets(&self, plant: &Plant) -> Vec<crate::algorithm::SizedNets> {
-        let n = AdhdpConfig::networks(self, plant);
-        vec![
-            ("adhdp.critic_hidden", vec![n.critic.mlp.layers.clone()]),
-            ("adhdp.actor_hidden", vec![n.actor.mlp.layers.clone()]),
-        ]
-    }
-
-    fn check_with(
-        &self,
-        _plant: &Plant,
-        record: &crate::config::RecordConfig,
-    ) -> Result<(), crate::config::ConfigError> {
-        if let Some(&e) = record
-            .reference_episodes
-            .iter()
-            .find(|&&e| e == 0 || e > self.episodes)
-        {
-            return Err(crate::config::err(format!(
-                "record.reference_episodes: episode {e} is outside 1..={}; pick episodes that will run",
-                self.episodes
-            )));
-        }
-        Ok(())
-    }
-
-    fn episodic_references(&self) -> bool {
-        true
-    }
-
-    fn train(
-        &self,
-        cfg: &Config,
-        writer: RunWriter,
-        stop: &AtomicBool,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<Outcome, RunError> {
-        super::train(cfg, self, writer, stop, progress)
     }
 }

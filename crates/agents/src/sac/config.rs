@@ -2,15 +2,10 @@
 //! says of its networks and losses.
 
 use super::losses::{Sac, LOG_STD_MAX, LOG_STD_MIN};
-use crate::algorithm::{AlgorithmSpec, Section, SizedNets};
-use crate::config::{err, Config, ConfigError, RecordConfig};
+use crate::algorithm::Section;
 use crate::replay::{Dtype, ReferenceSource};
-use crate::{Outcome, Progress};
 use nn::squashed::HIDDEN;
-use plants::Plant;
-use run::{RunError, RunWriter};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::AtomicBool;
 
 /// SAC hyperparameters: SB3's defaults, the thesis's settings in the presets.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -191,50 +186,5 @@ impl Section for SacConfig {
     const NAME: &'static str = "sac";
     fn check(&self) -> Result<(), String> {
         self.validate()
-    }
-}
-
-impl AlgorithmSpec for SacConfig {
-    fn gamma(&self) -> f64 {
-        self.gamma
-    }
-
-    fn networks(&self, plant: &Plant) -> run::Networks {
-        SacConfig::networks(self, plant)
-    }
-
-    fn analysis(&self, plant: &Plant) -> run::Analysis {
-        SacConfig::analysis(self, plant)
-    }
-
-    fn sized_nets(&self, plant: &Plant) -> Vec<SizedNets> {
-        let n = SacConfig::networks(self, plant);
-        // the twin critics and the actor
-        let c = n.critic.mlp.layers.clone();
-        vec![("sac.hidden", vec![c.clone(), c, n.actor.mlp.layers.clone()])]
-    }
-
-    fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
-        if !plant.continuous_action() {
-            return Err(err(
-                "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
-            ));
-        }
-        if !record.reference_episodes.is_empty() {
-            return Err(err(
-                "record.reference_episodes: SAC records its reference batches at sac.reference_steps; remove it",
-            ));
-        }
-        Ok(())
-    }
-
-    fn train(
-        &self,
-        cfg: &Config,
-        writer: RunWriter,
-        stop: &AtomicBool,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<Outcome, RunError> {
-        super::train(cfg, self, writer, stop, progress)
     }
 }

@@ -4,6 +4,12 @@
 //! and its gradient step in SB3's `SAC.train` order ([`agent`]), and the training loop that
 //! writes the run ([`train`]). The replay buffer is the crate's ([`crate::replay`]).
 
+use crate::algorithm::{AlgorithmSpec, Config, Outcome, Progress, SizedNets};
+use crate::section::{err, ConfigError, RecordConfig};
+use plants::Plant;
+use run::{RunError, RunWriter};
+use std::sync::atomic::AtomicBool;
+
 pub mod agent;
 pub mod config;
 pub mod losses;
@@ -16,4 +22,57 @@ pub use losses::{
     temperature_loss, Actor, ActorWorkspace, Params, Sac, SacWorkspace, Transitions, HIDDEN,
     LOG_STD_MAX, LOG_STD_MIN,
 };
-pub(crate) use train::train;
+
+// what a resolved config asks of the algorithm, here where its parts meet (its settings do
+// not know its trainer)
+impl AlgorithmSpec for SacConfig {
+    fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    fn networks(&self, plant: &Plant) -> run::Networks {
+        SacConfig::networks(self, plant)
+    }
+
+    fn analysis(&self, plant: &Plant) -> run::Analysis {
+        SacConfig::analysis(self, plant)
+    }
+
+    fn sized_nets(&self, plant: &Plant) -> Vec<SizedNets> {
+        let n = SacConfig::networks(self, plant);
+        // the twin critics and the actor
+        let c = n.critic.mlp.layers.clone();
+        vec![("sac.hidden", vec![c.clone(), c, n.actor.mlp.layers.clone()])]
+    }
+
+    fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
+        if !plant.continuous_action() {
+            return Err(err(
+                "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
+            ));
+        }
+        if !record.reference_episodes.is_empty() {
+            return Err(err(
+                "record.reference_episodes: SAC records its reference batches at sac.reference_steps; remove it",
+            ));
+        }
+        Ok(())
+    }
+
+    fn train(
+        &self,
+        cfg: &Config,
+        writer: RunWriter,
+        stop: &AtomicBool,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Outcome, RunError> {
+        train::train(cfg, self, writer, stop, progress)
+    }
+}
+
+impl crate::Config {
+    /// The SAC settings, when the algorithm is SAC.
+    pub fn sac(&self) -> Option<&SacConfig> {
+        self.algorithm.settings()
+    }
+}

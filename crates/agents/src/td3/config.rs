@@ -3,14 +3,10 @@
 //! through `rlscape.sb3.RlscapeCallback`, so every analysis reads both alike.
 
 use super::losses::Td3;
-use crate::algorithm::{AlgorithmSpec, Section, SizedNets};
-use crate::config::{err, Config, ConfigError, RecordConfig};
+use crate::algorithm::Section;
 use crate::replay::{Dtype, ReferenceSource};
-use crate::{Outcome, Progress};
 use plants::Plant;
-use run::{RunError, RunWriter};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::AtomicBool;
 
 /// SB3's `net_arch` default for TD3 (Fujimoto et al.'s 400–300), for the actor and each critic.
 pub const NET_ARCH: [usize; 2] = [400, 300];
@@ -219,53 +215,5 @@ impl Section for Td3Config {
     const NAME: &'static str = "td3";
     fn check(&self) -> Result<(), String> {
         self.validate()
-    }
-}
-
-impl AlgorithmSpec for Td3Config {
-    fn gamma(&self) -> f64 {
-        self.gamma
-    }
-
-    fn networks(&self, plant: &Plant) -> run::Networks {
-        Td3Config::networks(self, plant)
-    }
-
-    fn analysis(&self, plant: &Plant) -> run::Analysis {
-        Td3Config::analysis(self, plant)
-    }
-
-    fn sized_nets(&self, plant: &Plant) -> Vec<SizedNets> {
-        let n = Td3Config::networks(self, plant);
-        // the twin critics and the actor (the targets are in the bytes per parameter)
-        let c = n.critic.mlp.layers.clone();
-        vec![(
-            "td3.net_arch",
-            vec![c.clone(), c, n.actor.mlp.layers.clone()],
-        )]
-    }
-
-    fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
-        if !plant.continuous_action() {
-            return Err(err(
-                "plant.preset: TD3 needs a continuous action; use cartpole-continuous or a spacecraft",
-            ));
-        }
-        if !record.reference_episodes.is_empty() {
-            return Err(err(
-                "record.reference_episodes: TD3 records its reference batches at td3.reference_steps; remove it",
-            ));
-        }
-        Ok(())
-    }
-
-    fn train(
-        &self,
-        cfg: &Config,
-        writer: RunWriter,
-        stop: &AtomicBool,
-        progress: &mut dyn FnMut(Progress),
-    ) -> Result<Outcome, RunError> {
-        super::train::train(cfg, self, writer, stop, progress)
     }
 }
