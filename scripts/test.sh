@@ -6,8 +6,20 @@
 # rebuilt from this checkout every time. It ends by saying what was skipped and why (a test
 # that cannot reach Slurm, Chromium or a CPU's kernels passes early, and cargo hides its note),
 # then one line counting every test.
+#
+# `scripts/test.sh --fast` is the fast tier (a few minutes, no Python, no Slurm, no browser): every
+# crate's unit and oracle tests (PyTorch, scipy and SB3 fixtures, finite differences, physics)
+# and the generated reference's check, without the binary's end-to-end tests (crates/cli/tests,
+# which train runs through the command line and drive Slurm and Chromium) or pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if [ "${1:-}" = "--fast" ]; then
+  cargo test --release --workspace --exclude rlscape
+  exec cargo test --release -p rlscape --bin rlscape
+elif [ -n "${1:-}" ]; then
+  echo "error: scripts/test.sh: unknown argument \`$1\`; give none (every test) or --fast (the fast tier)" >&2
+  exit 2
+fi
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 export RLSCAPE_SKIP_LOG="$work/skipped"

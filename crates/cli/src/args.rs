@@ -160,6 +160,8 @@ pub struct LandscapeArgs {
     /// output directory: landscape.json, landscape.safetensors, the figures
     #[arg(long)]
     pub out: PathBuf,
+    /// the plane's directions: the PCA of the snapshots, random or filter-normalised random
+    /// directions, or the top Hessian eigenvectors
     #[arg(long, default_value = "pca", value_parser = choice(&landscape::DirectionKind::NAMES, landscape::DirectionKind::parse))]
     pub directions: landscape::DirectionKind,
     /// final | episode-N | step-N (the run's reference batches)
@@ -190,6 +192,8 @@ pub struct SurfaceArgs {
     /// output directory: surface.json, surface.safetensors, the figures
     #[arg(long)]
     pub out: PathBuf,
+    /// the plane's directions: the PCA of the snapshots, random or filter-normalised random
+    /// directions, or the top Hessian eigenvectors
     #[arg(long, default_value = "pca", value_parser = choice(&landscape::DirectionKind::NAMES, landscape::DirectionKind::parse))]
     pub directions: landscape::DirectionKind,
     /// final | episode-N | step-N: the plane's centre, as for `landscape --net actor`
@@ -272,9 +276,10 @@ pub struct HessianArgs {
     /// Hutchinson's Rademacher samples for the trace
     #[arg(long, default_value_t = 50)]
     pub trace_samples: usize,
-    /// SLQ: start vectors, and Lanczos steps for each
+    /// SLQ: start vectors of the density
     #[arg(long, default_value_t = 4)]
     pub density_vectors: usize,
+    /// SLQ: Lanczos steps for each start vector
     #[arg(long, default_value_t = 80)]
     pub density_steps: usize,
     /// seed of the Lanczos start, the trace's and the density's draws

@@ -4,6 +4,8 @@
 
 mod args;
 mod commands;
+#[cfg(test)]
+mod reference;
 mod surface;
 
 use anyhow::Result;

@@ -11,6 +11,12 @@ use crate::train::Summary;
 use anyhow::{Context, Result};
 use std::path::Path;
 
+/// The chapters' plans and the configs each names, embedded by `build.rs` from the plan's own
+/// list.
+pub(crate) mod embedded {
+    include!(concat!(env!("OUT_DIR"), "/builtin.rs"));
+}
+
 /// A chapter's built-in plan and the configs it names (by file name).
 pub(crate) struct Builtin {
     pub(crate) chapter: &'static str,

@@ -5,7 +5,7 @@
 //! and index medians. The runs are the built-in plan `plans/chapter2.toml` run by the sweep
 //! engine; this module keeps only the chapter's tables.
 
-use crate::chapter::{self, Builtin, Mode};
+use crate::chapter::{self, embedded, Builtin, Mode};
 use crate::results::RunResult;
 use crate::say::fmt_opt;
 use crate::train::Summary;
@@ -15,17 +15,11 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
-pub const CH2_CARTPOLE: &str = include_str!("../../../configs/ch2-adhdp-cartpole.toml");
-pub const CH2_SPACECRAFT: &str = include_str!("../../../configs/ch2-adhdp-spacecraft.toml");
-
 const BUILTIN: Builtin = Builtin {
     chapter: "chapter2",
-    plan: include_str!("../../../plans/chapter2.toml"),
+    plan: embedded::CHAPTER2_PLAN,
     flags: &[],
-    configs: &[
-        ("ch2-adhdp-cartpole.toml", CH2_CARTPOLE),
-        ("ch2-adhdp-spacecraft.toml", CH2_SPACECRAFT),
-    ],
+    configs: embedded::CHAPTER2_CONFIGS,
 };
 
 struct Experiment {

@@ -7,7 +7,7 @@
 //! `plans/chapter3-quick.toml`) run by the sweep engine; this module keeps only the chapter's
 //! own report and Table 3.1 with the thesis's values beside ours.
 
-use crate::chapter::{self, Builtin, Mode};
+use crate::chapter::{self, embedded, Builtin, Mode};
 use crate::results::{CriticNorm, RunResult};
 use crate::say::fmt_opt;
 use crate::train::Summary;
@@ -17,37 +17,18 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-const CONFIGS: &[(&str, &str)] = &[
-    (
-        "ch3-sac-spacecraft.toml",
-        include_str!("../../../configs/ch3-sac-spacecraft.toml"),
-    ),
-    (
-        "ch3-sac-divergent.toml",
-        include_str!("../../../configs/ch3-sac-divergent.toml"),
-    ),
-    (
-        "ch3-adhdp-spacecraft.toml",
-        include_str!("../../../configs/ch3-adhdp-spacecraft.toml"),
-    ),
-    (
-        "ch3-sac-cartpole.toml",
-        include_str!("../../../configs/ch3-sac-cartpole.toml"),
-    ),
-];
-
 const FULL: Builtin = Builtin {
     chapter: "chapter3",
-    plan: include_str!("../../../plans/chapter3.toml"),
+    plan: embedded::CHAPTER3_PLAN,
     flags: &[],
-    configs: CONFIGS,
+    configs: embedded::CHAPTER3_CONFIGS,
 };
 
 const QUICK: Builtin = Builtin {
     chapter: "chapter3",
-    plan: include_str!("../../../plans/chapter3-quick.toml"),
+    plan: embedded::CHAPTER3_QUICK_PLAN,
     flags: &["--quick"],
-    configs: CONFIGS,
+    configs: embedded::CHAPTER3_QUICK_CONFIGS,
 };
 
 /// Acceptance thresholds at the end of the 500-step rollout (issue text): 5° and 0.01 rad/s.

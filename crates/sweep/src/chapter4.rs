@@ -1,11 +1,11 @@
 //! `rlscape reproduce chapter4`: the four ADHDP variants of thesis §4.3 on the chapter-4
 //! spacecraft, each over N seeds, with the four views (critic and actor landscapes, time–TD–actor,
-//! state–TD) and saturation; `variants.json` / `variants.md` compare them and `claims.md` checks
-//! the thesis's qualitative claims against the numbers. The runs are the built-in plan
+//! state–TD) and saturation; `variants.json` / `variants.md` compare them, and the plan's
+//! declared claims (`claims.md`, written by the sweep's merge) check the thesis's against them. The runs are the built-in plan
 //! `plans/chapter4.toml` run by the sweep engine (so `DIR` is a sweep: `sweep.csv`, `stats.md`,
 //! `runs/ch4-adhdp-V.seedK/`); this module keeps only the chapter's own tables.
 
-use crate::chapter::{self, Builtin, Mode};
+use crate::chapter::{self, embedded, Builtin, Mode};
 use crate::results::RunResult;
 use crate::say::fmt_opt;
 use crate::train::Summary;
@@ -17,26 +17,9 @@ use std::path::Path;
 
 const BUILTIN: Builtin = Builtin {
     chapter: "chapter4",
-    plan: include_str!("../../../plans/chapter4.toml"),
+    plan: embedded::CHAPTER4_PLAN,
     flags: &[],
-    configs: &[
-        (
-            "ch4-adhdp-basic.toml",
-            include_str!("../../../configs/ch4-adhdp-basic.toml"),
-        ),
-        (
-            "ch4-adhdp-target.toml",
-            include_str!("../../../configs/ch4-adhdp-target.toml"),
-        ),
-        (
-            "ch4-adhdp-stabilizers-tps.toml",
-            include_str!("../../../configs/ch4-adhdp-stabilizers-tps.toml"),
-        ),
-        (
-            "ch4-adhdp-stabilizers.toml",
-            include_str!("../../../configs/ch4-adhdp-stabilizers.toml"),
-        ),
-    ],
+    configs: embedded::CHAPTER4_CONFIGS,
 };
 
 /// (variant, its label): in the plan's order.
@@ -79,8 +62,8 @@ pub fn chapter4(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     let seeds = rows.iter().map(|r| r.seed + 1).max().unwrap_or(0);
     let md = variants_md(&rows, seeds);
     chapter::write_report(out, "variants", &rows, &md)?;
-    let claims = claims_md(&rows, seeds);
-    run::write_atomic(&out.join("claims.md"), claims.as_bytes())?;
+    // the claims are the plan's, decided by the sweep's merge
+    let claims = std::fs::read_to_string(out.join("claims.md")).context("claims.md")?;
     println!("{md}\n{claims}");
     // the first seed of each variant, side by side
     let first: Vec<&RunResult> = results.iter().filter(|r| r.seed == 0).collect();
@@ -199,92 +182,5 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
     line("final-episode saturation", &|v| {
         f6(med(rows, v, |r| Some(r.final_episode_saturation)))
     });
-    s
-}
-
-fn claims_md(rows: &[Row], seeds: u64) -> String {
-    let mut s = format!(
-        "# Chapter 4: the thesis's claims against our runs\n\nEach claim is decided by one number, the median over seeds \
-         0–{} of each variant (`variants.json` holds every seed). TD values are converted back to the original cost's units \
-         (× the cost divisor of eq. 4.8) where variants with and without cost scaling are compared.\n\n",
-        seeds - 1
-    );
-    let verdict = |ok: bool| {
-        if ok {
-            "**agrees**"
-        } else {
-            "**does not agree**"
-        }
-    };
-    // a comparison whose two medians lie within 10 % of each other decides nothing
-    let compare = |smaller: f64, larger: f64| {
-        if (larger - smaller).abs() < 0.1 * larger.abs().max(smaller.abs()) {
-            "**too close to call** (within 10 %)"
-        } else {
-            verdict(smaller < larger)
-        }
-    };
-    let per_seed = |variant: &str, f: &dyn Fn(&Row) -> Option<f64>| -> String {
-        rows.iter()
-            .filter(|r| r.variant == variant)
-            .map(|r| {
-                f(r).map(|v| format!("{v:.4}"))
-                    .unwrap_or_else(|| "n/a".into())
-            })
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    // 1. the target network narrows TD fluctuations
-    let (b, t) = (
-        med(rows, "basic", |r| Some(r.td_std)),
-        med(rows, "target", |r| Some(r.td_std)),
-    );
-    let _ = writeln!(
-        s,
-        "1. *The target network narrows TD fluctuations* — std of the per-step TD error: basic {b:.4}, target {t:.4} → {}.\n   \
-         Per seed: basic [{}], target [{}].\n",
-        compare(t, b),
-        per_seed("basic", &|r| Some(r.td_std)),
-        per_seed("target", &|r| Some(r.td_std))
-    );
-    // 2. Huber and cost scaling lower TD peaks
-    let peak = |r: &Row| Some(r.td_max_abs * r.cost_divisor);
-    let (t2, s4) = (med(rows, "target", peak), med(rows, "stabilizers", peak));
-    let _ = writeln!(
-        s,
-        "2. *Huber loss and cost scaling lower TD peaks* — max |TD| in cost units: target network {t2:.4}, stabilisers only {s4:.4} → {}.\n   \
-         (In the scaled units the critic trains on, stabilisers only: {:.4}.) Per seed: target [{}], stabilisers [{}].\n",
-        compare(s4, t2),
-        med(rows, "stabilizers", |r| Some(r.td_max_abs)),
-        per_seed("target", &peak),
-        per_seed("stabilizers", &peak)
-    );
-    // 3. removing TPS sharpens the critic landscape
-    let sharp = |r: &Row| r.critic_grid_relative.sharpness;
-    let (w, wo) = (
-        med(rows, "stabilizers-tps", sharp),
-        med(rows, "stabilizers", sharp),
-    );
-    let _ = writeln!(
-        s,
-        "3. *Removing target-policy smoothing sharpens the critic landscape* — grid-relative critic sharpness: with TPS {w:.4}, \
-         without {wo:.4} → {}.\n   Per seed: with [{}], without [{}].\n",
-        compare(w, wo),
-        per_seed("stabilizers-tps", &sharp),
-        per_seed("stabilizers", &sharp)
-    );
-    // 4. all variants saturate the torque
-    let sat: Vec<(&str, f64)> = VARIANTS
-        .iter()
-        .map(|(n, _)| (*n, med(rows, n, |r| Some(r.final_episode_saturation))))
-        .collect();
-    let all = sat.iter().all(|(_, v)| *v >= 0.5);
-    let _ = writeln!(
-        s,
-        "4. *All variants saturate the torque* — fraction of final-episode steps with any |u_i| ≥ 98 % of u_max (we call ≥ 0.5 \
-         saturated): {} → {}.",
-        sat.iter().map(|(n, v)| format!("{n} {v:.3}")).collect::<Vec<_>>().join(", "),
-        verdict(all)
-    );
     s
 }

@@ -10,6 +10,7 @@ mod chapter;
 mod chapter2;
 mod chapter3;
 mod chapter4;
+mod claims;
 mod engine;
 mod error;
 mod landscapes;

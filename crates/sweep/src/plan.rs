@@ -32,6 +32,50 @@ struct PlanFile {
     /// each run's training and landscape figures (off: a sweep is read through its tables)
     #[serde(default)]
     figures: bool,
+    /// claims about the settings, decided from the sweep's statistics into `claims.md`
+    #[serde(default)]
+    claims: Vec<Claim>,
+}
+
+/// The metrics a claim may name, each a column of the sweep's statistics (`stats.md`): J̃_H;
+/// with views, the TD's spread and peak in cost units and the final-episode saturation; with
+/// `landscape`, that landscape's grid-relative sharpness.
+pub(crate) const CLAIM_METRICS: [&str; 5] = [
+    "j_tilde_h",
+    "td_std",
+    "td_max_abs",
+    "final_episode_saturation",
+    "sharpness_grid_relative",
+];
+
+/// A claim about the plan's settings (a thesis's, say), declared as data and decided from the
+/// runs once: either `smaller` has the smaller median `metric` than `larger` (medians within
+/// `tolerance` of the larger decide nothing), or every setting's median is `at_least`.
+#[derive(Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct Claim {
+    /// the claim, in words
+    pub(crate) claim: String,
+    /// one of [`CLAIM_METRICS`]
+    pub(crate) metric: String,
+    /// the landscape of `sharpness_grid_relative` (its name, `critic-final-pca`)
+    #[serde(default)]
+    pub(crate) landscape: Option<String>,
+    /// the config (its stem) the claim says is smaller, and the one it is smaller than
+    #[serde(default)]
+    pub(crate) smaller: Option<String>,
+    #[serde(default)]
+    pub(crate) larger: Option<String>,
+    /// relative: medians closer than this fraction of the larger |median| decide nothing
+    #[serde(default = "ten_percent")]
+    pub(crate) tolerance: f64,
+    /// every setting's median at least this
+    #[serde(default)]
+    pub(crate) at_least: Option<f64>,
+}
+
+fn ten_percent() -> f64 {
+    0.1
 }
 
 fn cross() -> String {
@@ -140,6 +184,7 @@ pub struct Plan {
     pub(crate) landscapes: Vec<LandscapeSpec>,
     pub(crate) views: bool,
     pub(crate) figures: bool,
+    pub(crate) claims: Vec<Claim>,
 }
 
 /// One base config of a plan, with the seeds its runs take and its own overrides.
@@ -383,6 +428,7 @@ impl Plan {
             }
             names.push(l.name());
         }
+        check_claims(path, &f, &configs, &names)?;
         Ok(Plan {
             text: text.to_string(),
             configs,
@@ -392,6 +438,7 @@ impl Plan {
             landscapes: f.landscapes,
             views: f.views,
             figures: f.figures,
+            claims: f.claims,
         })
     }
 
@@ -495,6 +542,95 @@ fn id_safe(s: &str) -> bool {
 /// second at the least (a chapter-2 run) and minutes to hours at the most, so a plan past this is
 /// a typo (a range's end), never a sweep; the list it would build is refused before it is.
 pub(crate) const MAX_RUNS: u64 = 100_000;
+
+/// Each claim names a known metric (with its landscape, and views when it needs them), the
+/// plan's own configs, and one kind: a comparison or a bound.
+fn check_claims(
+    path: &Path,
+    f: &PlanFile,
+    configs: &[ConfigPlan],
+    landscapes: &[String],
+) -> Result<()> {
+    for (k, c) in f.claims.iter().enumerate() {
+        let key = format!("claims[{k}]");
+        if !CLAIM_METRICS.contains(&c.metric.as_str()) {
+            return Err(bad(
+                path,
+                &format!("{key}.metric"),
+                format!("`{}`: use one of {}", c.metric, CLAIM_METRICS.join(", ")),
+            ));
+        }
+        let needs_views = c.metric.starts_with("td_") || c.metric == "final_episode_saturation";
+        if needs_views && !f.views {
+            return Err(bad(
+                path,
+                &format!("{key}.metric"),
+                format!("`{}` is a view: set views = true", c.metric),
+            ));
+        }
+        match (&c.landscape, c.metric == "sharpness_grid_relative") {
+            (None, true) => {
+                return Err(bad(
+                    path,
+                    &format!("{key}.landscape"),
+                    "is missing: name the landscape whose sharpness is meant",
+                ))
+            }
+            (Some(l), true) if !landscapes.contains(l) => {
+                return Err(bad(
+                    path,
+                    &format!("{key}.landscape"),
+                    format!(
+                        "`{l}` is not one of the plan's landscapes ({})",
+                        landscapes.join(", ")
+                    ),
+                ))
+            }
+            (Some(_), false) => {
+                return Err(bad(
+                    path,
+                    &format!("{key}.landscape"),
+                    "is only for sharpness_grid_relative: remove it",
+                ))
+            }
+            _ => {}
+        }
+        for (field, stem) in [("smaller", &c.smaller), ("larger", &c.larger)] {
+            if let Some(s) = stem {
+                if !configs.iter().any(|k| &k.stem == s) {
+                    return Err(bad(
+                        path,
+                        &format!("{key}.{field}"),
+                        format!("`{s}` is not one of the plan's configs (name a config by its file's stem)"),
+                    ));
+                }
+            }
+        }
+        let comparison = c.smaller.is_some() && c.larger.is_some();
+        if comparison == c.at_least.is_some() || (c.smaller.is_some() != c.larger.is_some()) {
+            return Err(bad(
+                path,
+                &key,
+                "give either smaller and larger (a comparison) or at_least (a bound)",
+            ));
+        }
+        if !(0.0..1.0).contains(&c.tolerance) {
+            return Err(bad(
+                path,
+                &format!("{key}.tolerance"),
+                format!("{}: use a fraction in [0, 1)", c.tolerance),
+            ));
+        }
+        if c.at_least.is_some_and(|v| !v.is_finite()) {
+            return Err(bad(
+                path,
+                &format!("{key}.at_least"),
+                "give a finite number",
+            ));
+        }
+    }
+    Ok(())
+}
 
 fn parse_seeds(path: &Path, key: &str, v: &toml::Value) -> Result<Vec<u64>> {
     let seed = |x: &toml::Value, key: &str| -> Result<u64> {

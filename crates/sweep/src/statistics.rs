@@ -48,43 +48,58 @@ impl Seeds {
 }
 
 /// A metric of a run.
-type Metric = Box<dyn Fn(&RunResult) -> Option<f64>>;
+pub(crate) type Metric = Box<dyn Fn(&RunResult) -> Option<f64>>;
+
+/// The metric a key of [`crate::plan::CLAIM_METRICS`] names, with its label in `stats.md`
+/// (`landscape`: the landscape of `sharpness_grid_relative`).
+pub(crate) fn metric(key: &str, landscape: Option<&str>) -> (String, Metric) {
+    match key {
+        "j_tilde_h" => ("J̃_H".into(), Box::new(|r| r.j_tilde_h)),
+        "td_std" => (
+            "std of TD (cost units)".into(),
+            Box::new(|r| r.views.as_ref().map(|v| v.td_std * v.cost_divisor)),
+        ),
+        "td_max_abs" => (
+            "max |TD| (cost units)".into(),
+            Box::new(|r| r.views.as_ref().map(|v| v.td_max_abs * v.cost_divisor)),
+        ),
+        "final_episode_saturation" => (
+            "final-episode saturation".into(),
+            Box::new(|r| r.views.as_ref().map(|v| v.final_episode_saturation)),
+        ),
+        "sharpness_grid_relative" => {
+            let name = landscape.expect("the plan checked it").to_string();
+            (
+                format!("`{name}` grid-relative sharpness"),
+                Box::new(move |r| {
+                    r.landscapes
+                        .iter()
+                        .find(|x| x.name == name)?
+                        .indices_grid_relative
+                        .sharpness
+                }),
+            )
+        }
+        other => unreachable!("the plan checked the metric `{other}`"),
+    }
+}
 
 /// What settings are compared on: J̃_H; with views, the TD's spread and peak in cost units and
 /// the torque saturation; each landscape's grid-relative sharpness.
 fn metrics(plan: &Plan) -> Vec<(String, Metric)> {
-    let mut m: Vec<(String, Metric)> = vec![("J̃_H".into(), Box::new(|r| r.j_tilde_h))];
+    let mut m = vec![metric("j_tilde_h", None)];
     if plan.views() {
-        m.push((
-            "std of TD (cost units)".into(),
-            Box::new(|r| r.views.as_ref().map(|v| v.td_std * v.cost_divisor)),
-        ));
-        m.push((
-            "max |TD| (cost units)".into(),
-            Box::new(|r| r.views.as_ref().map(|v| v.td_max_abs * v.cost_divisor)),
-        ));
-        m.push((
-            "final-episode saturation".into(),
-            Box::new(|r| r.views.as_ref().map(|v| v.final_episode_saturation)),
-        ));
+        for key in ["td_std", "td_max_abs", "final_episode_saturation"] {
+            m.push(metric(key, None));
+        }
     }
     for l in plan.landscape_names() {
-        let name = l.clone();
-        m.push((
-            format!("`{l}` grid-relative sharpness"),
-            Box::new(move |r| {
-                r.landscapes
-                    .iter()
-                    .find(|x| x.name == name)?
-                    .indices_grid_relative
-                    .sharpness
-            }),
-        ));
+        m.push(metric("sharpness_grid_relative", Some(&l)));
     }
     m
 }
 
-fn pvalue(p: f64) -> String {
+pub(crate) fn pvalue(p: f64) -> String {
     if p >= 1e-3 {
         format!("{p:.3}")
     } else {

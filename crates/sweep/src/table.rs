@@ -25,6 +25,9 @@ pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<Ve
         crate::statistics::markdown(plan, &results).as_bytes(),
     )?;
     crate::statistics::figures(out, plan, &results)?;
+    if let Some(claims) = crate::claims::markdown(plan, &results) {
+        write_shared(&out.join("claims.md"), claims.as_bytes())?;
+    }
     #[derive(Serialize)]
     struct SweepJson<'a> {
         format: &'static str,
