@@ -17,6 +17,18 @@ pub(crate) mod embedded {
     include!(concat!(env!("OUT_DIR"), "/builtin.rs"));
 }
 
+/// The `[chapter]` table of a chapter's plan: the configs its tables name, their roles and the
+/// thesis's values, as data (the plans are built in, so a bad table is a test's failure).
+pub(crate) fn data<T: serde::de::DeserializeOwned>(plan: &str) -> T {
+    #[derive(serde::Deserialize)]
+    struct WithChapter<T> {
+        chapter: T,
+    }
+    toml::from_str::<WithChapter<T>>(plan)
+        .map(|w| w.chapter)
+        .unwrap_or_else(|e| panic!("a chapter's [chapter] table: {e}"))
+}
+
 /// A chapter's built-in plan and the configs it names (by file name).
 pub(crate) struct Builtin {
     pub(crate) chapter: &'static str,

@@ -11,7 +11,7 @@ use crate::say::fmt_opt;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -22,10 +22,21 @@ const BUILTIN: Builtin = Builtin {
     configs: embedded::CHAPTER2_CONFIGS,
 };
 
-struct Experiment {
-    name: &'static str,
+/// Table 2.1's declaration in `plans/chapter2.toml`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Table {
+    /// the landscape every column reads
+    landscape: String,
+    columns: Vec<Column>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Column {
+    name: String,
     /// the plan's config (its stem)
-    config: &'static str,
+    config: String,
     /// chapter 2 is a contrast and needs the convergent case: Table 2.1 takes the first seed
     /// that succeeds, as the thesis selects representative runs (seeds.md has every seed)
     first_success: bool,
@@ -33,10 +44,11 @@ struct Experiment {
 }
 
 /// Table 2.1 of the thesis.
-#[derive(Clone, Serialize)]
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ThesisRow {
-    control: &'static str,
-    shape: &'static str,
+    control: String,
+    shape: String,
     /// PC1, PC2 explained variance of the critic trajectory (§2.4.1, §2.4.2)
     explained_variance: [f64; 2],
     sharpness: f64,
@@ -44,37 +56,6 @@ struct ThesisRow {
     log_kappa: f64,
     j_tilde_h: f64,
 }
-
-const EXPERIMENTS: [Experiment; 2] = [
-    Experiment {
-        name: "cartpole",
-        config: "ch2-adhdp-cartpole",
-        first_success: true,
-        thesis: ThesisRow {
-            control: "stable",
-            shape: "sloped",
-            explained_variance: [0.699, 0.257],
-            sharpness: 0.341747,
-            basin_area: 4.196473,
-            log_kappa: 1.445154,
-            j_tilde_h: 0.001029,
-        },
-    },
-    Experiment {
-        name: "spacecraft",
-        config: "ch2-adhdp-spacecraft",
-        first_success: false,
-        thesis: ThesisRow {
-            control: "unstable",
-            shape: "non-convex",
-            explained_variance: [0.817, 0.084],
-            sharpness: 0.267753,
-            basin_area: 20.596623,
-            log_kappa: 2.651535,
-            j_tilde_h: 0.148814,
-        },
-    },
-];
 
 #[derive(Serialize)]
 struct Row {
@@ -98,9 +79,10 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     if !out.join("pd-baseline").exists() {
         crate::simulate::simulate("pd-baseline", &out.join("pd-baseline"), 100.0)?;
     }
+    let table: Table = chapter::data(BUILTIN.plan);
     let mut rows = Vec::new();
     let mut picked = Vec::new();
-    for e in &EXPERIMENTS {
+    for e in &table.columns {
         let runs: Vec<&RunResult> = results.iter().filter(|r| r.config == e.config).collect();
         let pick = if e.first_success {
             runs.iter()
@@ -114,10 +96,10 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
         let l = r
             .landscapes
             .iter()
-            .find(|l| l.name == "critic-final-pca")
-            .with_context(|| format!("{}: no landscape critic-final-pca", r.id))?;
+            .find(|l| l.name == table.landscape)
+            .with_context(|| format!("{}: no landscape {}", r.id, table.landscape))?;
         rows.push((
-            e.name,
+            e.name.as_str(),
             Row {
                 unsuccessful_seeds: runs[..pick].iter().map(|r| r.seed).collect(),
                 summary: chapter::summary(out, r)?,
@@ -141,7 +123,7 @@ pub fn chapter2(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
     let md = table_md(&rows);
     chapter::write_report(out, "table_2_1", &json, &md)?;
     println!("{md}");
-    seeds_md(out, &results)?;
+    seeds_md(out, &results, &table)?;
     // the two runs of Table 2.1
     chapter::report(out, &picked)
 }
@@ -169,7 +151,7 @@ fn table_md(rows: &[(&str, Row)]) -> String {
     line("Control result", &|r| {
         (
             format!("{} ({})", r.summary.outcome, r.summary.status),
-            r.thesis.control.into(),
+            r.thesis.control.clone(),
         )
     });
     line("Seed (seeds before it that did not succeed)", &|r| {
@@ -270,18 +252,18 @@ struct SeedResult {
 }
 
 /// seeds.md and seeds.json: every seed of each plant, with outcome counts and index medians.
-fn seeds_md(out: &Path, results: &[RunResult]) -> Result<()> {
+fn seeds_md(out: &Path, results: &[RunResult], table: &Table) -> Result<()> {
     let mut report = serde_json::Map::new();
     let mut md = String::from("# Chapter 2 over seeds\n\n");
-    for e in &EXPERIMENTS {
+    for e in &table.columns {
         let mut rows = Vec::new();
         for r in results.iter().filter(|r| r.config == e.config) {
             let s = chapter::summary(out, r)?;
             let l = r
                 .landscapes
                 .iter()
-                .find(|l| l.name == "critic-final-pca")
-                .with_context(|| format!("{}: no landscape critic-final-pca", r.id))?;
+                .find(|l| l.name == table.landscape)
+                .with_context(|| format!("{}: no landscape {}", r.id, table.landscape))?;
             let (ix, g) = (&l.indices, &l.indices_grid_relative);
             rows.push(SeedResult {
                 seed: r.seed,
@@ -337,7 +319,29 @@ fn seeds_md(out: &Path, results: &[RunResult]) -> Result<()> {
             );
         }
         let _ = writeln!(md, "\nMedians: {medians}\n");
-        report.insert(e.name.into(), serde_json::json!({ "successes": ok, "seeds": seeds, "medians": medians, "runs": rows }));
+        report.insert(e.name.clone(), serde_json::json!({ "successes": ok, "seeds": seeds, "medians": medians, "runs": rows }));
     }
     chapter::write_report(out, "seeds", &report, &md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Table 2.1's declaration reads, and names the plan's own configs and landscape.
+    #[test]
+    fn the_plan_declares_table_2_1_over_its_own_configs() {
+        let t: Table = chapter::data(BUILTIN.plan);
+        let plan =
+            crate::plan::Plan::parse(Path::new("plans/chapter2.toml"), BUILTIN.plan).unwrap();
+        assert!(plan.landscape_names().contains(&t.landscape));
+        let stems: Vec<&str> = plan.configs.iter().map(|c| c.stem.as_str()).collect();
+        assert_eq!(
+            t.columns
+                .iter()
+                .map(|c| c.config.as_str())
+                .collect::<Vec<_>>(),
+            stems
+        );
+    }
 }

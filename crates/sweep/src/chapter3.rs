@@ -13,7 +13,7 @@ use crate::say::fmt_opt;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -31,13 +31,60 @@ const QUICK: Builtin = Builtin {
     configs: embedded::CHAPTER3_QUICK_CONFIGS,
 };
 
-/// Acceptance thresholds at the end of the 500-step rollout (issue text): 5° and 0.01 rad/s.
-const MAX_ERROR_DEG: f64 = 5.0;
-const MAX_RATE: f64 = 0.01;
+/// chapter3.md's and Table 3.1's declaration in `plans/chapter3.toml` (the quick plan's
+/// runs are read the same way).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Tables {
+    /// the landscape the indices come from
+    landscape: String,
+    /// the acceptance at the end of the deterministic rollout: error angle and rate
+    max_error_deg: f64,
+    max_rate: f64,
+    convergent: Experiment,
+    divergent: Experiment,
+    /// one seed each, said in a line
+    others: Vec<Experiment>,
+    table_3_1: Table31,
+}
 
-/// Thesis Table 3.1 (sharpness, basin area, log κ).
-const THESIS_SAC: (f64, Option<f64>, f64) = (0.725596, Some(1252.259644), 3.718889);
-const THESIS_ADHDP: (f64, Option<f64>, f64) = (0.108401, None, 10.390625);
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Experiment {
+    /// the plan's config (its stem)
+    config: String,
+    /// its name in chapter3.md and runs.json
+    name: String,
+    /// a balancing task: its line says whether it balances the full rollout
+    #[serde(default)]
+    balances: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Table31 {
+    sac: Thesis31,
+    adhdp: Thesis31,
+}
+
+/// A column of the thesis's Table 3.1, and the config whose run stands beside it.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Thesis31 {
+    config: String,
+    sharpness: f64,
+    /// none: the thesis found no basin
+    basin_area: Option<f64>,
+    log_kappa: f64,
+}
+
+impl Tables {
+    fn experiments(&self) -> impl Iterator<Item = &Experiment> {
+        [&self.convergent, &self.divergent]
+            .into_iter()
+            .chain(&self.others)
+    }
+}
 
 /// One run's results.
 #[derive(Serialize, Clone)]
@@ -69,21 +116,23 @@ pub fn chapter3(out: &Path, seeds: Option<u64>, quick: bool, mode: &Mode) -> Res
         return Ok(());
     };
     chapter::no_errors(&results)?;
+    // the full plan declares the tables of both
+    let t: Tables = chapter::data(FULL.plan);
     let rows = results
         .iter()
-        .map(|r| row(out, r))
+        .map(|r| row(out, r, &t))
         .collect::<Result<Vec<RunRow>>>()?;
     let seeds = rows
         .iter()
-        .filter(|r| r.experiment == "sac-spacecraft")
+        .filter(|r| r.experiment == t.convergent.name)
         .count() as u64;
-    let md = report_md(&rows, seeds, quick);
+    let md = report_md(&rows, seeds, quick, &t);
     run::write_atomic(
         &out.join("runs.json"),
         serde_json::to_string_pretty(&rows)?.as_bytes(),
     )?;
     run::write_atomic(&out.join("chapter3.md"), md.as_bytes())?;
-    let (tj, tmd) = table_3_1(&rows);
+    let (tj, tmd) = table_3_1(&rows, &t);
     chapter::write_report(out, "table_3_1", &tj, &tmd)?;
     println!("{tmd}\n{md}");
     // seed 0 of each configuration: the runs with the temporal landscapes
@@ -92,25 +141,32 @@ pub fn chapter3(out: &Path, seeds: Option<u64>, quick: bool, mode: &Mode) -> Res
 }
 
 /// The chapter's row of one finished run of the plan.
-fn row(out: &Path, r: &RunResult) -> Result<RunRow> {
+fn row(out: &Path, r: &RunResult, t: &Tables) -> Result<RunRow> {
     let summary = chapter::summary(out, r)?;
-    let experiment = r.config.trim_start_matches("ch3-").to_string();
+    let experiment = t
+        .experiments()
+        .find(|e| e.config == r.config)
+        .with_context(|| format!("{}: config {} has no role in the chapter", r.id, r.config))?
+        .name
+        .clone();
     let land = r
         .landscapes
         .iter()
-        .find(|l| l.name == "critic-final-pca")
-        .with_context(|| format!("{}: no landscape critic-final-pca", r.id))?;
+        .find(|l| l.name == t.landscape)
+        .with_context(|| format!("{}: no landscape {}", r.id, t.landscape))?;
+    // the critic's other landscapes: the temporal snapshots
+    let critic = format!("{}-", run::NetKind::Critic.as_str());
     let temporal = r
         .landscapes
         .iter()
-        .filter(|l| l.name.starts_with("critic-") && l.name != "critic-final-pca")
+        .filter(|l| l.name.starts_with(&critic) && l.name != t.landscape)
         .map(|l| l.name.clone())
         .collect();
     // the full rollout, with (spacecraft) the attitude and rate bounds at its end
     let full = summary.outcome != eval::perf::Outcome::Failed
         && summary.rollout_steps as usize == summary.horizon;
     let stabilised = match (summary.final_error_deg, summary.final_rate) {
-        (Some(e), Some(w)) => Some(full && e < MAX_ERROR_DEG && w < MAX_RATE),
+        (Some(e), Some(w)) => Some(full && e < t.max_error_deg && w < t.max_rate),
         _ => Some(full),
     };
     Ok(RunRow {
@@ -135,7 +191,8 @@ fn f(v: Option<f64>) -> String {
     fmt_opt(v)
 }
 
-fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
+fn report_md(rows: &[RunRow], seeds: u64, quick: bool, t: &Tables) -> String {
+    let (max_error_deg, max_rate) = (t.max_error_deg, t.max_rate);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -148,14 +205,14 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
     );
     let conv: Vec<&RunRow> = rows
         .iter()
-        .filter(|r| r.experiment == "sac-spacecraft")
+        .filter(|r| r.experiment == t.convergent.name)
         .collect();
     let ok = conv.iter().filter(|r| r.stabilised == Some(true)).count();
     let present = conv.len();
     let _ = writeln!(
         s,
         "## Convergent SAC on the chapter-3 spacecraft\n\n{ok} of {present} seeds run ({seeds} asked for) stabilise \
-         (error angle 2·acos|q₀| < {MAX_ERROR_DEG}° and ‖ω‖ < {MAX_RATE} rad/s at the end of the \
+         (error angle 2·acos|q₀| < {max_error_deg}° and ‖ω‖ < {max_rate} rad/s at the end of the \
          deterministic {}-step rollout; acceptance: at least 4 of 5).\n",
         conv.first().map(|r| r.rollout_steps).unwrap_or(500)
     );
@@ -177,7 +234,7 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
     }
     let div: Vec<&RunRow> = rows
         .iter()
-        .filter(|r| r.experiment == "sac-divergent")
+        .filter(|r| r.experiment == t.divergent.name)
         .collect();
     let _ = writeln!(
         s,
@@ -226,8 +283,9 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
             }
         }
     }
-    for name in ["adhdp-spacecraft", "sac-cartpole"] {
-        if let Some(r) = rows.iter().find(|r| r.experiment == name) {
+    for e in &t.others {
+        let name = &e.name;
+        if let Some(r) = rows.iter().find(|r| &r.experiment == name) {
             let _ = writeln!(
                 s,
                 "\n## {name}\n\nstatus {}, outcome {}, rollout {} steps, return {:.2}, J̃_H {:.4}{}",
@@ -236,7 +294,7 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
                 r.rollout_steps,
                 r.rollout_return,
                 r.summary.j_tilde_h,
-                if name == "sac-cartpole" {
+                if e.balances {
                     format!(
                         "; balances the full rollout: {}",
                         r.stabilised == Some(true)
@@ -251,12 +309,15 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool) -> String {
 }
 
 /// Table 3.1: the final landscapes of convergent SAC (seed 0) and ADHDP, the thesis's beside.
-fn table_3_1(rows: &[RunRow]) -> (serde_json::Value, String) {
-    let sac = rows
-        .iter()
-        .find(|r| r.experiment == "sac-spacecraft" && r.seed == 0);
-    let adhdp = rows.iter().find(|r| r.experiment == "adhdp-spacecraft");
-    let entry = |r: Option<&RunRow>, thesis: (f64, Option<f64>, f64)| {
+fn table_3_1(rows: &[RunRow], t: &Tables) -> (serde_json::Value, String) {
+    let (ts, ta) = (&t.table_3_1.sac, &t.table_3_1.adhdp);
+    // the run of a column's config: its first seed
+    let of = |c: &str| {
+        let name = &t.experiments().find(|e| e.config == c)?.name;
+        rows.iter().find(|r| &r.experiment == name && r.seed == 0)
+    };
+    let (sac, adhdp) = (of(&ts.config), of(&ta.config));
+    let entry = |r: Option<&RunRow>, thesis: &Thesis31| {
         serde_json::json!({
             "ours": r.map(|r| serde_json::json!({
                 "sharpness": r.indices.sharpness,
@@ -269,12 +330,12 @@ fn table_3_1(rows: &[RunRow]) -> (serde_json::Value, String) {
                 "j_tilde_h": r.summary.j_tilde_h,
                 "explained_variance": r.explained_variance,
             })),
-            "thesis": {"sharpness": thesis.0, "basin_area": thesis.1, "log_kappa": thesis.2},
+            "thesis": {"sharpness": thesis.sharpness, "basin_area": thesis.basin_area, "log_kappa": thesis.log_kappa},
         })
     };
     let json = serde_json::json!({
-        "sac": entry(sac, THESIS_SAC),
-        "adhdp": entry(adhdp, THESIS_ADHDP),
+        "sac": entry(sac, ts),
+        "adhdp": entry(adhdp, ta),
         "epsilon": 0.1, "rho": 0.25,
     });
     let mut s = String::from(
@@ -296,6 +357,10 @@ fn table_3_1(rows: &[RunRow]) -> (serde_json::Value, String) {
         ),
     };
     let cell = |r: Option<&RunRow>, g: &dyn Fn(&RunRow) -> String| r.map(g).unwrap_or("-".into());
+    let thesis_basin = |t: &Thesis31| {
+        t.basin_area
+            .map_or("Non-existent".into(), |a| format!("{a}"))
+    };
     type Cell<'a> = Box<dyn Fn(&RunRow) -> String + 'a>;
     let rowsm: [(&str, Cell, String, String); 5] = [
         (
@@ -307,14 +372,14 @@ fn table_3_1(rows: &[RunRow]) -> (serde_json::Value, String) {
                     f(r.indices_grid_relative.sharpness)
                 )
             }),
-            format!("{}", THESIS_SAC.0),
-            format!("{}", THESIS_ADHDP.0),
+            format!("{}", ts.sharpness),
+            format!("{}", ta.sharpness),
         ),
         (
             "Basin A_ρ (component)",
             Box::new(basin),
-            format!("{}", THESIS_SAC.1.unwrap()),
-            "Non-existent".into(),
+            thesis_basin(ts),
+            thesis_basin(ta),
         ),
         (
             "log κ",
@@ -329,8 +394,8 @@ fn table_3_1(rows: &[RunRow]) -> (serde_json::Value, String) {
                         .collect::<Vec<_>>()
                 ),
             }),
-            format!("{}", THESIS_SAC.2),
-            format!("{}", THESIS_ADHDP.2),
+            format!("{}", ts.log_kappa),
+            format!("{}", ta.log_kappa),
         ),
         (
             "J̃_H",
@@ -360,4 +425,34 @@ fn table_3_1(rows: &[RunRow]) -> (serde_json::Value, String) {
         );
     }
     (json, s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tables' declaration reads, and gives every config of both plans (full and quick) a
+    /// role, in the plans' order.
+    #[test]
+    fn the_plan_declares_a_role_for_each_of_its_configs() {
+        let t: Tables = chapter::data(FULL.plan);
+        for b in [&FULL, &QUICK] {
+            let plan = crate::plan::Plan::parse(Path::new("plans/chapter3.toml"), b.plan).unwrap();
+            assert!(plan.landscape_names().contains(&t.landscape));
+            let stems: Vec<&str> = plan.configs.iter().map(|c| c.stem.as_str()).collect();
+            assert_eq!(
+                t.experiments()
+                    .map(|e| e.config.as_str())
+                    .collect::<Vec<_>>(),
+                stems
+            );
+        }
+        assert!(
+            stems_have(&t, &t.table_3_1.sac.config) && stems_have(&t, &t.table_3_1.adhdp.config)
+        );
+    }
+
+    fn stems_have(t: &Tables, c: &str) -> bool {
+        t.experiments().any(|e| e.config == c)
+    }
 }

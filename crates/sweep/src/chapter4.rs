@@ -11,7 +11,7 @@ use crate::say::fmt_opt;
 use crate::train::Summary;
 use anyhow::{Context, Result};
 use landscape::Indices;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -22,13 +22,26 @@ const BUILTIN: Builtin = Builtin {
     configs: embedded::CHAPTER4_CONFIGS,
 };
 
-/// (variant, its label): in the plan's order.
-const VARIANTS: [(&str, &str); 4] = [
-    ("basic", "1. basic"),
-    ("target", "2. target network"),
-    ("stabilizers-tps", "3. stabilisers + TPS"),
-    ("stabilizers", "4. stabilisers only"),
-];
+/// variants.md's declaration in `plans/chapter4.toml`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Table {
+    /// the landscapes of the critic and actor indices
+    critic: String,
+    actor: String,
+    /// the columns, in order
+    variants: Vec<Variant>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Variant {
+    /// the plan's config (its stem)
+    config: String,
+    /// its short name in variants.json
+    name: String,
+    label: String,
+}
 
 #[derive(Serialize, Clone)]
 struct Row {
@@ -55,12 +68,13 @@ pub fn chapter4(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
         return Ok(());
     };
     chapter::no_errors(&results)?;
+    let table: Table = chapter::data(BUILTIN.plan);
     let rows = results
         .iter()
-        .map(|r| row(out, r))
+        .map(|r| row(out, r, &table))
         .collect::<Result<Vec<Row>>>()?;
     let seeds = rows.iter().map(|r| r.seed + 1).max().unwrap_or(0);
-    let md = variants_md(&rows, seeds);
+    let md = variants_md(&rows, seeds, &table);
     chapter::write_report(out, "variants", &rows, &md)?;
     // the claims are the plan's, decided by the sweep's merge
     let claims = std::fs::read_to_string(out.join("claims.md")).context("claims.md")?;
@@ -71,8 +85,14 @@ pub fn chapter4(out: &Path, seeds: Option<u64>, mode: &Mode) -> Result<()> {
 }
 
 /// The chapter's row of one finished run of the plan.
-fn row(out: &Path, r: &RunResult) -> Result<Row> {
-    let variant = r.config.trim_start_matches("ch4-adhdp-").to_string();
+fn row(out: &Path, r: &RunResult, table: &Table) -> Result<Row> {
+    let variant = table
+        .variants
+        .iter()
+        .find(|v| v.config == r.config)
+        .with_context(|| format!("{}: config {} is no variant of the table", r.id, r.config))?
+        .name
+        .clone();
     let summary: Summary = chapter::summary(out, r)?;
     let land = |name: &str| {
         r.landscapes
@@ -80,7 +100,7 @@ fn row(out: &Path, r: &RunResult) -> Result<Row> {
             .find(|l| l.name == name)
             .with_context(|| format!("{}: no landscape {name}", r.id))
     };
-    let (critic, actor) = (land("critic-final-pca")?, land("actor-final-pca")?);
+    let (critic, actor) = (land(&table.critic)?, land(&table.actor)?);
     let v = r
         .views
         .as_ref()
@@ -108,21 +128,21 @@ fn med(rows: &[Row], variant: &str, f: impl Fn(&Row) -> Option<f64>) -> f64 {
     chapter::median(rows.iter().filter(|r| r.variant == variant).filter_map(f)).unwrap_or(f64::NAN)
 }
 
-fn variants_md(rows: &[Row], seeds: u64) -> String {
+fn variants_md(rows: &[Row], seeds: u64, table: &Table) -> String {
     let mut s = format!(
         "# Chapter 4: the four ADHDP variants\n\nMedians over seeds 0–{} (final-policy PCA landscapes, 51×51; grid-relative indices in \
          parentheses). TD in the units the critic trained on (variants 3–4 divide the cost by 10).\n\n",
         seeds - 1
     );
     s.push_str("| | ");
-    for (_, label) in VARIANTS {
-        let _ = write!(s, "{label} | ");
+    for v in &table.variants {
+        let _ = write!(s, "{} | ", v.label);
     }
     s.push_str("\n|---|---|---|---|---|\n");
     let mut line = |label: &str, f: &dyn Fn(&str) -> String| {
         let _ = write!(s, "| {label} | ");
-        for (name, _) in VARIANTS {
-            let _ = write!(s, "{} | ", f(name));
+        for v in &table.variants {
+            let _ = write!(s, "{} | ", f(&v.name));
         }
         s.push('\n');
     };
@@ -183,4 +203,27 @@ fn variants_md(rows: &[Row], seeds: u64) -> String {
         f6(med(rows, v, |r| Some(r.final_episode_saturation)))
     });
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// variants.md's declaration reads, and names the plan's own configs and landscapes.
+    #[test]
+    fn the_plan_declares_its_variants_over_its_own_configs() {
+        let t: Table = chapter::data(BUILTIN.plan);
+        let plan =
+            crate::plan::Plan::parse(Path::new("plans/chapter4.toml"), BUILTIN.plan).unwrap();
+        let names = plan.landscape_names();
+        assert!(names.contains(&t.critic) && names.contains(&t.actor));
+        let stems: Vec<&str> = plan.configs.iter().map(|c| c.stem.as_str()).collect();
+        assert_eq!(
+            t.variants
+                .iter()
+                .map(|v| v.config.as_str())
+                .collect::<Vec<_>>(),
+            stems
+        );
+    }
 }

@@ -35,6 +35,10 @@ struct PlanFile {
     /// claims about the settings, decided from the sweep's statistics into `claims.md`
     #[serde(default)]
     claims: Vec<Claim>,
+    /// what a thesis chapter's own tables read of its plan (`reproduce`); the sweep ignores it
+    #[serde(default)]
+    #[allow(dead_code)]
+    chapter: Option<toml::Value>,
 }
 
 /// The metrics a claim may name, each a column of the sweep's statistics (`stats.md`): J̃_H;
