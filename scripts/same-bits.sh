@@ -62,7 +62,9 @@ while IFS= read -r -d '' f; do
   fi
 done < <(find . \( -name '*.safetensors' -o -name '*.csv' -o -name 'steps.zst' \) -print0 | sort -z)
 
-for t in chapter2/table_2_1.md chapter4/variants.md chapter4/claims.md chapter3/table_3_1.md; do
+# (chapter3.md holds training speeds and the output's path, so it is not compared)
+for t in chapter2/table_2_1.md chapter2/seeds.md chapter4/variants.md chapter4/claims.md \
+  chapter3/table_3_1.md; do
   if ! diff -q "$t" "$work/out/$t" >/dev/null 2>&1; then
     echo "table changed: $t"
     diff "$t" "$work/out/$t" || true
