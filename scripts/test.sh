@@ -7,15 +7,15 @@
 # that cannot reach Slurm, Chromium or a CPU's kernels passes early, and cargo hides its note),
 # then one line counting every test.
 #
-# `scripts/test.sh --fast` is the fast tier (a few minutes, no Python, no Slurm, no browser): every
-# crate's unit and oracle tests (PyTorch, scipy and SB3 fixtures, finite differences, physics)
-# and the generated reference's check, without the binary's end-to-end tests (crates/cli/tests,
-# which train runs through the command line and drive Slurm and Chromium) or pytest.
+# `scripts/test.sh --fast`, which is `cargo test --release --workspace`, is the fast tier (a few
+# minutes, no Python, no Slurm, no browser): every crate's unit and oracle tests (PyTorch, scipy
+# and SB3 fixtures, finite differences, physics) and the generated reference's check. The
+# binary's end-to-end tests (crates/cli/tests: trainings through the command line, Slurm,
+# Chromium) need the `e2e` feature, which the full tier turns on, then pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${1:-}" = "--fast" ]; then
-  cargo test --release --workspace --exclude rlscape
-  exec cargo test --release -p rlscape --bin rlscape
+  exec cargo test --release --workspace
 elif [ -n "${1:-}" ]; then
   echo "error: scripts/test.sh: unknown argument \`$1\`; give none (every test) or --fast (the fast tier)" >&2
   exit 2
@@ -24,7 +24,7 @@ work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 export RLSCAPE_SKIP_LOG="$work/skipped"
 : > "$RLSCAPE_SKIP_LOG"
-cargo test --release --workspace 2>&1 | tee "$work/cargo.log"
+cargo test --release --workspace --features rlscape/e2e 2>&1 | tee "$work/cargo.log"
 venv="${RLSCAPE_VENV:-$HOME/.cache/rlscape/venv}"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
