@@ -86,7 +86,7 @@ pub(crate) fn run(
         // the plan DIR holds must be this one, whatever its seeds
         if !holds_this_chapter(b, out)? {
             return Err(usage(format!(
-                "{}: holds another plan than `reproduce {}{}`; give the flags it was run with (--quick?)",
+                "{}: holds another plan than `reproduce {}{}`: give the flags it was run with (--quick?), or, for the output of an earlier rlscape whose plan differs, run the chapter again with --force",
                 out.display(),
                 b.chapter,
                 b.flags.iter().map(|f| format!(" {f}")).collect::<String>()
