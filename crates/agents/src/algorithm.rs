@@ -192,3 +192,31 @@ pub(crate) fn choices(names: &[&str]) -> String {
         Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
     }
 }
+
+/// What the step-based off-policy learners (SAC, TD3) ask of a config beside their own section:
+/// a continuous action (the discrete cart-pole's is only a sign), and no episode reference
+/// batches (theirs are at `SECTION.reference_steps`). `label` names the learner in the errors.
+pub(crate) fn check_step_based(
+    label: &str,
+    section: &str,
+    plant: &Plant,
+    record: &RecordConfig,
+) -> Result<(), ConfigError> {
+    if !plant.continuous_action() {
+        return Err(ConfigError(format!(
+            "plant.preset: {label} needs a continuous action; use cartpole-continuous or a spacecraft"
+        )));
+    }
+    if !record.reference_episodes.is_empty() {
+        return Err(ConfigError(format!(
+            "record.reference_episodes: {label} records its reference batches at {section}.reference_steps; remove it"
+        )));
+    }
+    Ok(())
+}
+
+/// The memory check's nets of a learner with twin critics and an actor, all set by `field`.
+pub(crate) fn twin_critics_and_actor(field: &'static str, n: &run::Networks) -> Vec<SizedNets> {
+    let c = n.critic.mlp.layers.clone();
+    vec![(field, vec![c.clone(), c, n.actor.mlp.layers.clone()])]
+}

@@ -4,8 +4,10 @@
 //! and its gradient step in SB3's `SAC.train` order ([`agent`]), and the training loop that
 //! writes the run ([`train`]). The replay buffer is the crate's ([`crate::replay`]).
 
-use crate::algorithm::{AlgorithmSpec, Config, Outcome, Progress, SizedNets};
-use crate::section::{err, ConfigError, RecordConfig};
+use crate::algorithm::{
+    check_step_based, twin_critics_and_actor, AlgorithmSpec, Config, Outcome, Progress, SizedNets,
+};
+use crate::section::{ConfigError, RecordConfig};
 use plants::Plant;
 use run::{RunError, RunWriter};
 use std::sync::atomic::AtomicBool;
@@ -39,24 +41,11 @@ impl AlgorithmSpec for SacConfig {
     }
 
     fn sized_nets(&self, plant: &Plant) -> Vec<SizedNets> {
-        let n = SacConfig::networks(self, plant);
-        // the twin critics and the actor
-        let c = n.critic.mlp.layers.clone();
-        vec![("sac.hidden", vec![c.clone(), c, n.actor.mlp.layers.clone()])]
+        twin_critics_and_actor("sac.hidden", &SacConfig::networks(self, plant))
     }
 
     fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
-        if !plant.continuous_action() {
-            return Err(err(
-                "plant.preset: SAC needs a continuous action; use cartpole-continuous or a spacecraft",
-            ));
-        }
-        if !record.reference_episodes.is_empty() {
-            return Err(err(
-                "record.reference_episodes: SAC records its reference batches at sac.reference_steps; remove it",
-            ));
-        }
-        Ok(())
+        check_step_based("SAC", "sac", plant, record)
     }
 
     fn train(

@@ -6,8 +6,10 @@
 //! SB3's `TD3.train` order ([`agent`]), and the training loop that writes the run ([`train`]).
 //! The replay buffer is the crate's ([`crate::replay`]).
 
-use crate::algorithm::{AlgorithmSpec, Config, Outcome, Progress, SizedNets};
-use crate::section::{err, ConfigError, RecordConfig};
+use crate::algorithm::{
+    check_step_based, twin_critics_and_actor, AlgorithmSpec, Config, Outcome, Progress, SizedNets,
+};
+use crate::section::{ConfigError, RecordConfig};
 use plants::Plant;
 use run::{RunError, RunWriter};
 use std::sync::atomic::AtomicBool;
@@ -38,27 +40,11 @@ impl AlgorithmSpec for Td3Config {
     }
 
     fn sized_nets(&self, plant: &Plant) -> Vec<SizedNets> {
-        let n = Td3Config::networks(self, plant);
-        // the twin critics and the actor (the targets are in the bytes per parameter)
-        let c = n.critic.mlp.layers.clone();
-        vec![(
-            "td3.net_arch",
-            vec![c.clone(), c, n.actor.mlp.layers.clone()],
-        )]
+        twin_critics_and_actor("td3.net_arch", &Td3Config::networks(self, plant))
     }
 
     fn check_with(&self, plant: &Plant, record: &RecordConfig) -> Result<(), ConfigError> {
-        if !plant.continuous_action() {
-            return Err(err(
-                "plant.preset: TD3 needs a continuous action; use cartpole-continuous or a spacecraft",
-            ));
-        }
-        if !record.reference_episodes.is_empty() {
-            return Err(err(
-                "record.reference_episodes: TD3 records its reference batches at td3.reference_steps; remove it",
-            ));
-        }
-        Ok(())
+        check_step_based("TD3", "td3", plant, record)
     }
 
     fn train(
