@@ -21,7 +21,8 @@ pub struct Rollout {
 }
 
 /// A run's deterministic policy as its analysis section describes it: the actor's action in
-/// its own units by its head (the output itself, or tanh of a squashed Gaussian's mean), then
+/// its own units by its head (the output itself, a Gaussian's mean, tanh of a squashed one's,
+/// or the argmax of a categorical's logits and of a greedy Q-network's values), then
 /// the action space's scale and offset to the plant's units.
 #[derive(Clone, Copy, Debug)]
 pub struct Policy<'a> {
@@ -39,11 +40,22 @@ impl<'a> Policy<'a> {
 
     /// The plant's action at state `x` for actor weights `w`.
     pub fn act(&self, w: &[f64], x: &[f64], ws: &mut Workspace<f64>) -> Vec<f64> {
-        let y = self.actor.mlp.forward(w, x, 1, ws);
+        let y = self.actor.mlp.forward(self.actor.mlp_params(w), x, 1, ws);
         let m = self.action.dim();
         let a: Vec<f64> = match self.actor.head {
-            run::Head::Linear | run::Head::Tanh => y.to_vec(),
+            run::Head::Linear | run::Head::Tanh | run::Head::Gaussian { squash: false } => {
+                y.to_vec()
+            }
             run::Head::SquashedGaussian { .. } => y[..m].iter().map(|mu| mu.tanh()).collect(),
+            run::Head::Gaussian { squash: true } => y.iter().map(|mu| mu.tanh()).collect(),
+            // the index of the largest logit or action value (the first of equals, as argmax)
+            run::Head::Categorical | run::Head::Greedy => {
+                let best = y
+                    .iter()
+                    .enumerate()
+                    .fold(0, |b, (i, v)| if *v > y[b] { i } else { b });
+                vec![best as f64]
+            }
         };
         self.action.apply(&a)
     }

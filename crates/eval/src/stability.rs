@@ -154,14 +154,22 @@ pub fn of_actor(run: &run::Run, plant: &Plant, w: &[f64]) -> Result<Linear, Eval
     let a = run.analysis();
     let (net, space) = (&a.networks.actor, &a.action);
     let m = space.dim();
-    let squashed = matches!(net.head, run::Head::SquashedGaussian { .. });
+    if space.discrete.is_some() {
+        return Err(EvalError(
+            "a discrete policy (an argmax over actions) has no gain to linearise; stability reads continuous actors".into(),
+        ));
+    }
+    let squashed = matches!(
+        net.head,
+        run::Head::SquashedGaussian { .. } | run::Head::Gaussian { squash: true }
+    );
     let act = |x: &[f64]| -> Vec<f64> {
         let mut ws = nn::Workspace::default();
         crate::perf::Policy::of(a).act(w, x, &mut ws)
     };
     let gain = |x: &[f64]| -> Vec<f64> {
         let mut ws = nn::Workspace::default();
-        let y = net.mlp.forward(w, x, 1, &mut ws).to_vec();
+        let y = net.mlp.forward(net.mlp_params(w), x, 1, &mut ws).to_vec();
         let (sd, outs) = (x.len(), y.len());
         let mut g = vec![0.0; m * sd];
         for r in 0..m {
@@ -174,7 +182,7 @@ pub fn of_actor(run: &run::Run, plant: &Plant, w: &[f64]) -> Result<Linear, Eval
             };
             e[r] = space.scale[r] * through;
             let mut gx = vec![0.0; sd];
-            net.mlp.vjp(w, &mut ws, &e, None, Some(&mut gx));
+            net.mlp.vjp(net.mlp_params(w), &mut ws, &e, None, Some(&mut gx));
             g[r * sd..(r + 1) * sd].copy_from_slice(&gx);
         }
         g

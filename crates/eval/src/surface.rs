@@ -555,6 +555,12 @@ pub fn gradient_scan(
             });
             (f, source)
         }
+        // TODO(issue 32): the on-policy gradients
+        run::ActorLoss::ClippedSurrogate { .. }
+        | run::ActorLoss::PolicyGradient { .. }
+        | run::ActorLoss::None => {
+            return Err(EvalError("on-policy scans: work in progress".into()))
+        }
     };
     let eps = Episodes::of(run, plant, opts);
     let horizon = eps.horizon;

@@ -279,6 +279,11 @@ pub fn actor_landscape(
     let net = Net::of(run, &[Role::Actor])?;
     let label = opts.reference.label();
     let mut l = match &a.actor_loss {
+        ActorLossDef::ClippedSurrogate { .. }
+        | ActorLossDef::PolicyGradient { .. }
+        | ActorLossDef::None => {
+            return Err(LandscapeError("on-policy landscapes: work in progress".into()))
+        }
         ActorLossDef::Soft { critics } => {
             let (sl, probe) = actor::soft_actor_loss(run, &label, r_idx, critics)?;
             let mut l = build(run, opts, &net, r_idx, &sl, Some(probe.source), tick)?;

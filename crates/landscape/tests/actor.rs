@@ -23,6 +23,7 @@ fn spec(layers: Vec<usize>, out: Activation, scale: f64) -> MlpSpec {
 fn batch(states: &[Vec<f64>], m: usize) -> ReferenceBatch {
     let k = states.len();
     ReferenceBatch {
+        rollout: None,
         state_dim: states[0].len(),
         action_dim: m,
         states: states.concat(),

@@ -27,6 +27,7 @@ const CL: [usize; 3] = [5, 6, 1];
 fn batch(rng: &mut rand_chacha::ChaCha8Rng, k: usize, noise: bool) -> ReferenceBatch {
     let mut v = |n: usize, lo: f64, hi: f64| (0..n).map(|_| rng.gen_range(lo..hi)).collect();
     ReferenceBatch {
+        rollout: None,
         state_dim: 3,
         action_dim: 2,
         states: v(3 * k, -1.5, 1.5),

@@ -91,6 +91,7 @@ fn planted() -> Planted {
     let costs: Vec<f64> = (0..m).map(|_| rng.gen_range(0.0..1.0)).collect();
     let targets: Vec<f64> = (0..m).map(|i| costs[i] + 0.9 * j(&wr, &next[i])).collect();
     let b = ReferenceBatch {
+        rollout: None,
         state_dim: 2,
         action_dim: 1,
         states: inputs.iter().flat_map(|x| x[..2].to_vec()).collect(),

@@ -474,6 +474,7 @@ impl Writer {
             Ok(v)
         };
         let b = run::ReferenceBatch {
+            rollout: None,
             state_dim: n,
             action_dim: m,
             states: get("states", n)?,

@@ -84,6 +84,32 @@ pub enum Head {
     /// to [log_std_min, log_std_max]); the action is tanh(mean + σε), deterministically
     /// tanh(mean); `output_activation` is identity
     SquashedGaussian { log_std_min: f64, log_std_max: f64 },
+    /// SB3's and CleanRL's diagonal Gaussian with a state-independent log-std (PPO, A2C): the m
+    /// outputs are the mean μ(s); the log-std is m parameters of its own, stored after the MLP's
+    /// in the snapshot row (SB3's `log_std`, CleanRL's `actor_logstd`). The action is μ + σε,
+    /// deterministically μ; `squash`: tanh of it (SB3's `squash_output`). `output_activation`
+    /// is identity.
+    Gaussian {
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        squash: bool,
+    },
+    /// a categorical over the `action.discrete` actions: the outputs are the logits, the action
+    /// is drawn from softmax(logits), deterministically their argmax
+    Categorical,
+    /// DQN's policy: the outputs are the action values Q(s, ·) and the action is their argmax;
+    /// the actor role holds the online Q-network's parameters, the critic's again
+    Greedy,
+}
+
+impl Head {
+    /// Parameters the head holds besides the MLP's, after them in a snapshot row: the Gaussian's
+    /// log-std, one per action.
+    pub fn extra_params(&self, mlp: &MlpSpec) -> usize {
+        match self {
+            Head::Gaussian { .. } => mlp.n_outputs(),
+            _ => 0,
+        }
+    }
 }
 
 /// The role of a snapshot tensor. Critic roles hold the critic network's parameters, actor
@@ -195,6 +221,11 @@ pub struct ActionSpace {
     pub high: Vec<f64>,
     pub scale: Vec<f64>,
     pub offset: Vec<f64>,
+    /// a discrete action space of this many actions (Gymnasium's `Discrete(k)`): one action
+    /// component, the action's index 0..k−1 as a number, with low 0, high k − 1, scale 1,
+    /// offset 0; absent for a continuous space
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub discrete: Option<usize>,
 }
 
 impl ActionSpace {
@@ -205,6 +236,18 @@ impl ActionSpace {
             high: vec![bound; m],
             scale: vec![scale; m],
             offset: vec![0.0; m],
+            discrete: None,
+        }
+    }
+
+    /// Gymnasium's `Discrete(k)`: the index 0..k−1 as the one action component.
+    pub fn discrete(k: usize) -> Self {
+        ActionSpace {
+            low: vec![0.0],
+            high: vec![k.saturating_sub(1) as f64],
+            scale: vec![1.0],
+            offset: vec![0.0],
+            discrete: Some(k),
         }
     }
 
@@ -262,14 +305,88 @@ pub struct CriticLoss {
     pub critics: Vec<Role>,
     pub coefficient: f64,
     pub targets: Targets,
+    /// what the critic computes: Q(s, a) of concat(state, action) (the default), V(s) (PPO's and
+    /// A2C's value function), or Q(s, ·) with one output per discrete action, read at the
+    /// batch's action (DQN)
+    #[serde(default, skip_serializing_if = "CriticOf::is_default")]
+    pub of: CriticOf,
+    /// the per-sample penalty of the residual: squared (the default) or SB3's DQN Huber
+    #[serde(default, skip_serializing_if = "Form::is_default")]
+    pub form: Form,
+    /// PPO's value clipping against the batch's `old_values` (SB3's `clip_range_vf`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value_clip: Option<ValueClip>,
 }
 
-/// Where the match loss's targets come from. One source today; a name so the contract says it.
+impl CriticLoss {
+    /// The match of Q(s, a) to the batch's frozen TD targets, squared: eq. 2.9 / 4.3 as
+    /// rlscape's own off-policy trainers and SB3's SAC, TD3 and DDPG define it.
+    pub fn td(critics: Vec<Role>, coefficient: f64) -> Self {
+        CriticLoss {
+            critics,
+            coefficient,
+            targets: Targets::TdTargets,
+            of: CriticOf::Q,
+            form: Form::Squared,
+            value_clip: None,
+        }
+    }
+}
+
+/// Where the match loss's targets come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Targets {
     /// the reference batch's `td_targets`, computed when it was recorded, frozen
     TdTargets,
+    /// the rollout batch's `returns` (advantages + old values: PPO's and A2C's λ-returns)
+    Returns,
+}
+
+/// What the critic network computes (its input and how its output is read).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticOf {
+    /// Q(s, a): the input is concat(state, action), one output
+    #[default]
+    Q,
+    /// V(s): the input is the state, one output
+    V,
+    /// Q(s, ·): the input is the state, one output per discrete action; the loss reads the
+    /// output at the batch's action index
+    QDiscrete,
+}
+
+impl CriticOf {
+    fn is_default(&self) -> bool {
+        *self == CriticOf::Q
+    }
+}
+
+/// The penalty of a residual d = prediction − target.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Form {
+    /// d²
+    #[default]
+    Squared,
+    /// PyTorch's `smooth_l1_loss` with β = 1 (SB3's DQN): d²/2 for |d| < 1, else |d| − ½
+    Huber,
+}
+
+impl Form {
+    fn is_default(&self) -> bool {
+        *self == Form::Squared
+    }
+}
+
+/// PPO's clipped value prediction v_c = v_old + clip(V(s) − v_old, ±range).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ValueClip {
+    pub range: f64,
+    /// false: SB3's (R − v_c)²; true: CleanRL's max((R − V)², (R − v_c)²)
+    #[serde(default)]
+    pub pessimistic: bool,
 }
 
 /// The actor loss as data, with every other network frozen at the reference snapshot.
@@ -286,6 +403,23 @@ pub enum ActorLoss {
     /// SB3's SAC actor loss mean_{x ∈ D} α·log π(a|x) − min_i Q_i(x, a), a = tanh(μ + σε) with
     /// D the reference batch's `next_states` and ε its `next_noise`, α = exp(log_alpha)
     Soft { critics: Vec<Role> },
+    /// PPO's clipped surrogate over the rollout batch (SB3's and CleanRL's): with the ratio
+    /// r = exp(log π(a|s) − old_log_prob) and A the batch's advantages (normalised over the
+    /// whole batch, (A − mean)/(std + 1e-8), when `normalize_advantage`), L = −mean min(A·r,
+    /// A·clip(r, 1 ± clip_range)) − ent_coef · mean H(π(·|s))
+    ClippedSurrogate {
+        clip_range: f64,
+        normalize_advantage: bool,
+        ent_coef: f64,
+    },
+    /// A2C's L = −mean A·log π(a|s) − ent_coef · mean H(π(·|s)) over the rollout batch
+    PolicyGradient {
+        normalize_advantage: bool,
+        ent_coef: f64,
+    },
+    /// the policy has no loss of its own (DQN: greedy in its Q-network); there is no actor
+    /// landscape
+    None,
 }
 
 /// The probe states D of a critic-value actor loss.
@@ -395,6 +529,23 @@ impl Analysis {
                 return e("dt", format!("{dt} must be a positive number of seconds"));
             }
         }
+        // a discrete space: one component, the index
+        if let Some(k) = a.discrete {
+            if k < 2 || m != 1 || a.low[0] != 0.0 || a.high[0] != (k - 1) as f64 {
+                return e(
+                    "action.discrete",
+                    format!("{k} actions need k ≥ 2 and one component with low 0, high k − 1 (low {:?}, high {:?})", a.low, a.high),
+                );
+            }
+            if a.scale[0] != 1.0 || a.offset[0] != 0.0 {
+                return e("action.scale", "a discrete action takes scale 1 and offset 0".into());
+            }
+        }
+        let discrete = |path: &str, what: &str| -> Result<usize, String> {
+            a.discrete.ok_or_else(|| {
+                format!("analysis.{path}: {what} needs a discrete action space (action.discrete = k)")
+            })
+        };
         // networks: shapes against the state and action dimensions, heads against activations
         let c = &self.networks.critic;
         if c.head != Head::Linear {
@@ -404,29 +555,41 @@ impl Analysis {
             );
         }
         check_net("networks.critic", c)?;
-        if c.mlp.n_inputs() != n + m || c.mlp.n_outputs() != 1 {
+        let (inputs, outputs, what) = match self.critic_loss.of {
+            CriticOf::Q => (n + m, 1, format!("concat(state, action) = {} inputs to 1 value", n + m)),
+            CriticOf::V => (n, 1, format!("the {n} state inputs to 1 value (critic_loss.of = \"v\")")),
+            CriticOf::QDiscrete => {
+                let k = discrete("critic_loss.of", "\"q-discrete\"")?;
+                (n, k, format!("the {n} state inputs to {k} action values (critic_loss.of = \"q-discrete\")"))
+            }
+        };
+        if c.mlp.n_inputs() != inputs || c.mlp.n_outputs() != outputs {
             return e(
                 "networks.critic.layers",
-                format!(
-                    "{:?} must map concat(state, action) = {} inputs to 1 value",
-                    c.mlp.layers,
-                    n + m
-                ),
+                format!("{:?} must map {what}", c.mlp.layers),
             );
         }
         let p = &self.networks.actor;
         check_net("networks.actor", p)?;
         let outs = match p.head {
             Head::SquashedGaussian { .. } => 2 * m,
+            Head::Categorical | Head::Greedy => discrete("networks.actor.head", head_name(&p.head))?,
             _ => m,
         };
+        if matches!(p.head, Head::Gaussian { .. }) && a.discrete.is_some() {
+            return e(
+                "networks.actor.head",
+                "a gaussian head acts in a continuous space; a discrete one takes kind = \"categorical\"".into(),
+            );
+        }
         if p.mlp.n_inputs() != n || p.mlp.n_outputs() != outs {
             return e(
                 "networks.actor.layers",
                 format!(
-                    "{:?} must map {n} state inputs to {outs} outputs ({} head, {m} actions)",
+                    "{:?} must map {n} state inputs to {outs} outputs ({} head, {} actions)",
                     p.mlp.layers,
-                    head_name(&p.head)
+                    head_name(&p.head),
+                    a.discrete.unwrap_or(m)
                 ),
             );
         }
@@ -489,19 +652,51 @@ impl Analysis {
                 format!("{} must be a positive number", cl.coefficient),
             );
         }
+        if let Some(v) = cl.value_clip {
+            if !(v.range.is_finite() && v.range > 0.0) {
+                return e(
+                    "critic_loss.value_clip.range",
+                    format!("{} must be a positive number", v.range),
+                );
+            }
+            if cl.targets != Targets::Returns {
+                return e(
+                    "critic_loss.value_clip",
+                    "clips the value against a rollout's old values: it needs targets = \"returns\"".into(),
+                );
+            }
+        }
+        if cl.targets == Targets::Returns && cl.of != CriticOf::V {
+            return e(
+                "critic_loss.targets",
+                "\"returns\" are a value function's targets: they need of = \"v\"".into(),
+            );
+        }
+        let q_critic = |path: &str| {
+            if cl.of == CriticOf::Q {
+                Ok(())
+            } else {
+                e(path, "differentiates a critic of concat(state, action): it needs critic_loss.of = \"q\"".into())
+            }
+        };
         match &self.actor_loss {
             ActorLoss::CriticValue { critic, sign, .. } => {
                 need("actor_loss.critic", *critic, Some(NetKind::Critic))?;
+                q_critic("actor_loss.kind")?;
                 if *sign != 1.0 && *sign != -1.0 {
                     return e(
                         "actor_loss.sign",
                         format!("{sign}: use 1 for a cost critic, −1 for a reward critic"),
                     );
                 }
-                if matches!(p.head, Head::SquashedGaussian { .. }) {
+                if !matches!(p.head, Head::Linear | Head::Tanh) {
                     return e(
                         "actor_loss.kind",
-                        "critic-value needs a deterministic actor (linear or tanh head); a squashed-gaussian actor takes kind = \"soft\"".into(),
+                        format!("critic-value needs a deterministic actor (linear or tanh head); a {} actor takes kind = \"{}\"", head_name(&p.head), match p.head {
+                            Head::SquashedGaussian { .. } => "soft",
+                            Head::Greedy => "none",
+                            _ => "clipped-surrogate\" or \"policy-gradient",
+                        }),
                     );
                 }
             }
@@ -524,7 +719,29 @@ impl Analysis {
                         "soft needs a squashed-gaussian actor head".into(),
                     );
                 }
+                q_critic("actor_loss.kind")?;
             }
+            ActorLoss::ClippedSurrogate { clip_range, ent_coef, .. } => {
+                if !(clip_range.is_finite() && *clip_range > 0.0) {
+                    return e(
+                        "actor_loss.clip_range",
+                        format!("{clip_range} must be a positive number"),
+                    );
+                }
+                policy_head("actor_loss.kind", p, "clipped-surrogate")?;
+                finite("actor_loss.ent_coef", *ent_coef)?;
+            }
+            ActorLoss::PolicyGradient { ent_coef, .. } => {
+                policy_head("actor_loss.kind", p, "policy-gradient")?;
+                finite("actor_loss.ent_coef", *ent_coef)?;
+            }
+            ActorLoss::None => {}
+        }
+        if matches!(p.head, Head::Greedy) && self.actor_loss != ActorLoss::None {
+            return e(
+                "actor_loss.kind",
+                "a greedy actor (DQN's) has no loss of its own: kind = \"none\"".into(),
+            );
         }
         Ok(())
     }
@@ -535,6 +752,28 @@ fn head_name(h: &Head) -> &'static str {
         Head::Linear => "linear",
         Head::Tanh => "tanh",
         Head::SquashedGaussian { .. } => "squashed-gaussian",
+        Head::Gaussian { .. } => "gaussian",
+        Head::Categorical => "categorical",
+        Head::Greedy => "greedy",
+    }
+}
+
+/// An on-policy loss's actor: a distribution whose log-probability it reads.
+fn policy_head(path: &str, net: &Net, kind: &str) -> Result<(), String> {
+    match net.head {
+        Head::Gaussian { .. } | Head::Categorical => Ok(()),
+        _ => Err(format!(
+            "analysis.{path}: {kind} needs a stochastic policy (a gaussian or categorical actor head); this actor's head is {}",
+            head_name(&net.head)
+        )),
+    }
+}
+
+fn finite(path: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("analysis.{path}: {v} must be a finite number"))
     }
 }
 
@@ -555,7 +794,7 @@ fn check_net(path: &str, net: &Net) -> Result<(), String> {
     }
     let (want, name) = match net.head {
         Head::Tanh => (Tanh, "tanh"),
-        Head::Linear | Head::SquashedGaussian { .. } => (Identity, "identity"),
+        _ => (Identity, "identity"),
     };
     if s.output_activation != want {
         return Err(format!(
@@ -578,7 +817,13 @@ fn check_net(path: &str, net: &Net) -> Result<(), String> {
 }
 
 impl Net {
+    /// The parameters of a snapshot row: the MLP's, then the head's own (a Gaussian's log-std).
     pub fn n_params(&self) -> usize {
-        self.mlp.n_params()
+        self.mlp.n_params() + self.head.extra_params(&self.mlp)
+    }
+
+    /// The MLP's part of a snapshot row `w` (all of it but a Gaussian's log-std).
+    pub fn mlp_params<'w>(&self, w: &'w [f64]) -> &'w [f64] {
+        &w[..self.mlp.n_params()]
     }
 }

@@ -120,11 +120,7 @@ fn analysis_from_v1(
             dtype: dtype(Dtype::F32),
             dt: Some(plant.dt()),
             learning_starts: section["learning_starts"].as_u64().unwrap_or(0),
-            critic_loss: CriticLoss {
-                critics: vec![Role::Critic],
-                coefficient: 1.0,
-                targets: Targets::TdTargets,
-            },
+            critic_loss: CriticLoss::td(vec![Role::Critic], 1.0),
             actor_loss: ActorLoss::Soft {
                 critics: vec![Role::Critic, Role::Critic2],
             },
@@ -152,11 +148,7 @@ fn analysis_from_v1(
             dtype: dtype(Dtype::F64),
             dt: Some(plant.dt()),
             learning_starts: 0,
-            critic_loss: CriticLoss {
-                critics: vec![Role::Critic],
-                coefficient: 1.0,
-                targets: Targets::TdTargets,
-            },
+            critic_loss: CriticLoss::td(vec![Role::Critic], 1.0),
             actor_loss: ActorLoss::CriticValue {
                 critic: Role::Critic,
                 sign: 1.0,

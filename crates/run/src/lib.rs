@@ -41,8 +41,8 @@ pub mod steps_log;
 mod writer;
 
 pub use analysis::{
-    ActionSpace, ActorLoss, Analysis, CriticLoss, Dtype, Head, Labels, Net, NetKind, Networks,
-    Probe, Role, Signal, Targets,
+    ActionSpace, ActorLoss, Analysis, CriticLoss, CriticOf, Dtype, Form, Head, Labels, Net,
+    NetKind, Networks, Probe, Role, Signal, Targets, ValueClip,
 };
 pub use io::{
     decode, encode, iso8601_now, read_tensors, write_atomic, Decoded, Stored, Tensor, TensorData,
@@ -208,6 +208,46 @@ pub struct ReferenceBatch {
     /// the standard-normal draws ε′ [M, m] behind `next_actions` of a squashed-Gaussian actor
     /// (a′ = tanh(μ + σε′)), so soft targets can be recomputed exactly; empty otherwise
     pub next_noise: Vec<f64>,
+    /// an on-policy learner's rollout buffer as it had it at that update (PPO, A2C); `None`
+    /// for a replay sample or an episode
+    pub rollout: Option<Rollout>,
+}
+
+/// The columns a rollout buffer adds to its transitions, [M] each, as SB3's `RolloutBuffer` and
+/// CleanRL's storage hold them when the update starts.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Rollout {
+    /// V(s) of the snapshot that collected the rollout
+    pub old_values: Vec<f64>,
+    /// log π(a|s) of that snapshot's policy
+    pub old_log_probs: Vec<f64>,
+    /// the GAE(λ) advantages, unnormalised
+    pub advantages: Vec<f64>,
+    /// advantages + old_values: the value function's targets
+    pub returns: Vec<f64>,
+    /// 1 where the sample is the first of an episode
+    pub episode_starts: Vec<f64>,
+}
+
+impl Rollout {
+    /// Tensor names in the batch file, in this order.
+    pub const TENSORS: [&'static str; 5] = [
+        "old_values",
+        "old_log_probs",
+        "advantages",
+        "returns",
+        "episode_starts",
+    ];
+
+    pub fn columns(&self) -> [&Vec<f64>; 5] {
+        [
+            &self.old_values,
+            &self.old_log_probs,
+            &self.advantages,
+            &self.returns,
+            &self.episode_starts,
+        ]
+    }
 }
 
 impl ReferenceBatch {

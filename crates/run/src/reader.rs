@@ -229,7 +229,21 @@ impl Run {
             true => d.take("next_noise", 2, Some(m))?.1,
             false => vec![],
         };
+        // a rollout buffer's columns come together, or not at all
+        let rollout = if d.has("advantages") {
+            let mut col = |name: &str| d.take(name, 1, Some(m)).map(|(_, v)| v);
+            Some(crate::Rollout {
+                old_values: col("old_values")?,
+                old_log_probs: col("old_log_probs")?,
+                advantages: col("advantages")?,
+                returns: col("returns")?,
+                episode_starts: col("episode_starts")?,
+            })
+        } else {
+            None
+        };
         Ok(ReferenceBatch {
+            rollout,
             state_dim: ss[1],
             action_dim: asz[1],
             states,

@@ -459,6 +459,17 @@ impl RunWriter {
         if !b.next_noise.is_empty() {
             tensors.push(Tensor::f64("next_noise", vec![m, a], &b.next_noise));
         }
+        if let Some(r) = &b.rollout {
+            for (name, col) in crate::Rollout::TENSORS.into_iter().zip(r.columns()) {
+                if col.len() != m {
+                    return Err(RunError::file(
+                        &path,
+                        format!("tensor `{name}` holds {} values; the batch has {m} rows", col.len()),
+                    ));
+                }
+                tensors.push(Tensor::f64(name, vec![m], col));
+            }
+        }
         let bytes = encode(&tensors);
         write_atomic(&path, &bytes)?;
         if !self.manifest.references.iter().any(|l| l == label) {

@@ -32,6 +32,7 @@ fn written_values_read_back_bit_for_bit() {
     let t = tempfile::tempdir().unwrap();
     let mut w = write_run(t.path(), 4);
     let b = ReferenceBatch {
+        rollout: None,
         state_dim: 4,
         action_dim: 1,
         states: (0..8).map(|i| i as f64 * 0.1).collect(),
@@ -388,6 +389,7 @@ fn a_run_without_a_plant_is_written_and_read_and_says_what_needs_one() {
     );
     w.snapshot(0, 0, &[("critic", &c), ("actor", &a)]).unwrap();
     let b = ReferenceBatch {
+        rollout: None,
         state_dim: 4,
         action_dim: 1,
         states: vec![0.0; 4],
@@ -626,6 +628,7 @@ fn a_manifest_names_only_reference_batches_on_disk() {
     let t = tempfile::tempdir().unwrap();
     let mut w = write_run(t.path(), 2);
     let b = ReferenceBatch {
+        rollout: None,
         state_dim: 4,
         action_dim: 1,
         states: vec![0.1; 4],

@@ -202,6 +202,7 @@ impl Episode {
             .map(|i| self.costs[i] + gamma * (1.0 - self.dones[i]) * j_next[i])
             .collect();
         ReferenceBatch {
+            rollout: None,
             state_dim: n,
             action_dim: m,
             states: self.states.clone(),

@@ -362,6 +362,7 @@ impl<T: Scalar> Agent<T> {
                 .td_target(&p, &b.transitions(), c(cfg.gamma), &mut ws),
         );
         ReferenceBatch {
+            rollout: None,
             state_dim: n,
             action_dim: m,
             states: to_f64(&b.obs),

@@ -165,11 +165,7 @@ impl SacConfig {
             },
             dt: Some(plant.dt()),
             learning_starts: self.learning_starts,
-            critic_loss: run::CriticLoss {
-                critics: vec![Role::Critic],
-                coefficient: 1.0,
-                targets: run::Targets::TdTargets,
-            },
+            critic_loss: run::CriticLoss::td(vec![Role::Critic], 1.0),
             actor_loss: run::ActorLoss::Soft {
                 critics: vec![Role::Critic, Role::Critic2],
             },

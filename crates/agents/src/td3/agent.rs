@@ -290,6 +290,7 @@ impl<T: Scalar> Agent<T> {
                 .td_target(&p, &b.transitions(), c(cfg.gamma), smoothing, &mut ws),
         );
         ReferenceBatch {
+            rollout: None,
             state_dim: n,
             action_dim: m,
             states: to_f64(&b.obs),

@@ -192,11 +192,7 @@ impl Td3Config {
             },
             dt: Some(plant.dt()),
             learning_starts: self.learning_starts,
-            critic_loss: run::CriticLoss {
-                critics: vec![Role::Critic, Role::Critic2],
-                coefficient: 1.0,
-                targets: run::Targets::TdTargets,
-            },
+            critic_loss: run::CriticLoss::td(vec![Role::Critic, Role::Critic2], 1.0),
             actor_loss: run::ActorLoss::CriticValue {
                 critic: Role::Critic,
                 sign: -1.0,

@@ -67,6 +67,11 @@ pub fn with_hessian<R>(
             let w = finite_row(run, run::Role::Actor, k)?;
             let frozen = frozen_biases(&a.networks.actor.mlp, a.networks.actor.bias);
             match &a.actor_loss {
+                run::ActorLoss::ClippedSurrogate { .. }
+                | run::ActorLoss::PolicyGradient { .. }
+                | run::ActorLoss::None => Err(LandscapeError(
+                    "on-policy Hessians: work in progress".into(),
+                )),
                 run::ActorLoss::Soft { critics } => {
                     for &c in critics {
                         finite_row(run, c, k)?;

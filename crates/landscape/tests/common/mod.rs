@@ -33,11 +33,7 @@ pub fn cost_critic(critic: MlpSpec, actor: MlpSpec) -> run::Header {
         dtype: run::Dtype::F64,
         dt: Some(0.02),
         learning_starts: 0,
-        critic_loss: run::CriticLoss {
-            critics: vec![Role::Critic],
-            coefficient: 1.0,
-            targets: run::Targets::TdTargets,
-        },
+        critic_loss: run::CriticLoss::td(vec![Role::Critic], 1.0),
         actor_loss: run::ActorLoss::CriticValue {
             critic: Role::Critic,
             sign: 1.0,
@@ -83,11 +79,7 @@ pub fn soft(
         dtype: run::Dtype::F64,
         dt: None,
         learning_starts: 0,
-        critic_loss: run::CriticLoss {
-            critics: match_critics.to_vec(),
-            coefficient,
-            targets: run::Targets::TdTargets,
-        },
+        critic_loss: run::CriticLoss::td(match_critics.to_vec(), coefficient),
         actor_loss: run::ActorLoss::Soft {
             critics: vec![Role::Critic, Role::Critic2],
         },

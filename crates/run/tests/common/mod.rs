@@ -40,11 +40,7 @@ pub fn header() -> run::Header {
             dtype: run::Dtype::F64,
             dt: Some(0.02),
             learning_starts: 0,
-            critic_loss: run::CriticLoss {
-                critics: vec![Role::Critic],
-                coefficient: 1.0,
-                targets: run::Targets::TdTargets,
-            },
+            critic_loss: run::CriticLoss::td(vec![Role::Critic], 1.0),
             actor_loss: run::ActorLoss::CriticValue {
                 critic: Role::Critic,
                 sign: 1.0,
