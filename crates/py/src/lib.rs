@@ -433,7 +433,9 @@ impl Writer {
 
     /// A reference batch `label` (final, step-N or episode-N) from {tensor: array}: states
     /// [M, n], actions [M, m], rewards or costs [M], next_states [M, n], next_actions [M, m],
-    /// dones [M], td_targets [M], optional next_noise [M, m]; every value finite.
+    /// dones [M], td_targets [M], optional next_noise [M, m], and a rollout buffer's old_values,
+    /// old_log_probs, advantages, returns, episode_starts [M] (all five or none); every value
+    /// finite.
     #[pyo3(signature = (label, batch, step=None, episode=None))]
     fn reference(
         &mut self,
@@ -473,8 +475,29 @@ impl Writer {
             }
             Ok(v)
         };
+        let given = run::Rollout::TENSORS
+            .iter()
+            .filter(|t| batch.contains(**t).unwrap_or(false))
+            .count();
+        if given != 0 && given != run::Rollout::TENSORS.len() {
+            return Err(PyValueError::new_err(format!(
+                "reference `{label}`: a rollout batch gives all of {} (this one gives {given} of them)",
+                run::Rollout::TENSORS.join(", ")
+            )));
+        }
+        let rollout = if given == 0 {
+            None
+        } else {
+            Some(run::Rollout {
+                old_values: get("old_values", 1)?,
+                old_log_probs: get("old_log_probs", 1)?,
+                advantages: get("advantages", 1)?,
+                returns: get("returns", 1)?,
+                episode_starts: get("episode_starts", 1)?,
+            })
+        };
         let b = run::ReferenceBatch {
-            rollout: None,
+            rollout,
             state_dim: n,
             action_dim: m,
             states: get("states", n)?,
