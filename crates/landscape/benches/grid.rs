@@ -26,6 +26,7 @@ fn grid(c: &mut Criterion, name: &str, spec: MlpSpec, batch: usize, f32: bool, c
         f32,
         critics,
         coefficient: if critics == 1 { 1.0 } else { 0.5 },
+        penalty: Default::default(),
     };
     let (a, b) = (axis(1.0, 51), axis(1.0, 51));
     c.bench_function(name, |bch| {

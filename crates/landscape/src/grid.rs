@@ -7,6 +7,7 @@
 //! evaluates the grid's rows in parallel; each point's value is computed by the same sequential
 //! code whatever the thread count, so the grid is bit-identical for 1 or N threads.
 
+pub use crate::critic::Penalty;
 use nn::{MlpSpec, Workspace};
 use rayon::prelude::*;
 
@@ -162,7 +163,8 @@ pub fn plane_point(center: &[f64], delta: &[f64], eta: &[f64], a: f64, b: f64, w
 }
 
 /// The critic match loss (eq. 2.9 / 4.3): L(w) = coefficient · Σ_i mean over the reference
-/// batch of (J(x, u; w_i) − y)², with y frozen, over `critics` critics of one shape whose
+/// batch of (J(x, u; w_i) − y)², with y frozen (in general of ρ_b(output), [`Penalty`]: a
+/// value function's clipped residual, DQN's Huber of its action's value), over `critics` critics of one shape whose
 /// parameters w = [w_1, …, w_k] lie side by side (the run's analysis section says which and
 /// the coefficient: ADHDP and the thesis's SAC one critic and 1, SB3's SAC two and ½). Network
 /// inputs [M, n_in] and targets [M].
@@ -176,6 +178,8 @@ pub struct MatchLoss<'a> {
     pub f32: bool,
     pub critics: usize,
     pub coefficient: f64,
+    /// each sample's output read and penalised ([`Penalty::default`]: the one output, squared)
+    pub penalty: Penalty,
 }
 
 impl MatchLoss<'_> {
@@ -184,9 +188,8 @@ impl MatchLoss<'_> {
         let m = self.len();
         let y = self.spec.forward(w, &self.inputs, m, ws);
         let mut sum = 0.0;
-        for (p, t) in y.iter().zip(&self.targets) {
-            let d = p - t;
-            sum += d * d;
+        for (b, t) in self.targets.iter().enumerate() {
+            sum += self.penalty.value(b, y[self.penalty.at(b)], *t);
         }
         sum / m as f64
     }
@@ -197,9 +200,8 @@ impl MatchLoss<'_> {
         let m = self.len();
         let y = self.spec.forward(w, x32, m, ws);
         let mut sum = 0.0;
-        for (p, t) in y.iter().zip(&self.targets) {
-            let d = *p as f64 - t;
-            sum += d * d;
+        for (b, t) in self.targets.iter().enumerate() {
+            sum += self.penalty.value(b, y[self.penalty.at(b)] as f64, *t);
         }
         sum / m as f64
     }

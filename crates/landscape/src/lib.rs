@@ -10,12 +10,14 @@
 //! a reusable scratch) evaluated over the plane of one network's snapshots.
 
 pub mod actor;
+pub mod critic;
 pub mod directions;
 pub mod grid;
 pub mod hessian;
 pub mod hvp;
 pub mod indices;
 pub mod linalg;
+pub mod policy;
 
 pub use directions::{DirectionKind, Directions};
 pub use indices::{IndexParams, Indices};
@@ -164,6 +166,26 @@ pub struct LandscapeJson {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub probe_dropped: Option<usize>,
     pub run_status: String,
+    /// an on-policy actor landscape: where the policy stays near the one that collected the
+    /// rollout ([`policy`])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trust_region: Option<TrustRegion>,
+}
+
+/// PPO's trust region on the policy's plane: at every grid point [i][j] (as `loss`), the mean
+/// KL divergence KL(π_ref(·|s) ‖ π_w(·|s)) over the rollout's states from the reference
+/// snapshot's policy, and the share of the rollout's samples whose probability ratio leaves
+/// [1 − clip_range, 1 + clip_range]; null where not finite.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrustRegion {
+    pub kl: Vec<Vec<Option<f64>>>,
+    /// absent for A2C, which has no clip range
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_fraction: Option<Vec<Vec<Option<f64>>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_range: Option<f64>,
+    /// the KL at each snapshot's projection on the plane, in recording order
+    pub kl_at_trajectory: Vec<Option<f64>>,
 }
 
 /// The first snapshot from which every later one has the same bits; `None` when the last two
@@ -232,29 +254,25 @@ pub fn critic_landscape(
             "reference batch `{label}` is empty"
         )));
     }
-    if batch.td_targets.iter().all(|t| !t.is_finite()) {
+    let a = run.analysis();
+    // eq. 2.9: inputs (x_t, u_t) (or x_t alone) and the targets frozen at recording from w_r
+    let data = critic::match_data(a, &batch, &label)?;
+    if data.targets.iter().all(|t| !t.is_finite()) {
         // the loss would be non-finite at every point: nothing to look at, said up front
         return Err(LandscapeError(format!(
             "reference batch `{label}`: every one of its {} targets is non-finite (NaN or inf), so the critic match loss is undefined everywhere; use another --reference, or record finite targets",
-            batch.td_targets.len()
+            data.targets.len()
         )));
-    }
-    let a = run.analysis();
-    // eq. 2.9: inputs (x_t, u_t) and the targets frozen at recording from w_r
-    let (n, m) = (batch.state_dim, batch.action_dim);
-    let mut inputs = Vec::with_capacity(batch.len() * (n + m));
-    for i in 0..batch.len() {
-        inputs.extend_from_slice(&batch.states[i * n..(i + 1) * n]);
-        inputs.extend_from_slice(&batch.actions[i * m..(i + 1) * m]);
     }
     let cl = &a.critic_loss;
     let ml = MatchLoss {
         spec: &a.networks.critic.mlp,
-        inputs,
-        targets: batch.td_targets.clone(),
+        inputs: data.inputs,
+        targets: data.targets,
         f32: a.dtype == run::Dtype::F32 && !opts.f64,
         critics: cl.critics.len(),
         coefficient: cl.coefficient,
+        penalty: data.penalty,
     };
     let net = Net::of(run, &cl.critics)?;
     let mut l = build(run, opts, &net, r_idx, &ml, None, tick)?;
@@ -279,10 +297,24 @@ pub fn actor_landscape(
     let net = Net::of(run, &[Role::Actor])?;
     let label = opts.reference.label();
     let mut l = match &a.actor_loss {
-        ActorLossDef::ClippedSurrogate { .. }
-        | ActorLossDef::PolicyGradient { .. }
-        | ActorLossDef::None => {
-            return Err(LandscapeError("on-policy landscapes: work in progress".into()))
+        ActorLossDef::None => {
+            return Err(LandscapeError(format!(
+                "{}: the run's policy has no loss of its own (analysis.actor_loss.kind = \"none\": {} acts greedily in its Q-network), so there is no actor landscape; draw the critic's (--net critic)",
+                run.dir.display(),
+                run.manifest.algorithm
+            )))
+        }
+        ActorLossDef::ClippedSurrogate { clip_range, .. } => {
+            let pl = policy::PolicyLoss::of_run(run, &label, r_idx, opts.f64)?;
+            let mut l = build(run, opts, &net, r_idx, &pl, Some(format!("rollout:{label}")), tick)?;
+            l.json.trust_region = Some(trust_region(&l, &pl, Some(*clip_range)));
+            l
+        }
+        ActorLossDef::PolicyGradient { .. } => {
+            let pl = policy::PolicyLoss::of_run(run, &label, r_idx, opts.f64)?;
+            let mut l = build(run, opts, &net, r_idx, &pl, Some(format!("rollout:{label}")), tick)?;
+            l.json.trust_region = Some(trust_region(&l, &pl, None));
+            l
         }
         ActorLossDef::Soft { critics } => {
             let (sl, probe) = actor::soft_actor_loss(run, &label, r_idx, critics)?;
@@ -313,6 +345,48 @@ pub fn actor_landscape(
     };
     l.json.loss = serde_json::to_value(&a.actor_loss).expect("serialises");
     Ok(l)
+}
+
+/// The trust region over `l`'s grid and at its trajectory's projections: each point's policy
+/// evaluated once more for the KL and the clip fraction (in parallel over rows, each the same
+/// sequential code: the same bits on any thread count).
+fn trust_region(l: &Landscape, pl: &policy::PolicyLoss, clip_range: Option<f64>) -> TrustRegion {
+    let (center, delta, eta) = (&l.center, &l.delta, &l.eta);
+    let beta = &l.json.beta;
+    let points = grid::eval_plane(center, delta, &l.json.alpha, Default::default, |line, w, s| {
+        beta.iter()
+            .map(|&b| {
+                grid::line_point(line, eta, b, w);
+                pl.point(w, s)
+            })
+            .collect()
+    });
+    let finite = |v: f64| v.is_finite().then_some(v);
+    let nb = beta.len();
+    let rows = |f: &dyn Fn(&policy::Point) -> f64| -> Vec<Vec<Option<f64>>> {
+        points
+            .chunks(nb)
+            .map(|r| r.iter().map(|p| finite(f(p))).collect())
+            .collect()
+    };
+    let kl_at_trajectory = l
+        .json
+        .trajectory
+        .par_iter()
+        .map_init(
+            || (policy::PolicyScratch::default(), vec![0.0; center.len()]),
+            |(s, w), &[a, b]| {
+                plane_point(center, delta, eta, a, b, w);
+                finite(pl.point(w, s).kl)
+            },
+        )
+        .collect();
+    TrustRegion {
+        kl: rows(&|p| p.kl),
+        clip_fraction: clip_range.map(|_| rows(&|p| p.clip_fraction)),
+        clip_range,
+        kl_at_trajectory,
+    }
 }
 
 /// Bytes a grid point holds while a landscape is built and written: its loss, the file's
@@ -677,6 +751,7 @@ fn build<L: ParamLoss>(
         probe,
         probe_dropped: None,
         run_status: run.manifest.status.as_str().into(),
+        trust_region: None,
     };
     seconds.indices = lap(&mut t);
     Ok(Landscape {

@@ -25,6 +25,7 @@ fn f32_match_loss_agrees_with_f64_to_f32_rounding() {
             f32,
             critics: 1,
             coefficient: 1.0,
+            penalty: Default::default(),
         };
         ml.eval(&w, &mut Default::default())
     };
@@ -61,6 +62,7 @@ fn grid_rows_keep_the_bits_of_each_point() {
             f32,
             critics: 2,
             coefficient: 0.5,
+            penalty: Default::default(),
         };
         let mut w = vec![0.0; p];
         let mut s = Default::default();

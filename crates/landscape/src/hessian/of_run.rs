@@ -45,7 +45,7 @@ pub fn with_hessian<R>(
     match target {
         NetKind::Critic => {
             let b = run.reference(label)?;
-            let x = crate::hvp::joined(&b.states, &b.actions, b.states.len() / b.state_dim);
+            let data = crate::critic::match_data(a, &b, label)?;
             let net = &a.networks.critic;
             let ws = a
                 .critic_loss
@@ -53,13 +53,14 @@ pub fn with_hessian<R>(
                 .iter()
                 .map(|&r| finite_row(run, r, k))
                 .collect::<Result<Vec<_>, _>>()?;
-            let h = MatchHessian::new(
+            let h = MatchHessian::with_penalty(
                 &net.mlp,
                 ws,
-                &x,
-                &b.td_targets,
+                &data.inputs,
+                &data.targets,
                 a.critic_loss.coefficient,
                 &frozen_biases(&net.mlp, net.bias),
+                &data.penalty,
             );
             Ok(f(&h))
         }

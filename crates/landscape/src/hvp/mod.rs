@@ -15,6 +15,7 @@ pub mod rop;
 
 use rop::{backward, forward, tangent_backward, tangent_forward, Back, Tape};
 
+use crate::critic::Penalty;
 use nn::MlpSpec;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -49,19 +50,24 @@ pub fn frozen_biases(spec: &MlpSpec, bias: bool) -> Vec<Range<usize>> {
 }
 
 /// The critic match loss of one or more critics side by side (eq. 2.9 / 4.3 with the targets
-/// frozen): L = c · Σ_i (1/B) Σ_b (Q_i(x_b) − y_b)², a block-diagonal Hessian.
+/// frozen): L = c · Σ_i (1/B) Σ_b ρ_b(Q_i(x_b)), a block-diagonal Hessian; ρ_b the sample's
+/// [`Penalty`] (by default (y − t_b)²), the Gauss–Newton part weighted by its ρ″ and the
+/// network's curvature by its ρ′.
 pub struct MatchHessian<'a> {
     spec: &'a MlpSpec,
     ws: Vec<&'a [f64]>,
     coefficient: f64,
-    tapes: Vec<(Tape, Back)>,
+    /// per critic: the tape, its backward pass, each sample's ρ″
+    tapes: Vec<(Tape, Back, Vec<f64>)>,
+    /// where each sample's output sits in the [B, outputs] output
+    at: Vec<usize>,
     frozen: Vec<Range<usize>>,
     rows: usize,
 }
 
 impl<'a> MatchHessian<'a> {
-    /// At the critics `ws` on inputs [B, n_in] and targets [B]; `frozen_one` the ranges of one
-    /// critic held at zero.
+    /// At the critics `ws` on inputs [B, n_in] and targets [B], each output squared against its
+    /// target; `frozen_one` the ranges of one critic held at zero.
     pub fn new(
         spec: &'a MlpSpec,
         ws: Vec<&'a [f64]>,
@@ -70,21 +76,45 @@ impl<'a> MatchHessian<'a> {
         coefficient: f64,
         frozen_one: &[Range<usize>],
     ) -> Self {
-        assert_eq!(spec.n_outputs(), 1, "a scalar critic");
+        Self::with_penalty(
+            spec,
+            ws,
+            inputs,
+            targets,
+            coefficient,
+            frozen_one,
+            &Penalty::default(),
+        )
+    }
+
+    /// [`Self::new`] with each sample's output read and penalised as `penalty` says.
+    pub fn with_penalty(
+        spec: &'a MlpSpec,
+        ws: Vec<&'a [f64]>,
+        inputs: &[f64],
+        targets: &[f64],
+        coefficient: f64,
+        frozen_one: &[Range<usize>],
+        penalty: &Penalty,
+    ) -> Self {
+        assert_eq!(spec.n_outputs(), penalty.outputs(), "the critic's outputs");
         let b = targets.len();
+        let at: Vec<usize> = (0..b).map(|i| penalty.at(i)).collect();
         let tapes = ws
             .par_iter()
             .map(|w| {
                 let tape = forward(spec, w, inputs, b);
-                // ∂L/∂y_b = 2c (y_b − t_b) / B
-                let g: Vec<f64> = tape
-                    .output(spec)
-                    .iter()
-                    .zip(targets)
-                    .map(|(y, t)| 2.0 * coefficient * (y - t) / b as f64)
-                    .collect();
+                // ∂L/∂y_b = c ρ′_b(y_b) / B at the sample's output (2c (y_b − t_b) / B squared)
+                let y = tape.output(spec);
+                let mut g = vec![0.0; y.len()];
+                let mut curvature = Vec::with_capacity(b);
+                for (i, t) in targets.iter().enumerate() {
+                    let (d1, d2) = penalty.derivatives(i, y[at[i]], *t);
+                    g[at[i]] = coefficient * d1 / b as f64;
+                    curvature.push(d2);
+                }
                 let back = backward(spec, w, &tape, &g);
-                (tape, back)
+                (tape, back, curvature)
             })
             .collect();
         let p1 = spec.n_params();
@@ -100,6 +130,7 @@ impl<'a> MatchHessian<'a> {
             ws,
             coefficient,
             tapes,
+            at,
             frozen,
             rows: b,
         }
@@ -110,7 +141,7 @@ impl<'a> MatchHessian<'a> {
         let mut g: Vec<f64> = self
             .tapes
             .iter()
-            .flat_map(|(t, b)| b.gradient(self.spec, t))
+            .flat_map(|(t, b, _)| b.gradient(self.spec, t))
             .collect();
         zero_ranges(&mut g, &self.frozen);
         g
@@ -135,16 +166,16 @@ impl Hessian for MatchHessian<'_> {
         let blocks: Vec<Vec<f64>> = (0..self.ws.len())
             .into_par_iter()
             .map(|i| {
-                let (tape, back) = &self.tapes[i];
+                let (tape, back, curvature) = &self.tapes[i];
                 let vi = &v[i * p1..(i + 1) * p1];
                 let t = tangent_forward(self.spec, self.ws[i], tape, Some(vi), None);
-                // R{∂L/∂y} = 2c R{y} / B
+                // R{∂L/∂y_b} = c ρ″_b R{y_b} / B at the sample's output (2c R{y} / B squared)
                 let b = tape.batch as f64;
-                let rg: Vec<f64> = t
-                    .output(self.spec)
-                    .iter()
-                    .map(|ry| 2.0 * self.coefficient * ry / b)
-                    .collect();
+                let ry = t.output(self.spec);
+                let mut rg = vec![0.0; ry.len()];
+                for (&at, d2) in self.at.iter().zip(curvature) {
+                    rg[at] = self.coefficient * d2 * ry[at] / b;
+                }
                 tangent_backward(
                     self.spec,
                     self.ws[i],

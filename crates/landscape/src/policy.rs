@@ -1,0 +1,325 @@
+//! The on-policy policy losses of a run's analysis section over a rollout batch, and the trust
+//! region around the policy that collected it.
+//!
+//! PPO's clipped surrogate (Schulman et al. 2017, eq. 7, as SB3's `PPO.train` and CleanRL's
+//! `ppo_continuous_action.py` compute it) and A2C's policy gradient, each with the entropy
+//! bonus: with r_b(w) = exp(log π(a_b|s_b; w) − log π_old(a_b|s_b)) and A_b the rollout's
+//! advantages (normalised over the whole batch when the run normalised them),
+//!
+//!   PPO: L(w) = −(1/B) Σ_b min(A_b r_b, A_b clip(r_b, 1 − ε, 1 + ε)) − c_H (1/B) Σ_b H_b(w)
+//!   A2C: L(w) = −(1/B) Σ_b A_b log π(a_b|s_b; w)                    − c_H (1/B) Σ_b H_b(w)
+//!
+//! The policy is SB3's and CleanRL's diagonal Gaussian with a state-independent log-std (the
+//! MLP gives the mean; the m log-stds follow the MLP's parameters in the snapshot row), with
+//! SB3's optional tanh squashing, or a categorical over discrete actions (the MLP gives the
+//! logits). Beyond the peers, [`PolicyLoss::point`] gives at the same w the trust region's two
+//! measures: the mean KL divergence KL(π_ref(·|s) ‖ π_w(·|s)) over the batch's states, in
+//! closed form, from the reference snapshot's policy, and the share of samples whose ratio
+//! leaves [1 − ε, 1 + ε] (SB3's `clip_fraction`). At the reference both are 0.
+
+use crate::grid::ParamLoss;
+use crate::LandscapeError;
+use nn::{MlpSpec, Workspace};
+use run::{ActorLoss, Head, Run};
+
+/// ½ ln 2π, torch's `math.log(math.sqrt(2 * math.pi))`.
+const HALF_LN_2PI: f64 = 0.918_938_533_204_672_8;
+
+/// How the policy's outputs make a distribution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Dist {
+    /// N(μ(s), diag σ²), σ = exp(log_std) with log_std parameters of their own; `squash`: the
+    /// action is tanh of the draw (SB3's squashed Gaussian, whose entropy it estimates as −log π)
+    Gaussian { squash: bool },
+    /// softmax(logits(s)) over k actions
+    Categorical { k: usize },
+}
+
+/// Which policy loss.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Objective {
+    /// PPO's clipped surrogate with clip range ε
+    Surrogate { clip: f64 },
+    /// A2C's −A · log π
+    Gradient,
+}
+
+/// A policy loss over a rollout batch, every input frozen but the policy's parameters.
+pub struct PolicyLoss<'a> {
+    pub spec: &'a MlpSpec,
+    pub dist: Dist,
+    /// [B, n]
+    pub states: Vec<f64>,
+    /// [B, m] in the Gaussian's units before squashing (for a squashed Gaussian, atanh of the
+    /// recorded action, clamped as SB3's `TanhBijector.inverse`), or [B] action indices
+    pub actions: Vec<f64>,
+    /// for a squashed Gaussian, Σ_j ln(1 − a_j² + 10⁻⁶) per sample (SB3's correction, constant
+    /// in w); empty otherwise
+    pub squash_correction: Vec<f64>,
+    pub old_log_probs: Vec<f64>,
+    /// as the loss reads them: normalised over the batch when the run normalised them
+    pub advantages: Vec<f64>,
+    pub objective: Objective,
+    pub ent_coef: f64,
+    /// evaluate the MLP in f32, the precision the run computed in
+    pub f32: bool,
+    /// the reference policy: its outputs [B, outputs] and its log-std (Gaussian), for the KL
+    pub reference_out: Vec<f64>,
+    pub reference_log_std: Vec<f64>,
+}
+
+/// The policy loss and the trust region's measures at one parameter vector.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Point {
+    pub loss: f64,
+    /// mean KL(π_ref(·|s) ‖ π_w(·|s)) over the batch's states
+    pub kl: f64,
+    /// share of samples with |r − 1| > ε (NaN for A2C, which has no clip range)
+    pub clip_fraction: f64,
+}
+
+/// Buffers of [`PolicyLoss`].
+#[derive(Default)]
+pub struct PolicyScratch {
+    ws: Workspace<f64>,
+    ws32: Workspace<f32>,
+    w32: Vec<f32>,
+    x32: Vec<f32>,
+    out: Vec<f64>,
+}
+
+/// The standard deviation torch's `Tensor.std()` gives (Bessel's correction).
+fn unbiased_std(v: &[f64], mean: f64) -> f64 {
+    let ss: f64 = v.iter().map(|x| (x - mean) * (x - mean)).sum();
+    (ss / (v.len() as f64 - 1.0)).sqrt()
+}
+
+/// SB3's advantage normalisation, over the whole batch: (A − mean) / (std + 10⁻⁸), skipped
+/// for a single sample (`len(advantages) > 1`).
+pub fn normalised(adv: &[f64]) -> Vec<f64> {
+    if adv.len() < 2 {
+        return adv.to_vec();
+    }
+    let mean = adv.iter().sum::<f64>() / adv.len() as f64;
+    let std = unbiased_std(adv, mean);
+    adv.iter().map(|a| (a - mean) / (std + 1e-8)).collect()
+}
+
+impl<'a> PolicyLoss<'a> {
+    /// The policy loss of `run`'s analysis section over its rollout batch `label`, the
+    /// reference policy the snapshot `r_idx`'s actor. `f64`: evaluate the MLP in f64 even for
+    /// a run that computed in f32.
+    pub fn of_run(
+        run: &'a Run,
+        label: &str,
+        r_idx: usize,
+        f64: bool,
+    ) -> Result<Self, LandscapeError> {
+        let a = run.analysis();
+        let (objective, normalize, ent_coef) = match a.actor_loss {
+            ActorLoss::ClippedSurrogate {
+                clip_range,
+                normalize_advantage,
+                ent_coef,
+            } => (
+                Objective::Surrogate { clip: clip_range },
+                normalize_advantage,
+                ent_coef,
+            ),
+            ActorLoss::PolicyGradient {
+                normalize_advantage,
+                ent_coef,
+            } => (Objective::Gradient, normalize_advantage, ent_coef),
+            _ => {
+                return Err(LandscapeError(
+                    "the run's actor loss is not an on-policy one (clipped-surrogate or policy-gradient)".into(),
+                ))
+            }
+        };
+        let net = &a.networks.actor;
+        let dist = match net.head {
+            Head::Gaussian { squash } => Dist::Gaussian { squash },
+            Head::Categorical => Dist::Categorical {
+                k: net.mlp.n_outputs(),
+            },
+            _ => {
+                return Err(LandscapeError(
+                    "an on-policy loss needs a gaussian or categorical actor head".into(),
+                ))
+            }
+        };
+        let b = run.reference(label)?;
+        let rollout = b.rollout.as_ref().ok_or_else(|| {
+            LandscapeError(format!(
+                "reference batch `{label}` is not a rollout buffer (it has no old log-probabilities and advantages); the policy loss reads one"
+            ))
+        })?;
+        if b.is_empty() {
+            return Err(LandscapeError(format!("reference batch `{label}` is empty")));
+        }
+        let f32 = a.dtype == run::Dtype::F32 && !f64;
+        let (mut actions, mut squash_correction) = (b.actions.clone(), vec![]);
+        if let Dist::Gaussian { squash: true } = dist {
+            // TanhBijector.inverse: atanh of the action clamped to ±(1 − eps) of its dtype
+            let eps = if a.dtype == run::Dtype::F32 {
+                f32::EPSILON as f64
+            } else {
+                f64::EPSILON
+            };
+            squash_correction = b
+                .actions
+                .chunks_exact(b.action_dim)
+                .map(|u| u.iter().map(|x| (1.0 - x * x + 1e-6).ln()).sum())
+                .collect();
+            actions = b
+                .actions
+                .iter()
+                .map(|x| x.clamp(-1.0 + eps, 1.0 - eps).atanh())
+                .collect();
+        }
+        if let Dist::Categorical { k } = dist {
+            if let Some((i, u)) = actions
+                .iter()
+                .enumerate()
+                .find(|(_, u)| !(**u >= 0.0 && u.fract() == 0.0 && (**u as usize) < k))
+            {
+                return Err(LandscapeError(format!(
+                    "reference batch `{label}`: action {u} of sample {i} is not an index 0..{k} of the discrete action space"
+                )));
+            }
+        }
+        let advantages = if normalize {
+            normalised(&rollout.advantages)
+        } else {
+            rollout.advantages.clone()
+        };
+        let w_ref = run.actor.row(r_idx);
+        let mut loss = PolicyLoss {
+            spec: &net.mlp,
+            dist,
+            states: b.states.clone(),
+            actions,
+            squash_correction,
+            old_log_probs: rollout.old_log_probs.clone(),
+            advantages,
+            objective,
+            ent_coef,
+            f32,
+            reference_out: vec![],
+            reference_log_std: w_ref[net.mlp.n_params()..].to_vec(),
+        };
+        let mut s = PolicyScratch::default();
+        loss.reference_out = loss.outputs(w_ref, &mut s).to_vec();
+        Ok(loss)
+    }
+
+    /// The MLP's outputs (means or logits) [B, outputs] at w, in the run's precision.
+    fn outputs<'s>(&self, w: &[f64], s: &'s mut PolicyScratch) -> &'s [f64] {
+        let (p, k) = (self.spec.n_params(), self.len());
+        if self.f32 {
+            if s.x32.len() != self.states.len() {
+                s.x32 = self.states.iter().map(|&v| v as f32).collect();
+            }
+            s.w32.clear();
+            s.w32.extend(w[..p].iter().map(|&v| v as f32));
+            let y = self.spec.forward(&s.w32, &s.x32, k, &mut s.ws32);
+            s.out.clear();
+            s.out.extend(y.iter().map(|&v| v as f64));
+        } else {
+            let y = self.spec.forward(&w[..p], &self.states, k, &mut s.ws);
+            s.out.clear();
+            s.out.extend_from_slice(y);
+        }
+        &s.out
+    }
+
+    /// The loss, the mean KL from the reference policy and the clip fraction at w.
+    pub fn point(&self, w: &[f64], s: &mut PolicyScratch) -> Point {
+        let k = self.len();
+        let log_std = &w[self.spec.n_params()..];
+        let out = self.outputs(w, s);
+        let width = self.spec.n_outputs();
+        let (mut policy, mut entropy, mut kl, mut clipped) = (0.0, 0.0, 0.0, 0usize);
+        for b in 0..k {
+            let o = &out[b * width..(b + 1) * width];
+            let r = &self.reference_out[b * width..(b + 1) * width];
+            let (lp, h, d) = match self.dist {
+                Dist::Gaussian { squash } => {
+                    let a = &self.actions[b * width..(b + 1) * width];
+                    let (mut lp, mut h, mut d) = (0.0, 0.0, 0.0);
+                    for j in 0..width {
+                        // torch's Normal: −(a − μ)²/(2σ²) − ln σ − ½ ln 2π; H = ½ + ½ ln 2π + ln σ
+                        let (ls, lr) = (log_std[j], self.reference_log_std[j]);
+                        let var = (2.0 * ls).exp();
+                        let z = a[j] - o[j];
+                        lp += -(z * z) / (2.0 * var) - ls - HALF_LN_2PI;
+                        h += 0.5 + HALF_LN_2PI + ls;
+                        // KL(N(μ_r, σ_r) ‖ N(μ, σ)), which tanh (a bijection) leaves as it is
+                        let dm = r[j] - o[j];
+                        d += ls - lr + ((2.0 * lr).exp() + dm * dm) / (2.0 * var) - 0.5;
+                    }
+                    if squash {
+                        lp -= self.squash_correction[b];
+                        // SB3: a squashed Gaussian has no closed-form entropy; −log π stands in
+                        h = -lp;
+                    }
+                    (lp, h, d)
+                }
+                Dist::Categorical { .. } => {
+                    let (lse, lse_r) = (log_sum_exp(o), log_sum_exp(r));
+                    let (mut h, mut d) = (0.0, 0.0);
+                    for (oi, ri) in o.iter().zip(r) {
+                        let (lq, lr) = (oi - lse, ri - lse_r);
+                        h -= lq.exp() * lq;
+                        d += lr.exp() * (lr - lq);
+                    }
+                    (o[self.actions[b] as usize] - lse, h, d)
+                }
+            };
+            let adv = self.advantages[b];
+            policy += match self.objective {
+                Objective::Surrogate { clip } => {
+                    let ratio = (lp - self.old_log_probs[b]).exp();
+                    if (ratio - 1.0).abs() > clip {
+                        clipped += 1;
+                    }
+                    (adv * ratio).min(adv * ratio.clamp(1.0 - clip, 1.0 + clip))
+                }
+                Objective::Gradient => adv * lp,
+            };
+            entropy += h;
+            kl += d;
+        }
+        let n = k as f64;
+        Point {
+            // policy_loss + ent_coef · entropy_loss, entropy_loss = −mean H (SB3's)
+            loss: -(policy / n) + self.ent_coef * -(entropy / n),
+            kl: kl / n,
+            clip_fraction: match self.objective {
+                Objective::Surrogate { .. } => clipped as f64 / n,
+                Objective::Gradient => f64::NAN,
+            },
+        }
+    }
+}
+
+fn log_sum_exp(x: &[f64]) -> f64 {
+    let m = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    m + x.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
+}
+
+impl ParamLoss for PolicyLoss<'_> {
+    type Scratch = PolicyScratch;
+
+    fn work(&self) -> f64 {
+        (self.len() * self.spec.n_params()) as f64
+    }
+
+    fn eval(&self, w: &[f64], s: &mut PolicyScratch) -> f64 {
+        self.point(w, s).loss
+    }
+
+    fn len(&self) -> usize {
+        self.old_log_probs.len()
+    }
+}
