@@ -182,7 +182,8 @@ pub fn of_actor(run: &run::Run, plant: &Plant, w: &[f64]) -> Result<Linear, Eval
             };
             e[r] = space.scale[r] * through;
             let mut gx = vec![0.0; sd];
-            net.mlp.vjp(net.mlp_params(w), &mut ws, &e, None, Some(&mut gx));
+            net.mlp
+                .vjp(net.mlp_params(w), &mut ws, &e, None, Some(&mut gx));
             g[r * sd..(r + 1) * sd].copy_from_slice(&gx);
         }
         g

@@ -253,7 +253,8 @@ pub fn filter_normalized(
 
 /// Li et al.'s filter normalisation of a direction `d` in place: each output neuron's weight row
 /// rescaled to the norm of the same row of `center`, bias entries 0; each network of `parts`
-/// on its own.
+/// on its own. Entries of a part beyond its MLP's (a Gaussian head's log-stds) are 0 too, as Li
+/// et al. leave biases and batch-norm parameters unperturbed.
 pub fn filter_normalize(
     spec: &MlpSpec,
     parts: &[std::ops::Range<usize>],
@@ -271,6 +272,7 @@ pub fn filter_normalize(
             }
             d[l.bias.clone()].iter_mut().for_each(|a| *a = 0.0);
         }
+        d[spec.n_params()..].iter_mut().for_each(|a| *a = 0.0);
     }
 }
 

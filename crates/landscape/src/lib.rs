@@ -353,14 +353,20 @@ pub fn actor_landscape(
 fn trust_region(l: &Landscape, pl: &policy::PolicyLoss, clip_range: Option<f64>) -> TrustRegion {
     let (center, delta, eta) = (&l.center, &l.delta, &l.eta);
     let beta = &l.json.beta;
-    let points = grid::eval_plane(center, delta, &l.json.alpha, Default::default, |line, w, s| {
-        beta.iter()
-            .map(|&b| {
-                grid::line_point(line, eta, b, w);
-                pl.point(w, s)
-            })
-            .collect()
-    });
+    let points = grid::eval_plane(
+        center,
+        delta,
+        &l.json.alpha,
+        Default::default,
+        |line, w, s| {
+            beta.iter()
+                .map(|&b| {
+                    grid::line_point(line, eta, b, w);
+                    pl.point(w, s)
+                })
+                .collect()
+        },
+    );
     let finite = |v: f64| v.is_finite().then_some(v);
     let nb = beta.len();
     let rows = |f: &dyn Fn(&policy::Point) -> f64| -> Vec<Vec<Option<f64>>> {

@@ -155,7 +155,9 @@ impl<'a> PolicyLoss<'a> {
             ))
         })?;
         if b.is_empty() {
-            return Err(LandscapeError(format!("reference batch `{label}` is empty")));
+            return Err(LandscapeError(format!(
+                "reference batch `{label}` is empty"
+            )));
         }
         let f32 = a.dtype == run::Dtype::F32 && !f64;
         let (mut actions, mut squash_correction) = (b.actions.clone(), vec![]);
@@ -233,6 +235,60 @@ impl<'a> PolicyLoss<'a> {
         &s.out
     }
 
+    /// Sample b's log π(a_b|s_b), entropy H(π(·|s_b)) and KL(π_ref(·|s_b) ‖ π(·|s_b)), from the
+    /// policy's outputs `o` and the reference's `r` for that sample.
+    fn sample(&self, b: usize, o: &[f64], r: &[f64], log_std: &[f64]) -> (f64, f64, f64) {
+        let width = o.len();
+        match self.dist {
+            Dist::Gaussian { squash } => {
+                let a = &self.actions[b * width..(b + 1) * width];
+                let (mut lp, mut h, mut d) = (0.0, 0.0, 0.0);
+                for j in 0..width {
+                    // torch's Normal: −(a − μ)²/(2σ²) − ln σ − ½ ln 2π; H = ½ + ½ ln 2π + ln σ
+                    let (ls, lr) = (log_std[j], self.reference_log_std[j]);
+                    let var = (2.0 * ls).exp();
+                    let z = a[j] - o[j];
+                    lp += -(z * z) / (2.0 * var) - ls - HALF_LN_2PI;
+                    h += 0.5 + HALF_LN_2PI + ls;
+                    // KL(N(μ_r, σ_r) ‖ N(μ, σ)), which tanh (a bijection) leaves as it is
+                    let dm = r[j] - o[j];
+                    d += ls - lr + ((2.0 * lr).exp() + dm * dm) / (2.0 * var) - 0.5;
+                }
+                if squash {
+                    lp -= self.squash_correction[b];
+                    // SB3: a squashed Gaussian has no closed-form entropy; −log π stands in
+                    h = -lp;
+                }
+                (lp, h, d)
+            }
+            Dist::Categorical { .. } => {
+                let (lse, lse_r) = (log_sum_exp(o), log_sum_exp(r));
+                let (mut h, mut d) = (0.0, 0.0);
+                for (oi, ri) in o.iter().zip(r) {
+                    let (lq, lr) = (oi - lse, ri - lse_r);
+                    h -= lq.exp() * lq;
+                    d += lr.exp() * (lr - lq);
+                }
+                (o[self.actions[b] as usize] - lse, h, d)
+            }
+        }
+    }
+
+    /// log π(a_b|s_b; w) of every sample.
+    pub fn log_probs(&self, w: &[f64]) -> Vec<f64> {
+        let mut s = PolicyScratch::default();
+        let width = self.spec.n_outputs();
+        let log_std = &w[self.spec.n_params()..];
+        let out = self.outputs(w, &mut s).to_vec();
+        (0..self.len())
+            .map(|b| {
+                let o = &out[b * width..(b + 1) * width];
+                let r = &self.reference_out[b * width..(b + 1) * width];
+                self.sample(b, o, r, log_std).0
+            })
+            .collect()
+    }
+
     /// The loss, the mean KL from the reference policy and the clip fraction at w.
     pub fn point(&self, w: &[f64], s: &mut PolicyScratch) -> Point {
         let k = self.len();
@@ -243,39 +299,7 @@ impl<'a> PolicyLoss<'a> {
         for b in 0..k {
             let o = &out[b * width..(b + 1) * width];
             let r = &self.reference_out[b * width..(b + 1) * width];
-            let (lp, h, d) = match self.dist {
-                Dist::Gaussian { squash } => {
-                    let a = &self.actions[b * width..(b + 1) * width];
-                    let (mut lp, mut h, mut d) = (0.0, 0.0, 0.0);
-                    for j in 0..width {
-                        // torch's Normal: −(a − μ)²/(2σ²) − ln σ − ½ ln 2π; H = ½ + ½ ln 2π + ln σ
-                        let (ls, lr) = (log_std[j], self.reference_log_std[j]);
-                        let var = (2.0 * ls).exp();
-                        let z = a[j] - o[j];
-                        lp += -(z * z) / (2.0 * var) - ls - HALF_LN_2PI;
-                        h += 0.5 + HALF_LN_2PI + ls;
-                        // KL(N(μ_r, σ_r) ‖ N(μ, σ)), which tanh (a bijection) leaves as it is
-                        let dm = r[j] - o[j];
-                        d += ls - lr + ((2.0 * lr).exp() + dm * dm) / (2.0 * var) - 0.5;
-                    }
-                    if squash {
-                        lp -= self.squash_correction[b];
-                        // SB3: a squashed Gaussian has no closed-form entropy; −log π stands in
-                        h = -lp;
-                    }
-                    (lp, h, d)
-                }
-                Dist::Categorical { .. } => {
-                    let (lse, lse_r) = (log_sum_exp(o), log_sum_exp(r));
-                    let (mut h, mut d) = (0.0, 0.0);
-                    for (oi, ri) in o.iter().zip(r) {
-                        let (lq, lr) = (oi - lse, ri - lse_r);
-                        h -= lq.exp() * lq;
-                        d += lr.exp() * (lr - lq);
-                    }
-                    (o[self.actions[b] as usize] - lse, h, d)
-                }
-            };
+            let (lp, h, d) = self.sample(b, o, r, log_std);
             let adv = self.advantages[b];
             policy += match self.objective {
                 Objective::Surrogate { clip } => {
@@ -300,6 +324,131 @@ impl<'a> PolicyLoss<'a> {
                 Objective::Gradient => f64::NAN,
             },
         }
+    }
+}
+
+impl PolicyLoss<'_> {
+    /// ∂L/∂w at w (the MLP's parameters, then the log-stds), in f64: each sample's derivative
+    /// in its outputs and log-std by the chain rule through log π and H, then back through the
+    /// MLP by its vector–Jacobian product. The surrogate's min and clip are differentiated as
+    /// autograd does (a binding clip passes nothing; ties pass the whole A·r).
+    pub fn gradient(&self, w: &[f64]) -> Vec<f64> {
+        let (k, p, width) = (self.len(), self.spec.n_params(), self.spec.n_outputs());
+        let mut ws = Workspace::default();
+        let out = self
+            .spec
+            .forward(&w[..p], &self.states, k, &mut ws)
+            .to_vec();
+        let log_std = &w[p..];
+        let n = k as f64;
+        let (mut g_out, mut g_ls) = (vec![0.0; out.len()], vec![0.0; log_std.len()]);
+        for b in 0..k {
+            let o = &out[b * width..(b + 1) * width];
+            let g = &mut g_out[b * width..(b + 1) * width];
+            let adv = self.advantages[b];
+            // ∂f/∂log π of the sample's policy term f
+            let df = |lp: f64| match self.objective {
+                Objective::Surrogate { clip } => {
+                    let ratio = (lp - self.old_log_probs[b]).exp();
+                    if adv * ratio.clamp(1.0 - clip, 1.0 + clip) < adv * ratio {
+                        0.0
+                    } else {
+                        adv * ratio
+                    }
+                }
+                Objective::Gradient => adv,
+            };
+            match self.dist {
+                Dist::Gaussian { squash } => {
+                    let a = &self.actions[b * width..(b + 1) * width];
+                    let mut lp = 0.0;
+                    for j in 0..width {
+                        let var = (2.0 * log_std[j]).exp();
+                        let z = a[j] - o[j];
+                        lp += -(z * z) / (2.0 * var) - log_std[j] - HALF_LN_2PI;
+                    }
+                    if squash {
+                        lp -= self.squash_correction[b];
+                    }
+                    // L's share: −(f(lp) + c_H H)/B; H = Σ (½ + ½ ln 2π + ln σ), or −lp squashed
+                    let dlp = -(df(lp) - if squash { self.ent_coef } else { 0.0 }) / n;
+                    for j in 0..width {
+                        let var = (2.0 * log_std[j]).exp();
+                        let z = a[j] - o[j];
+                        g[j] = dlp * z / var;
+                        g_ls[j] += dlp * (z * z / var - 1.0);
+                        if !squash {
+                            g_ls[j] -= self.ent_coef / n;
+                        }
+                    }
+                }
+                Dist::Categorical { .. } => {
+                    let lse = log_sum_exp(o);
+                    let act = self.actions[b] as usize;
+                    let lp = o[act] - lse;
+                    let h: f64 = o.iter().map(|oi| -(oi - lse).exp() * (oi - lse)).sum();
+                    let f1 = df(lp);
+                    for (i, (gi, oi)) in g.iter_mut().zip(o).enumerate() {
+                        let (lq, q) = (oi - lse, (oi - lse).exp());
+                        let dlp = if i == act { 1.0 } else { 0.0 } - q;
+                        let dh = -q * (lq + h);
+                        *gi = -(f1 * dlp + self.ent_coef * dh) / n;
+                    }
+                }
+            }
+        }
+        let mut grad = vec![0.0; w.len()];
+        self.spec
+            .vjp(&w[..p], &mut ws, &g_out, Some(&mut grad[..p]), None);
+        grad[p..].copy_from_slice(&g_ls);
+        grad
+    }
+}
+
+/// The policy loss's Hessian at w, as central differences of its exact gradient along v:
+/// Hv ≈ (∇L(w + hv) − ∇L(w − hv)) / 2h with h·‖v‖_∞ = 10⁻⁵·max(1, ‖w‖_∞). The surrogate is
+/// piecewise smooth (its clip), so an exact second-order pass would be exact only within a
+/// piece; a difference is as good there, and across a kink (a sample's ratio within h of
+/// 1 ± ε) it shows the kink. Evaluated in f64.
+pub struct PolicyHessian<'a> {
+    pub loss: &'a PolicyLoss<'a>,
+    pub w: &'a [f64],
+    pub frozen: Vec<std::ops::Range<usize>>,
+}
+
+impl crate::hvp::Hessian for PolicyHessian<'_> {
+    fn dim(&self) -> usize {
+        self.w.len()
+    }
+    fn frozen(&self) -> &[std::ops::Range<usize>] {
+        &self.frozen
+    }
+    fn work(&self) -> f64 {
+        // two gradients, each a forward and a backward pass
+        4.0 * (self.loss.len() * self.loss.spec.n_params()) as f64
+    }
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        let mut v = v.to_vec();
+        for r in &self.frozen {
+            v[r.clone()].iter_mut().for_each(|x| *x = 0.0);
+        }
+        let vmax = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if vmax == 0.0 {
+            return vec![0.0; v.len()];
+        }
+        let wmax = self.w.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        let h = 1e-5 * wmax / vmax;
+        let at = |s: f64| -> Vec<f64> { self.w.iter().zip(&v).map(|(a, b)| a + s * b).collect() };
+        let (gp, gm) = (self.loss.gradient(&at(h)), self.loss.gradient(&at(-h)));
+        let mut hv: Vec<f64> = gp
+            .iter()
+            .zip(&gm)
+            .map(|(a, b)| (a - b) / (2.0 * h))
+            .collect();
+        for r in &self.frozen {
+            hv[r.clone()].iter_mut().for_each(|x| *x = 0.0);
+        }
+        hv
     }
 }
 

@@ -538,12 +538,17 @@ impl Analysis {
                 );
             }
             if a.scale[0] != 1.0 || a.offset[0] != 0.0 {
-                return e("action.scale", "a discrete action takes scale 1 and offset 0".into());
+                return e(
+                    "action.scale",
+                    "a discrete action takes scale 1 and offset 0".into(),
+                );
             }
         }
         let discrete = |path: &str, what: &str| -> Result<usize, String> {
             a.discrete.ok_or_else(|| {
-                format!("analysis.{path}: {what} needs a discrete action space (action.discrete = k)")
+                format!(
+                    "analysis.{path}: {what} needs a discrete action space (action.discrete = k)"
+                )
             })
         };
         // networks: shapes against the state and action dimensions, heads against activations
@@ -556,8 +561,16 @@ impl Analysis {
         }
         check_net("networks.critic", c)?;
         let (inputs, outputs, what) = match self.critic_loss.of {
-            CriticOf::Q => (n + m, 1, format!("concat(state, action) = {} inputs to 1 value", n + m)),
-            CriticOf::V => (n, 1, format!("the {n} state inputs to 1 value (critic_loss.of = \"v\")")),
+            CriticOf::Q => (
+                n + m,
+                1,
+                format!("concat(state, action) = {} inputs to 1 value", n + m),
+            ),
+            CriticOf::V => (
+                n,
+                1,
+                format!("the {n} state inputs to 1 value (critic_loss.of = \"v\")"),
+            ),
             CriticOf::QDiscrete => {
                 let k = discrete("critic_loss.of", "\"q-discrete\"")?;
                 (n, k, format!("the {n} state inputs to {k} action values (critic_loss.of = \"q-discrete\")"))
@@ -573,7 +586,9 @@ impl Analysis {
         check_net("networks.actor", p)?;
         let outs = match p.head {
             Head::SquashedGaussian { .. } => 2 * m,
-            Head::Categorical | Head::Greedy => discrete("networks.actor.head", head_name(&p.head))?,
+            Head::Categorical | Head::Greedy => {
+                discrete("networks.actor.head", head_name(&p.head))?
+            }
             _ => m,
         };
         if matches!(p.head, Head::Gaussian { .. }) && a.discrete.is_some() {
@@ -721,7 +736,11 @@ impl Analysis {
                 }
                 q_critic("actor_loss.kind")?;
             }
-            ActorLoss::ClippedSurrogate { clip_range, ent_coef, .. } => {
+            ActorLoss::ClippedSurrogate {
+                clip_range,
+                ent_coef,
+                ..
+            } => {
                 if !(clip_range.is_finite() && *clip_range > 0.0) {
                     return e(
                         "actor_loss.clip_range",

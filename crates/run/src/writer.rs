@@ -464,7 +464,10 @@ impl RunWriter {
                 if col.len() != m {
                     return Err(RunError::file(
                         &path,
-                        format!("tensor `{name}` holds {} values; the batch has {m} rows", col.len()),
+                        format!(
+                            "tensor `{name}` holds {} values; the batch has {m} rows",
+                            col.len()
+                        ),
                     ));
                 }
                 tensors.push(Tensor::f64(name, vec![m], col));

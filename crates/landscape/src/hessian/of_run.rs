@@ -68,11 +68,15 @@ pub fn with_hessian<R>(
             let w = finite_row(run, run::Role::Actor, k)?;
             let frozen = frozen_biases(&a.networks.actor.mlp, a.networks.actor.bias);
             match &a.actor_loss {
-                run::ActorLoss::ClippedSurrogate { .. }
-                | run::ActorLoss::PolicyGradient { .. }
-                | run::ActorLoss::None => Err(LandscapeError(
-                    "on-policy Hessians: work in progress".into(),
+                run::ActorLoss::None => Err(LandscapeError(
+                    "the run's policy has no loss of its own (analysis.actor_loss.kind = \"none\", DQN's greedy policy), so it has no Hessian; take the critic's".into(),
                 )),
+                run::ActorLoss::ClippedSurrogate { .. } | run::ActorLoss::PolicyGradient { .. } => {
+                    // the reference policy of the KL is not read: any snapshot serves
+                    let pl = crate::policy::PolicyLoss::of_run(run, label, k, true)?;
+                    let h = crate::policy::PolicyHessian { loss: &pl, w, frozen };
+                    Ok(f(&h))
+                }
                 run::ActorLoss::Soft { critics } => {
                     for &c in critics {
                         finite_row(run, c, k)?;
