@@ -192,29 +192,20 @@ pub fn plasticity_with(
         )));
     }
     let b = run.reference(label)?;
-    let (n, m, k) = (b.state_dim, b.action_dim, b.len());
-    let mut sa = Vec::with_capacity(k * (n + m));
-    for i in 0..k {
-        sa.extend_from_slice(&b.states[i * n..(i + 1) * n]);
-        sa.extend_from_slice(&b.actions[i * m..(i + 1) * m]);
-    }
+    let k = b.len();
     let a = run.analysis();
+    // the critic's inputs as its loss reads them: concat(state, action), or the state alone
+    let sa = landscape::critic::match_data(a, &b, label)?.inputs;
     let (cs, as_) = (&a.networks.critic.mlp, &a.networks.actor.mlp);
+    // the actor's MLP part (a Gaussian head's log-stds are no unit's)
+    let actor = |r: usize| a.networks.actor.mlp_params(run.actor.row(r));
     let rows = run.critic.rows;
     let both: Vec<(NetMetrics, NetMetrics)> = (0..rows)
         .into_par_iter()
         .map(|r| {
             let m = (
                 metrics(cs, run.critic.row(r), run.critic.row(0), &sa, k, tau, delta),
-                metrics(
-                    as_,
-                    run.actor.row(r),
-                    run.actor.row(0),
-                    &b.states,
-                    k,
-                    tau,
-                    delta,
-                ),
+                metrics(as_, actor(r), actor(0), &b.states, k, tau, delta),
             );
             tick();
             m

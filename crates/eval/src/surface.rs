@@ -555,11 +555,20 @@ pub fn gradient_scan(
             });
             (f, source)
         }
-        // TODO(issue 32): the on-policy gradients
-        run::ActorLoss::ClippedSurrogate { .. }
-        | run::ActorLoss::PolicyGradient { .. }
-        | run::ActorLoss::None => {
-            return Err(EvalError("on-policy scans: work in progress".into()))
+        run::ActorLoss::ClippedSurrogate { .. } | run::ActorLoss::PolicyGradient { .. } => {
+            landscape::policy::PolicyLoss::of_run(run, &label, 0, true)?;
+            let source = format!("rollout:{label}");
+            let label = label.clone();
+            let f: Objective = Box::new(move |k| {
+                let loss = landscape::policy::PolicyLoss::of_run(run, &label, k, true)?;
+                Ok(loss.gradient(run.actor.row(k)))
+            });
+            (f, source)
+        }
+        run::ActorLoss::None => {
+            return Err(EvalError(
+                "the run's policy has no loss of its own (analysis.actor_loss.kind = \"none\", DQN's greedy policy): there is no gradient to scan along".into(),
+            ))
         }
     };
     let eps = Episodes::of(run, plant, opts);

@@ -107,6 +107,22 @@ struct Frame {
     /// the loss at the reference, the plane's origin
     reference_loss: Option<f64>,
     title: String,
+    /// an on-policy actor landscape's trust region, [β][α] as `z`: the mean KL from the
+    /// rollout's policy and the share of clipped ratios (PPO's)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kl: Option<Vec<Vec<Option<f64>>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    clip_fraction: Option<Vec<Vec<Option<f64>>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    clip_range: Option<f64>,
+}
+
+/// [α][β] → [β][α], plotly's orientation.
+fn transposed(g: &[Vec<Option<f64>>]) -> Vec<Vec<Option<f64>>> {
+    let nb = g.first().map_or(0, Vec::len);
+    (0..nb)
+        .map(|b| g.iter().map(|row| row[b]).collect())
+        .collect()
 }
 
 /// A movie frame: the landscape, and what it is made of, the reference batch the loss matches
@@ -199,6 +215,12 @@ fn frame(l: &landscape::Landscape) -> Frame {
             "reference {}, episode {}{same}",
             j.reference, j.reference_episode
         ),
+        kl: j.trust_region.as_ref().map(|t| transposed(&t.kl)),
+        clip_fraction: j
+            .trust_region
+            .as_ref()
+            .and_then(|t| t.clip_fraction.as_deref().map(transposed)),
+        clip_range: j.trust_region.as_ref().and_then(|t| t.clip_range),
     }
 }
 
