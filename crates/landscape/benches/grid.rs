@@ -1,6 +1,7 @@
 //! 51×51 critic-match-loss grids: the chapter-2 spacecraft critic on one 100 s episode, and the
 //! SAC-sized critic (10-256-256-1 ReLU, 64 samples) that the architecture's PyTorch peer
-//! figures refer to, and SB3's twin critics on Pendulum-v1 (benches/peers/py_landscape.py).
+//! figures refer to, SB3's twin critics on Pendulum-v1 (benches/peers/py_landscape.py), and SB3
+//! PPO's default value network over its 2048-step rollout (benches/peers/value_landscape_vmap.py).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use landscape::grid::{axis, eval_grid, MatchLoss};
@@ -87,5 +88,24 @@ fn bench(c: &mut Criterion) {
     );
 }
 
-criterion_group! { name = benches; config = Criterion::default().sample_size(10); targets = bench }
+/// SB3 PPO's value function on Pendulum-v1: 3-64-64-1 tanh, f32, V(s) against the rollout's
+/// returns (issue 32's ≤ 1 s and ≥ 3× `torch.func.vmap`).
+fn ppo_value(c: &mut Criterion) {
+    let tanh = MlpSpec {
+        layers: vec![3, 64, 64, 1],
+        hidden_activation: Activation::Tanh,
+        output_activation: Activation::Identity,
+        output_scale: 1.0,
+    };
+    grid(
+        c,
+        "grid_51x51_sb3_ppo_value_3_64_64_1_batch_2048_f32",
+        tanh,
+        2048,
+        true,
+        1,
+    );
+}
+
+criterion_group! { name = benches; config = Criterion::default().sample_size(10); targets = bench, ppo_value }
 criterion_main!(benches);

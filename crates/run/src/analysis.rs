@@ -551,6 +551,26 @@ impl Analysis {
                 )
             })
         };
+        if let Some(v) = self.critic_loss.value_clip {
+            if !(v.range.is_finite() && v.range > 0.0) {
+                return e(
+                    "critic_loss.value_clip.range",
+                    format!("{} must be a positive number", v.range),
+                );
+            }
+            if self.critic_loss.targets != Targets::Returns {
+                return e(
+                    "critic_loss.value_clip",
+                    "clips the value against a rollout's old values: it needs targets = \"returns\"".into(),
+                );
+            }
+        }
+        if self.critic_loss.targets == Targets::Returns && self.critic_loss.of != CriticOf::V {
+            return e(
+                "critic_loss.targets",
+                "\"returns\" are a value function's targets: they need of = \"v\"".into(),
+            );
+        }
         // networks: shapes against the state and action dimensions, heads against activations
         let c = &self.networks.critic;
         if c.head != Head::Linear {
@@ -665,26 +685,6 @@ impl Analysis {
             return e(
                 "critic_loss.coefficient",
                 format!("{} must be a positive number", cl.coefficient),
-            );
-        }
-        if let Some(v) = cl.value_clip {
-            if !(v.range.is_finite() && v.range > 0.0) {
-                return e(
-                    "critic_loss.value_clip.range",
-                    format!("{} must be a positive number", v.range),
-                );
-            }
-            if cl.targets != Targets::Returns {
-                return e(
-                    "critic_loss.value_clip",
-                    "clips the value against a rollout's old values: it needs targets = \"returns\"".into(),
-                );
-            }
-        }
-        if cl.targets == Targets::Returns && cl.of != CriticOf::V {
-            return e(
-                "critic_loss.targets",
-                "\"returns\" are a value function's targets: they need of = \"v\"".into(),
             );
         }
         let q_critic = |path: &str| {
