@@ -85,10 +85,16 @@ impl Drawn {
                 j.hessian_eigenvalues.get(1).copied().unwrap_or(f64::NAN)
             ),
         };
-        let what = if j.net == run::NetKind::Actor {
-            "Actor loss (eq. 4.4)"
-        } else {
-            "Critic match loss"
+        // the loss by what the run's analysis section says it is
+        let field = |k: &str| j.loss.get(k).and_then(|v| v.as_str()).unwrap_or("");
+        let what = match (j.net, field("kind"), field("of")) {
+            (run::NetKind::Actor, "clipped-surrogate", _) => "PPO's clipped surrogate",
+            (run::NetKind::Actor, "policy-gradient", _) => "A2C's policy loss",
+            (run::NetKind::Actor, "soft", _) => "SAC's actor loss",
+            (run::NetKind::Actor, _, _) => "Actor loss (eq. 4.4)",
+            (_, _, "v") => "Value loss",
+            (_, _, "q-discrete") => "DQN's TD loss",
+            _ => "Critic match loss",
         };
         let same = same_as_final(j);
         let (ka, kb) = (
@@ -187,6 +193,59 @@ pub fn landscape(l: &landscape::Landscape, out: &Path) -> Result<()> {
         &d.path,
         &d.marks(j, None),
     )?;
+    // an on-policy policy's trust region on the same plane, each measure its own map
+    if let Some(t) = &j.trust_region {
+        let mut maps = vec![(
+            "trust_kl",
+            "mean KL(π_ref ‖ π) over the rollout's states",
+            "KL",
+            &t.kl,
+        )];
+        if let Some(c) = &t.clip_fraction {
+            maps.push((
+                "trust_clip_fraction",
+                "share of samples whose ratio leaves 1 ± ε",
+                "clip fraction",
+                c,
+            ));
+        }
+        for (stem, what, value, grid) in maps {
+            let (ka, kb) = (
+                j.alpha.len().div_ceil(FIGURE_NODES).max(1),
+                j.beta.len().div_ceil(FIGURE_NODES).max(1),
+            );
+            let rows: Vec<Vec<f64>> = grid
+                .iter()
+                .step_by(ka)
+                .map(|r| {
+                    r.iter()
+                        .step_by(kb)
+                        .map(|v| v.unwrap_or(f64::NAN))
+                        .collect()
+                })
+                .collect();
+            let map = Surface {
+                alpha: &d.alpha,
+                beta: &d.beta,
+                loss: &rows,
+            };
+            let marks = figures::ContourMarks {
+                value,
+                off_plane: &d.far,
+                basin: None,
+                epsilon: None,
+                levels: None,
+                points: None,
+                axes: None,
+            };
+            let clip = t
+                .clip_range
+                .map(|c| format!(", ε = {c}"))
+                .unwrap_or_default();
+            let title = format!("Trust region: {what}{clip}, reference {}", j.reference);
+            figures::contour_2d_with(&out.join(stem), &title, &map, &d.path, &marks)?;
+        }
+    }
     Ok(())
 }
 

@@ -796,7 +796,13 @@ fn an_on_policy_run_reads_back_with_its_rollout_and_its_losses_as_the_contract_s
     let t2 = tempfile::tempdir().unwrap();
     write_run(t2.path(), 1).finish(false).unwrap();
     let text = std::fs::read_to_string(t2.path().join("run.json")).unwrap();
-    for field in ["\"of\"", "\"form\"", "value_clip", "\"discrete\"", "rollout"] {
+    for field in [
+        "\"of\"",
+        "\"form\"",
+        "value_clip",
+        "\"discrete\"",
+        "rollout",
+    ] {
         assert!(
             !text.contains(field),
             "{field} written for an off-policy run"
