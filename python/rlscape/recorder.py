@@ -45,6 +45,17 @@ def _vector(x: Any, m: int, name: str) -> list:
     return [float(a) for a in v]
 
 
+def _floats(x: Any, name: str) -> Any:
+    """Integer and boolean actions, dones and episode starts as float64 (an index, a flag);
+    everything else as it is, for ``_to_numpy`` to check."""
+    if name not in ("actions", "next_actions", "dones", "episode_starts"):
+        return x
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()
+    a = np.asarray(x)
+    return a.astype(np.float64) if a.dtype.kind in "biu" else x
+
+
 def _finite(v: Any, name: str, what: str) -> float:
     """``v`` as a float when it is a finite number, else a ValueError naming ``name``."""
     try:
@@ -60,11 +71,16 @@ class Recorder:
     """Records an actor–critic run into ``out`` for rlscape's analyses.
 
     ``critic_spec`` and ``actor_spec`` are specs (``rlscape.mlp_spec``) or the modules themselves
-    (``nn.Sequential`` MLPs); the critic takes concat(state, action). ``gamma`` is the discount of
+    (``nn.Sequential`` MLPs); the critic takes concat(state, action), or the state alone when
+    ``critic_loss`` is a dict with ``"of": "v"`` (a value function V(s): PPO, A2C) or ``"of":
+    "q-discrete"`` (Q(s, ·), one output per discrete action: DQN). ``gamma`` is the discount of
     the targets. The action space is ``[action_low, action_high]``; the environment receives
     ``action_offset + action_scale · a`` for the policy's action ``a`` (by default the map from
     the actor's output range onto the bounds, so an SB3 actor in [−1, 1] and a CleanRL actor that
-    outputs the environment's units both work). ``snapshots`` lists the networks each
+    outputs the environment's units both work; a ``gaussian`` actor acts in the environment's
+    units, scale 1, offset 0). A ``categorical`` or ``greedy`` actor of k outputs acts in
+    Gymnasium's ``Discrete(k)``: its action is the index, one component, and ``action_low`` and
+    ``action_high`` may be left out. ``snapshots`` lists the networks each
     ``snapshot`` call will give (roles ``critic``, ``critic2``, ``critic_target``,
     ``critic2_target``, ``actor``, ``actor_target``, ``log_alpha``); by default those the losses
     need.
@@ -74,6 +90,13 @@ class Recorder:
     ½), ``"primary"`` (the first critic alone), or a dict as in run.json. ``actor_loss``: by
     default SAC's soft loss for a squashed-Gaussian actor, else −Q₁(x, π(x)) over the reference
     states for a reward critic (+J for a cost critic); or a dict as in run.json.
+
+    On-policy losses are dicts as in run.json: ``critic_loss`` ``{"critics": ["critic"],
+    "coefficient": vf_coef, "targets": "returns", "of": "v"}`` (with ``"value_clip": {"range": c,
+    "pessimistic": b}`` for PPO's clipped value), ``actor_loss`` ``{"kind": "clipped-surrogate",
+    "clip_range", "normalize_advantage", "ent_coef"}``, ``{"kind": "policy-gradient", ...}`` or
+    ``{"kind": "none"}``; their reference batches are rollouts (``reference(...,
+    old_values=..., ...)``).
 
     ``signal`` is ``"reward"`` (the default) or ``"cost"``; ``dtype`` the precision the networks
     compute in (``"f32"``, torch's default, or ``"f64"``). The rest is provenance.
@@ -86,8 +109,8 @@ class Recorder:
         actor_spec: Any,
         gamma: float,
         *,
-        action_low: Any,
-        action_high: Any,
+        action_low: Any = None,
+        action_high: Any = None,
         action_scale: Any = None,
         action_offset: Any = None,
         snapshots: Optional[Iterable[str]] = None,
@@ -113,20 +136,44 @@ class Recorder:
         critic = critic_spec if isinstance(critic_spec, dict) else spec_from_module(critic_spec)
         actor = actor_spec if isinstance(actor_spec, dict) else spec_from_module(actor_spec)
         head = actor["head"]["kind"]
-        n = critic["layers"][0] - (actor["layers"][-1] // (2 if head == "squashed-gaussian" else 1))
-        m = critic["layers"][0] - actor["layers"][0]
-        if m < 1 or n != actor["layers"][0]:
-            raise ValueError(
-                f"critic_spec takes {critic['layers'][0]} inputs and actor_spec maps "
-                f"{actor['layers'][0]} states to {actor['layers'][-1]} outputs: the critic must "
-                "take concat(state, action)"
-            )
+        of = critic_loss.get("of", "q") if isinstance(critic_loss, dict) else "q"
+        k = actor["layers"][-1] if head in ("categorical", "greedy") else None
+        if of == "q":
+            n = critic["layers"][0] - (actor["layers"][-1] // (2 if head == "squashed-gaussian" else 1))
+            m = critic["layers"][0] - actor["layers"][0]
+            if k is not None or m < 1 or n != actor["layers"][0]:
+                raise ValueError(
+                    f"critic_spec takes {critic['layers'][0]} inputs and actor_spec maps "
+                    f"{actor['layers'][0]} states to {actor['layers'][-1]} outputs ({head} head): "
+                    "the critic must take concat(state, action); a critic of the state alone "
+                    "takes critic_loss={..., \"of\": \"v\"} (or \"q-discrete\")"
+                )
+        else:
+            n = critic["layers"][0]
+            m = 1 if k is not None else actor["layers"][-1] // (2 if head == "squashed-gaussian" else 1)
+            if actor["layers"][0] != n:
+                raise ValueError(
+                    f"critic_spec takes {n} inputs and actor_spec {actor['layers'][0]}: a critic "
+                    f"of of = {of!r} takes the state, as the actor does"
+                )
+        if k is not None:
+            # Gymnasium's Discrete(k): the index as the one action component
+            for name, v, want in (("action_low", action_low, 0.0), ("action_high", action_high, k - 1.0)):
+                if v is not None and _vector(v, 1, name) != [want]:
+                    raise ValueError(
+                        f"`{name}` = {v!r}: a {head} actor of {k} actions acts in Discrete({k}); "
+                        f"leave it out (it is {want:g})"
+                    )
+            action_low, action_high, action_scale, action_offset = 0.0, k - 1.0, 1.0, 0.0
+        elif action_low is None or action_high is None:
+            raise ValueError("Recorder: give action_low and action_high (the action space's bounds)")
         low, high = _vector(action_low, m, "action_low"), _vector(action_high, m, "action_high")
         out_range = actor["output_scale"] if head == "tanh" else 1.0
+        unit = ("linear", "gaussian")  # act in the environment's units
         if action_scale is None:
-            action_scale = [0.5 * (h - lo) / out_range for lo, h in zip(low, high)] if head != "linear" else 1.0
+            action_scale = [0.5 * (h - lo) / out_range for lo, h in zip(low, high)] if head not in unit else 1.0
         if action_offset is None:
-            action_offset = [0.5 * (h + lo) for lo, h in zip(low, high)] if head != "linear" else 0.0
+            action_offset = [0.5 * (h + lo) for lo, h in zip(low, high)] if head not in unit else 0.0
         # the roles the losses need, unless told
         if snapshots is None:
             snapshots = ["critic", "actor"]
@@ -146,7 +193,14 @@ class Recorder:
             cs, coef = forms[critic_loss]
             critic_loss = {"critics": cs, "coefficient": coef, "targets": "td_targets"}
         if actor_loss is None:
-            if head == "squashed-gaussian":
+            if head in ("gaussian", "categorical"):
+                raise ValueError(
+                    f"Recorder: a {head} actor's loss is on-policy; give actor_loss as a dict "
+                    "({\"kind\": \"clipped-surrogate\", ...} or {\"kind\": \"policy-gradient\", ...})"
+                )
+            if head == "greedy":
+                actor_loss = {"kind": "none"}
+            elif head == "squashed-gaussian":
                 actor_loss = {"kind": "soft", "critics": critics}
             else:
                 sign = -1.0 if signal == "reward" else 1.0
@@ -161,6 +215,7 @@ class Recorder:
                 "high": high,
                 "scale": _vector(action_scale, m, "action_scale"),
                 "offset": _vector(action_offset, m, "action_offset"),
+                **({"discrete": int(k)} if k is not None else {}),
             },
             "signal": signal,
             "signal_divisor": float(signal_divisor),
@@ -236,13 +291,26 @@ class Recorder:
         next_noise: Any = None,
         step: Optional[int] = None,
         episode: Optional[int] = None,
+        *,
+        old_values: Any = None,
+        old_log_probs: Any = None,
+        advantages: Any = None,
+        returns: Any = None,
+        episode_starts: Any = None,
     ) -> None:
         """A reference batch ``label`` (``"final"``, ``"step-N"``, ``"episode-N"``): M transitions
         and their TD targets ``td_targets`` computed as the training computes them, at the
         snapshot taken at ``step`` (or at the end of ``episode``). ``actions`` and
         ``next_actions`` (the action each target bootstraps on) are in the policy's units;
         ``next_noise`` the standard-normal draws behind a squashed-Gaussian ``next_actions``.
-        ``rewards`` are costs for a cost-signal run. Every value must be finite."""
+        ``rewards`` are costs for a cost-signal run. Every value must be finite.
+
+        An on-policy learner's batch is its rollout buffer as the update finds it, with all five
+        of ``old_values`` (V(s) of the snapshot that collected it), ``old_log_probs``,
+        ``advantages`` (unnormalised), ``returns`` and ``episode_starts``; its ``next_states``
+        are the states after each step (the terminal observation where an episode ended),
+        ``td_targets`` the one-step targets r + γ(1 − d)·V(s′). A discrete action is its index
+        (integers are taken)."""
         signal = "rewards" if self.analysis["signal"] == "reward" else "costs"
         batch = {
             "states": states,
@@ -255,7 +323,22 @@ class Recorder:
         }
         if next_noise is not None:
             batch["next_noise"] = next_noise
-        batch = {k: np.ascontiguousarray(_to_numpy(v, k)) for k, v in batch.items()}
+        rollout = {
+            "old_values": old_values,
+            "old_log_probs": old_log_probs,
+            "advantages": advantages,
+            "returns": returns,
+            "episode_starts": episode_starts,
+        }
+        given = [k for k, v in rollout.items() if v is not None]
+        if given and len(given) != len(rollout):
+            missing = [k for k in rollout if k not in given]
+            raise ValueError(
+                f"reference `{label}`: a rollout batch gives all of {', '.join(rollout)}; "
+                f"this one lacks {', '.join(missing)}"
+            )
+        batch.update({k: v for k, v in rollout.items() if v is not None})
+        batch = {k: np.ascontiguousarray(_to_numpy(_floats(v, k), k)) for k, v in batch.items()}
         self._w.reference(label, batch, step, episode)
         self._w.checkpoint()
 
@@ -272,7 +355,7 @@ class Recorder:
         """One row of the step log: the reward (or cost) and the applied action of ``step``, and
         the losses where known (NaN when not)."""
         cost = -float(reward) if self.analysis["signal"] == "reward" else float(reward)
-        a = np.asarray(_to_numpy(action, "action"), dtype=np.float64).reshape(-1)
+        a = np.asarray(_to_numpy(_floats(action, "actions"), "action"), dtype=np.float64).reshape(-1)
         ep = self.episode if episode is None else episode
         self._w.log_step(
             int(step), int(ep), float(td_error), float(critic_loss), float(actor_loss), cost, a.tolist()

@@ -47,15 +47,19 @@ from .specs import mlp_spec, spec_from_module
 
 try:
     import torch as th
-    from stable_baselines3 import DDPG, SAC, TD3
-    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3 import A2C, DDPG, DQN, PPO, SAC, TD3
+    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.distributions import CategoricalDistribution, DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
 except ImportError as e:  # pragma: no cover - the message is the point
     raise ImportError(
         "rlscape.sb3 needs torch and stable-baselines3: pip install torch stable-baselines3"
     ) from e
 
-SUPPORTED = (SAC, TD3, DDPG)
+SUPPORTED = (SAC, TD3, DDPG, PPO, A2C, DQN)
+ON_POLICY = (PPO, A2C)
 
 
 def _flat_box(space: Any, what: str) -> int:
@@ -63,6 +67,14 @@ def _flat_box(space: Any, what: str) -> int:
     if shape is None or len(shape) != 1 or type(space).__name__ != "Box":
         raise TypeError(f"RlscapeCallback records flat Box {what}s; this model's is {space}")
     return int(shape[0])
+
+
+def _flat_extractor(fe: Any, what: str) -> None:
+    if type(fe) is not FlattenExtractor:
+        raise TypeError(
+            f"RlscapeCallback records separate flat MLPs; this {what} has the features extractor "
+            f"{type(fe).__name__} (use the default FlattenExtractor: no features_extractor_class)"
+        )
 
 
 def _activation(seq: Any) -> str:
@@ -110,19 +122,30 @@ class RlscapeCallback(BaseCallback):
         model = self.model
         if not isinstance(model, SUPPORTED):
             raise TypeError(
-                f"RlscapeCallback records SAC, TD3 and DDPG; this model is {type(model).__name__}"
+                "RlscapeCallback records SAC, TD3, DDPG, PPO, A2C and DQN; this model is "
+                f"{type(model).__name__}"
             )
         if self.recorder is not None:
             raise ValueError(
                 f"{self.out}: this callback has recorded a run already; give each learn() call a new RlscapeCallback"
             )
         if model.n_envs != 1:
-            raise ValueError(f"RlscapeCallback records one environment; this model has {model.n_envs}")
+            raise ValueError(f"RlscapeCallback records one environment (n_envs = 1); this model has {model.n_envs}")
+        self.kind = "on-policy" if isinstance(model, ON_POLICY) else "dqn" if isinstance(model, DQN) else "off-policy"
+        self._episode_return = 0.0
+        self._episode_steps = 0
+        self._snapped = None
+        if self.kind == "on-policy":
+            self._init_on_policy()
+            return
         if not isinstance(model.replay_buffer, ReplayBuffer) or type(model.replay_buffer).__name__ != "ReplayBuffer":
             raise TypeError(
                 f"RlscapeCallback reads SB3's plain ReplayBuffer; this model has {type(model.replay_buffer).__name__}"
             )
         n = _flat_box(model.observation_space, "observation")
+        if self.kind == "dqn":
+            self._init_dqn(n)
+            return
         m = _flat_box(model.action_space, "action")
         policy = model.policy
         critic = policy.critic
@@ -194,11 +217,164 @@ class RlscapeCallback(BaseCallback):
         self._snapped = None
         self._snapshot()
 
+    def _environment(self) -> tuple:
+        """The environment in words and its dt, for the header."""
+        env = self.model.get_env()
+        first = getattr(env, "envs", [None])[0]
+        spec = getattr(first, "spec", None)
+        unwrapped = getattr(first, "unwrapped", None)
+        dt = getattr(unwrapped, "dt", None)
+        name = f"gymnasium:{spec.id}" if spec is not None else type(unwrapped).__name__
+        return name, (float(dt) if isinstance(dt, (int, float)) else None)
+
+    def _init_dqn(self, n: int) -> None:
+        """DQN: the online Q-network is the critic and (greedy) the actor, its target the
+        critic target; the match loss is SB3's Huber TD loss on Q(s, a) for the batch's a."""
+        model = self.model
+        space = model.action_space
+        if type(space).__name__ != "Discrete":
+            raise TypeError(f"RlscapeCallback records DQN on a Discrete action space; this model's is {space}")
+        if not isinstance(model.replay_buffer, ReplayBuffer) or type(model.replay_buffer).__name__ != "ReplayBuffer":
+            raise TypeError(
+                f"RlscapeCallback reads SB3's plain ReplayBuffer; this model has {type(model.replay_buffer).__name__}"
+            )
+        for net, what in ((model.q_net, "Q-network"), (model.q_net_target, "target Q-network")):
+            _flat_extractor(net.features_extractor, what)
+        q = spec_from_module(model.q_net.q_net)
+        if q["layers"][0] != n or q["layers"][-1] != int(space.n):
+            raise TypeError(f"the Q-network maps {q['layers'][0]} inputs to {q['layers'][-1]}; rlscape needs the {n} observations to {space.n} action values")
+        name, dt = self._environment()
+        self.recorder = Recorder(
+            self.out,
+            q,
+            {**q, "head": {"kind": "greedy"}},
+            model.gamma,
+            snapshots=["critic", "critic-target", "actor"],
+            critic_loss={"critics": ["critic"], "coefficient": 1.0, "targets": "td_targets",
+                         "of": "q-discrete", "form": "huber"},
+            actor_loss={"kind": "none"},
+            signal="reward",
+            dtype="f64" if next(model.policy.parameters()).dtype == th.float64 else "f32",
+            dt=dt,
+            learning_starts=int(model.learning_starts),
+            labels={
+                "td_error": "TD error of the step's transition",
+                "critic_loss": "critic loss (SB3's last logged Huber TD loss)",
+                "actor_signal": "none (DQN's policy is greedy in its Q-network)",
+            },
+            environment=name,
+            algorithm=f"sb3:{type(model).__name__}",
+            config=self._config(),
+            seed=model.seed,
+        )
+        self._snapshot()
+
+    def _init_on_policy(self) -> None:
+        """PPO and A2C: the value net V(s) as the critic, the policy net + its distribution as
+        the actor, the losses of SB3's train() as data."""
+        model = self.model
+        policy = model.policy
+        n = _flat_box(model.observation_space, "observation")
+        if model.use_sde:
+            raise ValueError(f"RlscapeCallback records {type(model).__name__} without gSDE (use_sde=False)")
+        if not isinstance(model.rollout_buffer, RolloutBuffer) or type(model.rollout_buffer).__name__ != "RolloutBuffer":
+            raise TypeError(
+                f"RlscapeCallback reads SB3's plain RolloutBuffer; this model has {type(model.rollout_buffer).__name__}"
+            )
+        if type(policy) is not ActorCriticPolicy:
+            raise TypeError(
+                f"RlscapeCallback records SB3's ActorCriticPolicy (\"MlpPolicy\"); this model's policy is {type(policy).__name__}"
+            )
+        for fe, what in ((policy.pi_features_extractor, "policy"), (policy.vf_features_extractor, "value function")):
+            _flat_extractor(fe, what)
+        if type(policy.mlp_extractor) is not MlpExtractor:
+            raise TypeError(
+                f"RlscapeCallback records SB3's MlpExtractor (separate policy and value MLPs); this policy has {type(policy.mlp_extractor).__name__}"
+            )
+        nn = th.nn
+        space = model.action_space
+        dist = policy.action_dist
+        if type(dist) is DiagGaussianDistribution:
+            head = "gaussian"
+            m = _flat_box(space, "action")
+        elif type(dist) is CategoricalDistribution:
+            head = "categorical"
+            m = 1
+        else:
+            raise TypeError(
+                f"RlscapeCallback records a diagonal Gaussian (Box) or categorical (Discrete) policy; this one is {type(dist).__name__} on {space}"
+            )
+        self._actor_mlp = nn.Sequential(*list(policy.mlp_extractor.policy_net), policy.action_net)
+        self._critic_mlp = nn.Sequential(*list(policy.mlp_extractor.value_net), policy.value_net)
+        critic_spec = spec_from_module(self._critic_mlp)
+        actor_spec = spec_from_module(self._actor_mlp, head=head)
+        if critic_spec["layers"][0] != n or actor_spec["layers"][0] != n:
+            raise TypeError("the policy's MLPs do not take the flat observation (a features extractor?)")
+        self.gaussian = head == "gaussian"
+        # the update's schedules, at the last update: what the `final` reference's landscape uses
+        # (SB3 evaluates them at progress 1 − T/total after the rollout that ends at T)
+        start, total, per = model.num_timesteps, model._total_timesteps, model.n_steps * model.n_envs
+        rollouts = max(1, -(-(total - start) // per))
+        self._updates = [start + per * (i + 1) for i in range(rollouts)]
+
+        def at(schedule: Any, t: int) -> float:
+            return float(schedule(1.0 - float(t) / float(total)))
+
+        loss = {"critics": ["critic"], "coefficient": float(model.vf_coef), "targets": "returns", "of": "v"}
+        config = self._config()
+        if isinstance(model, PPO):
+            clip = at(model.clip_range, self._updates[-1])
+            config["clip_range_at_update"] = {str(t): at(model.clip_range, t) for t in self._updates}
+            if model.clip_range_vf is not None:
+                loss["value_clip"] = {"range": at(model.clip_range_vf, self._updates[-1]), "pessimistic": False}
+                config["clip_range_vf_at_update"] = {str(t): at(model.clip_range_vf, t) for t in self._updates}
+            actor_loss = {"kind": "clipped-surrogate", "clip_range": clip,
+                          "normalize_advantage": bool(model.normalize_advantage), "ent_coef": float(model.ent_coef)}
+            self._pg_key = "train/policy_gradient_loss"
+        else:
+            actor_loss = {"kind": "policy-gradient", "normalize_advantage": bool(model.normalize_advantage),
+                          "ent_coef": float(model.ent_coef)}
+            self._pg_key = "train/policy_loss"
+        name, dt = self._environment()
+        box = head == "gaussian"
+        self.recorder = Recorder(
+            self.out,
+            critic_spec,
+            actor_spec,
+            model.gamma,
+            action_low=space.low if box else None,
+            action_high=space.high if box else None,
+            snapshots=["critic", "actor"],
+            critic_loss=loss,
+            actor_loss=actor_loss,
+            signal="reward",
+            dtype="f64" if next(policy.parameters()).dtype == th.float64 else "f32",
+            dt=dt,
+            learning_starts=int(model.n_steps),
+            labels={
+                "td_error": "one-step TD error r + γ(1 − d)V(s′) − V(s)",
+                "critic_loss": "value loss (SB3's last logged)",
+                "actor_signal": "policy loss (SB3's last logged)",
+            },
+            environment=name,
+            algorithm=f"sb3:{type(model).__name__}",
+            config=config,
+            seed=model.seed,
+        )
+        self._after_pending = False
+        self._next_states: list = []
+        self._terminals: list = []
+        self._ended: list = []
+        self._served = set()
+        self._snapshot()
+
     def _config(self) -> dict:
         m = self.model
         keys = ["learning_rate", "buffer_size", "batch_size", "gamma", "tau", "learning_starts",
                 "gradient_steps", "ent_coef", "target_entropy", "target_update_interval",
-                "policy_delay", "target_policy_noise", "target_noise_clip"]
+                "policy_delay", "target_policy_noise", "target_noise_clip", "n_steps", "n_epochs",
+                "gae_lambda", "vf_coef", "normalize_advantage", "max_grad_norm", "use_rms_prop",
+                "exploration_fraction", "exploration_initial_eps", "exploration_final_eps"]
         cfg = {}
         for k in keys:
             v = getattr(m, k, None)
@@ -206,7 +382,9 @@ class RlscapeCallback(BaseCallback):
                 cfg[k] = v
             else:
                 cfg[k] = str(v)
-        cfg["train_freq"] = str(m.train_freq)
+        for k in ("train_freq", "clip_range", "clip_range_vf"):
+            if hasattr(m, k):
+                cfg[k] = str(getattr(m, k))
         cfg["policy_kwargs"] = str(m.policy_kwargs)
         cfg["stable_baselines3"] = __import__("stable_baselines3").__version__
         return cfg
@@ -214,6 +392,8 @@ class RlscapeCallback(BaseCallback):
     # ---- per step ----------------------------------------------------------------------------
 
     def _on_step(self) -> bool:
+        if self.kind == "on-policy":
+            return self._on_step_on_policy()
         t = self.num_timesteps
         loc = self.locals
         reward = float(np.asarray(loc["rewards"]).reshape(-1)[0])
@@ -228,17 +408,24 @@ class RlscapeCallback(BaseCallback):
             nxt = np.asarray(loc["new_obs"] if nxt is None else nxt, dtype=np.float64).reshape(1, -1)
             terminal = done and not info.get("TimeLimit.truncated", False)
             buffer_action = np.asarray(loc["buffer_actions"], dtype=np.float64).reshape(1, -1)
-            y, _, _ = self._targets(nxt, np.array([[reward]]), np.array([[float(terminal)]]), self._rng.standard_normal(buffer_action.shape))
-            with th.no_grad():
-                q = self.model.critic.q1_forward(self._t(obs.reshape(1, -1)), self._t(buffer_action))
-            td = float(y[0, 0] - q.double().cpu().numpy()[0, 0])
+            if self.kind == "dqn":
+                y, _ = self._dqn_targets(nxt, np.array([[reward]]), np.array([[float(terminal)]]))
+                with th.no_grad():
+                    q = self.model.q_net(self._t(obs.reshape(1, -1)))
+                q = q.double().cpu().numpy()[:, int(buffer_action[0, 0])]
+                td = float(y[0, 0] - q[0])
+            else:
+                y, _, _ = self._targets(nxt, np.array([[reward]]), np.array([[float(terminal)]]), self._rng.standard_normal(buffer_action.shape))
+                with th.no_grad():
+                    q = self.model.critic.q1_forward(self._t(obs.reshape(1, -1)), self._t(buffer_action))
+                td = float(y[0, 0] - q.double().cpu().numpy()[0, 0])
         logged = self.model.logger.name_to_value
         self.recorder.log_step(
             t,
             reward,
             action,
             td_error=td if self.log_td else math.nan,
-            critic_loss=float(logged.get("train/critic_loss", math.nan)),
+            critic_loss=float(logged.get("train/loss" if self.kind == "dqn" else "train/critic_loss", math.nan)),
             actor_loss=float(logged.get("train/actor_loss", math.nan)),
         )
         if self.state_every and t % self.state_every == 0:
@@ -264,6 +451,12 @@ class RlscapeCallback(BaseCallback):
         if self.recorder is None:
             return
         t = self.num_timesteps
+        if self.kind == "on-policy":
+            # the last update's weights, at the step of the rollout they learnt from
+            if self._after_pending:
+                self._snapshot(force=True)
+            self.recorder.close("complete")
+            return
         self._snapshot()
         if t in self.reference_steps:
             self._reference(f"step-{t}")
@@ -276,11 +469,20 @@ class RlscapeCallback(BaseCallback):
         dtype = next(self.model.policy.parameters()).dtype
         return th.as_tensor(a, dtype=dtype, device=self.model.device)
 
-    def _snapshot(self) -> None:
+    def _snapshot(self, force: bool = False) -> None:
         t = self.num_timesteps
-        if self._snapped == t:
+        if self._snapped == t and not force:
             return
         p = self.model.policy
+        if self.kind != "off-policy":
+            if self.kind == "dqn":
+                nets = {"critic": p.q_net.q_net, "critic_target": p.q_net_target.q_net, "actor": p.q_net.q_net}
+            else:
+                nets = {"critic": self._critic_mlp,
+                        "actor": (self._actor_mlp, p.log_std) if self.gaussian else self._actor_mlp}
+            self.recorder.snapshot(t, self.recorder.episode, **nets)
+            self._snapped = t
+            return
         nets = {"critic": p.critic.q_networks[0], "critic_target": p.critic_target.q_networks[0]}
         if self.n_critics == 2:
             nets["critic2"] = p.critic.q_networks[1]
@@ -325,6 +527,15 @@ class RlscapeCallback(BaseCallback):
             y = self._t(rewards) + (1 - self._t(dones)) * m.gamma * q
         return y.double().cpu().numpy(), a2.double().cpu().numpy(), eps
 
+    def _dqn_targets(self, next_obs: np.ndarray, rewards: np.ndarray, dones: np.ndarray):
+        """DQN.train()'s targets r + γ(1 − d)·max_a′ Q_target(s′, a′) and the a′, float64 [M, 1]."""
+        m = self.model
+        with th.no_grad():
+            q = m.q_net_target(self._t(next_obs))
+            best, a2 = q.max(dim=1)
+            y = self._t(rewards) + (1 - self._t(dones)) * m.gamma * best.reshape(-1, 1)
+        return y.double().cpu().numpy(), a2.double().cpu().numpy().reshape(-1, 1)
+
     def _reference(self, label: str) -> None:
         """``reference_size`` transitions of the replay buffer, drawn with the callback's own
         seed, and their targets from the current weights."""
@@ -348,6 +559,20 @@ class RlscapeCallback(BaseCallback):
         rewards = rb.rewards[idx, 0].astype(np.float64).reshape(-1, 1)
         if vn is not None:
             rewards = vn.normalize_reward(rewards).astype(np.float64)
+        if self.kind == "dqn":
+            y, a2 = self._dqn_targets(nxt, rewards, dones)
+            self.recorder.reference(
+                label,
+                states=obs,
+                actions=actions,
+                rewards=rewards.reshape(-1),
+                next_states=nxt,
+                dones=dones.reshape(-1),
+                td_targets=y.reshape(-1),
+                next_actions=a2,
+                step=self.num_timesteps,
+            )
+            return
         eps = rng.standard_normal(actions.shape)
         y, a2, eps = self._targets(nxt, rewards, dones, eps)
         self.recorder.reference(
@@ -361,4 +586,112 @@ class RlscapeCallback(BaseCallback):
             next_actions=a2,
             next_noise=eps,
             step=self.num_timesteps,
+        )
+
+    # ---- on-policy: per step, per rollout ------------------------------------------------------
+
+    def _values(self, obs: np.ndarray) -> np.ndarray:
+        """V(s) of the current value net, float64 [M]."""
+        with th.no_grad():
+            v = self.model.policy.predict_values(self._t(obs))
+        return v.double().cpu().numpy().reshape(-1)
+
+    def _on_step_on_policy(self) -> bool:
+        t = self.num_timesteps
+        loc = self.locals
+        reward = float(np.asarray(loc["rewards"]).reshape(-1)[0])  # before SB3's truncation bootstrap
+        done = bool(np.asarray(loc["dones"]).reshape(-1)[0])
+        info = loc["infos"][0]
+        obs = np.asarray(self.model._last_obs, dtype=np.float64).reshape(-1)
+        nxt = info.get("terminal_observation") if done else None
+        nxt = np.asarray(loc["new_obs"] if nxt is None else nxt, dtype=np.float64).reshape(-1)
+        terminal = done and not info.get("TimeLimit.truncated", False)
+        self._next_states.append(nxt)
+        self._terminals.append(float(terminal))
+        self._ended.append(float(done))
+        applied = np.asarray(loc["clipped_actions"], dtype=np.float64).reshape(-1)
+        td = math.nan
+        if self.log_td or (self.state_every and t % self.state_every == 0):
+            v, v2 = self._values(np.stack([obs, nxt]))
+            td = reward + self.model.gamma * (1.0 - float(terminal)) * v2 - v
+        logged = self.model.logger.name_to_value
+        self.recorder.log_step(
+            t,
+            reward,
+            applied,
+            td_error=td if self.log_td else math.nan,
+            critic_loss=float(logged.get("train/value_loss", math.nan)),
+            actor_loss=float(logged.get(self._pg_key, math.nan)),
+        )
+        if self.state_every and t % self.state_every == 0:
+            self.recorder.trace_state(t, obs, td)
+        self._episode_return += reward
+        self._episode_steps += 1
+        if done:
+            truncated = bool(info.get("TimeLimit.truncated", False))
+            lr = self.model.lr_schedule(self.model._current_progress_remaining)
+            self.recorder.log_episode(self._episode_steps, self._episode_return, failed=not truncated, lr=lr)
+            self._episode_return, self._episode_steps = 0.0, 0
+        return True
+
+    def _on_rollout_start(self) -> None:
+        if self.recorder is None or self.kind != "on-policy":
+            return
+        if self._after_pending:
+            # the update's weights, at the step of the rollout it learnt from (its second snapshot)
+            self._snapshot(force=True)
+            self._after_pending = False
+        self._next_states, self._terminals, self._ended = [], [], []
+
+    def _on_rollout_end(self) -> None:
+        if self.recorder is None or self.kind != "on-policy":
+            return
+        t = self.num_timesteps
+        # the weights that collected the rollout, before the update learns from it
+        self._snapshot(force=True)
+        self._after_pending = True
+        due = [r for r in self.reference_steps if r <= t and r not in self._served]
+        if due:
+            self._served.update(due)
+            self._rollout_reference(f"step-{t}")
+        if t >= self.model._total_timesteps:
+            self._rollout_reference("final")
+
+    def _rollout_reference(self, label: str) -> None:
+        """The rollout buffer as the update finds it, with the states after each step, terminal
+        flags and the one-step targets of the value net that collected it."""
+        rb = self.model.rollout_buffer
+        k = rb.buffer_size if rb.full else rb.pos
+        if k == 0 or len(self._next_states) != k:
+            raise RuntimeError(
+                f"RlscapeCallback: the rollout holds {k} steps but the callback saw {len(self._next_states)}; "
+                "give each learn() call a new RlscapeCallback"
+            )
+        col = lambda a: np.asarray(a[:k, 0], dtype=np.float64)  # noqa: E731
+        obs = col(rb.observations).reshape(k, -1)
+        actions = col(rb.actions).reshape(k, -1)
+        rewards = col(rb.rewards).reshape(-1)
+        nxt = np.stack(self._next_states)
+        terminal = np.asarray(self._terminals)
+        starts = col(rb.episode_starts).reshape(-1)
+        ended = np.asarray(self._ended)  # terminated or truncated
+        # y = r + γ(1 − d)V(s′); at a time-limit truncation SB3's buffer reward already holds
+        # its bootstrap γV(s′) (the same value net, the same s′), so there y is that reward
+        v2 = self._values(nxt)
+        y = rewards + self.model.gamma * (1.0 - ended) * v2
+        self.recorder.reference(
+            label,
+            states=obs,
+            actions=actions,
+            rewards=rewards,
+            next_states=nxt,
+            dones=terminal,
+            td_targets=y,
+            next_actions=actions,
+            step=self.num_timesteps,
+            old_values=col(rb.values).reshape(-1),
+            old_log_probs=col(rb.log_probs).reshape(-1),
+            advantages=col(rb.advantages).reshape(-1),
+            returns=col(rb.returns).reshape(-1),
+            episode_starts=starts,
         )

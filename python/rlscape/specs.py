@@ -1,11 +1,14 @@
 """Network specs (the run format's NET objects) and flat parameter vectors from PyTorch.
 
 A spec describes an MLP: ``layers`` [in, h1, ..., out], the hidden activation, the output head
-(``linear``, ``tanh``: output_scale·tanh, or ``squashed-gaussian``: SB3's squashed Gaussian whose
-2m outputs are the mean then the log-std), and whether its layers have biases. A flat parameter
+(``linear``, ``tanh``: output_scale·tanh, ``squashed-gaussian``: SB3's squashed Gaussian whose
+2m outputs are the mean then the log-std, ``gaussian``: PPO's and A2C's Gaussian whose m outputs
+are the mean, with a state-independent log-std of m parameters of its own, ``categorical``: k
+logits, ``greedy``: DQN's k action values), and whether its layers have biases. A flat parameter
 vector lists per layer the weight [out, in] row-major, then the bias [out] — PyTorch
 ``nn.Linear`` order; a squashed-Gaussian actor's last layer is its mean head and its log-std head
-stacked (mean rows first). torch is imported only when a module or tensor is given.
+stacked (mean rows first); a Gaussian actor's vector ends with its m log-stds. torch is imported
+only when a module or tensor is given.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 ACTIVATIONS = ("relu", "tanh", "bipolar")
-HEADS = ("linear", "tanh", "squashed-gaussian")
+HEADS = ("linear", "tanh", "squashed-gaussian", "gaussian", "categorical", "greedy")
 
 
 def mlp_spec(
@@ -27,10 +30,12 @@ def mlp_spec(
     bias: bool = True,
     log_std_min: float = -20.0,
     log_std_max: float = 2.0,
+    squash: bool = False,
 ) -> dict:
     """The spec of an MLP with ``layers`` [in, h1, ..., out] (``out`` = 2m for a squashed-Gaussian
-    actor of m actions), ``activation`` after every hidden layer (``relu``, ``tanh``), and the
-    output ``head``. SB3's log-std clamp [−20, 2] is the default."""
+    actor of m actions, m for a Gaussian one, k for a categorical or greedy one of k actions),
+    ``activation`` after every hidden layer (``relu``, ``tanh``), and the output ``head``. SB3's
+    log-std clamp [−20, 2] is the default; ``squash``: a Gaussian's action is tanh(μ + σε)."""
     layers = [int(x) for x in layers]
     if len(layers) < 2 or min(layers) < 1:
         raise ValueError(f"layers = {layers}: give at least an input and an output width, each ≥ 1")
@@ -48,6 +53,8 @@ def mlp_spec(
     }
     if head == "squashed-gaussian":
         spec["head"].update(log_std_min=float(log_std_min), log_std_max=float(log_std_max))
+    if head == "gaussian" and squash:
+        spec["head"]["squash"] = True
     return spec
 
 
@@ -107,7 +114,22 @@ def _to_numpy(x: Any, name: str) -> np.ndarray:
 def flatten(value: Any, spec: dict, name: str) -> np.ndarray:
     """The flat parameter vector of ``value`` for a network of ``spec``: an ``nn.Module`` (its
     parameters), a state dict (its ``*.weight`` / ``*.bias`` entries in order), or a flat array as
-    it is. A state dict that is not an MLP of the spec raises ``ValueError`` naming the key."""
+    it is. A state dict that is not an MLP of the spec raises ``ValueError`` naming the key.
+
+    A Gaussian actor (head ``gaussian``) is its MLP and then its m log-stds: a pair ``(mlp,
+    log_std)`` (SB3's ``log_std``, CleanRL's ``actor_logstd``), or a module or state dict whose
+    last entry, after the Linear layers, is the log-std (any name but ``*weight``/``*bias``)."""
+    gaussian = spec["head"]["kind"] == "gaussian"
+    m = spec["layers"][-1]
+    if gaussian and isinstance(value, (tuple, list)):
+        if len(value) != 2:
+            raise ValueError(f"`{name}`: a Gaussian actor is a pair (mlp, log_std); got {len(value)} items")
+        mlp = flatten(value[0], {**spec, "head": {"kind": "linear"}}, name)
+        log_std = _to_numpy(value[1], f"{name} log_std").reshape(-1)
+        if log_std.size != m:
+            raise ValueError(f"`{name}`: the log-std has {log_std.size} values; the actor has {m} actions")
+        dtype = np.result_type(mlp, log_std)
+        return np.concatenate([mlp.astype(dtype, copy=False), log_std.astype(dtype, copy=False)])
     if hasattr(value, "named_parameters") and callable(value.named_parameters):
         items = list(value.named_parameters())
     elif isinstance(value, Mapping):
@@ -119,6 +141,13 @@ def flatten(value: Any, spec: dict, name: str) -> np.ndarray:
                 f"`{name}` has shape {a.shape}; pass a flat parameter vector, a state dict or a module"
             )
         return a
+    if gaussian:
+        if not items or items[-1][0].endswith("weight") or items[-1][0].endswith("bias"):
+            raise ValueError(
+                f"`{name}`: a Gaussian actor needs its log-std after its Linear layers; pass "
+                "(mlp, log_std), or a module or state dict ending with it"
+            )
+        return flatten((dict(items[:-1]), items[-1][1]), spec, name)
     layers, bias = spec["layers"], spec["bias"]
     squashed = spec["head"]["kind"] == "squashed-gaussian"
     for k, _ in items:
