@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 import torch as th
 import torch.nn.functional as F
-from stable_baselines3 import DDPG, PPO, SAC, TD3
+from stable_baselines3 import DDPG, SAC, TD3
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
 
 import rlscape
 from rlscape.sb3 import RlscapeCallback
@@ -172,8 +174,18 @@ def test_ddpg_one_critic_match_loss_is_sb3s_critic_loss(ddpg):
     assert set(run.snapshots) == {"critic", "critic_target", "actor", "actor_target"}
 
 
+class VPG(OnPolicyAlgorithm):
+    """An on-policy algorithm SB3 does not ship: the callback knows only those it does."""
+
+    policy_aliases = {"MlpPolicy": ActorCriticPolicy}
+
+    def train(self):
+        pass
+
+
 def test_other_models_get_one_error_naming_the_supported_ones(tmp_path):
-    model = PPO("MlpPolicy", "Pendulum-v1", seed=0, device="cpu", n_steps=64)
-    with pytest.raises(TypeError, match="records SAC, TD3 and DDPG; this model is PPO"):
+    model = VPG("MlpPolicy", "Pendulum-v1", learning_rate=1e-3, n_steps=64, gamma=0.99, gae_lambda=1.0,
+                ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, use_sde=False, sde_sample_freq=-1, device="cpu")
+    with pytest.raises(TypeError, match="records SAC, TD3, DDPG, PPO, A2C and DQN; this model is VPG"):
         model.learn(64, callback=RlscapeCallback(tmp_path / "run"))
     assert not (tmp_path / "run").exists()
