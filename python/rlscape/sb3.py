@@ -1,4 +1,4 @@
-"""Recording Stable-Baselines3's SAC, TD3 and DDPG for rlscape: ``RlscapeCallback``.
+"""Recording Stable-Baselines3's SAC, TD3, DDPG, PPO, A2C and DQN for rlscape: ``RlscapeCallback``.
 
     from stable_baselines3 import SAC
     from rlscape.sb3 import RlscapeCallback
@@ -6,7 +6,11 @@
     model.learn(5000, callback=RlscapeCallback("runs/sac", snapshot_every=500))
     rlscape.landscape("runs/sac", out="runs/sac/landscape")
 
-What is recorded, and when:
+Every model is recorded from one environment (``n_envs = 1``) with flat Box observations and
+SB3's default ``FlattenExtractor`` (separate flat MLPs); anything else gets one error naming what
+to change, before the run directory is made.
+
+What is recorded for SAC, TD3 and DDPG, and when:
 
 - **Snapshots** every ``snapshot_every`` environment steps, at every reference step, at the
   start (the initialisation) and at the end: the actor, the critics (``qf0`` as ``critic``,
@@ -30,6 +34,47 @@ What is recorded, and when:
   between a log dump and the next update); per episode its length and return (``failed`` when it
   terminated rather than being truncated). States with their TD error every ``state_every``
   steps, for the state–TD map.
+
+PPO and A2C (``MlpPolicy``, without gSDE; a Box action space gives a diagonal Gaussian policy,
+a Discrete one a categorical):
+
+- **The networks**: the critic is the value net V(s) (``mlp_extractor.value_net`` +
+  ``value_net``), the actor the policy net (``mlp_extractor.policy_net`` + ``action_net``), head
+  ``gaussian`` with SB3's state-independent ``log_std`` after the MLP's parameters in each
+  snapshot row, or ``categorical`` (``action.discrete`` = k; the action is its index).
+- **Snapshots** at the start, at every rollout's end before the update learns from it
+  (``on_rollout_end``), and after the update (the next ``on_rollout_start``, or the training's
+  end): two per rollout at the same step, the rollout's first. ``snapshot_every`` is not used.
+- **Reference batches** (label ``step-N`` for the first rollout ending at or after each of
+  ``reference_steps``, N its step; ``final`` for the last rollout): the whole rollout buffer as
+  the update finds it, after ``compute_returns_and_advantage`` — its states, actions (unclipped,
+  as stored), rewards (as stored: with SB3's bootstrap γV(s′) added at a time-limit
+  truncation), ``old_values``, ``old_log_probs``, ``advantages`` (unnormalised), ``returns``,
+  ``episode_starts``; with the states after each step (``new_obs``, or the info's
+  ``terminal_observation`` where an episode ended), ``dones`` 1 where that state is terminal
+  (not at a truncation), ``next_actions`` = ``actions`` and ``td_targets`` the one-step target
+  r + γ(1 − d)V(s′) of the rollout's value net (where an episode was truncated the stored reward
+  already holds γV(s′), and the target is that reward: the bootstrap is not added twice).
+  ``reference_size`` is not used.
+- **The losses as data**: ``critic_loss`` {critics ["critic"], coefficient ``vf_coef``, targets
+  ``returns``, of ``v``, and ``value_clip`` {range, pessimistic false} when PPO's
+  ``clip_range_vf`` is set}; ``actor_loss`` PPO ``clipped-surrogate`` {``clip_range``,
+  ``normalize_advantage``, ``ent_coef``}, A2C ``policy-gradient`` {``normalize_advantage``,
+  ``ent_coef``}. SB3's schedules are evaluated at the last update (config's
+  ``clip_range_at_update`` lists them at every update); the advantages are normalised over the
+  whole batch, where SB3's PPO normalises each minibatch.
+- **Logs**: per step the reward (before SB3's truncation bootstrap), the applied (clipped)
+  action, the one-step TD residual r + γ(1 − d)V(s′) − V(s) of the current value net, SB3's last
+  logged ``train/value_loss`` and policy loss (``train/policy_gradient_loss``, A2C's
+  ``train/policy_loss``), NaN before the first update; episodes and trace states as above.
+
+DQN (Discrete actions): the online Q-network ``q_net`` is the critic and the actor (head
+``greedy``), ``q_net_target`` the critic target; ``critic_loss`` {critics ["critic"],
+coefficient 1, targets ``td_targets``, of ``q-discrete``, form ``huber``}, ``actor_loss``
+{kind ``none``}. Snapshots and reference batches as for SAC (every ``snapshot_every`` steps;
+``reference_size`` transitions drawn with a fixed seed), their targets as ``DQN.train()``
+computes them: y = r + γ(1 − d)·max_a′ Q_target(s′, a′), ``next_actions`` that argmax. The log's
+TD error is y − Q(s, a) under the current weights, its critic loss SB3's ``train/loss``.
 
 The run has no plant rlscape can step; its analyses that need one (J̃_H) say so and are skipped.
 """
@@ -83,8 +128,8 @@ def _activation(seq: Any) -> str:
 
 
 class RlscapeCallback(BaseCallback):
-    """Records an SB3 SAC, TD3 or DDPG run into ``out`` (a new directory) for rlscape's
-    analyses. See the module documentation for what is recorded and when."""
+    """Records an SB3 SAC, TD3, DDPG, PPO, A2C or DQN run into ``out`` (a new directory) for
+    rlscape's analyses. See the module documentation for what is recorded and when."""
 
     def __init__(
         self,
