@@ -105,8 +105,9 @@ def evaluate(model, b):
 
 
 def test_an_on_policy_run_reads_and_its_snapshots_reload_into_sb3s_policy(onpolicy):
-    name, d, model = onpolicy
+    name, d, _ = onpolicy
     cls, _, steps, kw = ON_POLICY[name]
+    model = cls.load(d / "model.zip", device="cpu")  # fresh: other tests load weights into theirs
     run = rlscape.load_run(d / "run")
     n_steps = kw["n_steps"]
     assert run.status == "complete" and run.manifest["algorithm"] == f"sb3:{cls.__name__}"
@@ -169,7 +170,8 @@ def test_an_on_policy_run_reads_and_its_snapshots_reload_into_sb3s_policy(onpoli
 
 
 def test_a_dqn_run_reads_and_its_targets_are_dqns(dqn):
-    d, model = dqn
+    d, _ = dqn
+    model = DQN.load(d / "model.zip", device="cpu")
     run = rlscape.load_run(d / "run")
     assert run.status == "complete" and run.manifest["algorithm"] == "sb3:DQN"
     a = run.analysis
@@ -323,7 +325,8 @@ def test_the_trust_region_grids_are_the_closed_form_kl_and_clip_fraction(onpolic
 
 @landscape_test
 def test_the_dqn_landscape_is_its_huber_td_loss(dqn, tmp_path):
-    d, model = dqn
+    d, _ = dqn
+    model = DQN.load(d / "model.zip", device="cpu")
     run = rlscape.load_run(d / "run")
     b = run.references["final"]
     with th.no_grad():
