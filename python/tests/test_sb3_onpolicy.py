@@ -296,30 +296,34 @@ def kl(p, q):
 @landscape_test
 def test_the_trust_region_grids_are_the_closed_form_kl_and_clip_fraction(onpolicy, tmp_path):
     name, d, model = onpolicy
-    if not isinstance(model, PPO):
-        pytest.skip("A2C has no clip range")
     run = rlscape.load_run(d / "run")
     b = run.references["final"]
     rlscape.landscape(d / "run", out=tmp_path / "pi", net="actor", grid=GRID)
     t, j = read_landscape(tmp_path / "pi")
     tr = j["trust_region"]
-    clip = model.clip_range(0.0)
-    assert tr["clip_range"] == clip
-    kl_grid, cf_grid = np.asarray(tr["kl"]), np.asarray(tr["clip_fraction"])
-    assert kl_grid.shape == cf_grid.shape == (GRID, GRID)
+    kl_grid = np.asarray(tr["kl"], dtype=np.float64)
+    assert kl_grid.shape == (GRID, GRID)
     c = GRID // 2
-    assert kl_grid[c, c] == 0 and cf_grid[c, c] == 0
+    assert kl_grid[c, c] == 0
     ref = distribution(model, b["states"], t["center"])
     w, _ = off_centre(t, j)
     pw = distribution(model, b["states"], w)
     want_kl = float(kl(ref, pw).mean())
+    i, k = OFF
+    close(kl_grid[i, k], want_kl, rtol=1e-4, atol=1e-7)
+    if not isinstance(model, PPO):
+        # A2C has no clip range: its trust region is the KL alone
+        assert "clip_fraction" not in tr and "clip_range" not in tr, tr.keys()
+        return
+    clip = model.clip_range(0.0)
+    assert tr["clip_range"] == clip
+    cf_grid = np.asarray(tr["clip_fraction"])
+    assert cf_grid.shape == (GRID, GRID) and cf_grid[c, c] == 0
     actions = f32(b["actions"])
     log_prob = pw.log_prob(actions.long().flatten() if isinstance(pw, Categorical) else actions)
     log_prob = log_prob.sum(-1) if isinstance(pw, Normal) else log_prob
     ratio = th.exp(log_prob - f32(b["old_log_probs"]))
     want_cf = float((th.abs(ratio - 1) > clip).float().mean())
-    i, k = OFF
-    close(kl_grid[i, k], want_kl, rtol=1e-4, atol=1e-7)
     assert abs(cf_grid[i, k] - want_cf) <= 1.5 / len(ratio), (cf_grid[i, k], want_cf)
 
 
@@ -340,6 +344,9 @@ def test_the_dqn_landscape_is_its_huber_td_loss(dqn, tmp_path):
 
     land = rlscape.landscape(d / "run", out=tmp_path / "q", net="critic", grid=GRID)
     close(land.loss_at_reference, huber())
+    # a greedy policy has no loss of its own: said, naming the critic's landscape
+    with pytest.raises(ValueError, match=r"no loss of its own.*the critic's"):
+        rlscape.landscape(d / "run", out=tmp_path / "qa", net="actor", grid=GRID)
     t, j = read_landscape(tmp_path / "q")
     w, got = off_centre(t, j)
     load(list(model.q_net.q_net.parameters()), w)

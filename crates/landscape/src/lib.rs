@@ -299,7 +299,7 @@ pub fn actor_landscape(
     let mut l = match &a.actor_loss {
         ActorLossDef::None => {
             return Err(LandscapeError(format!(
-                "{}: the run's policy has no loss of its own (analysis.actor_loss.kind = \"none\": {} acts greedily in its Q-network), so there is no actor landscape; draw the critic's (--net critic)",
+                "{}: the run's policy has no loss of its own (analysis.actor_loss.kind = \"none\": {} acts greedily in its Q-network), so there is no actor landscape; the critic's (its Q-network's TD loss) is the one to draw",
                 run.dir.display(),
                 run.manifest.algorithm
             )))
