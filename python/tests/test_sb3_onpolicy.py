@@ -608,3 +608,129 @@ def test_the_recorder_refuses_half_a_rollout_and_a_policy_without_its_loss(tmp_p
                   advantages=z, returns=z, episode_starts=z)
     rec.close()
     assert rlscape.load_run(tmp_path / "c").references["final"]["actions"].tolist() == [[0], [1], [2], [3], [0]]
+
+
+# ---- every analysis reads an on-policy run ------------------------------------------------------
+
+
+def cli(*args):
+    from test_runs import rlscape_bin
+    import subprocess
+
+    r = subprocess.run([rlscape_bin(), *map(str, args)], capture_output=True, text=True)
+    assert r.returncode == 0, (args, r.stderr)
+    return r
+
+
+@pytest.mark.parametrize("onpolicy", ["ppo-pendulum", "ppo-cartpole"], indirect=True)
+def test_every_analysis_reads_an_on_policy_run(onpolicy, tmp_path):
+    """The command line's analyses on SB3 PPO runs (Gaussian and categorical): both landscapes
+    with the trust region's maps, both Hessians (the value loss's whole spectrum against the
+    policy's; test_both_hessians_are_torchs checks their values), the plasticity metrics, the views, and the report in a browser with
+    its trust-region row drawn. No analysis asks which algorithm wrote the run."""
+    _, d, _ = onpolicy
+    run = d / "run"
+    for net in ("critic", "actor"):
+        cli("landscape", run, "--out", tmp_path / net, "--net", net, "--grid", "9")
+    assert (tmp_path / "actor" / "trust_kl.png").exists()
+    assert (tmp_path / "actor" / "trust_clip_fraction.png").exists()
+    cli("hessian", run, "--out", tmp_path / "ha", "--net", "actor", "--top", "3", "--bottom", "1")
+    assert np.isfinite(json.load(open(tmp_path / "ha" / "hessian.json"))["top"]).all()
+    cli("geometry", run, "--out", tmp_path / "g")
+    g = json.load(open(tmp_path / "g" / "geometry.json"))
+    n = len(rlscape.load_run(run).step)
+    assert len(g["critic"]) == n and len(g["actor"]) == n
+    cli("views", run, "--out", tmp_path / "v")
+    views = json.load(open(tmp_path / "v" / "views.json"))
+    assert views["td"], "the TD residual over training"
+    cli("report", run, "--out", tmp_path / "rep", "--grid", "9")
+    from test_report import page_state
+
+    attr, dom = page_state(tmp_path / "rep" / "report.html", tmp_path / "profile")
+    assert attr["done"] == "1" and attr["errors"] == "[]", attr
+    assert "Trust region on the policy loss" in dom
+
+
+def test_every_analysis_reads_a_dqn_run(dqn, tmp_path):
+    d, _ = dqn
+    run = d / "run"
+    cli("landscape", run, "--out", tmp_path / "q", "--net", "critic", "--grid", "9")
+    cli("hessian", run, "--out", tmp_path / "h", "--net", "critic", "--method", "exact")
+    cli("geometry", run, "--out", tmp_path / "g")
+    cli("views", run, "--out", tmp_path / "v")
+    from test_runs import rlscape_bin
+    import subprocess
+
+    r = subprocess.run([rlscape_bin(), "landscape", str(run), "--out", str(tmp_path / "a"), "--net", "actor"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "no loss of its own" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "a").exists()
+
+
+class _Calls(nn.Module):
+    """Calls ``fn(policy)`` as its forward, so torch.func.functional_call can swap the policy's
+    parameters for differentiable slices of one vector while SB3's own methods run."""
+
+    def __init__(self, policy, fn):
+        super().__init__()
+        self.policy, self.fn = policy, fn
+
+    def forward(self):
+        return self.fn(self.policy)
+
+
+def _as_function(policy, params, fn):
+    """w ↦ fn(policy with ``params(policy)`` = w, in nn.Linear order), differentiable in w."""
+    names = {id(p): "policy." + n for n, p in policy.named_parameters()}
+    call = _Calls(policy, fn)
+
+    def f(w):
+        at, swap = 0, {}
+        for p in params(policy):
+            swap[names[id(p)]] = w[at:at + p.numel()].reshape(p.shape)
+            at += p.numel()
+        return th.func.functional_call(call, swap, ())
+
+    return f
+
+
+def test_both_hessians_are_torchs(tmp_path):
+    """A PPO small enough for the whole Hessian (value net 3-8-1, policy 3-8-1 + log-std): the
+    spectrum `rlscape hessian --method exact` reports of the value loss and of the policy loss
+    (clipped surrogate with entropy) against torch.autograd.functional.hessian of SB3's own loss
+    lines through SB3's own networks, in float64, at the rollout's snapshot."""
+    model = PPO("MlpPolicy", "Pendulum-v1", seed=1, device="cpu", n_steps=256, batch_size=64, n_epochs=2,
+                ent_coef=0.01, policy_kwargs=dict(net_arch=dict(pi=[8], vf=[8])))
+    d = tmp_path / "run"
+    model.learn(512, callback=RlscapeCallback(d, seed=3))
+    run = rlscape.load_run(d)
+    b = run.references["final"]
+    k = rollout_index(run)
+    pol = model.policy.double()
+    f64 = lambda a: th.as_tensor(np.asarray(a), dtype=th.float64)
+    states, actions = f64(b["states"]), f64(b["actions"])
+    adv = f64(b["advantages"])
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    clip = model.clip_range(0.0)
+
+    # evaluate_actions and predict_values after their features extractor (a flatten that
+    # casts to float32): SB3's own modules and distribution, in float64
+    def value_loss(p):
+        values = p.value_net(p.mlp_extractor.forward_critic(states)).flatten()
+        return model.vf_coef * F.mse_loss(f64(b["returns"]), values)
+
+    def policy_loss(p):
+        mean = p.action_net(p.mlp_extractor.forward_actor(states))
+        dist = p.action_dist.proba_distribution(mean, p.log_std)
+        log_prob, entropy = dist.log_prob(actions), dist.entropy()
+        ratio = th.exp(log_prob - f64(b["old_log_probs"]))
+        surrogate = -th.min(adv * ratio, adv * th.clamp(ratio, 1 - clip, 1 + clip)).mean()
+        return surrogate + model.ent_coef * -th.mean(entropy)
+
+    for net, loss, params in (("critic", value_loss, critic_params), ("actor", policy_loss, actor_params)):
+        cli("hessian", d, "--out", tmp_path / net, "--net", net, "--method", "exact")
+        got = np.asarray(json.load(open(tmp_path / net / "hessian.json"))["spectrum"])
+        h = th.autograd.functional.hessian(_as_function(pol, params, loss), f64(run.snapshots[net][k]))
+        want = np.sort(np.linalg.eigvalsh(h.numpy()))[::-1]
+        assert got.shape == want.shape, (net, got.shape, want.shape)
+        np.testing.assert_allclose(got, want, atol=1e-6 * np.abs(want).max(), err_msg=net)
