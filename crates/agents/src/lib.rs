@@ -5,6 +5,7 @@
 pub mod adhdp;
 pub mod algorithm;
 pub mod config;
+pub mod ppo;
 pub mod replay;
 pub mod sac;
 mod section;
@@ -21,6 +22,7 @@ pub static ALGORITHMS: &[Entry] = &[
     Entry::of::<AdhdpConfig>(),
     Entry::of::<SacConfig>(),
     Entry::of::<td3::Td3Config>(),
+    Entry::of::<ppo::PpoConfig>(),
 ];
 
 use run::{RunError, RunWriter};

@@ -105,14 +105,14 @@ fn error(base: &str, sets: &[&str]) -> String {
 #[test]
 fn the_algorithm_errors_name_every_registered_algorithm() {
     let names: Vec<&str> = agents::ALGORITHMS.iter().map(|e| e.name).collect();
-    assert_eq!(names, ["adhdp", "sac", "td3"]);
+    assert_eq!(names, ["adhdp", "sac", "td3", "ppo"]);
     assert_eq!(
-        error(SAC, &["algorithm=ppo"]),
-        r#"config: algorithm = "ppo" is not supported; use "adhdp", "sac" or "td3""#
+        error(SAC, &["algorithm=a2c"]),
+        r#"config: algorithm = "a2c" is not supported; use "adhdp", "sac", "td3" or "ppo""#
     );
     assert_eq!(
         error(SAC, &["algorithm=3"]),
-        r#"config: algorithm = 3 is not supported; use "adhdp", "sac" or "td3""#
+        r#"config: algorithm = 3 is not supported; use "adhdp", "sac", "td3" or "ppo""#
     );
     assert_eq!(
         error(&SAC.replace("algorithm = \"sac\"", ""), &[]),
@@ -120,7 +120,7 @@ fn the_algorithm_errors_name_every_registered_algorithm() {
     );
     assert_eq!(
         error(SAC, &["oops.x=1"]),
-        "config: `oops` is not a known key (expected one of algorithm, seed, plant, adhdp, sac, td3, record)"
+        "config: `oops` is not a known key (expected one of algorithm, seed, plant, adhdp, sac, td3, ppo, record)"
     );
     // every section but the chosen one's is refused, naming it
     for (base, name) in [(ADHDP, "adhdp"), (SAC, "sac"), (TD3, "td3")] {
