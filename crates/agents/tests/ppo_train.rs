@@ -356,3 +356,45 @@ fn the_configs_are_sb3s_defaults() {
         a.networks.actor.mlp.n_params() + 3
     );
 }
+
+/// Stopped at step 1000 (set from the progress report): inside the fourth rollout of 256 the
+/// run is `interrupted` and `final` is the third, complete rollout at step 768; inside the
+/// first rollout of 2048 it is that partial rollout, collected by snapshot 0.
+#[test]
+fn an_interrupted_run_keeps_its_last_rollout_as_final() {
+    for (n_steps, want_step, want_rows) in [(256, 768, 256), (2048, 0, 1000)] {
+        let cfg = run_config(
+            SPACECRAFT,
+            &[
+                "ppo.total_steps=4096",
+                &format!("ppo.n_steps={n_steps}"),
+                "ppo.n_epochs=1",
+                "ppo.reference_steps=[]",
+            ],
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let stop = AtomicBool::new(false);
+        let w = run::RunWriter::create(dir.path(), cfg.header()).unwrap();
+        let out = agents::train(&cfg, w, &stop, &mut |p| {
+            if p.done == 1000 {
+                stop.store(true, std::sync::atomic::Ordering::Relaxed)
+            }
+        })
+        .unwrap();
+        assert_eq!(out.total_steps, 1000);
+        let run = run::Run::open(dir.path()).unwrap();
+        assert_eq!(run.manifest.status, run::Status::Interrupted);
+        let b = run.reference("final").unwrap();
+        assert_eq!((b.step, b.len()), (Some(want_step), want_rows));
+        let k = run.snapshot_of_step(want_step).unwrap();
+        let v0 = b.rollout.unwrap().old_values[0];
+        // the batch's values are its snapshot's (f32 weights, the value computed in f32)
+        let (layers, critic) = ([7, 64, 64, 1], run.critic.row(k));
+        close(
+            "old value",
+            v0,
+            mlp(&layers, critic, &b.states[..7])[0],
+            1e-5,
+        );
+    }
+}

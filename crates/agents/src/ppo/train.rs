@@ -66,12 +66,13 @@ fn train_in<T: Scalar>(
     // the last complete rollout as a reference batch: `final`
     let mut last_batch: Option<ReferenceBatch> = None;
     let mut before = agent.theta.clone();
+    // whether the last step ended its episode (SB3's `dones` at the rollout's end)
+    let mut last_done = false;
     agent.snapshot(&mut writer, 0, 0)?;
     writer.checkpoint()?;
     'learn: while step < s.total_steps {
         // collect_rollouts: n_steps env steps with the current policy
         buf.clear();
-        let mut last_done = false;
         for _ in 0..s.n_steps {
             if stop.load(Ordering::Relaxed) {
                 break 'learn;
@@ -185,7 +186,7 @@ fn train_in<T: Scalar>(
     let b = match last_batch {
         Some(b) => b,
         None => {
-            buf.compute_returns_and_advantage(v_x, false, s.gamma, s.gae_lambda);
+            buf.compute_returns_and_advantage(v_x, last_done, s.gamma, s.gae_lambda);
             agent.reference(&buf, s.gamma, 0)
         }
     };
