@@ -45,6 +45,10 @@ struct Tables {
     divergent: Experiment,
     /// one seed each, said in a line
     others: Vec<Experiment>,
+    /// ours beside the thesis's (issue 32's PPO): over the plan's seeds, with the convergent
+    /// case's acceptance
+    #[serde(default)]
+    ours: Vec<Experiment>,
     table_3_1: Table31,
 }
 
@@ -65,6 +69,16 @@ struct Experiment {
 struct Table31 {
     sac: Thesis31,
     adhdp: Thesis31,
+    /// ours, with no thesis column beside it
+    #[serde(default)]
+    ppo: Option<Ours31>,
+}
+
+/// A column of ours in Table 3.1, not in the thesis.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Ours31 {
+    config: String,
 }
 
 /// A column of the thesis's Table 3.1, and the config whose run stands beside it.
@@ -83,6 +97,7 @@ impl Tables {
         [&self.convergent, &self.divergent]
             .into_iter()
             .chain(&self.others)
+            .chain(&self.ours)
     }
 }
 
@@ -216,22 +231,7 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool, t: &Tables) -> String {
          deterministic {}-step rollout; acceptance: at least 4 of 5).\n",
         conv.first().map(|r| r.rollout_steps).unwrap_or(500)
     );
-    let _ = writeln!(s, "| seed | status | error angle [°] | ‖ω‖ [rad/s] | rollout return | J̃_H | stabilised | train steps/s |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for r in &conv {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {:.2} | {:.4} | {} | {:.0} |",
-            r.seed,
-            r.summary.status,
-            f(r.final_error_deg),
-            f(r.final_rate),
-            r.rollout_return,
-            r.summary.j_tilde_h,
-            r.stabilised.unwrap_or(false),
-            r.summary.env_steps_per_second
-        );
-    }
+    stabilisation_table(&mut s, &conv);
     let div: Vec<&RunRow> = rows
         .iter()
         .filter(|r| r.experiment == t.divergent.name)
@@ -305,7 +305,39 @@ fn report_md(rows: &[RunRow], seeds: u64, quick: bool, t: &Tables) -> String {
             );
         }
     }
+    for e in &t.ours {
+        let runs: Vec<&RunRow> = rows.iter().filter(|r| r.experiment == e.name).collect();
+        let ok = runs.iter().filter(|r| r.stabilised == Some(true)).count();
+        let _ = writeln!(
+            s,
+            "\n## {} (ours, not the thesis's)\n\n{ok} of {} seeds stabilise, by the convergent SAC's \
+             bounds.\n",
+            e.name,
+            runs.len()
+        );
+        stabilisation_table(&mut s, &runs);
+    }
     s
+}
+
+/// One line per run: its control outcome against the chapter's bounds.
+fn stabilisation_table(s: &mut String, runs: &[&RunRow]) {
+    let _ = writeln!(s, "| seed | status | error angle [°] | ‖ω‖ [rad/s] | rollout return | J̃_H | stabilised | train steps/s |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for r in runs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.2} | {:.4} | {} | {:.0} |",
+            r.seed,
+            r.summary.status,
+            f(r.final_error_deg),
+            f(r.final_rate),
+            r.rollout_return,
+            r.summary.j_tilde_h,
+            r.stabilised.unwrap_or(false),
+            r.summary.env_steps_per_second
+        );
+    }
 }
 
 /// Table 3.1: the final landscapes of convergent SAC (seed 0) and ADHDP, the thesis's beside.
@@ -317,9 +349,10 @@ fn table_3_1(rows: &[RunRow], t: &Tables) -> (serde_json::Value, String) {
         rows.iter().find(|r| &r.experiment == name && r.seed == 0)
     };
     let (sac, adhdp) = (of(&ts.config), of(&ta.config));
-    let entry = |r: Option<&RunRow>, thesis: &Thesis31| {
+    // ours beside, when the plan declares it (PPO's critic is its value function)
+    let ppo = t.table_3_1.ppo.as_ref().map(|p| of(&p.config));
+    let ours = |r: &RunRow| {
         serde_json::json!({
-            "ours": r.map(|r| serde_json::json!({
                 "sharpness": r.indices.sharpness,
                 "basin_area_total": r.indices.basin_area_total,
                 "basin_area_component": r.indices.basin_area_component,
@@ -329,21 +362,34 @@ fn table_3_1(rows: &[RunRow], t: &Tables) -> (serde_json::Value, String) {
                 "grid_relative": r.indices_grid_relative,
                 "j_tilde_h": r.summary.j_tilde_h,
                 "explained_variance": r.explained_variance,
-            })),
+        })
+    };
+    let entry = |r: Option<&RunRow>, thesis: &Thesis31| {
+        serde_json::json!({
+            "ours": r.map(ours),
             "thesis": {"sharpness": thesis.sharpness, "basin_area": thesis.basin_area, "log_kappa": thesis.log_kappa},
         })
     };
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "sac": entry(sac, ts),
         "adhdp": entry(adhdp, ta),
         "epsilon": 0.1, "rho": 0.25,
     });
+    if let Some(p) = ppo {
+        json["ppo"] = serde_json::json!({"ours": p.map(ours), "thesis": null});
+    }
     let mut s = String::from(
         "# Table 3.1: critic match loss landscape, SAC against ADHDP (chapter-3 spacecraft)\n\n\
          Plane units (the thesis's), ε = 0.1, ρ = 0.25; grid-relative in parentheses. \
-         SAC: seed 0.\n\n\
-         | metric | SAC (ours) | SAC (thesis) | ADHDP (ours) | ADHDP (thesis) |\n|---|---|---|---|---|\n",
+         SAC: seed 0.",
     );
+    s.push_str(match ppo {
+        Some(_) => " PPO: seed 0, ours (not in the thesis); its critic is the value function V(s), \
+         matched to its rollout's returns.\n\n\
+         | metric | SAC (ours) | SAC (thesis) | ADHDP (ours) | ADHDP (thesis) | PPO (ours) |\n|---|---|---|---|---|---|\n",
+        None => "\n\n\
+         | metric | SAC (ours) | SAC (thesis) | ADHDP (ours) | ADHDP (thesis) |\n|---|---|---|---|---|\n",
+    });
     let basin = |r: &RunRow| match r.indices.basin_area_component {
         None => "no basin".to_string(),
         Some(a) => format!(
@@ -417,12 +463,18 @@ fn table_3_1(rows: &[RunRow], t: &Tables) -> (serde_json::Value, String) {
         ),
     ];
     for (name, g, ts, ta) in rowsm.iter() {
-        let _ = writeln!(
+        let _ = write!(
             s,
             "| {name} | {} | {ts} | {} | {ta} |",
             cell(sac, g),
             cell(adhdp, g)
         );
+        match ppo {
+            Some(p) => {
+                let _ = writeln!(s, " {} |", cell(p, g));
+            }
+            None => s.push('\n'),
+        }
     }
     (json, s)
 }
@@ -450,6 +502,7 @@ mod tests {
         assert!(
             stems_have(&t, &t.table_3_1.sac.config) && stems_have(&t, &t.table_3_1.adhdp.config)
         );
+        assert!(t.table_3_1.ppo.iter().all(|p| stems_have(&t, &p.config)));
     }
 
     fn stems_have(t: &Tables, c: &str) -> bool {
