@@ -19,7 +19,7 @@ environment, 2 rollouts of 2048 steps). The peer reads, with safetensors and jso
   the centre's norm, α, β ∈ [−1, 1].
 The loss at each point is run.json's critic loss: coefficient · mean (V(s) − R)² (SB3's
 vf_coef · value loss; the clipped form when the run has value_clip). The 2601 points are
-batched in chunks of CHUNK (default 256) parameter vectors, each evaluated by
+batched in chunks of CHUNK (default 16) parameter vectors, each evaluated by
 torch.func.functional_call inside torch.func.vmap, float32 as SB3 computes, on the CPU with
 torch's threads set to 2. It prints the grid's seconds (best of 3) and the centre loss.
 """
@@ -35,7 +35,8 @@ from safetensors.numpy import load_file
 from torch.func import functional_call, vmap
 
 N = 51
-CHUNK = int(os.environ.get("CHUNK", "256"))
+# 16 points a vmap call: the fastest of 1, 8, 16, 32, 256 and 1024 on machine G (BENCHMARKS.md)
+CHUNK = int(os.environ.get("CHUNK", "16"))
 run_dir = sys.argv[1] if len(sys.argv) > 1 else "/tmp/rlscape-bench/ppo-pendulum"
 land_dir = sys.argv[2] if len(sys.argv) > 2 else None
 th.set_num_threads(2)

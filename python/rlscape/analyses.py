@@ -78,6 +78,7 @@ def landscape(
     rho: float = 0.25,
     fit_cells: float = 3.0,
     precision: str = "run",
+    half_width: float | None = None,
 ) -> Landscape:
     """The critic match loss landscape (``net="critic"``) or the actor loss landscape
     (``net="actor"``) of the run in ``run_dir``, as its analysis section defines the loss.
@@ -87,7 +88,11 @@ def landscape(
     ``"final"``, ``"step-N"`` or ``"episode-N"``, a reference batch of the run; ``margin`` and
     ``min_half`` size the grid around the trajectory; ``epsilon``, ``rho`` and ``fit_cells`` are
     the indices' parameters. ``precision``: ``"run"`` evaluates the critic in the precision the
-    run's networks computed in (float32 for torch's default), ``"f64"`` in float64. With
+    run's networks computed in (float32 for torch's default), ``"f64"`` in float64.
+    ``half_width`` fixes both axes' half-width in plane units instead (a plane zoomed on its
+    centre, such as a PPO update's trust region). An on-policy run's actor landscape carries
+    ``json["trust_region"]``: the mean KL from the rollout's policy and the share of clipped
+    ratios at every grid point. With
     ``out``, writes landscape.json, landscape.safetensors and the surface and contour figures
     there, as ``rlscape landscape`` does. The result's ``seconds`` says where the time went.
     """
@@ -105,6 +110,7 @@ def landscape(
         float(rho),
         float(fit_cells),
         precision,
+        None if half_width is None else float(half_width),
     )
     j = json.loads(d["json"])
     return Landscape(

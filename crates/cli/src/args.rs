@@ -173,13 +173,18 @@ pub struct LandscapeArgs {
     /// seed of random directions
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// critic: the critic match loss (eq. 2.9); actor: the actor loss with the critics frozen
-    /// (eq. 4.4, TD3's −Q₁, or SAC's α·log π − min Q, as the run's analysis section says)
+    /// critic: the critic match loss (eq. 2.9; an on-policy run's value loss, DQN's TD loss);
+    /// actor: the actor loss with the critics frozen (eq. 4.4, TD3's −Q₁, SAC's α·log π − min Q,
+    /// PPO's clipped surrogate with its trust region, as the run's analysis section says)
     #[arg(long, default_value = "critic", value_parser = choice(&run::NetKind::NAMES, run::NetKind::parse))]
     pub net: run::NetKind,
     /// run: evaluate the critic in the precision the run's networks computed in; f64: in f64
     #[arg(long, value_enum, default_value_t = Precision::Run)]
     pub precision: Precision,
+    /// both axes' half-width in plane units (default: 1.25 × the path's extent, at least 1): a
+    /// plane zoomed on its centre, e.g. on a PPO update's trust region
+    #[arg(long)]
+    pub half_width: Option<f64>,
     /// also landscape.vts (the surface) and path.vtp (the path), VTK files ParaView opens
     #[arg(long)]
     pub vtk: bool,

@@ -266,6 +266,7 @@ pub fn landscape(a: LandscapeArgs) -> Result<()> {
         seed,
         net,
         precision,
+        half_width,
         vtk,
     } = a;
     let opts = landscape::Options {
@@ -273,9 +274,11 @@ pub fn landscape(a: LandscapeArgs) -> Result<()> {
         reference,
         grid,
         seed,
+        half_width,
         f64: precision == Precision::F64,
         ..Default::default()
     };
+    landscape::check_options(&opts).map_err(|e| usage(e.0))?;
     // refused before the run is read when it cannot fit whatever the run (the memory
     // bound); the work bound needs the run's networks and is checked once they are read
     landscape::check_grid(grid, landscape::BYTES_PER_POINT, 0.0, "points")
@@ -298,13 +301,18 @@ pub fn landscape(a: LandscapeArgs) -> Result<()> {
     })?;
     // said once everything is written, so a summary never precedes a failure
     println!(
-            "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %; wrote landscape.json, landscape.safetensors, surface and contour .png/.svg{}",
+            "{}: sharpness {}, basin {} (component {}), log κ {}, non-finite {:.1} %; wrote landscape.json, landscape.safetensors, surface and contour{} .png/.svg{}",
             out.display(),
             fmt_opt(ix.sharpness),
             fmt_opt(ix.basin_area_total),
             fmt_opt(ix.basin_area_component),
             fmt_opt(ix.log_kappa),
             100.0 * l.json.nonfinite_fraction,
+            match &l.json.trust_region {
+                Some(t) if t.clip_fraction.is_some() => ", trust_kl and trust_clip_fraction",
+                Some(_) => ", trust_kl",
+                None => "",
+            },
             if vtk { ", landscape.vts, path.vtp" } else { "" }
         );
     Ok(())

@@ -176,8 +176,10 @@ impl Figure for Contour<'_> {
             .iter()
             .filter(|p| finite(p.alpha) && finite(p.beta))
             .collect();
-        let alphas = s.nodes().map(|p| p.0).chain(path.iter().map(|p| p.alpha));
-        let betas = s.nodes().map(|p| p.1).chain(path.iter().map(|p| p.beta));
+        // the axes are the grid's: a landscape's grid holds its whole path, and a plane zoomed
+        // on its centre (`--half-width`) shows the part of the path inside it
+        let alphas = s.nodes().map(|p| p.0);
+        let betas = s.nodes().map(|p| p.1);
         let (Some(a), Some(b)) = (padded_range(alphas, 0.0), padded_range(betas, 0.0)) else {
             return note(&area, NO_DATA);
         };
@@ -307,10 +309,14 @@ impl Figure for Contour<'_> {
                     + PathElement::new([(-10, 0), (12, 0)], BLACK.stroke_width(4))
                     + PathElement::new([(-10, 0), (12, 0)], WHITE.stroke_width(2))
             });
+        // marks only where the plane is drawn (the line is clipped to it)
+        let inside =
+            |c: &(f64, f64)| (a.start..=a.end).contains(&c.0) && (b.start..=b.end).contains(&c.1);
         let on_plane = path
             .iter()
             .filter(|p| !p.off_plane)
-            .map(|p| (p.alpha, p.beta));
+            .map(|p| (p.alpha, p.beta))
+            .filter(inside);
         if path.len() <= 150 {
             chart.draw_series(on_plane.map(|c| mark(Mark::Dot, c)))?;
         }
@@ -318,6 +324,7 @@ impl Figure for Contour<'_> {
             .iter()
             .filter(|p| p.off_plane)
             .map(|p| (p.alpha, p.beta))
+            .filter(inside)
             .collect();
         if !off.is_empty() {
             chart
@@ -339,7 +346,7 @@ impl Figure for Contour<'_> {
             dx * dx + dy * dy < 64.0
         };
         let mut drawn: Vec<(usize, &str)> = Vec::new();
-        for (kind, i, label) in ends {
+        for (kind, i, label) in ends.into_iter().filter(|e| inside(&xy[e.1])) {
             let under: Vec<&str> = drawn
                 .iter()
                 .filter(|(j, _)| near(xy[*j], xy[i]))

@@ -87,6 +87,9 @@ pub struct Options {
     /// grid half-width = margin × the trajectory's extent along the axis, at least `min_half`
     pub margin: f64,
     pub min_half: f64,
+    /// both axes' half-width, in place of margin × extent: a plane zoomed on its centre (a
+    /// PPO update's trust region is far smaller than the training's path)
+    pub half_width: Option<f64>,
     pub index: IndexParams,
     /// a snapshot whose off-plane share of its distance from the reference exceeds this is
     /// marked far from the plane
@@ -105,6 +108,7 @@ impl Default for Options {
             seed: 0,
             margin: 1.25,
             min_half: 1.0,
+            half_width: None,
             index: IndexParams::default(),
             off_plane: 0.5,
             f64: false,
@@ -399,7 +403,15 @@ fn trust_region(l: &Landscape, pl: &policy::PolicyLoss, clip_range: Option<f64>)
 /// copy and the figures' (the command line's bound since issue 17).
 pub const BYTES_PER_POINT: f64 = 32.0;
 
-fn check_options(opts: &Options) -> Result<(), LandscapeError> {
+/// The options' own bounds (the grid's size, a zoom's half-width), before any run is read.
+pub fn check_options(opts: &Options) -> Result<(), LandscapeError> {
+    if let Some(h) = opts.half_width {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(LandscapeError(format!(
+                "--half-width {h}: give a positive number (the axes' half-width in plane units)"
+            )));
+        }
+    }
     if opts.grid < 3 {
         return Err(LandscapeError(format!(
             "--grid {}: use at least 3 points per axis (51 by default)",
@@ -627,7 +639,8 @@ fn plane(run: &Run, opts: &Options, net: &Net, r_idx: usize) -> Result<Plane, La
     let residual = projected.iter().map(|p| p.2).collect();
     let half = |c: usize| {
         let ext = trajectory.iter().map(|p| p[c].abs()).fold(0.0, f64::max);
-        (opts.margin * ext).max(opts.min_half)
+        opts.half_width
+            .unwrap_or((opts.margin * ext).max(opts.min_half))
     };
     let (ha, hb) = (half(0), half(1));
     Ok(Plane {

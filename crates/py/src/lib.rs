@@ -217,7 +217,7 @@ fn load_run<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> 
 /// A landscape of the run in `run_dir` (see `rlscape.landscape`): landscape.json's text and
 /// the loss grid and plane vectors as arrays; written with its figures into `out` when given.
 #[pyfunction]
-#[pyo3(name = "landscape", signature = (run_dir, out=None, net="critic", directions="pca", grid=51, reference="final", seed=0, margin=1.25, min_half=1.0, epsilon=0.1, rho=0.25, fit_cells=3.0, precision="run"))]
+#[pyo3(name = "landscape", signature = (run_dir, out=None, net="critic", directions="pca", grid=51, reference="final", seed=0, margin=1.25, min_half=1.0, epsilon=0.1, rho=0.25, fit_cells=3.0, precision="run", half_width=None))]
 #[allow(clippy::too_many_arguments)]
 fn build_landscape<'py>(
     py: Python<'py>,
@@ -234,6 +234,7 @@ fn build_landscape<'py>(
     rho: f64,
     fit_cells: f64,
     precision: &str,
+    half_width: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let f64 = match precision {
         "run" => false,
@@ -274,6 +275,7 @@ fn build_landscape<'py>(
         seed,
         margin,
         min_half,
+        half_width,
         index: landscape::IndexParams {
             epsilon,
             rho,
