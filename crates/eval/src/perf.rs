@@ -40,12 +40,23 @@ impl<'a> Policy<'a> {
 
     /// The plant's action at state `x` for actor weights `w`.
     pub fn act(&self, w: &[f64], x: &[f64], ws: &mut Workspace<f64>) -> Vec<f64> {
-        let y = self.actor.mlp.forward(self.actor.mlp_params(w), x, 1, ws);
+        self.act_in(w, x, ws)
+    }
+
+    /// [`Self::act`] with the network in precision T (a run trained in f32 acts in f32): `w`
+    /// the whole snapshot row in T, `x` one state in T.
+    pub fn act_in<T: nn::Scalar>(&self, w: &[T], x: &[T], ws: &mut Workspace<T>) -> Vec<f64> {
+        let p = self.actor.mlp.n_params();
+        let y: Vec<f64> = self
+            .actor
+            .mlp
+            .forward(&w[..p], x, 1, ws)
+            .iter()
+            .map(|v| nn::Scalar::to_f64(*v))
+            .collect();
         let m = self.action.dim();
         let a: Vec<f64> = match self.actor.head {
-            run::Head::Linear | run::Head::Tanh | run::Head::Gaussian { squash: false } => {
-                y.to_vec()
-            }
+            run::Head::Linear | run::Head::Tanh | run::Head::Gaussian { squash: false } => y,
             run::Head::SquashedGaussian { .. } => y[..m].iter().map(|mu| mu.tanh()).collect(),
             run::Head::Gaussian { squash: true } => y.iter().map(|mu| mu.tanh()).collect(),
             // the index of the largest logit or action value (the first of equals, as argmax)

@@ -5,6 +5,8 @@
 //! caller must fix raises `ValueError`, a file that cannot be read or written `OSError`. No Rust
 //! panic is meant to reach Python: every input is checked before it is used.
 
+mod policies;
+
 use numpy::{
     Element, IxDyn, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
@@ -609,6 +611,8 @@ fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_landscape, m)?)?;
     m.add_function(wrap_pyfunction!(views, m)?)?;
     m.add_class::<Writer>()?;
+    m.add_function(wrap_pyfunction!(policies::actor_plane, m)?)?;
+    m.add_class::<policies::Policies>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("FORMAT", run::FORMAT)?;
     Ok(())
