@@ -1,27 +1,49 @@
 """rlscape: loss landscapes, trajectories and indices that explain actor-critic runs.
 
-Read a run (``load_run``), build its critic or actor loss landscape (``landscape``) and its views
-(``views``) — of runs written by ``rlscape train``, by ``rlscape.Recorder`` from a hand-written
-PyTorch loop, or by ``rlscape.sb3.RlscapeCallback`` from Stable-Baselines3. Every computation is
+Read a run (``load_run``), build its critic or actor loss landscape (``landscape``), its views
+(``views``), its Hessian spectrum (``hessian``), plasticity (``geometry``), closed-loop stability
+(``stability``) and robustness over plants (``robustness``) — of runs written by ``rlscape
+train``, by ``rlscape.Recorder`` from a hand-written PyTorch loop, or by
+``rlscape.sb3.RlscapeCallback`` from Stable-Baselines3. Every computation is
 rlscape's Rust code (the ``_rlscape`` extension module); numpy is the only requirement, torch and
 Stable-Baselines3 are needed only to record.
 """
 
 from ._rlscape import FORMAT, __version__
-from .analyses import Landscape, landscape, views
+from .analyses import (
+    Geometry,
+    Hessian,
+    Landscape,
+    Robustness,
+    Stability,
+    geometry,
+    hessian,
+    landscape,
+    robustness,
+    stability,
+    views,
+)
 from .recorder import Recorder
 from .runs import Run, load_run
 from .specs import mlp_spec, spec_from_module
 
 __all__ = [
     "FORMAT",
+    "Geometry",
+    "Hessian",
     "Landscape",
     "Recorder",
+    "Robustness",
     "Run",
+    "Stability",
     "__version__",
+    "geometry",
+    "hessian",
     "landscape",
     "load_run",
     "mlp_spec",
+    "robustness",
     "spec_from_module",
+    "stability",
     "views",
 ]

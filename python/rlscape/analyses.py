@@ -1,4 +1,5 @@
-"""Landscapes and views of a run, computed by rlscape's Rust crates."""
+"""Landscapes, views, Hessians, geometry, stability and robustness of a run, computed by
+rlscape's Rust crates."""
 
 from __future__ import annotations
 
@@ -145,4 +146,290 @@ def views(
             int(window),
             float(saturation),
         )
+    )
+
+
+def _fs(out):
+    return None if out is None else os.fspath(out)
+
+
+def _table(rows: list[tuple[str, object]]) -> str:
+    cells = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in rows)
+    return f"<table>{cells}</table>"
+
+
+def _g(x) -> str:
+    return "–" if x is None else f"{x:.6g}"
+
+
+@dataclass
+class Hessian:
+    """The spectrum of a run's loss at one snapshot (hessian.json, ``json`` in full).
+
+    ``top`` the largest eigenvalues, descending; ``bottom`` the smallest, ascending;
+    ``spectrum`` every eigenvalue, descending (the exact method only, else None); ``trace``
+    Hutchinson's estimate; ``density_lambda`` and ``density`` the SLQ spectral density on its
+    grid. ``seconds``: wall-clock seconds of the extremes, the trace and the density.
+    """
+
+    top: np.ndarray
+    bottom: np.ndarray
+    spectrum: Optional[np.ndarray]
+    density_lambda: np.ndarray
+    density: np.ndarray
+    json: dict = field(repr=False)
+    out: Optional[str] = None
+    seconds: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def trace(self) -> float:
+        return self.json["trace"]
+
+    @property
+    def method(self) -> str:
+        return self.json["method"]
+
+    def _repr_html_(self) -> str:
+        j = self.json
+        return f"<b>Hessian</b> of the {j['net']} loss, snapshot {j['snapshot']} (step {j['step']})" + _table([
+            ("method", j["method"] + ("" if j["converged"] else " (NOT converged)")),
+            ("free parameters", j["free_parameters"]),
+            ("λmax", _g(self.top[0] if len(self.top) else None)),
+            ("λmin", _g(self.bottom[0] if len(self.bottom) else None)),
+            ("trace", _g(j["trace"])),
+        ])
+
+
+def hessian(
+    run_dir: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    net: str = "critic",
+    reference: str = "final",
+    snapshot: int | None = None,
+    top: int = 20,
+    bottom: int = 5,
+    method: str = "auto",
+    max_steps: int | None = None,
+    trace_samples: int = 50,
+    density_vectors: int = 4,
+    density_steps: int = 80,
+    seed: int = 0,
+) -> Hessian:
+    """The Hessian spectrum of the critic match loss (``net="critic"``) or the actor loss
+    (``net="actor"``, its critics frozen) of the run in ``run_dir``, as ``rlscape hessian``
+    computes it: at ``snapshot`` (default: the reference batch's) on the reference batch
+    ``reference`` (``"final"``, ``"step-N"``, ``"episode-N"``); the ``top`` largest and
+    ``bottom`` smallest eigenvalues by ``method`` (``"auto"``: the whole Hessian up to 2000
+    free parameters, else ``"lanczos"``; ``"exact"``), Lanczos's step limit ``max_steps``,
+    Hutchinson's trace from ``trace_samples`` samples, the SLQ density from
+    ``density_vectors`` × ``density_steps``; ``seed`` seeds the draws. With ``out``, writes
+    hessian.json and the figures there, as the command does.
+    """
+    d = _rlscape.hessian(
+        os.fspath(run_dir), _fs(out), net, reference,
+        None if snapshot is None else int(snapshot), int(top), int(bottom), method,
+        None if max_steps is None else int(max_steps), int(trace_samples),
+        int(density_vectors), int(density_steps), int(seed),
+    )
+    j = json.loads(d["json"])
+    f = lambda v: np.asarray(v, dtype=np.float64)
+    return Hessian(
+        top=f(j["top"]),
+        bottom=f(j["bottom"]),
+        spectrum=None if j.get("spectrum") is None else f(j["spectrum"]),
+        density_lambda=f(j["density"]["lambda"]),
+        density=f(j["density"]["density"]),
+        json=j,
+        out=_fs(out),
+        seconds=d["seconds"],
+    )
+
+
+@dataclass
+class Geometry:
+    """Plasticity over training (geometry.json, ``json`` in full): per snapshot, for the
+    ``critic`` and the ``actor``, the dormant-neuron share, srank, drift from the first
+    snapshot and the layers' norms; ``curvature`` the critic match loss's [top, bottom, ratio,
+    trace] per snapshot [N, 4], NaN where not computed.
+    """
+
+    steps: np.ndarray
+    episodes: np.ndarray
+    critic_dormant: np.ndarray
+    critic_srank: np.ndarray
+    critic_drift: np.ndarray
+    critic_layer_norms: np.ndarray
+    actor_dormant: np.ndarray
+    actor_srank: np.ndarray
+    actor_drift: np.ndarray
+    actor_layer_norms: np.ndarray
+    curvature: np.ndarray
+    json: dict = field(repr=False)
+    out: Optional[str] = None
+
+    def _repr_html_(self) -> str:
+        j = self.json
+        return f"<b>Geometry</b>: {len(self.steps)} snapshots on {j['batch_size']} transitions of `{j['reference']}`" + _table([
+            ("critic at the last", f"dormant {100 * self.critic_dormant[-1]:.1f} %, srank {self.critic_srank[-1]}, drift {self.critic_drift[-1]:.3f}"),
+            ("actor at the last", f"dormant {100 * self.actor_dormant[-1]:.1f} %, srank {self.actor_srank[-1]}, drift {self.actor_drift[-1]:.3f}"),
+        ])
+
+
+def geometry(
+    run_dir: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    reference: str = "final",
+    tau: float = 0.025,
+    delta: float = 0.01,
+    hessian_every: int | None = None,
+) -> Geometry:
+    """Plasticity over training of the run in ``run_dir``, as ``rlscape geometry`` computes it,
+    on the reference batch ``reference``: a neuron is dormant when its mean |activation| is at
+    most ``tau`` of its layer's mean; srank keeps the singular values holding 1 − ``delta`` of
+    their sum; the critic's curvature at every ``hessian_every`` snapshots (0: none; default:
+    every one for a critic of ≤ 20 000 parameters, else 10 across the run). With ``out``,
+    writes geometry.csv, geometry.json and the figure there, as the command does.
+    """
+    j = json.loads(_rlscape.geometry(
+        os.fspath(run_dir), _fs(out), reference, float(tau), float(delta),
+        None if hessian_every is None else int(hessian_every),
+    ))
+    f = lambda v: np.asarray(v, dtype=np.float64)
+    net = lambda k, name: [m[k] for m in j[name]]
+    curv = [[np.nan] * 4 if c is None else [c["top"], c["bottom"], c["ratio"], c["trace"]]
+            for c in j["critic_curvature"]]
+    return Geometry(
+        steps=np.asarray(j["snapshot_steps"], dtype=np.int64),
+        episodes=np.asarray(j["snapshot_episodes"], dtype=np.int64),
+        critic_dormant=f(net("dormant_ratio", "critic")),
+        critic_srank=np.asarray(net("srank", "critic"), dtype=np.int64),
+        critic_drift=f(net("drift", "critic")),
+        critic_layer_norms=f(net("layer_norms", "critic")),
+        actor_dormant=f(net("dormant_ratio", "actor")),
+        actor_srank=np.asarray(net("srank", "actor"), dtype=np.int64),
+        actor_drift=f(net("drift", "actor")),
+        actor_layer_norms=f(net("layer_norms", "actor")),
+        curvature=f(curv).reshape(-1, 4),
+        json=j,
+        out=_fs(out),
+    )
+
+
+@dataclass
+class Stability:
+    """Every snapshot's closed loop linearised at the target (stability.json, ``json`` in
+    full): its ``spectral_radius`` (< 1: locally stabilising), the slowest mode's damping ratio
+    and time constant (s), and the policy's J̃_H, per snapshot. A value the JSON holds as null
+    (a non-finite one, such as the time constant of a mode that does not decay) is NaN here.
+    """
+
+    steps: np.ndarray
+    episodes: np.ndarray
+    spectral_radius: np.ndarray
+    slowest_damping: np.ndarray
+    slowest_time_constant: np.ndarray
+    j_tilde_h: np.ndarray
+    json: dict = field(repr=False)
+    out: Optional[str] = None
+
+    @property
+    def first_stabilising(self) -> Optional[int]:
+        """The first snapshot whose closed loop is locally stable, or None."""
+        k = np.flatnonzero(self.spectral_radius < 1.0)
+        return int(k[0]) if len(k) else None
+
+    def _repr_html_(self) -> str:
+        k = self.first_stabilising
+        return f"<b>Stability</b>: {len(self.steps)} snapshots" + _table([
+            ("spectral radius at the last", _g(self.spectral_radius[-1])),
+            ("slowest mode at the last", f"ζ {self.slowest_damping[-1]:.3f}, τ {self.slowest_time_constant[-1]:.3f} s"),
+            ("locally stabilising", "never" if k is None else f"first at snapshot {k} (episode {self.episodes[k]})"),
+        ])
+
+
+def _none_nan(v):
+    # serde writes a non-finite f64 as null
+    return np.nan if v is None else v
+
+
+def stability(
+    run_dir: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    landscape: list | tuple = (),
+) -> Stability:
+    """The closed-loop stability of every snapshot of the run in ``run_dir`` (its plant
+    linearised at the target under the snapshot's actor), as ``rlscape stability`` computes it.
+    With ``out``, writes stability.json, stability.csv and the figure there, as the command
+    does, drawing the indices of the landscape directories in ``landscape`` beside the
+    spectral radius.
+    """
+    j = json.loads(_rlscape.stability(os.fspath(run_dir), _fs(out),
+                                      [os.fspath(p) for p in landscape]))
+    f = lambda k: np.asarray([_none_nan(s[k]) for s in j["snapshots"]], dtype=np.float64)
+    return Stability(
+        steps=np.asarray(j["snapshot_steps"], dtype=np.int64),
+        episodes=np.asarray(j["snapshot_episodes"], dtype=np.int64),
+        spectral_radius=f("spectral_radius"),
+        slowest_damping=f("slowest_damping"),
+        slowest_time_constant=f("slowest_time_constant"),
+        j_tilde_h=np.asarray([_none_nan(v) for v in j["j_tilde_h"]], dtype=np.float64),
+        json=j,
+        out=_fs(out),
+    )
+
+
+@dataclass
+class Robustness:
+    """The final policy flown on perturbed spacecraft (robustness.json, ``json`` in full):
+    ``sizes`` the perturbation sizes in per cent, per size the median J̃_H and the share of
+    plants stabilised; per size and plant (robustness.safetensors) the ``inertia`` flown
+    [S, N, 3, 3], ``j_tilde_h`` and ``success`` [S, N].
+    """
+
+    sizes: np.ndarray
+    j_tilde_h_median: np.ndarray
+    success_rate: np.ndarray
+    inertia: np.ndarray
+    j_tilde_h: np.ndarray
+    success: np.ndarray
+    json: dict = field(repr=False)
+    out: Optional[str] = None
+
+    def _repr_html_(self) -> str:
+        rows = [(f"±{s:g} %", f"J̃_H median {m:.4f}, {100 * r:.0f} % stabilised")
+                for s, m, r in zip(self.sizes, self.j_tilde_h_median, self.success_rate)]
+        return f"<b>Robustness</b>: {self.json['plants']} plants a size" + _table(rows)
+
+
+def robustness(
+    run_dir: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    plants: int = 256,
+    sizes=(0, 5, 10, 20, 40),
+    attitude: float = 0.0,
+    horizon: int | None = None,
+    seed: int = 0,
+) -> Robustness:
+    """The final policy of the spacecraft run in ``run_dir`` flown on ``plants`` plants at
+    each perturbation size in ``sizes`` (per cent of each principal moment, each below 100;
+    axes turned up to that share of 90°), initial attitudes turned up to ``attitude`` degrees,
+    ``horizon`` steps an episode (default: the plant's), as ``rlscape robustness`` computes it.
+    With ``out``, writes robustness.json, robustness.safetensors and the figure there, as the
+    command does.
+    """
+    d = _rlscape.robustness(
+        os.fspath(run_dir), _fs(out), int(plants), [float(s) for s in sizes], float(attitude),
+        None if horizon is None else int(horizon), int(seed),
+    )
+    j = json.loads(d["json"])
+    f = lambda k: np.asarray([_none_nan(s[k]) for s in j["sizes"]], dtype=np.float64)
+    return Robustness(
+        sizes=f("size_percent"),
+        j_tilde_h_median=f("j_tilde_h_median"),
+        success_rate=f("success_rate"),
+        inertia=d["inertia"],
+        j_tilde_h=d["j_tilde_h"],
+        success=d["success"],
+        json=j,
+        out=_fs(out),
     )

@@ -332,6 +332,263 @@ fn views(
     .map_err(out_err)
 }
 
+/// A library message as Python's: the command's flags among `params` (`--tau 2: ...`,
+/// `--hessian-every`) named as the function's parameters (`tau = 2: ...`, `hessian_every`);
+/// other flags (`--set ...` in a hint) stay as they are.
+fn param_msg(m: &str, params: &[&str]) -> String {
+    let mut out = String::with_capacity(m.len());
+    let mut rest = m;
+    while let Some(k) = rest.find("--") {
+        out.push_str(&rest[..k]);
+        let after = &rest[k + 2..];
+        let n = after
+            .find(|c: char| !(c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-'))
+            .unwrap_or(after.len());
+        let name = after[..n].replace('-', "_");
+        if !params.contains(&name.as_str()) {
+            out.push_str("--");
+            rest = after;
+            continue;
+        }
+        out.push_str(&name);
+        rest = &after[n..];
+        if let Some(r) = rest.strip_prefix(' ') {
+            out.push_str(" = ");
+            rest = r;
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Bad input: a ValueError with the library's message in the function's parameters.
+fn input_err(m: &str, params: &[&str]) -> PyErr {
+    PyValueError::new_err(param_msg(m, params))
+}
+
+const HESSIAN: &[&str] = &[
+    "net",
+    "reference",
+    "snapshot",
+    "top",
+    "bottom",
+    "method",
+    "max_steps",
+    "trace_samples",
+    "density_vectors",
+    "density_steps",
+    "seed",
+];
+const GEOMETRY: &[&str] = &["reference", "tau", "delta", "hessian_every"];
+const STABILITY: &[&str] = &["landscape"];
+const ROBUSTNESS: &[&str] = &["plants", "sizes", "attitude", "horizon", "seed"];
+
+/// The run in `dir`, opened as the commands open it.
+fn open_run(dir: &Path) -> PyResult<run::Run> {
+    run::Run::open(dir).map_err(run_err)
+}
+
+/// `out`, when given, must be a directory or not exist yet.
+fn check_out(out: &Option<PathBuf>) -> PyResult<()> {
+    match out {
+        Some(o) if o.exists() && !o.is_dir() => Err(PyValueError::new_err(format!(
+            "out = {}: is a file; give a directory",
+            o.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// The reference label `s` (final, step-N, episode-N), checked.
+fn reference_of(s: &str) -> PyResult<landscape::Reference> {
+    landscape::Reference::parse(s).map_err(|e| input_err(&e.0, &["reference"]))
+}
+
+/// `rlscape.hessian`: the spectrum of a run's critic match loss or actor loss at one snapshot,
+/// as `rlscape hessian` computes it: hessian.json's text and the seconds of its three steps;
+/// hessian.json and the figures written into `out` when given.
+#[pyfunction]
+#[pyo3(signature = (run_dir, out=None, net="critic", reference="final", snapshot=None, top=20, bottom=5, method="auto", max_steps=None, trace_samples=50, density_vectors=4, density_steps=80, seed=0))]
+#[allow(clippy::too_many_arguments)]
+fn hessian<'py>(
+    py: Python<'py>,
+    run_dir: PathBuf,
+    out: Option<PathBuf>,
+    net: &str,
+    reference: &str,
+    snapshot: Option<usize>,
+    top: usize,
+    bottom: usize,
+    method: &str,
+    max_steps: Option<usize>,
+    trace_samples: usize,
+    density_vectors: usize,
+    density_steps: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let target = run::NetKind::parse(net).ok_or_else(|| {
+        PyValueError::new_err(format!("net = {net:?}: use \"critic\" or \"actor\""))
+    })?;
+    let exact = match method {
+        "auto" => None,
+        "exact" => Some(true),
+        "lanczos" => Some(false),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "method = {method:?}: use \"auto\", \"exact\" or \"lanczos\""
+            )))
+        }
+    };
+    let o = landscape::hessian::Options {
+        target,
+        reference: reference_of(reference)?,
+        snapshot,
+        top,
+        bottom,
+        exact,
+        max_steps,
+        trace_samples,
+        density_vectors,
+        density_steps,
+        seed,
+        memory: run::limits::memory_budget(),
+    };
+    check_out(&out)?;
+    let h = py.detach(|| -> PyResult<_> {
+        let r = open_run(&run_dir)?;
+        let h = landscape::hessian::analyse(&r, &o).map_err(|e| input_err(&e.0, HESSIAN))?;
+        if let Some(out) = &out {
+            outputs::plots::write_hessian(&h, out).map_err(out_err)?;
+        }
+        Ok(h)
+    })?;
+    let d = PyDict::new(py);
+    d.set_item(
+        "json",
+        serde_json::to_string(&h).expect("hessian serialises"),
+    )?;
+    let [extremes, trace, density] = h.seconds;
+    let s = PyDict::new(py);
+    s.set_item("extremes", extremes)?;
+    s.set_item("trace", trace)?;
+    s.set_item("density", density)?;
+    d.set_item("seconds", s)?;
+    Ok(d)
+}
+
+/// `rlscape.geometry`: plasticity over training (dormant neurons, srank, drift, layer norms,
+/// the critic's curvature) as `rlscape geometry` computes it, geometry.json's text; written
+/// with geometry.csv and the figure into `out` when given.
+#[pyfunction]
+#[pyo3(signature = (run_dir, out=None, reference="final", tau=0.025, delta=0.01, hessian_every=None))]
+fn geometry(
+    py: Python<'_>,
+    run_dir: PathBuf,
+    out: Option<PathBuf>,
+    reference: &str,
+    tau: f64,
+    delta: f64,
+    hessian_every: Option<usize>,
+) -> PyResult<String> {
+    let label = reference_of(reference)?.label();
+    check_out(&out)?;
+    py.detach(|| {
+        let r = open_run(&run_dir)?;
+        let g =
+            dynamics::plasticity::plasticity_with(&r, &label, tau, delta, hessian_every, &|| {})
+                .map_err(|e| input_err(&e.0, GEOMETRY))?;
+        if let Some(out) = &out {
+            outputs::plots::write_geometry(&g, out).map_err(out_err)?;
+        }
+        Ok(serde_json::to_string(&g).expect("geometry serialises"))
+    })
+}
+
+/// `rlscape.stability`: every snapshot's closed loop linearised at the target, as `rlscape
+/// stability` computes it, stability.json's text; written with stability.csv and the figure
+/// (the indices of the landscapes in `landscape` beside it) into `out` when given.
+#[pyfunction]
+#[pyo3(signature = (run_dir, out=None, landscape=vec![]))]
+fn stability(
+    py: Python<'_>,
+    run_dir: PathBuf,
+    out: Option<PathBuf>,
+    landscape: Vec<PathBuf>,
+) -> PyResult<String> {
+    check_out(&out)?;
+    py.detach(|| {
+        let r = open_run(&run_dir)?;
+        let lands = landscape
+            .iter()
+            .map(|d| landscape::Landscape::read(d).map_err(|e| input_err(&e.0, STABILITY)))
+            .collect::<PyResult<Vec<_>>>()?;
+        let s = eval::stability::stability(&r).map_err(|e| input_err(&e.0, STABILITY))?;
+        if let Some(out) = &out {
+            outputs::plots::write_stability(&s, &lands, out).map_err(out_err)?;
+        }
+        Ok(serde_json::to_string(&s).expect("stability serialises"))
+    })
+}
+
+/// `rlscape.robustness`: the final policy flown on `plants` perturbed spacecraft at each size,
+/// as `rlscape robustness` computes it: robustness.json's text and, per size and plant, the
+/// inertia [S, N, 3, 3], J̃_H and success [S, N]; written with robustness.safetensors and the
+/// figure into `out` when given.
+#[pyfunction]
+#[pyo3(signature = (run_dir, out=None, plants=256, sizes=vec![0.0, 5.0, 10.0, 20.0, 40.0], attitude=0.0, horizon=None, seed=0))]
+#[allow(clippy::too_many_arguments)]
+fn robustness<'py>(
+    py: Python<'py>,
+    run_dir: PathBuf,
+    out: Option<PathBuf>,
+    plants: usize,
+    sizes: Vec<f64>,
+    attitude: f64,
+    horizon: Option<usize>,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    if horizon == Some(0) {
+        return Err(PyValueError::new_err("horizon = 0: give at least one step"));
+    }
+    let opts = eval::robustness::RobustnessOptions {
+        plants,
+        sizes,
+        attitude_deg: attitude,
+        seed,
+        horizon,
+    };
+    check_out(&out)?;
+    let rb = py.detach(|| -> PyResult<_> {
+        let r = open_run(&run_dir)?;
+        let rb = eval::robustness::robustness(&r, &opts, &|| {})
+            .map_err(|e| input_err(&e.0, ROBUSTNESS))?;
+        if let Some(out) = &out {
+            rb.write(out).map_err(|e| PyOSError::new_err(e.0))?;
+            outputs::plots::robustness(&rb.json, out).map_err(out_err)?;
+        }
+        Ok(rb)
+    })?;
+    let (s, n) = (rb.json.sizes.len(), rb.json.plants);
+    let d = PyDict::new(py);
+    d.set_item(
+        "json",
+        serde_json::to_string(&rb.json).expect("robustness serialises"),
+    )?;
+    d.set_item(
+        "inertia",
+        numpy::PyArray1::from_vec(py, rb.inertia).reshape([s, n, 3, 3])?,
+    )?;
+    d.set_item(
+        "j_tilde_h",
+        numpy::PyArray1::from_vec(py, rb.j_tilde_h).reshape([s, n])?,
+    )?;
+    d.set_item(
+        "success",
+        numpy::PyArray1::from_vec(py, rb.success).reshape([s, n])?,
+    )?;
+    Ok(d)
+}
+
 /// A float32 or float64 array as f64 values (float32 widened exactly), its shape checked:
 /// `width` Some(w) wants [rows, w] (or [rows] when w = 1), None a 1-D array. Returns the
 /// values and the row count. Errors name the tensor and say what to pass.
@@ -608,6 +865,10 @@ fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_run, m)?)?;
     m.add_function(wrap_pyfunction!(build_landscape, m)?)?;
     m.add_function(wrap_pyfunction!(views, m)?)?;
+    m.add_function(wrap_pyfunction!(hessian, m)?)?;
+    m.add_function(wrap_pyfunction!(geometry, m)?)?;
+    m.add_function(wrap_pyfunction!(stability, m)?)?;
+    m.add_function(wrap_pyfunction!(robustness, m)?)?;
     m.add_class::<Writer>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("FORMAT", run::FORMAT)?;
