@@ -80,7 +80,7 @@ def surface(
     reference: str = "final",
     seed: int = 0,
     horizon: Optional[int] = None,
-    n_envs: int = 16,
+    n_envs: int = 32,
     precision: str = "run",
     half_width: Optional[float] = None,
 ) -> GymSurface:
@@ -135,21 +135,23 @@ def surface(
         pol.set_weights(np.stack([weights(job) for job in slot]))
         obs, _ = venv.reset(seed=[seed + job[2] for job in slot])
         active = np.ones(n_envs, dtype=bool)
+        # each copy's running episode, summed in the copy's order of steps (as SB3's loop sums)
+        acc = np.zeros(n_envs)
+        count = np.zeros(n_envs, dtype=np.int64)
+        cap = np.iinfo(np.int64).max if horizon is None else horizon
         total = 0
         while active.any():
             a = pol.act(np.asarray(obs, dtype=np.float64).reshape(n_envs, -1))
             obs, r, term, trunc, _ = venv.step(cast(a))
+            term, trunc = np.asarray(term), np.asarray(trunc)
+            acc[active] += np.asarray(r, dtype=np.float64)[active]
+            count[active] += 1
+            total += int(active.sum())
+            ended = term | trunc
+            finished = active & (ended | (count >= cap))
             # an idle copy that ends is reset too (autoreset off: the vector environment refuses
             # to step a copy that ended)
-            done = (np.asarray(term) | np.asarray(trunc)) & ~active
-            for s in np.flatnonzero(active):
-                i, j, k = slot[s]
-                returns[i, j, k] += float(r[s])
-                steps[i, j, k] += 1
-                total += 1
-                if term[s] or trunc[s] or (horizon is not None and steps[i, j, k] >= horizon):
-                    terminated[i, j, k] = bool(term[s])
-                    done[s] = True
+            done = finished | (ended & ~active)
             if not done.any():
                 continue
             # each finished copy takes the next episode, reset with that episode's seed (an idle
@@ -159,13 +161,16 @@ def surface(
                 if not active[s]:
                     seeds[s] = 0
                     continue
+                i, j, k = slot[s]
+                returns[i, j, k], steps[i, j, k], terminated[i, j, k] = acc[s], count[s], bool(term[s])
+                acc[s], count[s] = 0.0, 0
                 job = next(queue, None)
                 if job is None:
                     active[s] = False
                     seeds[s] = 0
                     continue
                 slot[s] = job
-                pol.set_row(int(s), weights(job).tolist())
+                pol.set_row(int(s), np.ascontiguousarray(weights(job)))
                 seeds[s] = seed + job[2]
             obs, _ = venv.reset(seed=seeds, options={"reset_mask": done})
     finally:

@@ -144,7 +144,8 @@ impl Policies {
     }
 
     /// Replace weight row `k`.
-    fn set_row(&mut self, k: usize, w: Vec<f64>) -> PyResult<()> {
+    fn set_row(&mut self, k: usize, w: numpy::PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        let w = w.as_slice()?;
         let p = self.actor.n_params();
         if k >= self.rows || w.len() != p {
             return Err(err(format!(
@@ -158,11 +159,11 @@ impl Policies {
             return Err(err(format!("row {k} holds a non-finite value")));
         }
         if self.f32 {
-            for (o, v) in self.weights32[k * p..(k + 1) * p].iter_mut().zip(&w) {
+            for (o, v) in self.weights32[k * p..(k + 1) * p].iter_mut().zip(w) {
                 *o = *v as f32;
             }
         }
-        self.weights[k * p..(k + 1) * p].copy_from_slice(&w);
+        self.weights[k * p..(k + 1) * p].copy_from_slice(w);
         Ok(())
     }
 
