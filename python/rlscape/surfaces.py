@@ -15,12 +15,14 @@ same ``directions``, ``reference``, ``grid`` and ``seed``: the grids align point
   limit), or ``horizon`` steps; its return is the undiscounted sum of the rewards;
 - the episodes run on a Gymnasium vector environment of ``n_envs`` copies (autoreset off, each
   copy reset by hand with its episode's seed), and each step computes every copy's action in
-  one call into rlscape's networks, one weight vector per copy.
+  one call into rlscape's networks, one weight vector per copy;
+- with ``out=``, the files and figures of ``rlscape surface`` (which refuses a run without one of
+  rlscape's plants), every actor snapshot scored by the same episodes.
 """
 
 from __future__ import annotations
 
-import math
+import json
 import os
 from dataclasses import dataclass, field
 from typing import Any, Callable, Optional
@@ -83,13 +85,14 @@ def surface(
     n_envs: int = 32,
     precision: str = "run",
     half_width: Optional[float] = None,
+    out: Optional[str | os.PathLike] = None,
 ) -> GymSurface:
     """The return surface of the run in ``run_dir`` on the environment ``env()`` makes (a
     Gymnasium ``Env`` factory, e.g. ``lambda: gym.make("Pendulum-v1")``); see the module
-    documentation for what is evaluated and how."""
-    import gymnasium as gym
-    from gymnasium.vector import AutoresetMode, SyncVectorEnv
-
+    documentation for what is evaluated and how. With ``out``, also scores every actor
+    snapshot by the same episodes and writes what ``rlscape surface`` writes for a plant:
+    surface.json, surface.safetensors (J̃_H NaN: no plant; a failure is a ``terminated``
+    episode) and the figures, beside the actor loss and the critic's landscape on the plane."""
     grid = _check("grid", grid, 3)
     episodes = _check("episodes", episodes, 1)
     n_envs = _check("n_envs", n_envs, 1)
@@ -108,7 +111,56 @@ def surface(
     center, delta, eta = plane["center"], plane["delta"], plane["eta"]
     alpha, beta = plane["alpha"], plane["beta"]
     na, nb = len(alpha), len(beta)
-    jobs = [(i, j, k) for i in range(na) for j in range(nb) for k in range(episodes)]
+    points = [center + a * delta + b * eta for a in alpha for b in beta]
+    returns, steps, terminated, total, first_obs = _fly(env, pol, points, episodes, seed, horizon, n_envs)
+    shape = (na, nb, episodes)
+    result = GymSurface(
+        alpha=alpha,
+        beta=beta,
+        mean_return=returns.reshape(shape).mean(axis=2),
+        returns=returns.reshape(shape),
+        steps=steps.reshape(shape),
+        termination_rate=terminated.reshape(shape).mean(axis=2),
+        seeds=[seed + k for k in range(episodes)],
+        center=center,
+        delta=delta,
+        eta=eta,
+        trajectory=plane["trajectory"],
+        reference_snapshot=int(plane["reference_snapshot"]),
+        directions=plane["directions"],
+        env_steps=total,
+    )
+    if out is not None:
+        # the files of `rlscape surface`: they score every actor snapshot too (the learning
+        # curve in return), by the same episodes
+        from .runs import load_run
+
+        snaps = list(np.asarray(load_run(run_dir).snapshots["actor"], dtype=np.float64))
+        s_ret, s_steps, s_term, s_total, _ = _fly(env, pol, snaps, episodes, seed, horizon, n_envs)
+        def score(r, t, n):
+            # [mean return, termination rate, mean steps] per weight vector
+            return np.stack([v.reshape(-1, episodes).mean(axis=1) for v in (r, t, n)], axis=1)
+
+        cap = horizon if horizon is not None else int(steps.max())
+        text = _rlscape.write_gym_surface(
+            os.fspath(run_dir), os.fspath(out), directions, grid, reference, seed, half_width, episodes, cap,
+            score(returns, terminated.astype(np.float64), steps.astype(np.float64)),
+            score(s_ret, s_term.astype(np.float64), s_steps.astype(np.float64)),
+            first_obs,
+        )
+        result.extra["json"] = json.loads(text)
+        result.env_steps += s_total
+    return result
+
+
+def _fly(env, pol, weights, episodes, seed, horizon, n_envs):
+    """Episodes k = 0..K−1 (reset with seed + k) of the policy at each weight vector of
+    `weights`: returns, steps and terminated flags [W·K] (weight-major), the steps flown, and the
+    K initial observations."""
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    jobs = [(w, k) for w in range(len(weights)) for k in range(episodes)]
     n_envs = min(n_envs, len(jobs))
     venv = SyncVectorEnv([env] * n_envs, autoreset_mode=AutoresetMode.DISABLED)
     try:
@@ -122,18 +174,16 @@ def surface(
         obs_space = venv.single_observation_space
         if not (isinstance(obs_space, gym.spaces.Box) and len(obs_space.shape) == 1):
             raise ValueError(f"env: rlscape's policies read a flat Box observation; this one is {obs_space}")
-        returns = np.zeros((na, nb, episodes))
-        steps = np.zeros((na, nb, episodes), dtype=np.int64)
-        terminated = np.zeros((na, nb, episodes), dtype=bool)
-
-        def weights(job):
-            i, j, _ = job
-            return center + alpha[i] * delta + beta[j] * eta
-
-        slot = list(jobs[:n_envs])
-        queue = iter(jobs[n_envs:])
-        pol.set_weights(np.stack([weights(job) for job in slot]))
-        obs, _ = venv.reset(seed=[seed + job[2] for job in slot])
+        returns = np.zeros(len(jobs))
+        steps = np.zeros(len(jobs), dtype=np.int64)
+        terminated = np.zeros(len(jobs), dtype=bool)
+        first_obs = np.zeros((episodes, obs_space.shape[0]))
+        slot = list(range(n_envs))
+        queue = iter(range(n_envs, len(jobs)))
+        pol.set_weights(np.stack([weights[jobs[q][0]] for q in slot]))
+        obs, _ = venv.reset(seed=[seed + jobs[q][1] for q in slot])
+        for s, q in enumerate(slot):
+            first_obs[jobs[q][1]] = obs[s]
         active = np.ones(n_envs, dtype=bool)
         # each copy's running episode, summed in the copy's order of steps (as SB3's loop sums)
         acc = np.zeros(n_envs)
@@ -154,40 +204,26 @@ def surface(
             done = finished | (ended & ~active)
             if not done.any():
                 continue
-            # each finished copy takes the next episode, reset with that episode's seed (an idle
-            # copy is reset too: the vector environment steps every copy)
+            # each finished copy takes the next episode, reset with that episode's seed
             seeds: list = [None] * n_envs
             for s in np.flatnonzero(done):
                 if not active[s]:
                     seeds[s] = 0
                     continue
-                i, j, k = slot[s]
-                returns[i, j, k], steps[i, j, k], terminated[i, j, k] = acc[s], count[s], bool(term[s])
+                q = slot[s]
+                returns[q], steps[q], terminated[q] = acc[s], count[s], bool(term[s])
                 acc[s], count[s] = 0.0, 0
-                job = next(queue, None)
-                if job is None:
+                nxt = next(queue, None)
+                if nxt is None:
                     active[s] = False
                     seeds[s] = 0
                     continue
-                slot[s] = job
-                pol.set_row(int(s), np.ascontiguousarray(weights(job)))
-                seeds[s] = seed + job[2]
+                slot[s] = nxt
+                pol.set_row(int(s), np.ascontiguousarray(weights[jobs[nxt][0]]))
+                seeds[s] = seed + jobs[nxt][1]
             obs, _ = venv.reset(seed=seeds, options={"reset_mask": done})
     finally:
         venv.close()
-    return GymSurface(
-        alpha=alpha,
-        beta=beta,
-        mean_return=returns.mean(axis=2),
-        returns=returns,
-        steps=steps,
-        termination_rate=terminated.mean(axis=2),
-        seeds=[seed + k for k in range(episodes)],
-        center=center,
-        delta=delta,
-        eta=eta,
-        trajectory=plane["trajectory"],
-        reference_snapshot=int(plane["reference_snapshot"]),
-        directions=plane["directions"],
-        env_steps=total,
-    )
+    return returns, steps, terminated, total, first_obs
+
+

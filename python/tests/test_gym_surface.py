@@ -87,3 +87,24 @@ def test_bad_arguments_get_one_error(tmp_path):
         args = dict(env=lambda: gym.make("Pendulum-v1"), grid=3, episodes=1) | kw
         with pytest.raises(ValueError, match=msg):
             rlscape.surface(tmp_path / "run", **args)
+
+
+def test_out_writes_the_commands_files(tmp_path):
+    """With out=, the files `rlscape surface` writes for a plant: surface.json and
+    surface.safetensors holding the returned surface, every actor snapshot scored, the figures."""
+    from safetensors.numpy import load_file
+    import json
+
+    model = TD3("MlpPolicy", "Pendulum-v1", seed=0, device="cpu", learning_starts=50, policy_kwargs=dict(net_arch=[16]))
+    model.learn(300, callback=RlscapeCallback(tmp_path / "run", snapshot_every=100))
+    s = rlscape.surface(tmp_path / "run", env=lambda: gym.make("Pendulum-v1"), grid=5, episodes=2, out=tmp_path / "s")
+    j = json.load(open(tmp_path / "s" / "surface.json"))
+    t = load_file(str(tmp_path / "s" / "surface.safetensors"))
+    np.testing.assert_array_equal(t["mean_return"], s.mean_return)
+    np.testing.assert_array_equal(t["failure_rate"], s.termination_rate)
+    assert len(j["trajectory_return"]) == len(rlscape.load_run(tmp_path / "run").step)
+    # the reference snapshot's own score is the plane's centre (the same weights, the same episodes)
+    assert j["return_at_reference"] == s.mean_return[2, 2]
+    assert j["episodes"] == 2 and j["horizon"] == 200 and len(j["starts"]) == 2
+    for f in ("surface.png", "return.png", "side_by_side.png"):
+        assert (tmp_path / "s" / f).exists(), f

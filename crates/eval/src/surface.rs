@@ -341,7 +341,6 @@ pub fn surface(
     }
     check_budget(run, plant, opts, opts.plane.grid, true)?;
     let plane = landscape::actor_plane(run, &opts.plane)?;
-    let a = run.analysis();
     let eps = Episodes::of(run, plant, opts);
     let horizon = eps.horizon;
     let (center, dirs) = (&plane.center, &plane.dirs);
@@ -358,6 +357,33 @@ pub fn surface(
         .into_par_iter()
         .map_init(Workspace::default, |ws, k| eps.score(run.actor.row(k), ws))
         .collect();
+    Ok(assemble(
+        run,
+        opts,
+        plane,
+        &g,
+        &along,
+        horizon,
+        eps.starts.clone(),
+    ))
+}
+
+/// A surface from its scores: `g` at every grid point of `plane` (row-major [i][j]) and
+/// `along` at every actor snapshot, each of `opts.episodes` episodes of at most `horizon` steps
+/// from `starts` — flown by [`Episodes`] on a plant, or by the Python package on a Gymnasium
+/// environment. The cliffs, the actor loss on the same plane and its rank correlation with the
+/// return are taken here for both.
+pub fn assemble(
+    run: &run::Run,
+    opts: &SurfaceOptions,
+    plane: landscape::Plane,
+    g: &[Score],
+    along: &[Score],
+    horizon: usize,
+    starts: Vec<Vec<f64>>,
+) -> Surface {
+    let a = run.analysis();
+    let dirs = &plane.dirs;
     let r = plane.reference_snapshot;
     let (na, nb) = (plane.alpha.len(), plane.beta.len());
     let ret: Vec<f64> = g.iter().map(|s| s.mean_return).collect();
@@ -415,7 +441,7 @@ pub fn surface(
         seed: opts.plane.seed,
         horizon,
         gamma: a.gamma,
-        starts: eps.starts.clone(),
+        starts,
         return_at_reference: along[r].mean_return,
         j_tilde_h_at_reference: along[r].j_tilde_h,
         failure_rate_at_reference: along[r].failure_rate,
@@ -429,7 +455,7 @@ pub fn surface(
         actor_loss_rank_correlation: correlation,
         actor_loss_note: note,
     };
-    Ok(Surface {
+    Surface {
         json,
         mean_return: ret,
         j_tilde_h: g.iter().map(|s| s.j_tilde_h).collect(),
@@ -438,7 +464,7 @@ pub fn surface(
         center: plane.center,
         delta: plane.dirs.delta,
         eta: plane.dirs.eta,
-    })
+    }
 }
 
 impl Surface {

@@ -874,6 +874,7 @@ fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Writer>()?;
     m.add_function(wrap_pyfunction!(policies::actor_plane, m)?)?;
     m.add_class::<policies::Policies>()?;
+    m.add_function(wrap_pyfunction!(policies::write_gym_surface, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("FORMAT", run::FORMAT)?;
     Ok(())

@@ -219,3 +219,87 @@ impl Policies {
         numpy::PyArray1::from_vec(py, out).reshape([k, m])
     }
 }
+
+/// Write a Gymnasium return surface as `rlscape surface` writes a plant's: surface.json,
+/// surface.safetensors and the figures, from the scores the Python package flew. Grid scores
+/// are row-major [Nα·Nβ], snapshot scores one per actor snapshot; J̃_H has no plant here (NaN),
+/// and a "failure" is an episode that ended `terminated`. Returns surface.json's text.
+#[pyfunction]
+#[pyo3(signature = (run_dir, out, directions, grid, reference, seed, half_width, episodes, horizon, grid_scores, snapshot_scores, starts))]
+#[allow(clippy::too_many_arguments)]
+pub fn write_gym_surface(
+    py: Python<'_>,
+    run_dir: PathBuf,
+    out: PathBuf,
+    directions: &str,
+    grid: usize,
+    reference: &str,
+    seed: u64,
+    half_width: Option<f64>,
+    episodes: usize,
+    horizon: usize,
+    grid_scores: PyReadonlyArray2<'_, f64>,
+    snapshot_scores: PyReadonlyArray2<'_, f64>,
+    starts: PyReadonlyArray2<'_, f64>,
+) -> PyResult<String> {
+    let directions = landscape::DirectionKind::parse(directions)
+        .ok_or_else(|| err(format!("directions = {directions:?}")))?;
+    let opts = eval::surface::SurfaceOptions {
+        plane: landscape::Options {
+            directions,
+            reference: landscape::Reference::parse(reference).map_err(|e| err(e.0))?,
+            grid,
+            seed,
+            half_width,
+            ..Default::default()
+        },
+        episodes,
+        spread: 0.0,
+        horizon: Some(horizon),
+    };
+    // [mean return, termination rate, mean steps] per row
+    let scores = |a: &PyReadonlyArray2<'_, f64>| -> PyResult<Vec<eval::surface::Score>> {
+        if a.shape()[1] != 3 {
+            return Err(err(
+                "scores: give [mean return, termination rate, mean steps] rows",
+            ));
+        }
+        Ok(a.as_array()
+            .rows()
+            .into_iter()
+            .map(|r| eval::surface::Score {
+                mean_return: r[0],
+                j_tilde_h: f64::NAN,
+                failure_rate: r[1],
+                mean_steps: r[2],
+            })
+            .collect())
+    };
+    let (g, along) = (scores(&grid_scores)?, scores(&snapshot_scores)?);
+    let starts: Vec<Vec<f64>> = starts
+        .as_array()
+        .rows()
+        .into_iter()
+        .map(|r| r.to_vec())
+        .collect();
+    py.detach(|| -> Result<String, String> {
+        let run = run::Run::open(&run_dir).map_err(|e| e.to_string())?;
+        let plane = landscape::actor_plane(&run, &opts.plane).map_err(|e| e.0)?;
+        let (na, nb) = (plane.alpha.len(), plane.beta.len());
+        if g.len() != na * nb || along.len() != run.actor.rows {
+            return Err(format!(
+                "scores: {} grid rows for {na}×{nb} points, {} snapshot rows for {} snapshots",
+                g.len(),
+                along.len(),
+                run.actor.rows
+            ));
+        }
+        let s = eval::surface::assemble(&run, &opts, plane, &g, &along, horizon, starts);
+        let critic = landscape::critic_landscape(&run, &opts.plane, &|| {}).ok();
+        std::fs::create_dir_all(&out).map_err(|e| format!("out = {}: {e}", out.display()))?;
+        s.write(&out).map_err(|e| e.0)?;
+        outputs::plots::surface(&s, critic.as_ref(), &out).map_err(|e| e.to_string())?;
+        Ok(serde_json::to_string(&s.json).expect("surface serialises"))
+    })
+    .map_err(err)
+}
