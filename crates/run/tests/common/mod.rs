@@ -50,3 +50,24 @@ pub fn header() -> run::Header {
         },
     }
 }
+
+/// A run of `episodes` three-step episodes, a snapshot and a checkpoint after each.
+pub fn write_run(dir: &std::path::Path, episodes: u64) -> run::RunWriter {
+    let n = nets();
+    let (pc, pa) = (n.critic.n_params(), n.actor.n_params());
+    let mut w = run::RunWriter::create(dir, header()).unwrap();
+    for ep in 1..=episodes {
+        for s in 0..3u64 {
+            let step = (ep - 1) * 3 + s + 1;
+            w.log_step(step, ep, 0.1 * step as f64, 0.01, -0.5, 0.0, &[1.0 / 3.0])
+                .unwrap();
+        }
+        w.log_episode(ep, 3, 0.0, false, 0.01).unwrap();
+        let c: Vec<f64> = (0..pc).map(|i| i as f64 + ep as f64).collect();
+        let a: Vec<f64> = (0..pa).map(|i| -(i as f64) * 0.5 - ep as f64).collect();
+        w.snapshot(ep * 3, ep, &[("critic", &c), ("actor", &a)])
+            .unwrap();
+        w.checkpoint().unwrap();
+    }
+    w
+}
