@@ -21,6 +21,7 @@ pub mod policy;
 
 pub use directions::{DirectionKind, Directions};
 pub use indices::{IndexParams, Indices};
+pub use policy::TrustRegion;
 
 use actor::ActorLoss;
 use grid::{axis, eval_grid, plane_point, MatchLoss, ParamLoss};
@@ -176,22 +177,6 @@ pub struct LandscapeJson {
     pub trust_region: Option<TrustRegion>,
 }
 
-/// PPO's trust region on the policy's plane: at every grid point [i][j] (as `loss`), the mean
-/// KL divergence KL(π_ref(·|s) ‖ π_w(·|s)) over the rollout's states from the reference
-/// snapshot's policy, and the share of the rollout's samples whose probability ratio leaves
-/// [1 − clip_range, 1 + clip_range]; null where not finite.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrustRegion {
-    pub kl: Vec<Vec<Option<f64>>>,
-    /// absent for A2C, which has no clip range
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub clip_fraction: Option<Vec<Vec<Option<f64>>>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub clip_range: Option<f64>,
-    /// the KL at each snapshot's projection on the plane, in recording order
-    pub kl_at_trajectory: Vec<Option<f64>>,
-}
-
 /// The first snapshot from which every later one has the same bits; `None` when the last two
 /// differ (or there is one snapshot).
 fn settled(snaps: &Matrix) -> Option<usize> {
@@ -311,13 +296,13 @@ pub fn actor_landscape(
         ActorLossDef::ClippedSurrogate { clip_range, .. } => {
             let pl = policy::PolicyLoss::of_run(run, &label, r_idx, opts.f64)?;
             let mut l = build(run, opts, &net, r_idx, &pl, Some(format!("rollout:{label}")), tick)?;
-            l.json.trust_region = Some(trust_region(&l, &pl, Some(*clip_range)));
+            l.json.trust_region = Some(policy::trust_region(&l, &pl, Some(*clip_range)));
             l
         }
         ActorLossDef::PolicyGradient { .. } => {
             let pl = policy::PolicyLoss::of_run(run, &label, r_idx, opts.f64)?;
             let mut l = build(run, opts, &net, r_idx, &pl, Some(format!("rollout:{label}")), tick)?;
-            l.json.trust_region = Some(trust_region(&l, &pl, None));
+            l.json.trust_region = Some(policy::trust_region(&l, &pl, None));
             l
         }
         ActorLossDef::Soft { critics } => {
@@ -349,54 +334,6 @@ pub fn actor_landscape(
     };
     l.json.loss = serde_json::to_value(&a.actor_loss).expect("serialises");
     Ok(l)
-}
-
-/// The trust region over `l`'s grid and at its trajectory's projections: each point's policy
-/// evaluated once more for the KL and the clip fraction (in parallel over rows, each the same
-/// sequential code: the same bits on any thread count).
-fn trust_region(l: &Landscape, pl: &policy::PolicyLoss, clip_range: Option<f64>) -> TrustRegion {
-    let (center, delta, eta) = (&l.center, &l.delta, &l.eta);
-    let beta = &l.json.beta;
-    let points = grid::eval_plane(
-        center,
-        delta,
-        &l.json.alpha,
-        Default::default,
-        |line, w, s| {
-            beta.iter()
-                .map(|&b| {
-                    grid::line_point(line, eta, b, w);
-                    pl.point(w, s)
-                })
-                .collect()
-        },
-    );
-    let finite = |v: f64| v.is_finite().then_some(v);
-    let nb = beta.len();
-    let rows = |f: &dyn Fn(&policy::Point) -> f64| -> Vec<Vec<Option<f64>>> {
-        points
-            .chunks(nb)
-            .map(|r| r.iter().map(|p| finite(f(p))).collect())
-            .collect()
-    };
-    let kl_at_trajectory = l
-        .json
-        .trajectory
-        .par_iter()
-        .map_init(
-            || (policy::PolicyScratch::default(), vec![0.0; center.len()]),
-            |(s, w), &[a, b]| {
-                plane_point(center, delta, eta, a, b, w);
-                finite(pl.point(w, s).kl)
-            },
-        )
-        .collect();
-    TrustRegion {
-        kl: rows(&|p| p.kl),
-        clip_fraction: clip_range.map(|_| rows(&|p| p.clip_fraction)),
-        clip_range,
-        kl_at_trajectory,
-    }
 }
 
 /// Bytes a grid point holds while a landscape is built and written: its loss, the file's

@@ -17,10 +17,12 @@
 //! closed form, from the reference snapshot's policy, and the share of samples whose ratio
 //! leaves [1 − ε, 1 + ε] (SB3's `clip_fraction`). At the reference both are 0.
 
-use crate::grid::ParamLoss;
-use crate::LandscapeError;
+use crate::grid::{self, plane_point, ParamLoss};
+use crate::{Landscape, LandscapeError};
 use nn::{MlpSpec, Workspace};
+use rayon::prelude::*;
 use run::{ActorLoss, Head, Run};
+use serde::{Deserialize, Serialize};
 
 /// ½ ln 2π, torch's `math.log(math.sqrt(2 * math.pi))`.
 const HALF_LN_2PI: f64 = 0.918_938_533_204_672_8;
@@ -66,6 +68,13 @@ pub struct PolicyLoss<'a> {
     /// the reference policy: its outputs [B, outputs] and its log-std (Gaussian), for the KL
     pub reference_out: Vec<f64>,
     pub reference_log_std: Vec<f64>,
+}
+
+/// A Gaussian's state-independent spread at one point (empty for a categorical).
+struct Std<'w> {
+    log: &'w [f64],
+    var: Vec<f64>,
+    reference_var: Vec<f64>,
 }
 
 /// The policy loss and the trust region's measures at one parameter vector.
@@ -237,7 +246,7 @@ impl<'a> PolicyLoss<'a> {
 
     /// Sample b's log π(a_b|s_b), entropy H(π(·|s_b)) and KL(π_ref(·|s_b) ‖ π(·|s_b)), from the
     /// policy's outputs `o` and the reference's `r` for that sample.
-    fn sample(&self, b: usize, o: &[f64], r: &[f64], log_std: &[f64]) -> (f64, f64, f64) {
+    fn sample(&self, b: usize, o: &[f64], r: &[f64], std: &Std) -> (f64, f64, f64) {
         let width = o.len();
         match self.dist {
             Dist::Gaussian { squash } => {
@@ -245,14 +254,13 @@ impl<'a> PolicyLoss<'a> {
                 let (mut lp, mut h, mut d) = (0.0, 0.0, 0.0);
                 for j in 0..width {
                     // torch's Normal: −(a − μ)²/(2σ²) − ln σ − ½ ln 2π; H = ½ + ½ ln 2π + ln σ
-                    let (ls, lr) = (log_std[j], self.reference_log_std[j]);
-                    let var = (2.0 * ls).exp();
+                    let (ls, lr, var) = (std.log[j], self.reference_log_std[j], std.var[j]);
                     let z = a[j] - o[j];
                     lp += -(z * z) / (2.0 * var) - ls - HALF_LN_2PI;
                     h += 0.5 + HALF_LN_2PI + ls;
                     // KL(N(μ_r, σ_r) ‖ N(μ, σ)), which tanh (a bijection) leaves as it is
                     let dm = r[j] - o[j];
-                    d += ls - lr + ((2.0 * lr).exp() + dm * dm) / (2.0 * var) - 0.5;
+                    d += ls - lr + (std.reference_var[j] + dm * dm) / (2.0 * var) - 0.5;
                 }
                 if squash {
                     lp -= self.squash_correction[b];
@@ -274,17 +282,29 @@ impl<'a> PolicyLoss<'a> {
         }
     }
 
+    /// A Gaussian's log-stds at w, their variances and the reference's: the same for every
+    /// sample, so taken once a point.
+    fn std<'w>(&self, w: &'w [f64]) -> Std<'w> {
+        let log = &w[self.spec.n_params()..];
+        let var = |l: &[f64]| l.iter().map(|l| (2.0 * l).exp()).collect();
+        Std {
+            log,
+            var: var(log),
+            reference_var: var(&self.reference_log_std),
+        }
+    }
+
     /// log π(a_b|s_b; w) of every sample.
     pub fn log_probs(&self, w: &[f64]) -> Vec<f64> {
         let mut s = PolicyScratch::default();
         let width = self.spec.n_outputs();
-        let log_std = &w[self.spec.n_params()..];
+        let std = self.std(w);
         let out = self.outputs(w, &mut s).to_vec();
         (0..self.len())
             .map(|b| {
                 let o = &out[b * width..(b + 1) * width];
                 let r = &self.reference_out[b * width..(b + 1) * width];
-                self.sample(b, o, r, log_std).0
+                self.sample(b, o, r, &std).0
             })
             .collect()
     }
@@ -292,14 +312,14 @@ impl<'a> PolicyLoss<'a> {
     /// The loss, the mean KL from the reference policy and the clip fraction at w.
     pub fn point(&self, w: &[f64], s: &mut PolicyScratch) -> Point {
         let k = self.len();
-        let log_std = &w[self.spec.n_params()..];
+        let std = self.std(w);
         let out = self.outputs(w, s);
         let width = self.spec.n_outputs();
         let (mut policy, mut entropy, mut kl, mut clipped) = (0.0, 0.0, 0.0, 0usize);
         for b in 0..k {
             let o = &out[b * width..(b + 1) * width];
             let r = &self.reference_out[b * width..(b + 1) * width];
-            let (lp, h, d) = self.sample(b, o, r, log_std);
+            let (lp, h, d) = self.sample(b, o, r, &std);
             let adv = self.advantages[b];
             policy += match self.objective {
                 Objective::Surrogate { clip } => {
@@ -470,5 +490,69 @@ impl ParamLoss for PolicyLoss<'_> {
 
     fn len(&self) -> usize {
         self.old_log_probs.len()
+    }
+}
+
+/// PPO's trust region on the policy's plane: at every grid point [i][j] (as `loss`), the mean
+/// KL divergence KL(π_ref(·|s) ‖ π_w(·|s)) over the rollout's states from the reference
+/// snapshot's policy, and the share of the rollout's samples whose probability ratio leaves
+/// [1 − clip_range, 1 + clip_range]; null where not finite.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrustRegion {
+    pub kl: Vec<Vec<Option<f64>>>,
+    /// absent for A2C, which has no clip range
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_fraction: Option<Vec<Vec<Option<f64>>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_range: Option<f64>,
+    /// the KL at each snapshot's projection on the plane, in recording order
+    pub kl_at_trajectory: Vec<Option<f64>>,
+}
+
+/// The trust region over `l`'s grid and at its trajectory's projections: each point's policy
+/// evaluated once more for the KL and the clip fraction (in parallel over rows, each the same
+/// sequential code: the same bits on any thread count).
+pub(crate) fn trust_region(l: &Landscape, pl: &PolicyLoss, clip_range: Option<f64>) -> TrustRegion {
+    let (center, delta, eta) = (&l.center, &l.delta, &l.eta);
+    let beta = &l.json.beta;
+    let points = grid::eval_plane(
+        center,
+        delta,
+        &l.json.alpha,
+        Default::default,
+        |line, w, s| {
+            beta.iter()
+                .map(|&b| {
+                    grid::line_point(line, eta, b, w);
+                    pl.point(w, s)
+                })
+                .collect()
+        },
+    );
+    let finite = |v: f64| v.is_finite().then_some(v);
+    let nb = beta.len();
+    let rows = |f: &dyn Fn(&Point) -> f64| -> Vec<Vec<Option<f64>>> {
+        points
+            .chunks(nb)
+            .map(|r| r.iter().map(|p| finite(f(p))).collect())
+            .collect()
+    };
+    let kl_at_trajectory = l
+        .json
+        .trajectory
+        .par_iter()
+        .map_init(
+            || (PolicyScratch::default(), vec![0.0; center.len()]),
+            |(s, w), &[a, b]| {
+                plane_point(center, delta, eta, a, b, w);
+                finite(pl.point(w, s).kl)
+            },
+        )
+        .collect();
+    TrustRegion {
+        kl: rows(&|p| p.kl),
+        clip_fraction: clip_range.map(|_| rows(&|p| p.clip_fraction)),
+        clip_range,
+        kl_at_trajectory,
     }
 }
