@@ -3,6 +3,7 @@ rlscape's Rust crates."""
 
 from __future__ import annotations
 
+import html
 import json
 import os
 from dataclasses import dataclass, field
@@ -11,6 +12,31 @@ from typing import Optional
 import numpy as np
 
 from . import _rlscape
+from . import figures as _fig
+
+
+def _table(rows: list[tuple[str, object]]) -> str:
+    """A result's summary rows as a small HTML table, every key and value escaped."""
+    e = lambda v: html.escape(str(v))  # noqa: E731
+    cells = "".join(f"<tr><th style='text-align:left'>{e(k)}</th><td>{e(v)}</td></tr>" for k, v in rows)
+    return f"<table>{cells}</table>"
+
+
+def _head(what: str, rest: str = "", run=None) -> str:
+    """A result's summary line: ``what`` in bold, then ``rest`` and the run it is of, escaped."""
+    of = "" if run is None else f" (run {run})"
+    return f"<b>{html.escape(what)}</b>{html.escape(rest + of)}"
+
+
+def _g(x) -> str:
+    return "–" if x is None else f"{x:.6g}"
+
+
+def _span(a) -> str:
+    """[min, max] of the finite values of ``a``, or – when there is none."""
+    a = np.asarray(a, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return "–" if a.size == 0 else f"[{_g(a.min())}, {_g(a.max())}]"
 
 
 @dataclass
@@ -35,6 +61,8 @@ class Landscape:
     out: Optional[str] = None
     #: wall-clock seconds of the steps: directions, trajectory, grid, indices
     seconds: dict = field(default_factory=dict, repr=False)
+    #: the run directory it was computed from
+    run: Optional[str] = None
 
     @property
     def indices(self) -> dict:
@@ -63,6 +91,24 @@ class Landscape:
     def weights(self, i: int, j: int) -> np.ndarray:
         """The parameters at grid point (i, j): center + alpha[i]·delta + beta[j]·eta."""
         return self.center + self.alpha[i] * self.delta + self.beta[j] * self.eta
+
+    def _repr_html_(self) -> str:
+        j = self.json
+        na, nb = self.loss.shape
+        ix = self.indices
+        return _head("Landscape", f" of the {j['net']} loss: {na}×{nb} grid on the {_fig._directions(j)}, "
+                     f"reference {j['reference']} (snapshot {j['reference_snapshot']})", self.run) + _table([
+            ("loss at the reference", _g(self.loss_at_reference)),
+            ("loss on the grid", _span(self.loss)),
+            ("snapshots on the path", len(self.trajectory)),
+            ("sharpness (ε " + _g(ix.get("epsilon")) + ")", _g(ix.get("sharpness"))),
+            ("log κ", _g(ix.get("log_kappa"))),
+        ])
+
+    def figure(self):
+        """A plotly contour of ``loss`` (α across, β up) with the trajectory, start green and
+        end red, as ``rlscape landscape``'s contour figure; needs plotly."""
+        return _fig.landscape_figure(self)
 
 
 def landscape(
@@ -124,6 +170,7 @@ def landscape(
         json=j,
         out=None if out is None else os.fspath(out),
         seconds=json.loads(d["seconds"]),
+        run=os.fspath(run_dir),
     )
 
 
@@ -153,13 +200,6 @@ def _fs(out):
     return None if out is None else os.fspath(out)
 
 
-def _table(rows: list[tuple[str, object]]) -> str:
-    cells = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in rows)
-    return f"<table>{cells}</table>"
-
-
-def _g(x) -> str:
-    return "–" if x is None else f"{x:.6g}"
 
 
 @dataclass
@@ -180,6 +220,8 @@ class Hessian:
     json: dict = field(repr=False)
     out: Optional[str] = None
     seconds: dict = field(default_factory=dict, repr=False)
+    #: the run directory it was computed from
+    run: Optional[str] = None
 
     @property
     def trace(self) -> float:
@@ -191,13 +233,21 @@ class Hessian:
 
     def _repr_html_(self) -> str:
         j = self.json
-        return f"<b>Hessian</b> of the {j['net']} loss, snapshot {j['snapshot']} (step {j['step']})" + _table([
+        top = ", ".join(_g(v) for v in self.top[:3])
+        return _head("Hessian", f" of the {j['net']} loss, snapshot {j['snapshot']} (step {j['step']})",
+                     self.run) + _table([
             ("method", j["method"] + ("" if j["converged"] else " (NOT converged)")),
             ("free parameters", j["free_parameters"]),
             ("λmax", _g(self.top[0] if len(self.top) else None)),
+            ("top eigenvalues", top or "–"),
             ("λmin", _g(self.bottom[0] if len(self.bottom) else None)),
             ("trace", _g(j["trace"])),
         ])
+
+    def figure(self):
+        """A plotly figure: the extreme eigenvalues by rank (the whole spectrum too, from the
+        exact method) and the SLQ density; needs plotly."""
+        return _fig.hessian_figure(self)
 
 
 def hessian(
@@ -242,6 +292,7 @@ def hessian(
         json=j,
         out=_fs(out),
         seconds=d["seconds"],
+        run=os.fspath(run_dir),
     )
 
 
@@ -266,13 +317,21 @@ class Geometry:
     curvature: np.ndarray
     json: dict = field(repr=False)
     out: Optional[str] = None
+    #: the run directory it was computed from
+    run: Optional[str] = None
 
     def _repr_html_(self) -> str:
         j = self.json
-        return f"<b>Geometry</b>: {len(self.steps)} snapshots on {j['batch_size']} transitions of `{j['reference']}`" + _table([
+        return _head("Geometry", f": {len(self.steps)} snapshots on {j['batch_size']} transitions of "
+                     f"`{j['reference']}`", self.run) + _table([
             ("critic at the last", f"dormant {100 * self.critic_dormant[-1]:.1f} %, srank {self.critic_srank[-1]}, drift {self.critic_drift[-1]:.3f}"),
             ("actor at the last", f"dormant {100 * self.actor_dormant[-1]:.1f} %, srank {self.actor_srank[-1]}, drift {self.actor_drift[-1]:.3f}"),
         ])
+
+    def figure(self):
+        """A plotly figure: dormant share, srank and drift of the critic and the actor per
+        snapshot (and the critic's λmax where computed); needs plotly."""
+        return _fig.geometry_figure(self)
 
 
 def geometry(
@@ -312,6 +371,7 @@ def geometry(
         curvature=f(curv).reshape(-1, 4),
         json=j,
         out=_fs(out),
+        run=os.fspath(run_dir),
     )
 
 
@@ -331,6 +391,8 @@ class Stability:
     j_tilde_h: np.ndarray
     json: dict = field(repr=False)
     out: Optional[str] = None
+    #: the run directory it was computed from
+    run: Optional[str] = None
 
     @property
     def first_stabilising(self) -> Optional[int]:
@@ -340,11 +402,16 @@ class Stability:
 
     def _repr_html_(self) -> str:
         k = self.first_stabilising
-        return f"<b>Stability</b>: {len(self.steps)} snapshots" + _table([
+        return _head("Stability", f": {len(self.steps)} snapshots", self.run) + _table([
             ("spectral radius at the last", _g(self.spectral_radius[-1])),
             ("slowest mode at the last", f"ζ {self.slowest_damping[-1]:.3f}, τ {self.slowest_time_constant[-1]:.3f} s"),
+            ("J̃_H at the last", _g(self.j_tilde_h[-1])),
             ("locally stabilising", "never" if k is None else f"first at snapshot {k} (episode {self.episodes[k]})"),
         ])
+
+    def figure(self):
+        """A plotly figure: the spectral radius per snapshot against 1, and J̃_H; needs plotly."""
+        return _fig.stability_figure(self)
 
 
 def _none_nan(v):
@@ -375,6 +442,7 @@ def stability(
         j_tilde_h=np.asarray([_none_nan(v) for v in j["j_tilde_h"]], dtype=np.float64),
         json=j,
         out=_fs(out),
+        run=os.fspath(run_dir),
     )
 
 
@@ -394,11 +462,18 @@ class Robustness:
     success: np.ndarray
     json: dict = field(repr=False)
     out: Optional[str] = None
+    #: the run directory it was computed from
+    run: Optional[str] = None
 
     def _repr_html_(self) -> str:
         rows = [(f"±{s:g} %", f"J̃_H median {m:.4f}, {100 * r:.0f} % stabilised")
                 for s, m, r in zip(self.sizes, self.j_tilde_h_median, self.success_rate)]
-        return f"<b>Robustness</b>: {self.json['plants']} plants a size" + _table(rows)
+        return _head("Robustness", f": {self.json['plants']} plants a size", self.run) + _table(rows)
+
+    def figure(self):
+        """A plotly figure: every plant's J̃_H at each perturbation size with the median, and the
+        share stabilised; needs plotly."""
+        return _fig.robustness_figure(self)
 
 
 def robustness(
@@ -432,4 +507,5 @@ def robustness(
         success=d["success"],
         json=j,
         out=_fs(out),
+        run=os.fspath(run_dir),
     )

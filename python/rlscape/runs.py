@@ -10,6 +10,8 @@ from typing import Dict, Optional
 import numpy as np
 
 from . import _rlscape
+from . import figures as _fig
+from .analyses import _g, _head, _table
 
 Arrays = Dict[str, np.ndarray]
 
@@ -47,6 +49,23 @@ class Run:
     def status(self) -> str:
         """running, complete, diverged or interrupted (a run whose writer died reads so)."""
         return self.manifest["status"]
+
+    def _repr_html_(self) -> str:
+        m = self.manifest
+        ret = np.asarray(self.episodes.get("return", []), dtype=np.float64)
+        return _head("Run", f": {m.get('algorithm', '?')} on {_fig._plant(m)}, {self.status}, "
+                     f"format {m.get('format', '?')}", self.dir) + _table([
+            ("snapshots", f"{len(self.step)} (steps {self.step[0]}–{self.step[-1]})" if len(self.step) else 0),
+            ("steps logged", len(self.steps.get("step", []))),
+            ("episodes", len(ret)),
+            ("last episode's return", _g(ret[-1]) if len(ret) else "–"),
+            ("signal", self.analysis.get("signal", "?")),
+        ])
+
+    def figure(self):
+        """A plotly figure of the learning curve: each episode's return (episodes.csv), failed
+        episodes marked; needs plotly."""
+        return _fig.run_figure(self)
 
     def role(self, role: str) -> np.ndarray:
         """The snapshots of ``role`` (``critic``, ``critic2``, ``critic-target``, ``actor``, ...)."""

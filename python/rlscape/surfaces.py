@@ -30,6 +30,8 @@ from typing import Any, Callable, Optional
 import numpy as np
 
 from . import _rlscape
+from . import figures as _fig
+from .analyses import _g, _head, _span, _table
 
 
 @dataclass
@@ -55,16 +57,23 @@ class GymSurface:
     directions: str
     env_steps: int = 0
     extra: dict = field(default_factory=dict)
+    #: the run directory it was computed from
+    run: Optional[str] = None
 
     def _repr_html_(self) -> str:
         na, nb = self.mean_return.shape
-        c = self.mean_return[na // 2, nb // 2]
-        return (
-            f"<b>rlscape return surface</b>: {na}×{nb} points × {len(self.seeds)} episodes "
-            f"({self.directions} plane, reference snapshot {self.reference_snapshot}); "
-            f"mean return at the centre {c:.4g}, range [{np.nanmin(self.mean_return):.4g}, "
-            f"{np.nanmax(self.mean_return):.4g}]; {self.env_steps} environment steps"
-        )
+        return _head("Return surface", f": {na}×{nb} points × {len(self.seeds)} episodes on the "
+                     f"{self.directions} plane, reference snapshot {self.reference_snapshot}", self.run) + _table([
+            ("mean return at the centre", _g(self.mean_return[na // 2, nb // 2])),
+            ("mean return on the grid", _span(self.mean_return)),
+            ("episodes terminated", f"{100 * float(np.mean(self.termination_rate)):.1f} %"),
+            ("environment steps", self.env_steps),
+        ])
+
+    def figure(self):
+        """A plotly contour of ``mean_return`` (α across, β up) with the actor's trajectory,
+        start green and end red; needs plotly."""
+        return _fig.surface_figure(self)
 
 
 def _check(name: str, v: Any, least: int) -> int:
@@ -129,6 +138,7 @@ def surface(
         reference_snapshot=int(plane["reference_snapshot"]),
         directions=plane["directions"],
         env_steps=total,
+        run=os.fspath(run_dir),
     )
     if out is not None:
         # the files of `rlscape surface`: they score every actor snapshot too (the learning
