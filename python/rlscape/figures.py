@@ -77,6 +77,46 @@ def surface_figure(s):
     return _plane(go, s.mean_return, s.alpha, s.beta, s.trajectory, "mean return", _title(what, s.run))
 
 
+def plant_surface_figure(s):
+    go, _ = _plotly()
+    j = s.json
+    what = f"Mean return over {j['episodes']} episodes, {j['directions']} plane"
+    return _plane(go, s.mean_return, s.alpha, s.beta, s.trajectory, "mean return", _title(what, s.run))
+
+
+def scan_figure(s):
+    """The return over (step size across, snapshot's episode up), the cliffs as crosses."""
+    go, _ = _plotly()
+    ep = s.snapshot_episodes
+    fig = go.Figure(go.Heatmap(x=np.asarray(s.steps), y=ep, z=np.asarray(s.mean_return), colorscale="Viridis",
+                               colorbar=dict(title=dict(text="mean return")), name="mean return"))
+    if s.cliffs:
+        k, j = np.asarray(s.cliffs).T
+        fig.add_trace(go.Scatter(x=np.asarray(s.steps)[j], y=ep[k], mode="markers", name="cliff",
+                                 marker=dict(symbol="x", size=10, color=END, line=dict(width=1))))
+    fig.update_layout(title=_title("Return along each snapshot's descent direction", s.run),
+                      xaxis_title="step size s (filter-normalised direction)", yaxis_title="snapshot (episode)",
+                      **SIZE)
+    return fig
+
+
+def sweep_figure(s, column):
+    go, _ = _plotly()
+    v = s.table.get(column)
+    if not isinstance(v, np.ndarray):
+        numeric = [k for k, c in s.table.items() if isinstance(c, np.ndarray)]
+        raise ValueError(f"column = {column!r}: use a numeric column of sweep.csv ({', '.join(numeric)})")
+    ids = s.ids
+    group = [i.rsplit(".seed", 1)[0] for i in ids]
+    fig = go.Figure()
+    for g in dict.fromkeys(group):
+        k = [n for n, x in enumerate(group) if x == g]
+        fig.add_trace(go.Box(y=v[k], name=g, boxpoints="all", jitter=0.3, text=[ids[n] for n in k]))
+    fig.update_layout(title=_title(f"{column} by configuration and level", s.out), yaxis_title=column,
+                      showlegend=False, **SIZE)
+    return fig
+
+
 def hessian_figure(h):
     """Left, the extreme eigenvalues by rank k (1 = the largest, P = the smallest of the P free
     parameters) and, from the exact method, the whole spectrum; right, the SLQ density."""

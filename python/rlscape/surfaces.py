@@ -18,10 +18,20 @@ same ``directions``, ``reference``, ``grid`` and ``seed``: the grids align point
   one call into rlscape's networks, one weight vector per copy;
 - with ``out=``, the files and figures of ``rlscape surface`` (which refuses a run without one of
   rlscape's plants), every actor snapshot scored by the same episodes.
+
+``rlscape.scan(run, env=...)`` is Sullivan et al.'s cliff scan on the same terms: at every actor
+snapshot k, the direction d_k that the run's own actor objective descends (filter-normalised on
+w_k), and the return at w_k + s·d_k for ``grid`` step sizes s from 0 to ``max_step``. A cliff is
+a step j whose return drops to at most half of step j − 1's (measured above the scan's minimum)
+*and* by more than a quarter of the whole scan's range.
+
+Without ``env``, both run on the run's own plant exactly as ``rlscape surface`` (``--scan
+gradient``) does, and with ``out=`` write the command's files byte for byte.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -95,13 +105,18 @@ def surface(
     precision: str = "run",
     half_width: Optional[float] = None,
     out: Optional[str | os.PathLike] = None,
-) -> GymSurface:
+    spread: float = 0.05,
+) -> "GymSurface | Surface":
     """The return surface of the run in ``run_dir`` on the environment ``env()`` makes (a
     Gymnasium ``Env`` factory, e.g. ``lambda: gym.make("Pendulum-v1")``); see the module
     documentation for what is evaluated and how. With ``out``, also scores every actor
     snapshot by the same episodes and writes what ``rlscape surface`` writes for a plant:
     surface.json, surface.safetensors (J̃_H NaN: no plant; a failure is a ``terminated``
-    episode) and the figures, beside the actor loss and the critic's landscape on the plane."""
+    episode) and the figures, beside the actor loss and the critic's landscape on the plane.
+
+    Without ``env``, the run's own plant (a run of ``rlscape train``) is flown as ``rlscape
+    surface`` flies it — K episodes from the plant's initial state moved by ±``spread`` — and a
+    :class:`Surface` returned; ``n_envs`` does not apply."""
     grid = _check("grid", grid, 3)
     episodes = _check("episodes", episodes, 1)
     n_envs = _check("n_envs", n_envs, 1)
@@ -109,10 +124,8 @@ def surface(
     if horizon is not None:
         horizon = _check("horizon", horizon, 1)
     if env is None:
-        raise ValueError(
-            "env: give a function that makes the Gymnasium environment, e.g. lambda: gym.make(\"Pendulum-v1\") "
-            "(a run on one of rlscape's own plants: `rlscape surface RUN --out DIR` on the command line)"
-        )
+        return _plant_surface(run_dir, out, directions, reference, grid, episodes, horizon, spread, seed,
+                              half_width, precision)
     if not callable(env):
         raise ValueError("env: give a function that makes the environment, e.g. lambda: gym.make(\"Pendulum-v1\")")
     plane = _rlscape.actor_plane(os.fspath(run_dir), directions, grid, reference, seed, half_width)
@@ -237,3 +250,167 @@ def _fly(env, pol, weights, episodes, seed, horizon, n_envs):
     return returns, steps, terminated, total, first_obs
 
 
+
+
+@dataclass
+class Surface:
+    """A return surface on rlscape's own plant, as ``rlscape surface`` makes it:
+    ``mean_return[i, j]``, ``j_tilde_h`` and ``failure_rate`` at center + alpha[i]·delta +
+    beta[j]·eta; ``json`` is surface.json in full."""
+
+    alpha: np.ndarray
+    beta: np.ndarray
+    mean_return: np.ndarray
+    j_tilde_h: np.ndarray
+    failure_rate: np.ndarray
+    #: the actor loss on the same grid, when the run's actor landscape could be built
+    actor_loss: Optional[np.ndarray]
+    center: np.ndarray
+    delta: np.ndarray
+    eta: np.ndarray
+    json: dict = field(repr=False)
+    run: Optional[str] = None
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        return np.asarray(self.json["trajectory"], dtype=np.float64).reshape(-1, 2)
+
+    def _repr_html_(self) -> str:
+        j = self.json
+        na, nb = self.mean_return.shape
+        return _head("Return surface", f": {na}×{nb} points × {j['episodes']} episodes on the "
+                     f"{j['directions']} plane, reference snapshot {j['reference_snapshot']}", self.run) + _table([
+            ("return at the reference", _g(j["return_at_reference"])),
+            ("J̃_H at the reference", _g(j["j_tilde_h_at_reference"])),
+            ("mean return on the grid", _span(self.mean_return)),
+            ("cliffs along α, β", f"{len(j['cliffs_along_alpha'])}, {len(j['cliffs_along_beta'])}"),
+            ("plant steps", j["steps_simulated"]),
+        ])
+
+    def figure(self):
+        """A plotly contour of ``mean_return`` (α across, β up) with the actor's trajectory;
+        needs plotly."""
+        return _fig.plant_surface_figure(self)
+
+
+@dataclass
+class Scan:
+    """Sullivan et al.'s cliff scan: ``mean_return[k, j]`` at actor snapshot k moved by
+    ``steps[j]`` along its own descent direction; ``cliffs`` the [k, j] the rule marks;
+    ``json`` is scan.json in full. On a Gymnasium environment ``j_tilde_h`` is NaN and
+    ``failure_rate`` the share of episodes that ended ``terminated``."""
+
+    steps: np.ndarray
+    mean_return: np.ndarray
+    j_tilde_h: np.ndarray
+    failure_rate: np.ndarray
+    gradient_norm: np.ndarray
+    cliffs: list
+    json: dict = field(repr=False)
+    env_steps: int = 0
+    run: Optional[str] = None
+
+    @property
+    def snapshot_episodes(self) -> np.ndarray:
+        return np.asarray(self.json["snapshot_episodes"])
+
+    def _repr_html_(self) -> str:
+        k, n = self.mean_return.shape
+        rows = len({c[0] for c in self.cliffs})
+        return _head("Gradient scan", f": {k} snapshots × {n} step sizes up to {_g(self.steps[-1])}",
+                     self.run) + _table([
+            ("return at step 0", _span(self.mean_return[:, 0])),
+            ("return over the scan", _span(self.mean_return)),
+            ("cliffs", f"{len(self.cliffs)} in {rows} of the {k} snapshots"),
+            ("steps simulated", self.json["steps_simulated"]),
+        ])
+
+    def figure(self):
+        """A plotly heatmap of the return over (step size, snapshot), cliffs marked; needs
+        plotly."""
+        return _fig.scan_figure(self)
+
+
+def _plant_surface(run_dir, out, directions, reference, grid, episodes, horizon, spread, seed, half_width,
+                   precision):
+    if precision != "run":
+        raise ValueError(f"precision = {precision!r}: a plant's episodes compute as `rlscape surface` does; "
+                         "leave precision out")
+    with _no_plant_says_env():
+        d = _rlscape.plant_surface(os.fspath(run_dir), None if out is None else os.fspath(out), directions,
+                                   reference, grid, episodes, horizon, float(spread), seed, half_width)
+    return Surface(alpha=np.asarray(json.loads(d["json"])["alpha"]),
+                   beta=np.asarray(json.loads(d["json"])["beta"]), mean_return=d["mean_return"],
+                   j_tilde_h=d["j_tilde_h"], failure_rate=d["failure_rate"], actor_loss=d.get("actor_loss"),
+                   center=d["center"], delta=d["delta"], eta=d["eta"], json=json.loads(d["json"]),
+                   run=os.fspath(run_dir))
+
+
+@contextlib.contextmanager
+def _no_plant_says_env():
+    """A run without one of rlscape's plants (an SB3 run on a Gymnasium environment) needs ``env``:
+    the command's refusal, with what to pass."""
+    try:
+        yield
+    except ValueError as e:
+        if "needs a plant that rlscape can step" not in str(e):
+            raise
+        raise ValueError(f"env: {e}; give env=lambda: gym.make(...) to fly it on its Gymnasium environment") from None
+
+
+def _scan_result(d: dict, run_dir, env_steps: int = 0) -> Scan:
+    j = json.loads(d["json"])
+    return Scan(steps=np.asarray(j["steps"]), mean_return=d["mean_return"], j_tilde_h=d["j_tilde_h"],
+                failure_rate=d["failure_rate"], gradient_norm=np.asarray(j["gradient_norm"]),
+                cliffs=[tuple(c) for c in j["cliffs"]], json=j, env_steps=env_steps, run=os.fspath(run_dir))
+
+
+def scan(
+    run_dir: str | os.PathLike,
+    env: Optional[Callable[[], Any]] = None,
+    grid: int = 31,
+    max_step: float = 1.0,
+    episodes: int = 8,
+    reference: str = "final",
+    seed: int = 0,
+    horizon: Optional[int] = None,
+    n_envs: int = 32,
+    precision: str = "run",
+    out: Optional[str | os.PathLike] = None,
+    spread: float = 0.05,
+) -> Scan:
+    """Sullivan et al.'s cliff scan of the run in ``run_dir`` (see the module documentation):
+    ``grid`` step sizes from 0 to ``max_step`` along each actor snapshot's own descent direction
+    (the actor objective at the reference ``reference``), each scored by ``episodes`` episodes
+    on the environment ``env()`` makes — episode k reset with seed ``seed + k`` — or, without
+    ``env``, on the run's own plant as ``rlscape surface --scan gradient`` scores it. With
+    ``out``, writes scan.json, scan.safetensors and the figure there."""
+    grid = _check("grid", grid, 3)
+    episodes = _check("episodes", episodes, 1)
+    n_envs = _check("n_envs", n_envs, 1)
+    seed = _check("seed", seed, 0)
+    if horizon is not None:
+        horizon = _check("horizon", horizon, 1)
+    if not (isinstance(max_step, (int, float)) and np.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"max_step = {max_step!r}: give a positive step (1 by default)")
+    o = None if out is None else os.fspath(out)
+    if env is None:
+        if precision != "run":
+            raise ValueError(f"precision = {precision!r}: a plant's episodes compute as `rlscape surface` does; "
+                             "leave precision out")
+        with _no_plant_says_env():
+            d = _rlscape.plant_scan(os.fspath(run_dir), o, reference, grid, float(max_step), episodes, horizon,
+                                    float(spread), seed)
+        return _scan_result(d, run_dir)
+    if not callable(env):
+        raise ValueError("env: give a function that makes the environment, e.g. lambda: gym.make(\"Pendulum-v1\")")
+    plan = _rlscape.scan_points(os.fspath(run_dir), grid, float(max_step), reference)
+    pol = _rlscape.Policies(os.fspath(run_dir), precision)
+    points = list(plan["points"])
+    returns, steps, terminated, total, first_obs = _fly(env, pol, points, episodes, seed, horizon, n_envs)
+    per = lambda v: np.asarray(v, dtype=np.float64).reshape(-1, episodes).mean(axis=1)  # noqa: E731
+    scores = np.stack([per(returns), per(terminated), per(steps)], axis=1)
+    cap = horizon if horizon is not None else int(steps.max())
+    d = _rlscape.gym_scan(os.fspath(run_dir), o, grid, float(max_step), reference, seed, episodes, cap, scores,
+                          first_obs)
+    return _scan_result(d, run_dir, env_steps=total)

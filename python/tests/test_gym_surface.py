@@ -82,7 +82,7 @@ def test_every_points_return_is_sb3s_own(case, tmp_path):
 def test_bad_arguments_get_one_error(tmp_path):
     model = TD3("MlpPolicy", "Pendulum-v1", seed=0, device="cpu", learning_starts=50, policy_kwargs=dict(net_arch=[8]))
     model.learn(150, callback=RlscapeCallback(tmp_path / "run", snapshot_every=50))
-    for kw, msg in [(dict(grid=2), "grid = 2"), (dict(episodes=0), "episodes = 0"), (dict(env=None), "env:"),
+    for kw, msg in [(dict(grid=2), "grid = 2"), (dict(episodes=0), "episodes = 0"),
                     (dict(env=lambda: gym.make("CartPole-v1")), "observations")]:
         args = dict(env=lambda: gym.make("Pendulum-v1"), grid=3, episodes=1) | kw
         with pytest.raises(ValueError, match=msg):

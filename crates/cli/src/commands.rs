@@ -319,32 +319,13 @@ pub fn landscape(a: LandscapeArgs) -> Result<()> {
 }
 
 pub fn report(a: ReportArgs) -> Result<()> {
-    let ReportArgs {
-        runs,
-        out,
-        grid,
-        gif,
-    } = a;
-    let runs: Vec<outputs::report::Entry> = runs
-        .into_iter()
-        .map(|r| outputs::report::Entry {
-            name: r.display().to_string(),
-            run: r,
-            built: None,
-        })
-        .collect();
-    // the runs and the grid before plotly is fetched or anything written
-    outputs::report::check(&runs, grid).map_err(outputs_error)?;
-    writable_out(&out)?;
-    let plotly = outputs::report::plotly().map_err(outputs_error)?;
-    let n = runs.len();
+    let n = a.runs.len();
     let progress = |k: usize, name: &str| eprintln!("report: {name} ({} of {n})", k + 1);
-    let movies = outputs::report::write(&runs, &out, grid, &plotly, gif, &progress)
-        .map_err(outputs_error)?;
+    let (movies, page) = sweep::report(&a.runs, &a.out, a.grid, a.gif, &progress)?;
     for m in movies {
         println!("{}", m.display());
     }
-    println!("{}", out.join("report.html").display());
+    println!("{}", page.display());
     Ok(())
 }
 

@@ -398,6 +398,11 @@ fn the_hostile_requests_are_refused_up_front() {
             "--horizon",
         ),
         (vec!["report", sc, "--out", o, "--grid", "100000"], "--grid"),
+        // a page of empty landscapes
+        (
+            vec!["report", sc, "--out", o, "--grid", "2"],
+            "--grid 2: use at least 3",
+        ),
         (
             vec![
                 "landscape",

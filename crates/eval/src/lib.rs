@@ -2,13 +2,14 @@
 //! performance index J̃_H (eq. 2.14) and the outcome of an episode ([`perf`]); the closed loop
 //! linearised at the plant's target and its stability ([`stability`]); the outcome over
 //! sampled inertias ([`robustness`]); return surfaces over the actor's landscape plane and
-//! Sullivan et al.'s cliff scans ([`surface`]).
+//! Sullivan et al.'s cliff scans ([`surface`], [`scan`]).
 //!
 //! Loss geometry (directions, planes, grids, losses, indices, curvature) is `landscape`'s; this
 //! crate borrows its planes and its grid evaluator, and never a trainer.
 
 pub mod perf;
 pub mod robustness;
+pub mod scan;
 pub mod stability;
 pub mod surface;
 

@@ -64,7 +64,7 @@ impl<'a> Episodes<'a> {
 /// episode: the horizon first (one episode), then the episodes (one point of them), then the
 /// points, `--grid n`'s: n² of them on a plane (`square`), else n at each of the `rows` actor
 /// snapshots, so the refusal names the size that cannot fit and the largest that does.
-fn check_budget(
+pub(crate) fn check_budget(
     run: &run::Run,
     plant: &Plant,
     opts: &SurfaceOptions,
@@ -214,7 +214,7 @@ pub fn cliffs(profile: &[f64]) -> Vec<usize> {
 }
 
 /// The finite values' (min, max).
-fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
+pub(crate) fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     v.filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
             (l.min(v), h.max(v))
@@ -485,200 +485,6 @@ impl Surface {
             tensors.push(Tensor::f64("actor_loss", vec![na, nb], l));
         }
         write_pair(dir, "surface", &tensors, &self.json)
-    }
-}
-
-/// `scan.json`: Sullivan et al.'s scan along the policy-gradient direction at every actor
-/// snapshot — a training-time × step-size map of the return.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct ScanJson {
-    pub run_status: String,
-    /// the snapshots scanned (rows), and their episodes
-    pub snapshots: Vec<usize>,
-    pub snapshot_episodes: Vec<u64>,
-    /// the step sizes (columns), in units of the filter-normalised direction
-    pub steps: Vec<f64>,
-    /// ‖∂L/∂w̃_a‖ of the actor loss at each scanned snapshot
-    pub gradient_norm: Vec<f64>,
-    /// [row, column] of every cliff (Sullivan et al.'s rule along each row, against the whole
-    /// scan's range)
-    pub cliffs: Vec<[usize; 2]>,
-    pub episodes: usize,
-    pub spread: f64,
-    pub seed: u64,
-    pub horizon: usize,
-    pub gamma: f64,
-    pub starts: Vec<Vec<f64>>,
-    pub probe: String,
-    pub steps_simulated: u64,
-}
-
-/// A gradient scan: its JSON and the score grids [snapshot][step].
-pub struct Scan {
-    pub json: ScanJson,
-    pub mean_return: Vec<f64>,
-    pub j_tilde_h: Vec<f64>,
-    pub failure_rate: Vec<f64>,
-}
-
-/// The scan of `run`: at each actor snapshot k, its own actor objective (eq. 4.4 with the critic
-/// of snapshot k, on the actor landscape's probe states) gives the gradient g_k; the direction
-/// is −g_k filter-normalised on w_k (Li et al., as the plane's filter directions are: a step of
-/// 1 moves each neuron's weights by their own norm, biases held), and the policy is scored at
-/// w_k + s·d for `steps` step sizes s from 0 to `max_step`. The rows are independent, so in
-/// parallel, each by the same sequential code: the same bits for any thread count.
-pub fn gradient_scan(
-    run: &run::Run,
-    opts: &SurfaceOptions,
-    steps: usize,
-    max_step: f64,
-    tick: &(dyn Fn() + Sync),
-) -> Result<Scan, crate::EvalError> {
-    use crate::EvalError;
-    let plant = plant_of(run, "a gradient scan")?;
-    if steps < 3 || opts.episodes == 0 || !(max_step.is_finite() && max_step > 0.0) {
-        return Err(EvalError(format!(
-            "a scan needs at least 3 steps (--grid {steps}), an episode a point (--episodes {}) and a positive --max-step ({max_step})",
-            opts.episodes
-        )));
-    }
-    check_budget(run, plant, opts, steps, false)?;
-    let a = run.analysis();
-    let label = opts.plane.reference.label();
-    // the run's own actor objective at snapshot k, differentiated
-    type Objective<'o> = Box<dyn Fn(usize) -> Result<Vec<f64>, EvalError> + Sync + 'o>;
-    let (objective, probe): (Objective, String) = match &a.actor_loss {
-        run::ActorLoss::CriticValue {
-            critic,
-            sign,
-            probe,
-        } => {
-            let p = landscape::actor::probe_states(run, &label, *probe)?;
-            let critics = run.snapshots(*critic).ok_or_else(|| {
-                EvalError(format!("the run has no {} snapshots", critic.as_str()))
-            })?;
-            let (sign, source) = (*sign, p.source.clone());
-            let f: Objective = Box::new(move |k| {
-                let loss = landscape::actor::ActorLoss::new(
-                    &a.networks.actor.mlp,
-                    &a.networks.critic.mlp,
-                    critics.row(k),
-                    p.states.clone(),
-                    sign,
-                )?;
-                Ok(loss.gradient(run.actor.row(k)))
-            });
-            (f, source)
-        }
-        run::ActorLoss::Soft { critics } => {
-            // fail early, naming what is missing, rather than at every row
-            landscape::actor::soft_actor_loss(run, &label, 0, critics)?;
-            let source = format!("reference:{label} next states and their draws ε′");
-            let label = label.clone();
-            let f: Objective = Box::new(move |k| {
-                let (loss, _) = landscape::actor::soft_actor_loss(run, &label, k, critics)?;
-                Ok(loss.gradient(run.actor.row(k)))
-            });
-            (f, source)
-        }
-        run::ActorLoss::ClippedSurrogate { .. } | run::ActorLoss::PolicyGradient { .. } => {
-            landscape::policy::PolicyLoss::of_run(run, &label, 0, true)?;
-            let source = format!("rollout:{label}");
-            let label = label.clone();
-            let f: Objective = Box::new(move |k| {
-                let loss = landscape::policy::PolicyLoss::of_run(run, &label, k, true)?;
-                Ok(loss.gradient(run.actor.row(k)))
-            });
-            (f, source)
-        }
-        run::ActorLoss::None => {
-            return Err(EvalError(
-                "the run's policy has no loss of its own (analysis.actor_loss.kind = \"none\", DQN's greedy policy): there is no gradient to scan along".into(),
-            ))
-        }
-    };
-    let eps = Episodes::of(run, plant, opts);
-    let horizon = eps.horizon;
-    let actor = &a.networks.actor;
-    let s_axis: Vec<f64> = (0..steps)
-        .map(|j| max_step * j as f64 / (steps - 1) as f64)
-        .collect();
-    let rows: Vec<(f64, Vec<Score>)> = (0..run.actor.rows)
-        .into_par_iter()
-        .map(|k| -> Result<(f64, Vec<Score>), EvalError> {
-            let w = run.actor.row(k);
-            let g = objective(k)?;
-            let gnorm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
-            let whole = std::iter::once(0..w.len()).collect::<Vec<_>>();
-            landscape::directions::filter_normalize(&actor.mlp, &whole, w, &mut d);
-            let (mut ws, mut x) = (Workspace::default(), vec![0.0; w.len()]);
-            let scores = s_axis
-                .iter()
-                .map(|&s| {
-                    for ((xi, wi), di) in x.iter_mut().zip(w).zip(&d) {
-                        *xi = wi + s * di;
-                    }
-                    let sc = eps.score(&x, &mut ws);
-                    tick();
-                    sc
-                })
-                .collect();
-            Ok((gnorm, scores))
-        })
-        .collect::<Result<_, _>>()?;
-    // each row's cliffs against the whole scan's range
-    let global = range(
-        rows.iter()
-            .flat_map(|(_, r)| r.iter().map(|s| s.mean_return)),
-    );
-    let mut cliffs_at = vec![];
-    for (k, (_, r)) in rows.iter().enumerate() {
-        let ret: Vec<f64> = r.iter().map(|s| s.mean_return).collect();
-        cliffs_at.extend(cliffs_in(&ret, global).into_iter().map(|j| [k, j]));
-    }
-    let flat = |f: fn(&Score) -> f64| -> Vec<f64> {
-        rows.iter().flat_map(|(_, r)| r.iter().map(f)).collect()
-    };
-    let json = ScanJson {
-        run_status: run.manifest.status.as_str().into(),
-        snapshots: (0..run.actor.rows).collect(),
-        snapshot_episodes: run.episode.clone(),
-        steps: s_axis,
-        gradient_norm: rows.iter().map(|(g, _)| *g).collect(),
-        cliffs: cliffs_at,
-        episodes: opts.episodes,
-        spread: opts.spread,
-        seed: opts.plane.seed,
-        horizon,
-        gamma: a.gamma,
-        starts: eps.starts.clone(),
-        probe,
-        steps_simulated: rows
-            .iter()
-            .flat_map(|(_, r)| r.iter())
-            .map(|s| (s.mean_steps * opts.episodes as f64).round() as u64)
-            .sum(),
-    };
-    Ok(Scan {
-        json,
-        mean_return: flat(|s| s.mean_return),
-        j_tilde_h: flat(|s| s.j_tilde_h),
-        failure_rate: flat(|s| s.failure_rate),
-    })
-}
-
-impl Scan {
-    /// Write `scan.json` and `scan.safetensors` into `dir` (atomically each).
-    pub fn write(&self, dir: &std::path::Path) -> Result<(), crate::EvalError> {
-        use run::Tensor;
-        let (nk, ns) = (self.json.snapshots.len(), self.json.steps.len());
-        let tensors = [
-            Tensor::f64("mean_return", vec![nk, ns], &self.mean_return),
-            Tensor::f64("j_tilde_h", vec![nk, ns], &self.j_tilde_h),
-            Tensor::f64("failure_rate", vec![nk, ns], &self.failure_rate),
-        ];
-        write_pair(dir, "scan", &tensors, &self.json)
     }
 }
 

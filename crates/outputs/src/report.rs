@@ -403,6 +403,12 @@ const REPORT_BYTES_PER_POINT: f64 = landscape::BYTES_PER_POINT + 8.0 + 24.0;
 /// `--grid` against the memory the whole page will hold (every run's critic, actor and
 /// temporal landscapes at once), from the runs' manifests alone: refused before any work.
 pub fn check(runs: &[Entry], grid: usize) -> Result<()> {
+    // a page of 2×2 (or empty) landscapes draws nothing a reader can use
+    if grid < 3 {
+        return Err(Error::Input(format!(
+            "--grid {grid}: use at least 3 points per axis (51 by default)"
+        )));
+    }
     let mut landscapes = 0usize;
     for e in runs {
         let m = run::read_manifest(&e.run)?;

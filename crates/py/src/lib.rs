@@ -6,6 +6,7 @@
 //! panic is meant to reach Python: every input is checked before it is used.
 
 mod analyses;
+mod engine;
 mod policies;
 mod read;
 mod writer;
@@ -32,6 +33,8 @@ pub(crate) fn out_err(e: outputs::Error) -> PyErr {
 fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // the products' kernels are chosen once per process: a bad RLSCAPE_GEMM fails the import
     nn::gemm_packed_from_env().map_err(PyValueError::new_err)?;
+    // Ctrl-C stays Python's KeyboardInterrupt: the engine's work watches for it (engine.rs)
+    sweep::train::HOST_SIGNALS.store(true, std::sync::atomic::Ordering::Relaxed);
     m.add_function(wrap_pyfunction!(read::load_run, m)?)?;
     m.add_function(wrap_pyfunction!(analyses::build_landscape, m)?)?;
     m.add_function(wrap_pyfunction!(analyses::views, m)?)?;
@@ -39,10 +42,16 @@ fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analyses::geometry, m)?)?;
     m.add_function(wrap_pyfunction!(analyses::stability, m)?)?;
     m.add_function(wrap_pyfunction!(analyses::robustness, m)?)?;
+    m.add_function(wrap_pyfunction!(engine::plant_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(engine::plant_scan, m)?)?;
+    m.add_function(wrap_pyfunction!(engine::report, m)?)?;
+    m.add_function(wrap_pyfunction!(engine::run_sweep, m)?)?;
     m.add_class::<writer::Writer>()?;
     m.add_function(wrap_pyfunction!(policies::actor_plane, m)?)?;
     m.add_class::<policies::Policies>()?;
     m.add_function(wrap_pyfunction!(policies::write_gym_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(policies::scan_points, m)?)?;
+    m.add_function(wrap_pyfunction!(policies::gym_scan, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("FORMAT", run::FORMAT)?;
     Ok(())

@@ -220,6 +220,129 @@ impl Policies {
     }
 }
 
+/// Scores flown by the Python package, one row [mean return, termination rate, mean steps] per
+/// weight vector, as a plant's: J̃_H has no plant here (NaN), and a "failure" is an episode
+/// that ended `terminated`.
+fn scores(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<eval::surface::Score>> {
+    if a.shape()[1] != 3 {
+        return Err(err(
+            "scores: give [mean return, termination rate, mean steps] rows",
+        ));
+    }
+    Ok(a.as_array()
+        .rows()
+        .into_iter()
+        .map(|r| eval::surface::Score {
+            mean_return: r[0],
+            j_tilde_h: f64::NAN,
+            failure_rate: r[1],
+            mean_steps: r[2],
+        })
+        .collect())
+}
+
+fn rows(a: &PyReadonlyArray2<'_, f64>) -> Vec<Vec<f64>> {
+    a.as_array()
+        .rows()
+        .into_iter()
+        .map(|r| r.to_vec())
+        .collect()
+}
+
+/// The points of the run's gradient scan (`rlscape surface --scan gradient`'s, at `reference`):
+/// its step sizes, each snapshot's gradient norm, and the weight vectors [K·S, P] row-major
+/// (snapshot k's step j at row k·S + j), for the Python package to fly.
+#[pyfunction]
+#[pyo3(signature = (run_dir, grid=31, max_step=1.0, reference="final"))]
+pub fn scan_points<'py>(
+    py: Python<'py>,
+    run_dir: PathBuf,
+    grid: usize,
+    max_step: f64,
+    reference: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let reference = crate::analyses::reference_of(reference)?;
+    let plan = py
+        .detach(|| {
+            let run = run::Run::open(&run_dir).map_err(|e| e.to_string())?;
+            eval::scan::ScanPlan::of(&run, &reference, grid, max_step).map_err(|e| e.0)
+        })
+        .map_err(|e| err(crate::analyses::param_msg(&e, &["grid", "max_step"])))?;
+    let (k, s) = (plan.rows.len(), plan.steps.len());
+    let p = plan.rows.first().map_or(0, |r| r.w.len());
+    let mut points = vec![0.0; k * s * p];
+    for (i, x) in points.chunks_mut(p.max(1)).enumerate().take(k * s) {
+        plan.point(i / s, i % s, x);
+    }
+    let d = PyDict::new(py);
+    d.set_item("steps", numpy::PyArray1::from_vec(py, plan.steps))?;
+    d.set_item(
+        "gradient_norm",
+        numpy::PyArray1::from_vec(py, plan.rows.iter().map(|r| r.gradient_norm).collect()),
+    )?;
+    d.set_item(
+        "points",
+        numpy::PyArray1::from_vec(py, points).reshape([k * s, p])?,
+    )?;
+    d.set_item("probe", plan.probe)?;
+    Ok(d)
+}
+
+/// A Gymnasium gradient scan from the scores the Python package flew at [`scan_points`]'s points
+/// (same arguments), as `rlscape surface --scan gradient` makes a plant's: the cliffs taken by
+/// the documented rule, scan.json and scan.safetensors with the figure written into `out` when
+/// given. Returns the scan as `engine::scan_dict`.
+#[pyfunction]
+#[pyo3(signature = (run_dir, out, grid, max_step, reference, seed, episodes, horizon, scores, starts))]
+#[allow(clippy::too_many_arguments)]
+pub fn gym_scan<'py>(
+    py: Python<'py>,
+    run_dir: PathBuf,
+    out: Option<PathBuf>,
+    grid: usize,
+    max_step: f64,
+    reference: &str,
+    seed: u64,
+    episodes: usize,
+    horizon: usize,
+    scores: PyReadonlyArray2<'_, f64>,
+    starts: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = crate::engine::surface_options(
+        "pca",
+        reference,
+        grid,
+        seed,
+        None,
+        episodes,
+        0.0,
+        Some(horizon),
+    )?;
+    let sc = self::scores(&scores)?;
+    let starts = rows(&starts);
+    let s = py
+        .detach(|| -> Result<eval::scan::Scan, String> {
+            let run = run::Run::open(&run_dir).map_err(|e| e.to_string())?;
+            let plan = eval::scan::ScanPlan::of(&run, &opts.plane.reference, grid, max_step)
+                .map_err(|e| e.0)?;
+            if sc.len() != plan.rows.len() * plan.steps.len() {
+                return Err(format!(
+                    "scores: {} rows for {} snapshots × {} steps",
+                    sc.len(),
+                    plan.rows.len(),
+                    plan.steps.len()
+                ));
+            }
+            let s = eval::scan::assemble(&run, &opts, &plan, &sc, horizon, starts);
+            if let Some(out) = &out {
+                sweep::surfaces::write_scan(&s, out).map_err(|e| format!("{e:#}"))?;
+            }
+            Ok(s)
+        })
+        .map_err(err)?;
+    crate::engine::scan_dict(py, s)
+}
+
 /// Write a Gymnasium return surface as `rlscape surface` writes a plant's: surface.json,
 /// surface.safetensors and the figures, from the scores the Python package flew. Grid scores
 /// are row-major [Nα·Nβ], snapshot scores one per actor snapshot; J̃_H has no plant here (NaN),
@@ -257,31 +380,8 @@ pub fn write_gym_surface(
         spread: 0.0,
         horizon: Some(horizon),
     };
-    // [mean return, termination rate, mean steps] per row
-    let scores = |a: &PyReadonlyArray2<'_, f64>| -> PyResult<Vec<eval::surface::Score>> {
-        if a.shape()[1] != 3 {
-            return Err(err(
-                "scores: give [mean return, termination rate, mean steps] rows",
-            ));
-        }
-        Ok(a.as_array()
-            .rows()
-            .into_iter()
-            .map(|r| eval::surface::Score {
-                mean_return: r[0],
-                j_tilde_h: f64::NAN,
-                failure_rate: r[1],
-                mean_steps: r[2],
-            })
-            .collect())
-    };
     let (g, along) = (scores(&grid_scores)?, scores(&snapshot_scores)?);
-    let starts: Vec<Vec<f64>> = starts
-        .as_array()
-        .rows()
-        .into_iter()
-        .map(|r| r.to_vec())
-        .collect();
+    let starts = rows(&starts);
     py.detach(|| -> Result<String, String> {
         let run = run::Run::open(&run_dir).map_err(|e| e.to_string())?;
         let plane = landscape::actor_plane(&run, &opts.plane).map_err(|e| e.0)?;
@@ -296,9 +396,7 @@ pub fn write_gym_surface(
         }
         let s = eval::surface::assemble(&run, &opts, plane, &g, &along, horizon, starts);
         let critic = landscape::critic_landscape(&run, &opts.plane, &|| {}).ok();
-        std::fs::create_dir_all(&out).map_err(|e| format!("out = {}: {e}", out.display()))?;
-        s.write(&out).map_err(|e| e.0)?;
-        outputs::plots::surface(&s, critic.as_ref(), &out).map_err(|e| e.to_string())?;
+        sweep::surfaces::write_surface(&s, critic.as_ref(), &out).map_err(|e| format!("{e:#}"))?;
         Ok(serde_json::to_string(&s.json).expect("surface serialises"))
     })
     .map_err(err)

@@ -17,10 +17,12 @@ mod landscapes;
 mod mid;
 pub mod paths;
 mod plan;
+mod report;
 mod results;
 mod say;
 pub mod simulate;
 mod statistics;
+pub mod surfaces;
 mod table;
 pub mod train;
 
@@ -32,4 +34,5 @@ pub use engine::{merge, shard, slurm, sweep};
 pub use error::{outputs_error, usage, Interrupted, UsageError};
 pub use landscapes::{build_landscape, write_landscape};
 pub use paths::{open_run, staged, writable_out};
+pub use report::report;
 pub use say::{fmt_opt, progress_bar};

@@ -11,7 +11,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Set by Ctrl-C: training stops at the next episode boundary and the run says `interrupted`.
 pub static STOP: AtomicBool = AtomicBool::new(false);
 
+/// Set by a host process that keeps its own signal handlers (the Python package: Ctrl-C must
+/// stay Python's KeyboardInterrupt in a notebook); the host then sets [`STOP`] itself.
+pub static HOST_SIGNALS: AtomicBool = AtomicBool::new(false);
+
 pub fn install_ctrlc() {
+    if HOST_SIGNALS.load(Ordering::Relaxed) {
+        return;
+    }
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));

@@ -453,7 +453,7 @@ pub fn surface(
 
 /// A gradient scan's figure (`scan`): the mean return over training (the snapshot's episode)
 /// × step size along the filter-normalised policy-gradient direction, every cliff a cross.
-pub fn scan(s: &eval::surface::Scan, out: &Path) -> Result<()> {
+pub fn scan(s: &eval::scan::Scan, out: &Path) -> Result<()> {
     let j = &s.json;
     let ns = j.steps.len();
     let rows: Vec<Vec<f64>> = s.mean_return.chunks(ns).map(|r| r.to_vec()).collect();

@@ -1,0 +1,117 @@
+"""`rlscape.surface`/`scan` on rlscape's plants, `rlscape.report` and `rlscape.sweep` against
+their commands: with the same arguments every file written is the command's, byte for byte
+(a sweep's wall-clock seconds aside), and the arrays returned are the files' values."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from safetensors.numpy import load_file
+
+import rlscape
+from test_analyses_py import same_files, sh, spacecraft  # noqa: F401 (a fixture)
+from test_runs import REPO
+
+
+def test_plant_surface_writes_the_commands_files(spacecraft, tmp_path):  # noqa: F811
+    s = rlscape.surface(spacecraft, grid=5, episodes=2, spread=0.1, seed=4, out=tmp_path / "py")
+    sh("surface", spacecraft, "--out", tmp_path / "cli", "--grid", "5", "--episodes", "2", "--spread", "0.1",
+       "--seed", "4")
+    names = same_files(tmp_path / "py", tmp_path / "cli")
+    assert Path("surface.json") in names and Path("side_by_side.png") in names
+    t = load_file(str(tmp_path / "cli" / "surface.safetensors"))
+    j = json.loads((tmp_path / "cli" / "surface.json").read_text())
+    assert isinstance(s, rlscape.Surface) and s.json == j
+    for k in ("mean_return", "j_tilde_h", "failure_rate", "center", "delta", "eta"):
+        np.testing.assert_array_equal(getattr(s, k), t[k], err_msg=k)
+    np.testing.assert_array_equal(s.alpha, j["alpha"])
+    # a surface that is not flat, so equal files say something
+    assert np.ptp(s.j_tilde_h) > 0
+    assert "J̃_H at the reference" in s._repr_html_()
+    # no out: nothing written, the same numbers
+    again = rlscape.surface(spacecraft, grid=5, episodes=2, spread=0.1, seed=4)
+    np.testing.assert_array_equal(again.mean_return, s.mean_return)
+
+
+def test_plant_scan_writes_the_commands_files(spacecraft, tmp_path):  # noqa: F811
+    c = rlscape.scan(spacecraft, grid=4, max_step=2.0, episodes=2, out=tmp_path / "py")
+    sh("surface", spacecraft, "--out", tmp_path / "cli", "--scan", "gradient", "--grid", "4", "--max-step", "2",
+       "--episodes", "2")
+    names = same_files(tmp_path / "py", tmp_path / "cli")
+    assert Path("scan.png") in names
+    t = load_file(str(tmp_path / "cli" / "scan.safetensors"))
+    j = json.loads((tmp_path / "cli" / "scan.json").read_text())
+    assert isinstance(c, rlscape.Scan) and c.json == j
+    np.testing.assert_array_equal(c.mean_return, t["mean_return"])
+    np.testing.assert_array_equal(c.steps, [0, 2 / 3, 4 / 3, 2])
+    assert c.cliffs == [tuple(x) for x in j["cliffs"]]
+
+
+def test_bad_surface_arguments_are_the_commands_lines(spacecraft, tmp_path):  # noqa: F811
+    with pytest.raises(ValueError, match="spread = -1: give a half-width"):
+        rlscape.surface(spacecraft, grid=3, episodes=1, spread=-1.0)
+    with pytest.raises(ValueError, match="max_step = 0"):
+        rlscape.scan(spacecraft, grid=3, max_step=0.0)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ValueError, match="out = .*file: is a file"):
+        rlscape.surface(spacecraft, grid=3, episodes=1, out=tmp_path / "file")
+
+
+def test_report_writes_the_commands_page(spacecraft, tmp_path):  # noqa: F811
+    r = rlscape.report(spacecraft, out=tmp_path / "py", grid=9)
+    sh("report", spacecraft, "--out", tmp_path / "cli", "--grid", "9")
+    names = same_files(tmp_path / "py", tmp_path / "cli")
+    assert names == [Path("plotly.min.js"), Path("report.html")]
+    assert Path(r.page) == tmp_path / "py" / "report.html" and r.movies == []
+    with pytest.raises(ValueError, match="grid = 2"):
+        rlscape.report(spacecraft, out=tmp_path / "bad", grid=2)
+    assert not (tmp_path / "bad").exists()
+
+
+def without_clock(v):
+    """A sweep's JSON without its wall-clock fields (the only thing two sweeps may differ in)."""
+    if isinstance(v, dict):
+        return {k: without_clock(x) for k, x in v.items() if k not in ("wall_seconds", "env_steps_per_second")}
+    if isinstance(v, list):
+        return [without_clock(x) for x in v]
+    return v
+
+
+def test_sweep_writes_the_commands_files(tmp_path):
+    plan = tmp_path / "plan.toml"
+    plan.write_text(f"""configs = [{json.dumps(str(REPO / "configs" / "ch2-adhdp-cartpole.toml"))}]
+seeds = {{ start = 3, end = 5 }}
+sets = ["adhdp.episodes=6", "record.reference_episodes=[]"]
+[[factors]]
+name = "clr"
+levels = ["adhdp.critic_lr=0.3", "adhdp.critic_lr=0.2"]
+[[landscapes]]
+grid = 5
+""")
+    w = rlscape.sweep(plan, out=tmp_path / "py", jobs=2)
+    sh("sweep", plan, "--out", tmp_path / "cli", "--jobs", "2")
+    py, cli = tmp_path / "py", tmp_path / "cli"
+    names = sorted(p.relative_to(cli) for p in cli.rglob("*") if p.is_file())
+    assert names == sorted(p.relative_to(py) for p in py.rglob("*") if p.is_file())
+    timed = 0
+    for n in names:
+        a, b = (py / n).read_bytes(), (cli / n).read_bytes()
+        if a != b and n.suffix == ".json":
+            # only the clock may differ
+            assert without_clock(json.loads(a)) == without_clock(json.loads(b)), n
+            timed += 1
+        else:
+            assert a == b, n
+    assert timed > 0 and (cli / "sweep.csv").read_bytes() == (py / "sweep.csv").read_bytes()
+    assert w.ids == ["ch2-adhdp-cartpole.clr0.seed3", "ch2-adhdp-cartpole.clr0.seed4",
+                     "ch2-adhdp-cartpole.clr1.seed3", "ch2-adhdp-cartpole.clr1.seed4"]
+    runs = {r["id"]: r for r in w.json["runs"]} if "runs" in w.json else None
+    for k, i in enumerate(w.ids):
+        summary = json.loads((py / "runs" / i / "run" / "summary.json").read_text())
+        assert w.table["j_tilde_h"][k] == summary["j_tilde_h"], i
+        if runs is not None:
+            assert runs[i]["j_tilde_h"] == summary["j_tilde_h"]
+    assert w.stats == (py / "stats.md").read_text() != ""
+    with pytest.raises(ValueError, match="jobs = 0"):
+        rlscape.sweep(plan, out=tmp_path / "bad", jobs=0)
