@@ -89,7 +89,12 @@ def sweep(plan: str | os.PathLike, out: str | os.PathLike, jobs: Optional[int] =
     trained and analysed in parallel over ``jobs`` cores, ``shard="i/n"`` for one shard of an
     array), and return the merged results once every run of the plan is in (None for a shard
     that leaves runs to others)."""
-    _rlscape.sweep(os.fspath(plan), os.fspath(out), jobs, shard, bool(resume))
+    try:
+        _rlscape.sweep(os.fspath(plan), os.fspath(out), jobs, shard, bool(resume))
+    except KeyboardInterrupt as e:
+        if not str(e):
+            raise
+        raise KeyboardInterrupt(f"{e} (from Python: rlscape.sweep(..., resume=True))") from None
     return load_sweep(out) if os.path.exists(os.path.join(out, "sweep.csv")) else None
 
 

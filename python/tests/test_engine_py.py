@@ -70,9 +70,11 @@ def test_report_writes_the_commands_page(spacecraft, tmp_path):  # noqa: F811
 
 
 def without_clock(v):
-    """A sweep's JSON without its wall-clock fields (the only thing two sweeps may differ in)."""
+    """A sweep's JSON without its clock's fields: when it ran and how long it took (the only
+    things two sweeps may differ in)."""
     if isinstance(v, dict):
-        return {k: without_clock(x) for k, x in v.items() if k not in ("wall_seconds", "env_steps_per_second")}
+        clock = ("wall_seconds", "env_steps_per_second", "started", "finished")
+        return {k: without_clock(x) for k, x in v.items() if k not in clock}
     if isinstance(v, list):
         return [without_clock(x) for x in v]
     return v
@@ -115,3 +117,56 @@ grid = 5
     assert w.stats == (py / "stats.md").read_text() != ""
     with pytest.raises(ValueError, match="jobs = 0"):
         rlscape.sweep(plan, out=tmp_path / "bad", jobs=0)
+
+
+CHILD = r"""
+import json, signal, sys, rlscape
+plan, out = sys.argv[1], sys.argv[2]
+print("start", flush=True)
+try:
+    rlscape.sweep(plan, out=out, jobs=1)
+    print("finished")
+except KeyboardInterrupt as e:
+    print("interrupted:", e)
+# the interpreter's own Ctrl-C is still Python's
+print("handler", signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+import glob, os
+runs = sorted(glob.glob(os.path.join(out, "runs", "*", "run", "run.json")))
+print("results", len(glob.glob(os.path.join(out, "results", "*.json"))),
+      "statuses", [json.load(open(r))["status"] for r in runs])
+w = rlscape.sweep(plan, out=out, jobs=1, resume=True)
+print("resumed", len(w.ids))
+"""
+
+
+def test_ctrl_c_stops_a_python_sweep_as_it_stops_the_command(tmp_path):
+    """KeyboardInterrupt in a sweep: the run in flight is marked interrupted, the sweep writes
+    no table, Python keeps its own Ctrl-C, and resume=True finishes the sweep."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    plan = tmp_path / "plan.toml"
+    plan.write_text(f"""configs = [{json.dumps(str(REPO / "configs" / "ch3-sac-spacecraft.toml"))}]
+seeds = {{ start = 0, end = 2 }}
+sets = ["sac.total_steps=3000", "sac.snapshot_every=1000", "sac.reference_steps=[]"]
+""")
+    out = tmp_path / "sweep"
+    p = subprocess.Popen([sys.executable, "-c", CHILD, str(plan), str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    # into the first run's training (a run takes seconds here), before it ends
+    deadline = time.time() + 60
+    while not list(out.glob("runs/*/run/run.json")) and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=600)
+    lines = stdout.splitlines()
+    assert lines[0].startswith("interrupted: interrupted; ") and "resume=True" in lines[0], (stdout, stderr)
+    assert lines[1] == "handler True", stdout
+    # the run cut off has no result (resume trains it again) and says it was interrupted
+    assert lines[2] == "results 0 statuses ['interrupted']", stdout
+    assert lines[-1] == "resumed 2", (stdout, stderr)
+    assert p.returncode == 0, stderr

@@ -3,7 +3,7 @@
 
 use crate::{out_err, run_err};
 use numpy::PyArrayMethods;
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
@@ -81,12 +81,12 @@ pub(crate) fn build_landscape<'py>(
     let l = py
         .detach(|| {
             let l = outputs::landscape(&run_dir, &opts, net, &|| {})?;
-            if let Some(out) = &out {
-                outputs::write_landscape(&l, out)?;
-            }
             Ok(l)
         })
         .map_err(out_err)?;
+    if let Some(out) = &out {
+        py.detach(|| staged(out, |d| outputs::write_landscape(&l, d)))?;
+    }
     let d = PyDict::new(py);
     let json = serde_json::to_string(&l.json).expect("landscape serialises");
     d.set_item("json", json)?;
@@ -117,13 +117,12 @@ pub(crate) fn views(
     saturation: f64,
 ) -> PyResult<String> {
     py.detach(|| {
-        let (v, dt) = outputs::views::compute(&run_dir, window, saturation)?;
+        let (v, dt) = outputs::views::compute(&run_dir, window, saturation).map_err(out_err)?;
         if let Some(out) = &out {
-            outputs::views::write(&v, out, dt)?;
+            staged(out, |d| outputs::views::write(&v, d, dt))?;
         }
         Ok(serde_json::to_string(&v).expect("views serialise"))
     })
-    .map_err(out_err)
 }
 
 /// A library message as Python's: the command's flags among `params` (`--tau 2: ...`,
@@ -176,6 +175,22 @@ const HESSIAN: &[&str] = &[
 const GEOMETRY: &[&str] = &["reference", "tau", "delta", "hessian_every"];
 const STABILITY: &[&str] = &["landscape"];
 const ROBUSTNESS: &[&str] = &["plants", "sizes", "attitude", "horizon", "seed"];
+
+/// Writes `out` as the commands do (`sweep::staged`): into a hidden sibling first, then moved
+/// in, so a failure on the way leaves `out` as it was.
+pub(crate) fn staged(
+    out: &Path,
+    write: impl FnOnce(&Path) -> Result<(), outputs::Error>,
+) -> PyResult<()> {
+    sweep::staged(out, |d| {
+        write(d).map_err(|e| match e {
+            outputs::Error::Input(m) => sweep::usage(m),
+            // a file that cannot be written stays an OSError
+            outputs::Error::Output(m) => anyhow::anyhow!(m),
+        })
+    })
+    .map_err(|e| crate::engine::engine_err(e, &["out"]))
+}
 
 /// The run in `dir`, opened as the commands open it.
 pub(crate) fn open_run(dir: &Path) -> PyResult<run::Run> {
@@ -252,7 +267,7 @@ pub(crate) fn hessian<'py>(
         let r = open_run(&run_dir)?;
         let h = landscape::hessian::analyse(&r, &o).map_err(|e| input_err(&e.0, HESSIAN))?;
         if let Some(out) = &out {
-            outputs::plots::write_hessian(&h, out).map_err(out_err)?;
+            staged(out, |d| outputs::plots::write_hessian(&h, d))?;
         }
         Ok(h)
     })?;
@@ -292,7 +307,7 @@ pub(crate) fn geometry(
             dynamics::plasticity::plasticity_with(&r, &label, tau, delta, hessian_every, &|| {})
                 .map_err(|e| input_err(&e.0, GEOMETRY))?;
         if let Some(out) = &out {
-            outputs::plots::write_geometry(&g, out).map_err(out_err)?;
+            staged(out, |d| outputs::plots::write_geometry(&g, d))?;
         }
         Ok(serde_json::to_string(&g).expect("geometry serialises"))
     })
@@ -318,7 +333,7 @@ pub(crate) fn stability(
             .collect::<PyResult<Vec<_>>>()?;
         let s = eval::stability::stability(&r).map_err(|e| input_err(&e.0, STABILITY))?;
         if let Some(out) = &out {
-            outputs::plots::write_stability(&s, &lands, out).map_err(out_err)?;
+            staged(out, |d| outputs::plots::write_stability(&s, &lands, d))?;
         }
         Ok(serde_json::to_string(&s).expect("stability serialises"))
     })
@@ -357,8 +372,10 @@ pub(crate) fn robustness<'py>(
         let rb = eval::robustness::robustness(&r, &opts, &|| {})
             .map_err(|e| input_err(&e.0, ROBUSTNESS))?;
         if let Some(out) = &out {
-            rb.write(out).map_err(|e| PyOSError::new_err(e.0))?;
-            outputs::plots::robustness(&rb.json, out).map_err(out_err)?;
+            staged(out, |d| {
+                rb.write(d).map_err(|e| outputs::Error::Output(e.0))?;
+                outputs::plots::robustness(&rb.json, d)
+            })?;
         }
         Ok(rb)
     })?;

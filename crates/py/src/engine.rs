@@ -96,9 +96,13 @@ fn interruptible<T: Send>(
             .unwrap_or_else(|_| Err(anyhow::anyhow!("the engine's work panicked")))
     });
     stop.store(false, Ordering::Relaxed);
-    match interrupt {
-        Some(e) => Err(e),
-        None => Ok(r),
+    match (interrupt, r) {
+        // the engine's own word on what was cut off and how to finish it
+        (Some(_), Err(e)) if e.downcast_ref::<sweep::Interrupted>().is_some() => {
+            Err(PyKeyboardInterrupt::new_err(e.to_string()))
+        }
+        (Some(e), _) => Err(e),
+        (None, r) => Ok(r),
     }
 }
 
