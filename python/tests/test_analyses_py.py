@@ -157,3 +157,20 @@ def test_out_that_is_a_file_raises_value_error(spacecraft, tmp_path):
     f.write_text("")
     with pytest.raises(ValueError, match="^out = "):
         rlscape.stability(spacecraft, out=f)
+
+
+def test_landscape_and_views_write_the_commands_files(spacecraft, tmp_path):
+    for net in ("critic", "actor"):
+        land = rlscape.landscape(spacecraft, out=tmp_path / f"py-{net}", net=net, grid=7, directions="random",
+                                 seed=3)
+        sh("landscape", spacecraft, "--out", tmp_path / f"cli-{net}", "--net", net, "--grid", "7",
+           "--directions", "random", "--seed", "3")
+        names = same_files(tmp_path / f"py-{net}", tmp_path / f"cli-{net}")
+        assert Path("landscape.json") in names
+        j = json.loads((tmp_path / f"cli-{net}" / "landscape.json").read_text())
+        np.testing.assert_array_equal(land.alpha, j["alpha"])
+        assert land.json["indices"] == j["indices"]
+    v = rlscape.views(spacecraft, out=tmp_path / "py-views", window=50)
+    sh("views", spacecraft, "--out", tmp_path / "cli-views", "--window", "50")
+    assert Path("views.json") in same_files(tmp_path / "py-views", tmp_path / "cli-views")
+    assert v == json.loads((tmp_path / "cli-views" / "views.json").read_text())
