@@ -1,6 +1,6 @@
 //! `docs/reference.md`, generated from the clap definitions in `args.rs`, so the command
 //! reference has one source. The test fails when the committed file is stale;
-//! `RLSCAPE_BLESS=1 cargo test --release -p rlscape --bin rlscape reference` rewrites it.
+//! `RLSCAPE_BLESS=1 cargo test --release -p rlscape --lib reference` rewrites it.
 
 use clap::{Arg, Command};
 
@@ -101,7 +101,7 @@ mod tests {
         let committed = std::fs::read_to_string(&path).unwrap_or_default();
         assert!(
             committed == made,
-            "docs/reference.md is stale: run `RLSCAPE_BLESS=1 cargo test --release -p rlscape --bin rlscape reference` and commit it"
+            "docs/reference.md is stale: run `RLSCAPE_BLESS=1 cargo test --release -p rlscape --lib reference` and commit it"
         );
     }
 }
