@@ -433,6 +433,27 @@ fn run_one(plan: &Plan, spec: &RunSpec, cfg: &agents::Config, out: &Path) -> Run
     r
 }
 
+/// The command the Slurm scripts run: `$RLSCAPE_EXE` when it is set, else this process's own
+/// executable. The Python package's `rlscape` console script (python/rlscape/cli.py) sets
+/// `RLSCAPE_EXE` to itself, since the process's executable is then the Python interpreter, which
+/// the scripts cannot run as `rlscape`; a user may set it too, to name the command the cluster's
+/// nodes run. It must name an existing file, made absolute here, as the array's tasks start
+/// elsewhere.
+fn slurm_exe() -> Result<PathBuf> {
+    match std::env::var_os("RLSCAPE_EXE") {
+        Some(p) if !p.is_empty() => std::fs::canonicalize(&p)
+            .ok()
+            .filter(|p| p.is_file())
+            .ok_or_else(|| {
+                usage(format!(
+                    "RLSCAPE_EXE={}: not a file; name the rlscape command the Slurm scripts run, or unset it",
+                    Path::new(&p).display()
+                ))
+            }),
+        _ => std::env::current_exe().context("the rlscape binary's path"),
+    }
+}
+
 /// `rlscape sweep PLAN --out DIR --slurm [--submit]`: DIR/sweep.sbatch, an array of `tasks`
 /// shards of `cpus` cores each, and DIR/merge.sbatch, to run after it; submitted (the merge
 /// with `--dependency=afterok` on the array) with `submit`.
@@ -491,10 +512,10 @@ pub(crate) fn slurm_prepared(
             )));
         }
     }
+    let exe = slurm_exe()?;
     claim_out(out, &p, true)?;
     std::fs::create_dir_all(out.join("slurm"))
         .with_context(|| format!("{}: cannot create", out.display()))?;
-    let exe = std::env::current_exe().context("the rlscape binary's path")?;
     let out_abs =
         std::fs::canonicalize(out).with_context(|| format!("{}: cannot resolve", out.display()))?;
     let plan_abs = plan_abs.map_or_else(|| out_abs.join("plan.toml"), Path::to_path_buf);
