@@ -28,6 +28,16 @@ pub(crate) fn out_err(e: outputs::Error) -> PyErr {
     }
 }
 
+/// `cli(argv)`: the `rlscape` command line run in this process on `argv` (the program's name
+/// first), returning its exit code, as the binary would exit. The package's `rlscape` console
+/// script (python/rlscape/cli.py) calls it, so a wheel carries the whole command line. The GIL
+/// is released while it runs; it prints to the process's stdout and stderr, and is meant to be
+/// called once per process (Ctrl-C handlers, the `--threads` pool).
+#[pyfunction]
+fn cli(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> i32 {
+    i32::from(py.detach(|| rlscape_cli::main_with(argv)))
+}
+
 #[pymodule]
 fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // the products' kernels are chosen once per process: a bad RLSCAPE_GEMM fails the import
@@ -43,6 +53,7 @@ fn _rlscape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policies::actor_plane, m)?)?;
     m.add_class::<policies::Policies>()?;
     m.add_function(wrap_pyfunction!(policies::write_gym_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(cli, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("FORMAT", run::FORMAT)?;
     Ok(())

@@ -1,0 +1,5 @@
+"""``python -m rlscape``: the ``rlscape`` command (rlscape.cli)."""
+
+from .cli import main
+
+main()
