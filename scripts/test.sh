@@ -3,9 +3,9 @@
 # The Python tests run in a virtualenv outside the work tree ($RLSCAPE_VENV, by default
 # ~/.cache/rlscape/venv), created on first use and reused after, with the pinned packages of
 # python/requirements-test.txt (torch's first install takes minutes); the package itself is
-# rebuilt from this checkout every time. It ends by saying what was skipped and why (a test
-# that cannot reach Slurm, Chromium or a CPU's kernels passes early, and cargo hides its note),
-# then one line counting every test.
+# built from this checkout every time, as the wheel a user installs, and installed from it. It
+# ends by saying what was skipped and why (a test that cannot reach Slurm, Chromium or a CPU's
+# kernels passes early, and cargo hides its note), then one line counting every test.
 #
 # `scripts/test.sh --fast`, which is `cargo test --release --workspace`, is the fast tier (a few
 # minutes, no Python, no Slurm, no browser): every crate's unit and oracle tests (PyTorch, scipy
@@ -31,8 +31,14 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 export PATH="$venv/bin:$PATH"
 "$venv/bin/pip" install -q -r python/requirements-test.txt
-# maturin comes from the requirements: no isolated build environment to download each time
-"$venv/bin/pip" install -q --no-build-isolation --force-reinstall --no-deps ./python
+# the wheel a pip user gets, built once: abi3 (every CPython from 3.9), manylinux2014 (glibc
+# 2.17) through zig, kernels chosen at run time. It is what the test virtualenv runs, and
+# python/tests/test_wheel.py installs the same file into a fresh virtualenv without cargo.
+# maturin and zig come from the requirements: no isolated build environment to download
+(cd python && "$venv/bin/maturin" build -q --release --zig --compatibility manylinux2014 -o "$work/wheel")
+wheel="$(ls "$work"/wheel/rlscape-*.whl)"
+"$venv/bin/pip" install -q --force-reinstall --no-deps "$wheel"
+export RLSCAPE_WHEEL="$wheel"
 RLSCAPE_BIN="$PWD/target/release/rlscape" "$venv/bin/python" -m pytest python/tests -q -rs 2>&1 \
   | tee "$work/pytest.log"
 # the closing summary: what was skipped and why, then the counts (a Rust test that returned
