@@ -92,6 +92,18 @@ def _check(name: str, v: Any, least: int) -> int:
     return int(v)
 
 
+def _counts(grid, episodes, n_envs, seed, horizon):
+    """The whole-number arguments of a surface or scan, checked."""
+    return (_check("grid", grid, 3), _check("episodes", episodes, 1), _check("n_envs", n_envs, 1),
+            _check("seed", seed, 0), None if horizon is None else _check("horizon", horizon, 1))
+
+
+def _plant_precision(precision):
+    if precision != "run":
+        raise ValueError(f"precision = {precision!r}: a plant's episodes compute as `rlscape surface` does; "
+                         "leave precision out")
+
+
 def surface(
     run_dir: str | os.PathLike,
     env: Optional[Callable[[], Any]] = None,
@@ -117,12 +129,7 @@ def surface(
     Without ``env``, the run's own plant (a run of ``rlscape train``) is flown as ``rlscape
     surface`` flies it — K episodes from the plant's initial state moved by ±``spread`` — and a
     :class:`Surface` returned; ``n_envs`` does not apply."""
-    grid = _check("grid", grid, 3)
-    episodes = _check("episodes", episodes, 1)
-    n_envs = _check("n_envs", n_envs, 1)
-    seed = _check("seed", seed, 0)
-    if horizon is not None:
-        horizon = _check("horizon", horizon, 1)
+    grid, episodes, n_envs, seed, horizon = _counts(grid, episodes, n_envs, seed, horizon)
     if env is None:
         return _plant_surface(run_dir, out, directions, reference, grid, episodes, horizon, spread, seed,
                               half_width, precision)
@@ -333,9 +340,7 @@ class Scan:
 
 def _plant_surface(run_dir, out, directions, reference, grid, episodes, horizon, spread, seed, half_width,
                    precision):
-    if precision != "run":
-        raise ValueError(f"precision = {precision!r}: a plant's episodes compute as `rlscape surface` does; "
-                         "leave precision out")
+    _plant_precision(precision)
     with _no_plant_says_env():
         d = _rlscape.plant_surface(os.fspath(run_dir), None if out is None else os.fspath(out), directions,
                                    reference, grid, episodes, horizon, float(spread), seed, half_width)
@@ -385,19 +390,12 @@ def scan(
     on the environment ``env()`` makes — episode k reset with seed ``seed + k`` — or, without
     ``env``, on the run's own plant as ``rlscape surface --scan gradient`` scores it. With
     ``out``, writes scan.json, scan.safetensors and the figure there."""
-    grid = _check("grid", grid, 3)
-    episodes = _check("episodes", episodes, 1)
-    n_envs = _check("n_envs", n_envs, 1)
-    seed = _check("seed", seed, 0)
-    if horizon is not None:
-        horizon = _check("horizon", horizon, 1)
+    grid, episodes, n_envs, seed, horizon = _counts(grid, episodes, n_envs, seed, horizon)
     if not (isinstance(max_step, (int, float)) and np.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step = {max_step!r}: give a positive step (1 by default)")
     o = None if out is None else os.fspath(out)
     if env is None:
-        if precision != "run":
-            raise ValueError(f"precision = {precision!r}: a plant's episodes compute as `rlscape surface` does; "
-                             "leave precision out")
+        _plant_precision(precision)
         with _no_plant_says_env():
             d = _rlscape.plant_scan(os.fspath(run_dir), o, reference, grid, float(max_step), episodes, horizon,
                                     float(spread), seed)

@@ -53,6 +53,9 @@ def test_bad_surface_arguments_are_the_commands_lines(spacecraft, tmp_path):  # 
         rlscape.surface(spacecraft, grid=3, episodes=1, spread=-1.0)
     with pytest.raises(ValueError, match="max_step = 0"):
         rlscape.scan(spacecraft, grid=3, max_step=0.0)
+    for f in (rlscape.surface, rlscape.scan):
+        with pytest.raises(ValueError, match="precision = 'f64': a plant's episodes"):
+            f(spacecraft, grid=3, precision="f64")
     (tmp_path / "file").write_text("")
     with pytest.raises(ValueError, match="out = .*file: is a file"):
         rlscape.surface(spacecraft, grid=3, episodes=1, out=tmp_path / "file")
