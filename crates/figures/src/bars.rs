@@ -6,6 +6,7 @@ use crate::common::{
     TICK,
 };
 use crate::stroke::Stroke;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -49,12 +50,71 @@ impl Figure for Bars<'_> {
         } else {
             y
         };
-        let mut chart = ChartBuilder::on(&area)
-            .margin(15)
-            .margin_right(30)
-            .x_label_area_size(50)
-            .y_label_area_size(80)
-            .build_cartesian_2d(0.5..n.max(1) as f64 + 0.5, y)?;
+        let x = 0.5..n.max(1) as f64 + 0.5;
+        let build = |top: f64| {
+            ChartBuilder::on(&area)
+                .margin(15)
+                .margin_right(30)
+                .x_label_area_size(50)
+                .y_label_area_size(80)
+                .build_cartesian_2d(x.clone(), y.start..top)
+        };
+        let mut chart = build(y.end)?;
+        // leave a gap between bars only while they are wide enough to show it
+        let px_per_bar = chart.plotting_area().dim_in_pixel().0 as f64 / n.max(1) as f64;
+        let half = if px_per_bar >= 5.0 { 0.4 } else { 0.5 };
+        let w = (n / 20).max(3);
+        let mean = (n >= 20).then(|| running_mean(self.values, w));
+        let label = format!("running mean ({w} episodes)");
+        // the legend where it hides no bar and no stretch of the mean, else above them all
+        let mut spot = None;
+        if let Some(m) = &mean {
+            let size = crate::legend::size(&[&label]);
+            let (pw, ph) = chart.plotting_area().dim_in_pixel();
+            let marks =
+                |chart: &ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>| {
+                    let (bx, by) = chart.plotting_area().get_base_pixel();
+                    let px = |p: (f64, f64)| {
+                        let (a, b) = chart.backend_coord(&p);
+                        (a - bx, b - by)
+                    };
+                    let mut out = vec![];
+                    for (i, &v) in self.values.iter().enumerate().filter(|(_, v)| finite(**v)) {
+                        let x = (i + 1) as f64;
+                        // a bar's outline and its middle, top to bottom
+                        let (l, r) = (px((x - half, v)), px((x + half, 0.0)));
+                        crate::legend::sample(
+                            &[(l.0, l.1), (r.0, l.1), (r.0, r.1), (l.0, r.1), (l.0, l.1)],
+                            &mut out,
+                        );
+                        crate::legend::sample(&[px((x, v)), px((x, 0.0))], &mut out);
+                    }
+                    let line: Vec<(i32, i32)> = m.iter().map(|&p| px(p)).collect();
+                    crate::legend::sample(&line, &mut out);
+                    out
+                };
+            let pw_ph = (pw as i32, ph as i32);
+            spot = crate::legend::clear_spot(&marks(&chart), pw_ph, size);
+            if spot.is_none() {
+                let max = self
+                    .values
+                    .iter()
+                    .copied()
+                    .chain(m.iter().map(|p| p.1))
+                    .filter(|v| finite(*v))
+                    .fold(y.start, f64::max);
+                let top = crate::legend::raise(
+                    y.start,
+                    y.end,
+                    max,
+                    crate::legend::band(size.1),
+                    ph as f64,
+                    false,
+                );
+                chart = build(top)?;
+                spot = crate::legend::clear_spot(&marks(&chart), pw_ph, size);
+            }
+        }
         let x_fmt = |v: &f64| match (v - v.round()).abs() < 1e-9 {
             true => format!("{}", v.round()),
             false => String::new(),
@@ -77,9 +137,6 @@ impl Figure for Bars<'_> {
             return note(&chart.plotting_area().strip_coord_spec(), NO_DATA);
         }
 
-        // leave a gap between bars only while they are wide enough to show it
-        let px_per_bar = chart.plotting_area().dim_in_pixel().0 as f64 / n as f64;
-        let half = if px_per_bar >= 5.0 { 0.4 } else { 0.5 };
         let bars = self.values.iter().enumerate().filter(|(_, &v)| finite(v));
         chart.draw_series(bars.map(|(i, &v)| {
             let x = (i + 1) as f64;
@@ -88,15 +145,15 @@ impl Figure for Bars<'_> {
                 palette(0).mix(0.85).filled(),
             )
         }))?;
-        if n >= 20 {
-            let w = (n / 20).max(3);
-            let mean = palette(1).stroke_width(3);
+        if let Some(m) = mean {
+            let style = palette(1).stroke_width(3);
             let clip = chart.plotting_area().get_pixel_range();
             chart
-                .draw_series([Stroke::new(running_mean(self.values, w), mean, clip)])?
-                .label(format!("running mean ({w} episodes)"))
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], mean));
-            legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+                .draw_series([Stroke::new(m, style, clip)])?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], style));
+            let (x, y) = spot.unwrap_or((10, 10));
+            legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
         }
         Ok(())
     }

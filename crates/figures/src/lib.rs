@@ -9,6 +9,8 @@ mod bars;
 mod common;
 mod contour;
 mod curve;
+mod legend;
+pub mod lint;
 mod panels;
 mod scatter;
 mod space;

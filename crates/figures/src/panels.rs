@@ -3,12 +3,13 @@
 //! break a line instead of ending it.
 
 use crate::common::{
-    finite, font, legend, log_range, loggable, note, padded_range, palette, quiet_corner, tick,
-    DrawResult, Figure, AXIS, NO_DATA, TICK,
+    finite, font, legend, log_range, loggable, note, padded_range, palette, tick, DrawResult,
+    Figure, AXIS, NO_DATA, TICK,
 };
 use crate::stroke::Stroke;
 use crate::Panel;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::CoordTranslate;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
@@ -71,11 +72,12 @@ impl Figure for Panels<'_> {
                 x: x.clone(),
                 x_label: last.then_some(self.x_label),
             };
-            if panel.log_y {
-                draw.draw(sub, log_range(ys).log_scale(), true)?;
+            let r = if panel.log_y {
+                log_range(ys)
             } else {
-                draw.draw(sub, padded_range(ys, 0.05).unwrap_or(0.0..1.0), false)?;
-            }
+                padded_range(ys, 0.05).unwrap_or(0.0..1.0)
+            };
+            draw.draw(sub, r, panel.log_y)?;
         }
         Ok(())
     }
@@ -90,20 +92,104 @@ struct PanelDraw<'a> {
 }
 
 impl PanelDraw<'_> {
-    fn draw<DB, Y>(&self, area: &DrawingArea<DB, Shift>, y: Y, log: bool) -> DrawResult
+    /// The panel with its y range `y`; when it has a legend and no spot of the plot is free of
+    /// the lines, the range's top is raised until a band above them is.
+    fn draw<DB>(&self, area: &DrawingArea<DB, Shift>, y: Range<f64>, log: bool) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
+        let area = area.titled(&self.panel.title, font(AXIS))?;
+        let names: Vec<&str> = self.panel.series.iter().map(|s| s.name.as_str()).collect();
+        let size = crate::legend::size(&names);
+        let mut top = y.end;
+        if names.len() > 1 {
+            let (marks, (pw, ph)) = if log {
+                self.marks(
+                    &self
+                        .builder(&area)
+                        .build_cartesian_2d(self.x.clone(), y.clone().log_scale())?,
+                )
+            } else {
+                self.marks(
+                    &self
+                        .builder(&area)
+                        .build_cartesian_2d(self.x.clone(), y.clone())?,
+                )
+            };
+            if crate::legend::clear_spot(&marks, (pw, ph), size).is_none() {
+                let max = self
+                    .runs
+                    .iter()
+                    .flatten()
+                    .flatten()
+                    .map(|p| p.1)
+                    .fold(y.start, f64::max);
+                top = crate::legend::raise(
+                    y.start,
+                    y.end,
+                    max,
+                    crate::legend::band(size.1),
+                    f64::from(ph),
+                    log,
+                );
+            }
+        }
+        if log {
+            self.draw_in(&area, (y.start..top).log_scale(), true, size)
+        } else {
+            self.draw_in(&area, y.start..top, false, size)
+        }
+    }
+
+    fn builder<'a, 'b, DB: DrawingBackend>(
+        &self,
+        area: &'a DrawingArea<DB, Shift>,
+    ) -> ChartBuilder<'a, 'b, DB> {
+        let mut b = ChartBuilder::on(area);
+        b.margin(8)
+            .margin_right(25)
+            .y_label_area_size(85)
+            .x_label_area_size(if self.x_label.is_some() { 50 } else { 0 });
+        b
+    }
+
+    /// The lines' pixels on `chart`, relative to its plot, sampled every 2 px; and the plot's size.
+    fn marks<DB, CT>(&self, chart: &ChartContext<'_, DB, CT>) -> (Vec<(i32, i32)>, (i32, i32))
+    where
+        DB: DrawingBackend,
+        CT: CoordTranslate<From = (f64, f64)>,
+    {
+        let (bx, by) = chart.plotting_area().get_base_pixel();
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let mut out = vec![];
+        for r in self.runs.iter().flatten() {
+            let line: Vec<(i32, i32)> = r
+                .iter()
+                .map(|p| {
+                    let (a, b) = chart.as_coord_spec().translate(p);
+                    (a - bx, b - by)
+                })
+                .collect();
+            crate::legend::sample(&line, &mut out);
+        }
+        (out, (pw as i32, ph as i32))
+    }
+
+    fn draw_in<DB, Y>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        y: Y,
+        log: bool,
+        legend_size: (i32, i32),
+    ) -> DrawResult
     where
         DB: DrawingBackend,
         DB::ErrorType: 'static,
         Y: AsRangedCoord<Value = f64>,
         Y::CoordDescType: ValueFormatter<f64>,
     {
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.panel.title, font(AXIS))
-            .margin(8)
-            .margin_right(25)
-            .y_label_area_size(85)
-            .x_label_area_size(if self.x_label.is_some() { 50 } else { 0 })
-            .build_cartesian_2d(self.x.clone(), y)?;
+        let mut chart = self.builder(area).build_cartesian_2d(self.x.clone(), y)?;
         let x_span = self.x.end - self.x.start;
         let y_span = if log {
             0.0
@@ -146,16 +232,9 @@ impl PanelDraw<'_> {
             chart.draw_series(singles.map(|r| Circle::new(r[0], 3, palette(k).filled())))?;
         }
         if self.panel.series.len() > 1 {
-            let (xr, yr) = (&self.x, chart.y_range());
-            let (y0, y1) = (yr.start, yr.end);
-            let norm_y = |y: f64| match log {
-                true => (y.log10() - y0.log10()) / (y1.log10() - y0.log10()),
-                false => (y - y0) / (y1 - y0),
-            };
-            let pts = self.runs.iter().flatten().flatten();
-            let pos =
-                quiet_corner(pts.map(|&(x, y)| ((x - xr.start) / (xr.end - xr.start), norm_y(y))));
-            legend(&mut chart, pos)?;
+            let (marks, plot) = self.marks(&chart);
+            let (x, y) = crate::legend::clear_spot(&marks, plot, legend_size).unwrap_or((10, 10));
+            legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
         }
         Ok(())
     }

@@ -24,6 +24,23 @@ fn font() -> &'static FontRef<'static> {
     })
 }
 
+/// The advance width in pixels of `text` at font size `size` in the bundled font (kerned), as
+/// the PNGs draw it.
+pub(crate) fn width(text: &str, size: f64) -> f64 {
+    let scaled = font().as_scaled(size as f32);
+    let mut prev = None;
+    let mut w = 0.0f32;
+    for c in text.chars() {
+        let id = scaled.glyph_id(c);
+        if let Some(p) = prev {
+            w += scaled.kern(p, id);
+        }
+        w += scaled.h_advance(id);
+        prev = Some(id);
+    }
+    f64::from(w)
+}
+
 /// Makes the bundled font available to plotters; call before drawing anything.
 pub(crate) fn register() {
     font();
