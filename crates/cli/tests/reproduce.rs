@@ -37,6 +37,24 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // the figure lint (issue 34) over every figure the chapter writes: nothing off the canvas,
+    // no two labels of an axis alike, no legend over data, every axis titled. The landscapes'
+    // own figures (contour, surface, surface_log: their colour bars and 3-D ticks) and the
+    // over-training strips are still being reworked there, and are left out until they pass
+    let pending = |p: &Path| {
+        let name = p.file_stem().and_then(|n| n.to_str()).unwrap_or("");
+        matches!(name, "contour" | "surface" | "surface_log") || name.starts_with("over-training-")
+    };
+    let found: Vec<String> = figures::lint::lint_dir(&out)
+        .unwrap()
+        .into_iter()
+        .filter(|(p, _)| !pending(p))
+        .flat_map(|(p, f)| f.into_iter().map(move |x| format!("{}: {x}", p.display())))
+        .collect();
+    assert!(found.is_empty(), "{}", found.join("\n"));
+    assert!(out
+        .join("figures/basin_area_total-vs-jh-critic-final-pca.svg")
+        .exists());
     // the mid-learning landscape: at the episode by which half the critic's path length is
     // done, computed here from the run's own weight norms' snapshots in the result
     let res = json(&out.join("results/ch2-adhdp-spacecraft.seed0.json"));

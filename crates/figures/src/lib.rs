@@ -330,6 +330,37 @@ pub fn scatter_2d(
     )
 }
 
+/// One category of a [`scatter_groups`] figure: its points, its name in the key, its colour
+/// (an index into the figures' palette) and whether its markers are rings (else discs).
+#[derive(Clone, Debug)]
+pub struct Group {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub colour: usize,
+    pub hollow: bool,
+}
+
+/// Points of several categories (settings × outcomes, say), each group its own colour and
+/// marker, named in a key beside the plot; the x axis logarithmic when every x is positive and
+/// they span three decades or more. Non-finite points are skipped.
+pub fn scatter_groups(
+    stem: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    groups: &[Group],
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &scatter::Groups {
+            title,
+            x_label,
+            y_label,
+            groups,
+        },
+    )
+}
+
 /// Points `[x, y, z, value]` as discs in 3-D (the view of [`line_3d`], axes named by `labels`),
 /// coloured viridis by `value` with a colour bar named `color_label`, drawn far to near.
 /// Points with a non-finite value are skipped; an SVG shows at most 20 000 discs, as in

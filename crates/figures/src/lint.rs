@@ -246,7 +246,8 @@ fn label(tag: &str, text: String) -> Option<Label> {
         "end" => Anchor::End,
         _ => Anchor::Start,
     };
-    let w = crate::text::width(&text, size);
+    // the PNG's extent, the wider of the two renderings (plotters writes font-size = size / 1.24)
+    let w = crate::text::width(&text, size * 1.24);
     // plotters' vertical anchors: top (dy 0.76em), centre (0.5ex), bottom (-0.5ex), baseline
     let (top, bottom) = match attr(tag, "dy").unwrap_or("") {
         "0.76em" => (y, y + size),
@@ -653,7 +654,7 @@ mod tests {
         let bar: String = ["223.3379", "223.3379", "223.3380"]
             .iter()
             .enumerate()
-            .map(|(k, v)| text(330.0, 250.0 - 80.0 * k as f64, "start", "0.5ex", v))
+            .map(|(k, v)| text(318.0, 250.0 - 80.0 * k as f64, "start", "0.5ex", v))
             .collect::<String>()
             + &text(350.0, 20.0, "middle", "0.76em", "actor loss");
         let f = lint_svg(&chart(&bar));
@@ -666,7 +667,7 @@ mod tests {
         let bar: String = ["+0", "+1e-12", "+2e-12"]
             .iter()
             .enumerate()
-            .map(|(k, v)| text(330.0, 250.0 - 80.0 * k as f64, "start", "0.5ex", v))
+            .map(|(k, v)| text(318.0, 250.0 - 80.0 * k as f64, "start", "0.5ex", v))
             .collect::<String>()
             + &text(330.0, 20.0, "middle", "0.76em", "loss − 223.3");
         assert_eq!(lint_svg(&chart(&bar)), vec![]);

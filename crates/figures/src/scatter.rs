@@ -254,6 +254,143 @@ impl Figure for Scatter3d<'_> {
     }
 }
 
+/// A scatter of categories (issue 34): each group its own colour and marker, filled or a ring,
+/// named in a legend beside the plot (so it covers no point); the x axis logarithmic when the
+/// values are positive and span three decades or more.
+pub(crate) struct Groups<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub groups: &'a [crate::Group],
+}
+
+/// Whether `xs` (finite) call for a log axis: all positive, spanning ≥ 10³.
+fn decades(xs: &[f64]) -> bool {
+    let (lo, hi) = xs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    lo > 0.0 && loggable(lo) && loggable(hi) && hi / lo >= 1e3
+}
+
+impl Groups<'_> {
+    fn plot<DB, X>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        x: X,
+        x_span: f64,
+        y: Range<f64>,
+    ) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+        X: AsRangedCoord<Value = f64>,
+        X::CoordDescType: ValueFormatter<f64>,
+    {
+        let mut chart = ChartBuilder::on(area)
+            .margin(15)
+            .margin_right(20)
+            .x_label_area_size(50)
+            .y_label_area_size(85)
+            .build_cartesian_2d(x, y.clone())?;
+        let y_span = y.end - y.start;
+        let x_fmt = |v: &f64| tick(*v, x_span);
+        let y_fmt = |v: &f64| tick(*v, y_span);
+        chart
+            .configure_mesh()
+            .light_line_style(BLACK.mix(0.04))
+            .bold_line_style(BLACK.mix(0.12))
+            .label_style(font(TICK))
+            .axis_desc_style(font(AXIS))
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .x_desc(self.x_label)
+            .y_desc(self.y_label)
+            .x_labels(10)
+            .y_labels(8)
+            .draw()?;
+        for g in self.groups {
+            let c = crate::common::palette(g.colour);
+            let pts = g.points.iter().filter(|p| finite(p.0) && finite(p.1));
+            if g.hollow {
+                chart.draw_series(pts.map(|&p| Circle::new(p, 5, c.stroke_width(2))))?;
+            } else {
+                chart.draw_series(pts.map(|&p| Circle::new(p, 5, c.filled())))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The legend in its own column: a marker and the group's name a row.
+    fn key<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        for (k, g) in self.groups.iter().enumerate() {
+            let y = 70 + 24 * k as i32;
+            let c = crate::common::palette(g.colour);
+            let style = if g.hollow {
+                c.stroke_width(2)
+            } else {
+                c.filled()
+            };
+            area.draw(&Circle::new((14, y), 5, style))?;
+            area.draw(&Text::new(
+                g.name.clone(),
+                (28, y),
+                font(TICK).pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Left,
+                    plotters::style::text_anchor::VPos::Center,
+                )),
+            ))?;
+        }
+        Ok(())
+    }
+}
+
+impl Figure for Groups<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = root.titled(self.title, font(26))?;
+        let pts: Vec<(f64, f64)> = self
+            .groups
+            .iter()
+            .flat_map(|g| g.points.iter().copied())
+            .filter(|p| finite(p.0) && finite(p.1))
+            .collect();
+        let xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
+        let (Some(x), Some(y)) = (
+            padded_range(xs.iter().copied(), 0.04),
+            padded_range(pts.iter().map(|p| p.1), 0.04),
+        ) else {
+            return note(&area, NO_DATA);
+        };
+        // the key's column: as wide as its longest name
+        let widest = self
+            .groups
+            .iter()
+            .map(|g| crate::text::width(&g.name, f64::from(TICK)))
+            .fold(0.0, f64::max);
+        let side = (widest + 45.0).clamp(120.0, 420.0) as u32;
+        let (w, _) = area.dim_in_pixel();
+        let (main, key) = area.split_horizontally(w.saturating_sub(side));
+        if decades(&xs) {
+            self.plot(&main, log_range(xs.iter().copied()).log_scale(), 0.0, y)?;
+        } else {
+            let span = x.end - x.start;
+            self.plot(&main, x, span, y)?;
+        }
+        self.key(&key)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

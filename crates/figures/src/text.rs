@@ -24,8 +24,9 @@ fn font() -> &'static FontRef<'static> {
     })
 }
 
-/// The advance width in pixels of `text` at font size `size` in the bundled font (kerned), as
-/// the PNGs draw it.
+/// The advance width in pixels of `text` drawn in the PNGs with a plotters text style of size
+/// `size` (the bundled font, kerned): [`Glyphs`] scales glyphs by `size` as ab_glyph's pixel
+/// height. An SVG's `font-size` is that size / 1.24 (plotters writes it so).
 pub(crate) fn width(text: &str, size: f64) -> f64 {
     let scaled = font().as_scaled(size as f32);
     let mut prev = None;

@@ -70,3 +70,63 @@ fn a_panels_legend_covers_no_line() {
     );
     assert_eq!(legend_findings(&svg), Vec::<String>::new());
 }
+
+#[test]
+fn a_scatter_of_settings_and_outcomes_names_each_in_a_key_beside_it() {
+    let d = tempfile::tempdir().unwrap();
+    // an index over six decades (a basin's area), two settings, each with runs that failed
+    let pts = |k: f64| -> Vec<(f64, f64)> {
+        (0..6)
+            .map(|i| (10f64.powi(i) * k, 0.1 * i as f64 + k))
+            .collect()
+    };
+    let groups = [
+        figures::Group {
+            name: "ch2-adhdp-cartpole: succeeded (6)".into(),
+            points: pts(1.0),
+            colour: 0,
+            hollow: false,
+        },
+        figures::Group {
+            name: "ch2-adhdp-cartpole: failed (6)".into(),
+            points: pts(2.0),
+            colour: 0,
+            hollow: true,
+        },
+        figures::Group {
+            name: "ch2-adhdp-spacecraft: failed (6)".into(),
+            points: pts(3.0),
+            colour: 1,
+            hollow: true,
+        },
+    ];
+    figures::scatter_groups(
+        &d.path().join("s"),
+        "basin_area_total against J",
+        "basin_area_total",
+        "J",
+        &groups,
+    )
+    .unwrap();
+    let svg = svg_of(&d, "s");
+    assert_eq!(
+        lint_svg(&svg),
+        vec![],
+        "nothing off the canvas, over the data or untitled"
+    );
+    for g in &groups {
+        assert!(svg.contains(&g.name), "{} in the key", g.name);
+    }
+    // six decades on a log axis: its ticks step by powers of ten
+    assert!(
+        svg.contains(">\n1000\n<") && svg.contains(">\n1e5\n<"),
+        "log ticks"
+    );
+    // rings for the failed, discs for the succeeded, in the plot and in the key
+    let circles: Vec<&str> = svg.split("<circle").skip(1).collect();
+    let rings = circles
+        .iter()
+        .filter(|c| c.contains("fill=\"none\""))
+        .count();
+    assert_eq!((circles.len() - rings, rings), (6 + 1, 12 + 2));
+}

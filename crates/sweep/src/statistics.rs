@@ -522,23 +522,52 @@ pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> any
     if landscapes.is_empty() {
         return Ok(());
     }
+    // a setting is a config with its factor levels (the run's id without its seed); its runs
+    // one colour, a ring each for those that failed
+    let setting = |r: &RunResult| match r.levels.is_empty() {
+        true => r.config.clone(),
+        false => format!("{} {}", r.config, r.levels.join(" ")),
+    };
+    let mut settings: Vec<String> = results.iter().map(setting).collect();
+    settings.dedup();
+    let settings: Vec<String> = settings
+        .iter()
+        .enumerate()
+        .filter(|(k, s)| !settings[..*k].contains(s))
+        .map(|(_, s)| s.clone())
+        .collect();
     for l in &landscapes {
         for ix in INDICES {
-            let pts: Vec<[f64; 3]> = results
-                .iter()
-                .filter_map(|r| {
-                    let j = r.j_tilde_h?;
-                    Some([index(r, l, ix)?, j, if success(r) { 1.0 } else { 0.0 }])
-                })
-                .collect();
-            figures::scatter_2d(
+            let mut groups = vec![];
+            for (k, name) in settings.iter().enumerate() {
+                for ok in [true, false] {
+                    let points: Vec<(f64, f64)> = results
+                        .iter()
+                        .filter(|r| setting(r) == *name && success(r) == ok)
+                        .filter_map(|r| Some((index(r, l, ix)?, r.j_tilde_h?)))
+                        .collect();
+                    if points.is_empty() {
+                        continue;
+                    }
+                    let outcome = if ok { "succeeded" } else { "failed" };
+                    groups.push(figures::Group {
+                        name: match settings.len() {
+                            1 => format!("{outcome} ({})", points.len()),
+                            _ => format!("{name}: {outcome} ({})", points.len()),
+                        },
+                        points,
+                        colour: k,
+                        hollow: !ok,
+                    });
+                }
+            }
+            let n: usize = groups.iter().map(|g| g.points.len()).sum();
+            figures::scatter_groups(
                 &dir.join(format!("{ix}-vs-jh-{l}")),
-                &format!("{ix} at {l} against the run's J̃_H ({} runs)", pts.len()),
+                &format!("{ix} at {l} against the run's J̃_H ({n} runs)"),
                 ix,
                 "J̃_H",
-                "succeeded (1) / failed (0)",
-                &pts,
-                false,
+                &groups,
             )
             .map_err(err)?;
         }
