@@ -222,11 +222,10 @@ fn axis_of(l: &Label, axes: &[Axis]) -> Option<usize> {
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     axes.iter().position(|a| {
         if a.vertical {
-            let near = match l.anchor {
-                Anchor::End => a.at >= x1 - 1.0 && a.at - x1 < 30.0,
-                Anchor::Start => a.at <= x0 + 1.0 && x0 - a.at < 30.0,
-                Anchor::Middle => false,
-            };
+            // beside the line on either side, whichever way the text is anchored (plotters
+            // right-aligns some of a colour bar's labels and left-aligns others)
+            let near = l.anchor != Anchor::Middle
+                && (a.at >= x1 - 1.0 && a.at - x1 < 30.0 || a.at <= x0 + 1.0 && x0 - a.at < 30.0);
             near && cy >= a.from - 2.0 && cy <= a.to + 2.0
         } else {
             l.anchor == Anchor::Middle

@@ -24,6 +24,17 @@ pub(crate) struct Panels<'a> {
 const X_AXIS_ROOM: u32 = 55;
 
 impl Panel {
+    /// The series' distinct names in order of appearance: a colour and a legend entry each.
+    fn names(&self) -> Vec<&str> {
+        let mut out: Vec<&str> = vec![];
+        for s in &self.series {
+            if !out.contains(&s.name.as_str()) {
+                out.push(&s.name);
+            }
+        }
+        out
+    }
+
     fn usable(&self, (x, y): (f64, f64)) -> bool {
         finite(x) && finite(y) && (!self.log_y || loggable(y))
     }
@@ -63,6 +74,20 @@ impl Figure for Panels<'_> {
         let each = (area.dim_in_pixel().1.saturating_sub(X_AXIS_ROOM) / n).max(1);
         let breaks: Vec<u32> = (1..n).map(|i| i * each).collect();
         let areas = area.split_by_breakpoints::<u32, u32, _, _>([], breaks);
+        // a name in more than one panel (a setting's runs, panel by panel) keeps its colour
+        // across them, and every panel names what it shows
+        let everyone: Vec<Vec<&str>> = self.panels.iter().map(Panel::names).collect();
+        let mut shared: Vec<&str> = vec![];
+        for names in &everyone {
+            for n in names {
+                if !shared.contains(n) {
+                    shared.push(n);
+                }
+            }
+        }
+        let across = shared
+            .iter()
+            .any(|n| everyone.iter().filter(|ns| ns.contains(n)).count() > 1);
         for (i, ((panel, runs), sub)) in self.panels.iter().zip(&runs).zip(&areas).enumerate() {
             let last = i + 1 == n as usize;
             let ys = runs.iter().flatten().flatten().map(|p| p.1);
@@ -71,15 +96,32 @@ impl Figure for Panels<'_> {
                 runs,
                 x: x.clone(),
                 x_label: last.then_some(self.x_label),
+                colours: across.then_some(shared.as_slice()),
             };
-            let r = if panel.log_y {
-                log_range(ys)
-            } else {
-                padded_range(ys, 0.05).unwrap_or(0.0..1.0)
-            };
-            draw.draw(sub, r, panel.log_y)?;
+            // a log axis within one decade would show a single tick label (or none): linear
+            let logged = panel.log_y.then(|| log_range(ys.clone()));
+            match logged {
+                Some(r) if r.end >= 10.0 * r.start => draw.draw(sub, r, true)?,
+                _ => draw.draw(
+                    sub,
+                    readable(padded_range(ys, 0.05).unwrap_or(0.0..1.0)),
+                    false,
+                )?,
+            }
         }
         Ok(())
+    }
+}
+
+/// A range too narrow to read beside its magnitude (a saturated actor's 0.5 ± 1e-12, whose
+/// ticks came out as 0.499999999994, …) widened to ±0.05 % of it, so ticks need four digits.
+fn readable(r: Range<f64>) -> Range<f64> {
+    let (mid, half) = ((r.start + r.end) / 2.0, (r.end - r.start) / 2.0);
+    let least = 5e-4 * mid.abs();
+    if half < least {
+        mid - least..mid + least
+    } else {
+        r
     }
 }
 
@@ -89,6 +131,9 @@ struct PanelDraw<'a> {
     x: Range<f64>,
     /// Only the bottom panel carries the x tick labels and the x label.
     x_label: Option<&'a str>,
+    /// The figure's names in colour order, when names recur across panels: then a name's colour
+    /// is its place here, and a panel of one name has a legend too.
+    colours: Option<&'a [&'a str]>,
 }
 
 impl PanelDraw<'_> {
@@ -100,10 +145,10 @@ impl PanelDraw<'_> {
         DB::ErrorType: 'static,
     {
         let area = area.titled(&self.panel.title, font(AXIS))?;
-        let names: Vec<&str> = self.panel.series.iter().map(|s| s.name.as_str()).collect();
+        let names = self.panel.names();
         let size = crate::legend::size(&names);
         let mut top = y.end;
-        if names.len() > 1 {
+        if self.keyed(&names) {
             let (marks, (pw, ph)) = if log {
                 self.marks(
                     &self
@@ -140,6 +185,11 @@ impl PanelDraw<'_> {
         } else {
             self.draw_in(&area, y.start..top, false, size)
         }
+    }
+
+    /// Whether the panel has a legend: several names, or names that recur across panels.
+    fn keyed(&self, names: &[&str]) -> bool {
+        names.len() > 1 || self.colours.is_some() && !names.is_empty()
     }
 
     fn builder<'a, 'b, DB: DrawingBackend>(
@@ -218,20 +268,27 @@ impl PanelDraw<'_> {
             return note(&chart.plotting_area().strip_coord_spec(), NO_DATA);
         }
         let width = if longest > 1500 { 1 } else { 2 };
-        for (k, (series, runs)) in self.panel.series.iter().zip(self.runs).enumerate() {
+        // series of one name are one thing (a setting's runs): one colour, one legend entry
+        let names = self.panel.names();
+        let order = self.colours.unwrap_or(&names);
+        for (series, runs) in self.panel.series.iter().zip(self.runs) {
+            let k = order.iter().position(|n| *n == series.name).unwrap_or(0);
+            let first = self.panel.series.iter().position(|s| s.name == series.name);
             let style = palette(k).stroke_width(width);
             let clip = chart.plotting_area().get_pixel_range();
             let lines = runs
                 .iter()
                 .map(|r| Stroke::new(r.iter().copied(), style, clip.clone()));
             let anno = chart.draw_series(lines)?;
-            anno.label(&series.name).legend(move |(x, y)| {
-                PathElement::new([(x, y), (x + 22, y)], palette(k).stroke_width(3))
-            });
+            if first.is_some_and(|f| std::ptr::eq(&self.panel.series[f], series)) {
+                anno.label(&series.name).legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 22, y)], palette(k).stroke_width(3))
+                });
+            }
             let singles = runs.iter().filter(|r| r.len() == 1);
             chart.draw_series(singles.map(|r| Circle::new(r[0], 3, palette(k).filled())))?;
         }
-        if self.panel.series.len() > 1 {
+        if self.keyed(&names) {
             let (marks, plot) = self.marks(&chart);
             let (x, y) = crate::legend::clear_spot(&marks, plot, legend_size).unwrap_or((10, 10));
             legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;

@@ -130,3 +130,116 @@ fn a_scatter_of_settings_and_outcomes_names_each_in_a_key_beside_it() {
         .count();
     assert_eq!((circles.len() - rings, rings), (6 + 1, 12 + 2));
 }
+
+fn texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            Some(
+                t.split_once('>')?
+                    .1
+                    .split_once("</text>")?
+                    .0
+                    .trim()
+                    .to_string(),
+            )
+        })
+        .collect()
+}
+
+fn panel(title: &str, log_y: bool, series: Vec<(&str, Vec<(f64, f64)>)>) -> Panel {
+    Panel {
+        title: title.into(),
+        y_label: "y".into(),
+        series: series
+            .into_iter()
+            .map(|(n, p)| Series {
+                name: n.into(),
+                points: p,
+            })
+            .collect(),
+        log_y,
+    }
+}
+
+#[test]
+fn a_saturated_signals_ticks_are_short_and_a_log_axis_within_a_decade_is_linear() {
+    let d = tempfile::tempdir().unwrap();
+    // a saturated actor: 0.5 with 1e-12 noise (its ticks read 0.499999999994, … before)
+    let flat: Vec<(f64, f64)> = (0..200)
+        .map(|i| (i as f64, 0.5 - 1e-12 * (i % 7) as f64))
+        .collect();
+    // a norm from 8 to 30: less than a decade (a log axis showed the single label "10")
+    let norm: Vec<(f64, f64)> = (0..200)
+        .map(|i| (i as f64, 8.0 + 22.0 * i as f64 / 199.0))
+        .collect();
+    figures::panels(
+        &d.path().join("p"),
+        "Saturated",
+        "t",
+        &[
+            panel("u", false, vec![("u", flat)]),
+            panel("‖w‖", true, vec![("‖w‖", norm)]),
+        ],
+    )
+    .unwrap();
+    let svg = svg_of(&d, "p");
+    assert_eq!(lint_svg(&svg), vec![]);
+    let ticks: Vec<String> = texts(&svg)
+        .into_iter()
+        .filter(|t| t.parse::<f64>().is_ok())
+        .collect();
+    assert!(ticks.iter().all(|t| t.len() <= 7), "{ticks:?}");
+    for v in ["10", "15", "20", "25", "30"] {
+        assert!(ticks.iter().any(|t| t == v), "{v} in {ticks:?}");
+    }
+}
+
+#[test]
+fn a_name_across_panels_keeps_its_colour_and_each_panel_names_its_lines() {
+    let d = tempfile::tempdir().unwrap();
+    let line = |a: f64| -> Vec<(f64, f64)> { (0..50).map(|i| (i as f64, a + i as f64)).collect() };
+    figures::panels(
+        &d.path().join("p"),
+        "Norms by case",
+        "step",
+        &[
+            panel(
+                "case 1",
+                false,
+                vec![
+                    ("basic", line(0.0)),
+                    ("basic", line(5.0)),
+                    ("target", line(9.0)),
+                ],
+            ),
+            panel("case 2", false, vec![("target", line(1.0))]),
+        ],
+    )
+    .unwrap();
+    let svg = svg_of(&d, "p");
+    assert_eq!(lint_svg(&svg), vec![]);
+    // one legend entry per name and panel: basic, target above; target below
+    let t = texts(&svg);
+    assert_eq!(t.iter().filter(|x| *x == "basic").count(), 1, "{t:?}");
+    assert_eq!(t.iter().filter(|x| *x == "target").count(), 2, "{t:?}");
+    // "target" is the second colour in both panels (#FF7F0E), "basic" the first
+    let wide: Vec<&str> = svg
+        .split("<polyline")
+        .skip(1)
+        .filter(|p| p.contains("stroke-width=\"2\""))
+        .map(|p| {
+            p.split("stroke=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(
+        wide,
+        ["#1F77B4", "#1F77B4", "#FF7F0E", "#FF7F0E"],
+        "{wide:?}"
+    );
+}

@@ -25,6 +25,14 @@ const MIN_GROUP: usize = 5;
 const MAX_PAIRWISE: usize = 8;
 
 /// A run that reached the goal: the cart-pole balanced, the spacecraft stabilised.
+/// A run's setting: its config with its factor levels (its id without the seed).
+fn setting(r: &RunResult) -> String {
+    match r.levels.is_empty() {
+        true => r.config.clone(),
+        false => format!("{} {}", r.config, r.levels.join(" ")),
+    }
+}
+
 fn success(r: &RunResult) -> bool {
     r.outcome.is_some_and(|o| o.is_success())
 }
@@ -522,12 +530,7 @@ pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> any
     if landscapes.is_empty() {
         return Ok(());
     }
-    // a setting is a config with its factor levels (the run's id without its seed); its runs
-    // one colour, a ring each for those that failed
-    let setting = |r: &RunResult| match r.levels.is_empty() {
-        true => r.config.clone(),
-        false => format!("{} {}", r.config, r.levels.join(" ")),
-    };
+    // a setting's runs one colour, a ring each for those that failed
     let mut settings: Vec<String> = results.iter().map(setting).collect();
     settings.dedup();
     let settings: Vec<String> = settings
@@ -688,8 +691,10 @@ fn critic_norms(dir: &std::path::Path, results: &[RunResult]) -> Result<(), figu
                     .iter()
                     .filter_map(|r| {
                         let c = r.critic_norm.as_ref()?;
+                        // a colour per setting (the runs of one config and levels), not
+                        // per run: 18 runs made 18 legend entries and repeated colours
                         Some(figures::Series {
-                            name: r.id.clone(),
+                            name: setting(r),
                             points: c
                                 .steps
                                 .iter()
