@@ -40,7 +40,7 @@ impl Figure for Bars<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let n = self.values.len();
         let y = padded_range(self.values.iter().copied().chain([0.0]), 0.05).unwrap_or(0.0..1.0);
         let y = if self.fraction {

@@ -1,9 +1,7 @@
 //! A curve in 3-D, coloured from start (dark) to end (yellow) by its points' order, with start
 //! and end marked. A point with a non-finite coordinate breaks the curve.
 
-use crate::common::{
-    font, legend, mark, note, quiet_corner, viridis, DrawResult, Figure, Mark, NO_DATA,
-};
+use crate::common::{legend, mark, note, quiet_corner, viridis, DrawResult, Figure, Mark, NO_DATA};
 use crate::space::{at, bounds, frame, usable};
 use crate::stroke::Stroke;
 use plotters::coord::Shift;
@@ -60,7 +58,7 @@ impl Figure for Line3d<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let idx: Vec<usize> = (0..self.points.len())
             .filter(|&i| usable(&self.points[i]))
             .collect();

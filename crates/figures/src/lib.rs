@@ -17,6 +17,7 @@ mod space;
 mod stroke;
 mod surface;
 mod text;
+mod title;
 
 use std::path::Path;
 

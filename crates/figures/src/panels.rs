@@ -63,7 +63,7 @@ impl Figure for Panels<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?.margin(0, 5, 0, 0);
+        let area = crate::title::titled(root, self.title, 26)?.margin(0, 5, 0, 0);
         let n = self.panels.len() as u32;
         if n == 0 {
             return note(&area, NO_DATA);

@@ -95,7 +95,7 @@ impl Scatter2d<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let pts: Vec<[f64; 3]> = self
             .points
             .iter()
@@ -204,7 +204,7 @@ impl Scatter3d<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let pts: Vec<[f64; 4]> = self
             .points
             .iter()
@@ -358,7 +358,7 @@ impl Figure for Groups<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let pts: Vec<(f64, f64)> = self
             .groups
             .iter()

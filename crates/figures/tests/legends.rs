@@ -243,3 +243,28 @@ fn a_name_across_panels_keeps_its_colour_and_each_panel_names_its_lines() {
         "{wide:?}"
     );
 }
+
+#[test]
+fn a_title_too_long_for_one_line_is_broken_in_two_and_fits() {
+    let d = tempfile::tempdir().unwrap();
+    let title = "Robustness of the final policy: 256 plants a size (principal moments ±x %, axes turned up to x % of 90°)";
+    let line: Vec<(f64, f64)> = (0..20).map(|i| (i as f64, i as f64)).collect();
+    figures::panels(
+        &d.path().join("p"),
+        title,
+        "x",
+        &[panel("J", false, vec![("J", line)])],
+    )
+    .unwrap();
+    let svg = svg_of(&d, "p");
+    assert_eq!(lint_svg(&svg), vec![], "nothing off the canvas");
+    let t = texts(&svg);
+    assert!(
+        t.contains(&"Robustness of the final policy: 256 plants a size".to_string()),
+        "{t:?}"
+    );
+    assert!(
+        t.contains(&"(principal moments ±x %, axes turned up to x % of 90°)".to_string()),
+        "{t:?}"
+    );
+}
