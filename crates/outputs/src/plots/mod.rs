@@ -609,11 +609,13 @@ pub fn write_hessian(h: &landscape::hessian::Report, out: &Path) -> Result<()> {
             h.snapshot
         ),
         "rank",
+        // the top of a spectrum spans decades (ranks 8–20 lay flat on zero on a linear axis):
+        // log when every one is positive (a log axis within one decade is drawn linear)
         &[panel(
             "eigenvalue",
             "λ",
             vec![series("λ_k", ranks(&h.top))],
-            false,
+            h.top.iter().all(|&l| l > 0.0),
         )],
     )?;
     let text = serde_json::to_vec_pretty(h).expect("serialises");
@@ -777,11 +779,42 @@ pub fn write_stability(
             panel(
                 "spectral radius of J (< 1: locally stabilising)",
                 "ρ(J)",
-                vec![
-                    line("ρ(J)", &mut s.snapshots.iter().map(|l| l.spectral_radius)),
-                    line("1", &mut x.iter().map(|_| 1.0)),
-                ],
+                vec![line(
+                    "ρ(J)",
+                    &mut s.snapshots.iter().map(|l| l.spectral_radius),
+                )],
                 false,
+            ),
+            // how far from 1, on a log axis, on which side: a radius of 1.000001 (never
+            // stabilising) hid under a line at 1 on the linear axis
+            panel(
+                "|ρ(J) − 1|, on its side of 1",
+                "|ρ(J) − 1|",
+                vec![
+                    line(
+                        "ρ(J) > 1 (not stabilising)",
+                        &mut s.snapshots.iter().map(|l| {
+                            let d = l.spectral_radius - 1.0;
+                            if d > 0.0 {
+                                d
+                            } else {
+                                f64::NAN
+                            }
+                        }),
+                    ),
+                    line(
+                        "ρ(J) < 1",
+                        &mut s.snapshots.iter().map(|l| {
+                            let d = 1.0 - l.spectral_radius;
+                            if d > 0.0 {
+                                d
+                            } else {
+                                f64::NAN
+                            }
+                        }),
+                    ),
+                ],
+                true,
             ),
             panel(
                 "damping ratio of the slowest mode",
