@@ -335,40 +335,6 @@ pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
     }
 }
 
-/// Labels for the ascending `values` of one scale (a colour bar's level bounds): in one format
-/// (exponent form for all when any needs it), with the fewest significant digits from
-/// `min_sig` up that tell every neighbour apart (a range of 223.001..223.009 needs six, where
-/// three would print "223" at every level).
-pub(crate) fn distinct_labels(values: &[f64], min_sig: usize) -> Vec<String> {
-    let exp = values
-        .iter()
-        .any(|v| *v != 0.0 && !(1e-3..1e5).contains(&v.abs()));
-    let one = |v: f64, sig: usize| -> String {
-        if !exp {
-            return fmt_sig(v, sig);
-        }
-        if v == 0.0 {
-            return "0".into();
-        }
-        let s = format!("{:.*e}", sig - 1, v);
-        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
-        let m = if m.contains('.') {
-            m.trim_end_matches('0').trim_end_matches('.')
-        } else {
-            m
-        };
-        format!("{m}e{e}")
-    };
-    let mut labels = Vec::new();
-    for sig in min_sig.max(1)..=15 {
-        labels = values.iter().map(|&v| one(v, sig)).collect();
-        if labels.windows(2).all(|w: &[String]| w[0] != w[1]) {
-            break;
-        }
-    }
-    labels
-}
-
 /// The legend of a chart's labelled series, in the one style every figure uses.
 pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
@@ -407,47 +373,119 @@ pub(crate) fn quiet_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLa
     }
 }
 
-/// A vertical colour bar: `cells` are (from, to, colour) bands on the axis `y`, ticks via `fmt`.
-pub(crate) fn colorbar<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    y: Range<f64>,
-    cells: &[(f64, f64, RGBColor)],
-    fmt: &dyn Fn(&f64) -> String,
-    n_labels: usize,
-    label: &str,
-) -> DrawResult
-where
-    DB::ErrorType: 'static,
-{
-    // the name at the top, well above the top label (a chart caption sat on it)
-    let (w, _) = area.dim_in_pixel();
-    area.draw(&Text::new(
-        label.to_string(),
-        (w as i32 / 2, 12),
-        font(AXIS).pos(Pos::new(HPos::Center, VPos::Top)),
-    ))?;
-    let mut chart = ChartBuilder::on(area)
-        .margin_top(50)
-        .margin_bottom(55)
-        .margin_left(15)
-        .right_y_label_area_size(95)
-        .build_cartesian_2d(0.0..1.0, y)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_labels(n_labels)
-        .y_label_formatter(fmt)
-        .label_style(font(TICK))
-        // no tick marks: beside a small number a tick reads as a minus sign
-        .set_all_tick_mark_size(0)
-        .draw()?;
-    chart.draw_series(
-        cells
+/// A vertical colour bar: `cells` (from, to, colour) on the scale `y`, labelled at `ticks`
+/// (position on `y`, text), named `title`. Its width is measured from its texts
+/// ([`ColorBar::width`]): a figure gives it that much of its right side, so no label crosses
+/// the canvas or a neighbouring panel.
+pub(crate) struct ColorBar {
+    pub y: Range<f64>,
+    pub cells: Vec<(f64, f64, RGBColor)>,
+    pub ticks: Vec<(f64, String)>,
+    pub title: String,
+}
+
+/// The colour bar's layout in pixels: the bar's left edge and width, the gap to the labels, the
+/// margin right of the longest label, the least width, and the bar's top and bottom margins.
+const BAR_LEFT: i32 = 15;
+const BAR_WIDTH: i32 = 20;
+const BAR_GAP: i32 = 8;
+const BAR_RIGHT: i32 = 10;
+pub(crate) const BAR_MIN_WIDTH: u32 = 130;
+const BAR_TOP: i32 = 50;
+const BAR_BOTTOM: i32 = 55;
+/// A title line's height in the bar's title.
+const TITLE_LINE: i32 = 24;
+
+impl ColorBar {
+    /// The continuous bar of a linear scale `lo..hi`: viridis, labelled at `n` plotters key
+    /// points in one format ([`crate::labels::ticks`]); the title carries the base when the
+    /// labels are offsets from one. A constant scale (`lo == hi`) is one flat band, one label.
+    pub(crate) fn gradient(lo: f64, hi: f64, n: usize, name: &str) -> ColorBar {
+        if lo == hi || !(hi - lo).is_finite() {
+            let scale = crate::labels::levels(&[lo]);
+            return ColorBar {
+                y: 0.0..1.0,
+                cells: vec![(0.0, 1.0, viridis(0.5))],
+                ticks: vec![(0.5, scale.labels[0].clone())],
+                title: name.to_string(),
+            };
+        }
+        let keys = key_points(lo, hi, n);
+        let scale = crate::labels::ticks(&keys);
+        ColorBar {
+            y: lo..hi,
+            cells: gradient_cells(lo, hi),
+            ticks: keys.into_iter().zip(scale.labels.iter().cloned()).collect(),
+            title: scale.title(name),
+        }
+    }
+
+    /// The title in lines: broken before " − base" when one line is wider than the bar's least
+    /// width.
+    fn title_lines(&self) -> Vec<String> {
+        let fits = text::text_width(&self.title, AXIS as f64) + 10.0 <= BAR_MIN_WIDTH as f64;
+        match (fits, self.title.split_once(" − ")) {
+            (false, Some((name, base))) => vec![name.to_string(), format!("− {base}")],
+            _ => vec![self.title.clone()],
+        }
+    }
+
+    /// The width the bar needs: its longest label and its title measured in the bundled font.
+    pub(crate) fn width(&self) -> u32 {
+        let label = self
+            .ticks
             .iter()
-            .map(|&(a, b, c)| Rectangle::new([(0.0, a), (1.0, b)], c.filled())),
-    )?;
-    Ok(())
+            .map(|(_, t)| text::text_width(t, TICK as f64))
+            .fold(0.0, f64::max);
+        let title = self
+            .title_lines()
+            .iter()
+            .map(|t| text::text_width(t, AXIS as f64))
+            .fold(0.0, f64::max);
+        let need = (BAR_LEFT + BAR_WIDTH + BAR_GAP + BAR_RIGHT) as f64 + label;
+        (need.max(title + 10.0).ceil() as u32).max(BAR_MIN_WIDTH)
+    }
+
+    pub(crate) fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let (w, h) = area.dim_in_pixel();
+        let lines = self.title_lines();
+        for (k, line) in lines.iter().enumerate() {
+            area.draw(&Text::new(
+                line.clone(),
+                (w as i32 / 2, 12 + k as i32 * TITLE_LINE),
+                font(AXIS).pos(Pos::new(HPos::Center, VPos::Top)),
+            ))?;
+        }
+        let top = BAR_TOP + (lines.len() as i32 - 1) * TITLE_LINE;
+        let bottom = (h as i32 - BAR_BOTTOM).max(top + 1);
+        let (y0, y1) = (self.y.start, self.y.end);
+        let at = |v: f64| {
+            let f = if y1 > y0 { (y1 - v) / (y1 - y0) } else { 0.5 };
+            top + (f.clamp(0.0, 1.0) * (bottom - top) as f64).round() as i32
+        };
+        for &(a, b, c) in &self.cells {
+            area.draw(&Rectangle::new(
+                [(BAR_LEFT, at(b)), (BAR_LEFT + BAR_WIDTH, at(a))],
+                c.filled(),
+            ))?;
+        }
+        let style = font(TICK).pos(Pos::new(HPos::Left, VPos::Center));
+        for (v, t) in &self.ticks {
+            let p = (BAR_LEFT + BAR_WIDTH + BAR_GAP, at(*v));
+            area.draw(&Text::new(t.clone(), p, style.clone()))?;
+        }
+        Ok(())
+    }
+}
+
+/// plotters' key points (its tick positions) of a linear axis over `lo..hi`, at most `n`.
+pub(crate) fn key_points(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    use plotters::coord::ranged1d::Ranged;
+    let r: plotters::coord::types::RangedCoordf64 = (lo..hi).into();
+    r.key_points(n)
 }
 
 #[derive(Clone, Copy)]

@@ -3,9 +3,10 @@
 //! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
 
 use crate::common::{
-    colorbar, distinct_labels, finite, fmt_sig, font, legend, mark, note, padded_range,
-    quiet_corner, tick, viridis, DrawResult, Figure, Mark, AXIS, NO_DATA, TICK,
+    finite, fmt_sig, font, legend, mark, note, padded_range, quiet_corner, tick, viridis, ColorBar,
+    DrawResult, Figure, Mark, AXIS, NO_DATA, TICK,
 };
+use crate::labels::{self, Scale};
 use crate::stroke::Stroke;
 use crate::{PathPoint, Surface};
 use plotters::coord::Shift;
@@ -71,6 +72,46 @@ pub(crate) fn bounds(mut values: Vec<f64>) -> Vec<f64> {
     out.insert(0, lo);
     out.push(hi);
     out
+}
+
+/// Relative float noise of a loss: bounds closer than this times the largest magnitude are one
+/// level (a quantile 1e-12 above the minimum drew a band edge of rounding noise).
+pub(crate) const NOISE: f64 = 1e-12;
+
+/// The ascending `bounds` with those within [`NOISE`] of the last kept one dropped, the maximum
+/// kept as the top bound; one value when all are equal up to noise.
+pub(crate) fn merge_noise(bounds: &[f64]) -> Vec<f64> {
+    let (Some(&lo), Some(&hi)) = (bounds.first(), bounds.last()) else {
+        return vec![];
+    };
+    let tol = NOISE * lo.abs().max(hi.abs());
+    let mut out: Vec<f64> = vec![];
+    for &v in bounds {
+        if out.last().is_none_or(|&l| v - l > tol) {
+            out.push(v);
+        }
+    }
+    if let [_, .., last] = &mut out[..] {
+        *last = hi;
+    }
+    out
+}
+
+/// The bounds drawn and their colour bar's labels: [`merge_noise`]d, then, while two
+/// neighbouring labels read alike even at the most digits a label shows, the upper one of the
+/// pair merged into its band (the maximum stays).
+pub(crate) fn labelled(bounds: &[f64]) -> (Vec<f64>, Scale) {
+    let mut b = merge_noise(bounds);
+    loop {
+        let scale = labels::levels(&b);
+        let same = scale.labels.windows(2).position(|w| w[0] == w[1]);
+        match same {
+            Some(i) if b.len() > 2 => {
+                b.remove(if i + 2 == b.len() { i } else { i + 1 });
+            }
+            _ => return (b, scale),
+        }
+    }
 }
 
 /// Marching squares: the isoline segments of `level` over the finite cells of the grid.
@@ -183,7 +224,39 @@ impl Figure for Contour<'_> {
         let (Some(a), Some(b)) = (padded_range(alphas, 0.0), padded_range(betas, 0.0)) else {
             return note(&area, NO_DATA);
         };
-        let (main, bar) = area.split_horizontally(870);
+        let given = match self.marks.levels {
+            Some(b) => b.to_vec(),
+            None => bounds(s.nodes().map(|p| p.2).collect()),
+        };
+        let (bounds, scale) = labelled(&given);
+        let levels = match bounds.len() {
+            0 | 1 => &[][..],
+            n => &bounds[1..n - 1],
+        };
+        let colour = |k: usize| viridis(k as f64 / levels.len().max(1) as f64);
+        // one equal-height band per level interval, labelled at the bounds; a constant field
+        // is one band with its one value in the middle
+        let cells: Vec<_> = (0..=levels.len())
+            .map(|k| (k as f64, (k + 1) as f64, colour(k)))
+            .collect();
+        let ticks: Vec<(f64, String)> = match bounds.len() {
+            1 => vec![(0.5, scale.labels[0].clone())],
+            _ => scale
+                .labels
+                .iter()
+                .cloned()
+                .enumerate()
+                .map(|(k, l)| (k as f64, l))
+                .collect(),
+        };
+        let bar = ColorBar {
+            y: 0.0..cells.len() as f64,
+            cells,
+            ticks,
+            title: scale.title(self.marks.value),
+        };
+        let width = area.dim_in_pixel().0;
+        let (main, bar_area) = area.split_horizontally(width.saturating_sub(bar.width()));
         let mut chart = ChartBuilder::on(&main)
             .margin(15)
             .x_label_area_size(62)
@@ -213,15 +286,9 @@ impl Figure for Contour<'_> {
             .y_desc(&y_desc)
             .draw()?;
 
-        let bounds = match self.marks.levels {
-            Some(b) => b.to_vec(),
-            None => bounds(s.nodes().map(|p| p.2).collect()),
-        };
         if bounds.is_empty() {
             note(&chart.plotting_area().strip_coord_spec(), NO_DATA)?;
         } else {
-            let levels = &bounds[1..bounds.len() - 1];
-            let colour = |k: usize| viridis(k as f64 / levels.len().max(1) as f64);
             chart.draw_series(
                 fill(s, levels)
                     .into_iter()
@@ -235,26 +302,7 @@ impl Figure for Contour<'_> {
                         .map(|seg| PathElement::new(seg, line)),
                 )?;
             }
-            // the colour bar has one equal-height band per level interval, labelled at the bounds
-            let cells: Vec<_> = (0..=levels.len())
-                .map(|k| (k as f64, (k + 1) as f64, colour(k)))
-                .collect();
-            let names = distinct_labels(&bounds, 3);
-            let label = |v: &f64| {
-                let k = v.round();
-                match (v - k).abs() < 1e-6 && k >= 0.0 {
-                    true => names.get(k as usize).cloned().unwrap_or_default(),
-                    false => String::new(),
-                }
-            };
-            colorbar(
-                &bar,
-                0.0..cells.len() as f64,
-                &cells,
-                &label,
-                bounds.len(),
-                self.marks.value,
-            )?;
+            bar.draw(&bar_area)?;
         }
 
         // the indices' own sets: the basin's boundary {L̃ = ρ} and the sharpness ring
@@ -492,5 +540,87 @@ mod tests {
                 "({a}, {b}): band {band}"
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod actor_levels {
+    use super::*;
+
+    /// The bounds of two chapter-4 actor contours (`ch4-adhdp-basic.seed0` and
+    /// `ch4-adhdp-target.seed0`, final PCA plane) as the old colour bars printed them.
+    const BASIC: [f64; 12] = [
+        223.337922204535,
+        223.337922204535,
+        223.337922204539,
+        223.337922204826,
+        223.337922237734,
+        223.337927695128,
+        223.339512818508,
+        223.614943450648,
+        239.060010209553,
+        291.246734214881,
+        333.093792724445,
+        415.098257769867,
+    ];
+    const TARGET: [f64; 17] = [
+        247.0039121686,
+        247.0050193058,
+        247.0053615023,
+        247.0054299511,
+        247.0054401097,
+        247.0054411708,
+        247.0054412411,
+        247.0054412438,
+        247.0054412439,
+        247.0116615767,
+        247.0831301316,
+        247.5367271113,
+        249.4023820102,
+        255.7656383408,
+        266.3281523579,
+        272.9184076143,
+        278.0485721923,
+    ];
+
+    #[test]
+    fn actor_bars_label_offsets_from_the_minimum_and_merge_noise() {
+        for b in [&BASIC[..], &TARGET[..]] {
+            let (kept, s) = labelled(b);
+            assert_eq!(kept.len(), s.labels.len());
+            assert!(s.distinct(), "{s:?}");
+            // no band narrower than the float noise of a loss of this size
+            assert!(
+                kept.windows(2).all(|w| w[1] - w[0] > NOISE * 300.0),
+                "{kept:?}"
+            );
+            assert_eq!((kept[0], kept.last()), (b[0], b.last()));
+            let (base, text) = s.base.clone().expect("offsets from a base");
+            assert!(
+                s.title("loss").ends_with(&text) && text.len() <= 15,
+                "{text}"
+            );
+            assert_eq!(s.labels[0], "0");
+            assert!((base - b[0]).abs() < 1e-9, "{base}");
+            // one format: scientific, the same mantissa digits; at most 10 characters
+            let mantissa = |l: &str| l.split_once('e').map(|(m, _)| m.len());
+            let digits: Vec<_> = s.labels[1..].iter().map(|l| mantissa(l)).collect();
+            assert!(
+                digits.windows(2).all(|w| w[0] == w[1] && w[0].is_some()),
+                "{s:?}"
+            );
+            assert!(s.labels.iter().all(|l| l.len() <= 10), "{s:?}");
+            // base + label gives the bound back
+            for (l, v) in s.labels.iter().zip(&kept) {
+                let off: f64 = l.parse().unwrap();
+                assert!(
+                    (base + off - v).abs() <= 5e-3 * (v - b[0]) + 1e-9,
+                    "{l}: {v}"
+                );
+            }
+        }
+        // the old labels: 223.337922204535 twice, 247.005441 four times at the old 10 digits
+        let (kept, _) = labelled(&BASIC);
+        assert_eq!(kept.len(), BASIC.len() - 3);
     }
 }

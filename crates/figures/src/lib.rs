@@ -9,6 +9,7 @@ mod bars;
 mod common;
 mod contour;
 mod curve;
+mod labels;
 mod panels;
 mod scatter;
 mod space;
@@ -17,6 +18,8 @@ mod surface;
 mod text;
 
 use std::path::Path;
+
+pub use text::text_width;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FigureError {

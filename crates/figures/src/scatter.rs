@@ -5,8 +5,8 @@
 //! most [`SVG_MARKERS`] of them, evenly spaced, saying so.
 
 use crate::common::{
-    colorbar, finite, font, gradient_cells, log_range, loggable, note, padded_range, thin,
-    thinned_note, tick, uncovered, viridis, DrawResult, Figure, AXIS, NO_DATA, SVG_MARKERS, TICK,
+    finite, font, log_range, loggable, note, padded_range, thin, thinned_note, tick, uncovered,
+    viridis, ColorBar, DrawResult, Figure, AXIS, NO_DATA, SVG_MARKERS, TICK,
 };
 use crate::space::{at, bounds, frame};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -29,20 +29,8 @@ fn shade(v: f64, c: &Range<f64>) -> RGBColor {
 }
 
 /// The colour bar of `c`, named `label`.
-fn bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Range<f64>, label: &str) -> DrawResult
-where
-    DB::ErrorType: 'static,
-{
-    let span = c.end - c.start;
-    let fmt = |v: &f64| tick(*v, span);
-    colorbar(
-        area,
-        c.clone(),
-        &gradient_cells(c.start, c.end),
-        &fmt,
-        8,
-        label,
-    )
+fn bar(c: &Range<f64>, label: &str) -> ColorBar {
+    ColorBar::gradient(c.start, c.end, 8, label)
 }
 
 /// Draws `markers` (pixel, colour, position) as discs of radius `r`, thinned in an SVG.
@@ -110,7 +98,9 @@ impl Scatter2d<'_> {
         ) else {
             return note(&area, NO_DATA);
         };
-        let (main, side) = area.split_horizontally(870);
+        let bar = bar(&c, self.color_label);
+        let width = area.dim_in_pixel().0;
+        let (main, side) = area.split_horizontally(width.saturating_sub(bar.width()));
         if self.log_y {
             let y = log_range(pts.iter().map(|p| p[1]));
             self.plot(&main, x, y.log_scale(), 0.0, &pts, &c, svg)?;
@@ -118,7 +108,7 @@ impl Scatter2d<'_> {
             let span = y.end - y.start;
             self.plot(&main, x, y, span, &pts, &c, svg)?;
         }
-        bar(&side, &c, self.color_label)
+        bar.draw(&side)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -216,7 +206,9 @@ impl Scatter3d<'_> {
         else {
             return note(&area, NO_DATA);
         };
-        let (main, side) = area.split_horizontally(870);
+        let bar = bar(&c, self.color_label);
+        let width = area.dim_in_pixel().0;
+        let (main, side) = area.split_horizontally(width.saturating_sub(bar.width()));
         let mut chart = frame(&main, &ranges, self.labels)?;
         let coord = chart.as_coord_spec();
         let mut markers: Vec<_> = pts
@@ -230,7 +222,7 @@ impl Scatter3d<'_> {
         markers.sort_by_key(|m| std::cmp::Reverse(m.0)); // far (large depth) first
         let markers = markers.into_iter().map(|(_, m)| m).collect();
         discs(&mut chart, markers, radius(pts.len()), svg)?;
-        bar(&side, &c, self.color_label)
+        bar.draw(&side)
     }
 }
 

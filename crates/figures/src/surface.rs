@@ -2,7 +2,7 @@
 //! finite, painted back to front, with a colour bar of the raw loss values.
 
 use crate::common::{
-    colorbar, finite, font, gradient_cells, legend, mark, note, padded_range, tick, viridis,
+    finite, font, key_points, legend, mark, note, padded_range, tick, viridis, ColorBar,
     DrawResult, Figure, Mark, NO_DATA, TICK,
 };
 use crate::stroke::Stroke;
@@ -43,6 +43,10 @@ impl Surface<'_> {
     }
 }
 
+fn mid(r: &std::ops::Range<f64>) -> f64 {
+    (r.start + r.end) / 2.0
+}
+
 impl Figure for Surface3d<'_> {
     fn size(&self) -> (u32, u32) {
         (1000, 750)
@@ -63,7 +67,25 @@ impl Figure for Surface3d<'_> {
             return note(&area, NO_DATA);
         };
         let (lo, hi) = (l.start, l.end);
-        let (main, bar) = area.split_horizontally(870);
+        // the colour bar and the vertical axis in one format (a constant surface: one band)
+        let flat = s
+            .nodes()
+            .all(|p| Some(p.2) == s.nodes().next().map(|q| q.2));
+        let bar = match flat {
+            true => ColorBar::gradient(mid(&l), mid(&l), 6, self.z_name),
+            false => ColorBar::gradient(lo, hi, 6, self.z_name),
+        };
+        let z_keys = key_points(lo, hi, 6);
+        let z_scale = crate::labels::ticks(&z_keys);
+        let z_label = |v: &f64| {
+            let near = z_keys
+                .iter()
+                .position(|k| (k - v).abs() <= 1e-9 * (hi - lo));
+            near.map_or_else(|| tick(*v, hi - lo), |i| z_scale.labels[i].clone())
+        };
+        let z_axis = z_scale.title(self.z_axis);
+        let width = area.dim_in_pixel().0;
+        let (main, bar_area) = area.split_horizontally(width.saturating_sub(bar.width()));
         let mut chart = ChartBuilder::on(&main)
             .margin(20)
             .margin_bottom(55)
@@ -71,12 +93,12 @@ impl Figure for Surface3d<'_> {
         chart.with_projection(crate::space::view);
         let spans = [&a, &l, &b].map(|r| r.end - r.start);
         let fmt = |axis: usize| move |v: &f64| tick(*v, spans[axis]);
-        let (fa, fl, fb) = (fmt(0), fmt(1), fmt(2));
+        let (fa, fb) = (fmt(0), fmt(2));
         chart
             .configure_axes()
             .label_style(font(TICK))
             .x_formatter(&fa)
-            .y_formatter(&fl)
+            .y_formatter(&z_label)
             .z_formatter(&fb)
             .x_labels(6)
             .y_labels(6)
@@ -111,11 +133,10 @@ impl Figure for Surface3d<'_> {
         // Axis names, placed just outside the edges plotters labels for this view angle.
         let centred = font(18).pos(Pos::new(HPos::Center, VPos::Center));
         let (da, db) = ((a.end - a.start) * 0.18, (b.end - b.start) * 0.18);
-        let mid = |r: &std::ops::Range<f64>| (r.start + r.end) / 2.0;
         for (text, at) in [
             ("α", (mid(&a), lo, b.end + db)),
             ("β", (a.end + da, lo, mid(&b))),
-            (self.z_axis, (a.start - da, mid(&l), b.end + db)),
+            (z_axis.as_str(), (a.start - da, mid(&l), b.end + db)),
         ] {
             chart
                 .plotting_area()
@@ -149,6 +170,6 @@ impl Figure for Surface3d<'_> {
                 .legend(|c| mark(Mark::End, c));
             legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         }
-        colorbar(&bar, lo..hi, &gradient_cells(lo, hi), &fl, 8, self.z_name)
+        bar.draw(&bar_area)
     }
 }

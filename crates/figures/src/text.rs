@@ -29,6 +29,25 @@ pub(crate) fn register() {
     font();
 }
 
+/// The width in pixels of `text` drawn by [`Glyphs`] in a plotters font of `size` (the sum of
+/// the glyphs' advances and kerning at that scale): the PNG's width, about 7 % wider than the
+/// SVG's, whose `font-size` is `size / 1.24` (DejaVu Sans's em is its height / 1.164). Layout
+/// sizes label areas by it, so text fits in both.
+pub fn text_width(text: &str, size: f64) -> f64 {
+    let scaled = font().as_scaled(size as f32);
+    let mut caret = 0.0f32;
+    let mut prev = None;
+    for c in text.chars() {
+        let id = scaled.glyph_id(c);
+        if let Some(p) = prev {
+            caret += scaled.kern(p, id);
+        }
+        prev = Some(id);
+        caret += scaled.h_advance(id);
+    }
+    f64::from(caret)
+}
+
 /// A drawing backend that forwards everything to `DB` except text, which it rasterises.
 pub(crate) struct Glyphs<DB>(pub DB);
 

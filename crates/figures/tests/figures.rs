@@ -294,9 +294,10 @@ fn contour_of_a_bowl_has_isolines_path_and_legend() {
         r##"opacity="0.45" stroke="#000000" stroke-width="1""##,
     );
     assert!(isolines >= 15 * 12, "{isolines} isoline segments");
-    // filled: many band rectangles, and the colour bar labels 17 bounds from 0 to 2
+    // filled: many band rectangles, and the colour bar labels 17 bounds from 0 to 2, all with
+    // the same decimals
     assert!(count(&svg, "<rect") > 500);
-    assert!(svg.contains(">\n0\n<") && svg.contains(">\n2\n<"));
+    assert!(svg.contains(">\n0.00\n<") && svg.contains(">\n2.00\n<"));
 
     let on_plane: Vec<PathPoint> = spiral(30)
         .into_iter()
