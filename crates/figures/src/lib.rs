@@ -139,7 +139,7 @@ pub fn surface_3d_with(
             surface: &s,
             path: &path,
             z_name: if log { "log₁₀ loss" } else { "loss" },
-            z_axis: if log { "log₁₀" } else { "loss" },
+            z_axis: if log { "log₁₀ loss" } else { "loss" },
         },
     )
 }

@@ -17,7 +17,7 @@ pub(crate) struct Surface3d<'a> {
     /// the path on the surface (α, β, loss), its last point the reference
     pub path: &'a [(f64, f64, f64)],
     /// the vertical axis's name on the colour bar ("loss", "log₁₀ loss") and beside the axis
-    /// (short: it is centred on a point near the figure's edge)
+    /// (kept inside the figure's left edge)
     pub z_name: &'a str,
     pub z_axis: &'a str,
 }
@@ -93,7 +93,16 @@ impl Figure for Surface3d<'_> {
         chart.with_projection(crate::space::view);
         let spans = [&a, &l, &b].map(|r| r.end - r.start);
         let fmt = |axis: usize| move |v: &f64| tick(*v, spans[axis]);
-        let (fa, fb) = (fmt(0), fmt(2));
+        let fa = fmt(0);
+        // α's and β's last ticks meet at the front corner: only α's is printed there (the two
+        // were drawn one over the other)
+        let corner = key_points(a.start, a.end, 6)
+            .iter()
+            .any(|k| (k - a.end).abs() <= 1e-9 * spans[0]);
+        let fb = |v: &f64| match corner && (v - b.end).abs() <= 1e-9 * spans[2] {
+            true => String::new(),
+            false => tick(*v, spans[2]),
+        };
         chart
             .configure_axes()
             .label_style(font(TICK))
@@ -130,17 +139,21 @@ impl Figure for Surface3d<'_> {
             }
         }
 
-        // Axis names, placed just outside the edges plotters labels for this view angle.
-        let centred = font(18).pos(Pos::new(HPos::Center, VPos::Center));
+        // Axis names, placed just outside the edges plotters labels for this view angle, each
+        // centred there but moved right as far as it takes to start inside the figure (the
+        // vertical axis's name sits near the left edge: "return" lost its first letter there)
+        let left = font(18).pos(Pos::new(HPos::Left, VPos::Center));
         let (da, db) = ((a.end - a.start) * 0.18, (b.end - b.start) * 0.18);
+        let (bx, by) = main.get_base_pixel();
         for (text, at) in [
             ("α", (mid(&a), lo, b.end + db)),
             ("β", (a.end + da, lo, mid(&b))),
             (z_axis.as_str(), (a.start - da, mid(&l), b.end + db)),
         ] {
-            chart
-                .plotting_area()
-                .draw(&Text::new(text, at, centred.clone()))?;
+            let (x, y) = chart.as_coord_spec().translate(&at);
+            let w = crate::text::text_width(text, 18.0);
+            let x = ((x - bx) as f64 - w / 2.0).max(4.0).round() as i32;
+            main.draw(&Text::new(text, (x, y - by), left.clone()))?;
         }
 
         // the path over the surface (drawn last, so a hill in front does not hide it), and the
