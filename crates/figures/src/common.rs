@@ -378,6 +378,8 @@ pub(crate) fn quiet_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLa
 /// ([`ColorBar::width`]): a figure gives it that much of its right side, so no label crosses
 /// the canvas or a neighbouring panel.
 pub(crate) struct ColorBar {
+    /// the labels' scale (its base, if the labels are offsets)
+    pub scale: Option<crate::labels::Scale>,
     pub y: Range<f64>,
     pub cells: Vec<(f64, f64, RGBColor)>,
     pub ticks: Vec<(f64, String)>,
@@ -404,6 +406,7 @@ impl ColorBar {
         if lo == hi || !(hi - lo).is_finite() {
             let scale = crate::labels::levels(&[lo]);
             return ColorBar {
+                scale: None,
                 y: 0.0..1.0,
                 cells: vec![(0.0, 1.0, viridis(0.5))],
                 ticks: vec![(0.5, scale.labels[0].clone())],
@@ -417,6 +420,7 @@ impl ColorBar {
             cells: gradient_cells(lo, hi),
             ticks: keys.into_iter().zip(scale.labels.iter().cloned()).collect(),
             title: scale.title(name),
+            scale: Some(scale),
         }
     }
 

@@ -250,6 +250,7 @@ impl Figure for Contour<'_> {
                 .collect(),
         };
         let bar = ColorBar {
+            scale: None,
             y: 0.0..cells.len() as f64,
             cells,
             ticks,
@@ -582,6 +583,50 @@ mod actor_levels {
         272.9184076143,
         278.0485721923,
     ];
+
+    /// Flat at 223.337922204535 up to ±3e-12 of rounding noise for α < 0, rising beyond.
+    fn flat_then_rising(n: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let g: Vec<f64> = (0..n)
+            .map(|i| -1.0 + 2.0 * i as f64 / (n - 1) as f64)
+            .collect();
+        let loss = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        let noise = 1e-12 * (((i * 31 + j * 17) % 7) as f64 - 3.0);
+                        223.337922204535 + noise + 50.0 * g[i].max(0.0).powi(2)
+                    })
+                    .collect()
+            })
+            .collect();
+        (g, loss)
+    }
+
+    #[test]
+    fn the_flat_half_is_one_band_not_a_staircase_of_noise() {
+        let (g, loss) = flat_then_rising(41);
+        let s = Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &loss,
+        };
+        let raw = bounds(s.nodes().map(|p| p.2).collect());
+        let bands_left = |levels: &[f64]| {
+            let mut b: Vec<usize> = fill(&s, levels)
+                .into_iter()
+                .filter(|([p, q], _)| p.0 < -0.05 && q.0 > -0.95)
+                .map(|(_, k)| k)
+                .collect();
+            b.sort();
+            b.dedup();
+            b
+        };
+        // the quantile levels alone fall inside the noise: the flat half in several bands
+        assert!(bands_left(&raw[1..raw.len() - 1]).len() > 1, "{raw:?}");
+        let (kept, scale) = labelled(&raw);
+        assert_eq!(bands_left(&kept[1..kept.len() - 1]), [0], "{kept:?}");
+        assert!(scale.distinct(), "{scale:?}");
+    }
 
     #[test]
     fn actor_bars_label_offsets_from_the_minimum_and_merge_noise() {

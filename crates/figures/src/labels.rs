@@ -53,6 +53,22 @@ pub(crate) fn ticks(values: &[f64]) -> Scale {
     scale(values, 1, true)
 }
 
+/// [`ticks`] as offsets from `base` when it is given (a 3-D surface's vertical axis beside its
+/// colour bar, so that both state the same base).
+pub(crate) fn ticks_from(values: &[f64], base: Option<&(f64, String)>) -> Scale {
+    let Some((b, text)) = base else {
+        return ticks(values);
+    };
+    let offsets: Vec<f64> = values.iter().map(|v| v - b).collect();
+    let labels = fixed(&offsets, 1, true)
+        .or_else(|| fixed(&offsets, 1, false))
+        .unwrap_or_else(|| fixed_at(&offsets, MAX_SIG));
+    Scale {
+        base: Some((*b, text.clone())),
+        labels,
+    }
+}
+
 /// Labels for a colour bar's level bounds (arbitrary values, ascending): at least three
 /// significant digits on the largest, more until neighbours differ.
 pub(crate) fn levels(values: &[f64]) -> Scale {
@@ -326,6 +342,19 @@ mod tests {
         let v: Vec<f64> = (0..5).map(|k| base + k as f64 * 1e-12).collect();
         let s = levels(&v);
         assert!(s.base.is_some() && s.distinct(), "{s:?}");
+    }
+
+    #[test]
+    fn a_narrow_continuous_bar_and_its_axis_state_one_base() {
+        let (lo, hi) = (223.337922204535, 223.337922204535 + 1e-8);
+        let bar = crate::common::ColorBar::gradient(lo, hi, 8, "loss");
+        let scale = bar.scale.clone().expect("a scale");
+        assert!(scale.base.is_some() && scale.distinct(), "{scale:?}");
+        assert!(one_format(&scale.labels), "{scale:?}");
+        let keys = crate::common::key_points(lo, hi, 6);
+        let axis = ticks_from(&keys, scale.base.as_ref());
+        assert_eq!(axis.title("loss"), bar.title);
+        assert!(axis.distinct() && one_format(&axis.labels), "{axis:?}");
     }
 
     #[test]

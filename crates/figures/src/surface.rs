@@ -72,11 +72,12 @@ impl Figure for Surface3d<'_> {
             .nodes()
             .all(|p| Some(p.2) == s.nodes().next().map(|q| q.2));
         let bar = match flat {
-            true => ColorBar::gradient(mid(&l), mid(&l), 6, self.z_name),
-            false => ColorBar::gradient(lo, hi, 6, self.z_name),
+            true => ColorBar::gradient(mid(&l), mid(&l), 8, self.z_name),
+            false => ColorBar::gradient(lo, hi, 8, self.z_name),
         };
         let z_keys = key_points(lo, hi, 6);
-        let z_scale = crate::labels::ticks(&z_keys);
+        let base = bar.scale.as_ref().and_then(|s| s.base.as_ref());
+        let z_scale = crate::labels::ticks_from(&z_keys, base);
         let z_label = |v: &f64| {
             let near = z_keys
                 .iter()
