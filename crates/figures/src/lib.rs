@@ -9,6 +9,7 @@ mod bars;
 mod common;
 mod contour;
 mod curve;
+mod labels;
 mod legend;
 pub mod lint;
 mod panels;
@@ -20,6 +21,8 @@ mod text;
 mod title;
 
 use std::path::Path;
+
+pub use text::text_width;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FigureError {
@@ -139,7 +142,7 @@ pub fn surface_3d_with(
             surface: &s,
             path: &path,
             z_name: if log { "log₁₀ loss" } else { "loss" },
-            z_axis: if log { "log₁₀" } else { "loss" },
+            z_axis: if log { "log₁₀ loss" } else { "loss" },
         },
     )
 }

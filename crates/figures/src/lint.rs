@@ -246,7 +246,7 @@ fn label(tag: &str, text: String) -> Option<Label> {
         _ => Anchor::Start,
     };
     // the PNG's extent, the wider of the two renderings (plotters writes font-size = size / 1.24)
-    let w = crate::text::width(&text, size * 1.24);
+    let w = crate::text::text_width(&text, size * 1.24);
     // plotters' vertical anchors: top (dy 0.76em), centre (0.5ex), bottom (-0.5ex), baseline
     let (top, bottom) = match attr(tag, "dy").unwrap_or("") {
         "0.76em" => (y, y + size),

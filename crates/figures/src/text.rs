@@ -24,27 +24,28 @@ fn font() -> &'static FontRef<'static> {
     })
 }
 
-/// The advance width in pixels of `text` drawn in the PNGs with a plotters text style of size
-/// `size` (the bundled font, kerned): [`Glyphs`] scales glyphs by `size` as ab_glyph's pixel
-/// height. An SVG's `font-size` is that size / 1.24 (plotters writes it so).
-pub(crate) fn width(text: &str, size: f64) -> f64 {
-    let scaled = font().as_scaled(size as f32);
-    let mut prev = None;
-    let mut w = 0.0f32;
-    for c in text.chars() {
-        let id = scaled.glyph_id(c);
-        if let Some(p) = prev {
-            w += scaled.kern(p, id);
-        }
-        w += scaled.h_advance(id);
-        prev = Some(id);
-    }
-    f64::from(w)
-}
-
 /// Makes the bundled font available to plotters; call before drawing anything.
 pub(crate) fn register() {
     font();
+}
+
+/// The width in pixels of `text` drawn by [`Glyphs`] in a plotters font of `size` (the sum of
+/// the glyphs' advances and kerning at that scale): the PNG's width, about 7 % wider than the
+/// SVG's, whose `font-size` is `size / 1.24` (DejaVu Sans's em is its height / 1.164). Layout
+/// sizes label areas by it, so text fits in both.
+pub fn text_width(text: &str, size: f64) -> f64 {
+    let scaled = font().as_scaled(size as f32);
+    let mut caret = 0.0f32;
+    let mut prev = None;
+    for c in text.chars() {
+        let id = scaled.glyph_id(c);
+        if let Some(p) = prev {
+            caret += scaled.kern(p, id);
+        }
+        prev = Some(id);
+        caret += scaled.h_advance(id);
+    }
+    f64::from(caret)
 }
 
 /// A drawing backend that forwards everything to `DB` except text, which it rasterises.

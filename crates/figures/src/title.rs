@@ -15,7 +15,7 @@ pub(crate) fn titled<DB: DrawingBackend>(
     size: u32,
 ) -> Result<Area<DB>, DrawingAreaErrorKind<DB::ErrorType>> {
     let room = f64::from(area.dim_in_pixel().0) - 30.0;
-    let fits = |t: &str, s: u32| crate::text::width(t, f64::from(s)) <= room;
+    let fits = |t: &str, s: u32| crate::text::text_width(t, f64::from(s)) <= room;
     if fits(text, size) {
         return area.titled(text, font(size));
     }
