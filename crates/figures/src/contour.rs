@@ -3,8 +3,8 @@
 //! decades), evenly spaced otherwise; the colour bar shows one band per level interval.
 
 use crate::common::{
-    finite, fmt_sig, font, legend, mark, note, padded_range, quiet_corner, tick, viridis, ColorBar,
-    DrawResult, Figure, Mark, AXIS, NO_DATA, TICK,
+    finite, fmt_sig, font, legend, mark, note, padded_range, tick, viridis, ColorBar, DrawResult,
+    Figure, Mark, AXIS, NO_DATA, TICK,
 };
 use crate::labels::{self, Scale};
 use crate::stroke::Stroke;
@@ -35,7 +35,7 @@ impl Figure for Row<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(30))?;
+        let area = crate::title::titled(root, self.title, 30)?;
         let cells = area.split_evenly((1, self.panels.len().max(1)));
         for (p, cell) in self.panels.iter().zip(&cells) {
             p.draw(cell)?;
@@ -210,7 +210,7 @@ impl Figure for Contour<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let s = self.surface;
         let path: Vec<&PathPoint> = self
             .path
@@ -306,12 +306,25 @@ impl Figure for Contour<'_> {
             bar.draw(&bar_area)?;
         }
 
-        // the indices' own sets: the basin's boundary {L̃ = ρ} and the sharpness ring
+        // the indices' own sets: the basin's boundary {L̃ = ρ} and the sharpness ring. What
+        // the legend must not cover, in the plot's pixels, and its labels, as they are drawn
         let clip = chart.plotting_area().get_pixel_range();
+        let (bx, by) = chart.plotting_area().get_base_pixel();
+        let px = |c: &ChartContext<'_, DB, _>, p: (f64, f64)| {
+            let (x, y) = c.backend_coord(&p);
+            (x - bx, y - by)
+        };
+        // the path and the marks (`keep`), the basin's edge and the ring (`light`)
+        let (mut keep, mut light): (Vec<(i32, i32)>, Vec<(i32, i32)>) = (vec![], vec![]);
+        let mut labels: Vec<String> = vec![];
         if let Some((level, rho)) = self.marks.basin {
             let edge = RGBColor(255, 64, 160);
             let segs = isoline(s, level);
+            for seg in &segs {
+                crate::legend::sample(&[px(&chart, seg[0]), px(&chart, seg[1])], &mut light);
+            }
             if !segs.is_empty() {
+                labels.push(format!("basin edge: (L − L*)/IQR = ρ = {rho}"));
                 chart
                     .draw_series(
                         segs.into_iter()
@@ -328,6 +341,9 @@ impl Figure for Contour<'_> {
                 let t = k as f64 * std::f64::consts::TAU / 96.0;
                 (eps * t.cos(), eps * t.sin())
             });
+            let line: Vec<(i32, i32)> = ring.clone().map(|p| px(&chart, p)).collect();
+            crate::legend::sample(&line, &mut light);
+            labels.push(format!("sharpness ring, ε = {eps}"));
             chart
                 .draw_series([Stroke::new(ring, BLACK.stroke_width(2), clip.clone())])?
                 .label(format!("sharpness ring, ε = {eps}"))
@@ -335,19 +351,29 @@ impl Figure for Contour<'_> {
         }
         if let Some((name, pts)) = self.marks.points {
             let red = RGBColor(230, 20, 20).stroke_width(3);
+            keep.extend(pts.iter().map(|&c| px(&chart, c)));
+            labels.push(name.to_string());
             chart
                 .draw_series(pts.iter().map(|&c| Cross::new(c, 7, red)))?
                 .label(name)
                 .legend(move |c| Cross::new(c, 7, red));
         }
+        let plot = chart.plotting_area().dim_in_pixel();
+        let plot = (plot.0 as i32, plot.1 as i32);
         if path.is_empty() {
             if self.marks.points.is_some() {
-                legend(&mut chart, quiet_corner(std::iter::empty()))?;
+                let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
+                let (x, y) =
+                    crate::legend::best_spot(&keep, &light, plot, crate::legend::size(&refs));
+                legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
             }
             return Ok(());
         }
         // the path: white line with a dark halo, small dots for on-plane points
         let xy: Vec<(f64, f64)> = path.iter().map(|p| (p.alpha, p.beta)).collect();
+        let line: Vec<(i32, i32)> = xy.iter().map(|&p| px(&chart, p)).collect();
+        crate::legend::sample(&line, &mut keep);
+        labels.push("path".into());
         let clip = chart.plotting_area().get_pixel_range();
         chart.draw_series([Stroke::new(xy.clone(), BLACK.stroke_width(4), clip.clone())])?;
         chart
@@ -376,6 +402,7 @@ impl Figure for Contour<'_> {
             .filter(inside)
             .collect();
         if !off.is_empty() {
+            labels.push(self.marks.off_plane.to_string());
             chart
                 .draw_series(off.into_iter().map(|c| mark(Mark::OffPlane, c)))?
                 .label(self.marks.off_plane)
@@ -405,19 +432,18 @@ impl Figure for Contour<'_> {
                 true => label.to_string(),
                 false => format!("{label} (on the {})", under.join(", ")),
             };
+            labels.push(name.clone());
             chart
                 .draw_series([mark(kind, xy[i])])?
                 .label(name)
                 .legend(move |c| mark(kind, c));
             drawn.push((i, label));
         }
-        let norm = |(x, y): (f64, f64)| {
-            (
-                (x - a.start) / (a.end - a.start),
-                (y - b.start) / (b.end - b.start),
-            )
-        };
-        legend(&mut chart, quiet_corner(xy.into_iter().map(norm)))?;
+        // the legend where it covers none of the path, the edge, the ring and the marks, else
+        // the fewest of them
+        let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
+        let (x, y) = crate::legend::best_spot(&keep, &light, plot, crate::legend::size(&refs));
+        legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
         Ok(())
     }
 }

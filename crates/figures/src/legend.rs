@@ -40,6 +40,26 @@ fn spots((pw, ph): (i32, i32), (w, h): (i32, i32)) -> [(i32, i32); 8] {
     ]
 }
 
+/// Every spot tried, in order: the corners and edges' middles ([`spots`]), then every 16 px
+/// across the plot, so a clear spot between lines is found when the edges have none.
+fn all_spots(plot: (i32, i32), size: (i32, i32)) -> impl Iterator<Item = (i32, i32)> {
+    let (xs, ys) = (plot.0 - size.0 - INSET, plot.1 - size.1 - INSET);
+    let grid = (0..)
+        .map(move |k| INSET + 16 * k)
+        .take_while(move |&y| y <= ys)
+        .flat_map(move |y| {
+            (0..)
+                .map(move |k| INSET + 16 * k)
+                .take_while(move |&x| x <= xs)
+                .map(move |x| (x, y))
+        });
+    spots(plot, size).into_iter().chain(grid)
+}
+
+fn covers(m: (i32, i32), (x, y): (i32, i32), (w, h): (i32, i32)) -> bool {
+    m.0 >= x - CLEAR && m.0 <= x + w + CLEAR && m.1 >= y - CLEAR && m.1 <= y + h + CLEAR
+}
+
 /// The first spot (top-left corner, in pixels from the plot's top-left) where a legend of `size`
 /// covers none of `marks` (pixels relative to the plot, sampled along lines and bars), if any.
 pub(crate) fn clear_spot(
@@ -50,13 +70,27 @@ pub(crate) fn clear_spot(
     if size.0 + 2 * INSET > plot.0 || size.1 + 2 * INSET > plot.1 {
         return None;
     }
-    spots(plot, size).into_iter().find(|&(x, y)| {
-        !marks.iter().any(|&(mx, my)| {
-            mx >= x - CLEAR
-                && mx <= x + size.0 + CLEAR
-                && my >= y - CLEAR
-                && my <= y + size.1 + CLEAR
-        })
+    all_spots(plot, size).find(|&spot| !marks.iter().any(|&m| covers(m, spot, size)))
+}
+
+/// [`clear_spot`] of `marks` and `light` together, else the spot that covers the fewest marks,
+/// each of `light` (a field's edges, which a legend may sit on) counting a tenth of one of
+/// `marks` (a path and its markers, which it must not hide).
+pub(crate) fn best_spot(
+    marks: &[(i32, i32)],
+    light: &[(i32, i32)],
+    plot: (i32, i32),
+    size: (i32, i32),
+) -> (i32, i32) {
+    let all: Vec<(i32, i32)> = marks.iter().chain(light).copied().collect();
+    clear_spot(&all, plot, size).unwrap_or_else(|| {
+        let cost = |&spot: &(i32, i32)| {
+            10 * marks.iter().filter(|&&m| covers(m, spot, size)).count()
+                + light.iter().filter(|&&m| covers(m, spot, size)).count()
+        };
+        all_spots(plot, size)
+            .min_by_key(cost)
+            .unwrap_or((INSET, INSET))
     })
 }
 
@@ -111,11 +145,22 @@ mod tests {
             clear_spot(&top, plot, size),
             Some((INSET, 300 - 40 - INSET))
         );
-        // lines along the top, the bottom and through the middle cover every spot
-        let mut all = top.clone();
-        sample(&[(0, 270), (400, 270)], &mut all);
-        sample(&[(0, 150), (400, 150)], &mut all);
+        // lines along the top and the bottom: a spot between them, off the edges
+        let mut ring = top.clone();
+        sample(&[(0, 270), (400, 270)], &mut ring);
+        let spot = clear_spot(&ring, plot, size).expect("a spot between the lines");
+        assert!(spot.1 > 30 + CLEAR && spot.1 + 40 < 270 - CLEAR, "{spot:?}");
+        // horizontal lines every 40 px leave no room for a 40 px box anywhere
+        let mut all = vec![];
+        for y in (0..=300).step_by(40) {
+            sample(&[(0, y), (400, y)], &mut all);
+        }
         assert_eq!(clear_spot(&all, plot, size), None);
+        // then the spot that covers the fewest, heavy marks counting most
+        let heavy: Vec<(i32, i32)> = all.iter().copied().filter(|p| p.1 < 150).collect();
+        let light: Vec<(i32, i32)> = all.iter().copied().filter(|p| p.1 >= 150).collect();
+        let best = best_spot(&heavy, &light, plot, size);
+        assert!(best.1 >= 150 - CLEAR, "among the light marks: {best:?}");
         // a box too big for the plot has no spot
         assert_eq!(clear_spot(&[], (100, 50), size), None);
     }

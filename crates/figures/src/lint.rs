@@ -506,10 +506,11 @@ pub fn lint_svg(svg: &str) -> Vec<Finding> {
                     && y0 < hi
                     && (x1 <= left + 2.0 && left - x1 < 120.0
                         || x0 >= right - 2.0 && x0 - right < 120.0);
-                // a colour bar's name on top, above its first label or its axis line
+                // a colour bar's name on top, above its first label or its axis line (a bar's
+                // first label may sit well below its top, where no tick falls)
                 let top = axis.map_or(lo, |a| a.from.min(lo));
                 let above =
-                    y1 <= lo + 2.0 && top - y1 < 80.0 && x1 > left - 60.0 && x0 < right + 60.0;
+                    y1 <= lo + 2.0 && top - y1 < 200.0 && x1 > left - 60.0 && x0 < right + 60.0;
                 beside || above
             } else {
                 let base = g.iter().map(|l| l.bbox.3).fold(f64::NEG_INFINITY, f64::max);

@@ -56,7 +56,7 @@ impl Figure for Surface3d<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let area = root.titled(self.title, font(26))?;
+        let area = crate::title::titled(root, self.title, 26)?;
         let s = self.surface;
         let ranges = (
             padded_range(s.nodes().map(|p| p.0), 0.0),

@@ -268,3 +268,44 @@ fn a_title_too_long_for_one_line_is_broken_in_two_and_fits() {
         "{t:?}"
     );
 }
+
+#[test]
+fn a_contours_legend_covers_neither_the_basin_edge_nor_the_path() {
+    let d = tempfile::tempdir().unwrap();
+    // a bowl around (0.6, 0.6): its basin edge a small ring in the upper right, where no path
+    // point is (the legend went there, judged by the path alone); the path in the lower left
+    let g: Vec<f64> = (0..41).map(|i| -1.0 + i as f64 / 20.0).collect();
+    let loss: Vec<Vec<f64>> = g
+        .iter()
+        .map(|a| {
+            g.iter()
+                .map(|b| (a - 0.6).powi(2) + (b - 0.6).powi(2))
+                .collect()
+        })
+        .collect();
+    let surface = figures::Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let path: Vec<figures::PathPoint> = (0..12)
+        .map(|k| figures::PathPoint {
+            alpha: -0.9 + 0.03 * k as f64,
+            beta: -0.9 + 0.02 * k as f64,
+            off_plane: false,
+        })
+        .collect();
+    let marks = figures::ContourMarks {
+        value: "loss",
+        off_plane: "far from plane",
+        basin: Some((0.09, 0.25)),
+        epsilon: None,
+        levels: None,
+        points: None,
+        axes: None,
+    };
+    figures::contour_2d_with(&d.path().join("c"), "Bowl", &surface, &path, &marks).unwrap();
+    let svg = svg_of(&d, "c");
+    assert!(svg.contains("basin edge"), "the edge is drawn and named");
+    assert_eq!(legend_findings(&svg), Vec::<String>::new());
+}

@@ -124,7 +124,8 @@ impl Plant {
                 g("Angular rate", "rad/s", 3..6),
             ],
             Plant::SpacecraftQuat(_) => vec![
-                g("Attitude quaternion", "1", 0..4),
+                // a unit quaternion has no unit; "1" read as a tick label on its axis
+                g("Attitude quaternion", "q (unitless)", 0..4),
                 g("Angular rate", "rad/s", 4..7),
             ],
         }
