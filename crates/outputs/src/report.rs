@@ -1,6 +1,7 @@
 //! `rlscape report RUN... --out DIR`: one HTML page (`report.html`, its template
 //! `report.html` beside this file) that works offline, plotly.js written beside it (no CDN).
-//! Runs stand side by side, one column each, every view on one colour scale across them:
+//! Runs stand side by side, one column each and up to four a row (four fit a 1400 px screen),
+//! every view on one colour scale across the runs of one plant and one loss:
 //! rotatable critic and actor surfaces (log-z toggle) with the path on them; the contour with
 //! the optimisation path (hovering a snapshot shows its episode, the plane's loss beside the
 //! true loss and the off-plane residual); the landscape movie, whose slider and play button move
@@ -115,6 +116,9 @@ struct Frame {
     clip_fraction: Option<Vec<Vec<Option<f64>>>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     clip_range: Option<f64>,
+    /// the loss the landscape evaluates, in words (its definition in landscape.json): the page
+    /// shares a colour scale only across runs of one plant and one loss
+    loss: String,
 }
 
 /// [α][β] → [β][α], plotly's orientation.
@@ -151,6 +155,9 @@ struct Movie {
 struct RunPage {
     name: String,
     status: String,
+    /// the plant's kind (or the environment's name): with the loss, what the page shares a
+    /// colour scale across
+    plant: String,
     /// none when the final critic landscape cannot be built (said in `skipped`)
     critic: Option<Frame>,
     actor: Option<Frame>,
@@ -221,6 +228,7 @@ fn frame(l: &landscape::Landscape) -> Frame {
             .as_ref()
             .and_then(|t| t.clip_fraction.as_deref().map(transposed)),
         clip_range: j.trust_region.as_ref().and_then(|t| t.clip_range),
+        loss: format!("{} {}", j.net.as_str(), j.loss),
     }
 }
 
@@ -505,9 +513,15 @@ pub fn write(
             Some(s) => format!("{:?}, at step {s}", run.manifest.status).to_lowercase(),
             None => format!("{:?}", run.manifest.status).to_lowercase(),
         };
+        let plant = match (&run.manifest.plant, &run.manifest.environment) {
+            (Some(p), _) => p.kind().to_string(),
+            (None, Some(e)) => e.clone(),
+            (None, None) => String::new(),
+        };
         pages.push(RunPage {
             name: entry.name.clone(),
             status,
+            plant,
             critic,
             actor,
             movie,
