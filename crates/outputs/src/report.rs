@@ -595,7 +595,11 @@ pub fn plotly() -> Result<PathBuf> {
     if js.exists() {
         return Ok(js);
     }
-    eprintln!("fetching {PLOTLY} from npm into {} (once)", dir.display());
+    // said once, on the one run that fetches it: every later page takes the cached copy
+    eprintln!(
+        "report: fetching plotly.js ({PLOTLY}, from npm) into {} (once)",
+        home_relative(&dir)
+    );
     // unpacked in a fresh directory and renamed into place, so a failed or concurrent fetch
     // never leaves a half-written package behind
     let tmp = dir.join(format!(".fetch-{}", std::process::id()));
@@ -630,6 +634,16 @@ pub fn plotly() -> Result<PathBuf> {
     }
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(js)
+}
+
+/// `dir` with `$HOME` written as `~`, as a reader types it.
+fn home_relative(dir: &Path) -> String {
+    match std::env::var_os("HOME").map(PathBuf::from) {
+        Some(h) if !h.as_os_str().is_empty() && dir.starts_with(&h) && dir != h => {
+            format!("~/{}", dir.strip_prefix(&h).unwrap_or(dir).display())
+        }
+        _ => dir.display().to_string(),
+    }
 }
 
 const PAGE: &str = include_str!("report.html");
