@@ -1,10 +1,12 @@
 """`rlscape report` in a real browser (headless Chromium, offline): no console error, every plot
 drawn, the movie's slider changes the drawn frame and, in step with it, the data, targets and
 weights beside it, and a screenshot that is not blank; `--gif` writes the movie's frames as a
-GIF that a reader walks frame by frame. plotly.js comes from npm through the binary itself
-(once, into ~/.cache/rlscape/plotly)."""
+GIF that a reader walks frame by frame; the chapter-4 report's four runs stand side by side on a
+1400 px screen; runs of different plants keep their own colour scales. plotly.js comes from npm
+through the binary itself (once, into ~/.cache/rlscape/plotly), which says so on one line."""
 
 import json
+import math
 import os
 import re
 import shutil
@@ -81,6 +83,7 @@ def test_the_report_renders_offline_and_its_slider_moves(report):
 
 
 def test_runs_share_one_colour_scale_unless_asked(report, tmp_path):
+    """Two runs of one plant and one loss: one scale by default, each its own with ?per-run."""
     t, _ = report
     # a second, shorter run beside the first: its loss spans other values
     other = tmp_path / "other"
@@ -191,3 +194,161 @@ def test_a_run_with_no_landscape_still_gets_its_page(tmp_path):
     assert attr["done"] == "1" and attr["errors"] == "[]", attr
     assert "no critic surface: the snapshots do not move" in dom
     assert "diverged, at step 150" in dom
+
+
+# Layout facts of a page as drawn at a given window size, written onto <body> by a script the
+# test adds to a copy of the page (so it measures any version of the page the same way): each
+# row's cells' [left, right] in page pixels, whether a row scrolls on its own, the page's own
+# width, the 2-D legends that overlap their plotting area, the right axes' tick labels, and
+# every SVG text of the plots (titles, axis titles).
+PROBE = """<script>
+window.addEventListener('load', () => setTimeout(() => {
+  const b = document.body.dataset;
+  const rows = [...document.querySelectorAll('.row')];
+  b.probewidth = window.innerWidth;
+  b.probepage = document.documentElement.scrollWidth;
+  b.probecells = JSON.stringify(rows.map(r => [...r.children].map(c => {
+    const q = c.getBoundingClientRect(); return [q.left + window.scrollX, q.right + window.scrollX]; })));
+  b.probescroll = JSON.stringify(rows.map(r => r.scrollWidth > r.clientWidth + 1));
+  const over = [];
+  for (const p of document.querySelectorAll('.js-plotly-plot')) {
+    const lg = p.querySelector('.legend'), area = p.querySelector('.nsewdrag');
+    if (!lg || !area) continue;
+    const a = lg.getBoundingClientRect(), c = area.getBoundingClientRect();
+    if (a.left < c.right && a.right > c.left && a.top < c.bottom && a.bottom > c.top) over.push(p.id);
+  }
+  b.probelegends = JSON.stringify(over);
+  b.probey2 = JSON.stringify(Object.fromEntries([...document.querySelectorAll('.js-plotly-plot')].map(p =>
+    [p.id, [...p.querySelectorAll('.y2tick text')].map(t => t.textContent)]).filter(([_, t]) => t.length)));
+  b.probetexts = JSON.stringify([...document.querySelectorAll('.js-plotly-plot .infolayer text')].map(t => t.textContent));
+  b.probedone = '1';
+}, 3000));
+</script>"""
+
+
+def probe(out, profile, width=1400, height=1000):
+    """The layout facts of `out`/report.html drawn in a window of width × height."""
+    page = out / "report-probe.html"
+    page.write_text((out / "report.html").read_text().replace("</body>", PROBE + "</body>"))
+    dom = subprocess.run(
+        [chromium(), *FLAGS, f"--user-data-dir={profile}", f"--window-size={width},{height}",
+         "--dump-dom", f"file://{page}"],
+        check=True, capture_output=True, text=True, timeout=120,
+    ).stdout
+    body = re.search(r"<body([^>]*)>", dom).group(1)
+    attr = {k: v.replace("&quot;", '"').replace("&amp;", "&") for k, v in re.findall(r'data-(\w+)="([^"]*)"', body)}
+    assert attr.get("probedone") == "1", attr
+    return attr
+
+
+def tick_value(t):
+    """A plotly tick label as a number ("1.5k", "−200", "2M")."""
+    t = t.replace("\u2212", "-").replace(",", "")
+    mult = {"k": 1e3, "M": 1e6, "G": 1e9, "m": 1e-3, "µ": 1e-6}
+    return float(t[:-1]) * mult[t[-1]] if t and t[-1] in mult else float(t)
+
+
+def round_steps(ticks):
+    """Whether evenly spaced ticks step by 1, 2 or 5 × 10ⁿ and each is a multiple of the step."""
+    v = [tick_value(t) for t in ticks]
+    if len(v) < 2:
+        return True
+    d = v[1] - v[0]
+    e = 10 ** math.floor(math.log10(d))
+    ok = any(abs(d - m * e) <= 1e-9 * d for m in (1, 2, 5))
+    return ok and all(abs(x / d - round(x / d)) < 1e-6 for x in v)
+
+
+def ordinal(n):
+    return f"{n}" + ("th" if n % 100 in (11, 12, 13) else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th"))
+
+
+@pytest.fixture(scope="module")
+def chapter4(tmp_path_factory):
+    """`reproduce chapter4` with one seed a variant: its report holds the chapter's four runs."""
+    t = tmp_path_factory.mktemp("ch4")
+    subprocess.run([rlscape_bin(), "reproduce", "chapter4", "--seeds", "1", "--out", str(t / "ch4")],
+                   check=True, capture_output=True)
+    return t, t / "ch4" / "report"
+
+
+def test_the_chapter4_report_fits_four_runs_on_a_1400_px_screen(chapter4):
+    t, out = chapter4
+    size = sum(f.stat().st_size for f in out.iterdir())
+    assert size <= 10e6, f"{size} bytes"
+    attr, _ = page_state(out / "report.html", t / "profile0")
+    assert attr["done"] == "1" and attr["errors"] == "[]", attr
+    assert int(attr["plots"]) >= 4 * 9 and attr["plots"] == attr["rendered"], attr
+    facts = probe(out, t / "profile1")
+    assert facts["probewidth"] == "1400", facts["probewidth"]
+    cells = json.loads(facts["probecells"])
+    assert cells and all(len(r) == 4 for r in cells), cells
+    # every run's column within the screen, in every row, so the first and the fourth runs are
+    # on screen together; no row scrolls on its own and the page does not scroll sideways
+    outside = [(k, c) for k, r in enumerate(cells) for c in r if c[0] < 0 or c[1] > 1400]
+    assert outside == [], outside
+    assert json.loads(facts["probescroll"]) == [False] * len(cells), facts["probescroll"]
+    assert int(facts["probepage"]) <= 1400, facts["probepage"]
+    # a legend stands beside the data, not over it
+    assert json.loads(facts["probelegends"]) == [], facts["probelegends"]
+    # the steps axis (beside each return plot, e0…e3) ticks round numbers of its own, as every
+    # second axis does (not 0.32k, 5.01k, 9.7k)
+    y2 = json.loads(facts["probey2"])
+    assert [f"e{k}" in y2 for k in range(4)] == [True] * 4, y2
+    assert [p for p, t in y2.items() if not round_steps(t)] == [], y2
+    # ordinals read as English ("every 3rd", not "every 3th")
+    texts = json.loads(facts["probetexts"])
+    bad = [x for x in texts for n, suffix in re.findall(r"\b(\d+)(st|nd|rd|th)\b", x) if ordinal(int(n)) != n + suffix]
+    assert bad == [], bad
+    assert any("every 3rd" in x for x in texts), [x for x in texts if "every" in x]
+    # what a reader sees at 1400 × 1000: the four runs' surfaces side by side
+    shot = t / "shot.png"
+    subprocess.run(
+        [chromium(), *FLAGS, f"--user-data-dir={t / 'profile-shot'}", "--window-size=1400,1000",
+         f"--screenshot={shot}", f"file://{out / 'report.html'}"],
+        check=True, capture_output=True, timeout=120,
+    )
+    assert len(set(png_bytes(shot))) > 50, shot
+
+
+def test_runs_of_different_plants_keep_their_own_scale(report, tmp_path):
+    """A cart-pole run beside a spacecraft run: their losses span other decades, so each keeps
+    its own colour scale by default (one shared scale would leave one of them a single colour)."""
+    t, _ = report
+    cp = tmp_path / "cp"
+    subprocess.run(
+        [rlscape_bin(), "train", str(REPO / "configs" / "ch2-adhdp-cartpole.toml"), "--out", str(cp),
+         "--set", "adhdp.episodes=3", "--set", "record.reference_episodes=[2]", "--no-figures"],
+        check=True, capture_output=True,
+    )
+    out = tmp_path / "rep"
+    subprocess.run([rlscape_bin(), "report", str(t / "run"), str(cp), "--out", str(out), "--grid", "9"],
+                   check=True, capture_output=True)
+    attr, _ = page_state(out / "report.html", tmp_path / "profile")
+    assert attr["errors"] == "[]", attr["errors"]
+    shared = json.loads(attr["cranges"])
+    own = json.loads(page_state(f"{out / 'report.html'}?per-run", tmp_path / "profile2")[0]["cranges"])
+    assert shared == own and shared[0] != shared[1], (shared, own)
+
+
+def test_the_command_says_once_that_it_fetches_plotly(report, tmp_path):
+    """An empty plotly cache: the command fetches plotly.js (here from a stand-in npm that packs
+    a stub) and says so on one line of stderr; the next report takes the cached copy silently."""
+    t, _ = report
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    npm = bin_dir / "npm"
+    npm.write_text("#!/bin/sh\n# npm pack NAME@VERSION --silent: NAME-VERSION.tgz in the working directory\n"
+                   "mkdir -p package && echo '/* stub */' > package/plotly.min.js\n"
+                   "tar czf \"$(echo \"$2\" | tr @ -).tgz\" package && rm -r package\n")
+    npm.chmod(0o755)
+    env = {k: v for k, v in os.environ.items() if k != "RLSCAPE_PLOTLY"}
+    env.update(PATH=f"{bin_dir}:{env['PATH']}", RLSCAPE_PLOTLY_DIR=str(tmp_path / "cache"))
+    said = []
+    for k in range(2):
+        p = subprocess.run([rlscape_bin(), "report", str(t / "run"), "--out", str(tmp_path / f"rep{k}"), "--grid", "5"],
+                           check=True, capture_output=True, text=True, env=env)
+        said.append([line for line in p.stderr.splitlines() if "plotly.js" in line])
+    assert said[0] == [f"report: fetching plotly.js (plotly.js-dist-min@4.3.1, from npm) into {tmp_path / 'cache'} (once)"], said
+    assert said[1] == [], said
+    assert (tmp_path / "rep1" / "plotly.min.js").read_text() == "/* stub */\n"
