@@ -317,8 +317,9 @@ def test_runs_of_different_plants_keep_their_own_scale(report, tmp_path):
     t, _ = report
     cp = tmp_path / "cp"
     subprocess.run(
+        # 20 short episodes (180 steps): the critic's weights have moved by then
         [rlscape_bin(), "train", str(REPO / "configs" / "ch2-adhdp-cartpole.toml"), "--out", str(cp),
-         "--set", "adhdp.episodes=3", "--set", "record.reference_episodes=[2]", "--no-figures"],
+         "--set", "adhdp.episodes=20", "--set", "record.reference_episodes=[10]", "--no-figures"],
         check=True, capture_output=True,
     )
     out = tmp_path / "rep"
@@ -328,7 +329,7 @@ def test_runs_of_different_plants_keep_their_own_scale(report, tmp_path):
     assert attr["errors"] == "[]", attr["errors"]
     shared = json.loads(attr["cranges"])
     own = json.loads(page_state(f"{out / 'report.html'}?per-run", tmp_path / "profile2")[0]["cranges"])
-    assert shared == own and shared[0] != shared[1], (shared, own)
+    assert None not in shared and shared == own and shared[0] != shared[1], (shared, own)
 
 
 def test_the_command_says_once_that_it_fetches_plotly(report, tmp_path):
