@@ -315,7 +315,8 @@ impl Figure for Contour<'_> {
             (x - bx, y - by)
         };
         // the path and the marks (`keep`), the basin's edge and the ring (`light`)
-        let (mut keep, mut light): (Vec<(i32, i32)>, Vec<(i32, i32)>) = (vec![], vec![]);
+        let mut keep: Vec<(i32, i32)> = vec![];
+        let mut light: Vec<(i32, i32)> = vec![];
         let mut labels: Vec<String> = vec![];
         if let Some((level, rho)) = self.marks.basin {
             let edge = RGBColor(255, 64, 160);
