@@ -37,19 +37,22 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
-    // the figure lint (issue 34) over every figure the chapter writes: nothing off the canvas,
-    // no two labels of an axis alike, no legend over data, every axis titled. The landscapes'
-    // own figures (contour, surface, surface_log: their colour bars and 3-D ticks) and the
-    // over-training strips are still being reworked there, and are left out until they pass
-    let pending = |p: &Path| {
-        let name = p.file_stem().and_then(|n| n.to_str()).unwrap_or("");
-        matches!(name, "contour" | "surface" | "surface_log") || name.starts_with("over-training-")
+    // the figure lint (issue 34) over every figure the chapter writes: nothing off the canvas
+    // or printed over other text, no two labels of an axis or bar alike, no legend over data,
+    // every axis titled. One exception: a contour whose path, basin edge and isolines leave no
+    // spot free puts its legend where it hides the fewest, and may cover a stretch of the edge
+    let excused = |p: &Path, f: &figures::lint::Finding| {
+        p.file_stem().is_some_and(|n| n == "contour") && f.rule == "legend-over-data"
     };
     let found: Vec<String> = figures::lint::lint_dir(&out)
         .unwrap()
         .into_iter()
-        .filter(|(p, _)| !pending(p))
-        .flat_map(|(p, f)| f.into_iter().map(move |x| format!("{}: {x}", p.display())))
+        .flat_map(|(p, f)| {
+            f.into_iter()
+                .filter(|x| !excused(&p, x))
+                .map(|x| format!("{}: {x}", p.display()))
+                .collect::<Vec<_>>()
+        })
         .collect();
     assert!(found.is_empty(), "{}", found.join("\n"));
     assert!(out

@@ -535,16 +535,34 @@ pub fn lint_svg(svg: &str) -> Vec<Finding> {
     // a legend over data: a mark drawn before the legend's box that reaches inside it. A field's
     // filled cells (hundreds of rects) are the ground a legend has to sit on somewhere
     let cells = marks.iter().filter(|(_, m)| m.kind == "rect").count();
+    // a field's cells tile the plot: 25 or more rects of one size (bars differ in height)
+    let size_of = |m: &Mark| {
+        let (x0, y0) = m.points[0];
+        let (x1, y1) = m.points[3];
+        (
+            ((x1 - x0) * 2.0).round() as i64,
+            ((y1 - y0) * 2.0).round() as i64,
+        )
+    };
+    let mut sizes: std::collections::HashMap<(i64, i64), usize> = Default::default();
+    for (_, m) in marks.iter().filter(|(_, m)| m.kind == "rect") {
+        *sizes.entry(size_of(m)).or_default() += 1;
+    }
+    let tiled = |m: &Mark| sizes.get(&size_of(m)).is_some_and(|&n| n >= 25);
     for (at, r) in &legends {
         let hit = marks
             .iter()
             .filter(|(k, _)| k < at)
             .find(|(_, m)| match m.kind {
-                "rect" if cells > 300 => false,
+                "rect" if cells > 300 || tiled(m) => false,
                 "rect" => {
                     let (x0, y0) = m.points[0];
                     let (x1, y1) = m.points[3];
-                    x0 < r[0] + r[2] - 1.0
+                    // a band of a field (a constant one is a single rect over the plot) is
+                    // ground a legend sits on, not a bar it hides
+                    let field = (x1 - x0) * (y1 - y0) > 4.0 * r[2] * r[3];
+                    !field
+                        && x0 < r[0] + r[2] - 1.0
                         && x1 > r[0] + 1.0
                         && y0 < r[1] + r[3] - 1.0
                         && y1 > r[1] + 1.0

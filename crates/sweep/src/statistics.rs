@@ -617,10 +617,25 @@ pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> any
         )
         .map_err(err)?;
     }
-    // over training: the landscapes that are a training time, in order, at their position
-    let mut ordered: Vec<(usize, &String)> = landscapes.iter().enumerate().collect();
+    // over training: only the landscapes of one net and one kind of directions, each a time
+    // of training, in training order (a strip across different directions or nets read as a
+    // time series); the first landscape's net and directions, when two or more times share them
+    let kind = |n: &str| -> (String, String) {
+        let parts: Vec<&str> = n.split('-').collect();
+        (
+            parts.first().unwrap_or(&"").to_string(),
+            parts.last().unwrap_or(&"").to_string(),
+        )
+    };
+    let first = kind(&landscapes[0]);
+    let mut ordered: Vec<(usize, &String)> = landscapes
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| kind(n) == first)
+        .collect();
     ordered.sort_by_key(|(_, n)| training_order(n));
-    for ix in INDICES {
+    let times = ordered.len();
+    for ix in INDICES.iter().filter(|_| times >= 2) {
         let mut series = Vec::new();
         for (name, want) in [("failed", false), ("succeeded", true)] {
             let mut q = [Vec::new(), Vec::new(), Vec::new()];
@@ -651,19 +666,19 @@ pub fn figures(dir: &std::path::Path, plan: &Plan, results: &[RunResult]) -> any
         }
         figures::panels(
             &dir.join(format!("over-training-{ix}")),
-            &format!("{ix} over training: failed against successful runs"),
             &format!(
-                "landscape in training order: {}",
-                ordered
+                "{ix} over training ({} {} landscapes): failed against successful runs",
+                first.0, first.1
+            ),
+            "landscape, in training order",
+            &[figures::Panel {
+                title: ordered
                     .iter()
                     .enumerate()
-                    .map(|(x, (_, l))| format!("{x} {l}"))
+                    .map(|(x, (_, l))| format!("{x}: {l}"))
                     .collect::<Vec<_>>()
-                    .join(" · ")
-            ),
-            &[figures::Panel {
-                title: String::new(),
-                y_label: ix.into(),
+                    .join(" · "),
+                y_label: (*ix).into(),
                 series,
                 log_y: false,
             }],
@@ -731,11 +746,13 @@ fn roc(pos: &[f64], neg: &[f64]) -> Vec<(f64, f64)> {
     pts
 }
 
-/// Landscapes in training order: `episode-N` and `step-N` by N, then `final`.
+/// Landscapes in training order: `episode-N` and `step-N` by N, then `mid-learning`, then `final`.
 fn training_order(name: &str) -> (u8, u64) {
     let parts: Vec<&str> = name.split('-').collect();
     match parts.as_slice() {
         [_, "episode" | "step", n, ..] => (0, n.parse().unwrap_or(u64::MAX)),
-        _ => (1, 0),
+        // halfway along the critic's path: before the end
+        [_, "mid", "learning", ..] => (1, 0),
+        _ => (2, 0),
     }
 }
