@@ -55,6 +55,8 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
         })
         .collect();
     assert!(found.is_empty(), "{}", found.join("\n"));
+    // a strip over training: the PCA landscapes at mid-learning and at the end
+    assert!(out.join("figures/over-training-sharpness.svg").exists());
     assert!(out
         .join("figures/basin_area_total-vs-jh-critic-final-pca.svg")
         .exists());

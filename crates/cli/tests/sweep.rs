@@ -232,14 +232,13 @@ fn stats_md_counts_and_medians_match_the_table() {
         md.contains("## Between settings"),
         "two settings are compared"
     );
-    for f in [
-        "sharpness-vs-jh-critic-episode-5-pca",
-        "over-training-log_kappa",
-    ] {
-        for ext in ["png", "svg"] {
-            assert!(out.join(format!("figures/{f}.{ext}")).exists(), "{f}.{ext}");
-        }
+    for ext in ["png", "svg"] {
+        let f = format!("figures/sharpness-vs-jh-critic-episode-5-pca.{ext}");
+        assert!(out.join(&f).exists(), "{f}");
     }
+    // the plan's two landscapes are not one kind at two times (episode 5 on the PCA plane, the
+    // end on random directions): no strip "over training" joins them
+    assert!(!out.join("figures/over-training-log_kappa.png").exists());
 }
 
 #[test]

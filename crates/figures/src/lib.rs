@@ -9,6 +9,8 @@ mod bars;
 mod common;
 mod contour;
 mod curve;
+#[doc(hidden)]
+pub mod gallery;
 mod labels;
 mod legend;
 pub mod lint;

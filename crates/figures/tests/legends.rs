@@ -309,3 +309,26 @@ fn a_contours_legend_covers_neither_the_basin_edge_nor_the_path() {
     assert!(svg.contains("basin edge"), "the edge is drawn and named");
     assert_eq!(legend_findings(&svg), Vec::<String>::new());
 }
+
+#[test]
+fn the_gallery_of_every_kind_passes_the_lint() {
+    let d = tempfile::tempdir().unwrap();
+    figures::gallery::gallery(d.path()).unwrap();
+    let kinds = std::fs::read_dir(d.path())
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "svg")
+        })
+        .count();
+    assert!(kinds >= 9, "one of each kind: {kinds}");
+    let found: Vec<String> = figures::lint::lint_dir(d.path())
+        .unwrap()
+        .into_iter()
+        .flat_map(|(p, f)| f.into_iter().map(move |x| format!("{}: {x}", p.display())))
+        .collect();
+    assert!(found.is_empty(), "{}", found.join("\n"));
+}
