@@ -65,6 +65,52 @@ where
     Ok(())
 }
 
+type Chart<'a, DB, X, Y> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<<X as AsRangedCoord>::CoordDescType, <Y as AsRangedCoord>::CoordDescType>,
+>;
+
+/// A 2-D scatter's chart on `area`, its mesh, ticks (by the axes' spans: 0 for a log axis) and
+/// axis names drawn.
+fn framed<'a, DB, X, Y>(
+    area: &'a DrawingArea<DB, Shift>,
+    x: X,
+    y: Y,
+    (x_span, y_span): (f64, f64),
+    (x_label, y_label): (&str, &str),
+) -> Result<Chart<'a, DB, X, Y>, DrawingAreaErrorKind<DB::ErrorType>>
+where
+    DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y: AsRangedCoord<Value = f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .margin_right(20)
+        .x_label_area_size(50)
+        .y_label_area_size(85)
+        .build_cartesian_2d(x, y)?;
+    let x_fmt = |v: &f64| tick(*v, x_span);
+    let y_fmt = |v: &f64| tick(*v, y_span);
+    chart
+        .configure_mesh()
+        .light_line_style(BLACK.mix(0.04))
+        .bold_line_style(BLACK.mix(0.12))
+        .label_style(font(TICK))
+        .axis_desc_style(font(AXIS))
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_labels(10)
+        .y_labels(8)
+        .draw()?;
+    Ok(chart)
+}
+
 pub(crate) struct Scatter2d<'a> {
     pub title: &'a str,
     pub x_label: &'a str,
@@ -128,28 +174,14 @@ impl Scatter2d<'_> {
         Y: AsRangedCoord<Value = f64>,
         Y::CoordDescType: ValueFormatter<f64>,
     {
-        let mut chart = ChartBuilder::on(area)
-            .margin(15)
-            .margin_right(20)
-            .x_label_area_size(50)
-            .y_label_area_size(85)
-            .build_cartesian_2d(x.clone(), y)?;
         let x_span = x.end - x.start;
-        let x_fmt = |v: &f64| tick(*v, x_span);
-        let y_fmt = |v: &f64| tick(*v, y_span);
-        chart
-            .configure_mesh()
-            .light_line_style(BLACK.mix(0.04))
-            .bold_line_style(BLACK.mix(0.12))
-            .label_style(font(TICK))
-            .axis_desc_style(font(AXIS))
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .x_desc(self.x_label)
-            .y_desc(self.y_label)
-            .x_labels(10)
-            .y_labels(8)
-            .draw()?;
+        let mut chart = framed(
+            area,
+            x.clone(),
+            y,
+            (x_span, y_span),
+            (self.x_label, self.y_label),
+        )?;
         let coord = chart.as_coord_spec();
         let markers = pts
             .iter()
@@ -280,28 +312,8 @@ impl Groups<'_> {
         X: AsRangedCoord<Value = f64>,
         X::CoordDescType: ValueFormatter<f64>,
     {
-        let mut chart = ChartBuilder::on(area)
-            .margin(15)
-            .margin_right(20)
-            .x_label_area_size(50)
-            .y_label_area_size(85)
-            .build_cartesian_2d(x, y.clone())?;
         let y_span = y.end - y.start;
-        let x_fmt = |v: &f64| tick(*v, x_span);
-        let y_fmt = |v: &f64| tick(*v, y_span);
-        chart
-            .configure_mesh()
-            .light_line_style(BLACK.mix(0.04))
-            .bold_line_style(BLACK.mix(0.12))
-            .label_style(font(TICK))
-            .axis_desc_style(font(AXIS))
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .x_desc(self.x_label)
-            .y_desc(self.y_label)
-            .x_labels(10)
-            .y_labels(8)
-            .draw()?;
+        let mut chart = framed(area, x, y, (x_span, y_span), (self.x_label, self.y_label))?;
         for g in self.groups {
             let c = crate::common::palette(g.colour);
             let pts = g.points.iter().filter(|p| finite(p.0) && finite(p.1));
