@@ -144,7 +144,7 @@ impl PanelDraw<'_> {
         DB: DrawingBackend,
         DB::ErrorType: 'static,
     {
-        let area = area.titled(&self.panel.title, font(AXIS))?;
+        let area = crate::title::titled(area, &self.panel.title, AXIS)?;
         let names = self.panel.names();
         let size = crate::legend::size(&names);
         let mut top = y.end;
