@@ -39,20 +39,11 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
     }
     // the figure lint (issue 34) over every figure the chapter writes: nothing off the canvas
     // or printed over other text, no two labels of an axis or bar alike, no legend over data,
-    // every axis titled. One exception: a contour whose path, basin edge and isolines leave no
-    // spot free puts its legend where it hides the fewest, and may cover a stretch of the edge
-    let excused = |p: &Path, f: &figures::lint::Finding| {
-        p.file_stem().is_some_and(|n| n == "contour") && f.rule == "legend-over-data"
-    };
+    // every axis titled (a contour with no free spot has its legend beside the plot)
     let found: Vec<String> = figures::lint::lint_dir(&out)
         .unwrap()
         .into_iter()
-        .flat_map(|(p, f)| {
-            f.into_iter()
-                .filter(|x| !excused(&p, x))
-                .map(|x| format!("{}: {x}", p.display()))
-                .collect::<Vec<_>>()
-        })
+        .flat_map(|(p, f)| f.into_iter().map(move |x| format!("{}: {x}", p.display())))
         .collect();
     assert!(found.is_empty(), "{}", found.join("\n"));
     // a strip over training: the PCA landscapes at mid-learning and at the end

@@ -9,8 +9,10 @@ use crate::common::{
 use crate::labels::{self, Scale};
 use crate::stroke::Stroke;
 use crate::{PathPoint, Surface};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::ops::Range;
 
 pub(crate) struct Contour<'a> {
     pub title: &'a str,
@@ -258,11 +260,40 @@ impl Figure for Contour<'_> {
         };
         let width = area.dim_in_pixel().0;
         let (main, bar_area) = area.split_horizontally(width.saturating_sub(bar.width()));
-        let mut chart = ChartBuilder::on(&main)
-            .margin(15)
-            .x_label_area_size(62)
-            .y_label_area_size(85)
-            .build_cartesian_2d(a.clone(), b.clone())?;
+        // the legend inside the plot where it covers nothing drawn over the field, else beside
+        // the plot, which narrows to make room for it (a legend over the basin's edge hid it)
+        let overlay = Overlay::new(self, &path, (&a, &b), plot_size(&main, &a, &b)?);
+        let size = crate::legend::size(&overlay.names());
+        let spot = {
+            let chart = build(&main, &a, &b)?;
+            crate::legend::clear_spot(&overlay.pixels(&chart), dims(&chart), size)
+        };
+        let narrowed;
+        let (plot_area, overlay, spot) = match (overlay.keyed(), spot) {
+            (true, None) => {
+                // the names depend on the plot's size (markers drawn on one another say so),
+                // so the column is sized from the narrowed plot's own names
+                let mut size = size;
+                let (p, column, o) = loop {
+                    let w = main.dim_in_pixel().0;
+                    let (p, c) = main.split_horizontally(w.saturating_sub(legend_column(size)));
+                    let o = Overlay::new(self, &path, (&a, &b), plot_size(&p, &a, &b)?);
+                    let s = crate::legend::size(&o.names());
+                    if s.0 <= size.0 {
+                        break (p, c, o);
+                    }
+                    size = s;
+                };
+                narrowed = p;
+                (&narrowed, o, Spot::Beside(column))
+            }
+            (_, s) => (
+                &main,
+                overlay,
+                s.map_or(Spot::Inside((10, 10)), Spot::Inside),
+            ),
+        };
+        let mut chart = build(plot_area, &a, &b)?;
         let (a_span, b_span) = (a.end - a.start, b.end - b.start);
         // the axes are not to scale: say how long a unit of β is drawn beside a unit of α (a PC2
         // holding 1 % of the variance otherwise looks as large as PC1)
@@ -305,124 +336,137 @@ impl Figure for Contour<'_> {
             }
             bar.draw(&bar_area)?;
         }
+        overlay.draw(&mut chart)?;
+        if overlay.keyed() {
+            match spot {
+                Spot::Inside(at) => overlay.key(&mut chart, at)?,
+                // a chart of its own (plotters keeps what a plot draws inside it), the legend
+                // level with the plot's top
+                Spot::Beside(column) => {
+                    let mut key =
+                        ChartBuilder::on(&column).build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+                    overlay.key(&mut key, (0, MARGIN as i32))?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
 
-        // the indices' own sets: the basin's boundary {L̃ = ρ} and the sharpness ring. What
-        // the legend must not cover, in the plot's pixels, and its labels, as they are drawn
-        let clip = chart.plotting_area().get_pixel_range();
-        let (bx, by) = chart.plotting_area().get_base_pixel();
-        let px = |c: &ChartContext<'_, DB, _>, p: (f64, f64)| {
-            let (x, y) = c.backend_coord(&p);
-            (x - bx, y - by)
-        };
-        // the path and the marks (`keep`), the basin's edge and the ring (`light`)
-        let mut keep: Vec<(i32, i32)> = vec![];
-        let mut light: Vec<(i32, i32)> = vec![];
-        let mut labels: Vec<String> = vec![];
-        if let Some((level, rho)) = self.marks.basin {
-            let edge = RGBColor(255, 64, 160);
-            let segs = isoline(s, level);
-            for seg in &segs {
-                crate::legend::sample(&[px(&chart, seg[0]), px(&chart, seg[1])], &mut light);
-            }
-            if !segs.is_empty() {
-                labels.push(format!("basin edge: (L − L*)/IQR = ρ = {rho}"));
-                chart
-                    .draw_series(
-                        segs.into_iter()
-                            .map(|seg| Stroke::new(seg, edge.stroke_width(2), clip.clone())),
-                    )?
-                    .label(format!("basin edge: (L − L*)/IQR = ρ = {rho}"))
-                    .legend(move |(x, y)| {
-                        PathElement::new([(x - 10, y), (x + 12, y)], edge.stroke_width(2))
-                    });
-            }
-        }
-        if let Some(eps) = self.marks.epsilon {
-            let ring = (0..=96).map(|k| {
-                let t = k as f64 * std::f64::consts::TAU / 96.0;
-                (eps * t.cos(), eps * t.sin())
-            });
-            let line: Vec<(i32, i32)> = ring.clone().map(|p| px(&chart, p)).collect();
-            crate::legend::sample(&line, &mut light);
-            labels.push(format!("sharpness ring, ε = {eps}"));
-            chart
-                .draw_series([Stroke::new(ring, BLACK.stroke_width(2), clip.clone())])?
-                .label(format!("sharpness ring, ε = {eps}"))
-                .legend(|(x, y)| Circle::new((x + 1, y), 6, BLACK.stroke_width(2)));
-        }
-        if let Some((name, pts)) = self.marks.points {
-            let red = RGBColor(230, 20, 20).stroke_width(3);
-            keep.extend(pts.iter().map(|&c| px(&chart, c)));
-            labels.push(name.to_string());
-            chart
-                .draw_series(pts.iter().map(|&c| Cross::new(c, 7, red)))?
-                .label(name)
-                .legend(move |c| Cross::new(c, 7, red));
-        }
-        let plot = chart.plotting_area().dim_in_pixel();
-        let plot = (plot.0 as i32, plot.1 as i32);
-        if path.is_empty() {
-            if self.marks.points.is_some() {
-                let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
-                let (x, y) =
-                    crate::legend::best_spot(&keep, &light, plot, crate::legend::size(&refs));
-                legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
-            }
-            return Ok(());
-        }
-        // the path: white line with a dark halo, small dots for on-plane points
+/// Where a contour's legend goes: at a spot of the plot (pixels from its top-left), or in a
+/// column beside it.
+enum Spot<DB: DrawingBackend> {
+    Inside((i32, i32)),
+    Beside(DrawingArea<DB, Shift>),
+}
+
+/// The chart's margin around its plot and label areas.
+const MARGIN: u32 = 15;
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The contour's chart on `on`, nothing drawn yet.
+fn build<'a, DB: DrawingBackend>(
+    on: &'a DrawingArea<DB, Shift>,
+    a: &Range<f64>,
+    b: &Range<f64>,
+) -> Result<Chart<'a, DB>, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    Ok(ChartBuilder::on(on)
+        .margin(MARGIN)
+        .x_label_area_size(62)
+        .y_label_area_size(85)
+        .build_cartesian_2d(a.clone(), b.clone())?)
+}
+
+fn dims<DB: DrawingBackend>(chart: &Chart<'_, DB>) -> (i32, i32) {
+    let (w, h) = chart.plotting_area().dim_in_pixel();
+    (w as i32, h as i32)
+}
+
+/// The plot's size in pixels when the chart is built on `on`.
+fn plot_size<DB: DrawingBackend>(
+    on: &DrawingArea<DB, Shift>,
+    a: &Range<f64>,
+    b: &Range<f64>,
+) -> Result<(i32, i32), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    Ok(dims(&build(on, a, b)?))
+}
+
+/// The width taken from the plot's side for a legend of `size`: the legend and a gap before the
+/// colour bar.
+fn legend_column(size: (i32, i32)) -> u32 {
+    (size.0 + 10).max(0) as u32
+}
+
+/// What is drawn over the field, in the plane's coordinates, each with its legend entry: the
+/// basin's edge and the sharpness ring, the marked points, the path and its markers.
+struct Overlay<'c> {
+    basin: Option<(Vec<[(f64, f64); 2]>, String)>,
+    ring: Option<(Vec<(f64, f64)>, String)>,
+    points: Option<(&'c str, &'c [(f64, f64)])>,
+    path: Vec<(f64, f64)>,
+    /// the path's on-plane points inside the plane, dotted when the path is short
+    dots: Vec<(f64, f64)>,
+    off: Vec<(f64, f64)>,
+    off_name: &'c str,
+    ends: Vec<(Mark, (f64, f64), String)>,
+}
+
+impl<'c> Overlay<'c> {
+    /// The overlay of `c` on a plot of `plot` pixels over the ranges `a`, `b` (its size decides
+    /// which markers are drawn on one another).
+    fn new(
+        c: &'c Contour<'c>,
+        path: &[&PathPoint],
+        (a, b): (&Range<f64>, &Range<f64>),
+        (pw, ph): (i32, i32),
+    ) -> Overlay<'c> {
+        let basin = c.marks.basin.and_then(|(level, rho)| {
+            let segs = isoline(c.surface, level);
+            (!segs.is_empty()).then(|| (segs, format!("basin edge: (L − L*)/IQR = ρ = {rho}")))
+        });
+        let ring = c.marks.epsilon.map(|eps| {
+            let ring = (0..=96)
+                .map(|k| {
+                    let t = k as f64 * std::f64::consts::TAU / 96.0;
+                    (eps * t.cos(), eps * t.sin())
+                })
+                .collect();
+            (ring, format!("sharpness ring, ε = {eps}"))
+        });
         let xy: Vec<(f64, f64)> = path.iter().map(|p| (p.alpha, p.beta)).collect();
-        let line: Vec<(i32, i32)> = xy.iter().map(|&p| px(&chart, p)).collect();
-        crate::legend::sample(&line, &mut keep);
-        labels.push("path".into());
-        let clip = chart.plotting_area().get_pixel_range();
-        chart.draw_series([Stroke::new(xy.clone(), BLACK.stroke_width(4), clip.clone())])?;
-        chart
-            .draw_series([Stroke::new(xy.clone(), WHITE.stroke_width(2), clip)])?
-            .label("path")
-            .legend(|(x, y)| {
-                EmptyElement::at((x, y))
-                    + PathElement::new([(-10, 0), (12, 0)], BLACK.stroke_width(4))
-                    + PathElement::new([(-10, 0), (12, 0)], WHITE.stroke_width(2))
-            });
         // marks only where the plane is drawn (the line is clipped to it)
         let inside =
             |c: &(f64, f64)| (a.start..=a.end).contains(&c.0) && (b.start..=b.end).contains(&c.1);
-        let on_plane = path
-            .iter()
-            .filter(|p| !p.off_plane)
-            .map(|p| (p.alpha, p.beta))
-            .filter(inside);
-        if path.len() <= 150 {
-            chart.draw_series(on_plane.map(|c| mark(Mark::Dot, c)))?;
-        }
-        let off: Vec<_> = path
-            .iter()
-            .filter(|p| p.off_plane)
-            .map(|p| (p.alpha, p.beta))
-            .filter(inside)
-            .collect();
-        if !off.is_empty() {
-            labels.push(self.marks.off_plane.to_string());
-            chart
-                .draw_series(off.into_iter().map(|c| mark(Mark::OffPlane, c)))?
-                .label(self.marks.off_plane)
-                .legend(|c| mark(Mark::OffPlane, c));
-        }
+        let on = |off: bool| -> Vec<(f64, f64)> {
+            path.iter()
+                .filter(|p| p.off_plane == off)
+                .map(|p| (p.alpha, p.beta))
+                .filter(inside)
+                .collect()
+        };
+        let dots = if path.len() <= 150 { on(false) } else { vec![] };
         let n = xy.len();
         // a one- or two-point path has no distinct middle (or end)
-        let mut ends = vec![(Mark::Start, 0, "start")];
+        let mut ends = vec![];
+        ends.extend((n >= 1).then_some((Mark::Start, 0, "start")));
         ends.extend((n >= 3).then_some((Mark::Middle, n / 2, "middle")));
-        ends.extend((n >= 2).then_some((Mark::End, n - 1, "end")));
+        ends.extend((n >= 2).then_some((Mark::End, n.saturating_sub(1), "end")));
         // a marker drawn where an earlier one is (cart-pole: the weights stop moving, so middle
         // and end sit on the reference) says so in the legend, or it would read as missing
-        let (pw, ph) = chart.plotting_area().dim_in_pixel();
         let near = |p: (f64, f64), q: (f64, f64)| {
             let dx = (p.0 - q.0) / (a.end - a.start) * pw as f64;
             let dy = (p.1 - q.1) / (b.end - b.start) * ph as f64;
             dx * dx + dy * dy < 64.0
         };
         let mut drawn: Vec<(usize, &str)> = Vec::new();
+        let mut named = vec![];
         for (kind, i, label) in ends.into_iter().filter(|e| inside(&xy[e.1])) {
             let under: Vec<&str> = drawn
                 .iter()
@@ -433,21 +477,159 @@ impl Figure for Contour<'_> {
                 true => label.to_string(),
                 false => format!("{label} (on the {})", under.join(", ")),
             };
-            labels.push(name.clone());
-            chart
-                .draw_series([mark(kind, xy[i])])?
-                .label(name)
-                .legend(move |c| mark(kind, c));
+            named.push((kind, xy[i], name));
             drawn.push((i, label));
         }
-        // the legend where it covers none of the path, the edge, the ring and the marks, else
-        // the fewest of them
-        let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
-        let (x, y) = crate::legend::best_spot(&keep, &light, plot, crate::legend::size(&refs));
-        legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
+        Overlay {
+            basin,
+            ring,
+            points: c.marks.points,
+            off: if xy.is_empty() { vec![] } else { on(true) },
+            path: xy,
+            dots,
+            off_name: c.marks.off_plane,
+            ends: named,
+        }
+    }
+
+    /// Whether a legend is drawn: for a path or marked points.
+    fn keyed(&self) -> bool {
+        !self.path.is_empty() || self.points.is_some()
+    }
+
+    /// The legend's entries, in the order drawn.
+    fn names(&self) -> Vec<&str> {
+        let mut out: Vec<&str> = vec![];
+        out.extend(self.basin.as_ref().map(|b| b.1.as_str()));
+        out.extend(self.ring.as_ref().map(|r| r.1.as_str()));
+        out.extend(self.points.map(|p| p.0));
+        if !self.path.is_empty() {
+            out.push("path");
+            if !self.off.is_empty() {
+                out.push(self.off_name);
+            }
+            out.extend(self.ends.iter().map(|e| e.2.as_str()));
+        }
+        out
+    }
+
+    /// The pixels (from the plot's top-left) a legend must not cover: the path and the marked
+    /// points, the basin's edge and the ring, sampled along their lines.
+    fn pixels<DB: DrawingBackend>(&self, chart: &Chart<'_, DB>) -> Vec<(i32, i32)> {
+        let (bx, by) = chart.plotting_area().get_base_pixel();
+        let px = |p: &(f64, f64)| {
+            let (x, y) = chart.backend_coord(p);
+            (x - bx, y - by)
+        };
+        let mut out: Vec<(i32, i32)> = vec![];
+        if let Some((_, pts)) = self.points {
+            out.extend(pts.iter().map(px));
+        }
+        let line: Vec<(i32, i32)> = self.path.iter().map(px).collect();
+        crate::legend::sample(&line, &mut out);
+        for seg in self.basin.iter().flat_map(|b| &b.0) {
+            crate::legend::sample(&[px(&seg[0]), px(&seg[1])], &mut out);
+        }
+        if let Some((ring, _)) = &self.ring {
+            let line: Vec<(i32, i32)> = ring.iter().map(px).collect();
+            crate::legend::sample(&line, &mut out);
+        }
+        out
+    }
+
+    /// Every mark over the field.
+    fn draw<'a, DB: DrawingBackend + 'a>(&self, chart: &mut Chart<'a, DB>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let clip = chart.plotting_area().get_pixel_range();
+        if let Some((segs, _)) = &self.basin {
+            chart.draw_series(
+                segs.iter()
+                    .map(|seg| Stroke::new(*seg, EDGE.stroke_width(2), clip.clone())),
+            )?;
+        }
+        if let Some((ring, _)) = &self.ring {
+            chart.draw_series([Stroke::new(
+                ring.iter().copied(),
+                BLACK.stroke_width(2),
+                clip.clone(),
+            )])?;
+        }
+        if let Some((_, pts)) = self.points {
+            chart.draw_series(pts.iter().map(|&c| Cross::new(c, 7, CROSS.stroke_width(3))))?;
+        }
+        if self.path.is_empty() {
+            return Ok(());
+        }
+        // the path: white line with a dark halo, small dots for on-plane points
+        for style in [BLACK.stroke_width(4), WHITE.stroke_width(2)] {
+            chart.draw_series([Stroke::new(self.path.iter().copied(), style, clip.clone())])?;
+        }
+        chart.draw_series(self.dots.iter().map(|&c| mark(Mark::Dot, c)))?;
+        chart.draw_series(self.off.iter().map(|&c| mark(Mark::OffPlane, c)))?;
+        for &(kind, at, _) in &self.ends {
+            chart.draw_series([mark(kind, at)])?;
+        }
         Ok(())
     }
+
+    /// The legend, its entries in [`Overlay::names`]'s order, drawn on `chart` at `at` (pixels
+    /// from its plot's top-left): entries of empty series, so that the same legend is drawn on
+    /// the contour's chart or on a chart of its own beside it.
+    fn key<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+        at: (i32, i32),
+    ) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let none = || std::iter::empty::<Circle<(f64, f64), i32>>();
+        if let Some((_, name)) = &self.basin {
+            chart.draw_series(none())?.label(name).legend(|(x, y)| {
+                PathElement::new([(x - 10, y), (x + 12, y)], EDGE.stroke_width(2))
+            });
+        }
+        if let Some((_, name)) = &self.ring {
+            chart
+                .draw_series(none())?
+                .label(name)
+                .legend(|(x, y)| Circle::new((x + 1, y), 6, BLACK.stroke_width(2)));
+        }
+        if let Some((name, _)) = self.points {
+            chart
+                .draw_series(none())?
+                .label(name)
+                .legend(|c| Cross::new(c, 7, CROSS.stroke_width(3)));
+        }
+        if !self.path.is_empty() {
+            chart.draw_series(none())?.label("path").legend(|(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new([(-10, 0), (12, 0)], BLACK.stroke_width(4))
+                    + PathElement::new([(-10, 0), (12, 0)], WHITE.stroke_width(2))
+            });
+            if !self.off.is_empty() {
+                chart
+                    .draw_series(none())?
+                    .label(self.off_name)
+                    .legend(|c| mark(Mark::OffPlane, c));
+            }
+            for (kind, _, name) in &self.ends {
+                let kind = *kind;
+                chart
+                    .draw_series(none())?
+                    .label(name)
+                    .legend(move |c| mark(kind, c));
+            }
+        }
+        legend(chart, SeriesLabelPosition::Coordinate(at.0, at.1))
+    }
 }
+
+/// The basin's edge, and the marked points' crosses.
+const EDGE: RGBColor = RGBColor(255, 64, 160);
+const CROSS: RGBColor = RGBColor(230, 20, 20);
 
 #[cfg(test)]
 mod tests {

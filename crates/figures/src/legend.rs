@@ -1,6 +1,7 @@
 //! Where a legend goes so that it hides no data (issue 34): the legend's box measured as
 //! plotters will draw it, tried at the plot's corners and edges against the marks' pixels, and
-//! when every spot would cover some, room made for it above the data by raising the y axis's top.
+//! when every spot would cover some, room made for it above the data by raising the y axis's top
+//! (line panels, bars) or beside the plot by narrowing it (a contour, whose axes are the plane's).
 
 use crate::common::font;
 use plotters::element::MultiLineText;
@@ -73,27 +74,6 @@ pub(crate) fn clear_spot(
     all_spots(plot, size).find(|&spot| !marks.iter().any(|&m| covers(m, spot, size)))
 }
 
-/// [`clear_spot`] of `marks` and `light` together, else the spot that covers the fewest marks,
-/// each of `light` (a field's edges, which a legend may sit on) counting a tenth of one of
-/// `marks` (a path and its markers, which it must not hide).
-pub(crate) fn best_spot(
-    marks: &[(i32, i32)],
-    light: &[(i32, i32)],
-    plot: (i32, i32),
-    size: (i32, i32),
-) -> (i32, i32) {
-    let all: Vec<(i32, i32)> = marks.iter().chain(light).copied().collect();
-    clear_spot(&all, plot, size).unwrap_or_else(|| {
-        let cost = |&spot: &(i32, i32)| {
-            10 * marks.iter().filter(|&&m| covers(m, spot, size)).count()
-                + light.iter().filter(|&&m| covers(m, spot, size)).count()
-        };
-        all_spots(plot, size)
-            .min_by_key(cost)
-            .unwrap_or((INSET, INSET))
-    })
-}
-
 /// Points every 2 px along a polyline in pixels, its vertices included.
 pub(crate) fn sample(line: &[(i32, i32)], out: &mut Vec<(i32, i32)>) {
     out.extend(line.first());
@@ -156,11 +136,6 @@ mod tests {
             sample(&[(0, y), (400, y)], &mut all);
         }
         assert_eq!(clear_spot(&all, plot, size), None);
-        // then the spot that covers the fewest, heavy marks counting most
-        let heavy: Vec<(i32, i32)> = all.iter().copied().filter(|p| p.1 < 150).collect();
-        let light: Vec<(i32, i32)> = all.iter().copied().filter(|p| p.1 >= 150).collect();
-        let best = best_spot(&heavy, &light, plot, size);
-        assert!(best.1 >= 150 - CLEAR, "among the light marks: {best:?}");
         // a box too big for the plot has no spot
         assert_eq!(clear_spot(&[], (100, 50), size), None);
     }

@@ -153,8 +153,11 @@ fn parse(
             let isoline = stroke == "#000000"
                 && num(tag, "stroke-width").unwrap_or(1.0) <= 1.0
                 && pts.len() > 2;
+            // an axis is opaque: a contour's isoline, a faint black segment, runs straight
+            // across a cell of a coarse grid too (a legend over it crossed no axis)
             let axis_like = pts.len() == 2
                 && stroke == "#000000"
+                && opacity >= 0.5
                 && (pts[0].0 == pts[1].0 || pts[0].1 == pts[1].1);
             if axis_like {
                 let ((x0, y0), (x1, y1)) = (pts[0], pts[1]);
@@ -721,6 +724,26 @@ mod tests {
         assert_eq!(
             lint_svg(&chart(&format!("{line}\n{}", legend(300.0, 40.0)))),
             vec![]
+        );
+    }
+
+    #[test]
+    fn a_faint_straight_isoline_under_a_legend_is_no_axis_line() {
+        // a coarse grid's isoline runs straight down a cell: faint, under the legend's text
+        let entry = text(150.0, 100.0, "start", "0.5ex", "sharpness ring, ε = 0.1");
+        let line = |opacity: &str| {
+            format!("<polyline fill=\"none\" opacity=\"{opacity}\" stroke=\"#000000\" stroke-width=\"1\" points=\"178,40 178,160 \"/>")
+        };
+        assert_eq!(
+            lint_svg(&chart(&format!("{}\n{entry}", line("0.45")))),
+            vec![]
+        );
+        // an opaque one is an axis (a colour bar's edge), and a label across it is found
+        let f = lint_svg(&chart(&format!("{}\n{entry}", line("1"))));
+        assert_eq!(
+            f.iter().map(|f| f.rule).collect::<Vec<_>>(),
+            ["overlap"],
+            "{f:?}"
         );
     }
 }

@@ -332,3 +332,70 @@ fn the_gallery_of_every_kind_passes_the_lint() {
         .collect();
     assert!(found.is_empty(), "{}", found.join("\n"));
 }
+
+#[test]
+fn a_contour_with_no_free_spot_has_its_legend_beside_the_plot() {
+    let d = tempfile::tempdir().unwrap();
+    // a path that sweeps the plane row by row, 0.1 apart (about 30 px): no spot of the plot
+    // holds the legend's seven entries clear of it (it was drawn over the path)
+    let g: Vec<f64> = (0..21).map(|i| -1.0 + i as f64 / 10.0).collect();
+    let loss: Vec<Vec<f64>> = g
+        .iter()
+        .map(|a| g.iter().map(|b| a * a + b * b).collect())
+        .collect();
+    let surface = figures::Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let path: Vec<figures::PathPoint> = (0..21)
+        .flat_map(|row| {
+            let b = -1.0 + row as f64 / 10.0;
+            let ends = if row % 2 == 0 {
+                [-1.0, 1.0]
+            } else {
+                [1.0, -1.0]
+            };
+            ends.map(|a| figures::PathPoint {
+                alpha: a,
+                beta: b,
+                off_plane: row == 3,
+            })
+        })
+        .collect();
+    let marks = figures::ContourMarks {
+        value: "loss",
+        off_plane: "far from plane",
+        basin: Some((0.5, 0.25)),
+        epsilon: Some(0.1),
+        levels: None,
+        points: None,
+        axes: None,
+    };
+    figures::contour_2d_with(&d.path().join("c"), "Swept", &surface, &path, &marks).unwrap();
+    let svg = svg_of(&d, "c");
+    assert!(svg.contains("basin edge") && svg.contains("far from plane"));
+    assert_eq!(lint_svg(&svg), vec![]);
+    // the legend's box starts right of every cell of the field
+    let attr = |tag: &str, name: &str| -> f64 {
+        let key = format!(" {name}=\"");
+        let i = tag.find(&key).unwrap() + key.len();
+        tag[i..].split('"').next().unwrap().parse().unwrap()
+    };
+    let rects: Vec<&str> = svg.split("<rect").skip(1).collect();
+    let legend = rects
+        .iter()
+        .find(|r| r.contains("opacity=\"0.9\" fill=\"#FFFFFF\""))
+        .expect("a legend");
+    let field_right = rects
+        .iter()
+        .filter(|r| r.contains("opacity=\"1\"") && !r.contains("fill=\"none\""))
+        .map(|r| attr(r, "x") + attr(r, "width"))
+        .filter(|&x| x < 800.0) // the colour bar's cells lie right of the legend
+        .fold(0.0, f64::max);
+    assert!(
+        attr(legend, "x") >= field_right,
+        "{} < {field_right}",
+        attr(legend, "x")
+    );
+}
