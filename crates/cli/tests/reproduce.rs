@@ -46,6 +46,23 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
         .flat_map(|(p, f)| f.into_iter().map(move |x| format!("{}: {x}", p.display())))
         .collect();
     assert!(found.is_empty(), "{}", found.join("\n"));
+    // seed 0's cart-pole run failed in its first episode: its weights moved along one line, so
+    // its PCA plane's second direction is arbitrary, and the title (in two lines) says so
+    let svg = String::from_utf8(read(
+        &out.join("runs/ch2-adhdp-cartpole.seed0/landscape-critic-final-pca/contour.svg"),
+    ))
+    .unwrap();
+    let texts: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim()))
+        .collect();
+    assert!(
+        texts[..2]
+            .join(" ")
+            .contains("PC2 0.0 %: the second direction carries no motion, arbitrary"),
+        "{texts:?}"
+    );
     // a strip over training: the PCA landscapes at mid-learning and at the end
     assert!(out.join("figures/over-training-sharpness.svg").exists());
     assert!(out

@@ -90,7 +90,8 @@ pub fn surface_3d(stem: &Path, title: &str, surface: &Surface) -> Result<(), Fig
 }
 
 /// [`surface_3d_with`] of a value that is not a loss (`value` names its axis: "return", ...),
-/// linear.
+/// linear; the path's heights are each snapshot's own value (a return surface: the return of
+/// the snapshot's own policy, which lies off the plane), not the surface's under it.
 pub fn surface_3d_of(
     stem: &Path,
     title: &str,
@@ -104,6 +105,7 @@ pub fn surface_3d_of(
             title,
             surface,
             path,
+            path_name: &format!("path, at each snapshot's own {value}"),
             z_name: value,
             z_axis: value,
         },
@@ -143,6 +145,7 @@ pub fn surface_3d_with(
             title,
             surface: &s,
             path: &path,
+            path_name: "path, at the plane's loss",
             z_name: if log { "log₁₀ loss" } else { "loss" },
             z_axis: if log { "log₁₀ loss" } else { "loss" },
         },

@@ -16,6 +16,8 @@ pub(crate) struct Surface3d<'a> {
     pub surface: &'a Surface<'a>,
     /// the path on the surface (α, β, loss), its last point the reference
     pub path: &'a [(f64, f64, f64)],
+    /// the path's legend entry, saying what its heights are
+    pub path_name: &'a str,
     /// the vertical axis's name on the colour bar ("loss", "log₁₀ loss") and beside the axis
     /// (kept inside the figure's left edge)
     pub z_name: &'a str,
@@ -170,7 +172,7 @@ impl Figure for Surface3d<'_> {
             chart.draw_series([Stroke::of(on.clone(), BLACK.stroke_width(4), clip.clone())])?;
             chart
                 .draw_series([Stroke::of(on.clone(), WHITE.stroke_width(2), clip)])?
-                .label("path, at the plane's loss")
+                .label(self.path_name)
                 .legend(|(x, y)| {
                     EmptyElement::at((x, y))
                         + PathElement::new([(-10, 0), (12, 0)], BLACK.stroke_width(4))

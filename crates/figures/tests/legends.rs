@@ -333,21 +333,15 @@ fn the_gallery_of_every_kind_passes_the_lint() {
     assert!(found.is_empty(), "{}", found.join("\n"));
 }
 
-#[test]
-fn a_contour_with_no_free_spot_has_its_legend_beside_the_plot() {
-    let d = tempfile::tempdir().unwrap();
-    // a path that sweeps the plane row by row, 0.1 apart (about 30 px): no spot of the plot
-    // holds the legend's seven entries clear of it (it was drawn over the path)
+/// A bowl on ±1 and a path that sweeps the plane row by row, 0.1 apart (about 30 px), its
+/// fourth row off the plane: no spot of the plot holds the legend's seven entries clear of it
+/// (it was drawn over the path).
+fn swept() -> (Vec<f64>, Vec<Vec<f64>>, Vec<figures::PathPoint>) {
     let g: Vec<f64> = (0..21).map(|i| -1.0 + i as f64 / 10.0).collect();
     let loss: Vec<Vec<f64>> = g
         .iter()
         .map(|a| g.iter().map(|b| a * a + b * b).collect())
         .collect();
-    let surface = figures::Surface {
-        alpha: &g,
-        beta: &g,
-        loss: &loss,
-    };
     let path: Vec<figures::PathPoint> = (0..21)
         .flat_map(|row| {
             let b = -1.0 + row as f64 / 10.0;
@@ -363,39 +357,119 @@ fn a_contour_with_no_free_spot_has_its_legend_beside_the_plot() {
             })
         })
         .collect();
-    let marks = figures::ContourMarks {
-        value: "loss",
-        off_plane: "far from plane",
-        basin: Some((0.5, 0.25)),
-        epsilon: Some(0.1),
-        levels: None,
-        points: None,
-        axes: None,
+    (g, loss, path)
+}
+
+const SWEPT_MARKS: figures::ContourMarks<'static> = figures::ContourMarks {
+    value: "loss",
+    off_plane: "far from plane",
+    basin: Some((0.5, 0.25)),
+    epsilon: Some(0.1),
+    levels: None,
+    points: None,
+    axes: None,
+};
+
+fn attr(tag: &str, name: &str) -> f64 {
+    let key = format!(" {name}=\"");
+    let i = tag.find(&key).unwrap() + key.len();
+    tag[i..].split('"').next().unwrap().parse().unwrap()
+}
+
+/// The legends' boxes (x, width) of an SVG.
+fn legend_boxes(svg: &str) -> Vec<(f64, f64)> {
+    svg.split("<rect")
+        .skip(1)
+        .filter(|r| r.contains("opacity=\"0.9\" fill=\"#FFFFFF\""))
+        .map(|r| (attr(r, "x"), attr(r, "width")))
+        .collect()
+}
+
+#[test]
+fn a_contour_with_no_free_spot_has_its_legend_beside_the_plot() {
+    let d = tempfile::tempdir().unwrap();
+    let (g, loss, path) = swept();
+    let surface = figures::Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
     };
-    figures::contour_2d_with(&d.path().join("c"), "Swept", &surface, &path, &marks).unwrap();
+    figures::contour_2d_with(&d.path().join("c"), "Swept", &surface, &path, &SWEPT_MARKS).unwrap();
     let svg = svg_of(&d, "c");
     assert!(svg.contains("basin edge") && svg.contains("far from plane"));
     assert_eq!(lint_svg(&svg), vec![]);
     // the legend's box starts right of every cell of the field
-    let attr = |tag: &str, name: &str| -> f64 {
-        let key = format!(" {name}=\"");
-        let i = tag.find(&key).unwrap() + key.len();
-        tag[i..].split('"').next().unwrap().parse().unwrap()
-    };
     let rects: Vec<&str> = svg.split("<rect").skip(1).collect();
-    let legend = rects
-        .iter()
-        .find(|r| r.contains("opacity=\"0.9\" fill=\"#FFFFFF\""))
-        .expect("a legend");
     let field_right = rects
         .iter()
         .filter(|r| r.contains("opacity=\"1\"") && !r.contains("fill=\"none\""))
         .map(|r| attr(r, "x") + attr(r, "width"))
         .filter(|&x| x < 800.0) // the colour bar's cells lie right of the legend
         .fold(0.0, f64::max);
+    let boxes = legend_boxes(&svg);
+    assert_eq!(boxes.len(), 1);
     assert!(
-        attr(legend, "x") >= field_right,
-        "{} < {field_right}",
-        attr(legend, "x")
+        boxes[0].0 >= field_right,
+        "{boxes:?}, the field to {field_right}"
+    );
+}
+
+#[test]
+fn contours_side_by_side_keep_each_legend_in_its_own_panel() {
+    let d = tempfile::tempdir().unwrap();
+    let (g, loss, path) = swept();
+    let frame = |title: &str, path: Vec<figures::PathPoint>| figures::ContourFrame {
+        title: title.into(),
+        surface: figures::Surface {
+            alpha: &g,
+            beta: &g,
+            loss: &loss,
+        },
+        path,
+        marks: SWEPT_MARKS,
+    };
+    // the swept path (its legend beside the plot, the widest of the row), then a short one
+    let frames = [
+        frame("Swept", path.clone()),
+        frame("Short", path[..3].to_vec()),
+        frame("Swept again", path),
+    ];
+    figures::contour_row(&d.path().join("row"), "Three planes", &frames).unwrap();
+    let svg = svg_of(&d, "row");
+    assert_eq!(lint_svg(&svg), vec![]);
+    let boxes = legend_boxes(&svg);
+    assert_eq!(boxes.len(), 3);
+    for (k, (x, w)) in boxes.into_iter().enumerate() {
+        let cell = 1000.0 * k as f64..1000.0 * (k + 1) as f64;
+        assert!(
+            cell.contains(&x) && cell.contains(&(x + w)),
+            "panel {k}: {x} + {w}"
+        );
+    }
+}
+
+#[test]
+fn a_return_surfaces_path_says_its_heights_are_the_snapshots_own_returns() {
+    let d = tempfile::tempdir().unwrap();
+    let (g, loss, _) = swept();
+    let surface = figures::Surface {
+        alpha: &g,
+        beta: &g,
+        loss: &loss,
+    };
+    let path = [(-0.5, -0.5, 1.5), (0.0, 0.0, 0.2)];
+    figures::surface_3d_of(&d.path().join("r"), "Returns", &surface, &path, "return").unwrap();
+    let t = texts(&svg_of(&d, "r"));
+    assert!(
+        t.contains(&"path, at each snapshot&apos;s own return".to_string()),
+        "{t:?}"
+    );
+    assert!(!t.iter().any(|x| x.contains("plane&apos;s loss")), "{t:?}");
+    // a loss surface's path lies on the plane's loss
+    figures::surface_3d_with(&d.path().join("l"), "Loss", &surface, &path, false).unwrap();
+    let t = texts(&svg_of(&d, "l"));
+    assert!(
+        t.contains(&"path, at the plane&apos;s loss".to_string()),
+        "{t:?}"
     );
 }

@@ -16,6 +16,33 @@ pub(crate) fn same_as_final(j: &landscape::LandscapeJson) -> String {
     }
 }
 
+/// A share of the snapshots' variance below this is rounding noise: its direction carries no
+/// motion (a cart-pole run that failed in its first episode: 5e-17).
+const NO_MOTION: f64 = 1e-9;
+
+/// A PCA plane's name: each direction's share of the snapshots' variance, to one decimal, and a
+/// share too small for it to two significant digits. A direction of no share is any unit
+/// vector orthogonal to the ones before it, so the title says it is arbitrary (a plane titled
+/// "PC1 100.0 %, PC2 0.0 %" read as a second direction that meant something).
+pub(crate) fn pca_name(explained: &[f64]) -> String {
+    let share = |k: usize| explained.get(k).copied().unwrap_or(0.0);
+    let pc = |k: usize| {
+        let v = 100.0 * share(k);
+        if share(k) >= NO_MOTION && v < 0.05 {
+            let decimals = (1 - v.log10().floor() as i32).max(1) as usize;
+            format!("PC{} {v:.decimals$} %", k + 1)
+        } else {
+            format!("PC{} {v:.1} %", k + 1)
+        }
+    };
+    let why = match (share(0) < NO_MOTION, share(1) < NO_MOTION) {
+        (true, _) => ": the weights never moved, both directions arbitrary",
+        (false, true) => ": the second direction carries no motion, arbitrary",
+        _ => "",
+    };
+    format!("PCA ({}, {}{why})", pc(0), pc(1))
+}
+
 /// What a landscape's figures draw: its title, its loss as rows over its axes (every k-th node
 /// of a grid finer than [`FIGURE_NODES`] an axis, so a 5000² grid draws as fast and as small as
 /// a 200² one; the files keep every node), its path.
@@ -35,11 +62,7 @@ impl Drawn {
     pub(crate) fn of(l: &landscape::Landscape) -> Drawn {
         let j = &l.json;
         let proj = match j.directions {
-            landscape::DirectionKind::Pca => format!(
-                "PCA (PC1 {:.1} %, PC2 {:.1} %)",
-                100.0 * j.explained_variance.first().copied().unwrap_or(0.0),
-                100.0 * j.explained_variance.get(1).copied().unwrap_or(0.0)
-            ),
+            landscape::DirectionKind::Pca => pca_name(&j.explained_variance),
             landscape::DirectionKind::Random => "random orthonormal directions".into(),
             landscape::DirectionKind::Filter => format!(
                 "filter-normalised directions (cos {:.3})",
@@ -234,4 +257,28 @@ pub fn movie_gif(frames: &[&landscape::Landscape], path: &Path, delay_ms: u32) -
         .collect();
     figures::contour_gif(path, &frames, delay_ms)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pca_name;
+
+    #[test]
+    fn a_pca_plane_without_a_second_motion_says_its_direction_is_arbitrary() {
+        // a cart-pole run that failed in its first episode: PC2's share is rounding noise
+        assert_eq!(
+            pca_name(&[1.0, 5.4e-17]),
+            "PCA (PC1 100.0 %, PC2 0.0 %: the second direction carries no motion, arbitrary)"
+        );
+        assert_eq!(
+            pca_name(&[0.0, 0.0]),
+            "PCA (PC1 0.0 %, PC2 0.0 %: the weights never moved, both directions arbitrary)"
+        );
+        // a small share that is motion: its digits, no warning
+        assert_eq!(
+            pca_name(&[0.9998, 1.2e-4]),
+            "PCA (PC1 100.0 %, PC2 0.012 %)"
+        );
+        assert_eq!(pca_name(&[0.663, 0.202]), "PCA (PC1 66.3 %, PC2 20.2 %)");
+    }
 }
