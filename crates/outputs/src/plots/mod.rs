@@ -8,9 +8,11 @@ use std::path::Path;
 
 mod of_analyses;
 mod of_landscape;
+mod of_simulate;
 pub use of_analyses::{robustness, scan, surface, write_geometry, write_hessian, write_stability};
 pub use of_landscape::{landscape, movie_gif};
 pub(crate) use of_landscape::{same_as_final, Drawn};
+pub use of_simulate::pd_baseline;
 
 /// At most ~`n` points: means over equal windows (keeps the trend of 10⁶-step logs drawable).
 fn downsample(xs: &[f64], ys: &[f64], n: usize) -> Vec<(f64, f64)> {
@@ -279,52 +281,6 @@ fn rollout_figure(plant: &Plant, roll: &eval::perf::Rollout, dir: &Path) -> Resu
         &format!("Final policy, evaluation rollout without noise{fail}"),
         "t [s]",
         &history_panels(plant, &t, &roll.states[..roll.actions.len()], &roll.actions),
-    )?;
-    Ok(())
-}
-
-pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
-    let names = ["φ", "θ", "ψ", "ω₁", "ω₂", "ω₃"];
-    let pick = |i: usize| {
-        series(
-            names[i],
-            r.t.iter().zip(&r.states).map(|(t, x)| (*t, x[i])).collect(),
-        )
-    };
-    let torque = |i: usize| {
-        series(
-            &format!("M{}", ["₁", "₂", "₃"][i]),
-            r.t.iter()
-                .zip(&r.torques)
-                .map(|(t, u)| (*t, u[i]))
-                .collect(),
-        )
-    };
-    figures::panels(
-        &out.join("pd_baseline"),
-        &format!(
-            "PD baseline: settled at {} (2 % band), max |u| = {:.3} N·m",
-            r.settled_at
-                .map(|t| format!("{t:.1} s"))
-                .unwrap_or_else(|| "never".into()),
-            r.max_abs_torque
-        ),
-        "t [s]",
-        &[
-            panel(
-                "Attitude angles (settled: every state stays within 2 % of its range of its final value)",
-                "rad",
-                (0..3).map(pick).collect(),
-                false,
-            ),
-            panel("Angular rate", "rad/s", (3..6).map(pick).collect(), false),
-            panel(
-                "Control torque (Kp = I, Kd = 10 I, disturbance 0.01 N·m per axis)",
-                "N·m",
-                (0..3).map(torque).collect(),
-                false,
-            ),
-        ],
     )?;
     Ok(())
 }
