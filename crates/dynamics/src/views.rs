@@ -25,6 +25,15 @@ pub struct TimeTdActor {
     /// mean |TD| over the the step log rows with step in (step_k − window, step_k]; for a row
     /// before any step (the initial actor at step 0), over (step_k, step_k + window]
     pub mean_abs_td: Vec<f64>,
+    /// the episode each row's step falls in (that of the step log's last row at or before it;
+    /// the first episode for a row before any step)
+    pub episode: Vec<u64>,
+    /// mean |TD| over every step of that episode ([`td_by_episode`]'s value). A window of a
+    /// fixed number of steps reads the phase of the episodes it falls on: chapter 4's
+    /// stabilisers' episodes of ~850 steps meet a mean |TD| of 0.13 over their first 50 steps,
+    /// 0.02–0.08 after, and their failing last step's TD carries the penalty (|TD| ≈ 17), so
+    /// one 500-step window read ten times the next; an episode's mean does not
+    pub episode_mean_abs_td: Vec<f64>,
     pub window: usize,
     /// PC1's explained-variance share
     pub pc1_explained_variance: f64,
@@ -165,28 +174,46 @@ pub fn time_td_actor_rows(
     })?;
     let actor_pc1 = centred_coords(&m, &dirs.delta);
     // the step log sorted by step (it is, as written), so each window is a contiguous range
-    let mut log: Vec<(u64, f64)> = steps.iter().map(|r| (r.step, r.td_error)).collect();
-    log.sort_by_key(|r| r.0);
+    let mut log: Vec<&StepRow> = steps.iter().collect();
+    log.sort_by_key(|r| r.step);
+    let td = |rows: &[&StepRow]| mean_abs(rows.iter().map(|r| &r.td_error));
     let mean_abs_td = t
         .actor_step
         .iter()
         .map(|&s| {
-            let lo = log.partition_point(|r| r.0 + window as u64 <= s);
-            let hi = log.partition_point(|r| r.0 <= s);
+            let lo = log.partition_point(|r| r.step + window as u64 <= s);
+            let hi = log.partition_point(|r| r.step <= s);
             if lo < hi {
-                mean_abs(log[lo..hi].iter().map(|r| &r.1))
+                td(&log[lo..hi])
             } else {
                 // before any step (the initial actor, step 0): the TD it met, over the first
                 // window after it
-                let end = log.partition_point(|r| r.0 <= s + window as u64);
-                mean_abs(log[hi..end].iter().map(|r| &r.1))
+                let end = log.partition_point(|r| r.step <= s + window as u64);
+                td(&log[hi..end])
             }
         })
+        .collect();
+    let episode: Vec<u64> = t
+        .actor_step
+        .iter()
+        .map(|&s| {
+            let k = log.partition_point(|r| r.step <= s);
+            log.get(k.saturating_sub(1)).map_or(0, |r| r.episode)
+        })
+        .collect();
+    let means: std::collections::HashMap<u64, f64> = by_episode(steps)
+        .into_iter()
+        .map(|(e, rows)| (e, td(&rows)))
         .collect();
     Ok(TimeTdActor {
         step: t.actor_step.clone(),
         actor_pc1,
         mean_abs_td,
+        episode_mean_abs_td: episode
+            .iter()
+            .map(|e| means.get(e).copied().unwrap_or(f64::NAN))
+            .collect(),
+        episode,
         window,
         pc1_explained_variance: dirs.explained_variance[0],
     })

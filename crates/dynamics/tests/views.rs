@@ -275,3 +275,42 @@ fn time_td_actor_starts_at_step_0_with_the_first_window() {
     assert!((view.mean_abs_td[1] - 1.25).abs() < 1e-12);
     assert!((view.mean_abs_td[2] - 3.25).abs() < 1e-12);
 }
+
+/// Episodes of 6 steps whose |TD| depends on the phase: 1 at the first step, 10 at the last (a
+/// failure's penalty), 0.1 between. Windows of 4 steps read 0.325 or 2.8 by where they fall
+/// (the chapter-4 stabilisers' zigzag); every episode's mean is (1 + 0.4 + 10)/6 = 1.9, and
+/// each row gets that of its episode.
+#[test]
+fn time_td_actor_gives_each_row_its_episodes_mean_td() {
+    let t = tempfile::tempdir().unwrap();
+    let mut w = writer(&t);
+    for s in 1..=24u64 {
+        let phase = (s - 1) % 6;
+        let td = match phase {
+            0 => 1.0,
+            5 => -10.0,
+            _ => 0.1,
+        };
+        w.log_step(s, (s - 1) / 6 + 1, td, 0.0, 0.0, 0.0, &[0.0, 0.0])
+            .unwrap();
+    }
+    for (k, s) in (0..=24u64).step_by(4).enumerate() {
+        let row: Vec<f64> = (0..PA).map(|i| (i * (k + 1)) as f64 * 0.01).collect();
+        w.trace_actor(s, &row).unwrap();
+    }
+    w.trace_state(1, &[0.0, 0.0, 0.0], 0.0).unwrap();
+    w.finish(false).unwrap();
+    let run = open(&t);
+    let view = time_td_actor(&run, 4).unwrap();
+    assert_eq!(view.episode, [1, 1, 2, 2, 3, 4, 4]);
+    let (lo, hi) = view
+        .mean_abs_td
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    assert!(hi / lo > 5.0, "the windows zigzag: {:?}", view.mean_abs_td);
+    let by_episode = td_by_episode(&run).unwrap();
+    for (k, &v) in view.episode_mean_abs_td.iter().enumerate() {
+        assert!((v - 1.9).abs() < 1e-12, "row {k}: {v}");
+        assert_eq!(v, by_episode[view.episode[k] as usize - 1]);
+    }
+}

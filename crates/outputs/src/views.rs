@@ -153,21 +153,54 @@ fn draw(v: &Views, out: &Path, dt: Option<f64>) -> Result<()> {
         &v.saturation.per_episode,
     )?;
     if let Some(t) = &v.time_td_actor {
+        // the TD axis is the mean |TD| of the row's episode: the windows of a fixed number of
+        // steps read the phase of the episodes they fell on (the start, a failing last step)
+        // and the line zigzagged window by window; both drawn over time in 2-D beside it
+        let time_of = |k: usize| t.step[k] as f64 * dt;
         let pts: Vec<[f64; 3]> = (0..t.step.len())
-            .map(|k| [t.step[k] as f64 * dt, t.mean_abs_td[k], t.actor_pc1[k]])
+            .map(|k| [time_of(k), t.episode_mean_abs_td[k], t.actor_pc1[k]])
             .collect();
         figures::line_3d(
             &out.join("time_td_actor"),
             &format!(
-                "Time–TD–actor trajectory (actor PC1 {:.1} % of variance)",
+                "Time–TD–actor trajectory (actor PC1 {:.1} % of variance; |TD| the mean of each \
+                 actor row's episode)",
                 100.0 * t.pc1_explained_variance
             ),
-            [
-                time,
-                &format!("mean |TD| ({} steps)", t.window),
-                "actor PC1",
-            ],
+            [time, "episode's mean |TD|", "actor PC1"],
             &pts,
+        )?;
+        let over_time = |name: &str, ys: &[f64]| figures::Series {
+            name: name.into(),
+            points: (0..t.step.len()).map(|k| (time_of(k), ys[k])).collect(),
+        };
+        figures::panels(
+            &out.join("time_td_actor_2d"),
+            "Time–TD–actor trajectory in 2-D: each actor row's mean |TD| and its actor PC1",
+            time,
+            &[
+                figures::Panel {
+                    title: format!(
+                        "mean |TD| of the row's episode, and over the {} steps before the row",
+                        t.window
+                    ),
+                    y_label: "mean |TD|".into(),
+                    series: vec![
+                        over_time("the row's episode", &t.episode_mean_abs_td),
+                        over_time(&format!("{} steps", t.window), &t.mean_abs_td),
+                    ],
+                    log_y: true,
+                },
+                figures::Panel {
+                    title: format!(
+                        "actor PC1 ({:.1} % of variance)",
+                        100.0 * t.pc1_explained_variance
+                    ),
+                    y_label: "actor PC1".into(),
+                    series: vec![over_time("actor PC1", &t.actor_pc1)],
+                    log_y: false,
+                },
+            ],
         )?;
     }
     if let Some(s) = &v.state_td {
