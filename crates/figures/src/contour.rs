@@ -404,10 +404,12 @@ fn legend_column(size: (i32, i32)) -> u32 {
     (size.0 + 10).max(0) as u32
 }
 
+type Segment = [(f64, f64); 2];
+
 /// What is drawn over the field, in the plane's coordinates, each with its legend entry: the
 /// basin's edge and the sharpness ring, the marked points, the path and its markers.
 struct Overlay<'c> {
-    basin: Option<(Vec<[(f64, f64); 2]>, String)>,
+    basin: Option<(Vec<Segment>, String)>,
     ring: Option<(Vec<(f64, f64)>, String)>,
     points: Option<(&'c str, &'c [(f64, f64)])>,
     path: Vec<(f64, f64)>,

@@ -134,20 +134,13 @@ fn axes_put_back_without_their_titles_are_untitled() {
     assert_eq!(rules(&old_chart("Return", true, None)), Vec::<&str>::new());
 }
 
-/// The bounds of a chapter-4 actor contour (`ch4-adhdp-basic.seed0`, final PCA plane): a loss
-/// flat at 223.337922204535 up to rounding noise, then rising.
-const BASIC: [f64; 12] = [
+/// Bounds of a chapter-4 actor contour (`ch4-adhdp-basic.seed0`, final PCA plane): a loss flat
+/// at 223.337922204535 up to rounding noise, then rising (a few of its twelve).
+const BASIC: [f64; 5] = [
     223.337922204535,
     223.337922204535,
     223.337922204539,
-    223.337922204826,
-    223.337922237734,
-    223.337927695128,
-    223.339512818508,
     223.614943450648,
-    239.060010209553,
-    291.246734214881,
-    333.093792724445,
     415.098257769867,
 ];
 
