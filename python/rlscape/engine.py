@@ -36,15 +36,18 @@ class Report:
         raise TypeError(f"a report is a page of figures already; open {self.page} in a browser")
 
 
-def report(runs: str | os.PathLike | Sequence[str | os.PathLike], out: str | os.PathLike, grid: int = 51,
-           gif: bool = False) -> Report:
+def report(runs: str | os.PathLike | Sequence[str | os.PathLike], out: Optional[str | os.PathLike] = None,
+           grid: Optional[int] = None, gif: bool = False) -> Report:
     """The offline page of ``runs`` side by side in ``out``, as ``rlscape report RUNS --out OUT``
     writes it (report.html and plotly.min.js; with ``gif`` each run's landscape movie as
-    movie-K.gif). plotly.js comes from ``$RLSCAPE_PLOTLY``, else npm, once."""
+    movie-K.gif; ``grid`` points an axis, 51 by default). One sweep directory instead gives its
+    sweep page, as ``rlscape report SWEEP_DIR`` writes it: sweep.html, each run's own page
+    runs/ID.html (``movies`` lists them) and plotly.min.js, in ``out`` or SWEEP_DIR/report.
+    plotly.js comes from ``$RLSCAPE_PLOTLY``, else npm, once."""
     if isinstance(runs, (str, os.PathLike)):
         runs = [runs]
     runs = [os.fspath(r) for r in runs]
-    movies, page = _rlscape.report(runs, os.fspath(out), grid, bool(gif))
+    movies, page = _rlscape.report(runs, None if out is None else os.fspath(out), grid, bool(gif))
     return Report(page=os.fspath(page), movies=[os.fspath(m) for m in movies], runs=runs)
 
 

@@ -330,15 +330,17 @@ pub struct RobustnessArgs {
 
 #[derive(Args)]
 pub struct ReportArgs {
-    /// run directories
+    /// run directories, or one sweep directory (its page: sweep.html and runs/ID.html)
     #[arg(required = true)]
     pub runs: Vec<PathBuf>,
-    /// output directory: report.html and plotly.min.js
+    /// output directory: report.html and plotly.min.js (for a sweep: sweep.html, runs/ID.html
+    /// and plotly.min.js, by default in SWEEP_DIR/report)
     #[arg(long)]
-    pub out: PathBuf,
-    /// points per axis of every landscape
-    #[arg(long, default_value_t = 51)]
-    pub grid: usize,
+    pub out: Option<PathBuf>,
+    /// points per axis of every landscape the page builds [default: 51; for a sweep, its
+    /// final critic landscape's]
+    #[arg(long)]
+    pub grid: Option<usize>,
     /// also each run's landscape movie as an animated GIF, movie-K.gif (K from 1)
     #[arg(long)]
     pub gif: bool,

@@ -319,9 +319,8 @@ pub fn landscape(a: LandscapeArgs) -> Result<()> {
 }
 
 pub fn report(a: ReportArgs) -> Result<()> {
-    let n = a.runs.len();
-    let progress = |k: usize, name: &str| eprintln!("report: {name} ({} of {n})", k + 1);
-    let (movies, page) = sweep::report(&a.runs, &a.out, a.grid, a.gif, &progress)?;
+    let progress = |line: &str| eprintln!("report: {line}");
+    let (movies, page) = sweep::report(&a.runs, a.out.as_deref(), a.grid, a.gif, &progress)?;
     for m in movies {
         println!("{}", m.display());
     }

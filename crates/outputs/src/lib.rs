@@ -5,6 +5,7 @@
 
 pub mod plots;
 pub mod report;
+pub mod sweep;
 pub mod views;
 pub mod vtk;
 

@@ -89,8 +89,11 @@ impl Source<'_> {
     }
 }
 
-/// At most this many points a movie frame's data, targets or weights draws (every k-th beyond).
+/// At most this many points a movie frame's data, targets or weights draws (every k-th beyond),
+/// and bins the TD curve has.
 const MAX_POINTS: usize = 2000;
+/// The same on a compact page.
+const COMPACT_POINTS: usize = 500;
 
 /// One landscape as the page draws it.
 #[derive(Serialize)]
@@ -258,10 +261,10 @@ fn indices(l: &landscape::Landscape) -> Vec<(String, String, String)> {
     ]
 }
 
-/// Mean |TD| over bins of consecutive steps (at most 2000 bins): (first step, mean) of each,
+/// Mean |TD| over bins of consecutive steps (at most `max` bins): (first step, mean) of each,
 /// and the bin's length.
-fn td_bins(steps: &[run::StepRow]) -> (Vec<(f64, f64)>, usize) {
-    let w = steps.len().div_ceil(2000).max(1);
+fn td_bins(steps: &[run::StepRow], max: usize) -> (Vec<(f64, f64)>, usize) {
+    let w = every(steps.len(), max);
     let bins = steps
         .chunks(w)
         .map(|c| {
@@ -279,13 +282,14 @@ fn td_bins(steps: &[run::StepRow]) -> (Vec<(f64, f64)>, usize) {
     (bins, w)
 }
 
-/// Every `every`-th value, `every` the least that keeps at most [`MAX_POINTS`].
+/// Every `every`-th value (see [`every`]).
 fn thin(v: &[f64], every: usize) -> Vec<f64> {
     v.iter().step_by(every).copied().collect()
 }
 
-fn every(n: usize) -> usize {
-    n.div_ceil(MAX_POINTS).max(1)
+/// The least step that keeps at most `max` of `n` values.
+fn every(n: usize, max: usize) -> usize {
+    n.div_ceil(max).max(1)
 }
 
 /// The two state components of largest variance over the batches (fixed for the whole movie,
@@ -317,6 +321,7 @@ fn data_axes(batches: &[run::ReferenceBatch]) -> (usize, usize) {
 /// `skipped`.
 fn movie(
     src: &Source,
+    max_points: usize,
     run: &run::Run,
     fin: Option<landscape::Landscape>,
     skipped: &mut Vec<String>,
@@ -360,7 +365,10 @@ fn movie(
         None => format!("x{}", c + 1),
     };
     let m = batches.iter().map(|b| b.len()).max().unwrap_or(0);
-    let (data_every, weights_every) = (every(m), every(ls.first().map_or(0, |l| l.center.len())));
+    let (data_every, weights_every) = (
+        every(m, max_points),
+        every(ls.first().map_or(0, |l| l.center.len()), max_points),
+    );
     let frames = ls
         .iter()
         .zip(&batches)
@@ -447,6 +455,45 @@ pub fn write(
     check(runs, grid)?;
     let js = std::fs::read(plotly)
         .map_err(|e| Error::Input(format!("{}: cannot read ({e})", plotly.display())))?;
+    let Page { html, movies } = page(runs, grid, gif, "plotly.min.js", false, progress)?;
+    std::fs::create_dir_all(out).map_err(|e| Error::output(format!("{}: {e}", out.display())))?;
+    // the GIFs side by side (each file its own; the bytes do not depend on the order)
+    use rayon::prelude::*;
+    let written = movies
+        .par_iter()
+        .enumerate()
+        // a run whose movie has no frame has no GIF (its page says why)
+        .filter(|(_, ls)| !ls.is_empty())
+        .map(|(k, ls)| {
+            let path = out.join(format!("movie-{}.gif", k + 1));
+            let frames: Vec<&landscape::Landscape> = ls.iter().collect();
+            crate::plots::movie_gif(&frames, &path, 800).map(|()| path)
+        })
+        .collect::<Result<Vec<PathBuf>>>()?;
+    run::write_atomic(&out.join("plotly.min.js"), &js).map_err(Error::output)?;
+    run::write_atomic(&out.join("report.html"), html.as_bytes()).map_err(Error::output)?;
+    Ok(written)
+}
+
+/// A page's text, and with `gif` each run's movie landscapes (to draw its GIF from).
+pub struct Page {
+    pub html: String,
+    pub movies: Vec<Vec<landscape::Landscape>>,
+}
+
+/// The page of the runs as [`write`] writes it, with nothing written: its script tag loads
+/// plotly.js from `plotly_src` (a sweep's run pages, one directory down, share one copy as
+/// `../plotly.min.js`); `compact` thins what it embeds (see [`compact`]). `check` the runs
+/// first.
+pub fn page(
+    runs: &[Entry],
+    grid: usize,
+    gif: bool,
+    plotly_src: &str,
+    compact: bool,
+    progress: &dyn Fn(usize, &str),
+) -> Result<Page> {
+    let max_points = if compact { COMPACT_POINTS } else { MAX_POINTS };
     let mut pages = Vec::new();
     let mut movies = Vec::new();
     for (k, entry) in runs.iter().enumerate() {
@@ -470,7 +517,7 @@ pub fn write(
                 let actor = src.get(NetKind::Actor, landscape::Reference::Final);
                 let ix = fin.as_ref().map(indices).unwrap_or_default();
                 let critic = fin.as_ref().map(frame);
-                let (movie, ls) = movie(&src, &run, fin, &mut skipped)?;
+                let (movie, ls) = movie(&src, max_points, &run, fin, &mut skipped)?;
                 // what the page draws already of a sweep's landscapes
                 let mut used = vec!["landscape-actor-final-pca".to_string()];
                 used.extend(
@@ -483,7 +530,7 @@ pub fn write(
             || -> Result<_> {
                 let steps = run.steps()?;
                 let views = crate::views::compute_of(&run, &steps, 500, 0.98);
-                Ok((td_bins(&steps), run.episodes()?, views))
+                Ok((td_bins(&steps, max_points), run.episodes()?, views))
             },
         );
         let (critic, ix, actor, movie, ls, others, mut skipped) = lands?;
@@ -538,28 +585,137 @@ pub fn write(
             movies.push(ls);
         }
     }
+    let data = match compact {
+        false => serde_json::to_string(&pages),
+        true => {
+            for p in &mut pages {
+                thin_frames(p);
+            }
+            serde_json::to_value(&pages).and_then(|mut v| {
+                round_numbers(&mut v);
+                shared_final_frame(&mut v);
+                serde_json::to_string(&v)
+            })
+        }
+    };
     // inside a <script>: a "</" in any string (a run path) must not close it
-    let data = serde_json::to_string(&pages)
-        .map_err(Error::output)?
-        .replace("</", "<\\/");
-    let html = PAGE.replace("__DATA__", &data);
-    std::fs::create_dir_all(out).map_err(|e| Error::output(format!("{}: {e}", out.display())))?;
-    // the GIFs side by side (each file its own; the bytes do not depend on the order)
-    use rayon::prelude::*;
-    let written = movies
-        .par_iter()
-        .enumerate()
-        // a run whose movie has no frame has no GIF (its page says why)
-        .filter(|(_, ls)| !ls.is_empty())
-        .map(|(k, ls)| {
-            let path = out.join(format!("movie-{}.gif", k + 1));
-            let frames: Vec<&landscape::Landscape> = ls.iter().collect();
-            crate::plots::movie_gif(&frames, &path, 800).map(|()| path)
-        })
-        .collect::<Result<Vec<PathBuf>>>()?;
-    run::write_atomic(&out.join("plotly.min.js"), &js).map_err(Error::output)?;
-    run::write_atomic(&out.join("report.html"), html.as_bytes()).map_err(Error::output)?;
-    Ok(written)
+    let data = data.map_err(Error::output)?.replace("</", "<\\/");
+    // a compact page's movie takes its final frame from the critic surface (the same landscape)
+    let page = match compact {
+        false => PAGE.to_string(),
+        true => PAGE.replacen(
+            "const runs = __DATA__;",
+            "const runs = __DATA__;\nfor (const r of runs) for (const f of r.movie.frames) if (f.landscape === null) f.landscape = r.critic;",
+            1,
+        ),
+    };
+    let html = page
+        .replace(
+            r#"<script src="plotly.min.js">"#,
+            &format!(r#"<script src="{plotly_src}">"#),
+        )
+        .replace("__DATA__", &data);
+    Ok(Page { html, movies })
+}
+
+/// Significant digits a compact page keeps of each number: the hover's own (`.4g`).
+const COMPACT_DIGITS: usize = 4;
+/// Grid lines a compact page's surfaces keep of every so many (a 51-point grid keeps 27).
+const COMPACT_EVERY: usize = 2;
+
+/// A compact page's surfaces: every [`COMPACT_EVERY`]-th grid line, and always both ends and
+/// the reference's (the centre), so the plane's origin is drawn where its loss is L*; plotly
+/// draws a grid of uneven spacing as it is.
+fn thin_frames(p: &mut RunPage) {
+    let frames = p
+        .critic
+        .iter_mut()
+        .chain(p.actor.iter_mut())
+        .chain(p.movie.frames.iter_mut().map(|f| &mut f.landscape))
+        .chain(p.others.iter_mut());
+    for f in frames {
+        let keep = |n: usize| -> Vec<usize> {
+            (0..n)
+                .filter(|&i| i % COMPACT_EVERY == 0 || i == n / 2 || i + 1 == n)
+                .collect()
+        };
+        let (ka, kb) = (keep(f.alpha.len()), keep(f.beta.len()));
+        let grid = |g: &[Vec<Option<f64>>]| -> Vec<Vec<Option<f64>>> {
+            kb.iter()
+                .filter_map(|&b| g.get(b))
+                .map(|row| ka.iter().filter_map(|&a| row.get(a).copied()).collect())
+                .collect()
+        };
+        f.z = grid(&f.z);
+        f.kl = f.kl.as_deref().map(grid);
+        f.clip_fraction = f.clip_fraction.as_deref().map(grid);
+        f.path_hover = f.path_hover.iter().map(|h| round_text(h)).collect();
+        f.alpha = ka.iter().map(|&a| f.alpha[a]).collect();
+        f.beta = kb.iter().map(|&b| f.beta[b]).collect();
+    }
+}
+
+/// `x` to [`COMPACT_DIGITS`] significant digits.
+fn round_sig(x: f64) -> f64 {
+    format!("{x:.*e}", COMPACT_DIGITS - 1).parse().unwrap_or(x)
+}
+
+/// A hover text's decimals ("plane loss 86366.621088") to [`COMPACT_DIGITS`] significant
+/// digits ("plane loss 86370").
+fn round_text(text: &str) -> String {
+    let word = |w: &str| match w.parse::<f64>() {
+        Ok(x) if w.contains('.') => round_sig(x).to_string(),
+        _ => w.to_string(),
+    };
+    text.split("<br>")
+        .map(|line| line.split(' ').map(word).collect::<Vec<_>>().join(" "))
+        .collect::<Vec<_>>()
+        .join("<br>")
+}
+
+/// A movie frame whose landscape is the run's critic surface (its final one) as `null`: the
+/// compact page's script takes it from the surface, so it is embedded once.
+fn shared_final_frame(pages: &mut serde_json::Value) {
+    for p in pages.as_array_mut().into_iter().flatten() {
+        let critic = p["critic"].clone();
+        if critic.is_null() {
+            continue;
+        }
+        let frames = p["movie"]["frames"].as_array_mut().into_iter().flatten();
+        for f in frames.filter(|f| f["landscape"] == critic) {
+            f["landscape"] = serde_json::Value::Null;
+        }
+    }
+}
+
+/// Every non-integer number of a page to [`COMPACT_DIGITS`] significant digits.
+fn round_numbers(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(0.0);
+            if let Some(m) = serde_json::Number::from_f64(round_sig(x)) {
+                *n = m;
+            }
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(round_numbers),
+        serde_json::Value::Object(o) => o.values_mut().for_each(round_numbers),
+        _ => {}
+    }
+}
+
+/// The page of one run of a sweep, for `runs/ID.html` beside the sweep's `sweep.html`: the run
+/// page without its movie GIF, compact (a sweep's report of 20 runs stays within 10 MB),
+/// plotly.js read from the sweep page's copy one directory up, and a link back to the sweep
+/// page.
+pub fn sweep_run_page(entry: &Entry, grid: usize) -> Result<String> {
+    let one = std::slice::from_ref(entry);
+    let p = page(one, grid, false, "../plotly.min.js", true, &|_, _| {})?;
+    Ok(p.html.replacen(
+        "<h1>rlscape report</h1>",
+        r#"<h1>rlscape report</h1>
+<p><a href="../sweep.html">← the sweep</a></p>"#,
+        1,
+    ))
 }
 
 /// The npm package the page draws with, pinned.

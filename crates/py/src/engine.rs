@@ -195,22 +195,25 @@ pub(crate) fn plant_scan<'py>(
     scan_dict(py, s)
 }
 
-/// `rlscape.report`: the offline page of `runs` into `out`, as `rlscape report` writes it; the
-/// movies' paths, then the page's.
+/// `rlscape.report`: the offline page of `runs` into `out`, or of one sweep directory (into
+/// `out`, by default SWEEP_DIR/report), as `rlscape report` writes it; the movies' (a sweep's
+/// run pages') paths, then the page's.
 #[pyfunction]
-#[pyo3(signature = (runs, out, grid=51, gif=false))]
+#[pyo3(signature = (runs, out=None, grid=None, gif=false))]
 pub(crate) fn report(
     py: Python<'_>,
     runs: Vec<PathBuf>,
-    out: PathBuf,
-    grid: usize,
+    out: Option<PathBuf>,
+    grid: Option<usize>,
     gif: bool,
 ) -> PyResult<(Vec<PathBuf>, PathBuf)> {
     if runs.is_empty() {
         return Err(input_err("runs: give at least one run directory", &[]));
     }
-    interruptible(py, || sweep::report(&runs, &out, grid, gif, &|_, _| {}))?
-        .map_err(|e| engine_err(e, &["grid", "out"]))
+    interruptible(py, || {
+        sweep::report(&runs, out.as_deref(), grid, gif, &|_| {})
+    })?
+    .map_err(|e| engine_err(e, &["grid", "out", "gif"]))
 }
 
 /// `rlscape.sweep`: the plan at `plan` run into `out` (every run trained and analysed, then

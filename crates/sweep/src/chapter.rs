@@ -245,7 +245,8 @@ fn plan_text(b: &Builtin, seeds: Option<u64>) -> String {
 }
 
 /// `DIR/report/report.html`, the chapter's interactive report (`rlscape report`) of the runs
-/// its tables rest on. A machine without plotly.js (no npm to fetch it) still gets the
+/// its tables rest on, and beside it `sweep.html`, the page of all its runs (`rlscape report
+/// DIR`). A machine without plotly.js (no npm to fetch it) still gets the
 /// chapter's tables: the report is then skipped with a line saying why.
 pub(crate) fn report(out: &Path, runs: &[&RunResult]) -> Result<()> {
     let plotly = match outputs::report::plotly() {
@@ -270,6 +271,10 @@ pub(crate) fn report(out: &Path, runs: &[&RunResult]) -> Result<()> {
     outputs::report::write(&runs, &dir, 51, &plotly, true, &progress)
         .map_err(|e| anyhow::anyhow!("report: {e}"))?;
     println!("{}", dir.join("report.html").display());
+    // beside it the page of the whole sweep, each run's own page a click away
+    let (_, page) =
+        crate::report::sweep_report(out, &dir, None, &|line| eprintln!("report: {line}"))?;
+    println!("{}", page.display());
     Ok(())
 }
 

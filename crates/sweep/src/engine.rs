@@ -590,6 +590,26 @@ pub fn merge(out: &Path) -> Result<()> {
 /// The results of the finished sweep in `out`, merged (sweep.csv, sweep.json, stats.md), in
 /// plan order.
 pub(crate) fn merge_dir(out: &Path) -> Result<Vec<RunResult>> {
+    let (plan, runs) = finished_plan(out)?;
+    let results = merge_runs(out, &plan, &runs)?;
+    println!(
+        "{}: {} runs; sweep.csv, sweep.json, stats.md",
+        out.display(),
+        runs.len()
+    );
+    Ok(results)
+}
+
+/// The plan of the finished sweep in `out` and its results in plan order, read (nothing is
+/// written: a report reads a sweep without merging it again).
+pub(crate) fn finished(out: &Path) -> Result<(Plan, Vec<RunResult>)> {
+    let (plan, runs) = finished_plan(out)?;
+    let results = crate::table::read_results(out, &runs)?;
+    Ok((plan, results))
+}
+
+/// The plan stored in `out` and its runs, each of which must have its result.
+fn finished_plan(out: &Path) -> Result<(Plan, Vec<RunSpec>)> {
     let plan_copy = out.join("plan.toml");
     let text = std::fs::read_to_string(&plan_copy).map_err(|e| {
         usage(format!(
@@ -615,13 +635,7 @@ pub(crate) fn merge_dir(out: &Path) -> Result<Vec<RunResult>> {
             out.display()
         )));
     }
-    let results = merge_runs(out, &plan, &runs)?;
-    println!(
-        "{}: {} runs; sweep.csv, sweep.json, stats.md",
-        out.display(),
-        runs.len()
-    );
-    Ok(results)
+    Ok((plan, runs))
 }
 
 #[cfg(test)]

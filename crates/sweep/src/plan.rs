@@ -150,6 +150,11 @@ impl LandscapeSpec {
             && (self.only_seeds.is_empty() || self.only_seeds.contains(&seed))
     }
 
+    /// Points per axis of its grid.
+    pub(crate) fn grid(&self) -> usize {
+        self.grid
+    }
+
     /// Its reference batch's label (`final`, `episode-N`, `step-N`).
     pub(crate) fn reference(&self) -> &str {
         &self.reference

@@ -1,19 +1,53 @@
-//! `rlscape report`'s work, for the binary and the Python package alike.
+//! `rlscape report`'s work, for the binary and the Python package alike: the page of runs side
+//! by side, or a sweep's page (`sweep.html`) with each run's own page (`runs/ID.html`).
 
-use crate::{outputs_error, writable_out};
+use crate::error::usage;
+use crate::results::RunResult;
+use crate::{outputs_error, staged, writable_out};
 use anyhow::Result;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// Whether `dir` is a sweep's directory (its plan and its results), not a run's.
+pub fn is_sweep(dir: &Path) -> bool {
+    dir.join("plan.toml").is_file() && dir.join("results").is_dir()
+}
+
 /// The offline page of `runs` side by side in `out` (report.html, plotly.min.js, and with `gif`
-/// each run's movie as movie-K.gif): the runs and the grid are checked before plotly.js is
-/// fetched or anything written. Returns the movies written, then the page.
+/// each run's movie as movie-K.gif), `grid` points an axis (51 when none): the runs and the
+/// grid are checked before plotly.js is fetched or anything written. One sweep directory
+/// instead writes its sweep page (see [`sweep_report`]), into `out` or `SWEEP_DIR/report`.
+/// `progress` is told each page's run as it starts, in words. Returns the other files written
+/// (the movies, or a sweep's run pages), then the page.
 pub fn report(
     runs: &[PathBuf],
-    out: &Path,
-    grid: usize,
+    out: Option<&Path>,
+    grid: Option<usize>,
     gif: bool,
-    progress: &dyn Fn(usize, &str),
+    progress: &dyn Fn(&str),
 ) -> Result<(Vec<PathBuf>, PathBuf)> {
+    if let Some(s) = runs.iter().find(|r| is_sweep(r)) {
+        if runs.len() > 1 {
+            return Err(usage(format!(
+                "{}: is a sweep directory; give it alone (its page holds every run), or give run directories only (a sweep's are SWEEP_DIR/runs/ID/run)",
+                s.display()
+            )));
+        }
+        if gif {
+            return Err(usage(format!(
+                "--gif: a sweep's run pages carry no movie GIF (it would make the report too large); give {}/runs/ID/run for a run's movie",
+                s.display()
+            )));
+        }
+        let out = out.map_or_else(|| s.join("report"), Path::to_path_buf);
+        return sweep_report(s, &out, grid, progress);
+    }
+    let Some(out) = out else {
+        return Err(usage(
+            "--out: give the directory the page goes in (only a sweep directory has a default, SWEEP_DIR/report)",
+        ));
+    };
+    let grid = grid.unwrap_or(51);
     let runs: Vec<outputs::report::Entry> = runs
         .iter()
         .map(|r| outputs::report::Entry {
@@ -25,7 +59,100 @@ pub fn report(
     outputs::report::check(&runs, grid).map_err(outputs_error)?;
     writable_out(out)?;
     let plotly = outputs::report::plotly().map_err(outputs_error)?;
+    let n = runs.len();
+    let told = |k: usize, name: &str| progress(&format!("{name} ({} of {n})", k + 1));
     let movies =
-        outputs::report::write(&runs, out, grid, &plotly, gif, progress).map_err(outputs_error)?;
+        outputs::report::write(&runs, out, grid, &plotly, gif, &told).map_err(outputs_error)?;
     Ok((movies, out.join("report.html")))
+}
+
+/// The sweep in `dir` as one offline page in `out`: `sweep.html` (outcomes per setting, each
+/// value's distribution per setting and outcome, the ROC curves, `stats.md`'s tables, every
+/// point a link to its run's page), `plotly.min.js`, and each run's own page `runs/ID.html`
+/// (reading the sweep's landscapes; `grid` points an axis for those it builds, by default that of the
+/// plan's final critic landscape). Staged, so an error leaves `out` as it was. Returns the run
+/// pages, then the sweep page.
+pub fn sweep_report(
+    dir: &Path,
+    out: &Path,
+    grid: Option<usize>,
+    progress: &dyn Fn(&str),
+) -> Result<(Vec<PathBuf>, PathBuf)> {
+    let (plan, results) = crate::engine::finished(dir)?;
+    // the grid of the landscapes the run pages read, so they are not built again
+    let grid = grid.unwrap_or_else(|| {
+        let l = &plan.landscapes;
+        l.iter()
+            .find(|l| l.name() == "critic-final-pca")
+            .or(l.first())
+            .map_or(51, |l| l.grid())
+    });
+    writable_out(out)?;
+    let plotly = outputs::report::plotly().map_err(outputs_error)?;
+    let js = std::fs::read(&plotly)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read ({e})", plotly.display()))?;
+    // the chapter's page of its representative runs, when there is one beside this
+    let mut others = vec![];
+    if out.join("report.html").is_file() {
+        others.push((
+            "The chapter's report of its representative runs".to_string(),
+            "report.html".to_string(),
+        ));
+    }
+    let mut written = vec![];
+    staged(out, |stage| {
+        let (links, notes) = run_pages(dir, stage, &results, grid, progress)?;
+        written = links
+            .values()
+            .map(|l| out.join(l))
+            .collect::<Vec<PathBuf>>();
+        let page = crate::page::page(dir, &plan, &results, &links, &notes, others);
+        let html = outputs::sweep::html(&page).map_err(outputs_error)?;
+        run::write_atomic(&stage.join("plotly.min.js"), &js)?;
+        run::write_atomic(&stage.join("sweep.html"), html.as_bytes())?;
+        Ok(())
+    })?;
+    Ok((written, out.join("sweep.html")))
+}
+
+/// Each run's own page in `stage/runs/ID.html`: the links (relative to the sweep page) by id,
+/// and for a run without a page, why (a run that failed has no run to draw; a run whose page
+/// cannot be drawn says so, and the others still get theirs). A file that cannot be written
+/// stops the report.
+type Pages = (BTreeMap<String, String>, BTreeMap<String, String>);
+fn run_pages(
+    dir: &Path,
+    stage: &Path,
+    results: &[RunResult],
+    grid: usize,
+    progress: &dyn Fn(&str),
+) -> Result<Pages> {
+    std::fs::create_dir_all(stage.join("runs"))?;
+    let (mut links, mut notes) = (BTreeMap::new(), BTreeMap::new());
+    let n = results.len();
+    for (k, r) in results.iter().enumerate() {
+        progress(&format!("run {} of {n}, {}", k + 1, r.id));
+        if r.error.is_some() {
+            continue;
+        }
+        let entry = outputs::report::Entry {
+            name: r.id.clone(),
+            run: dir.join("runs").join(&r.id).join("run"),
+            built: Some(dir.join("runs").join(&r.id)),
+        };
+        let html = outputs::report::check(std::slice::from_ref(&entry), grid)
+            .and_then(|()| outputs::report::sweep_run_page(&entry, grid));
+        match html {
+            Ok(html) => {
+                let link = format!("runs/{}.html", r.id);
+                run::write_atomic(&stage.join(&link), html.as_bytes())?;
+                links.insert(r.id.clone(), link);
+            }
+            Err(outputs::Error::Input(e)) => {
+                notes.insert(r.id.clone(), format!("no page: {e}"));
+            }
+            Err(e) => return Err(outputs_error(e)),
+        }
+    }
+    Ok((links, notes))
 }

@@ -19,7 +19,7 @@ const REPS: usize = 2000;
 const LEVEL: f64 = 0.95;
 /// Fewest runs per group for a correlation, an AUC or a test: below it a bootstrap of the
 /// few resamples there are says nothing (two failed runs and one success give AUC 1 [1, 1]).
-const MIN_GROUP: usize = 5;
+pub(crate) const MIN_GROUP: usize = 5;
 /// Up to this many settings every pair is compared; beyond, each against the first (24
 /// settings would be 276 rows a metric).
 const MAX_PAIRWISE: usize = 8;
@@ -33,14 +33,14 @@ fn setting(r: &RunResult) -> String {
     }
 }
 
-fn success(r: &RunResult) -> bool {
+pub(crate) fn success(r: &RunResult) -> bool {
     r.outcome.is_some_and(|o| o.is_success())
 }
 
 /// The plane-unit indices a sweep tabulates, by name (the table's columns).
-const INDICES: [&str; 4] = crate::results::INDEX_COLUMNS;
+pub(crate) const INDICES: [&str; 4] = crate::results::INDEX_COLUMNS;
 
-fn index(r: &RunResult, landscape: &str, name: &str) -> Option<f64> {
+pub(crate) fn index(r: &RunResult, landscape: &str, name: &str) -> Option<f64> {
     let l = r.landscapes.iter().find(|l| l.name == landscape)?;
     let k = INDICES.iter().position(|n| *n == name)?;
     crate::results::index_values(&l.indices)[k].filter(|v| v.is_finite())
@@ -152,7 +152,7 @@ fn median_ci(x: &[f64], seeds: &mut Seeds) -> String {
 }
 
 /// The settings of a plan in its order, each with its runs.
-fn settings(results: &[RunResult]) -> Vec<(String, Vec<&RunResult>)> {
+pub(crate) fn settings(results: &[RunResult]) -> Vec<(String, Vec<&RunResult>)> {
     let mut out: Vec<(String, Vec<&RunResult>)> = Vec::new();
     for r in results {
         let mut key = r.config.clone();
@@ -736,7 +736,7 @@ fn critic_norms(dir: &std::path::Path, results: &[RunResult]) -> Result<(), figu
 
 /// The ROC of a score that should be larger for `pos`: (FPR, TPR) from (0, 0) to (1, 1), a
 /// point per distinct threshold.
-fn roc(pos: &[f64], neg: &[f64]) -> Vec<(f64, f64)> {
+pub(crate) fn roc(pos: &[f64], neg: &[f64]) -> Vec<(f64, f64)> {
     let mut t: Vec<f64> = pos.iter().chain(neg).copied().collect();
     t.sort_by(|a, b| b.total_cmp(a));
     t.dedup();

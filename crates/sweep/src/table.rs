@@ -10,15 +10,7 @@ use std::path::Path;
 
 /// `sweep.csv` and `sweep.json` from every run's result, in plan order.
 pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<Vec<RunResult>> {
-    let results = runs
-        .iter()
-        .map(|r| {
-            let p = result_path(out, &r.id);
-            let bytes = std::fs::read(&p).with_context(|| format!("{}", p.display()))?;
-            serde_json::from_slice::<RunResult>(&bytes)
-                .map_err(|e| anyhow::anyhow!("{}: not a run result ({e})", p.display()))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let results = read_results(out, runs)?;
     write_shared(&out.join("sweep.csv"), csv(plan, &results).as_bytes())?;
     write_shared(
         &out.join("stats.md"),
@@ -44,6 +36,18 @@ pub(super) fn merge_runs(out: &Path, plan: &Plan, runs: &[RunSpec]) -> Result<Ve
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     Ok(results)
+}
+
+/// Every run's result, in plan order.
+pub(super) fn read_results(out: &Path, runs: &[RunSpec]) -> Result<Vec<RunResult>> {
+    runs.iter()
+        .map(|r| {
+            let p = result_path(out, &r.id);
+            let bytes = std::fs::read(&p).with_context(|| format!("{}", p.display()))?;
+            serde_json::from_slice::<RunResult>(&bytes)
+                .map_err(|e| anyhow::anyhow!("{}: not a run result ({e})", p.display()))
+        })
+        .collect()
 }
 
 /// The views' columns (`views = true`).
