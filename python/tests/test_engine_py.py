@@ -72,6 +72,26 @@ def test_report_writes_the_commands_page(spacecraft, tmp_path):  # noqa: F811
     assert not (tmp_path / "bad").exists()
 
 
+def test_report_of_a_sweep_writes_the_commands_pages(tmp_path):
+    """One sweep directory: its page, each run's page and plotly.js in SWEEP_DIR/report by
+    default, the same files `rlscape report SWEEP_DIR --out` writes; a run directory still
+    needs `out`."""
+    plan = tmp_path / "plan.toml"
+    plan.write_text(f'configs = ["{REPO / "configs" / "ch2-adhdp-cartpole.toml"}"]\nseeds = [0, 1]\n'
+                    'sets = ["adhdp.episodes=6", "record.reference_episodes=[]"]\n[[landscapes]]\ngrid = 5\n')
+    sweep = tmp_path / "s"
+    sh("sweep", plan, "--out", sweep)
+    r = rlscape.report(sweep)
+    sh("report", sweep, "--out", tmp_path / "cli")
+    names = same_files(sweep / "report", tmp_path / "cli")
+    ids = ["ch2-adhdp-cartpole.seed0", "ch2-adhdp-cartpole.seed1"]
+    assert names == [Path("plotly.min.js"), *(Path("runs") / f"{i}.html" for i in ids), Path("sweep.html")]
+    assert Path(r.page) == sweep / "report" / "sweep.html"
+    assert [Path(m) for m in r.movies] == [sweep / "report" / "runs" / f"{i}.html" for i in ids]
+    with pytest.raises(ValueError, match="out"):
+        rlscape.report(sweep / "runs" / ids[0] / "run")
+
+
 def without_clock(v):
     """A sweep's JSON without its clock's fields: when it ran and how long it took (the only
     things two sweeps may differ in)."""

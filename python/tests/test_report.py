@@ -353,3 +353,85 @@ def test_the_command_says_once_that_it_fetches_plotly(report, tmp_path):
     assert said[0] == [f"report: fetching plotly.js (plotly.js-dist-min@4.3.1, from npm) into {tmp_path / 'cache'} (once)"], said
     assert said[1] == [], said
     assert (tmp_path / "rep1" / "plotly.min.js").read_text() == "/* stub */\n"
+
+
+# The sweep's page (issue 34): `rlscape report SWEEP_DIR`, and every `reproduce chapterN`.
+
+def tree_size(d):
+    """Every file under `d`, in bytes."""
+    return sum(f.stat().st_size for f in d.rglob("*") if f.is_file())
+
+
+def check_sweep_page(out, profile):
+    """The sweep page in `out` drawn in Chromium: no console error, every plot drawn, a link on
+    every point, each to a run page that is there; with #selftest, a click on a point opens that
+    run's page, drawn in turn. Returns the page's body attributes."""
+    attr, _ = page_state(out / "sweep.html", profile)
+    assert attr.get("done") == "1", attr
+    assert attr["errors"] == "[]", attr["errors"]
+    # the outcomes, and at least J̃_H's strip
+    assert int(attr["plots"]) >= 2 and attr["plots"] == attr["rendered"], attr
+    links = json.loads(attr["links"])
+    assert links, attr
+    missing = [link for link in links if not (out / link).is_file()]
+    assert missing == [], missing
+    run, dom = page_state(f"{out / 'sweep.html'}#selftest", f"{profile}-click")
+    assert run.get("done") == "1" and run["errors"] == "[]", run
+    assert "← the sweep" in dom and f"<h3>{links[0].split('/')[-1][:-5]} (" in dom, dom[:2000]
+    assert int(run["plots"]) >= 5 and run["plots"] == run["rendered"], run
+    return attr
+
+
+def screenshot_not_blank(page, profile, shot):
+    subprocess.run(
+        [chromium(), *FLAGS, f"--user-data-dir={profile}", "--window-size=1400,1000",
+         f"--screenshot={shot}", f"file://{page}"],
+        check=True, capture_output=True, timeout=120,
+    )
+    assert len(set(png_bytes(shot))) > 50, shot
+
+
+def test_the_chapter4_sweep_page_links_every_run_to_its_page(chapter4):
+    """`reproduce chapter4` writes the sweep's page beside its report: one plotly.js for both,
+    every run's page under runs/, the whole directory within 10 MB, offline."""
+    t, out = chapter4
+    assert tree_size(out) <= 10e6, f"{tree_size(out)} bytes"
+    html = (out / "sweep.html").read_text()
+    assert "http://" not in html and "https://" not in html, "no network"
+    assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(
+        f"{c}.seed0.html" for c in ["ch4-adhdp-basic", "ch4-adhdp-target", "ch4-adhdp-stabilizers-tps",
+                                    "ch4-adhdp-stabilizers"])
+    attr = check_sweep_page(out, t / "profile-sweep")
+    # one run a variant: too few for an ROC (its panels say so instead)
+    assert attr["rocs"] == "0", attr
+    screenshot_not_blank(out / "sweep.html", t / "profile-sweep-shot", t / "sweep.png")
+
+
+@pytest.fixture(scope="module")
+def small_sweep(tmp_path_factory):
+    """16 cart-pole runs of 100 episodes, 8 balancing and 8 failing: enough of each for the
+    ROC curves (5 a group)."""
+    t = tmp_path_factory.mktemp("sweep")
+    plan = t / "plan.toml"
+    plan.write_text(
+        f'configs = ["{REPO / "configs" / "ch2-adhdp-cartpole.toml"}"]\n'
+        'seeds = { start = 0, end = 8 }\n'
+        'sets = ["adhdp.episodes=100", "record.reference_episodes=[5]"]\n'
+        '[[factors]]\nname = "clr"\n'
+        'levels = ["adhdp.critic_lr=0.3", ["adhdp.critic_lr=0.2", "adhdp.actor_lr=0.05"]]\n'
+        '[[landscapes]]\ngrid = 7\n')
+    subprocess.run([rlscape_bin(), "sweep", str(plan), "--out", str(t / "s")], check=True, capture_output=True)
+    p = subprocess.run([rlscape_bin(), "report", str(t / "s")], check=True, capture_output=True, text=True)
+    assert p.stdout.strip().splitlines()[-1] == str(t / "s" / "report" / "sweep.html"), p.stdout
+    assert "report: run 16 of 16, ch2-adhdp-cartpole.clr1.seed7" in p.stderr, p.stderr
+    return t, t / "s" / "report"
+
+
+def test_a_sweep_page_draws_its_roc_curves_and_opens_a_run(small_sweep):
+    t, out = small_sweep
+    outcomes = [r["outcome"] for r in json.loads((t / "s" / "sweep.json").read_text())["runs"]]
+    assert outcomes.count("balanced") >= 5 and outcomes.count("failed") >= 5, outcomes
+    attr = check_sweep_page(out, t / "profile")
+    # an ROC panel drawn for each index that 5 failed and 5 successful runs have
+    assert int(attr["rocs"]) >= 1, attr
+    screenshot_not_blank(out / "sweep.html", t / "profile-shot", t / "sweep.png")

@@ -12,6 +12,15 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// The run ids of DIR/sweep.csv, in its order.
+fn sweep_csv_ids(dir: &Path) -> Vec<String> {
+    let csv = String::from_utf8(read(&dir.join("sweep.csv"))).unwrap();
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect()
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_slice(&read(p)).unwrap()
 }
@@ -175,6 +184,13 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
         .starts_with("actor surface: none was built"));
     for k in [1, 2] {
         assert!(out.join(format!("report/movie-{k}.gif")).exists());
+    }
+    // beside it the page of the whole sweep, every run's own page a click away, and a link
+    // to the chapter's page
+    let sweep = String::from_utf8(read(&out.join("report/sweep.html"))).unwrap();
+    assert!(sweep.contains(r#""report.html""#));
+    for r in sweep_csv_ids(&out) {
+        assert!(out.join(format!("report/runs/{r}.html")).exists(), "{r}");
     }
 
     // the same directory again: refused, naming --resume; resumed: nothing to redo

@@ -1,6 +1,7 @@
 //! `rlscape sweep` as a user runs it: every row equals the same run trained and analysed by
 //! hand, the table is the same bytes however the sweep is split or resumed, a run that fails is
-//! recorded and the sweep goes on, and bad plans are refused before anything is written.
+//! recorded and the sweep goes on, and bad plans are refused before anything is written; and
+//! `rlscape report SWEEP_DIR`, the sweep's page.
 
 use std::path::{Path, PathBuf};
 
@@ -528,4 +529,120 @@ only_seeds = [7]
     assert!((got("rollout.final_rate") - rate).abs() < 1e-9 * rate.max(1.0));
     let steps = roll.lines().count() - 2;
     assert_eq!(s[c("rollout.steps")], steps.to_string());
+}
+
+/// `rlscape report` with plotly.js taken from a stub file (the page's text is what is tested
+/// here; the browser tests draw it with the real one).
+fn report(args: &[&str], stub: &Path) -> std::process::Output {
+    std::fs::write(stub, "/* plotly stub */").unwrap();
+    std::process::Command::new(env!("CARGO_BIN_EXE_rlscape"))
+        .arg("report")
+        .args(args)
+        .env("RLSCAPE_PLOTLY", stub)
+        .output()
+        .expect("rlscape runs")
+}
+
+/// The JSON a page embeds after `const NAME = `.
+fn page_data(html: &str, name: &str) -> serde_json::Value {
+    let data = html
+        .split(&format!("const {name} = "))
+        .nth(1)
+        .and_then(|s| s.split(";\n").next())
+        .unwrap()
+        .replace("<\\/", "</");
+    serde_json::from_str(&data).unwrap()
+}
+
+/// `rlscape report SWEEP_DIR`: sweep.html in SWEEP_DIR/report with one plotly.js beside it and
+/// every run's own page under runs/, each point's link a file that is there; the page's
+/// outcome counts per setting are sweep.csv's; a run directory without --out, or a sweep
+/// beside a run, is refused in one line; an output that cannot be written leaves nothing.
+#[test]
+fn a_sweep_report_links_every_run_to_its_own_page() {
+    let t = tempfile::tempdir().unwrap();
+    let p = plan(t.path(), "");
+    let out = t.path().join("s");
+    ok(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let stub = t.path().join("plotly.min.js");
+    let o = report(&[out.to_str().unwrap()], &stub);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("report: run 4 of 4, "), "{err}");
+    let dir = out.join("report");
+    let html = std::fs::read_to_string(dir.join("sweep.html")).unwrap();
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "offline"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("plotly.min.js")).unwrap(),
+        "/* plotly stub */"
+    );
+    let page = page_data(&html, "S");
+    let rows = page["rows"].as_array().unwrap();
+    let table = csv(&out);
+    assert_eq!(rows.len(), table.len() - 1);
+    for r in rows {
+        let link = r["link"].as_str().unwrap();
+        assert!(dir.join(link).is_file(), "{link}");
+        let run = std::fs::read_to_string(dir.join(link)).unwrap();
+        // one plotly.js for every page, and a way back
+        assert!(run.contains(r#"<script src="../plotly.min.js">"#));
+        assert!(run.contains(r#"<a href="../sweep.html">"#));
+        assert!(!dir.join("runs").join("plotly.min.js").exists());
+    }
+    // per setting (config and level), each outcome as often as sweep.csv has it
+    let (clr, outcome) = (col(&table, "clr"), col(&table, "outcome"));
+    for (k, level) in [
+        "adhdp.critic_lr=0.3",
+        "adhdp.critic_lr=0.2 adhdp.actor_lr=0.05",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let setting = format!("ch2-adhdp-cartpole · {level}");
+        assert_eq!(page["settings"][k], setting.as_str());
+        for (word, csv_word) in [("succeeded", "balanced"), ("failed", "failed")] {
+            let want = table[1..]
+                .iter()
+                .filter(|r| r[clr] == *level && r[outcome] == csv_word)
+                .count();
+            let got = rows
+                .iter()
+                .filter(|r| r["setting"] == setting.as_str() && r["outcome"] == word)
+                .count();
+            assert_eq!(got, want, "{setting}: {word}");
+        }
+    }
+    // stats.md's tables, as the page's blocks
+    assert!(page["tables"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|b| b["kind"] == "heading" && b["text"] == "Between settings"));
+
+    let run = out.join("runs").join(&table[1][0]).join("run");
+    let (run, sweep) = (run.to_str().unwrap(), out.to_str().unwrap());
+    for (args, says) in [
+        (vec![run], "--out: give the directory"),
+        (vec![sweep, run], "is a sweep directory; give it alone"),
+    ] {
+        let o = report(&args, &stub);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{err}");
+    }
+    // an --out that is a file: refused before any page is built, nothing written beside it
+    let file = t.path().join("file");
+    std::fs::write(&file, "").unwrap();
+    let o = report(&[sweep, "--out", file.to_str().unwrap()], &stub);
+    assert_eq!(o.status.code(), Some(2));
+    let left: Vec<_> = std::fs::read_dir(t.path())
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.contains("partial"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
