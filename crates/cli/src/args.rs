@@ -110,7 +110,8 @@ pub enum Command {
     /// (principal moments scaled by up to ±x %, axes turned), and over initial attitudes
     Robustness(RobustnessArgs),
     /// One offline HTML page of runs side by side: critic and actor surfaces, contours with
-    /// the path, the landscape movie, indices, training curves and the chapter-4 views
+    /// the path, the landscape movie, indices, training curves and the chapter-4 views; of a
+    /// sweep directory, the sweep's page, a click from any point to that run's own page
     /// (plotly.min.js: $RLSCAPE_PLOTLY, else fetched once from npm into ~/.cache/rlscape/plotly)
     Report(ReportArgs),
     /// The chapter-4 views of a run: time–TD–actor, state–TD, TD by episode, saturation

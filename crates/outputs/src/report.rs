@@ -634,25 +634,30 @@ fn thin_frames(p: &mut RunPage) {
         .chain(p.movie.frames.iter_mut().map(|f| &mut f.landscape))
         .chain(p.others.iter_mut());
     for f in frames {
-        let keep = |n: usize| -> Vec<usize> {
-            (0..n)
-                .filter(|&i| i % COMPACT_EVERY == 0 || i == n / 2 || i + 1 == n)
-                .collect()
-        };
-        let (ka, kb) = (keep(f.alpha.len()), keep(f.beta.len()));
-        let grid = |g: &[Vec<Option<f64>>]| -> Vec<Vec<Option<f64>>> {
-            kb.iter()
-                .filter_map(|&b| g.get(b))
-                .map(|row| ka.iter().filter_map(|&a| row.get(a).copied()).collect())
-                .collect()
-        };
-        f.z = grid(&f.z);
-        f.kl = f.kl.as_deref().map(grid);
-        f.clip_fraction = f.clip_fraction.as_deref().map(grid);
+        let (ka, kb) = (compact_lines(f.alpha.len()), compact_lines(f.beta.len()));
+        f.z = lines(&f.z, &ka, &kb);
+        f.kl = f.kl.as_deref().map(|g| lines(g, &ka, &kb));
+        f.clip_fraction = f.clip_fraction.as_deref().map(|g| lines(g, &ka, &kb));
         f.path_hover = f.path_hover.iter().map(|h| round_text(h)).collect();
         f.alpha = ka.iter().map(|&a| f.alpha[a]).collect();
         f.beta = kb.iter().map(|&b| f.beta[b]).collect();
     }
+}
+
+/// The grid lines of `n` a compact page keeps: every [`COMPACT_EVERY`]-th, the centre and
+/// the last.
+fn compact_lines(n: usize) -> Vec<usize> {
+    (0..n)
+        .filter(|&i| i % COMPACT_EVERY == 0 || i == n / 2 || i + 1 == n)
+        .collect()
+}
+
+/// The lines `kb` (β, the rows) and `ka` (α) of a [β][α] grid.
+fn lines(g: &[Vec<Option<f64>>], ka: &[usize], kb: &[usize]) -> Vec<Vec<Option<f64>>> {
+    kb.iter()
+        .filter_map(|&b| g.get(b))
+        .map(|row| ka.iter().filter_map(|&a| row.get(a).copied()).collect())
+        .collect()
 }
 
 /// `x` to [`COMPACT_DIGITS`] significant digits.
@@ -803,3 +808,31 @@ fn home_relative(dir: &Path) -> String {
 }
 
 const PAGE: &str = include_str!("report.html");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_compact_grid_keeps_its_ends_and_the_reference() {
+        let k = compact_lines(51);
+        assert_eq!(k.len(), 27);
+        assert_eq!((k[0], k[26]), (0, 50));
+        assert!(k.contains(&25), "the reference's line");
+        // an even grid keeps its last line too
+        assert_eq!(compact_lines(6), [0, 2, 3, 4, 5]);
+    }
+
+    #[test]
+    fn a_compact_hover_keeps_four_digits_and_its_words() {
+        assert_eq!(
+            round_text(
+                "snapshot 3, episode 12<br>plane loss 86366.621088<br>off-plane residual 0.111"
+            ),
+            "snapshot 3, episode 12<br>plane loss 86370<br>off-plane residual 0.111"
+        );
+        let mut v = serde_json::json!({"z": [[0.123456789, null]], "episode": 12});
+        round_numbers(&mut v);
+        assert_eq!(v, serde_json::json!({"z": [[0.1235, null]], "episode": 12}));
+    }
+}

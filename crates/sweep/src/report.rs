@@ -24,7 +24,7 @@ pub fn report(
     out: Option<&Path>,
     grid: Option<usize>,
     gif: bool,
-    progress: &dyn Fn(&str),
+    progress: &(dyn Fn(&str) + Sync),
 ) -> Result<(Vec<PathBuf>, PathBuf)> {
     if let Some(s) = runs.iter().find(|r| is_sweep(r)) {
         if runs.len() > 1 {
@@ -76,7 +76,7 @@ pub fn sweep_report(
     dir: &Path,
     out: &Path,
     grid: Option<usize>,
-    progress: &dyn Fn(&str),
+    progress: &(dyn Fn(&str) + Sync),
 ) -> Result<(Vec<PathBuf>, PathBuf)> {
     let (plan, results) = crate::engine::finished(dir)?;
     // the grid of the landscapes the run pages read, so they are not built again
@@ -125,34 +125,43 @@ fn run_pages(
     stage: &Path,
     results: &[RunResult],
     grid: usize,
-    progress: &dyn Fn(&str),
+    progress: &(dyn Fn(&str) + Sync),
 ) -> Result<Pages> {
+    use rayon::prelude::*;
     std::fs::create_dir_all(stage.join("runs"))?;
     let (mut links, mut notes) = (BTreeMap::new(), BTreeMap::new());
     let n = results.len();
-    for (k, r) in results.iter().enumerate() {
-        progress(&format!("run {} of {n}, {}", k + 1, r.id));
-        if r.error.is_some() {
-            continue;
-        }
-        let entry = outputs::report::Entry {
-            name: r.id.clone(),
-            run: dir.join("runs").join(&r.id).join("run"),
-            built: Some(dir.join("runs").join(&r.id)),
+    // the pages side by side, each written as it is drawn (its own file: the bytes do not
+    // depend on the order)
+    let pages: Vec<(&RunResult, std::result::Result<String, String>)> = results
+        .par_iter()
+        .enumerate()
+        .filter(|(_, r)| r.error.is_none())
+        .map(|(k, r)| -> Result<_> {
+            progress(&format!("run {} of {n}, {}", k + 1, r.id));
+            let entry = outputs::report::Entry {
+                name: r.id.clone(),
+                run: dir.join("runs").join(&r.id).join("run"),
+                built: Some(dir.join("runs").join(&r.id)),
+            };
+            let html = outputs::report::check(std::slice::from_ref(&entry), grid)
+                .and_then(|()| outputs::report::sweep_run_page(&entry, grid));
+            match html {
+                Ok(html) => {
+                    let link = format!("runs/{}.html", r.id);
+                    run::write_atomic(&stage.join(&link), html.as_bytes())?;
+                    Ok((r, Ok(link)))
+                }
+                Err(outputs::Error::Input(e)) => Ok((r, Err(format!("no page: {e}")))),
+                Err(e) => Err(outputs_error(e)),
+            }
+        })
+        .collect::<Result<_>>()?;
+    for (r, page) in pages {
+        match page {
+            Ok(link) => links.insert(r.id.clone(), link),
+            Err(note) => notes.insert(r.id.clone(), note),
         };
-        let html = outputs::report::check(std::slice::from_ref(&entry), grid)
-            .and_then(|()| outputs::report::sweep_run_page(&entry, grid));
-        match html {
-            Ok(html) => {
-                let link = format!("runs/{}.html", r.id);
-                run::write_atomic(&stage.join(&link), html.as_bytes())?;
-                links.insert(r.id.clone(), link);
-            }
-            Err(outputs::Error::Input(e)) => {
-                notes.insert(r.id.clone(), format!("no page: {e}"));
-            }
-            Err(e) => return Err(outputs_error(e)),
-        }
     }
     Ok((links, notes))
 }
