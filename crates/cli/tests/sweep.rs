@@ -627,6 +627,7 @@ fn a_sweep_report_links_every_run_to_its_own_page() {
     for (args, says) in [
         (vec![run], "--out: give the directory"),
         (vec![sweep, run], "is a sweep directory; give it alone"),
+        (vec![sweep, "--grid", "2"], "--grid 2: use at least 3"),
     ] {
         let o = report(&args, &stub);
         let err = String::from_utf8_lossy(&o.stderr);

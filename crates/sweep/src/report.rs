@@ -87,6 +87,9 @@ pub fn sweep_report(
             .or(l.first())
             .map_or(51, |l| l.grid())
     });
+    // a grid no page can use is refused before any work (each run's memory is checked with
+    // its page)
+    outputs::report::check(&[], grid).map_err(outputs_error)?;
     writable_out(out)?;
     let plotly = outputs::report::plotly().map_err(outputs_error)?;
     let js = std::fs::read(&plotly)
