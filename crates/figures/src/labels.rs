@@ -69,6 +69,35 @@ pub(crate) fn ticks_from(values: &[f64], base: Option<&(f64, String)>) -> Scale 
     }
 }
 
+/// Longest tick label of a log axis in plain notation ("0.0001", "100000"): an axis's label area
+/// holds six digits beside its title ("0.000001" ran into it).
+pub(crate) const AXIS_PLAIN_CHARS: usize = 6;
+
+/// Labels for the ticks of a log axis (1-2-5 times powers of ten, say): each states its value
+/// with the fewest significant digits that are exact for all, in plain notation when every label
+/// fits in [`AXIS_PLAIN_CHARS`] characters, else all in scientific notation ("1e-6 … 1e2").
+pub(crate) fn log_ticks(values: &[f64]) -> Vec<String> {
+    let exact = |labels: &[String]| {
+        labels.iter().zip(values).all(|(l, v)| {
+            l.parse::<f64>()
+                .is_ok_and(|x| (x - v).abs() <= 1e-9 * v.abs())
+        })
+    };
+    let mut last = vec![];
+    for sig in 1..=MAX_SIG {
+        let plain: Vec<String> = values.iter().map(|&v| sig_label(v, sig, false)).collect();
+        let labels = match plain.iter().all(|l| l.chars().count() <= AXIS_PLAIN_CHARS) {
+            true => plain,
+            false => values.iter().map(|&v| sig_label(v, sig, true)).collect(),
+        };
+        if exact(&labels) && distinct(&labels) {
+            return labels;
+        }
+        last = labels;
+    }
+    last
+}
+
 /// Labels for a colour bar's level bounds (arbitrary values, ascending): at least three
 /// significant digits on the largest, more until neighbours differ.
 pub(crate) fn levels(values: &[f64]) -> Scale {
@@ -239,6 +268,8 @@ fn with_decimals(values: &[f64], e: i32, d: usize) -> Vec<String> {
             };
             match e {
                 0 => m,
+                // zero needs no exponent ("0", not "0.0e6")
+                _ if v == 0.0 => "0".into(),
                 e => format!("{m}e{e}"),
             }
         })
@@ -355,6 +386,14 @@ mod tests {
         let axis = ticks_from(&keys, scale.base.as_ref());
         assert_eq!(axis.title("loss"), bar.title);
         assert!(axis.distinct() && one_format(&axis.labels), "{axis:?}");
+    }
+
+    #[test]
+    fn log_ticks_state_their_values_in_one_notation() {
+        assert_eq!(log_ticks(&[10.0, 20.0, 30.0]), ["10", "20", "30"]);
+        assert_eq!(log_ticks(&[0.3, 1.0, 3.0, 10.0]), ["0.3", "1", "3", "10"]);
+        let wide = log_ticks(&[1e-8, 1e-6, 1e-4, 1e-2, 1.0, 1e2]);
+        assert_eq!(wide, ["1e-8", "1e-6", "1e-4", "1e-2", "1e0", "1e2"]);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! skipped; a figure with nothing left to draw says "no finite data". `cargo run -p figures
 //! --release --example gallery -- DIR` renders a sample of every kind.
 
+mod axis;
 mod bars;
 mod common;
 mod contour;
@@ -17,6 +18,7 @@ pub mod lint;
 mod panels;
 mod scatter;
 mod space;
+mod strip;
 mod stroke;
 mod surface;
 mod text;
@@ -74,12 +76,34 @@ pub fn panels(
     x_label: &str,
     panels: &[Panel],
 ) -> Result<(), FigureError> {
+    panels_with(stem, title, x_label, panels, XAxis::default())
+}
+
+/// How the x axis of [`panels_with`] is drawn.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct XAxis {
+    /// log10 (points at x ≤ 0 dropped): for a run whose learning is in its first percent
+    pub log: bool,
+    /// each panel its own x range, ticks and name (panels whose data stop at very different
+    /// x: runs that fail early beside runs that go on), instead of one shared range
+    pub per_panel: bool,
+}
+
+/// [`panels`] with the x axis drawn as `x` says.
+pub fn panels_with(
+    stem: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[Panel],
+    x: XAxis,
+) -> Result<(), FigureError> {
     common::save(
         stem,
         &panels::Panels {
             title,
             x_label,
             panels,
+            x,
         },
     )
 }
@@ -385,6 +409,51 @@ pub fn scatter_3d(
             labels,
             color_label,
             points,
+        },
+    )
+}
+
+/// One group of a [`strip`] (an outcome, say): its values in each category, drawn as points,
+/// and, where it has enough of them to state, their quartiles.
+#[derive(Clone, Debug)]
+pub struct StripGroup {
+    /// its name in the key (with its count, say); a group with no finite value is not named
+    pub name: String,
+    /// an index into the figures' palette
+    pub colour: usize,
+    /// rings, else discs
+    pub hollow: bool,
+    /// `values[k]`: the group's values in category `k`
+    pub values: Vec<Vec<f64>>,
+    /// `quartiles[k]`: lower quartile, median and upper quartile in category `k`, where stated
+    pub quartiles: Vec<Option<[f64; 3]>>,
+}
+
+/// Values by category on a categorical x axis (one named tick per category): each group's
+/// values as a column of points in its colour. With `joined` (the categories are a series:
+/// times of training) each group's medians are joined by a line over its shaded interquartile
+/// band; else each category shows the group's median as a short bar. `subtitle` (if not empty)
+/// is a second title line. A key beside the plot names the groups that have values.
+#[allow(clippy::too_many_arguments)]
+pub fn strip(
+    stem: &Path,
+    title: &str,
+    subtitle: &str,
+    (x_label, y_label): (&str, &str),
+    categories: &[String],
+    groups: &[StripGroup],
+    joined: bool,
+) -> Result<(), FigureError> {
+    common::save(
+        stem,
+        &strip::Strip {
+            title,
+            subtitle,
+            x_label,
+            y_label,
+            categories,
+            groups,
+            joined,
         },
     )
 }

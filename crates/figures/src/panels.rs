@@ -1,14 +1,15 @@
-//! Vertically stacked line panels sharing one x axis (training curves, state histories).
-//! Non-finite points (on a log axis also those outside 1e-100..=1e100, e.g. non-positive ones)
-//! break a line instead of ending it.
+//! Vertically stacked line panels sharing one x axis (training curves, state histories), or
+//! each with its own ([`crate::XAxis`]). Non-finite points (on a log axis also those outside
+//! 1e-100..=1e100, e.g. non-positive ones) break a line instead of ending it; a series with no
+//! point left is not named in the legend.
 
+use crate::axis::Axis;
 use crate::common::{
-    finite, font, legend, log_range, loggable, note, padded_range, palette, tick, DrawResult,
-    Figure, AXIS, NO_DATA, TICK,
+    finite, font, legend, log_range, loggable, note, padded_range, palette, DrawResult, Figure,
+    AXIS, NO_DATA, TICK,
 };
 use crate::stroke::Stroke;
-use crate::Panel;
-use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use crate::{Panel, XAxis};
 use plotters::coord::CoordTranslate;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -18,39 +19,51 @@ pub(crate) struct Panels<'a> {
     pub title: &'a str,
     pub x_label: &'a str,
     pub panels: &'a [Panel],
+    pub x: XAxis,
 }
 
 /// Room below the last panel for the shared x tick labels and x label.
 const X_AXIS_ROOM: u32 = 55;
 
 impl Panel {
-    /// The series' distinct names in order of appearance: a colour and a legend entry each.
-    fn names(&self) -> Vec<&str> {
+    /// The names of the series with points to draw, in order of appearance: a colour and a
+    /// legend entry each (a name with no point is no entry: "failed: median" with no line).
+    fn names(&self, x: XAxis) -> Vec<&str> {
         let mut out: Vec<&str> = vec![];
         for s in &self.series {
-            if !out.contains(&s.name.as_str()) {
+            let drawn = s.points.iter().any(|&p| self.usable(p, x));
+            if drawn && !out.contains(&s.name.as_str()) {
                 out.push(&s.name);
             }
         }
         out
     }
 
-    fn usable(&self, (x, y): (f64, f64)) -> bool {
-        finite(x) && finite(y) && (!self.log_y || loggable(y))
+    fn usable(&self, (x, y): (f64, f64), axis: XAxis) -> bool {
+        finite(x) && finite(y) && (!self.log_y || loggable(y)) && (!axis.log || loggable(x))
     }
 
     /// Each series as runs of consecutive usable points.
-    fn runs(&self) -> Vec<Vec<Vec<(f64, f64)>>> {
+    fn runs(&self, x: XAxis) -> Vec<Vec<Vec<(f64, f64)>>> {
         self.series
             .iter()
             .map(|s| {
                 s.points
-                    .split(|&p| !self.usable(p))
+                    .split(|&p| !self.usable(p, x))
                     .filter(|r| !r.is_empty())
                     .map(<[_]>::to_vec)
                     .collect()
             })
             .collect()
+    }
+}
+
+/// The x range of these runs' points: padded (linear), or whole decades around them (log).
+fn x_range<'a>(runs: impl Iterator<Item = &'a Vec<Vec<(f64, f64)>>>, log: bool) -> Range<f64> {
+    let xs = runs.flatten().flatten().map(|p| p.0);
+    match log {
+        true => log_range(xs),
+        false => padded_range(xs, 0.0).unwrap_or(0.0..1.0),
     }
 }
 
@@ -68,15 +81,16 @@ impl Figure for Panels<'_> {
         if n == 0 {
             return note(&area, NO_DATA);
         }
-        let runs: Vec<_> = self.panels.iter().map(Panel::runs).collect();
-        let all_x = runs.iter().flatten().flatten().flatten().map(|p| p.0);
-        let x = padded_range(all_x, 0.0).unwrap_or(0.0..1.0);
-        let each = (area.dim_in_pixel().1.saturating_sub(X_AXIS_ROOM) / n).max(1);
+        let runs: Vec<_> = self.panels.iter().map(|p| p.runs(self.x)).collect();
+        let shared_x = x_range(runs.iter().flatten(), self.x.log);
+        // panels with their own x axes each carry its ticks and name; else only the last
+        let room = if self.x.per_panel { 0 } else { X_AXIS_ROOM };
+        let each = (area.dim_in_pixel().1.saturating_sub(room) / n).max(1);
         let breaks: Vec<u32> = (1..n).map(|i| i * each).collect();
         let areas = area.split_by_breakpoints::<u32, u32, _, _>([], breaks);
         // a name in more than one panel (a setting's runs, panel by panel) keeps its colour
         // across them, and every panel names what it shows
-        let everyone: Vec<Vec<&str>> = self.panels.iter().map(Panel::names).collect();
+        let everyone: Vec<Vec<&str>> = self.panels.iter().map(|p| p.names(self.x)).collect();
         let mut shared: Vec<&str> = vec![];
         for names in &everyone {
             for n in names {
@@ -91,15 +105,26 @@ impl Figure for Panels<'_> {
         for (i, ((panel, runs), sub)) in self.panels.iter().zip(&runs).zip(&areas).enumerate() {
             let last = i + 1 == n as usize;
             let ys = runs.iter().flatten().flatten().map(|p| p.1);
+            let x = match self.x.per_panel {
+                true => x_range(runs.iter(), self.x.log),
+                false => shared_x.clone(),
+            };
             let draw = PanelDraw {
                 panel,
                 runs,
-                x: x.clone(),
-                x_label: last.then_some(self.x_label),
+                x,
+                x_log: self.x.log,
+                x_label: (last || self.x.per_panel).then_some(self.x_label),
                 colours: across.then_some(shared.as_slice()),
+                axis: self.x,
             };
-            // a log axis within one decade would show a single tick label (or none): linear
-            let logged = panel.log_y.then(|| log_range(ys.clone()));
+            // a log axis within one decade would show a single tick label (or none): linear.
+            // The range is the data's own, not widened to whole decades: the 1-2-3-5 ticks
+            // label a range that holds no power of ten
+            let logged = panel.log_y.then(|| {
+                let r = padded_range(ys.clone().map(f64::log10), 0.05).unwrap_or(0.0..1.0);
+                10f64.powf(r.start)..10f64.powf(r.end)
+            });
             match logged {
                 Some(r) if r.end >= 10.0 * r.start => draw.draw(sub, r, true)?,
                 _ => draw.draw(
@@ -129,6 +154,8 @@ struct PanelDraw<'a> {
     panel: &'a Panel,
     runs: &'a [Vec<Vec<(f64, f64)>>],
     x: Range<f64>,
+    x_log: bool,
+    axis: XAxis,
     /// Only the bottom panel carries the x tick labels and the x label.
     x_label: Option<&'a str>,
     /// The figure's names in colour order, when names recur across panels: then a name's colour
@@ -145,23 +172,14 @@ impl PanelDraw<'_> {
         DB::ErrorType: 'static,
     {
         let area = crate::title::titled(area, &self.panel.title, AXIS)?;
-        let names = self.panel.names();
+        let names = self.panel.names(self.axis);
         let size = crate::legend::size(&names);
         let mut top = y.end;
         if self.keyed(&names) {
-            let (marks, (pw, ph)) = if log {
-                self.marks(
-                    &self
-                        .builder(&area)
-                        .build_cartesian_2d(self.x.clone(), y.clone().log_scale())?,
-                )
-            } else {
-                self.marks(
-                    &self
-                        .builder(&area)
-                        .build_cartesian_2d(self.x.clone(), y.clone())?,
-                )
-            };
+            let chart = self
+                .builder(&area)
+                .build_cartesian_2d(self.x_axis(), y_axis(y.clone(), log))?;
+            let (marks, (pw, ph)) = self.marks(&chart);
             if crate::legend::clear_spot(&marks, (pw, ph), size).is_none() {
                 let max = self
                     .runs
@@ -180,10 +198,13 @@ impl PanelDraw<'_> {
                 );
             }
         }
-        if log {
-            self.draw_in(&area, (y.start..top).log_scale(), true, size)
-        } else {
-            self.draw_in(&area, y.start..top, false, size)
+        self.draw_in(&area, y_axis(y.start..top, log), size)
+    }
+
+    fn x_axis(&self) -> Axis {
+        match self.x_log {
+            true => Axis::log(self.x.clone(), 12),
+            false => Axis::linear(self.x.clone(), 12),
         }
     }
 
@@ -226,28 +247,22 @@ impl PanelDraw<'_> {
         (out, (pw as i32, ph as i32))
     }
 
-    fn draw_in<DB, Y>(
+    fn draw_in<DB>(
         &self,
         area: &DrawingArea<DB, Shift>,
-        y: Y,
-        log: bool,
+        y: Axis,
         legend_size: (i32, i32),
     ) -> DrawResult
     where
         DB: DrawingBackend,
         DB::ErrorType: 'static,
-        Y: AsRangedCoord<Value = f64>,
-        Y::CoordDescType: ValueFormatter<f64>,
     {
-        let mut chart = self.builder(area).build_cartesian_2d(self.x.clone(), y)?;
-        let x_span = self.x.end - self.x.start;
-        let y_span = if log {
-            0.0
-        } else {
-            chart.y_range().end - chart.y_range().start
-        };
-        let x_fmt = |v: &f64| tick(*v, x_span);
-        let y_fmt = |v: &f64| tick(*v, y_span);
+        let x = self.x_axis();
+        let (xl, yl) = (x.labels(), y.labels());
+        let mut chart = self.builder(area).build_cartesian_2d(x, y)?;
+        // every label of an axis in one format, chosen for the whole set of ticks
+        let x_fmt = |v: &f64| xl.of(*v);
+        let y_fmt = |v: &f64| yl.of(*v);
         let mut mesh = chart.configure_mesh();
         mesh.light_line_style(BLACK.mix(0.04))
             .bold_line_style(BLACK.mix(0.12))
@@ -269,11 +284,17 @@ impl PanelDraw<'_> {
         }
         let width = if longest > 1500 { 1 } else { 2 };
         // series of one name are one thing (a setting's runs): one colour, one legend entry
-        let names = self.panel.names();
+        let names = self.panel.names(self.axis);
         let order = self.colours.unwrap_or(&names);
         for (series, runs) in self.panel.series.iter().zip(self.runs) {
             let k = order.iter().position(|n| *n == series.name).unwrap_or(0);
-            let first = self.panel.series.iter().position(|s| s.name == series.name);
+            // the entry goes with the first series of the name that has a line to show
+            let first = self
+                .panel
+                .series
+                .iter()
+                .zip(self.runs)
+                .position(|(s, r)| s.name == series.name && !r.is_empty());
             let style = palette(k).stroke_width(width);
             let clip = chart.plotting_area().get_pixel_range();
             let lines = runs
@@ -294,5 +315,13 @@ impl PanelDraw<'_> {
             legend(&mut chart, SeriesLabelPosition::Coordinate(x, y))?;
         }
         Ok(())
+    }
+}
+
+/// A y axis over `y`: log10 when `log`, at most 6 labelled ticks either way.
+fn y_axis(y: Range<f64>, log: bool) -> Axis {
+    match log {
+        true => Axis::log(y, 6),
+        false => Axis::linear(y, 6),
     }
 }

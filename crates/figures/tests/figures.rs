@@ -379,8 +379,9 @@ fn extreme_finite_values_do_not_overflow_the_axes() {
         .skip(1)
         .filter_map(|t| t.lines().nth(1))
         .collect();
+    // (in the axis's one format: every label with the shared exponent)
     assert!(
-        labels.contains(&"1e300") && labels.contains(&"-1e300"),
+        labels.contains(&"1.0e300") && labels.contains(&"-1.0e300"),
         "{labels:?}"
     );
     // the log axis spans 200 decades with exponent labels, none of them collapsed to "0"
