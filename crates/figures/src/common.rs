@@ -92,6 +92,8 @@ pub(crate) fn save(stem: &Path, fig: &impl Figure) -> Result<(), FigureError> {
         Ok(())
     })()
     .map_err(|e| fail(&svg, &e))?;
+    // subscripts as tspans (plotters writes a text's content as given)
+    let text = text::typeset_svg(&text);
     let tmp = temp_for(&svg, "svg");
     std::fs::write(&tmp, text)
         .and_then(|()| std::fs::rename(&tmp, &svg))

@@ -63,11 +63,11 @@ fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
     Some(&tag[i..j])
 }
 
-fn num(tag: &str, name: &str) -> Option<f64> {
+pub(crate) fn num(tag: &str, name: &str) -> Option<f64> {
     attr(tag, name)?.trim().parse().ok()
 }
 
-fn unescape(s: &str) -> String {
+pub(crate) fn unescape(s: &str) -> String {
     s.replace("&apos;", "'")
         .replace("&quot;", "\"")
         .replace("&lt;", "<")
@@ -103,7 +103,9 @@ fn parse(
         k += 1;
         if let Some(t) = tag.strip_prefix("<text") {
             let body_end = rest.find("</text>").unwrap_or(close + 1);
-            let text = unescape(rest[close + 1..body_end].trim());
+            // a subscript's tspans read back as the `_X` the text was written with, so its
+            // width is measured as the PNG draws it
+            let text = unescape(&crate::text::from_svg(rest[close + 1..body_end].trim()));
             if let Some(l) = label(t, text) {
                 labels.push(l);
             }

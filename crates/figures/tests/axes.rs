@@ -1,6 +1,6 @@
 //! Axis ticks and typeset text (issue 34): one number format per axis, log axes with enough
 //! labelled ticks, no legend entry for a series with nothing drawn, per-panel and log x axes, a
-//! categorical strip.
+//! categorical strip, and J̃_H drawn as J, tilde and subscript H in PNG and SVG alike.
 
 mod common;
 
@@ -219,4 +219,34 @@ fn a_strip_names_each_category_once_and_only_the_groups_it_draws() {
         "{:?}",
         figures::lint::lint_svg(&svg)
     );
+}
+
+#[test]
+fn j_tilde_h_is_typeset_with_a_subscript_in_the_svg_and_measured_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stem(&dir, "jh");
+    let pts: Vec<(f64, f64)> = (0..50).map(|i| (i as f64, i as f64 / 50.0)).collect();
+    let p = Panel {
+        title: "the run's J̃_H".into(),
+        y_label: "J̃_H".into(),
+        series: vec![
+            series("basin_area_total", pts.clone()),
+            series("log_kappa", pts.iter().map(|p| (p.0, p.1 + 1.0)).collect()),
+        ],
+        log_y: false,
+    };
+    figures::panels(&s, "J̃_H over training", "step", &[p]).unwrap();
+    let dir_svg = std::fs::read_to_string(s.with_extension("svg")).unwrap();
+    // the old SVG wrote the literal "J̃_H"
+    assert!(!dir_svg.contains("J̃_H"), "literal _H left");
+    assert!(
+        dir_svg.contains("J̃<tspan font-size=\"70%\""),
+        "no subscript tspan"
+    );
+    // an index name's underscores are not subscripts
+    assert!(dir_svg.contains("basin_area_total"));
+    assert!(figures::lint::lint_svg(&dir_svg).is_empty());
+    // drawn narrower than its characters: no "_", a smaller H
+    let plain = figures::text_width("J̃_", 20.0) + figures::text_width("H", 20.0);
+    assert!(figures::text_width("J̃_H", 20.0) < plain - 5.0);
 }
