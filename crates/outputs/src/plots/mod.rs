@@ -29,6 +29,50 @@ fn downsample(xs: &[f64], ys: &[f64], n: usize) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// At most ~`n` points over a log x axis (positive `xs`, ascending): means over windows equal in
+/// log x, so the first steps keep their detail (on a 10⁶-step log axis the first 1 % is two
+/// thirds of the width, where even windows put 30 points).
+fn downsample_log(xs: &[f64], ys: &[f64], n: usize) -> Vec<(f64, f64)> {
+    let (Some(&x0), Some(&x1)) = (xs.iter().find(|&&x| x > 0.0), xs.last()) else {
+        return vec![];
+    };
+    let span = (x1 / x0).ln().max(f64::MIN_POSITIVE);
+    let bin = |x: f64| ((n as f64 * (x / x0).ln() / span).floor() as i64).min(n as i64);
+    let mut out: Vec<(f64, f64)> = vec![];
+    let mut at: Option<(i64, f64, f64, usize)> = None; // bin, first x, sum, count
+    let flush = |a: Option<(i64, f64, f64, usize)>, out: &mut Vec<(f64, f64)>| {
+        if let Some((_, x, sum, k)) = a {
+            out.push((x, if k > 0 { sum / k as f64 } else { f64::NAN }));
+        }
+    };
+    for (&x, &y) in xs.iter().zip(ys).filter(|(x, _)| **x > 0.0) {
+        let b = bin(x);
+        if at.is_some_and(|a| a.0 != b) {
+            flush(at.take(), &mut out);
+        }
+        let a = at.get_or_insert((b, x, 0.0, 0));
+        if y.is_finite() {
+            a.2 += y;
+            a.3 += 1;
+        }
+    }
+    flush(at, &mut out);
+    out
+}
+
+/// Whether a run learnt in its first few percent: its episodes failed until one did not, and
+/// those failures took under 5 % of its steps (a cart-pole that balances from episode 13 of
+/// 100, 8 700 of 870 000 steps). Its training curves then take a log step axis, on which the
+/// learning is two thirds of the width instead of 1 %.
+fn learnt_early(eps: &[run::EpisodeRow]) -> bool {
+    let Some(first_ok) = eps.iter().position(|e| !e.failed) else {
+        return false;
+    };
+    let before: u64 = eps[..first_ok].iter().map(|e| e.steps).sum();
+    let all: u64 = eps.iter().map(|e| e.steps).sum();
+    before > 0 && (before as f64) < 0.05 * all as f64
+}
+
 fn series(name: &str, points: Vec<(f64, f64)>) -> Series {
     Series {
         name: name.into(),
@@ -109,6 +153,9 @@ pub(crate) fn greek(name: &str) -> &str {
 
 /// steps shown in the zoomed history of a long episode
 const ZOOM_STEPS: usize = 250;
+/// steps shown in the zoomed evaluation rollout: a balanced cart-pole switches every 2–3 steps,
+/// so 100 steps draw some 20 periods apart (250 still read as a band)
+const ROLLOUT_ZOOM: usize = 100;
 
 /// The training figures of `run` (with the plant it ran on) and its evaluation rollout `roll`:
 /// the losses and the stage signal, episode lengths and returns, weight norms, the final
@@ -136,7 +183,13 @@ pub fn training(
         run::Signal::Reward => ("Reward", -1.0),
         run::Signal::Cost => ("Stage cost", 1.0),
     };
-    figures::panels(
+    let eps = run.episodes()?;
+    let log = learnt_early(&eps);
+    let thin = |ys: &[f64]| match log {
+        true => downsample_log(&x, ys, 3000),
+        false => downsample(&x, ys, 3000),
+    };
+    figures::panels_with(
         &dir.join("training"),
         // the outcome, not only the run's status: "complete" read as success on a failed run
         &format!(
@@ -145,18 +198,16 @@ pub fn training(
             run.manifest.status.as_str(),
             eval::perf::outcome(plant, roll).as_str()
         ),
-        &match x.len().div_ceil(3000) {
-            1 => "step".to_string(),
-            w => format!("step (each point the mean of {w} steps)"),
+        &match (log, x.len().div_ceil(3000)) {
+            (_, 1) => "step".to_string(),
+            (true, _) => "step (log; each point the mean of a window of equal log width)".into(),
+            (false, w) => format!("step (each point the mean of {w} steps)"),
         },
         &[
             panel(
                 &capital(&a.labels.critic_loss),
                 "loss",
-                vec![series(
-                    &a.labels.critic_loss,
-                    downsample(&x, &col(|s| s.critic_loss), 3000),
-                )],
+                vec![series(&a.labels.critic_loss, thin(&col(|s| s.critic_loss)))],
                 true,
             ),
             panel(
@@ -164,7 +215,7 @@ pub fn training(
                 &a.labels.actor_signal,
                 vec![series(
                     &a.labels.actor_signal,
-                    downsample(&x, &col(|s| s.actor_signal), 3000),
+                    thin(&col(|s| s.actor_signal)),
                 )],
                 false,
             ),
@@ -173,17 +224,16 @@ pub fn training(
                 &stage.to_lowercase(),
                 vec![series(
                     &stage.to_lowercase(),
-                    downsample(
-                        &x,
-                        &steps.iter().map(|s| sign * s.cost).collect::<Vec<_>>(),
-                        3000,
-                    ),
+                    thin(&steps.iter().map(|s| sign * s.cost).collect::<Vec<_>>()),
                 )],
                 false,
             ),
         ],
+        figures::XAxis {
+            log,
+            per_panel: false,
+        },
     )?;
-    let eps = run.episodes()?;
     figures::per_episode_bars(
         &dir.join("episode_return"),
         &format!(
@@ -274,12 +324,32 @@ fn rollout_figure(plant: &Plant, roll: &eval::perf::Rollout, dir: &Path) -> Resu
         .failed_at
         .map(|s| format!(", failed at step {s}"))
         .unwrap_or_default();
+    let n = roll.actions.len();
+    // a long bang-bang rollout (10 000 cart-pole steps) draws as a solid band: its first steps,
+    // drawn apart, show the oscillation
+    let zoom = n > 2 * ZOOM_STEPS;
+    let k = ROLLOUT_ZOOM;
     figures::panels(
         &dir.join("rollout"),
-        &format!("Final policy, evaluation rollout without noise{fail}"),
+        &format!(
+            "Final policy, evaluation rollout without noise{fail}{}",
+            if zoom {
+                format!(" (first {k} steps: rollout_start)")
+            } else {
+                String::new()
+            }
+        ),
         "t [s]",
-        &history_panels(plant, &t, &roll.states[..roll.actions.len()], &roll.actions),
+        &history_panels(plant, &t, &roll.states[..n], &roll.actions),
     )?;
+    if zoom {
+        figures::panels(
+            &dir.join("rollout_start"),
+            &format!("Final policy, evaluation rollout without noise: first {k} of {n} steps"),
+            "t [s]",
+            &history_panels(plant, &t[..k], &roll.states[..k], &roll.actions[..k]),
+        )?;
+    }
     Ok(())
 }
 
@@ -327,4 +397,49 @@ pub fn pd_baseline(r: &plants::PdResult, out: &Path) -> Result<()> {
         ],
     )?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(steps: u64, failed: bool) -> run::EpisodeRow {
+        run::EpisodeRow {
+            episode: 0,
+            steps,
+            ret: 0.0,
+            failed,
+            critic_lr: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_run_that_learnt_in_its_first_percent_gets_a_log_step_axis() {
+        // the chapter-2 cart-pole: 12 failing episodes (8 700 steps), then 86 of 10 000
+        let mut eps: Vec<run::EpisodeRow> = (0..12).map(|_| episode(725, true)).collect();
+        eps.extend((0..86).map(|_| episode(10_000, false)));
+        assert!(learnt_early(&eps));
+        // every episode failed (a chapter-4 run), or none did (a pendulum): linear
+        assert!(!learnt_early(&[episode(250, true), episode(250, true)]));
+        assert!(!learnt_early(&[episode(200, false), episode(200, false)]));
+        // failures for half the run: linear
+        assert!(!learnt_early(&[episode(5000, true), episode(5000, false)]));
+    }
+
+    #[test]
+    fn log_windows_keep_the_first_steps_apart() {
+        let xs: Vec<f64> = (1..=1_000_000).map(|s| s as f64).collect();
+        let ys: Vec<f64> = xs.iter().map(|x| x.ln()).collect();
+        let d = downsample_log(&xs, &ys, 300);
+        assert!(d.len() <= 301 && d.len() > 200, "{}", d.len());
+        // the first 1 % of the steps hold two thirds of the points (even windows: 1 %)
+        let early = d.iter().filter(|p| p.0 <= 10_000.0).count();
+        assert!(
+            early as f64 > 0.6 * d.len() as f64,
+            "{early} of {}",
+            d.len()
+        );
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+        assert_eq!(d[0], (1.0, 0.0));
+    }
 }
