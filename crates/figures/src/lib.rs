@@ -434,7 +434,6 @@ pub struct StripGroup {
 /// times of training) each group's medians are joined by a line over its shaded interquartile
 /// band; else each category shows the group's median as a short bar. `subtitle` (if not empty)
 /// is a second title line. A key beside the plot names the groups that have values.
-#[allow(clippy::too_many_arguments)]
 pub fn strip(
     stem: &Path,
     title: &str,

@@ -191,14 +191,12 @@ impl Figure for Strip<'_> {
             // each category's median as a short bar across its column (when joined, where no
             // line reaches it: a median with no stated neighbour)
             let stated: Vec<usize> = g.stated().map(|(k, _)| k).collect();
-            let alone =
-                |k: usize| !stated.contains(&(k + 1)) && !(k > 0 && stated.contains(&(k - 1)));
-            {
-                for (k, q) in g.stated().filter(|(k, _)| !self.joined || alone(*k)) {
-                    let x0 = k as f64 + dx;
-                    let bar = [(x0 - width, q[1]), (x0 + width, q[1])];
-                    chart.draw_series(std::iter::once(PathElement::new(bar, c.stroke_width(3))))?;
-                }
+            let neighboured =
+                |k: usize| stated.contains(&(k + 1)) || k > 0 && stated.contains(&(k - 1));
+            for (k, q) in g.stated().filter(|(k, _)| !self.joined || !neighboured(*k)) {
+                let x0 = k as f64 + dx;
+                let bar = [(x0 - width, q[1]), (x0 + width, q[1])];
+                chart.draw_series(std::iter::once(PathElement::new(bar, c.stroke_width(3))))?;
             }
         }
         self.key(&key)

@@ -314,21 +314,7 @@ impl<DB: DrawingBackend> DrawingBackend for Glyphs<DB> {
             let Some(outline) = font().outline_glyph(glyph) else {
                 continue;
             };
-            let min = outline.px_bounds().min;
-            let mut pixels = vec![];
-            outline.draw(|x, y, cover| pixels.push((x, y, cover)));
-            for (x, y, cover) in pixels {
-                let local = (
-                    min.x as i32 + x as i32 + dx - x0,
-                    min.y as i32 + y as i32 + dy - y0,
-                );
-                let (tx, ty) = trans.transform(local.0, local.1);
-                let ink = BackendColor {
-                    alpha: color.alpha * f64::from(cover.min(1.0)),
-                    rgb: color.rgb,
-                };
-                self.0.draw_pixel((pos.0 + tx, pos.1 + ty), ink)?;
-            }
+            self.ink(&outline, (dx - x0, dy - y0), pos, &trans, color)?;
         }
         Ok(())
     }
@@ -381,21 +367,35 @@ impl<DB: DrawingBackend> Glyphs<DB> {
             if !combining(c) {
                 base = Some(bounds);
             }
-            let min = bounds.min;
-            let mut pixels = vec![];
-            outline.draw(|x, y, cover| pixels.push((x, y, cover)));
-            for (x, y, cover) in pixels {
-                let local = (
-                    min.x as i32 + x as i32 + origin.0,
-                    min.y as i32 + y as i32 + origin.1,
-                );
-                let (tx, ty) = trans.transform(local.0, local.1);
-                let ink = BackendColor {
-                    alpha: color.alpha * f64::from(cover.min(1.0)),
-                    rgb: color.rgb,
-                };
-                self.0.draw_pixel((pos.0 + tx, pos.1 + ty), ink)?;
-            }
+            self.ink(&outline, origin, pos, trans, color)?;
+        }
+        Ok(())
+    }
+
+    /// One glyph's coverage as pixels of `color`, its layout box's top-left at `origin` (before
+    /// `trans`) from `pos`.
+    fn ink(
+        &mut self,
+        outline: &ab_glyph::OutlinedGlyph,
+        origin: (i32, i32),
+        pos: BackendCoord,
+        trans: &plotters_backend::FontTransform,
+        color: BackendColor,
+    ) -> Res<DB::ErrorType> {
+        let min = outline.px_bounds().min;
+        let mut pixels = vec![];
+        outline.draw(|x, y, cover| pixels.push((x, y, cover)));
+        for (x, y, cover) in pixels {
+            let local = (
+                min.x as i32 + x as i32 + origin.0,
+                min.y as i32 + y as i32 + origin.1,
+            );
+            let (tx, ty) = trans.transform(local.0, local.1);
+            let ink = BackendColor {
+                alpha: color.alpha * f64::from(cover.min(1.0)),
+                rgb: color.rgb,
+            };
+            self.0.draw_pixel((pos.0 + tx, pos.1 + ty), ink)?;
         }
         Ok(())
     }
