@@ -4,12 +4,12 @@
 //! exactly covered by a later one (same pixel, same colour) is left out, and an SVG shows at
 //! most [`SVG_MARKERS`] of them, evenly spaced, saying so.
 
+use crate::axis::Axis;
 use crate::common::{
-    finite, font, log_range, loggable, note, padded_range, thin, thinned_note, tick, uncovered,
-    viridis, ColorBar, DrawResult, Figure, AXIS, NO_DATA, SVG_MARKERS, TICK,
+    finite, font, log_range, loggable, note, padded_range, thin, thinned_note, uncovered, viridis,
+    ColorBar, DrawResult, Figure, AXIS, NO_DATA, SVG_MARKERS, TICK,
 };
 use crate::space::{at, bounds, frame};
-use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
@@ -65,36 +65,25 @@ where
     Ok(())
 }
 
-type Chart<'a, DB, X, Y> = ChartContext<
-    'a,
-    DB,
-    Cartesian2d<<X as AsRangedCoord>::CoordDescType, <Y as AsRangedCoord>::CoordDescType>,
->;
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<Axis, Axis>>;
 
-/// A 2-D scatter's chart on `area`, its mesh, ticks (by the axes' spans: 0 for a log axis) and
-/// axis names drawn.
-fn framed<'a, DB, X, Y>(
+/// A 2-D scatter's chart on `area`, its mesh, ticks (each axis's labels in one format) and axis
+/// names drawn.
+fn framed<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
-    x: X,
-    y: Y,
-    (x_span, y_span): (f64, f64),
+    x: Axis,
+    y: Axis,
     (x_label, y_label): (&str, &str),
-) -> Result<Chart<'a, DB, X, Y>, DrawingAreaErrorKind<DB::ErrorType>>
-where
-    DB: DrawingBackend,
-    X: AsRangedCoord<Value = f64>,
-    X::CoordDescType: ValueFormatter<f64>,
-    Y: AsRangedCoord<Value = f64>,
-    Y::CoordDescType: ValueFormatter<f64>,
-{
+) -> Result<Chart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let (xl, yl) = (x.labels(), y.labels());
     let mut chart = ChartBuilder::on(area)
         .margin(15)
         .margin_right(20)
         .x_label_area_size(50)
         .y_label_area_size(85)
         .build_cartesian_2d(x, y)?;
-    let x_fmt = |v: &f64| tick(*v, x_span);
-    let y_fmt = |v: &f64| tick(*v, y_span);
+    let x_fmt = |v: &f64| xl.of(*v);
+    let y_fmt = |v: &f64| yl.of(*v);
     chart
         .configure_mesh()
         .light_line_style(BLACK.mix(0.04))
@@ -147,23 +136,18 @@ impl Scatter2d<'_> {
         let bar = bar(&c, self.color_label);
         let width = area.dim_in_pixel().0;
         let (main, side) = area.split_horizontally(width.saturating_sub(bar.width()));
-        if self.log_y {
-            let y = log_range(pts.iter().map(|p| p[1]));
-            self.plot(&main, x, y.log_scale(), 0.0, &pts, &c, svg)?;
-        } else {
-            let span = y.end - y.start;
-            self.plot(&main, x, y, span, &pts, &c, svg)?;
-        }
+        let y = match self.log_y {
+            true => Axis::log(log_range(pts.iter().map(|p| p[1])), 8),
+            false => Axis::linear(y, 8),
+        };
+        self.plot(&main, (Axis::linear(x, 10), y), &pts, &c, svg)?;
         bar.draw(&side)
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn plot<DB, Y>(
+    fn plot<DB>(
         &self,
         area: &DrawingArea<DB, Shift>,
-        x: Range<f64>,
-        y: Y,
-        y_span: f64,
+        (x, y): (Axis, Axis),
         pts: &[[f64; 3]],
         c: &Range<f64>,
         svg: bool,
@@ -171,17 +155,8 @@ impl Scatter2d<'_> {
     where
         DB: DrawingBackend,
         DB::ErrorType: 'static,
-        Y: AsRangedCoord<Value = f64>,
-        Y::CoordDescType: ValueFormatter<f64>,
     {
-        let x_span = x.end - x.start;
-        let mut chart = framed(
-            area,
-            x.clone(),
-            y,
-            (x_span, y_span),
-            (self.x_label, self.y_label),
-        )?;
+        let mut chart = framed(area, x, y, (self.x_label, self.y_label))?;
         let coord = chart.as_coord_spec();
         let markers = pts
             .iter()
@@ -299,21 +274,12 @@ fn decades(xs: &[f64]) -> bool {
 }
 
 impl Groups<'_> {
-    fn plot<DB, X>(
-        &self,
-        area: &DrawingArea<DB, Shift>,
-        x: X,
-        x_span: f64,
-        y: Range<f64>,
-    ) -> DrawResult
+    fn plot<DB>(&self, area: &DrawingArea<DB, Shift>, x: Axis, y: Range<f64>) -> DrawResult
     where
         DB: DrawingBackend,
         DB::ErrorType: 'static,
-        X: AsRangedCoord<Value = f64>,
-        X::CoordDescType: ValueFormatter<f64>,
     {
-        let y_span = y.end - y.start;
-        let mut chart = framed(area, x, y, (x_span, y_span), (self.x_label, self.y_label))?;
+        let mut chart = framed(area, x, Axis::linear(y, 8), (self.x_label, self.y_label))?;
         for g in self.groups {
             let c = crate::common::palette(g.colour);
             let pts = g.points.iter().filter(|p| finite(p.0) && finite(p.1));
@@ -385,12 +351,11 @@ impl Figure for Groups<'_> {
         let side = (widest + 45.0).clamp(120.0, 420.0) as u32;
         let (w, _) = area.dim_in_pixel();
         let (main, key) = area.split_horizontally(w.saturating_sub(side));
-        if decades(&xs) {
-            self.plot(&main, log_range(xs.iter().copied()).log_scale(), 0.0, y)?;
-        } else {
-            let span = x.end - x.start;
-            self.plot(&main, x, span, y)?;
-        }
+        let x = match decades(&xs) {
+            true => Axis::log(log_range(xs.iter().copied()), 10),
+            false => Axis::linear(x, 10),
+        };
+        self.plot(&main, x, y)?;
         self.key(&key)
     }
 }

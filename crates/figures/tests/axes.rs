@@ -250,3 +250,29 @@ fn j_tilde_h_is_typeset_with_a_subscript_in_the_svg_and_measured_so() {
     let plain = figures::text_width("J̃_", 20.0) + figures::text_width("H", 20.0);
     assert!(figures::text_width("J̃_H", 20.0) < plain - 5.0);
 }
+
+#[test]
+fn a_scatter_of_groups_labels_its_axes_in_one_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stem(&dir, "groups");
+    let points: Vec<(f64, f64)> = (0..40)
+        .map(|i| (85_000.0 + 750.0 * i as f64, 0.01 * i as f64))
+        .collect();
+    let g = [figures::Group {
+        name: "succeeded (40)".into(),
+        points,
+        colour: 0,
+        hollow: false,
+    }];
+    figures::scatter_groups(&s, "groups", "steps", "J̃_H", &g).unwrap();
+    let (_, svg) = outputs(&s, "groups");
+    let t = texts(&svg);
+    let x: Vec<&String> = t.iter().filter(|l| l.ends_with("e5")).collect();
+    assert!(x.len() >= 4, "{t:?}");
+    assert!(!t.iter().any(|l| l == "90000" || l == "1e5"), "{t:?}");
+    assert!(
+        figures::lint::lint_svg(&svg).is_empty(),
+        "{:?}",
+        figures::lint::lint_svg(&svg)
+    );
+}
