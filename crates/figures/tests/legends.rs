@@ -117,9 +117,10 @@ fn a_scatter_of_settings_and_outcomes_names_each_in_a_key_beside_it() {
     for g in &groups {
         assert!(svg.contains(&g.name), "{} in the key", g.name);
     }
-    // six decades on a log axis: its ticks step by powers of ten
+    // six decades on a log axis: its ticks step by powers of ten, all in one notation (plain:
+    // every label fits six characters; the old axis mixed "1000" and "1e5")
     assert!(
-        svg.contains(">\n1000\n<") && svg.contains(">\n1e5\n<"),
+        svg.contains(">\n1000\n<") && svg.contains(">\n100000\n<") && !svg.contains(">\n1e5\n<"),
         "log ticks"
     );
     // rings for the failed, discs for the succeeded, in the plot and in the key
