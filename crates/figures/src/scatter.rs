@@ -297,26 +297,54 @@ impl Groups<'_> {
     where
         DB::ErrorType: 'static,
     {
-        for (k, g) in self.groups.iter().enumerate() {
-            let y = 70 + 24 * k as i32;
-            let c = crate::common::palette(g.colour);
-            let style = if g.hollow {
-                c.stroke_width(2)
-            } else {
-                c.filled()
-            };
-            area.draw(&Circle::new((14, y), 5, style))?;
-            area.draw(&Text::new(
-                g.name.clone(),
-                (28, y),
-                font(TICK).pos(plotters::style::text_anchor::Pos::new(
-                    plotters::style::text_anchor::HPos::Left,
-                    plotters::style::text_anchor::VPos::Center,
-                )),
-            ))?;
-        }
-        Ok(())
+        let rows: Vec<(&str, RGBColor, bool)> = self
+            .groups
+            .iter()
+            .map(|g| (g.name.as_str(), crate::common::palette(g.colour), g.hollow))
+            .collect();
+        key_column(area, &rows, false)
     }
+}
+
+/// A key in its own column beside a plot: a row per (name, colour, ring), its marker (on a line
+/// swatch when `line`) and its name.
+pub(crate) fn key_column<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    rows: &[(&str, RGBColor, bool)],
+    line: bool,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    for (k, (name, c, hollow)) in rows.iter().enumerate() {
+        let y = 70 + 24 * k as i32;
+        if line {
+            area.draw(&PathElement::new([(3, y), (25, y)], c.stroke_width(3)))?;
+        }
+        let style = if *hollow {
+            c.stroke_width(2)
+        } else {
+            c.filled()
+        };
+        area.draw(&Circle::new((14, y), 5, style))?;
+        area.draw(&Text::new(
+            name.to_string(),
+            (28, y),
+            font(TICK).pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Left,
+                plotters::style::text_anchor::VPos::Center,
+            )),
+        ))?;
+    }
+    Ok(())
+}
+
+/// The width of a [`key_column`]: its longest name, within 120..420 px.
+pub(crate) fn key_width<'a>(names: impl Iterator<Item = &'a str>) -> u32 {
+    let widest = names
+        .map(|n| crate::text::text_width(n, f64::from(TICK)))
+        .fold(0.0, f64::max);
+    (widest + 45.0).clamp(120.0, 420.0) as u32
 }
 
 impl Figure for Groups<'_> {
@@ -343,12 +371,7 @@ impl Figure for Groups<'_> {
             return note(&area, NO_DATA);
         };
         // the key's column: as wide as its longest name
-        let widest = self
-            .groups
-            .iter()
-            .map(|g| crate::text::text_width(&g.name, f64::from(TICK)))
-            .fold(0.0, f64::max);
-        let side = (widest + 45.0).clamp(120.0, 420.0) as u32;
+        let side = key_width(self.groups.iter().map(|g| g.name.as_str()));
         let (w, _) = area.dim_in_pixel();
         let (main, key) = area.split_horizontally(w.saturating_sub(side));
         let x = match decades(&xs) {

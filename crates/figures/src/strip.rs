@@ -12,7 +12,6 @@ use crate::common::{
 use crate::StripGroup;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 pub(crate) struct Strip<'a> {
     pub title: &'a str,
@@ -57,22 +56,18 @@ impl Strip<'_> {
         (0..n).map(|i| -COLUMN + step * (i as f64 + 0.5)).collect()
     }
 
-    /// The key in its own column: the group's marker (and line, when joined) and its name.
+    /// The key in its own column: the group's marker (on a line, when joined) and its name.
     fn key<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
-        for (k, g) in self.groups.iter().filter(|g| g.drawn()).enumerate() {
-            let y = 70 + 24 * k as i32;
-            let c = palette(g.colour);
-            if self.joined {
-                area.draw(&PathElement::new([(4, y), (26, y)], c.stroke_width(3)))?;
-            }
-            area.draw(&marker((15, y), c, g.hollow))?;
-            let style = font(TICK).pos(Pos::new(HPos::Left, VPos::Center));
-            area.draw(&Text::new(g.name.clone(), (32, y), style))?;
-        }
-        Ok(())
+        let rows: Vec<(&str, RGBColor, bool)> = self
+            .groups
+            .iter()
+            .filter(|g| g.drawn())
+            .map(|g| (g.name.as_str(), palette(g.colour), g.hollow))
+            .collect();
+        crate::scatter::key_column(area, &rows, self.joined)
     }
 }
 
@@ -113,13 +108,12 @@ impl Figure for Strip<'_> {
         let Some(y) = padded_range(ys, 0.05) else {
             return note(&area, NO_DATA);
         };
-        let widest = self
+        let names = self
             .groups
             .iter()
             .filter(|g| g.drawn())
-            .map(|g| crate::text::text_width(&g.name, f64::from(TICK)))
-            .fold(0.0, f64::max);
-        let side = (widest + 45.0).clamp(120.0, 420.0) as u32;
+            .map(|g| g.name.as_str());
+        let side = crate::scatter::key_width(names);
         let (w, _) = area.dim_in_pixel();
         let (main, key) = area.split_horizontally(w.saturating_sub(side));
 
