@@ -82,10 +82,12 @@ pub(crate) fn typeset(text: &str) -> bool {
 /// 7 % wider than the SVG's, whose `font-size` is `size / 1.24` (DejaVu Sans's em is its height
 /// / 1.164). Layout sizes label areas by it, so text fits in both.
 pub fn text_width(text: &str, size: f64) -> f64 {
+    // the font first, even for an empty text: measuring is what registers it with plotters
+    let font = font();
     let mut caret = 0.0f32;
     let mut prev = None;
     for (c, sub) in pieces(text) {
-        let scaled = font().as_scaled(size as f32 * if sub { SUB } else { 1.0 });
+        let scaled = font.as_scaled(size as f32 * if sub { SUB } else { 1.0 });
         let id = scaled.glyph_id(c);
         if let Some((p, was)) = prev {
             if was == sub {
