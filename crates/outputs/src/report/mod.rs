@@ -14,6 +14,11 @@ use run::NetKind;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
+mod compact;
+mod plotly;
+use compact::{round_numbers, shared_final_frame, thin_frames};
+pub use plotly::plotly;
+
 /// A run on the page.
 pub struct Entry {
     /// its name on the page
@@ -618,96 +623,6 @@ pub fn page(
     Ok(Page { html, movies })
 }
 
-/// Significant digits a compact page keeps of each number: the hover's own (`.4g`).
-const COMPACT_DIGITS: usize = 4;
-/// Grid lines a compact page's surfaces keep of every so many (a 51-point grid keeps 27).
-const COMPACT_EVERY: usize = 2;
-
-/// A compact page's surfaces: every [`COMPACT_EVERY`]-th grid line, and always both ends and
-/// the reference's (the centre), so the plane's origin is drawn where its loss is L*; plotly
-/// draws a grid of uneven spacing as it is.
-fn thin_frames(p: &mut RunPage) {
-    let frames = p
-        .critic
-        .iter_mut()
-        .chain(p.actor.iter_mut())
-        .chain(p.movie.frames.iter_mut().map(|f| &mut f.landscape))
-        .chain(p.others.iter_mut());
-    for f in frames {
-        let (ka, kb) = (compact_lines(f.alpha.len()), compact_lines(f.beta.len()));
-        f.z = lines(&f.z, &ka, &kb);
-        f.kl = f.kl.as_deref().map(|g| lines(g, &ka, &kb));
-        f.clip_fraction = f.clip_fraction.as_deref().map(|g| lines(g, &ka, &kb));
-        f.path_hover = f.path_hover.iter().map(|h| round_text(h)).collect();
-        f.alpha = ka.iter().map(|&a| f.alpha[a]).collect();
-        f.beta = kb.iter().map(|&b| f.beta[b]).collect();
-    }
-}
-
-/// The grid lines of `n` a compact page keeps: every [`COMPACT_EVERY`]-th, the centre and
-/// the last.
-fn compact_lines(n: usize) -> Vec<usize> {
-    (0..n)
-        .filter(|&i| i % COMPACT_EVERY == 0 || i == n / 2 || i + 1 == n)
-        .collect()
-}
-
-/// The lines `kb` (β, the rows) and `ka` (α) of a [β][α] grid.
-fn lines(g: &[Vec<Option<f64>>], ka: &[usize], kb: &[usize]) -> Vec<Vec<Option<f64>>> {
-    kb.iter()
-        .filter_map(|&b| g.get(b))
-        .map(|row| ka.iter().filter_map(|&a| row.get(a).copied()).collect())
-        .collect()
-}
-
-/// `x` to [`COMPACT_DIGITS`] significant digits.
-fn round_sig(x: f64) -> f64 {
-    format!("{x:.*e}", COMPACT_DIGITS - 1).parse().unwrap_or(x)
-}
-
-/// A hover text's decimals ("plane loss 86366.621088") to [`COMPACT_DIGITS`] significant
-/// digits ("plane loss 86370").
-fn round_text(text: &str) -> String {
-    let word = |w: &str| match w.parse::<f64>() {
-        Ok(x) if w.contains('.') => round_sig(x).to_string(),
-        _ => w.to_string(),
-    };
-    text.split("<br>")
-        .map(|line| line.split(' ').map(word).collect::<Vec<_>>().join(" "))
-        .collect::<Vec<_>>()
-        .join("<br>")
-}
-
-/// A movie frame whose landscape is the run's critic surface (its final one) as `null`: the
-/// compact page's script takes it from the surface, so it is embedded once.
-fn shared_final_frame(pages: &mut serde_json::Value) {
-    for p in pages.as_array_mut().into_iter().flatten() {
-        let critic = p["critic"].clone();
-        if critic.is_null() {
-            continue;
-        }
-        let frames = p["movie"]["frames"].as_array_mut().into_iter().flatten();
-        for f in frames.filter(|f| f["landscape"] == critic) {
-            f["landscape"] = serde_json::Value::Null;
-        }
-    }
-}
-
-/// Every non-integer number of a page to [`COMPACT_DIGITS`] significant digits.
-fn round_numbers(v: &mut serde_json::Value) {
-    match v {
-        serde_json::Value::Number(n) if n.is_f64() => {
-            let x = n.as_f64().unwrap_or(0.0);
-            if let Some(m) = serde_json::Number::from_f64(round_sig(x)) {
-                *n = m;
-            }
-        }
-        serde_json::Value::Array(a) => a.iter_mut().for_each(round_numbers),
-        serde_json::Value::Object(o) => o.values_mut().for_each(round_numbers),
-        _ => {}
-    }
-}
-
 /// The page of one run of a sweep, for `runs/ID.html` beside the sweep's `sweep.html`: the run
 /// page without its movie GIF, compact (a sweep's report of 20 runs stays within 10 MB),
 /// plotly.js read from the sweep page's copy one directory up, and a link back to the sweep
@@ -723,116 +638,4 @@ pub fn sweep_run_page(entry: &Entry, grid: usize) -> Result<String> {
     ))
 }
 
-/// The npm package the page draws with, pinned.
-const PLOTLY: &str = "plotly.js-dist-min@4.3.1";
-
-/// Where plotly.min.js is: `$RLSCAPE_PLOTLY` when set; else the cache
-/// (`$RLSCAPE_PLOTLY_DIR`, default `~/.cache/rlscape/plotly`), fetched into it from the npm
-/// registry on first use (`npm pack`, which checks the package's integrity).
-pub fn plotly() -> Result<PathBuf> {
-    if let Some(p) = std::env::var_os("RLSCAPE_PLOTLY") {
-        let p = PathBuf::from(p);
-        return match p.is_file() {
-            true => Ok(p),
-            false => Err(Error::Input(format!(
-                "RLSCAPE_PLOTLY={}: no such file; point it at a plotly.min.js ({PLOTLY}), or unset it to fetch one from npm",
-                p.display()
-            ))),
-        };
-    }
-    let dir = match (
-        std::env::var_os("RLSCAPE_PLOTLY_DIR"),
-        std::env::var_os("HOME"),
-    ) {
-        (Some(d), _) => PathBuf::from(d),
-        (None, Some(h)) => PathBuf::from(h).join(".cache/rlscape/plotly"),
-        (None, None) => {
-            return Err(Error::Input(
-                "no HOME for plotly's cache: set RLSCAPE_PLOTLY_DIR (or RLSCAPE_PLOTLY)".into(),
-            ))
-        }
-    };
-    let js = dir.join("package/plotly.min.js");
-    if js.exists() {
-        return Ok(js);
-    }
-    // said once, on the one run that fetches it: every later page takes the cached copy
-    eprintln!(
-        "report: fetching plotly.js ({PLOTLY}, from npm) into {} (once)",
-        home_relative(&dir)
-    );
-    // unpacked in a fresh directory and renamed into place, so a failed or concurrent fetch
-    // never leaves a half-written package behind
-    let tmp = dir.join(format!(".fetch-{}", std::process::id()));
-    let fail = |what: String| {
-        let _ = std::fs::remove_dir_all(&tmp);
-        Error::Input(format!(
-            "{what}; install npm, or set RLSCAPE_PLOTLY to a plotly.min.js ({PLOTLY})"
-        ))
-    };
-    std::fs::create_dir_all(&tmp).map_err(|e| fail(format!("{}: {e}", tmp.display())))?;
-    let run = |cmd: &str, args: &[&str]| -> Result<()> {
-        let out = std::process::Command::new(cmd)
-            .args(args)
-            .current_dir(&tmp)
-            .output()
-            .map_err(|e| fail(format!("cannot run {cmd} ({e})")))?;
-        if !out.status.success() {
-            let err = String::from_utf8_lossy(&out.stderr);
-            let last = err.lines().last().unwrap_or("").to_string();
-            return Err(fail(format!("{cmd} {} failed: {last}", args.join(" "))));
-        }
-        Ok(())
-    };
-    run("npm", &["pack", PLOTLY, "--silent"])?;
-    let tgz = format!("{}.tgz", PLOTLY.replace('@', "-"));
-    run("tar", &["xzf", &tgz])?;
-    match std::fs::rename(tmp.join("package"), dir.join("package")) {
-        Ok(()) => {}
-        // another process got there first: its copy serves
-        Err(_) if js.exists() => {}
-        Err(e) => return Err(fail(format!("{}: {e}", dir.display()))),
-    }
-    let _ = std::fs::remove_dir_all(&tmp);
-    Ok(js)
-}
-
-/// `dir` with `$HOME` written as `~`, as a reader types it.
-fn home_relative(dir: &Path) -> String {
-    match std::env::var_os("HOME").map(PathBuf::from) {
-        Some(h) if !h.as_os_str().is_empty() && dir.starts_with(&h) && dir != h => {
-            format!("~/{}", dir.strip_prefix(&h).unwrap_or(dir).display())
-        }
-        _ => dir.display().to_string(),
-    }
-}
-
-const PAGE: &str = include_str!("report.html");
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_compact_grid_keeps_its_ends_and_the_reference() {
-        let k = compact_lines(51);
-        assert_eq!(k.len(), 27);
-        assert_eq!((k[0], k[26]), (0, 50));
-        assert!(k.contains(&25), "the reference's line");
-        // an even grid keeps its last line too
-        assert_eq!(compact_lines(6), [0, 2, 3, 4, 5]);
-    }
-
-    #[test]
-    fn a_compact_hover_keeps_four_digits_and_its_words() {
-        assert_eq!(
-            round_text(
-                "snapshot 3, episode 12<br>plane loss 86366.621088<br>off-plane residual 0.111"
-            ),
-            "snapshot 3, episode 12<br>plane loss 86370<br>off-plane residual 0.111"
-        );
-        let mut v = serde_json::json!({"z": [[0.123456789, null]], "episode": 12});
-        round_numbers(&mut v);
-        assert_eq!(v, serde_json::json!({"z": [[0.1235, null]], "episode": 12}));
-    }
-}
+const PAGE: &str = include_str!("../report.html");
