@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+#[allow(dead_code)] // the Slurm helpers serve other test files
 mod common;
 use common::ok;
 
