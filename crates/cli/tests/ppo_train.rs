@@ -67,12 +67,12 @@ fn a_short_ppo_run_trains_evaluates_and_acts_with_its_mean() {
         .split(',')
         .map(|v| v.parse().unwrap())
         .collect();
-    for j in 0..3 {
+    for (j, mu) in h.iter().enumerate().take(3) {
         let k = head
             .iter()
             .position(|&c| c == format!("u{}", j + 1))
             .unwrap();
-        let want = h[j].clamp(-5.0, 5.0);
+        let want = mu.clamp(-5.0, 5.0);
         assert!(
             (first[k] - want).abs() < 1e-5,
             "u{}: {} vs μ {want}",
