@@ -8,10 +8,11 @@ const COMPACT_DIGITS: usize = 4;
 /// Grid lines a compact page's surfaces keep of every so many (a 51-point grid keeps 27).
 const COMPACT_EVERY: usize = 2;
 
-/// A compact page's surfaces: every [`COMPACT_EVERY`]-th grid line, and always both ends and
-/// the reference's (the centre), so the plane's origin is drawn where its loss is L*; plotly
-/// draws a grid of uneven spacing as it is.
-pub(super) fn thin_frames(p: &mut RunPage) {
+/// A compact page's surfaces of `grid` points an axis: every [`COMPACT_EVERY`]-th grid line,
+/// and always both ends and the reference's (the centre), so the plane's origin is drawn where
+/// its loss is L*; plotly draws a grid of uneven spacing as it is. A surface built at
+/// [`kept`] points already (a movie frame the page built) stays as it is.
+pub(super) fn thin_frames(p: &mut RunPage, grid: usize) {
     let frames = p
         .critic
         .iter_mut()
@@ -19,14 +20,22 @@ pub(super) fn thin_frames(p: &mut RunPage) {
         .chain(p.movie.frames.iter_mut().map(|f| &mut f.landscape))
         .chain(p.others.iter_mut());
     for f in frames {
+        f.path_hover = f.path_hover.iter().map(|h| round_text(h)).collect();
+        if f.alpha.len() != grid {
+            continue;
+        }
         let (ka, kb) = (compact_lines(f.alpha.len()), compact_lines(f.beta.len()));
         f.z = lines(&f.z, &ka, &kb);
         f.kl = f.kl.as_deref().map(|g| lines(g, &ka, &kb));
         f.clip_fraction = f.clip_fraction.as_deref().map(|g| lines(g, &ka, &kb));
-        f.path_hover = f.path_hover.iter().map(|h| round_text(h)).collect();
         f.alpha = ka.iter().map(|&a| f.alpha[a]).collect();
         f.beta = kb.iter().map(|&b| f.beta[b]).collect();
     }
+}
+
+/// How many lines of a `grid`-point axis a compact page keeps.
+pub(super) fn kept(grid: usize) -> usize {
+    compact_lines(grid).len()
 }
 
 /// The grid lines of `n` a compact page keeps: every [`COMPACT_EVERY`]-th, the centre and

@@ -35,6 +35,9 @@ pub struct Entry {
 struct Source<'a> {
     entry: &'a Entry,
     opts: &'a landscape::Options,
+    /// points an axis of a temporal landscape (a movie frame) the page builds itself: the
+    /// page's grid, or on a compact page the lines it keeps of one (built so, never thinned)
+    temporal_grid: usize,
 }
 
 impl Source<'_> {
@@ -62,8 +65,13 @@ impl Source<'_> {
                 self.entry.run.display()
             )));
         }
+        let grid = match reference {
+            landscape::Reference::Final => self.opts.grid,
+            _ => self.temporal_grid,
+        };
         let o = landscape::Options {
             reference,
+            grid,
             ..self.opts.clone()
         };
         crate::landscape(&self.entry.run, &o, net, &|| {})
@@ -510,7 +518,17 @@ pub fn page(
             grid,
             ..Default::default()
         };
-        let src = Source { entry, opts: &opts };
+        // a compact page keeps 27 of a 51-point grid's lines: its movie frames, which the page
+        // builds, are built at 27 (a quarter of the work), not built at 51 and thinned
+        let temporal_grid = match compact {
+            true => compact::kept(grid),
+            false => grid,
+        };
+        let src = Source {
+            entry,
+            opts: &opts,
+            temporal_grid,
+        };
         // the landscapes (parallel inside) beside the views and curves, which read the step log
         let (lands, rest) = rayon::join(
             || -> Result<_> {
@@ -594,7 +612,7 @@ pub fn page(
         false => serde_json::to_string(&pages),
         true => {
             for p in &mut pages {
-                thin_frames(p);
+                thin_frames(p, grid);
             }
             serde_json::to_value(&pages).and_then(|mut v| {
                 round_numbers(&mut v);
