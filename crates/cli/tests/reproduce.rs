@@ -21,6 +21,18 @@ fn sweep_csv_ids(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The runs a report page embeds (`const runs = …;`).
+fn runs_of(page: &Path) -> serde_json::Value {
+    let html = String::from_utf8(read(page)).unwrap();
+    let data = html
+        .split("const runs = ")
+        .nth(1)
+        .and_then(|s| s.split(";\n").next())
+        .unwrap()
+        .replace("<\\/", "</");
+    serde_json::from_str(&data).unwrap()
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_slice(&read(p)).unwrap()
 }
@@ -133,14 +145,7 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
     // the chapter's report: Table 2.1's two runs, drawn from the landscapes the chapter built
     // (the page's critic surface is landscape-critic-final-pca's loss, bit for bit), with the
     // run's other landscapes beside them, and each run's movie as a GIF
-    let html = String::from_utf8(read(&out.join("report/report.html"))).unwrap();
-    let data = html
-        .split("const runs = ")
-        .nth(1)
-        .and_then(|s| s.split(";\n").next())
-        .unwrap()
-        .replace("<\\/", "</");
-    let page: serde_json::Value = serde_json::from_str(&data).unwrap();
+    let page = runs_of(&out.join("report/report.html"));
     let cart_id = format!("ch2-adhdp-cartpole.seed{pick}");
     assert_eq!(page[0]["name"], cart_id.as_str());
     assert_eq!(page[1]["name"], "ch2-adhdp-spacecraft.seed0");
@@ -191,6 +196,42 @@ fn chapter2_is_a_sweep_that_resumes_reanalyses_and_picks_the_first_balancing_see
     assert!(sweep.contains(r#""report.html""#));
     for r in sweep_csv_ids(&out) {
         assert!(out.join(format!("report/runs/{r}.html")).exists(), "{r}");
+    }
+    // a run page is compact: the 27 of the grid's 51 lines the sweep's landscapes keep
+    // (uneven by the centre's), and the movie frames the page builds itself (the chapter
+    // builds none of episode N) built at 27 evenly spaced (to the page's 4 digits; thinned, the
+    // steps beside the centre would be half the others)
+    let runs = runs_of(&out.join("report/runs/ch2-adhdp-spacecraft.seed0.html"));
+    let even = |a: &serde_json::Value| {
+        let a: Vec<f64> = a
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let d = a[1] - a[0];
+        a.len() == 27
+            && a.windows(2)
+                .all(|w| ((w[1] - w[0]) - d).abs() < 0.05 * d.abs())
+    };
+    let critic = &runs[0]["critic"]["alpha"];
+    assert_eq!(critic.as_array().unwrap().len(), 27);
+    assert!(
+        !even(critic),
+        "the critic surface is the sweep's 51, thinned"
+    );
+    let frames = runs[0]["movie"]["frames"].as_array().unwrap();
+    let built: Vec<&serde_json::Value> = frames
+        .iter()
+        .filter(|f| !f["landscape"].is_null())
+        .collect();
+    assert!(built.len() >= 2, "{} frames", frames.len());
+    for f in built {
+        assert!(
+            even(&f["landscape"]["alpha"]),
+            "{}",
+            f["landscape"]["label"]
+        );
     }
 
     // the same directory again: refused, naming --resume; resumed: nothing to redo
